@@ -1,0 +1,257 @@
+//! Motion with collision: how a commanded move meets obstacles and walls.
+//!
+//! The rule of model.md section 1: a move that would cross into an obstacle
+//! (grown by the robot's clearance) stops at its surface and keeps the part
+//! of the motion along the surface, so the robot slides around it; a move
+//! that would leave the arena is clamped to the wall. Nothing ever passes
+//! through an obstacle. This module owns only geometry; which bodies move,
+//! and how fast, is the world's business.
+
+use glam::Vec2;
+
+/// How far outside a surface a stopped body is placed. A numerical guard,
+/// not a model value: it keeps `f32` rounding from putting a body a hair
+/// inside the surface it slid along.
+pub const CONTACT_GAP: f32 = 1e-4;
+
+/// Most surface contacts resolved in one move; a 2 ft move meets at most two
+/// or three obstacles, the rest of the motion is dropped.
+const MAX_CONTACTS: usize = 4;
+
+/// Obstacles as structure-of-arrays, for fast scans.
+#[derive(Clone, Debug, Default)]
+pub struct Obstacles {
+    pub x: Vec<f32>,
+    pub y: Vec<f32>,
+    pub r: Vec<f32>,
+}
+
+impl Obstacles {
+    pub fn new(circles: impl IntoIterator<Item = (Vec2, f32)>) -> Obstacles {
+        let mut o = Obstacles::default();
+        for (c, r) in circles {
+            o.x.push(c.x);
+            o.y.push(c.y);
+            o.r.push(r);
+        }
+        o
+    }
+
+    pub fn len(&self) -> usize {
+        self.r.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.r.is_empty()
+    }
+
+    pub fn centre(&self, k: usize) -> Vec2 {
+        Vec2::new(self.x[k], self.y[k])
+    }
+
+    /// Is `p` strictly inside obstacle `k` grown by `grow`?
+    #[inline]
+    pub fn inside(&self, k: usize, p: Vec2, grow: f32) -> bool {
+        let r = self.r[k] + grow;
+        (p - self.centre(k)).length_squared() < r * r
+    }
+
+    /// Is `p` strictly inside any obstacle grown by `grow`?
+    pub fn inside_any(&self, p: Vec2, grow: f32) -> bool {
+        (0..self.len()).any(|k| self.inside(k, p, grow))
+    }
+}
+
+/// `v` scaled down to length `max` if it is longer; zero for non-finite input.
+#[inline]
+pub fn clamp_length(v: Vec2, max: f32) -> Vec2 {
+    if !v.is_finite() {
+        return Vec2::ZERO;
+    }
+    let l2 = v.length_squared();
+    if l2 > max * max { v * (max / l2.sqrt()) } else { v }
+}
+
+/// Move a point from `p` by `v`, sliding along obstacle surfaces (grown by
+/// `clearance`) and clamped to the arena `[0, size]^2`.
+///
+/// Invariant: if `p` lies outside every obstacle (not grown), so does the
+/// result. A point that starts inside a grown obstacle (possible only within
+/// the clearance) may move outward or along it, never further in.
+pub fn slide(p0: Vec2, v: Vec2, obstacles: &Obstacles, clearance: f32, size: f32) -> Vec2 {
+    let mut p = p0;
+    let mut v = v;
+    let hi = Vec2::splat(size);
+    for _ in 0..MAX_CONTACTS {
+        v = (p + v).clamp(Vec2::ZERO, hi) - p;
+        let a = v.length_squared();
+        if a == 0.0 {
+            break;
+        }
+        let reach = a.sqrt();
+        // Earliest entry into a grown circle along p + t v, t in [0, 1].
+        let mut t_hit = f32::INFINITY;
+        let mut hit = usize::MAX;
+        for k in 0..obstacles.len() {
+            let m = Vec2::new(p.x - obstacles.x[k], p.y - obstacles.y[k]);
+            let rg = obstacles.r[k] + clearance;
+            let mm = m.length_squared();
+            let lim = rg + reach;
+            if mm > lim * lim {
+                continue;
+            }
+            let b = m.dot(v);
+            if b >= 0.0 {
+                continue; // moving away from (or along) this circle
+            }
+            let c = mm - rg * rg;
+            let t = if c <= 0.0 {
+                0.0 // on or inside the grown surface, moving inward
+            } else {
+                let disc = b * b - a * c;
+                if disc < 0.0 {
+                    continue;
+                }
+                (-b - disc.sqrt()) / a
+            };
+            if t <= 1.0 && t < t_hit {
+                t_hit = t;
+                hit = k;
+            }
+        }
+        if hit == usize::MAX {
+            p += v;
+            break;
+        }
+        let centre = obstacles.centre(hit);
+        let rg = obstacles.r[hit] + clearance;
+        let contact = p + v * t_hit;
+        let normal = (contact - centre).normalize_or_zero();
+        if normal == Vec2::ZERO {
+            break; // exactly at a centre: nowhere sensible to slide
+        }
+        if (p - centre).length_squared() >= rg * rg {
+            // Arrived from outside: rest just outside the surface.
+            p = centre + normal * (rg + CONTACT_GAP);
+        }
+        let rest = v * (1.0 - t_hit);
+        let inward = rest.dot(normal);
+        v = if inward < 0.0 { rest - normal * inward } else { rest };
+    }
+    p = p.clamp(Vec2::ZERO, hi);
+    if obstacles.inside_any(p, 0.0) && !obstacles.inside_any(p0, 0.0) {
+        // Rounding in a corner between two touching obstacles: refuse the
+        // move rather than break the invariant.
+        return p0;
+    }
+    p
+}
+
+/// Distance along the ray `p + t d` (`d` a unit vector) to the first point of
+/// the circle `(c, r)`, if it is hit at `t >= 0`. A ray starting inside the
+/// circle hits at 0.
+#[inline]
+pub fn ray_circle(p: Vec2, d: Vec2, c: Vec2, r: f32) -> Option<f32> {
+    let m = p - c;
+    let cc = m.length_squared() - r * r;
+    if cc <= 0.0 {
+        return Some(0.0);
+    }
+    let b = m.dot(d);
+    if b >= 0.0 {
+        return None;
+    }
+    let disc = b * b - cc;
+    if disc < 0.0 {
+        return None;
+    }
+    Some(-b - disc.sqrt())
+}
+
+/// Distance from `q` to the segment `a`-`b`.
+#[inline]
+pub fn point_segment_distance(q: Vec2, a: Vec2, b: Vec2) -> f32 {
+    let ab = b - a;
+    let l2 = ab.length_squared();
+    let t = if l2 > 0.0 { ((q - a).dot(ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    (q - (a + ab * t)).length()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn one(c: Vec2, r: f32) -> Obstacles {
+        Obstacles::new([(c, r)])
+    }
+
+    #[test]
+    fn free_motion_is_unchanged() {
+        let o = one(Vec2::new(50.0, 50.0), 2.0);
+        let p = slide(Vec2::new(10.0, 10.0), Vec2::new(1.0, 1.5), &o, 0.0, 64.0);
+        assert_eq!(p, Vec2::new(11.0, 11.5));
+    }
+
+    #[test]
+    fn head_on_stops_at_the_surface() {
+        let o = one(Vec2::new(10.0, 10.0), 2.0);
+        let p = slide(Vec2::new(7.0, 10.0), Vec2::new(2.0, 0.0), &o, 0.0, 64.0);
+        assert!((p.x - 8.0).abs() < 1e-3 && (p.y - 10.0).abs() < 1e-6, "{p}");
+        assert!(!o.inside_any(p, 0.0));
+    }
+
+    #[test]
+    fn oblique_hit_slides_along_the_surface() {
+        let o = one(Vec2::new(10.0, 10.0), 2.0);
+        let p0 = Vec2::new(7.5, 9.0);
+        let p = slide(p0, Vec2::new(2.0, 0.5), &o, 0.0, 64.0);
+        assert!(!o.inside_any(p, 0.0), "{p}");
+        // Kept the tangential part: moved further than the straight-line contact.
+        assert!(p.y < 9.0, "slid around the lower side: {p}");
+        assert!((p - p0).length() > 0.5);
+    }
+
+    #[test]
+    fn clearance_grows_the_obstacle() {
+        let o = one(Vec2::new(10.0, 10.0), 2.0);
+        let p = slide(Vec2::new(5.0, 10.0), Vec2::new(2.0, 0.0), &o, 2.0, 64.0);
+        assert!((p.x - 6.0).abs() < 1e-3, "{p}");
+    }
+
+    #[test]
+    fn inside_the_clearance_only_moves_outward() {
+        let o = one(Vec2::new(10.0, 10.0), 2.0);
+        let p0 = Vec2::new(7.0, 10.0); // 1 ft from the surface, clearance 2
+        let inward = slide(p0, Vec2::new(1.0, 0.0), &o, 2.0, 64.0);
+        assert!((inward - p0).length() < 1e-5, "{inward}");
+        let outward = slide(p0, Vec2::new(-1.0, 0.0), &o, 2.0, 64.0);
+        assert_eq!(outward, Vec2::new(6.0, 10.0));
+    }
+
+    #[test]
+    fn walls_clamp_and_keep_the_parallel_part() {
+        let o = Obstacles::default();
+        let p = slide(Vec2::new(63.0, 10.0), Vec2::new(2.0, 1.0), &o, 0.0, 64.0);
+        assert_eq!(p, Vec2::new(64.0, 11.0));
+        let p = slide(Vec2::new(0.5, 0.5), Vec2::new(-2.0, -2.0), &o, 0.0, 64.0);
+        assert_eq!(p, Vec2::ZERO);
+    }
+
+    #[test]
+    fn non_finite_commands_become_zero() {
+        assert_eq!(clamp_length(Vec2::new(f32::NAN, 1.0), 2.0), Vec2::ZERO);
+        assert_eq!(clamp_length(Vec2::new(3.0, 4.0), 2.0), Vec2::new(1.2, 1.6));
+        assert_eq!(clamp_length(Vec2::new(0.3, 0.4), 2.0), Vec2::new(0.3, 0.4));
+    }
+
+    #[test]
+    fn rays_and_segments() {
+        let c = Vec2::new(10.0, 0.0);
+        assert_eq!(ray_circle(Vec2::ZERO, Vec2::X, c, 2.0), Some(8.0));
+        assert_eq!(ray_circle(Vec2::ZERO, -Vec2::X, c, 2.0), None);
+        assert_eq!(ray_circle(Vec2::ZERO, Vec2::Y, c, 2.0), None);
+        assert_eq!(ray_circle(c, Vec2::Y, c, 2.0), Some(0.0));
+        assert_eq!(point_segment_distance(Vec2::new(1.0, 1.0), Vec2::ZERO, Vec2::new(2.0, 0.0)), 1.0);
+        assert_eq!(point_segment_distance(Vec2::new(3.0, 0.0), Vec2::ZERO, Vec2::ZERO), 3.0);
+    }
+}

@@ -1,0 +1,181 @@
+//! The graze grid: which cells are grazable and which are grazed.
+//!
+//! One bit per cell, a row per `u128`, so that marking a swath and cutting a
+//! robot's window out of the grid are a few word operations per row. A set
+//! bit means grazable and not yet grazed.
+
+use crate::geometry::{Obstacles, point_segment_distance};
+use fleet_services::wire::{GRAZE_GRID_MAX, GRAZE_WINDOW, GRAZE_WINDOW_RADIUS};
+use glam::Vec2;
+
+#[derive(Clone, Debug)]
+pub struct GrazeGrid {
+    /// Cells per side.
+    n: usize,
+    cell: f32,
+    ungrazed: [u128; GRAZE_GRID_MAX],
+    grazable: u32,
+    grazed: u32,
+}
+
+impl GrazeGrid {
+    /// A grid over `[0, size]^2` with cells of side `cell`; a cell is grazable
+    /// if its centre is not inside an obstacle.
+    pub fn new(size: f32, cell: f32, obstacles: &Obstacles) -> GrazeGrid {
+        let n = ((size / cell).round() as usize).min(GRAZE_GRID_MAX);
+        let mut g = GrazeGrid { n, cell, ungrazed: [0; GRAZE_GRID_MAX], grazable: 0, grazed: 0 };
+        for row in 0..n {
+            for col in 0..n {
+                if !obstacles.inside_any(g.centre(col as i32, row as i32), 0.0) {
+                    g.ungrazed[row] |= 1u128 << col;
+                    g.grazable += 1;
+                }
+            }
+        }
+        g
+    }
+
+    pub fn side(&self) -> usize {
+        self.n
+    }
+
+    pub fn cell(&self) -> f32 {
+        self.cell
+    }
+
+    pub fn grazable(&self) -> u32 {
+        self.grazable
+    }
+
+    pub fn grazed(&self) -> u32 {
+        self.grazed
+    }
+
+    /// Grazed share of the grazable cells.
+    pub fn coverage(&self) -> f32 {
+        if self.grazable == 0 { 1.0 } else { self.grazed as f32 / self.grazable as f32 }
+    }
+
+    /// Centre of cell `(col, row)`.
+    #[inline]
+    pub fn centre(&self, col: i32, row: i32) -> Vec2 {
+        Vec2::new((col as f32 + 0.5) * self.cell, (row as f32 + 0.5) * self.cell)
+    }
+
+    /// The cell containing `p`.
+    #[inline]
+    pub fn cell_of(&self, p: Vec2) -> (i32, i32) {
+        ((p.x / self.cell).floor() as i32, (p.y / self.cell).floor() as i32)
+    }
+
+    pub fn is_ungrazed(&self, col: i32, row: i32) -> bool {
+        (0..self.n as i32).contains(&col) && (0..self.n as i32).contains(&row) && (self.ungrazed[row as usize] >> col) & 1 == 1
+    }
+
+    /// Graze every cell whose centre lies within `half_width` of the segment
+    /// `a`-`b`; returns how many were newly grazed.
+    pub fn mark_swath(&mut self, a: Vec2, b: Vec2, half_width: f32) -> u32 {
+        let lo = a.min(b) - Vec2::splat(half_width);
+        let hi = a.max(b) + Vec2::splat(half_width);
+        let (c0, r0) = self.cell_of(lo);
+        let (c1, r1) = self.cell_of(hi);
+        let last = self.n as i32 - 1;
+        let mut newly = 0;
+        for row in r0.max(0)..=r1.min(last) {
+            let mut bits = self.ungrazed[row as usize];
+            if bits == 0 {
+                continue;
+            }
+            for col in c0.max(0)..=c1.min(last) {
+                let mask = 1u128 << col;
+                if bits & mask != 0 && point_segment_distance(self.centre(col, row), a, b) <= half_width {
+                    bits &= !mask;
+                    newly += 1;
+                }
+            }
+            self.ungrazed[row as usize] = bits;
+        }
+        self.grazed += newly;
+        newly
+    }
+
+    /// Cut the window of cells whose centre is within `range` of `p` into
+    /// `out`; returns the grid cell of the window's first bit.
+    pub fn window(&self, p: Vec2, range: f32, out: &mut [[u64; 2]; GRAZE_WINDOW]) -> [i32; 2] {
+        let (pc, pr) = self.cell_of(p);
+        let ox = pc - GRAZE_WINDOW_RADIUS as i32;
+        let oy = pr - GRAZE_WINDOW_RADIUS as i32;
+        let window_mask: u128 = (1u128 << GRAZE_WINDOW) - 1;
+        for (r, slot) in out.iter_mut().enumerate() {
+            let row = oy + r as i32;
+            let mut bits = 0u128;
+            if (0..self.n as i32).contains(&row) {
+                let dy = (row as f32 + 0.5) * self.cell - p.y;
+                let w2 = range * range - dy * dy;
+                if w2 >= 0.0 {
+                    let w = w2.sqrt();
+                    // Columns whose centre x lies in [p.x - w, p.x + w].
+                    let first = ((p.x - w) / self.cell - 0.5).ceil() as i32;
+                    let last = ((p.x + w) / self.cell - 0.5).floor() as i32;
+                    let first = first.max(0).max(ox);
+                    let last = last.min(self.n as i32 - 1).min(ox + GRAZE_WINDOW as i32 - 1);
+                    if first <= last {
+                        let span = (last - first + 1) as u32;
+                        let run = if span >= 128 { u128::MAX } else { (1u128 << span) - 1 };
+                        let in_grid = (self.ungrazed[row as usize] >> first) & run;
+                        bits = (in_grid << (first - ox)) & window_mask;
+                    }
+                }
+            }
+            *slot = [bits as u64, (bits >> 64) as u64];
+        }
+        [ox, oy]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn obstacles_make_cells_ungrazable() {
+        let free = GrazeGrid::new(64.0, 0.5, &Obstacles::default());
+        assert_eq!(free.side(), 128);
+        assert_eq!(free.grazable(), 128 * 128);
+        let o = Obstacles::new([(Vec2::new(10.0, 10.0), 2.0)]);
+        let g = GrazeGrid::new(64.0, 0.5, &o);
+        let lost = 128 * 128 - g.grazable();
+        // About pi * 2^2 / 0.25 = 50 cells.
+        assert!((44..=56).contains(&lost), "{lost}");
+        assert!(!g.is_ungrazed(20, 20));
+    }
+
+    #[test]
+    fn swath_marks_cells_within_half_width() {
+        let mut g = GrazeGrid::new(64.0, 0.5, &Obstacles::default());
+        let newly = g.mark_swath(Vec2::new(10.0, 10.0), Vec2::new(12.0, 10.0), 1.0);
+        // A 2 x 2 ft rectangle (16 cells) plus two half-discs (about 12 cells).
+        assert!((24..=32).contains(&newly), "{newly}");
+        assert_eq!(g.mark_swath(Vec2::new(10.0, 10.0), Vec2::new(12.0, 10.0), 1.0), 0);
+        assert!(!g.is_ungrazed(22, 20));
+        assert!(g.is_ungrazed(22, 24));
+        assert_eq!(g.grazed(), newly);
+    }
+
+    #[test]
+    fn window_holds_exactly_the_cells_in_range() {
+        let mut g = GrazeGrid::new(64.0, 0.5, &Obstacles::default());
+        g.mark_swath(Vec2::new(5.0, 5.0), Vec2::new(5.0, 5.0), 1.0);
+        let p = Vec2::new(3.3, 4.1);
+        let mut w = [[0u64; 2]; GRAZE_WINDOW];
+        let [ox, oy] = g.window(p, 20.0, &mut w);
+        for r in 0..GRAZE_WINDOW {
+            for c in 0..GRAZE_WINDOW {
+                let bit = (w[r][c / 64] >> (c % 64)) & 1 == 1;
+                let (col, row) = (ox + c as i32, oy + r as i32);
+                let expect = g.is_ungrazed(col, row) && g.centre(col, row).distance(p) <= 20.0;
+                assert_eq!(bit, expect, "cell ({col}, {row})");
+            }
+        }
+    }
+}

@@ -1,0 +1,22 @@
+//! The contract every fleet process agrees on.
+//!
+//! This crate owns what crosses a process boundary or must be identical on
+//! both sides of one: the fixed-size `#[repr(C)]` payloads of the hot path
+//! ([`wire`]), the model parameter set with the source and reason of every
+//! value ([`params`]), the device profiles ([`profile`]) and the validated
+//! configuration of a run ([`config`]). It owns no behaviour: the world lives
+//! in `fleet-arena`, the controller in `fleet-agent`.
+//!
+//! ```
+//! use fleet_services::{params::Params, profile::DeviceProfile};
+//! let params = Params::builtin();
+//! let drv1 = DeviceProfile::load("drv1", &params).unwrap();
+//! assert_eq!(drv1.attractor_range, 10.0);
+//! assert_eq!(params.world.max_steps.value, 8000);
+//! ```
+
+pub mod config;
+pub mod params;
+pub mod profile;
+pub mod seed;
+pub mod wire;

@@ -1,0 +1,354 @@
+//! The model parameter set: every value of the paper's Table 1 and every
+//! value the paper leaves open, each with its unit, source and reason.
+//!
+//! The values live in `params/model.toml` (embedded at build time, so every
+//! binary carries the same set); this module only gives them types and checks
+//! them. Device-specific values (`[device]`) are defaults that a device
+//! profile may override per robot, see [`crate::profile`].
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+
+/// The parameter file shipped with fleet.
+pub const BUILTIN_TOML: &str = include_str!("../../params/model.toml");
+
+/// Where a value comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Source {
+    /// Stated in Balch and Arkin (1994).
+    Paper,
+    /// Left open by the paper and fixed by fleet; `doc` says why.
+    Chosen,
+}
+
+impl fmt::Display for Source {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Source::Paper => "paper",
+            Source::Chosen => "chosen",
+        })
+    }
+}
+
+/// One documented value.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Entry<T> {
+    pub value: T,
+    pub unit: String,
+    pub source: Source,
+    pub doc: String,
+}
+
+/// The world: arena, obstacles, attractors, graze grid, timeout.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldParams {
+    pub arena_size: Entry<f32>,
+    pub home: Entry<[f32; 2]>,
+    pub home_radius: Entry<f32>,
+    pub start_radius: Entry<f32>,
+    pub obstacle_radius_min: Entry<f32>,
+    pub obstacle_radius_max: Entry<f32>,
+    pub obstacle_coverage: Entry<f32>,
+    pub obstacle_wall_clearance: Entry<f32>,
+    pub obstacle_home_clearance: Entry<f32>,
+    pub placement_tries: Entry<u32>,
+    pub attractor_mass_baseline: Entry<[f32; 2]>,
+    pub attractor_mass_low: Entry<[f32; 2]>,
+    pub attractor_clearance: Entry<f32>,
+    pub graze_cell: Entry<f32>,
+    pub graze_coverage_per_level: Entry<f32>,
+    pub max_steps: Entry<u32>,
+}
+
+/// Device defaults; a profile overrides any of them (see
+/// [`crate::profile::DeviceProfile`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DeviceParams {
+    pub max_velocity: Entry<f32>,
+    pub attractor_range: Entry<f32>,
+    pub obstacle_range: Entry<f32>,
+    pub robot_range: Entry<f32>,
+    pub comm_range: Entry<f32>,
+    pub clearance: Entry<f32>,
+    pub body_radius: Entry<f32>,
+    pub perception: Entry<String>,
+    pub sonar_max_range: Entry<f32>,
+}
+
+/// Motor-schema gains and spheres.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SchemaParams {
+    pub obstacle_gain: Entry<f32>,
+    pub obstacle_sphere: Entry<f32>,
+    pub obstacle_min_margin: Entry<f32>,
+    pub inside_magnitude: Entry<f32>,
+    pub robot_sphere: Entry<f32>,
+    pub robot_gain_wander: Entry<f32>,
+    pub robot_gain_acquire: Entry<f32>,
+    pub robot_gain_deliver: Entry<f32>,
+    pub robot_gain_graze: Entry<f32>,
+    pub goal_gain: Entry<f32>,
+    pub probe_gain: Entry<f32>,
+    pub noise_gain_wander: Entry<f32>,
+    pub noise_persistence_wander: Entry<u32>,
+    pub noise_gain_busy: Entry<f32>,
+    pub noise_persistence_busy: Entry<u32>,
+}
+
+/// Task rules: attaching, carrying, consuming, grazing.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskParams {
+    pub attach_distance: Entry<f32>,
+    pub carry_mass_factor: Entry<f32>,
+    pub consume_rate: Entry<f32>,
+    pub graze_swath: Entry<f32>,
+    pub graze_enter_distance: Entry<f32>,
+    pub graze_exit_radius: Entry<f32>,
+    pub goal_arrival_distance: Entry<f32>,
+}
+
+/// The whole parameter set. Load with [`Params::builtin`] or
+/// [`Params::from_file`]; both validate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    pub world: WorldParams,
+    pub device: DeviceParams,
+    pub schema: SchemaParams,
+    pub task: TaskParams,
+}
+
+/// Why a parameter set was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ParamsError {
+    #[error("cannot read parameter file {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("parameter file {path} is not a valid parameter set: {message}")]
+    Parse { path: String, message: String },
+    #[error("parameter {name} = {value} is invalid: {reason}")]
+    Invalid {
+        name: &'static str,
+        value: String,
+        reason: &'static str,
+    },
+}
+
+/// One printable line of the parameter set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamLine {
+    pub name: String,
+    pub value: String,
+    pub unit: String,
+    pub source: Source,
+    pub doc: String,
+}
+
+impl Params {
+    /// The shipped parameter set. It is checked by a unit test, so this
+    /// cannot fail in a released binary.
+    pub fn builtin() -> Params {
+        Params::from_toml(BUILTIN_TOML, "<builtin params/model.toml>")
+            .expect("the embedded params/model.toml is valid")
+    }
+
+    /// Load and validate a parameter file (a full copy of `params/model.toml`).
+    pub fn from_file(path: &Path) -> Result<Params, ParamsError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ParamsError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Params::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Parse and validate parameter-file text; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Params, ParamsError> {
+        let params: Params = toml::from_str(text).map_err(|e| ParamsError::Parse {
+            path: origin.to_string(),
+            message: e.message().to_string(),
+        })?;
+        params.validate()?;
+        Ok(params)
+    }
+
+    fn validate(&self) -> Result<(), ParamsError> {
+        fn check(ok: bool, name: &'static str, value: impl fmt::Debug, reason: &'static str) -> Result<(), ParamsError> {
+            if ok {
+                Ok(())
+            } else {
+                Err(ParamsError::Invalid { name, value: format!("{value:?}"), reason })
+            }
+        }
+        fn positive(v: f32) -> bool {
+            v.is_finite() && v > 0.0
+        }
+        fn non_negative(v: f32) -> bool {
+            v.is_finite() && v >= 0.0
+        }
+        let w = &self.world;
+        check(positive(w.arena_size.value), "world.arena_size", w.arena_size.value, "must be a positive length")?;
+        let inside = |p: [f32; 2]| p.iter().all(|c| c.is_finite() && *c > 0.0 && *c < w.arena_size.value);
+        check(inside(w.home.value), "world.home", w.home.value, "must lie inside the arena")?;
+        check(positive(w.home_radius.value), "world.home_radius", w.home_radius.value, "must be a positive length")?;
+        check(positive(w.start_radius.value), "world.start_radius", w.start_radius.value, "must be a positive length")?;
+        check(positive(w.obstacle_radius_min.value), "world.obstacle_radius_min", w.obstacle_radius_min.value, "must be a positive length")?;
+        check(
+            w.obstacle_radius_max.value.is_finite() && w.obstacle_radius_max.value >= w.obstacle_radius_min.value,
+            "world.obstacle_radius_max",
+            w.obstacle_radius_max.value,
+            "must be at least obstacle_radius_min",
+        )?;
+        check(
+            (0.0..1.0).contains(&w.obstacle_coverage.value),
+            "world.obstacle_coverage",
+            w.obstacle_coverage.value,
+            "must be a fraction in [0, 1)",
+        )?;
+        check(non_negative(w.obstacle_wall_clearance.value), "world.obstacle_wall_clearance", w.obstacle_wall_clearance.value, "must be a non-negative length")?;
+        check(non_negative(w.obstacle_home_clearance.value), "world.obstacle_home_clearance", w.obstacle_home_clearance.value, "must be a non-negative length")?;
+        check(w.placement_tries.value > 0, "world.placement_tries", w.placement_tries.value, "must be positive")?;
+        for (name, [lo, hi]) in [
+            ("world.attractor_mass_baseline", w.attractor_mass_baseline.value),
+            ("world.attractor_mass_low", w.attractor_mass_low.value),
+        ] {
+            check(positive(lo) && hi.is_finite() && hi >= lo, name, [lo, hi], "must be a range [lo, hi] with 0 < lo <= hi")?;
+        }
+        check(non_negative(w.attractor_clearance.value), "world.attractor_clearance", w.attractor_clearance.value, "must be a non-negative length")?;
+        check(positive(w.graze_cell.value), "world.graze_cell", w.graze_cell.value, "must be a positive length")?;
+        check(
+            positive(w.graze_coverage_per_level.value) && w.graze_coverage_per_level.value * 7.0 <= 1.0,
+            "world.graze_coverage_per_level",
+            w.graze_coverage_per_level.value,
+            "must be positive and at most 1/7, so that level 7 asks for at most all cells",
+        )?;
+        check(w.max_steps.value > 0, "world.max_steps", w.max_steps.value, "must be positive")?;
+        let cells = w.arena_size.value / w.graze_cell.value;
+        check(
+            cells <= crate::wire::GRAZE_GRID_MAX as f32,
+            "world.graze_cell",
+            w.graze_cell.value,
+            "gives a graze grid wider than GRAZE_GRID_MAX cells",
+        )?;
+
+        let d = &self.device;
+        check(positive(d.max_velocity.value), "device.max_velocity", d.max_velocity.value, "must be a positive speed")?;
+        check(non_negative(d.clearance.value), "device.clearance", d.clearance.value, "must be a non-negative length")?;
+        check(non_negative(d.body_radius.value), "device.body_radius", d.body_radius.value, "must be a non-negative length")?;
+        check(
+            crate::profile::PerceptionKind::parse(&d.perception.value).is_some(),
+            "device.perception",
+            &d.perception.value,
+            "must be 'ideal' or 'sonar24'",
+        )?;
+
+        let s = &self.schema;
+        check(positive(s.obstacle_sphere.value), "schema.obstacle_sphere", s.obstacle_sphere.value, "must be a positive length")?;
+        check(positive(s.obstacle_min_margin.value), "schema.obstacle_min_margin", s.obstacle_min_margin.value, "must be a positive length")?;
+        check(positive(s.robot_sphere.value), "schema.robot_sphere", s.robot_sphere.value, "must be a positive length")?;
+        check(s.noise_persistence_wander.value > 0, "schema.noise_persistence_wander", s.noise_persistence_wander.value, "must be at least one step")?;
+        check(s.noise_persistence_busy.value > 0, "schema.noise_persistence_busy", s.noise_persistence_busy.value, "must be at least one step")?;
+        for (name, v) in [
+            ("schema.obstacle_gain", s.obstacle_gain.value),
+            ("schema.inside_magnitude", s.inside_magnitude.value),
+            ("schema.robot_gain_wander", s.robot_gain_wander.value),
+            ("schema.robot_gain_acquire", s.robot_gain_acquire.value),
+            ("schema.robot_gain_deliver", s.robot_gain_deliver.value),
+            ("schema.robot_gain_graze", s.robot_gain_graze.value),
+            ("schema.goal_gain", s.goal_gain.value),
+            ("schema.probe_gain", s.probe_gain.value),
+            ("schema.noise_gain_wander", s.noise_gain_wander.value),
+            ("schema.noise_gain_busy", s.noise_gain_busy.value),
+        ] {
+            check(non_negative(v), name, v, "must be a non-negative gain")?;
+        }
+
+        let t = &self.task;
+        for (name, v) in [
+            ("task.attach_distance", t.attach_distance.value),
+            ("task.carry_mass_factor", t.carry_mass_factor.value),
+            ("task.consume_rate", t.consume_rate.value),
+            ("task.graze_swath", t.graze_swath.value),
+            ("task.graze_enter_distance", t.graze_enter_distance.value),
+            ("task.graze_exit_radius", t.graze_exit_radius.value),
+            ("task.goal_arrival_distance", t.goal_arrival_distance.value),
+        ] {
+            check(positive(v), name, v, "must be positive")?;
+        }
+        Ok(())
+    }
+
+    /// Every entry in file order, for `--print-params`.
+    pub fn lines(&self) -> Vec<ParamLine> {
+        let value = toml::Value::try_from(self).expect("parameters serialize");
+        let mut out = Vec::new();
+        let Some(sections) = value.as_table() else { return out };
+        for (section, entries) in sections {
+            let Some(entries) = entries.as_table() else { continue };
+            for (name, entry) in entries {
+                let field = |k: &str| entry.get(k).cloned().unwrap_or(toml::Value::String(String::new()));
+                let text = |k: &str| field(k).as_str().unwrap_or_default().to_string();
+                out.push(ParamLine {
+                    name: format!("{section}.{name}"),
+                    value: field("value").to_string(),
+                    unit: text("unit"),
+                    source: if text("source") == "paper" { Source::Paper } else { Source::Chosen },
+                    doc: text("doc"),
+                });
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_parses_and_keeps_table_1() {
+        let p = Params::builtin();
+        assert_eq!(p.world.arena_size.value, 64.0);
+        assert_eq!(p.device.max_velocity.value, 2.0);
+        assert_eq!(p.schema.obstacle_sphere.value, 5.0);
+        assert_eq!(p.schema.robot_gain_wander.value, 0.5);
+        assert_eq!(p.task.consume_rate.value, 0.01);
+        assert_eq!(p.world.max_steps.value, 8000);
+    }
+
+    #[test]
+    fn every_entry_is_documented_with_a_source() {
+        let lines = Params::builtin().lines();
+        assert!(lines.len() > 40, "only {} entries", lines.len());
+        for l in &lines {
+            assert!(!l.doc.is_empty(), "{} has no doc", l.name);
+            assert!(!l.unit.is_empty(), "{} has no unit", l.name);
+        }
+        assert_eq!(lines[0].name, "world.arena_size", "file order is kept");
+        assert!(lines.iter().any(|l| l.source == Source::Chosen));
+    }
+
+    #[test]
+    fn invalid_values_are_named() {
+        let text = BUILTIN_TOML.replacen("value = 0.15", "value = 1.5", 1);
+        let err = Params::from_toml(&text, "test").unwrap_err().to_string();
+        assert!(err.contains("world.obstacle_coverage") && err.contains("1.5"), "{err}");
+    }
+
+    #[test]
+    fn unknown_and_missing_keys_are_refused() {
+        let text = format!("{BUILTIN_TOML}\n[task.extra]\nvalue = 1.0\nunit = \"x\"\nsource = \"chosen\"\ndoc = \"x\"\n");
+        let err = Params::from_toml(&text, "test").unwrap_err().to_string();
+        assert!(err.contains("extra"), "{err}");
+        let text = BUILTIN_TOML.replace("[task.consume_rate]", "[task.consume_rate_renamed]");
+        assert!(Params::from_toml(&text, "test").is_err());
+    }
+}

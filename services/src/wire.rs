@@ -1,0 +1,283 @@
+//! The fixed-size payloads of the hot path.
+//!
+//! Every payload is `#[repr(C)]` and `Copy`, with capacities bounded by the
+//! constants below, so that it can be written in place into shared memory and
+//! read there without serialization. The in-process runner passes exactly the
+//! same structs, so both transports give the controller identical bytes.
+//! Vectors are `[f32; 2]` here and `glam::Vec2` inside the cores.
+//!
+//! Field order is the protocol: a change to any payload bumps
+//! [`PROTOCOL_VERSION`].
+
+/// Bumped on every change to a payload's layout or meaning.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// Most robots in one fleet.
+pub const MAX_ROBOTS: usize = 128;
+/// Most obstacles in one world; a perception slice can carry all of them.
+pub const MAX_OBSTACLES: usize = 256;
+/// Most attractors in one world (work levels use 1-7).
+pub const MAX_ATTRACTORS: usize = 16;
+/// Rays of the sonar ring (the Denning robots' 24 ultrasonic sensors).
+pub const SONAR_RAYS: usize = 24;
+/// The graze window reaches this many cells from the robot's cell in each
+/// direction: 40 cells of 0.5 ft cover the 20 ft sensor range.
+pub const GRAZE_WINDOW_RADIUS: usize = 40;
+/// Rows (and columns) of the graze window.
+pub const GRAZE_WINDOW: usize = 2 * GRAZE_WINDOW_RADIUS + 1;
+/// Widest graze grid a world may have (cells per side).
+pub const GRAZE_GRID_MAX: usize = 128;
+/// Longest communication delay, in steps.
+pub const MAX_COMM_DELAY: u32 = 32;
+
+/// Marks "no attractor" in `i32` attractor fields.
+pub const NONE: i32 = -1;
+
+/// A robot's behavioural state, as reported in its command. The paper's
+/// `acquire` covers [`RobotState::Acquire`], [`RobotState::Follow`] and
+/// [`RobotState::SeekGoal`]; fleet reports which of the three it is.
+#[repr(u8)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum RobotState {
+    /// Searching: high-gain noise, no goal.
+    Wander = 0,
+    /// Heading for work it perceives itself (an attractor or ungrazed cell).
+    Acquire = 1,
+    /// State communication: following a busy robot it heard.
+    Follow = 2,
+    /// Goal communication: heading for a goal it heard.
+    SeekGoal = 3,
+    /// Forage: attached, carrying home.
+    Deliver = 4,
+    /// Consume: attached, eating.
+    Consume = 5,
+    /// Graze: marking the cells it passes.
+    Graze = 6,
+    /// The robot's agent died: it stands still and is perceived as a robot.
+    Failed = 7,
+}
+
+impl RobotState {
+    pub const ALL: [RobotState; 8] = [
+        RobotState::Wander,
+        RobotState::Acquire,
+        RobotState::Follow,
+        RobotState::SeekGoal,
+        RobotState::Deliver,
+        RobotState::Consume,
+        RobotState::Graze,
+        RobotState::Failed,
+    ];
+
+    pub fn from_u8(v: u8) -> Option<RobotState> {
+        RobotState::ALL.get(v as usize).copied()
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            RobotState::Wander => "wander",
+            RobotState::Acquire => "acquire",
+            RobotState::Follow => "follow",
+            RobotState::SeekGoal => "seek_goal",
+            RobotState::Deliver => "deliver",
+            RobotState::Consume => "consume",
+            RobotState::Graze => "graze",
+            RobotState::Failed => "failed",
+        }
+    }
+
+    /// Has the robot found work (the state-communication bit)?
+    pub fn is_busy(self) -> bool {
+        matches!(
+            self,
+            RobotState::Acquire | RobotState::Deliver | RobotState::Consume | RobotState::Graze
+        )
+    }
+}
+
+/// An obstacle as perceived: centre and radius.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ObstacleSeen {
+    pub centre: [f32; 2],
+    pub radius: f32,
+}
+
+/// An active attractor as perceived.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AttractorSeen {
+    pub id: i32,
+    pub position: [f32; 2],
+    pub mass: f32,
+    /// 1 if at least one robot is attached to it.
+    pub carried: u32,
+}
+
+/// Another robot as perceived: id and position, never its state.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RobotSeen {
+    pub id: u32,
+    pub position: [f32; 2],
+}
+
+/// One robot's perception slice for one step: what it is told, nothing more.
+///
+/// Only the first `n_*` entries of each array are meaningful. The graze
+/// window holds, for the cells within the attractor range of the robot, a 1
+/// bit where a cell is grazable and not yet grazed; bit `c` of row `r`
+/// (`graze[r][c / 64] >> (c % 64)`) is the cell `graze_origin + (c, r)`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct Perception {
+    /// The step this slice is for (the first step is 1).
+    pub step: u32,
+    pub robot: u32,
+    pub position: [f32; 2],
+    /// Unit direction of the robot's last non-zero move.
+    pub heading: [f32; 2],
+    pub home: [f32; 2],
+    /// The attractor this robot is attached to, or [`NONE`].
+    pub attached: i32,
+    pub n_obstacles: u32,
+    pub n_attractors: u32,
+    pub n_robots: u32,
+    /// [`SONAR_RAYS`] for a sonar ring, else 0.
+    pub n_sonar: u32,
+    /// [`GRAZE_WINDOW`] when the task is Graze, else 0.
+    pub n_graze_rows: u32,
+    /// Grid cell of the window's first bit.
+    pub graze_origin: [i32; 2],
+    /// Side of a graze cell, in feet.
+    pub graze_cell: f32,
+    pub obstacles: [ObstacleSeen; MAX_OBSTACLES],
+    pub attractors: [AttractorSeen; MAX_ATTRACTORS],
+    pub robots: [RobotSeen; MAX_ROBOTS],
+    /// Range to the nearest surface along ray `k` (angle `k * 15` degrees in
+    /// the world frame), or the sonar's maximum range when nothing is hit.
+    pub sonar: [f32; SONAR_RAYS],
+    pub sonar_max_range: f32,
+    pub graze: [[u64; 2]; GRAZE_WINDOW],
+}
+
+impl Perception {
+    /// An empty slice (all counts zero).
+    pub const EMPTY: Perception = Perception {
+        step: 0,
+        robot: 0,
+        position: [0.0; 2],
+        heading: [1.0, 0.0],
+        home: [0.0; 2],
+        attached: NONE,
+        n_obstacles: 0,
+        n_attractors: 0,
+        n_robots: 0,
+        n_sonar: 0,
+        n_graze_rows: 0,
+        graze_origin: [0; 2],
+        graze_cell: 0.0,
+        obstacles: [ObstacleSeen { centre: [0.0; 2], radius: 0.0 }; MAX_OBSTACLES],
+        attractors: [AttractorSeen { id: NONE, position: [0.0; 2], mass: 0.0, carried: 0 }; MAX_ATTRACTORS],
+        robots: [RobotSeen { id: 0, position: [0.0; 2] }; MAX_ROBOTS],
+        sonar: [0.0; SONAR_RAYS],
+        sonar_max_range: 0.0,
+        graze: [[0; 2]; GRAZE_WINDOW],
+    };
+
+    pub fn obstacles(&self) -> &[ObstacleSeen] {
+        &self.obstacles[..self.n_obstacles as usize]
+    }
+    pub fn attractors(&self) -> &[AttractorSeen] {
+        &self.attractors[..self.n_attractors as usize]
+    }
+    pub fn robots(&self) -> &[RobotSeen] {
+        &self.robots[..self.n_robots as usize]
+    }
+    pub fn sonar(&self) -> &[f32] {
+        &self.sonar[..self.n_sonar as usize]
+    }
+
+    /// Is window cell `(col, row)` ungrazed (and seen)?
+    #[inline]
+    pub fn graze_bit(&self, col: usize, row: usize) -> bool {
+        row < self.n_graze_rows as usize
+            && col < GRAZE_WINDOW
+            && (self.graze[row][col / 64] >> (col % 64)) & 1 == 1
+    }
+}
+
+/// A robot's motor command for one step.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Command {
+    pub step: u32,
+    pub robot: u32,
+    /// Commanded velocity in ft/step; its length is at most the profile's
+    /// maximum velocity.
+    pub velocity: [f32; 2],
+    /// The controller's [`RobotState`] during this step.
+    pub state: u8,
+    pub _pad: [u8; 3],
+    /// The attractor the robot is acquiring (it attaches on reaching it), or
+    /// [`NONE`].
+    pub target: i32,
+}
+
+impl Command {
+    /// A robot standing still in wander.
+    pub const IDLE: Command = Command {
+        step: 0,
+        robot: 0,
+        velocity: [0.0; 2],
+        state: RobotState::Wander as u8,
+        _pad: [0; 3],
+        target: NONE,
+    };
+
+    pub fn state(&self) -> RobotState {
+        RobotState::from_u8(self.state).unwrap_or(RobotState::Wander)
+    }
+}
+
+/// One robot's radio message for one step (model.md section 5).
+///
+/// State communication sets `busy`; goal communication sets `has_goal` and
+/// `goal`. Both carry the sender's position.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RadioMsg {
+    /// The step the message was published in; it is read at `step + 1 + delay`.
+    pub step: u32,
+    pub sender: u32,
+    pub position: [f32; 2],
+    pub goal: [f32; 2],
+    /// 1 if the sender has found work (state communication).
+    pub busy: u8,
+    /// 1 if `goal` holds the position of the sender's work (goal communication).
+    pub has_goal: u8,
+    pub _pad: [u8; 2],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn states_round_trip() {
+        for s in RobotState::ALL {
+            assert_eq!(RobotState::from_u8(s as u8), Some(s));
+        }
+        assert_eq!(RobotState::from_u8(200), None);
+        assert!(!RobotState::Follow.is_busy() && !RobotState::SeekGoal.is_busy());
+        assert!(RobotState::Acquire.is_busy() && RobotState::Graze.is_busy());
+    }
+
+    #[test]
+    fn payload_sizes_are_fixed() {
+        // The layout is the protocol: these sizes change only with PROTOCOL_VERSION.
+        assert_eq!(std::mem::size_of::<Command>(), 24);
+        assert_eq!(std::mem::size_of::<RadioMsg>(), 28);
+        assert!(std::mem::size_of::<Perception>() < 8 * 1024);
+    }
+}
