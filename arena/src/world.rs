@@ -445,3 +445,212 @@ impl World {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{AttractorSpec, Obstacle, ScenarioSpec};
+    use fleet_services::config::MassVariant;
+    use proptest::prelude::*;
+
+    fn scenario(task: Task, obstacles: Vec<Obstacle>, attractors: Vec<AttractorSpec>) -> Scenario {
+        let spec = ScenarioSpec { seed: 0, run: 0, task, work: attractors.len().max(1) as u32, coverage: 0.0, mass: MassVariant::Baseline };
+        Scenario { spec, obstacles, attractors, coverage: 0.0, graze_target: if task == Task::Graze { 0.5 } else { 0.0 } }
+    }
+
+    fn world(task: Task, n: usize, attractors: Vec<AttractorSpec>) -> World {
+        let p = Params::builtin();
+        World::new(&scenario(task, vec![], attractors), vec![DeviceProfile::baseline(&p); n], &p).unwrap()
+    }
+
+    fn cmd(state: RobotState, v: Vec2, target: i32) -> Command {
+        Command { velocity: v.into(), state: state as u8, target, ..Command::IDLE }
+    }
+
+    fn place(w: &mut World, i: usize, p: Vec2) {
+        w.robots[i].position = p;
+    }
+
+    #[test]
+    fn robots_start_around_home() {
+        let w = world(Task::Forage, 4, vec![]);
+        for (i, r) in w.robots().iter().enumerate() {
+            assert!((r.position.distance(Vec2::new(32.0, 32.0)) - 1.0).abs() < 1e-5);
+            assert_eq!(r.state, RobotState::Wander);
+            let expect = Vec2::from_angle(TAU * i as f32 / 4.0);
+            assert!((r.heading - expect).length() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn attach_within_distance_and_carry_at_the_capped_speed() {
+        let at = Vec2::new(20.0, 32.0);
+        let mut w = world(Task::Forage, 2, vec![AttractorSpec { position: at, mass: 5.0 }]);
+        place(&mut w, 0, Vec2::new(18.5, 32.0));
+        // Too far after the move: no attach.
+        let out = w.step(&[cmd(RobotState::Acquire, Vec2::new(0.2, 0.0), 0), Command::IDLE]);
+        assert_eq!(out.attached, 0);
+        // Reaching within 1 ft attaches and snaps to the attractor.
+        let out = w.step(&[cmd(RobotState::Acquire, Vec2::new(0.5, 0.0), 0), Command::IDLE]);
+        assert_eq!(out.attached, 1);
+        assert_eq!(w.robots()[0].attached, 0);
+        assert_eq!(w.robots()[0].position, at);
+        assert_eq!(w.attractors()[0].carriers, 1);
+        // One carrier, mass 5: at most 2 * min(1, 1 / 25) = 0.08 ft/step.
+        w.step(&[cmd(RobotState::Deliver, Vec2::new(2.0, 0.0), NONE), Command::IDLE]);
+        let moved = w.attractors()[0].position.x - at.x;
+        assert!((moved - 0.08).abs() < 1e-5, "{moved}");
+        assert_eq!(w.robots()[0].position, w.attractors()[0].position, "carrier rides along");
+        // A second carrier doubles the speed; the body moves at the carriers' mean velocity.
+        let beside = w.attractors()[0].position + Vec2::new(0.5, 0.0);
+        place(&mut w, 1, beside);
+        w.step(&[cmd(RobotState::Deliver, Vec2::new(2.0, 0.0), NONE), cmd(RobotState::Acquire, Vec2::ZERO, 0)]);
+        assert_eq!(w.attractors()[0].carriers, 2);
+        let x0 = w.attractors()[0].position.x;
+        w.step(&[cmd(RobotState::Deliver, Vec2::new(2.0, 0.0), NONE), cmd(RobotState::Deliver, Vec2::new(2.0, 0.0), NONE)]);
+        assert!((w.attractors()[0].position.x - x0 - 0.16).abs() < 1e-5);
+    }
+
+    #[test]
+    fn light_attractors_never_move_faster_than_one_robot() {
+        let mut w = world(Task::Forage, 1, vec![AttractorSpec { position: Vec2::new(20.0, 20.0), mass: 0.01 }]);
+        place(&mut w, 0, Vec2::new(20.0, 20.0));
+        w.step(&[cmd(RobotState::Acquire, Vec2::ZERO, 0)]);
+        w.step(&[cmd(RobotState::Deliver, Vec2::new(5.0, 0.0), NONE)]);
+        assert!((w.attractors()[0].position.x - 22.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn deposit_at_home_removes_and_releases() {
+        let home = Vec2::new(32.0, 32.0);
+        let mut w = world(Task::Forage, 1, vec![AttractorSpec { position: home + Vec2::new(2.05, 0.0), mass: 0.1 }]);
+        place(&mut w, 0, home + Vec2::new(2.05, 0.0));
+        w.step(&[cmd(RobotState::Acquire, Vec2::ZERO, 0)]);
+        assert!(!w.completed());
+        let out = w.step(&[cmd(RobotState::Deliver, Vec2::new(-1.0, 0.0), NONE)]);
+        assert_eq!(out.removed, 1);
+        assert!(out.completed && w.completed());
+        assert_eq!(w.robots()[0].attached, NONE);
+        assert_eq!(w.removed(), 1);
+    }
+
+    #[test]
+    fn consume_removes_mass_linearly_in_carriers() {
+        let at = Vec2::new(10.0, 10.0);
+        let mut w = world(Task::Consume, 2, vec![AttractorSpec { position: at, mass: 0.05 }]);
+        place(&mut w, 0, at);
+        place(&mut w, 1, at + Vec2::new(0.5, 0.0));
+        let acquire = [cmd(RobotState::Acquire, Vec2::ZERO, 0), cmd(RobotState::Acquire, Vec2::ZERO, 0)];
+        w.step(&acquire);
+        assert_eq!(w.attractors()[0].carriers, 2);
+        assert_eq!(w.robots()[1].position, at + Vec2::new(0.5, 0.0), "consumers stay where they are");
+        let eat = [cmd(RobotState::Consume, Vec2::new(2.0, 0.0), NONE), cmd(RobotState::Consume, Vec2::ZERO, NONE)];
+        w.step(&eat);
+        assert!((w.attractors()[0].mass - 0.03).abs() < 1e-6);
+        assert_eq!(w.robots()[0].position, at, "attached robots do not move");
+        w.step(&eat);
+        let out = w.step(&eat);
+        assert_eq!(out.removed, 1);
+        assert!(w.completed());
+        assert!(w.robots().iter().all(|r| r.attached == NONE));
+    }
+
+    #[test]
+    fn graze_marks_only_in_graze() {
+        let mut w = world(Task::Graze, 1, vec![]);
+        place(&mut w, 0, Vec2::new(10.0, 10.0));
+        w.step(&[cmd(RobotState::Wander, Vec2::new(2.0, 0.0), NONE)]);
+        assert_eq!(w.grid().unwrap().grazed(), 0);
+        w.step(&[cmd(RobotState::Graze, Vec2::new(2.0, 0.0), NONE)]);
+        let g = w.grid().unwrap();
+        assert!(g.grazed() >= 24, "{}", g.grazed());
+        assert!(w.coverage() > 0.0);
+    }
+
+    #[test]
+    fn failed_robots_stop_let_go_and_stay_visible() {
+        let at = Vec2::new(20.0, 32.0);
+        let mut w = world(Task::Forage, 2, vec![AttractorSpec { position: at, mass: 5.0 }]);
+        place(&mut w, 0, at);
+        w.step(&[cmd(RobotState::Acquire, Vec2::ZERO, 0), Command::IDLE]);
+        w.fail_robot(0);
+        assert_eq!(w.attractors()[0].carriers, 0);
+        let before = w.robots()[0].position;
+        w.step(&[cmd(RobotState::Deliver, Vec2::new(2.0, 0.0), NONE), Command::IDLE]);
+        assert_eq!(w.robots()[0].position, before);
+        assert_eq!(w.robots()[0].state, RobotState::Failed);
+        let mut s = Box::new(Perception::EMPTY);
+        place(&mut w, 1, before + Vec2::new(3.0, 0.0));
+        w.perceive(1, &mut s);
+        assert!(s.robots().iter().any(|r| r.id == 0));
+        w.restore_robot(0);
+        assert_eq!(w.robots()[0].state, RobotState::Wander);
+    }
+
+    #[test]
+    fn perception_reveals_nothing_beyond_range() {
+        let p = Params::builtin();
+        let obstacles = vec![
+            Obstacle { centre: Vec2::new(30.0, 10.0), radius: 2.0 }, // surface 18 ft away: seen
+            Obstacle { centre: Vec2::new(10.0, 34.0), radius: 1.0 }, // surface 23 ft away: not seen
+        ];
+        let attractors = vec![
+            AttractorSpec { position: Vec2::new(10.0, 29.0), mass: 3.0 }, // 19 ft: seen
+            AttractorSpec { position: Vec2::new(31.0, 10.0), mass: 3.0 }, // 21 ft: not seen
+        ];
+        let s = scenario(Task::Forage, obstacles, attractors);
+        let mut w = World::new(&s, vec![DeviceProfile::baseline(&p); 2], &p).unwrap();
+        place(&mut w, 0, Vec2::new(10.0, 10.0));
+        place(&mut w, 1, Vec2::new(10.0, 31.0));
+        let mut out = Box::new(Perception::EMPTY);
+        w.perceive(0, &mut out);
+        assert_eq!(out.obstacles().len(), 1);
+        assert_eq!(out.obstacles()[0].centre, [30.0, 10.0]);
+        assert_eq!(out.attractors().iter().map(|a| a.id).collect::<Vec<_>>(), vec![0]);
+        assert!(out.robots().is_empty(), "the other robot is 21 ft away");
+        assert_eq!(out.n_sonar, 0);
+        assert_eq!(out.n_graze_rows, 0);
+        // The drv1 sees attractors only within 10 ft, and obstacles through sonar.
+        let drv1 = DeviceProfile::load("drv1", &p).unwrap();
+        let mut w = World::new(&s, vec![drv1.clone(), drv1], &p).unwrap();
+        place(&mut w, 0, Vec2::new(19.0, 10.0));
+        place(&mut w, 1, Vec2::new(19.0, 14.0));
+        w.perceive(0, &mut out);
+        assert_eq!(out.n_attractors, 0, "attractor 1 is 12 ft away");
+        assert_eq!((out.n_obstacles, out.n_robots, out.n_sonar), (0, 0, 24));
+        assert!((out.sonar[0] - 9.0).abs() < 1e-4, "obstacle surface 9 ft along +x: {}", out.sonar[0]);
+        assert!((out.sonar[6] - 3.0).abs() < 1e-4, "the other robot's body (radius 1) 3 ft along +y: {}", out.sonar[6]);
+        assert_eq!(out.sonar[12], 20.0, "nothing along -x");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Whatever the commands, no robot or carried attractor enters an
+        /// obstacle or leaves the arena.
+        #[test]
+        fn nothing_enters_an_obstacle_or_leaves(seed in 0u64..10_000, clearance in prop_oneof![Just(0.0f32), Just(2.0f32)],
+                                                 moves in proptest::collection::vec((-3.0f32..3.0, -3.0f32..3.0, 0u8..2), 300)) {
+            let p = Params::builtin();
+            let spec = ScenarioSpec { seed, run: 0, task: Task::Forage, work: 3, coverage: 0.25, mass: MassVariant::Baseline };
+            let s = Scenario::generate(spec, &p).unwrap();
+            let mut prof = DeviceProfile::baseline(&p);
+            prof.clearance = clearance;
+            let mut w = World::new(&s, vec![prof; 3], &p).unwrap();
+            for (k, &(x, y, acquire)) in moves.iter().enumerate() {
+                let commands: Vec<Command> = (0..3).map(|i| {
+                    let v = Vec2::new(x, y).rotate(Vec2::from_angle(i as f32 * 2.1));
+                    let state = if acquire == 1 { RobotState::Acquire } else { RobotState::Wander };
+                    cmd(state, v, (k % 3) as i32)
+                }).collect();
+                w.step(&commands);
+                for r in w.robots() {
+                    prop_assert!(r.position.x >= 0.0 && r.position.x <= 64.0 && r.position.y >= 0.0 && r.position.y <= 64.0);
+                    prop_assert!(!w.obstacles().inside_any(r.position, 0.0), "robot inside an obstacle at {}", r.position);
+                }
+                for a in w.attractors() {
+                    prop_assert!(!w.obstacles().inside_any(a.position, 0.0));
+                }
+            }
+        }
+    }
+}

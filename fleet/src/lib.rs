@@ -1,1 +1,16 @@
-//! placeholder
+//! The fleet CLI as a library: the in-process runner ([`sim`]), the command
+//! line ([`cli`]) and the benchmarks ([`bench`]).
+//!
+//! ```
+//! use fleet::sim::{Setup, Sim};
+//! use fleet_services::config::{CommLevel, RunConfig, Task};
+//! use fleet_services::params::Params;
+//!
+//! let config = RunConfig::new(Task::Forage, CommLevel::Goal, 3, 2, 7, 0);
+//! let result = Sim::new(Setup::new(config, Params::builtin(), &[]).unwrap()).unwrap().run();
+//! assert!(result.steps > 0);
+//! ```
+
+pub mod bench;
+pub mod cli;
+pub mod sim;

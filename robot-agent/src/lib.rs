@@ -1,1 +1,31 @@
-//! placeholder
+//! The reactive, schema-based controller of one robot.
+//!
+//! This crate owns the motor schemas ([`schemas`]), the task state machines
+//! and communication levels ([`controller`]), the graze-window queries
+//! ([`graze`]) and the communication model as a pure function ([`radio`]).
+//! It owns no world and no transport: the robot-agent process and the
+//! in-process runner both call [`controller::Controller::tick`] with a
+//! perception slice and the messages heard.
+//!
+//! ```
+//! use fleet_agent::controller::Controller;
+//! use fleet_services::config::{CommLevel, Task};
+//! use fleet_services::params::Params;
+//! use fleet_services::profile::DeviceProfile;
+//! use fleet_services::wire::{Perception, RobotState};
+//!
+//! let params = Params::builtin();
+//! let profile = DeviceProfile::baseline(&params);
+//! let mut c = Controller::new(0, Task::Forage, CommLevel::State, 1, 0, &profile, &params);
+//! let mut slice = Box::new(Perception::EMPTY);
+//! slice.step = 1;
+//! slice.position = [33.0, 32.0];
+//! let out = c.tick(&slice, &[]);
+//! assert_eq!(out.command.state(), RobotState::Wander);
+//! assert_eq!(out.message.unwrap().busy, 0);
+//! ```
+
+pub mod controller;
+pub mod graze;
+pub mod radio;
+pub mod schemas;

@@ -1,0 +1,164 @@
+//! The `fleet` command line: argument parsing and the subcommands' bodies.
+
+use crate::sim::{Setup, Sim};
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use fleet_services::config::{CommLevel, Degradation, MassVariant, RunConfig, Task};
+use fleet_services::params::Params;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "fleet", version, about = "Zero-copy, multi-process runtime for teams of reactive robots (Balch & Arkin 1994)")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run one simulation in-process and print its result.
+    Sim(SimArgs),
+    /// Measure in-process robot-steps per second for each task.
+    Bench(crate::bench::BenchArgs),
+}
+
+/// What defines one run; shared by every subcommand that runs one.
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Task: forage, consume or graze.
+    #[arg(long, default_value = "forage")]
+    pub task: Task,
+    /// Communication level: none, state or goal.
+    #[arg(long, default_value = "none")]
+    pub comm: CommLevel,
+    /// Number of robots.
+    #[arg(long, default_value_t = 3)]
+    pub robots: usize,
+    /// Work level 1-7: attractors (forage, consume) or graze level (13.57 % each).
+    #[arg(long, default_value_t = 3)]
+    pub work: u32,
+    /// Base seed of the run.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Scenario index: another index gives another world.
+    #[arg(long, default_value_t = 0)]
+    pub run: u32,
+    /// Device profile: a built-in name (baseline, drv1, mrv2) or a TOML file;
+    /// one for all robots or a comma-separated list with one per robot.
+    #[arg(long, value_delimiter = ',', default_value = "baseline")]
+    pub profile: Vec<String>,
+    /// Obstacle coverage in percent [default: the parameter set's, 15].
+    #[arg(long, value_name = "PCT")]
+    pub obstacles: Option<f32>,
+    /// Attractor masses: baseline [2, 8] or low [1, 4].
+    #[arg(long, default_value = "baseline")]
+    pub mass: MassVariant,
+    /// Probability that a message is dropped for one receiver, 0-1.
+    #[arg(long, default_value_t = 0.0)]
+    pub drop_rate: f32,
+    /// Receivers ignore senders farther than this, in feet.
+    #[arg(long, value_name = "FT", default_value_t = 100.0)]
+    pub comm_range: f32,
+    /// Messages are read this many steps late (0: the next step).
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    pub comm_delay: u32,
+    /// Timeout in steps [default: the parameter set's, 8000].
+    #[arg(long)]
+    pub max_steps: Option<u32>,
+    /// A parameter file (a full, edited copy of params/model.toml).
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+}
+
+impl RunArgs {
+    /// Resolve defaults from the parameter set and validate.
+    pub fn setup(&self) -> Result<Setup> {
+        let params = self.load_params()?;
+        let w = &params.world;
+        let config = RunConfig {
+            task: self.task,
+            comm: self.comm,
+            robots: self.robots,
+            work: self.work,
+            seed: self.seed,
+            run: self.run,
+            obstacle_coverage_pct: self.obstacles.unwrap_or(w.obstacle_coverage.value * 100.0),
+            mass: self.mass,
+            degradation: Degradation { drop_rate: self.drop_rate, range: self.comm_range, delay: self.comm_delay },
+            max_steps: self.max_steps.unwrap_or(w.max_steps.value),
+        };
+        Setup::new(config, params, &self.profile)
+    }
+
+    pub fn load_params(&self) -> Result<Params> {
+        match &self.params {
+            Some(path) => Ok(Params::from_file(path)?),
+            None => Ok(Params::builtin()),
+        }
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Print the parameter set (value, unit, source, reason) and exit.
+    #[arg(long)]
+    pub print_params: bool,
+}
+
+/// Parse the command line and run it.
+pub fn main() -> Result<ExitCode> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Sim(args) => sim(args),
+        Command::Bench(args) => crate::bench::run(args),
+    }
+}
+
+fn sim(args: SimArgs) -> Result<ExitCode> {
+    if args.print_params {
+        let params = args.run.load_params()?;
+        print_params(&params, args.json)?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let setup = args.run.setup()?;
+    let result = Sim::new(setup)?.run();
+    if args.json {
+        println!("{}", serde_json::to_string(&result).context("cannot encode the result")?);
+    } else {
+        println!("{}", result.summary());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_params(params: &Params, json: bool) -> Result<()> {
+    let lines = params.lines();
+    if json {
+        let rows: Vec<serde_json::Value> = lines
+            .iter()
+            .map(|l| {
+                serde_json::json!({
+                    "name": l.name,
+                    "value": l.value.parse::<serde_json::Value>().unwrap_or(serde_json::Value::String(l.value.clone())),
+                    "unit": l.unit,
+                    "source": l.source.to_string(),
+                    "doc": l.doc,
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    let width = lines.iter().map(|l| l.name.len()).max().unwrap_or(0);
+    let vwidth = lines.iter().map(|l| l.value.len() + l.unit.len() + 1).max().unwrap_or(0);
+    for l in &lines {
+        let value = format!("{} {}", l.value, l.unit);
+        println!("{:width$}  {:vwidth$}  {:6}  {}", l.name, value, l.source.to_string(), l.doc);
+    }
+    Ok(())
+}

@@ -1,0 +1,244 @@
+//! The in-process runner: one run of the world and its controllers in one
+//! thread, with the communication model applied exactly as the
+//! multi-process radio applies it.
+//!
+//! This is what `fleet sim` and sweeps run. Each step: every live robot, in
+//! id order, gets its perception slice, hears the messages of step
+//! `t - 1 - delay` (filtered by [`fleet_agent::radio::receive`]), and ticks
+//! its controller; then the world applies all commands at once. After
+//! construction nothing allocates.
+
+use anyhow::{Context, Result};
+use fleet_agent::controller::Controller;
+use fleet_agent::radio::{RadioRing, receive};
+use fleet_arena::scenario::{Scenario, ScenarioSpec};
+use fleet_arena::world::{StepOutcome, World};
+use fleet_services::config::{RunConfig, Task};
+use fleet_services::params::Params;
+use fleet_services::profile::DeviceProfile;
+use fleet_services::wire::{Command, MAX_ROBOTS, Perception, RadioMsg};
+use serde::Serialize;
+
+/// A validated run: configuration, parameter set and one profile per robot.
+#[derive(Clone, Debug)]
+pub struct Setup {
+    pub config: RunConfig,
+    pub params: Params,
+    pub profiles: Vec<DeviceProfile>,
+}
+
+impl Setup {
+    /// Resolve `profile_names` (one for all robots, or one per robot) and
+    /// validate everything.
+    pub fn new(config: RunConfig, params: Params, profile_names: &[String]) -> Result<Setup> {
+        config.validate()?;
+        let names: Vec<&str> = match profile_names.len() {
+            0 => vec!["baseline"; config.robots],
+            1 => vec![profile_names[0].as_str(); config.robots],
+            n if n == config.robots => profile_names.iter().map(String::as_str).collect(),
+            given => {
+                return Err(fleet_services::config::ConfigError::ProfileCount { given, robots: config.robots }.into());
+            }
+        };
+        let mut profiles: Vec<DeviceProfile> = Vec::with_capacity(names.len());
+        for name in names {
+            // Profiles repeat: resolve each distinct name once.
+            let p = match profiles.iter().find(|p: &&DeviceProfile| p.name == name) {
+                Some(p) => p.clone(),
+                None => DeviceProfile::load(name, &params)?,
+            };
+            profiles.push(p);
+        }
+        Ok(Setup { config, params, profiles })
+    }
+
+    /// The scenario specification of this run's world.
+    pub fn scenario_spec(&self) -> ScenarioSpec {
+        let c = &self.config;
+        ScenarioSpec {
+            seed: c.seed,
+            run: c.run,
+            task: c.task,
+            work: c.work,
+            coverage: c.obstacle_coverage_pct / 100.0,
+            mass: c.mass,
+        }
+    }
+}
+
+/// The result of one run, as `fleet sim --json` prints it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunResult {
+    pub task: String,
+    pub comm: String,
+    pub robots: usize,
+    pub work: u32,
+    pub seed: u64,
+    pub run: u32,
+    pub steps: u32,
+    pub completed: bool,
+    pub timed_out: bool,
+    /// The trajectory digest as 16 hex digits.
+    pub digest: String,
+    pub profiles: Vec<String>,
+    pub obstacle_coverage_pct: f32,
+    pub obstacles: usize,
+    pub mass: String,
+    pub drop_rate: f32,
+    pub comm_range: f32,
+    pub comm_delay: u32,
+    pub max_steps: u32,
+    /// Forage, Consume: attractors in the world.
+    pub attractors: usize,
+    /// Forage: delivered; Consume: consumed.
+    pub attractors_removed: u32,
+    /// Graze: coverage reached and asked for (fractions of grazable cells).
+    pub graze_coverage: f32,
+    pub graze_target: f32,
+}
+
+impl RunResult {
+    /// The human summary `fleet sim` prints.
+    pub fn summary(&self) -> String {
+        let outcome = if self.completed {
+            format!("completed in {} steps", self.steps)
+        } else {
+            format!("timed out after {} steps", self.steps)
+        };
+        let achieved = match self.task.as_str() {
+            "graze" => format!(
+                "{:.1} % of the grazable cells grazed (target {:.1} %)",
+                self.graze_coverage * 100.0,
+                self.graze_target * 100.0
+            ),
+            "forage" => format!("{}/{} attractors delivered", self.attractors_removed, self.attractors),
+            _ => format!("{}/{} attractors consumed", self.attractors_removed, self.attractors),
+        };
+        format!(
+            "{} with comm {}: {} robots ({}), work {}, seed {}, run {}, {} obstacles ({:.1} %)\n{}: {}\ndigest {}",
+            self.task,
+            self.comm,
+            self.robots,
+            self.profiles.join(","),
+            self.work,
+            self.seed,
+            self.run,
+            self.obstacles,
+            self.obstacle_coverage_pct,
+            outcome,
+            achieved,
+            self.digest
+        )
+    }
+}
+
+/// One run in progress.
+pub struct Sim {
+    setup: Setup,
+    scenario: Scenario,
+    world: World,
+    controllers: Vec<Controller>,
+    slice: Box<Perception>,
+    commands: Vec<Command>,
+    ring: RadioRing,
+    inbox: Vec<RadioMsg>,
+}
+
+impl Sim {
+    /// Generate the world and build every controller.
+    pub fn new(setup: Setup) -> Result<Sim> {
+        let scenario = Scenario::generate(setup.scenario_spec(), &setup.params).context("cannot generate the world")?;
+        let world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
+        let c = &setup.config;
+        let controllers = setup
+            .profiles
+            .iter()
+            .enumerate()
+            .map(|(i, prof)| Controller::new(i as u32, c.task, c.comm, c.seed, c.run, prof, &setup.params))
+            .collect();
+        Ok(Sim {
+            commands: vec![Command::IDLE; c.robots],
+            controllers,
+            world,
+            scenario,
+            setup,
+            slice: Box::new(Perception::EMPTY),
+            ring: RadioRing::new(),
+            inbox: Vec::with_capacity(MAX_ROBOTS),
+        })
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// Is the run over (completed, or out of steps)?
+    pub fn finished(&self) -> bool {
+        self.world.completed() || self.world.step_count() >= self.setup.config.max_steps
+    }
+
+    /// One perceive-decide-act cycle of every live robot, then the world step.
+    pub fn step(&mut self) -> StepOutcome {
+        let c = &self.setup.config;
+        let t = self.world.step_count() + 1;
+        let deg = c.degradation;
+        self.ring.begin(t);
+        for (i, ctl) in self.controllers.iter_mut().enumerate() {
+            if self.world.robots()[i].failed {
+                continue;
+            }
+            self.world.perceive(i, &mut self.slice);
+            let heard = self.ring.readable(t, deg.delay);
+            let range = self.setup.profiles[i].comm_range;
+            receive(c.seed, &deg, i as u32, self.slice.position.into(), range, heard, &mut self.inbox);
+            let out = ctl.tick(&self.slice, &self.inbox);
+            self.commands[i] = out.command;
+            if let Some(m) = out.message {
+                self.ring.push(m);
+            }
+        }
+        self.world.step(&self.commands)
+    }
+
+    /// Run to completion or timeout and report.
+    pub fn run(mut self) -> RunResult {
+        while !self.finished() {
+            self.step();
+        }
+        self.result()
+    }
+
+    /// The result so far.
+    pub fn result(&self) -> RunResult {
+        let c = &self.setup.config;
+        let completed = self.world.completed();
+        RunResult {
+            task: c.task.to_string(),
+            comm: c.comm.to_string(),
+            robots: c.robots,
+            work: c.work,
+            seed: c.seed,
+            run: c.run,
+            steps: if completed { self.world.step_count() } else { c.max_steps },
+            completed,
+            timed_out: !completed && self.world.step_count() >= c.max_steps,
+            digest: format!("{:016x}", self.world.digest()),
+            profiles: self.setup.profiles.iter().map(|p| p.name.clone()).collect(),
+            obstacle_coverage_pct: c.obstacle_coverage_pct,
+            obstacles: self.scenario.obstacles.len(),
+            mass: c.mass.to_string(),
+            drop_rate: c.degradation.drop_rate,
+            comm_range: c.degradation.range,
+            comm_delay: c.degradation.delay,
+            max_steps: c.max_steps,
+            attractors: self.scenario.attractors.len(),
+            attractors_removed: self.world.removed(),
+            graze_coverage: if c.task == Task::Graze { self.world.coverage() } else { 0.0 },
+            graze_target: self.scenario.graze_target,
+        }
+    }
+}

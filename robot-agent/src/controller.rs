@@ -1,0 +1,617 @@
+//! The reactive controller of one robot: the task state machines of
+//! model.md section 4, the communication levels of section 5, and the motor
+//! schemas they switch on and off.
+//!
+//! [`Controller::tick`] maps one perception slice and the messages the robot
+//! heard (those published the step before, already filtered by
+//! [`crate::radio`]) to this step's motor command and radio message. It reads
+//! no clock and no environment; its only randomness is the noise generator it
+//! owns, seeded from the run's seed, the run index and the robot's id.
+
+use crate::graze::GrazeView;
+use crate::schemas::{Noise, avoid_static_obstacle, effective_sphere, move_to_goal, probe};
+use fleet_services::config::{CommLevel, Task};
+use fleet_services::params::Params;
+use fleet_services::profile::{DeviceProfile, PerceptionKind};
+use fleet_services::seed::robot_noise;
+use fleet_services::wire::{Command, NONE, Perception, RadioMsg, RobotState};
+use glam::Vec2;
+use std::f32::consts::TAU;
+
+/// What the robot is doing, with what it needs to remember.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode {
+    Wander,
+    /// Heading for an attractor it perceives (by id).
+    AcquireAttractor(i32),
+    /// Heading for an ungrazed cell it perceives (its centre).
+    AcquireCell(Vec2),
+    /// State communication: following a busy robot, last heard at `at`.
+    Follow { leader: u32, at: Vec2 },
+    /// Goal communication: heading for a goal heard from `sender`.
+    SeekGoal { sender: u32, goal: Vec2 },
+    Deliver,
+    Consume,
+    Graze,
+}
+
+impl Mode {
+    pub fn state(self) -> RobotState {
+        match self {
+            Mode::Wander => RobotState::Wander,
+            Mode::AcquireAttractor(_) | Mode::AcquireCell(_) => RobotState::Acquire,
+            Mode::Follow { .. } => RobotState::Follow,
+            Mode::SeekGoal { .. } => RobotState::SeekGoal,
+            Mode::Deliver => RobotState::Deliver,
+            Mode::Consume => RobotState::Consume,
+            Mode::Graze => RobotState::Graze,
+        }
+    }
+}
+
+/// The parameter values the controller uses, read once from the parameter
+/// set and the robot's device profile.
+#[derive(Clone, Copy, Debug)]
+struct Gains {
+    max_velocity: f32,
+    clearance: f32,
+    attractor_range: f32,
+    obstacle_gain: f32,
+    obstacle_sphere: f32,
+    obstacle_margin: f32,
+    inside: f32,
+    robot_sphere: f32,
+    robot_wander: f32,
+    robot_acquire: f32,
+    robot_deliver: f32,
+    robot_graze: f32,
+    goal: f32,
+    probe: f32,
+    noise_wander: f32,
+    persist_wander: u32,
+    noise_busy: f32,
+    persist_busy: u32,
+    graze_half_swath: f32,
+    graze_enter: f32,
+    graze_exit: f32,
+    arrival: f32,
+}
+
+/// This step's output: the command for the arena, and the radio message
+/// (none at communication level `none`, and none from a robot with no goal
+/// at level `goal`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Output {
+    pub command: Command,
+    pub message: Option<RadioMsg>,
+}
+
+/// One robot's controller.
+#[derive(Debug)]
+pub struct Controller {
+    id: u32,
+    task: Task,
+    comm: CommLevel,
+    sonar: bool,
+    gains: Gains,
+    noise: Noise,
+    mode: Mode,
+}
+
+/// A wander-state safety net: passes of the transition rules per tick, so
+/// that chains like graze -> wander -> acquire -> graze settle in one step.
+const MAX_TRANSITIONS: usize = 4;
+
+impl Controller {
+    /// The controller of robot `id` in a run with base seed `seed` and
+    /// scenario index `run`. It starts in wander.
+    pub fn new(id: u32, task: Task, comm: CommLevel, seed: u64, run: u32, profile: &DeviceProfile, params: &Params) -> Controller {
+        Controller::with_noise_seed(id, task, comm, robot_noise(seed, run, id), profile, params)
+    }
+
+    /// As [`Controller::new`], with the noise generator's seed given (a
+    /// restarted agent draws a fresh stream).
+    pub fn with_noise_seed(id: u32, task: Task, comm: CommLevel, noise_seed: u64, profile: &DeviceProfile, params: &Params) -> Controller {
+        let s = &params.schema;
+        let t = &params.task;
+        let gains = Gains {
+            max_velocity: profile.max_velocity,
+            clearance: profile.clearance,
+            attractor_range: profile.attractor_range,
+            obstacle_gain: s.obstacle_gain.value,
+            obstacle_sphere: s.obstacle_sphere.value,
+            obstacle_margin: s.obstacle_min_margin.value,
+            inside: s.inside_magnitude.value,
+            robot_sphere: s.robot_sphere.value,
+            robot_wander: s.robot_gain_wander.value,
+            robot_acquire: s.robot_gain_acquire.value,
+            robot_deliver: s.robot_gain_deliver.value,
+            robot_graze: s.robot_gain_graze.value,
+            goal: s.goal_gain.value,
+            probe: s.probe_gain.value,
+            noise_wander: s.noise_gain_wander.value,
+            persist_wander: s.noise_persistence_wander.value,
+            noise_busy: s.noise_gain_busy.value,
+            persist_busy: s.noise_persistence_busy.value,
+            graze_half_swath: t.graze_swath.value / 2.0,
+            graze_enter: t.graze_enter_distance.value,
+            graze_exit: t.graze_exit_radius.value,
+            arrival: t.goal_arrival_distance.value,
+        };
+        Controller {
+            id,
+            task,
+            comm,
+            sonar: profile.perception == PerceptionKind::Sonar24,
+            gains,
+            noise: Noise::new(noise_seed),
+            mode: Mode::Wander,
+        }
+    }
+
+    pub fn id(&self) -> u32 {
+        self.id
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// One perceive-decide-act cycle.
+    pub fn tick(&mut self, p: &Perception, inbox: &[RadioMsg]) -> Output {
+        let pos = Vec2::from(p.position);
+        let graze = GrazeView::new(p);
+        for _ in 0..MAX_TRANSITIONS {
+            let next = self.next_mode(p, pos, graze.as_ref(), inbox);
+            if next == self.mode {
+                break;
+            }
+            self.mode = next;
+        }
+        let velocity = self.velocity(p, pos, graze.as_ref());
+        let state = self.mode.state();
+        let command = Command {
+            step: p.step,
+            robot: self.id,
+            velocity: velocity.into(),
+            state: state as u8,
+            _pad: [0; 3],
+            target: if let Mode::AcquireAttractor(k) = self.mode { k } else { NONE },
+        };
+        Output { command, message: self.message(p, pos, state) }
+    }
+
+    /// The work this robot perceives itself, nearest first: an attractor
+    /// (Forage, Consume) or an ungrazed cell (Graze).
+    fn perceived_work(&self, p: &Perception, pos: Vec2, graze: Option<&GrazeView>) -> Option<Mode> {
+        match self.task {
+            Task::Graze => graze.and_then(|g| g.nearest(pos)).map(Mode::AcquireCell),
+            Task::Forage | Task::Consume => nearest_attractor(p, pos).map(Mode::AcquireAttractor),
+        }
+    }
+
+    /// One pass of the transition rules from the current mode.
+    fn next_mode(&self, p: &Perception, pos: Vec2, graze: Option<&GrazeView>, inbox: &[RadioMsg]) -> Mode {
+        let g = &self.gains;
+        if p.attached != NONE {
+            return match self.task {
+                Task::Consume => Mode::Consume,
+                _ => Mode::Deliver,
+            };
+        }
+        match self.mode {
+            Mode::Deliver | Mode::Consume => Mode::Wander,
+            Mode::Wander => self.perceived_work(p, pos, graze).or_else(|| self.heard_work(pos, inbox)).unwrap_or(Mode::Wander),
+            Mode::Follow { leader, .. } => self.perceived_work(p, pos, graze).unwrap_or_else(|| {
+                let heard = inbox.iter().find(|m| m.sender == leader && m.busy == 1);
+                match heard {
+                    Some(m) => Mode::Follow { leader, at: m.position.into() },
+                    None => nearest_busy(inbox, pos).unwrap_or(Mode::Wander),
+                }
+            }),
+            Mode::SeekGoal { sender, goal } => self.perceived_work(p, pos, graze).unwrap_or_else(|| {
+                let goal = inbox
+                    .iter()
+                    .find(|m| m.sender == sender && m.has_goal == 1)
+                    .map_or(goal, |m| Vec2::from(m.goal));
+                if pos.distance(goal) <= g.arrival { Mode::Wander } else { Mode::SeekGoal { sender, goal } }
+            }),
+            Mode::AcquireAttractor(k) => {
+                if p.attractors().iter().any(|a| a.id == k) {
+                    Mode::AcquireAttractor(k)
+                } else {
+                    nearest_attractor(p, pos).map_or(Mode::Wander, Mode::AcquireAttractor)
+                }
+            }
+            Mode::AcquireCell(cell) => {
+                let Some(view) = graze else { return Mode::Wander };
+                let target = if view.ungrazed_at(cell) { Some(cell) } else { view.nearest(pos) };
+                match target {
+                    Some(c) if pos.distance(c) <= g.graze_enter => Mode::Graze,
+                    Some(c) => Mode::AcquireCell(c),
+                    None => Mode::Wander,
+                }
+            }
+            Mode::Graze => {
+                let Some(view) = graze else { return Mode::Wander };
+                let heading = Vec2::from(p.heading);
+                let ahead = view.any_ahead(pos, heading, g.graze_half_swath, g.attractor_range);
+                if ahead || view.any_within(pos, g.graze_exit) { Mode::Graze } else { Mode::Wander }
+            }
+        }
+    }
+
+    /// What a wandering robot makes of what it heard.
+    fn heard_work(&self, pos: Vec2, inbox: &[RadioMsg]) -> Option<Mode> {
+        match self.comm {
+            CommLevel::None => None,
+            CommLevel::State => nearest_busy(inbox, pos),
+            CommLevel::Goal => {
+                // A goal within the arrival distance is where this robot
+                // already stands and found nothing: not worth heading for.
+                let arrival2 = self.gains.arrival * self.gains.arrival;
+                inbox
+                    .iter()
+                    .filter(|m| m.has_goal == 1 && Vec2::from(m.goal).distance_squared(pos) > arrival2)
+                    .min_by(|a, b| {
+                        let da = Vec2::from(a.goal).distance_squared(pos);
+                        let db = Vec2::from(b.goal).distance_squared(pos);
+                        da.total_cmp(&db).then(a.sender.cmp(&b.sender))
+                    })
+                    .map(|m| Mode::SeekGoal { sender: m.sender, goal: m.goal.into() })
+            }
+        }
+    }
+
+    /// The summed, capped schema vector times the maximum velocity.
+    fn velocity(&mut self, p: &Perception, pos: Vec2, graze: Option<&GrazeView>) -> Vec2 {
+        let g = self.gains;
+        let (goal, robot_gain, noise_gain, persistence, probing) = match self.mode {
+            Mode::Consume => return Vec2::ZERO,
+            Mode::Wander => (None, g.robot_wander, g.noise_wander, g.persist_wander, false),
+            Mode::AcquireAttractor(k) => {
+                let at = p.attractors().iter().find(|a| a.id == k).map(|a| Vec2::from(a.position));
+                (at, g.robot_acquire, g.noise_busy, g.persist_busy, false)
+            }
+            Mode::AcquireCell(c) => (Some(c), g.robot_acquire, g.noise_busy, g.persist_busy, false),
+            Mode::Follow { at, .. } => (Some(at), g.robot_acquire, g.noise_busy, g.persist_busy, false),
+            Mode::SeekGoal { goal, .. } => (Some(goal), g.robot_acquire, g.noise_busy, g.persist_busy, false),
+            Mode::Deliver => (Some(Vec2::from(p.home)), g.robot_deliver, g.noise_busy, g.persist_busy, false),
+            Mode::Graze => (None, g.robot_graze, g.noise_busy, g.persist_busy, true),
+        };
+        let mut sum = self.noise.sample(noise_gain, persistence);
+        if let Some(goal) = goal {
+            sum += move_to_goal(pos, goal, g.goal);
+        }
+        if probing {
+            let heading = Vec2::from(p.heading);
+            let ahead = graze.is_some_and(|v| v.any_ahead(pos, heading, g.graze_half_swath, g.attractor_range));
+            sum += probe(heading, g.probe, ahead);
+        }
+        sum += self.obstacle_repulsion(p, pos);
+        for r in p.robots() {
+            sum += avoid_static_obstacle(pos, r.position.into(), 0.0, g.robot_sphere, robot_gain, g.inside);
+        }
+        if sum.length_squared() > 1.0 {
+            sum = sum.normalize();
+        }
+        sum * g.max_velocity
+    }
+
+    fn obstacle_repulsion(&self, p: &Perception, pos: Vec2) -> Vec2 {
+        let g = &self.gains;
+        let mut sum = Vec2::ZERO;
+        if self.sonar {
+            // Each return is a point obstacle (a robot or an obstacle surface).
+            let radius = g.clearance;
+            let sphere = effective_sphere(radius, g.obstacle_sphere, g.obstacle_margin);
+            for (k, &range) in p.sonar().iter().enumerate() {
+                if range < p.sonar_max_range {
+                    let dir = Vec2::from_angle(TAU * k as f32 / p.n_sonar as f32);
+                    sum += avoid_static_obstacle(pos, pos + dir * range, radius, sphere, g.obstacle_gain, g.inside);
+                }
+            }
+        } else {
+            for o in p.obstacles() {
+                let radius = o.radius + g.clearance;
+                let sphere = effective_sphere(radius, g.obstacle_sphere, g.obstacle_margin);
+                sum += avoid_static_obstacle(pos, o.centre.into(), radius, sphere, g.obstacle_gain, g.inside);
+            }
+        }
+        sum
+    }
+
+    /// This step's radio message, by communication level.
+    fn message(&self, p: &Perception, pos: Vec2, state: RobotState) -> Option<RadioMsg> {
+        let base = RadioMsg { step: p.step, sender: self.id, position: pos.into(), ..RadioMsg::default() };
+        match self.comm {
+            CommLevel::None => None,
+            CommLevel::State => Some(RadioMsg { busy: state.is_busy() as u8, ..base }),
+            CommLevel::Goal => {
+                let goal = match self.mode {
+                    Mode::AcquireAttractor(k) => attractor_position(p, k),
+                    Mode::Deliver | Mode::Consume => attractor_position(p, p.attached),
+                    Mode::AcquireCell(c) => Some(c),
+                    Mode::Graze => Some(pos),
+                    Mode::Wander | Mode::Follow { .. } | Mode::SeekGoal { .. } => None,
+                }?;
+                Some(RadioMsg { busy: 1, has_goal: 1, goal: goal.into(), ..base })
+            }
+        }
+    }
+}
+
+fn attractor_position(p: &Perception, id: i32) -> Option<Vec2> {
+    p.attractors().iter().find(|a| a.id == id).map(|a| Vec2::from(a.position))
+}
+
+/// The nearest perceived attractor (ties by id).
+fn nearest_attractor(p: &Perception, pos: Vec2) -> Option<i32> {
+    p.attractors()
+        .iter()
+        .min_by(|a, b| {
+            let da = Vec2::from(a.position).distance_squared(pos);
+            let db = Vec2::from(b.position).distance_squared(pos);
+            da.total_cmp(&db).then(a.id.cmp(&b.id))
+        })
+        .map(|a| a.id)
+}
+
+/// State communication: follow the nearest busy robot heard (ties by id).
+fn nearest_busy(inbox: &[RadioMsg], pos: Vec2) -> Option<Mode> {
+    inbox
+        .iter()
+        .filter(|m| m.busy == 1)
+        .min_by(|a, b| {
+            let da = Vec2::from(a.position).distance_squared(pos);
+            let db = Vec2::from(b.position).distance_squared(pos);
+            da.total_cmp(&db).then(a.sender.cmp(&b.sender))
+        })
+        .map(|m| Mode::Follow { leader: m.sender, at: m.position.into() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fleet_services::wire::{AttractorSeen, GRAZE_WINDOW, GRAZE_WINDOW_RADIUS, ObstacleSeen, RobotSeen};
+
+    fn params() -> Params {
+        Params::builtin()
+    }
+
+    fn controller(task: Task, comm: CommLevel) -> Controller {
+        let p = params();
+        Controller::new(0, task, comm, 11, 0, &DeviceProfile::baseline(&p), &p)
+    }
+
+    fn slice(pos: Vec2) -> Box<Perception> {
+        let mut s = Box::new(Perception::EMPTY);
+        s.step = 5;
+        s.position = pos.into();
+        s.home = [32.0, 32.0];
+        s
+    }
+
+    fn with_attractor(mut s: Box<Perception>, id: i32, at: Vec2) -> Box<Perception> {
+        let n = s.n_attractors as usize;
+        s.attractors[n] = AttractorSeen { id, position: at.into(), mass: 5.0, carried: 0 };
+        s.n_attractors += 1;
+        s
+    }
+
+    /// A slice with a graze window centred on `pos` holding the given
+    /// ungrazed cells (in world coordinates, snapped to their cells).
+    fn graze_slice(pos: Vec2, ungrazed: &[Vec2]) -> Box<Perception> {
+        let mut s = slice(pos);
+        s.n_graze_rows = GRAZE_WINDOW as u32;
+        s.graze_cell = 0.5;
+        let origin = [(pos.x / 0.5).floor() as i32 - GRAZE_WINDOW_RADIUS as i32, (pos.y / 0.5).floor() as i32 - GRAZE_WINDOW_RADIUS as i32];
+        s.graze_origin = origin;
+        for q in ungrazed {
+            let c = ((q.x / 0.5).floor() as i32 - origin[0]) as usize;
+            let r = ((q.y / 0.5).floor() as i32 - origin[1]) as usize;
+            s.graze[r][c / 64] |= 1 << (c % 64);
+        }
+        s
+    }
+
+    fn busy(sender: u32, at: Vec2) -> RadioMsg {
+        RadioMsg { step: 4, sender, position: at.into(), busy: 1, ..RadioMsg::default() }
+    }
+
+    fn goal(sender: u32, at: Vec2, g: Vec2) -> RadioMsg {
+        RadioMsg { step: 4, sender, position: at.into(), busy: 1, has_goal: 1, goal: g.into(), ..RadioMsg::default() }
+    }
+
+    #[test]
+    fn forage_wander_acquire_deliver_wander() {
+        let mut c = controller(Task::Forage, CommLevel::None);
+        let pos = Vec2::new(20.0, 20.0);
+        let out = c.tick(&slice(pos), &[]);
+        assert_eq!(out.command.state(), RobotState::Wander);
+        assert_eq!(out.command.target, NONE);
+        // Two attractors in range: the nearest is acquired.
+        let s = with_attractor(with_attractor(slice(pos), 3, Vec2::new(30.0, 20.0)), 5, Vec2::new(24.0, 20.0));
+        let out = c.tick(&s, &[]);
+        assert_eq!(c.mode(), Mode::AcquireAttractor(5));
+        assert_eq!((out.command.state(), out.command.target), (RobotState::Acquire, 5));
+        assert!(out.command.velocity[0] > 1.5, "heads for it: {:?}", out.command.velocity);
+        // Attached: deliver, heading home.
+        let mut s = with_attractor(slice(Vec2::new(24.0, 20.0)), 5, Vec2::new(24.0, 20.0));
+        s.attached = 5;
+        let out = c.tick(&s, &[]);
+        assert_eq!(out.command.state(), RobotState::Deliver);
+        let v = Vec2::from(out.command.velocity);
+        assert!(v.dot(Vec2::new(8.0, 12.0).normalize()) > 1.5, "towards home: {v}");
+        // Delivered (no longer attached): wander.
+        let out = c.tick(&slice(Vec2::new(32.0, 31.0)), &[]);
+        assert_eq!(out.command.state(), RobotState::Wander);
+    }
+
+    #[test]
+    fn acquire_switches_or_gives_up_when_the_target_vanishes() {
+        let mut c = controller(Task::Forage, CommLevel::None);
+        let pos = Vec2::new(20.0, 20.0);
+        c.tick(&with_attractor(slice(pos), 1, Vec2::new(25.0, 20.0)), &[]);
+        assert_eq!(c.mode(), Mode::AcquireAttractor(1));
+        // Another attractor seen, the first one not: switch.
+        c.tick(&with_attractor(slice(pos), 2, Vec2::new(10.0, 20.0)), &[]);
+        assert_eq!(c.mode(), Mode::AcquireAttractor(2));
+        // The target stays the same while still seen, even if another is nearer.
+        c.tick(&with_attractor(with_attractor(slice(pos), 2, Vec2::new(10.0, 20.0)), 4, Vec2::new(21.0, 20.0)), &[]);
+        assert_eq!(c.mode(), Mode::AcquireAttractor(2));
+        // Nothing seen: back to wander.
+        c.tick(&slice(pos), &[]);
+        assert_eq!(c.mode(), Mode::Wander);
+    }
+
+    #[test]
+    fn consume_stays_in_place_until_the_attractor_is_gone() {
+        let mut c = controller(Task::Consume, CommLevel::None);
+        let pos = Vec2::new(40.0, 40.0);
+        c.tick(&with_attractor(slice(pos), 0, Vec2::new(41.0, 40.0)), &[]);
+        assert_eq!(c.mode(), Mode::AcquireAttractor(0));
+        let mut s = with_attractor(slice(pos), 0, Vec2::new(41.0, 40.0));
+        s.attached = 0;
+        let out = c.tick(&s, &[]);
+        assert_eq!(out.command.state(), RobotState::Consume);
+        assert_eq!(out.command.velocity, [0.0, 0.0]);
+        let out = c.tick(&slice(pos), &[]);
+        assert_eq!(out.command.state(), RobotState::Wander);
+    }
+
+    #[test]
+    fn graze_wander_acquire_graze_wander() {
+        let mut c = controller(Task::Graze, CommLevel::None);
+        let pos = Vec2::new(20.0, 20.0);
+        let none = graze_slice(pos, &[]);
+        assert_eq!(c.tick(&none, &[]).command.state(), RobotState::Wander);
+        let cell = Vec2::new(25.1, 20.1);
+        let out = c.tick(&graze_slice(pos, &[cell, Vec2::new(5.1, 5.1)]), &[]);
+        assert_eq!(out.command.state(), RobotState::Acquire);
+        assert_eq!(c.mode(), Mode::AcquireCell(Vec2::new(25.25, 20.25)));
+        // Within the enter distance: graze, probing along the heading.
+        let near = Vec2::new(24.6, 20.2);
+        let mut s = graze_slice(near, &[cell, Vec2::new(28.1, 20.1)]);
+        s.heading = [1.0, 0.0];
+        let out = c.tick(&s, &[]);
+        assert_eq!(out.command.state(), RobotState::Graze);
+        assert!(out.command.velocity[0] > 1.5, "probe drives it on: {:?}", out.command.velocity);
+        // Ungrazed ground only behind, but within 2 ft: keep grazing.
+        let mut s = graze_slice(near, &[Vec2::new(23.3, 20.2)]);
+        s.heading = [1.0, 0.0];
+        assert_eq!(c.tick(&s, &[]).command.state(), RobotState::Graze);
+        // Nothing ahead and nothing close: wander, then at once acquire the
+        // far cell it still perceives.
+        let mut s = graze_slice(near, &[Vec2::new(14.1, 20.1)]);
+        s.heading = [1.0, 0.0];
+        let out = c.tick(&s, &[]);
+        assert_eq!(out.command.state(), RobotState::Acquire);
+        let mut s = graze_slice(near, &[]);
+        s.heading = [1.0, 0.0];
+        c.tick(&s, &[]);
+        assert_eq!(c.mode(), Mode::Wander);
+    }
+
+    #[test]
+    fn comm_none_ignores_the_radio_and_sends_nothing() {
+        let mut c = controller(Task::Forage, CommLevel::None);
+        let out = c.tick(&slice(Vec2::new(10.0, 10.0)), &[busy(1, Vec2::new(40.0, 40.0)), goal(2, Vec2::ONE, Vec2::ONE)]);
+        assert_eq!(out.command.state(), RobotState::Wander);
+        assert_eq!(out.message, None);
+    }
+
+    #[test]
+    fn comm_state_bit_follow_and_release() {
+        let mut c = controller(Task::Forage, CommLevel::State);
+        let pos = Vec2::new(10.0, 10.0);
+        let out = c.tick(&slice(pos), &[]);
+        assert_eq!(out.message.map(|m| (m.busy, m.position)), Some((0, [10.0, 10.0])));
+        // Two busy robots and one idle: follow the nearest busy one.
+        let inbox = [busy(1, Vec2::new(50.0, 50.0)), busy(2, Vec2::new(20.0, 10.0)), RadioMsg { busy: 0, ..busy(3, Vec2::new(11.0, 10.0)) }];
+        let out = c.tick(&slice(pos), &inbox);
+        assert_eq!(c.mode(), Mode::Follow { leader: 2, at: Vec2::new(20.0, 10.0) });
+        assert_eq!(out.command.state(), RobotState::Follow);
+        assert_eq!(out.message.unwrap().busy, 0, "a follower has found no work yet");
+        assert!(out.command.velocity[0] > 1.5);
+        // The leader moves: the follower tracks its latest position.
+        c.tick(&slice(pos), &[busy(2, Vec2::new(22.0, 12.0)), busy(1, Vec2::new(50.0, 50.0))]);
+        assert_eq!(c.mode(), Mode::Follow { leader: 2, at: Vec2::new(22.0, 12.0) });
+        // The leader falls silent: switch to the other busy robot.
+        c.tick(&slice(pos), &[busy(1, Vec2::new(50.0, 50.0))]);
+        assert_eq!(c.mode(), Mode::Follow { leader: 1, at: Vec2::new(50.0, 50.0) });
+        // Nobody busy heard: wander.
+        c.tick(&slice(pos), &[]);
+        assert_eq!(c.mode(), Mode::Wander);
+        // Perceiving work while following: acquire it and report busy.
+        c.tick(&slice(pos), &[busy(1, Vec2::new(50.0, 50.0))]);
+        let out = c.tick(&with_attractor(slice(pos), 6, Vec2::new(12.0, 10.0)), &[busy(1, Vec2::new(50.0, 50.0))]);
+        assert_eq!(c.mode(), Mode::AcquireAttractor(6));
+        assert_eq!(out.message.unwrap().busy, 1);
+    }
+
+    #[test]
+    fn comm_goal_seek_arrive_and_publish() {
+        let mut c = controller(Task::Forage, CommLevel::Goal);
+        let pos = Vec2::new(10.0, 10.0);
+        assert_eq!(c.tick(&slice(pos), &[]).message, None, "no goal, no message");
+        let inbox = [goal(1, Vec2::new(60.0, 60.0), Vec2::new(55.0, 55.0)), goal(2, Vec2::new(40.0, 10.0), Vec2::new(45.0, 10.0))];
+        let out = c.tick(&slice(pos), &inbox);
+        assert_eq!(c.mode(), Mode::SeekGoal { sender: 2, goal: Vec2::new(45.0, 10.0) });
+        assert_eq!(out.command.state(), RobotState::SeekGoal);
+        assert_eq!(out.message, None, "heading for a heard goal is no work yet");
+        // The goal moves with its attractor: track it.
+        c.tick(&slice(pos), &[goal(2, Vec2::new(40.0, 10.0), Vec2::new(44.0, 11.0))]);
+        assert_eq!(c.mode(), Mode::SeekGoal { sender: 2, goal: Vec2::new(44.0, 11.0) });
+        // The sender falls silent: keep heading for the last goal; arrive, find nothing: wander.
+        c.tick(&slice(pos), &[]);
+        assert_eq!(c.mode(), Mode::SeekGoal { sender: 2, goal: Vec2::new(44.0, 11.0) });
+        c.tick(&slice(Vec2::new(43.5, 11.0)), &[]);
+        assert_eq!(c.mode(), Mode::Wander);
+        // A busy robot publishes the position of its attractor.
+        let out = c.tick(&with_attractor(slice(pos), 3, Vec2::new(15.0, 12.0)), &[]);
+        let m = out.message.unwrap();
+        assert_eq!((m.has_goal, m.goal), (1, [15.0, 12.0]));
+        // Seeking switches to an attractor perceived on the way.
+        let mut c = controller(Task::Forage, CommLevel::Goal);
+        c.tick(&slice(pos), &inbox);
+        c.tick(&with_attractor(slice(pos), 4, Vec2::new(12.0, 10.0)), &inbox);
+        assert_eq!(c.mode(), Mode::AcquireAttractor(4));
+    }
+
+    #[test]
+    fn velocity_is_capped_and_obstacles_repel() {
+        let p = params();
+        let mut c = controller(Task::Forage, CommLevel::None);
+        // Inside an obstacle: the 1000 magnitude wins and the sum is capped.
+        let mut s = slice(Vec2::new(10.0, 10.0));
+        s.obstacles[0] = ObstacleSeen { centre: [11.0, 10.0], radius: 2.0 };
+        s.n_obstacles = 1;
+        let v = Vec2::from(c.tick(&s, &[]).command.velocity);
+        assert!((v.length() - p.device.max_velocity.value).abs() < 1e-4, "{v}");
+        assert!(v.x < -1.9, "pushed out, away from the centre: {v}");
+        // A robot right next to it pushes it away in wander.
+        let mut s = slice(Vec2::new(10.0, 10.0));
+        s.robots[0] = RobotSeen { id: 1, position: [10.0, 10.5] };
+        s.n_robots = 1;
+        let mut quiet = controller(Task::Forage, CommLevel::None);
+        let v0 = Vec2::from(quiet.tick(&slice(Vec2::new(10.0, 10.0)), &[]).command.velocity);
+        let mut pushed = controller(Task::Forage, CommLevel::None);
+        let v1 = Vec2::from(pushed.tick(&s, &[]).command.velocity);
+        assert!(v1.y < v0.y, "repelled downwards: {v0} -> {v1}");
+    }
+
+    #[test]
+    fn sonar_returns_repel_as_point_obstacles() {
+        let p = params();
+        let drv1 = DeviceProfile::load("drv1", &p).unwrap();
+        let mut c = Controller::new(0, Task::Forage, CommLevel::None, 11, 0, &drv1, &p);
+        let mut s = slice(Vec2::new(10.0, 10.0));
+        s.n_sonar = 24;
+        s.sonar_max_range = 20.0;
+        s.sonar = [20.0; 24];
+        s.sonar[0] = 1.5; // a surface 1.5 ft away along +x, inside the 2 ft clearance
+        let v = Vec2::from(c.tick(&s, &[]).command.velocity);
+        assert!(v.x < -1.9, "{v}");
+    }
+}

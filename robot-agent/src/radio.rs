@@ -1,0 +1,185 @@
+//! The communication model as a pure function (model.md section 5).
+//!
+//! [`receive`] decides, from the messages one step published, which of them
+//! one robot hears: it drops each message-receiver pair with the drop rate
+//! (by a deterministic hash of seed, step, sender and receiver, so the
+//! decision does not depend on arrival order or transport), ignores senders
+//! beyond the range, and never delivers a robot its own message. The delay
+//! is the caller's choice of *which* step's messages to pass: those published
+//! at `t - 1 - delay` are read at `t`. [`RadioRing`] keeps that history for
+//! the in-process runner; the multi-process channel applies the same
+//! [`receive`] on the receiving side.
+
+use fleet_services::config::Degradation;
+use fleet_services::seed::drop_draw;
+use fleet_services::wire::{MAX_COMM_DELAY, MAX_ROBOTS, RadioMsg};
+use glam::Vec2;
+
+/// Why a message did not reach a receiver.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fate {
+    Delivered,
+    /// The receiver's own message.
+    Own,
+    /// Dropped by the drop rate.
+    Dropped,
+    /// The sender was beyond the range.
+    OutOfRange,
+}
+
+/// The fate of `msg` at `receiver`, standing at `receiver_pos`, whose radio
+/// reaches `receiver_range` feet.
+#[inline]
+pub fn fate(seed: u64, deg: &Degradation, receiver: u32, receiver_pos: Vec2, receiver_range: f32, msg: &RadioMsg) -> Fate {
+    if msg.sender == receiver {
+        return Fate::Own;
+    }
+    let range = deg.range.min(receiver_range);
+    if Vec2::from(msg.position).distance_squared(receiver_pos) > range * range {
+        return Fate::OutOfRange;
+    }
+    if deg.drop_rate > 0.0 && drop_draw(seed, msg.step, msg.sender, receiver) < deg.drop_rate as f64 {
+        return Fate::Dropped;
+    }
+    Fate::Delivered
+}
+
+/// Append to `inbox` the messages of `published` that `receiver` hears, in
+/// sender order. `inbox` is cleared first; it never grows past its capacity
+/// when that is at least [`MAX_ROBOTS`].
+pub fn receive(
+    seed: u64,
+    deg: &Degradation,
+    receiver: u32,
+    receiver_pos: Vec2,
+    receiver_range: f32,
+    published: &[RadioMsg],
+    inbox: &mut Vec<RadioMsg>,
+) {
+    inbox.clear();
+    inbox.extend(
+        published
+            .iter()
+            .filter(|m| fate(seed, deg, receiver, receiver_pos, receiver_range, m) == Fate::Delivered)
+            .copied(),
+    );
+}
+
+/// The messages of the last `MAX_COMM_DELAY + 2` steps (the longest delay,
+/// plus the step being published), for the in-process runner. Allocated
+/// once; pushing and reading never allocate.
+#[derive(Clone, Debug)]
+pub struct RadioRing {
+    slots: Vec<Vec<RadioMsg>>,
+    /// The publish step each slot holds.
+    steps: Vec<u32>,
+}
+
+impl Default for RadioRing {
+    fn default() -> Self {
+        RadioRing::new()
+    }
+}
+
+impl RadioRing {
+    pub fn new() -> RadioRing {
+        let n = MAX_COMM_DELAY as usize + 2;
+        RadioRing { slots: (0..n).map(|_| Vec::with_capacity(MAX_ROBOTS)).collect(), steps: vec![u32::MAX; n] }
+    }
+
+    /// Start collecting the messages published at `step`.
+    pub fn begin(&mut self, step: u32) {
+        let k = step as usize % self.slots.len();
+        self.slots[k].clear();
+        self.steps[k] = step;
+    }
+
+    /// Record one message published at the step last begun.
+    pub fn push(&mut self, msg: RadioMsg) {
+        let k = msg.step as usize % self.slots.len();
+        debug_assert_eq!(self.steps[k], msg.step);
+        self.slots[k].push(msg);
+    }
+
+    /// The messages read at `step` with `delay`: those published at
+    /// `step - 1 - delay` (none before the first step).
+    pub fn readable(&self, step: u32, delay: u32) -> &[RadioMsg] {
+        let Some(sent) = step.checked_sub(1 + delay) else { return &[] };
+        let k = sent as usize % self.slots.len();
+        if self.steps[k] == sent { &self.slots[k] } else { &[] }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn msg(step: u32, sender: u32, x: f32) -> RadioMsg {
+        RadioMsg { step, sender, position: [x, 0.0], busy: 1, ..RadioMsg::default() }
+    }
+
+    fn heard(deg: Degradation, receiver: u32, at: f32, msgs: &[RadioMsg]) -> Vec<u32> {
+        let mut inbox = Vec::with_capacity(MAX_ROBOTS);
+        receive(9, &deg, receiver, Vec2::new(at, 0.0), 100.0, msgs, &mut inbox);
+        inbox.iter().map(|m| m.sender).collect()
+    }
+
+    #[test]
+    fn defaults_hear_everyone_but_oneself() {
+        let msgs = [msg(4, 0, 0.0), msg(4, 1, 50.0), msg(4, 2, 90.0)];
+        assert_eq!(heard(Degradation::default(), 1, 50.0, &msgs), vec![0, 2]);
+    }
+
+    #[test]
+    fn drop_rate_one_hears_nothing_zero_hears_all() {
+        let msgs: Vec<RadioMsg> = (0..20).map(|s| msg(7, s, 1.0)).collect();
+        let all = Degradation { drop_rate: 1.0, ..Degradation::default() };
+        for r in 0..20 {
+            assert!(heard(all, r, 0.0, &msgs).is_empty());
+            assert_eq!(heard(Degradation::default(), r, 0.0, &msgs).len(), 19);
+        }
+    }
+
+    #[test]
+    fn drops_are_deterministic_and_near_the_rate() {
+        let deg = Degradation { drop_rate: 0.5, ..Degradation::default() };
+        let msgs: Vec<RadioMsg> = (0..100).map(|s| msg(3, s, 0.0)).collect();
+        let a = heard(deg, 200, 0.0, &msgs);
+        assert_eq!(a, heard(deg, 200, 0.0, &msgs));
+        assert!((35..=65).contains(&a.len()), "{}", a.len());
+        // Another receiver or step draws independently.
+        assert_ne!(a, heard(deg, 201, 0.0, &msgs));
+    }
+
+    #[test]
+    fn range_cuts_far_senders() {
+        let msgs = [msg(1, 0, 0.0), msg(1, 1, 15.0), msg(1, 2, 30.0)];
+        let deg = Degradation { range: 20.0, ..Degradation::default() };
+        assert_eq!(heard(deg, 9, 0.0, &msgs), vec![0, 1]);
+        let mut inbox = Vec::new();
+        // The receiver's own radio range counts too.
+        receive(9, &Degradation::default(), 9, Vec2::ZERO, 10.0, &msgs, &mut inbox);
+        assert_eq!(inbox.len(), 1);
+    }
+
+    #[test]
+    fn delay_shifts_by_k_steps() {
+        let mut ring = RadioRing::new();
+        for step in 1..=10 {
+            ring.begin(step);
+            ring.push(msg(step, 0, 0.0));
+        }
+        assert_eq!(ring.readable(11, 0)[0].step, 10);
+        assert_eq!(ring.readable(11, 3)[0].step, 7);
+        assert!(ring.readable(3, 5).is_empty(), "nothing was published before step 1");
+        assert!(ring.readable(1, 0).is_empty());
+        // The longest delay survives beginning the current step.
+        let mut ring = RadioRing::new();
+        for step in 1..=40 {
+            let old = ring.readable(step, MAX_COMM_DELAY).first().map(|m| m.step);
+            ring.begin(step);
+            ring.push(msg(step, 0, 0.0));
+            assert_eq!(old, step.checked_sub(MAX_COMM_DELAY + 1).filter(|&s| s > 0));
+        }
+    }
+}
