@@ -84,6 +84,22 @@ pub enum ScenarioError {
 }
 
 impl Scenario {
+    /// A hash of the world's obstacles and attractors (positions, radii,
+    /// masses, bit for bit): equal for equal worlds.
+    pub fn digest(&self) -> u64 {
+        let mut d = crate::digest::Digest::new();
+        for o in &self.obstacles {
+            d.word(((o.centre.x.to_bits() as u64) << 32) | o.centre.y.to_bits() as u64);
+            d.word(o.radius.to_bits() as u64);
+        }
+        d.word(u64::MAX);
+        for a in &self.attractors {
+            d.word(((a.position.x.to_bits() as u64) << 32) | a.position.y.to_bits() as u64);
+            d.word(a.mass.to_bits() as u64);
+        }
+        d.value()
+    }
+
     /// Generate the world of `spec`. Fails, never hangs, when the obstacles
     /// or attractors cannot be placed.
     pub fn generate(spec: ScenarioSpec, params: &Params) -> Result<Scenario, ScenarioError> {

@@ -33,38 +33,38 @@ pub struct RunArgs {
     #[arg(long, default_value = "none")]
     pub comm: CommLevel,
     /// Number of robots.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_negative_numbers = true)]
     pub robots: usize,
     /// Work level 1-7: attractors (forage, consume) or graze level (13.57 % each).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_negative_numbers = true)]
     pub work: u32,
     /// Base seed of the run.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     pub seed: u64,
     /// Scenario index: another index gives another world.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     pub run: u32,
     /// Device profile: a built-in name (baseline, drv1, mrv2) or a TOML file;
     /// one for all robots or a comma-separated list with one per robot.
     #[arg(long, value_delimiter = ',', default_value = "baseline")]
     pub profile: Vec<String>,
     /// Obstacle coverage in percent [default: the parameter set's, 15].
-    #[arg(long, value_name = "PCT")]
+    #[arg(long, value_name = "PCT", allow_negative_numbers = true)]
     pub obstacles: Option<f32>,
     /// Attractor masses: baseline [2, 8] or low [1, 4].
     #[arg(long, default_value = "baseline")]
     pub mass: MassVariant,
     /// Probability that a message is dropped for one receiver, 0-1.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub drop_rate: f32,
     /// Receivers ignore senders farther than this, in feet.
-    #[arg(long, value_name = "FT", default_value_t = 100.0)]
+    #[arg(long, value_name = "FT", default_value_t = 100.0, allow_negative_numbers = true)]
     pub comm_range: f32,
     /// Messages are read this many steps late (0: the next step).
-    #[arg(long, value_name = "K", default_value_t = 0)]
+    #[arg(long, value_name = "K", default_value_t = 0, allow_negative_numbers = true)]
     pub comm_delay: u32,
     /// Timeout in steps [default: the parameter set's, 8000].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_steps: Option<u32>,
     /// A parameter file (a full, edited copy of params/model.toml).
     #[arg(long, value_name = "FILE")]

@@ -80,6 +80,9 @@ pub struct RunResult {
     pub timed_out: bool,
     /// The trajectory digest as 16 hex digits.
     pub digest: String,
+    /// A hash of the world (obstacles, attractors) as 16 hex digits: runs on
+    /// the same world share it, whatever their robots or communication.
+    pub world: String,
     pub profiles: Vec<String>,
     pub obstacle_coverage_pct: f32,
     pub obstacles: usize,
@@ -227,6 +230,7 @@ impl Sim {
             completed,
             timed_out: !completed && self.world.step_count() >= c.max_steps,
             digest: format!("{:016x}", self.world.digest()),
+            world: format!("{:016x}", self.scenario.digest()),
             profiles: self.setup.profiles.iter().map(|p| p.name.clone()).collect(),
             obstacle_coverage_pct: c.obstacle_coverage_pct,
             obstacles: self.scenario.obstacles.len(),

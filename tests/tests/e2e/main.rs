@@ -1,0 +1,10 @@
+//! End-to-end tests of fleet: one test binary, one module per area.
+//!
+//! Tests that start processes go through [`harness`], which finds (or
+//! builds) the `fleet` binary, runs it under a watchdog and kills it if the
+//! watchdog fires.
+
+mod alloc;
+mod harness;
+mod sim_cli;
+mod sim_core;

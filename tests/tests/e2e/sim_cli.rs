@@ -1,0 +1,157 @@
+//! `fleet sim` as a user runs it: output, determinism, pairing, bad input.
+
+use crate::harness::{fleet, sim_json};
+use std::time::Duration;
+
+#[test]
+fn json_has_the_documented_keys() {
+    let v = sim_json(&["--task", "consume", "--comm", "state", "--robots", "2", "--work", "2", "--seed", "4", "--run", "1"]);
+    for key in ["task", "comm", "robots", "work", "seed", "run", "steps", "completed", "timed_out", "digest"] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    assert_eq!(v["task"], "consume");
+    assert_eq!(v["comm"], "state");
+    assert_eq!(v["robots"], 2);
+    assert_eq!(v["work"], 2);
+    assert_eq!(v["seed"], 4);
+    assert_eq!(v["run"], 1);
+    assert_eq!(v["digest"].as_str().unwrap().len(), 16);
+}
+
+#[test]
+fn same_arguments_give_byte_identical_json() {
+    let args = ["sim", "--json", "--task", "forage", "--comm", "goal", "--robots", "4", "--work", "3", "--seed", "9", "--drop-rate", "0.3"];
+    let a = fleet(&args, Duration::from_secs(120));
+    let b = fleet(&args, Duration::from_secs(120));
+    a.ok();
+    assert_eq!(a.stdout, b.stdout);
+}
+
+#[test]
+fn another_run_index_gives_another_world_and_robots_or_comm_do_not() {
+    let base = sim_json(&["--seed", "3", "--run", "0"]);
+    let other_run = sim_json(&["--seed", "3", "--run", "1"]);
+    assert_ne!(base["world"], other_run["world"]);
+    assert_ne!(base["digest"], other_run["digest"]);
+    for args in [["--robots", "5"], ["--comm", "goal"], ["--robots", "1"]] {
+        let mut a = vec!["--seed", "3", "--run", "0"];
+        a.extend_from_slice(&args);
+        let v = sim_json(&a);
+        assert_eq!(v["world"], base["world"], "{args:?} changed the world");
+    }
+    // The graze world has the same obstacles, hence the same obstacle count.
+    let graze = sim_json(&["--seed", "3", "--run", "0", "--task", "graze"]);
+    assert_eq!(graze["obstacles"], base["obstacles"]);
+}
+
+#[test]
+fn drop_rate_one_equals_no_communication() {
+    for task in ["forage", "consume", "graze"] {
+        let none = sim_json(&["--task", task, "--comm", "none", "--robots", "4", "--seed", "2"]);
+        for comm in ["state", "goal"] {
+            let deaf = sim_json(&["--task", task, "--comm", comm, "--robots", "4", "--seed", "2", "--drop-rate", "1.0"]);
+            assert_eq!(deaf["steps"], none["steps"], "{task}/{comm}");
+            assert_eq!(deaf["digest"], none["digest"], "{task}/{comm}");
+        }
+    }
+}
+
+#[test]
+fn typical_runs_complete_well_before_the_timeout() {
+    for task in ["forage", "consume", "graze"] {
+        for comm in ["none", "state", "goal"] {
+            let v = sim_json(&["--task", task, "--comm", comm, "--robots", "3", "--work", "3"]);
+            assert_eq!(v["completed"], true, "{task}/{comm}: {v}");
+            assert!(v["steps"].as_u64().unwrap() < 4000, "{task}/{comm} took {}", v["steps"]);
+        }
+    }
+}
+
+#[test]
+fn summary_names_what_was_achieved() {
+    let r = fleet(&["sim", "--task", "forage", "--work", "2"], Duration::from_secs(120));
+    r.ok();
+    assert!(r.stdout.contains("completed in"), "{}", r.stdout);
+    assert!(r.stdout.contains("2/2 attractors delivered"), "{}", r.stdout);
+    let r = fleet(&["sim", "--task", "graze", "--work", "1"], Duration::from_secs(120));
+    assert!(r.stdout.contains("grazable cells grazed"), "{}", r.stdout);
+}
+
+#[test]
+fn timeout_is_reported_as_max_steps() {
+    let v = sim_json(&["--task", "consume", "--work", "7", "--robots", "1", "--max-steps", "50"]);
+    assert_eq!(v["completed"], false);
+    assert_eq!(v["timed_out"], true);
+    assert_eq!(v["steps"], 50);
+}
+
+#[test]
+fn print_params_lists_every_value_with_its_source() {
+    let r = fleet(&["sim", "--print-params"], Duration::from_secs(60));
+    r.ok();
+    assert!(r.stdout.lines().count() > 40);
+    for needle in ["world.max_steps", "8000", "paper", "chosen", "schema.noise_gain_wander", "task.carry_mass_factor"] {
+        assert!(r.stdout.contains(needle), "{needle} missing");
+    }
+}
+
+#[test]
+fn profiles_by_name_list_and_path() {
+    let v = sim_json(&["--profile", "drv1,mrv2,mrv2", "--robots", "3", "--work", "1"]);
+    assert_eq!(v["profiles"], serde_json::json!(["drv1", "mrv2", "mrv2"]));
+    let dir = std::env::temp_dir().join(format!("fleet-profile-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("slow.toml");
+    std::fs::write(&path, "name = \"slow\"\nmax_velocity = 1.0\n").unwrap();
+    let v = sim_json(&["--profile", path.to_str().unwrap(), "--work", "1"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(v["profiles"][0], "slow");
+}
+
+/// Every invalid value gets an error that names it, and a non-zero exit.
+#[test]
+fn bad_input_is_named_and_fails() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["--task", "fly"], "fly"),
+        (&["--comm", "telepathy"], "telepathy"),
+        (&["--robots", "0"], "0"),
+        (&["--robots", "500"], "500"),
+        (&["--robots", "-1"], "-1"),
+        (&["--work", "8"], "8"),
+        (&["--work", "0"], "work level 0"),
+        (&["--seed", "abc"], "abc"),
+        (&["--run", "x"], "x"),
+        (&["--profile", "nosuch"], "nosuch"),
+        (&["--profile", "drv1,mrv2", "--robots", "3"], "2 device profiles"),
+        (&["--obstacles", "90"], "90 %"),
+        (&["--obstacles", "-5"], "-5"),
+        (&["--mass", "heavy"], "heavy"),
+        (&["--drop-rate", "1.5"], "1.5"),
+        (&["--drop-rate", "-0.1"], "-0.1"),
+        (&["--comm-range", "-3"], "-3"),
+        (&["--comm-delay", "99"], "99"),
+        (&["--max-steps", "0"], "max steps 0"),
+        (&["--params", "/nonexistent/params.toml"], "/nonexistent/params.toml"),
+    ];
+    for (args, needle) in cases {
+        let mut all = vec!["sim"];
+        all.extend_from_slice(args);
+        let r = fleet(&all, Duration::from_secs(60));
+        assert_ne!(r.code, Some(0), "{args:?} succeeded");
+        assert!(r.code.is_some(), "{args:?} died from a signal");
+        assert!(r.stderr.contains(needle), "{args:?}: stderr does not name {needle:?}: {}", r.stderr);
+        assert!(!r.stderr.contains("panicked"), "{args:?} panicked: {}", r.stderr);
+    }
+}
+
+#[test]
+fn corrupt_params_file_is_refused() {
+    let dir = std::env::temp_dir().join(format!("fleet-params-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("params.toml");
+    std::fs::write(&path, "this is [not toml").unwrap();
+    let r = fleet(&["sim", "--params", path.to_str().unwrap()], Duration::from_secs(60));
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_ne!(r.code, Some(0));
+    assert!(r.stderr.contains("params.toml"), "{}", r.stderr);
+}
