@@ -69,7 +69,9 @@ impl GrazeGrid {
     }
 
     pub fn is_ungrazed(&self, col: i32, row: i32) -> bool {
-        (0..self.n as i32).contains(&col) && (0..self.n as i32).contains(&row) && (self.ungrazed[row as usize] >> col) & 1 == 1
+        (0..self.n as i32).contains(&col)
+            && (0..self.n as i32).contains(&row)
+            && (self.ungrazed[row as usize] >> col) & 1 == 1
     }
 
     /// Graze every cell whose centre lies within `half_width` of the segment
@@ -169,9 +171,9 @@ mod tests {
         let p = Vec2::new(3.3, 4.1);
         let mut w = [[0u64; 2]; GRAZE_WINDOW];
         let [ox, oy] = g.window(p, 20.0, &mut w);
-        for r in 0..GRAZE_WINDOW {
+        for (r, row) in w.iter().enumerate() {
             for c in 0..GRAZE_WINDOW {
-                let bit = (w[r][c / 64] >> (c % 64)) & 1 == 1;
+                let bit = (row[c / 64] >> (c % 64)) & 1 == 1;
                 let (col, row) = (ox + c as i32, oy + r as i32);
                 let expect = g.is_ungrazed(col, row) && g.centre(col, row).distance(p) <= 20.0;
                 assert_eq!(bit, expect, "cell ({col}, {row})");

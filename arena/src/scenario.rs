@@ -68,13 +68,7 @@ pub enum ScenarioError {
         pct = .coverage * 100.0,
         reached = .reached * 100.0
     )]
-    CoverageUnreachable {
-        coverage: f32,
-        reached: f32,
-        tries: u32,
-        rmin: f32,
-        rmax: f32,
-    },
+    CoverageUnreachable { coverage: f32, reached: f32, tries: u32, rmin: f32, rmax: f32 },
     #[error("obstacle coverage {pct} % needs more than {max} obstacles, the most a perception slice can carry", pct = .coverage * 100.0, max = MAX_OBSTACLES)]
     TooManyObstacles { coverage: f32 },
     #[error("attractor {index} cannot be placed in free space after {tries} tries (obstacle coverage {pct:.1} %)", pct = .coverage * 100.0)]
@@ -105,7 +99,8 @@ impl Scenario {
     pub fn generate(spec: ScenarioSpec, params: &Params) -> Result<Scenario, ScenarioError> {
         let w = &params.world;
         let obstacles = place_obstacles(&spec, params)?;
-        let coverage = obstacles.iter().map(|o| PI * o.radius * o.radius).sum::<f32>() / (w.arena_size.value * w.arena_size.value);
+        let coverage =
+            obstacles.iter().map(|o| PI * o.radius * o.radius).sum::<f32>() / (w.arena_size.value * w.arena_size.value);
         let (attractors, graze_target) = match spec.task {
             Task::Graze => (Vec::new(), w.graze_coverage_per_level.value * spec.work as f32),
             Task::Forage | Task::Consume => (place_attractors(&spec, params, &obstacles, coverage)?, 0.0),
@@ -157,7 +152,12 @@ fn place_obstacles(spec: &ScenarioSpec, params: &Params) -> Result<Vec<Obstacle>
     Ok(obstacles)
 }
 
-fn place_attractors(spec: &ScenarioSpec, params: &Params, obstacles: &[Obstacle], coverage: f32) -> Result<Vec<AttractorSpec>, ScenarioError> {
+fn place_attractors(
+    spec: &ScenarioSpec,
+    params: &Params,
+    obstacles: &[Obstacle],
+    coverage: f32,
+) -> Result<Vec<AttractorSpec>, ScenarioError> {
     if spec.work as usize > MAX_ATTRACTORS {
         return Err(ScenarioError::TooManyAttractors(spec.work));
     }
@@ -174,7 +174,10 @@ fn place_attractors(spec: &ScenarioSpec, params: &Params, obstacles: &[Obstacle]
     for index in 0..spec.work {
         let mut placed = None;
         for _ in 0..w.placement_tries.value {
-            let p = Vec2::new(keep + (size - 2.0 * keep) * rng.random::<f32>(), keep + (size - 2.0 * keep) * rng.random::<f32>());
+            let p = Vec2::new(
+                keep + (size - 2.0 * keep) * rng.random::<f32>(),
+                keep + (size - 2.0 * keep) * rng.random::<f32>(),
+            );
             let free = obstacles.iter().all(|o| o.centre.distance(p) >= o.radius + keep);
             if free && p.distance(home) > w.home_radius.value {
                 placed = Some(p);
@@ -209,16 +212,26 @@ mod tests {
         for seed in 0..200u64 {
             for coverage in [0.05, 0.15, 0.25] {
                 let s = Scenario::generate(spec(seed, (seed % 7) as u32, 7, coverage), &p).unwrap();
-                assert!(s.coverage >= coverage && s.coverage < coverage + max_area, "seed {seed}: {} for {coverage}", s.coverage);
+                assert!(
+                    s.coverage >= coverage && s.coverage < coverage + max_area,
+                    "seed {seed}: {} for {coverage}",
+                    s.coverage
+                );
                 for (i, a) in s.obstacles.iter().enumerate() {
                     assert!((w.obstacle_radius_min.value..=w.obstacle_radius_max.value).contains(&a.radius));
                     for b in &s.obstacles[i + 1..] {
                         assert!(a.centre.distance(b.centre) > a.radius + b.radius, "seed {seed}: overlap");
                     }
                     for c in [a.centre.x, a.centre.y] {
-                        assert!(c - a.radius >= 2.0 - 1e-4 && c + a.radius <= 62.0 + 1e-4, "seed {seed}: too near a wall");
+                        assert!(
+                            c - a.radius >= 2.0 - 1e-4 && c + a.radius <= 62.0 + 1e-4,
+                            "seed {seed}: too near a wall"
+                        );
                     }
-                    assert!(a.centre.distance(home) - a.radius >= w.home_radius.value + 3.0 - 1e-4, "seed {seed}: home clearance");
+                    assert!(
+                        a.centre.distance(home) - a.radius >= w.home_radius.value + 3.0 - 1e-4,
+                        "seed {seed}: home clearance"
+                    );
                 }
                 assert_eq!(s.attractors.len(), 7);
                 for t in &s.attractors {

@@ -135,7 +135,8 @@ impl World {
             .collect();
         let task = scenario.spec.task;
         let grid = (task == Task::Graze).then(|| GrazeGrid::new(rules.size, w.graze_cell.value, &obstacles));
-        let graze_needed = grid.as_ref().map_or(0, |g| (scenario.graze_target as f64 * g.grazable() as f64).ceil() as u32);
+        let graze_needed =
+            grid.as_ref().map_or(0, |g| (scenario.graze_target as f64 * g.grazable() as f64).ceil() as u32);
         let mut world = World {
             task,
             rules,
@@ -308,10 +309,11 @@ impl World {
             }
             for (j, other) in self.robots.iter().enumerate() {
                 let body = self.profiles[j].body_radius;
-                if j != i && body > 0.0 {
-                    if let Some(t) = ray_circle(p, d, other.position, body) {
-                        best = best.min(t);
-                    }
+                if j != i
+                    && body > 0.0
+                    && let Some(t) = ray_circle(p, d, other.position, body)
+                {
+                    best = best.min(t);
                 }
             }
             out.sonar[k] = best;
@@ -369,10 +371,10 @@ impl World {
             if moved != Vec2::ZERO {
                 r.heading = moved.normalize_or(r.heading);
             }
-            if r.state == RobotState::Graze {
-                if let Some(g) = &mut self.grid {
-                    g.mark_swath(before, r.position, self.rules.swath_half);
-                }
+            if r.state == RobotState::Graze
+                && let Some(g) = &mut self.grid
+            {
+                g.mark_swath(before, r.position, self.rules.swath_half);
             }
         }
 
@@ -454,8 +456,21 @@ mod tests {
     use proptest::prelude::*;
 
     fn scenario(task: Task, obstacles: Vec<Obstacle>, attractors: Vec<AttractorSpec>) -> Scenario {
-        let spec = ScenarioSpec { seed: 0, run: 0, task, work: attractors.len().max(1) as u32, coverage: 0.0, mass: MassVariant::Baseline };
-        Scenario { spec, obstacles, attractors, coverage: 0.0, graze_target: if task == Task::Graze { 0.5 } else { 0.0 } }
+        let spec = ScenarioSpec {
+            seed: 0,
+            run: 0,
+            task,
+            work: attractors.len().max(1) as u32,
+            coverage: 0.0,
+            mass: MassVariant::Baseline,
+        };
+        Scenario {
+            spec,
+            obstacles,
+            attractors,
+            coverage: 0.0,
+            graze_target: if task == Task::Graze { 0.5 } else { 0.0 },
+        }
     }
 
     fn world(task: Task, n: usize, attractors: Vec<AttractorSpec>) -> World {
@@ -507,7 +522,10 @@ mod tests {
         w.step(&[cmd(RobotState::Deliver, Vec2::new(2.0, 0.0), NONE), cmd(RobotState::Acquire, Vec2::ZERO, 0)]);
         assert_eq!(w.attractors()[0].carriers, 2);
         let x0 = w.attractors()[0].position.x;
-        w.step(&[cmd(RobotState::Deliver, Vec2::new(2.0, 0.0), NONE), cmd(RobotState::Deliver, Vec2::new(2.0, 0.0), NONE)]);
+        w.step(&[
+            cmd(RobotState::Deliver, Vec2::new(2.0, 0.0), NONE),
+            cmd(RobotState::Deliver, Vec2::new(2.0, 0.0), NONE),
+        ]);
         assert!((w.attractors()[0].position.x - x0 - 0.16).abs() < 1e-5);
     }
 

@@ -83,7 +83,10 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
         println!("in-process, one core: {} robots, work {}, {} scenarios per cell", args.robots, args.work, args.runs);
         println!("{:8} {:5} {:>12} {:>9} {:>16}", "task", "comm", "robot-steps", "seconds", "robot-steps/s");
         for f in &figures {
-            println!("{:8} {:5} {:>12} {:>9.3} {:>16.0}", f.task, f.comm, f.robot_steps, f.seconds, f.robot_steps_per_second);
+            println!(
+                "{:8} {:5} {:>12} {:>9.3} {:>16.0}",
+                f.task, f.comm, f.robot_steps, f.seconds, f.robot_steps_per_second
+            );
         }
     }
     Ok(ExitCode::SUCCESS)

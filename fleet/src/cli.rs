@@ -9,7 +9,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "fleet", version, about = "Zero-copy, multi-process runtime for teams of reactive robots (Balch & Arkin 1994)")]
+#[command(
+    name = "fleet",
+    version,
+    about = "Zero-copy, multi-process runtime for teams of reactive robots (Balch & Arkin 1994)"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

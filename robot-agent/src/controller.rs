@@ -27,9 +27,15 @@ pub enum Mode {
     /// Heading for an ungrazed cell it perceives (its centre).
     AcquireCell(Vec2),
     /// State communication: following a busy robot, last heard at `at`.
-    Follow { leader: u32, at: Vec2 },
+    Follow {
+        leader: u32,
+        at: Vec2,
+    },
     /// Goal communication: heading for a goal heard from `sender`.
-    SeekGoal { sender: u32, goal: Vec2 },
+    SeekGoal {
+        sender: u32,
+        goal: Vec2,
+    },
     Deliver,
     Consume,
     Graze,
@@ -105,13 +111,28 @@ const MAX_TRANSITIONS: usize = 4;
 impl Controller {
     /// The controller of robot `id` in a run with base seed `seed` and
     /// scenario index `run`. It starts in wander.
-    pub fn new(id: u32, task: Task, comm: CommLevel, seed: u64, run: u32, profile: &DeviceProfile, params: &Params) -> Controller {
+    pub fn new(
+        id: u32,
+        task: Task,
+        comm: CommLevel,
+        seed: u64,
+        run: u32,
+        profile: &DeviceProfile,
+        params: &Params,
+    ) -> Controller {
         Controller::with_noise_seed(id, task, comm, robot_noise(seed, run, id), profile, params)
     }
 
     /// As [`Controller::new`], with the noise generator's seed given (a
     /// restarted agent draws a fresh stream).
-    pub fn with_noise_seed(id: u32, task: Task, comm: CommLevel, noise_seed: u64, profile: &DeviceProfile, params: &Params) -> Controller {
+    pub fn with_noise_seed(
+        id: u32,
+        task: Task,
+        comm: CommLevel,
+        noise_seed: u64,
+        profile: &DeviceProfile,
+        params: &Params,
+    ) -> Controller {
         let s = &params.schema;
         let t = &params.task;
         let gains = Gains {
@@ -201,7 +222,9 @@ impl Controller {
         }
         match self.mode {
             Mode::Deliver | Mode::Consume => Mode::Wander,
-            Mode::Wander => self.perceived_work(p, pos, graze).or_else(|| self.heard_work(pos, inbox)).unwrap_or(Mode::Wander),
+            Mode::Wander => {
+                self.perceived_work(p, pos, graze).or_else(|| self.heard_work(pos, inbox)).unwrap_or(Mode::Wander)
+            }
             Mode::Follow { leader, .. } => self.perceived_work(p, pos, graze).unwrap_or_else(|| {
                 let heard = inbox.iter().find(|m| m.sender == leader && m.busy == 1);
                 match heard {
@@ -210,10 +233,8 @@ impl Controller {
                 }
             }),
             Mode::SeekGoal { sender, goal } => self.perceived_work(p, pos, graze).unwrap_or_else(|| {
-                let goal = inbox
-                    .iter()
-                    .find(|m| m.sender == sender && m.has_goal == 1)
-                    .map_or(goal, |m| Vec2::from(m.goal));
+                let goal =
+                    inbox.iter().find(|m| m.sender == sender && m.has_goal == 1).map_or(goal, |m| Vec2::from(m.goal));
                 if pos.distance(goal) <= g.arrival { Mode::Wander } else { Mode::SeekGoal { sender, goal } }
             }),
             Mode::AcquireAttractor(k) => {
@@ -405,7 +426,10 @@ mod tests {
         let mut s = slice(pos);
         s.n_graze_rows = GRAZE_WINDOW as u32;
         s.graze_cell = 0.5;
-        let origin = [(pos.x / 0.5).floor() as i32 - GRAZE_WINDOW_RADIUS as i32, (pos.y / 0.5).floor() as i32 - GRAZE_WINDOW_RADIUS as i32];
+        let origin = [
+            (pos.x / 0.5).floor() as i32 - GRAZE_WINDOW_RADIUS as i32,
+            (pos.y / 0.5).floor() as i32 - GRAZE_WINDOW_RADIUS as i32,
+        ];
         s.graze_origin = origin;
         for q in ungrazed {
             let c = ((q.x / 0.5).floor() as i32 - origin[0]) as usize;
@@ -516,7 +540,8 @@ mod tests {
     #[test]
     fn comm_none_ignores_the_radio_and_sends_nothing() {
         let mut c = controller(Task::Forage, CommLevel::None);
-        let out = c.tick(&slice(Vec2::new(10.0, 10.0)), &[busy(1, Vec2::new(40.0, 40.0)), goal(2, Vec2::ONE, Vec2::ONE)]);
+        let out =
+            c.tick(&slice(Vec2::new(10.0, 10.0)), &[busy(1, Vec2::new(40.0, 40.0)), goal(2, Vec2::ONE, Vec2::ONE)]);
         assert_eq!(out.command.state(), RobotState::Wander);
         assert_eq!(out.message, None);
     }
@@ -528,7 +553,11 @@ mod tests {
         let out = c.tick(&slice(pos), &[]);
         assert_eq!(out.message.map(|m| (m.busy, m.position)), Some((0, [10.0, 10.0])));
         // Two busy robots and one idle: follow the nearest busy one.
-        let inbox = [busy(1, Vec2::new(50.0, 50.0)), busy(2, Vec2::new(20.0, 10.0)), RadioMsg { busy: 0, ..busy(3, Vec2::new(11.0, 10.0)) }];
+        let inbox = [
+            busy(1, Vec2::new(50.0, 50.0)),
+            busy(2, Vec2::new(20.0, 10.0)),
+            RadioMsg { busy: 0, ..busy(3, Vec2::new(11.0, 10.0)) },
+        ];
         let out = c.tick(&slice(pos), &inbox);
         assert_eq!(c.mode(), Mode::Follow { leader: 2, at: Vec2::new(20.0, 10.0) });
         assert_eq!(out.command.state(), RobotState::Follow);
@@ -555,7 +584,10 @@ mod tests {
         let mut c = controller(Task::Forage, CommLevel::Goal);
         let pos = Vec2::new(10.0, 10.0);
         assert_eq!(c.tick(&slice(pos), &[]).message, None, "no goal, no message");
-        let inbox = [goal(1, Vec2::new(60.0, 60.0), Vec2::new(55.0, 55.0)), goal(2, Vec2::new(40.0, 10.0), Vec2::new(45.0, 10.0))];
+        let inbox = [
+            goal(1, Vec2::new(60.0, 60.0), Vec2::new(55.0, 55.0)),
+            goal(2, Vec2::new(40.0, 10.0), Vec2::new(45.0, 10.0)),
+        ];
         let out = c.tick(&slice(pos), &inbox);
         assert_eq!(c.mode(), Mode::SeekGoal { sender: 2, goal: Vec2::new(45.0, 10.0) });
         assert_eq!(out.command.state(), RobotState::SeekGoal);

@@ -23,8 +23,11 @@ fn row_bits(p: &Perception, r: usize) -> u128 {
 impl<'a> GrazeView<'a> {
     /// `None` when the slice carries no graze window.
     pub fn new(p: &'a Perception) -> Option<GrazeView<'a>> {
-        (p.n_graze_rows as usize == GRAZE_WINDOW && p.graze_cell > 0.0)
-            .then_some(GrazeView { p, origin: p.graze_origin, cell: p.graze_cell })
+        (p.n_graze_rows as usize == GRAZE_WINDOW && p.graze_cell > 0.0).then_some(GrazeView {
+            p,
+            origin: p.graze_origin,
+            cell: p.graze_cell,
+        })
     }
 
     #[inline]
@@ -46,7 +49,7 @@ impl<'a> GrazeView<'a> {
             return 0;
         }
         let span = (last - first + 1) as u32;
-        (((1u128 << span) - 1) << first) as u128
+        ((1u128 << span) - 1) << first
     }
 
     /// Is the cell containing `q` ungrazed (and seen)?
@@ -71,7 +74,13 @@ impl<'a> GrazeView<'a> {
                 continue;
             }
             // Nearest set bit at or left of column k, and right of it.
-            let left_mask = if k < 0 { 0 } else if k >= 127 { u128::MAX } else { (1u128 << (k + 1)) - 1 };
+            let left_mask = if k < 0 {
+                0
+            } else if k >= 127 {
+                u128::MAX
+            } else {
+                (1u128 << (k + 1)) - 1
+            };
             let mut candidates = [None, None];
             let left = bits & left_mask;
             if left != 0 {

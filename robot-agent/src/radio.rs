@@ -30,7 +30,14 @@ pub enum Fate {
 /// The fate of `msg` at `receiver`, standing at `receiver_pos`, whose radio
 /// reaches `receiver_range` feet.
 #[inline]
-pub fn fate(seed: u64, deg: &Degradation, receiver: u32, receiver_pos: Vec2, receiver_range: f32, msg: &RadioMsg) -> Fate {
+pub fn fate(
+    seed: u64,
+    deg: &Degradation,
+    receiver: u32,
+    receiver_pos: Vec2,
+    receiver_range: f32,
+    msg: &RadioMsg,
+) -> Fate {
     if msg.sender == receiver {
         return Fate::Own;
     }

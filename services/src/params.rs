@@ -129,18 +129,11 @@ pub struct Params {
 #[derive(Debug, thiserror::Error)]
 pub enum ParamsError {
     #[error("cannot read parameter file {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    Io { path: String, source: std::io::Error },
     #[error("parameter file {path} is not a valid parameter set: {message}")]
     Parse { path: String, message: String },
     #[error("parameter {name} = {value} is invalid: {reason}")]
-    Invalid {
-        name: &'static str,
-        value: String,
-        reason: &'static str,
-    },
+    Invalid { name: &'static str, value: String, reason: &'static str },
 }
 
 /// One printable line of the parameter set.
@@ -157,36 +150,32 @@ impl Params {
     /// The shipped parameter set. It is checked by a unit test, so this
     /// cannot fail in a released binary.
     pub fn builtin() -> Params {
-        Params::from_toml(BUILTIN_TOML, "<builtin params/model.toml>")
-            .expect("the embedded params/model.toml is valid")
+        Params::from_toml(BUILTIN_TOML, "<builtin params/model.toml>").expect("the embedded params/model.toml is valid")
     }
 
     /// Load and validate a parameter file (a full copy of `params/model.toml`).
     pub fn from_file(path: &Path) -> Result<Params, ParamsError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ParamsError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ParamsError::Io { path: path.display().to_string(), source })?;
         Params::from_toml(&text, &path.display().to_string())
     }
 
     /// Parse and validate parameter-file text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Params, ParamsError> {
-        let params: Params = toml::from_str(text).map_err(|e| ParamsError::Parse {
-            path: origin.to_string(),
-            message: e.message().to_string(),
-        })?;
+        let params: Params = toml::from_str(text)
+            .map_err(|e| ParamsError::Parse { path: origin.to_string(), message: e.message().to_string() })?;
         params.validate()?;
         Ok(params)
     }
 
     fn validate(&self) -> Result<(), ParamsError> {
-        fn check(ok: bool, name: &'static str, value: impl fmt::Debug, reason: &'static str) -> Result<(), ParamsError> {
-            if ok {
-                Ok(())
-            } else {
-                Err(ParamsError::Invalid { name, value: format!("{value:?}"), reason })
-            }
+        fn check(
+            ok: bool,
+            name: &'static str,
+            value: impl fmt::Debug,
+            reason: &'static str,
+        ) -> Result<(), ParamsError> {
+            if ok { Ok(()) } else { Err(ParamsError::Invalid { name, value: format!("{value:?}"), reason }) }
         }
         fn positive(v: f32) -> bool {
             v.is_finite() && v > 0.0
@@ -200,7 +189,12 @@ impl Params {
         check(inside(w.home.value), "world.home", w.home.value, "must lie inside the arena")?;
         check(positive(w.home_radius.value), "world.home_radius", w.home_radius.value, "must be a positive length")?;
         check(positive(w.start_radius.value), "world.start_radius", w.start_radius.value, "must be a positive length")?;
-        check(positive(w.obstacle_radius_min.value), "world.obstacle_radius_min", w.obstacle_radius_min.value, "must be a positive length")?;
+        check(
+            positive(w.obstacle_radius_min.value),
+            "world.obstacle_radius_min",
+            w.obstacle_radius_min.value,
+            "must be a positive length",
+        )?;
         check(
             w.obstacle_radius_max.value.is_finite() && w.obstacle_radius_max.value >= w.obstacle_radius_min.value,
             "world.obstacle_radius_max",
@@ -213,16 +207,36 @@ impl Params {
             w.obstacle_coverage.value,
             "must be a fraction in [0, 1)",
         )?;
-        check(non_negative(w.obstacle_wall_clearance.value), "world.obstacle_wall_clearance", w.obstacle_wall_clearance.value, "must be a non-negative length")?;
-        check(non_negative(w.obstacle_home_clearance.value), "world.obstacle_home_clearance", w.obstacle_home_clearance.value, "must be a non-negative length")?;
+        check(
+            non_negative(w.obstacle_wall_clearance.value),
+            "world.obstacle_wall_clearance",
+            w.obstacle_wall_clearance.value,
+            "must be a non-negative length",
+        )?;
+        check(
+            non_negative(w.obstacle_home_clearance.value),
+            "world.obstacle_home_clearance",
+            w.obstacle_home_clearance.value,
+            "must be a non-negative length",
+        )?;
         check(w.placement_tries.value > 0, "world.placement_tries", w.placement_tries.value, "must be positive")?;
         for (name, [lo, hi]) in [
             ("world.attractor_mass_baseline", w.attractor_mass_baseline.value),
             ("world.attractor_mass_low", w.attractor_mass_low.value),
         ] {
-            check(positive(lo) && hi.is_finite() && hi >= lo, name, [lo, hi], "must be a range [lo, hi] with 0 < lo <= hi")?;
+            check(
+                positive(lo) && hi.is_finite() && hi >= lo,
+                name,
+                [lo, hi],
+                "must be a range [lo, hi] with 0 < lo <= hi",
+            )?;
         }
-        check(non_negative(w.attractor_clearance.value), "world.attractor_clearance", w.attractor_clearance.value, "must be a non-negative length")?;
+        check(
+            non_negative(w.attractor_clearance.value),
+            "world.attractor_clearance",
+            w.attractor_clearance.value,
+            "must be a non-negative length",
+        )?;
         check(positive(w.graze_cell.value), "world.graze_cell", w.graze_cell.value, "must be a positive length")?;
         check(
             positive(w.graze_coverage_per_level.value) && w.graze_coverage_per_level.value * 7.0 <= 1.0,
@@ -242,7 +256,12 @@ impl Params {
         let d = &self.device;
         check(positive(d.max_velocity.value), "device.max_velocity", d.max_velocity.value, "must be a positive speed")?;
         check(non_negative(d.clearance.value), "device.clearance", d.clearance.value, "must be a non-negative length")?;
-        check(non_negative(d.body_radius.value), "device.body_radius", d.body_radius.value, "must be a non-negative length")?;
+        check(
+            non_negative(d.body_radius.value),
+            "device.body_radius",
+            d.body_radius.value,
+            "must be a non-negative length",
+        )?;
         check(
             crate::profile::PerceptionKind::parse(&d.perception.value).is_some(),
             "device.perception",
@@ -251,11 +270,36 @@ impl Params {
         )?;
 
         let s = &self.schema;
-        check(positive(s.obstacle_sphere.value), "schema.obstacle_sphere", s.obstacle_sphere.value, "must be a positive length")?;
-        check(positive(s.obstacle_min_margin.value), "schema.obstacle_min_margin", s.obstacle_min_margin.value, "must be a positive length")?;
-        check(positive(s.robot_sphere.value), "schema.robot_sphere", s.robot_sphere.value, "must be a positive length")?;
-        check(s.noise_persistence_wander.value > 0, "schema.noise_persistence_wander", s.noise_persistence_wander.value, "must be at least one step")?;
-        check(s.noise_persistence_busy.value > 0, "schema.noise_persistence_busy", s.noise_persistence_busy.value, "must be at least one step")?;
+        check(
+            positive(s.obstacle_sphere.value),
+            "schema.obstacle_sphere",
+            s.obstacle_sphere.value,
+            "must be a positive length",
+        )?;
+        check(
+            positive(s.obstacle_min_margin.value),
+            "schema.obstacle_min_margin",
+            s.obstacle_min_margin.value,
+            "must be a positive length",
+        )?;
+        check(
+            positive(s.robot_sphere.value),
+            "schema.robot_sphere",
+            s.robot_sphere.value,
+            "must be a positive length",
+        )?;
+        check(
+            s.noise_persistence_wander.value > 0,
+            "schema.noise_persistence_wander",
+            s.noise_persistence_wander.value,
+            "must be at least one step",
+        )?;
+        check(
+            s.noise_persistence_busy.value > 0,
+            "schema.noise_persistence_busy",
+            s.noise_persistence_busy.value,
+            "must be at least one step",
+        )?;
         for (name, v) in [
             ("schema.obstacle_gain", s.obstacle_gain.value),
             ("schema.inside_magnitude", s.inside_magnitude.value),
@@ -345,7 +389,8 @@ mod tests {
 
     #[test]
     fn unknown_and_missing_keys_are_refused() {
-        let text = format!("{BUILTIN_TOML}\n[task.extra]\nvalue = 1.0\nunit = \"x\"\nsource = \"chosen\"\ndoc = \"x\"\n");
+        let text =
+            format!("{BUILTIN_TOML}\n[task.extra]\nvalue = 1.0\nunit = \"x\"\nsource = \"chosen\"\ndoc = \"x\"\n");
         let err = Params::from_toml(&text, "test").unwrap_err().to_string();
         assert!(err.contains("extra"), "{err}");
         let text = BUILTIN_TOML.replace("[task.consume_rate]", "[task.consume_rate_renamed]");

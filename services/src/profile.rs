@@ -76,19 +76,11 @@ pub enum ProfileError {
     #[error("unknown device profile '{0}': not a built-in profile (baseline, drv1, mrv2) and no file at that path")]
     Unknown(String),
     #[error("cannot read device profile {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    Io { path: String, source: std::io::Error },
     #[error("device profile {origin} is invalid: {message}")]
     Parse { origin: String, message: String },
     #[error("device profile {origin}: {key} = {value} is invalid: {reason}")]
-    Invalid {
-        origin: String,
-        key: &'static str,
-        value: String,
-        reason: String,
-    },
+    Invalid { origin: String, key: &'static str, value: String, reason: String },
 }
 
 impl DeviceProfile {
@@ -106,19 +98,15 @@ impl DeviceProfile {
         if !path.is_file() {
             return Err(ProfileError::Unknown(name_or_path.to_string()));
         }
-        let text = std::fs::read_to_string(path).map_err(|source| ProfileError::Io {
-            path: name_or_path.to_string(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ProfileError::Io { path: name_or_path.to_string(), source })?;
         DeviceProfile::from_toml(&text, name_or_path, params)
     }
 
     /// Parse profile text over the parameter set's device defaults.
     pub fn from_toml(text: &str, origin: &str, params: &Params) -> Result<DeviceProfile, ProfileError> {
-        let file: ProfileFile = toml::from_str(text).map_err(|e| ProfileError::Parse {
-            origin: origin.to_string(),
-            message: e.message().to_string(),
-        })?;
+        let file: ProfileFile = toml::from_str(text)
+            .map_err(|e| ProfileError::Parse { origin: origin.to_string(), message: e.message().to_string() })?;
         let d = &params.device;
         let perception_text = file.perception.unwrap_or_else(|| d.perception.value.clone());
         let invalid = |key: &'static str, value: String, reason: &str| ProfileError::Invalid {
@@ -195,11 +183,13 @@ mod tests {
         assert!(e.contains("nosuch"), "{e}");
         let e = DeviceProfile::from_toml("name = \"x\"\nclearance = -1.0\n", "x.toml", &p).unwrap_err().to_string();
         assert!(e.contains("clearance") && e.contains("-1"), "{e}");
-        let e = DeviceProfile::from_toml("name = \"x\"\nperception = \"lidar\"\n", "x.toml", &p).unwrap_err().to_string();
+        let e =
+            DeviceProfile::from_toml("name = \"x\"\nperception = \"lidar\"\n", "x.toml", &p).unwrap_err().to_string();
         assert!(e.contains("lidar"), "{e}");
         let e = DeviceProfile::from_toml("name = \"x\"\nwheels = 3\n", "x.toml", &p).unwrap_err().to_string();
         assert!(e.contains("wheels"), "{e}");
-        let e = DeviceProfile::from_toml("name = \"x\"\nattractor_range = 50.0\n", "x.toml", &p).unwrap_err().to_string();
+        let e =
+            DeviceProfile::from_toml("name = \"x\"\nattractor_range = 50.0\n", "x.toml", &p).unwrap_err().to_string();
         assert!(e.contains("attractor_range"), "{e}");
     }
 }

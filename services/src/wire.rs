@@ -88,10 +88,7 @@ impl RobotState {
 
     /// Has the robot found work (the state-communication bit)?
     pub fn is_busy(self) -> bool {
-        matches!(
-            self,
-            RobotState::Acquire | RobotState::Deliver | RobotState::Consume | RobotState::Graze
-        )
+        matches!(self, RobotState::Acquire | RobotState::Deliver | RobotState::Consume | RobotState::Graze)
     }
 }
 
@@ -201,9 +198,7 @@ impl Perception {
     /// Is window cell `(col, row)` ungrazed (and seen)?
     #[inline]
     pub fn graze_bit(&self, col: usize, row: usize) -> bool {
-        row < self.n_graze_rows as usize
-            && col < GRAZE_WINDOW
-            && (self.graze[row][col / 64] >> (col % 64)) & 1 == 1
+        row < self.n_graze_rows as usize && col < GRAZE_WINDOW && (self.graze[row][col / 64] >> (col % 64)) & 1 == 1
     }
 }
 
@@ -226,14 +221,8 @@ pub struct Command {
 
 impl Command {
     /// A robot standing still in wander.
-    pub const IDLE: Command = Command {
-        step: 0,
-        robot: 0,
-        velocity: [0.0; 2],
-        state: RobotState::Wander as u8,
-        _pad: [0; 3],
-        target: NONE,
-    };
+    pub const IDLE: Command =
+        Command { step: 0, robot: 0, velocity: [0.0; 2], state: RobotState::Wander as u8, _pad: [0; 3], target: NONE };
 
     pub fn state(&self) -> RobotState {
         RobotState::from_u8(self.state).unwrap_or(RobotState::Wander)

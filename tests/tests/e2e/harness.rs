@@ -73,7 +73,11 @@ pub fn fleet(args: &[&str], watchdog: Duration) -> Run {
         std::thread::sleep(Duration::from_millis(10));
     }
     let Output { status, stdout, stderr } = child.wait_with_output().expect("collect fleet output");
-    Run { code: status.code(), stdout: String::from_utf8_lossy(&stdout).into(), stderr: String::from_utf8_lossy(&stderr).into() }
+    Run {
+        code: status.code(),
+        stdout: String::from_utf8_lossy(&stdout).into(),
+        stderr: String::from_utf8_lossy(&stderr).into(),
+    }
 }
 
 /// `fleet sim ARGS --json` with a watchdog sized for a debug build.

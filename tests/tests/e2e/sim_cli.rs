@@ -5,7 +5,9 @@ use std::time::Duration;
 
 #[test]
 fn json_has_the_documented_keys() {
-    let v = sim_json(&["--task", "consume", "--comm", "state", "--robots", "2", "--work", "2", "--seed", "4", "--run", "1"]);
+    let v = sim_json(&[
+        "--task", "consume", "--comm", "state", "--robots", "2", "--work", "2", "--seed", "4", "--run", "1",
+    ]);
     for key in ["task", "comm", "robots", "work", "seed", "run", "steps", "completed", "timed_out", "digest"] {
         assert!(v.get(key).is_some(), "missing {key} in {v}");
     }
@@ -20,7 +22,22 @@ fn json_has_the_documented_keys() {
 
 #[test]
 fn same_arguments_give_byte_identical_json() {
-    let args = ["sim", "--json", "--task", "forage", "--comm", "goal", "--robots", "4", "--work", "3", "--seed", "9", "--drop-rate", "0.3"];
+    let args = [
+        "sim",
+        "--json",
+        "--task",
+        "forage",
+        "--comm",
+        "goal",
+        "--robots",
+        "4",
+        "--work",
+        "3",
+        "--seed",
+        "9",
+        "--drop-rate",
+        "0.3",
+    ];
     let a = fleet(&args, Duration::from_secs(120));
     let b = fleet(&args, Duration::from_secs(120));
     a.ok();
@@ -49,7 +66,8 @@ fn drop_rate_one_equals_no_communication() {
     for task in ["forage", "consume", "graze"] {
         let none = sim_json(&["--task", task, "--comm", "none", "--robots", "4", "--seed", "2"]);
         for comm in ["state", "goal"] {
-            let deaf = sim_json(&["--task", task, "--comm", comm, "--robots", "4", "--seed", "2", "--drop-rate", "1.0"]);
+            let deaf =
+                sim_json(&["--task", task, "--comm", comm, "--robots", "4", "--seed", "2", "--drop-rate", "1.0"]);
             assert_eq!(deaf["steps"], none["steps"], "{task}/{comm}");
             assert_eq!(deaf["digest"], none["digest"], "{task}/{comm}");
         }
