@@ -18,12 +18,28 @@ pub const CONTACT_GAP: f32 = 1e-4;
 /// or three obstacles, the rest of the motion is dropped.
 const MAX_CONTACTS: usize = 4;
 
-/// Obstacles as structure-of-arrays, for fast scans.
+/// Side of a broad-phase cell, in feet.
+const BROAD_CELL: f32 = 4.0;
+/// The broad phase lists, per cell, every obstacle within this distance of
+/// the cell: enough for a move of up to 2 ft by a robot with up to 2 ft of
+/// clearance; longer reaches fall back to a full scan.
+const BROAD_MARGIN: f32 = 4.0;
+
+/// Obstacles as structure-of-arrays, with a uniform-grid broad phase so that
+/// a move only tests the few obstacles near it.
 #[derive(Clone, Debug, Default)]
 pub struct Obstacles {
     pub x: Vec<f32>,
     pub y: Vec<f32>,
     pub r: Vec<f32>,
+    /// Every index, for queries the broad phase does not cover.
+    all: Vec<u16>,
+    origin: Vec2,
+    cols: usize,
+    rows: usize,
+    /// CSR lists: cell `k` holds `items[start[k]..start[k + 1]]`.
+    start: Vec<u32>,
+    items: Vec<u16>,
 }
 
 impl Obstacles {
@@ -33,6 +49,39 @@ impl Obstacles {
             o.x.push(c.x);
             o.y.push(c.y);
             o.r.push(r);
+        }
+        o.all = (0..o.len() as u16).collect();
+        if o.is_empty() {
+            return o;
+        }
+        let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+        for k in 0..o.len() {
+            let ext = Vec2::splat(o.r[k] + BROAD_MARGIN);
+            lo = lo.min(o.centre(k) - ext);
+            hi = hi.max(o.centre(k) + ext);
+        }
+        o.origin = lo;
+        o.cols = ((hi.x - lo.x) / BROAD_CELL).ceil() as usize + 1;
+        o.rows = ((hi.y - lo.y) / BROAD_CELL).ceil() as usize + 1;
+        let mut lists: Vec<Vec<u16>> = vec![Vec::new(); o.cols * o.rows];
+        for (row, cells) in lists.chunks_mut(o.cols).enumerate() {
+            for (col, list) in cells.iter_mut().enumerate() {
+                let cell_lo = lo + Vec2::new(col as f32, row as f32) * BROAD_CELL;
+                let cell_hi = cell_lo + Vec2::splat(BROAD_CELL);
+                for k in 0..o.len() {
+                    let c = o.centre(k);
+                    let nearest = c.clamp(cell_lo, cell_hi);
+                    let reach = o.r[k] + BROAD_MARGIN;
+                    if nearest.distance_squared(c) <= reach * reach {
+                        list.push(k as u16);
+                    }
+                }
+            }
+        }
+        o.start.push(0);
+        for list in &lists {
+            o.items.extend_from_slice(list);
+            o.start.push(o.items.len() as u32);
         }
         o
     }
@@ -49,6 +98,25 @@ impl Obstacles {
         Vec2::new(self.x[k], self.y[k])
     }
 
+    /// Indices of every obstacle whose surface may lie within `reach` of `p`
+    /// (a superset; all of them when `reach` exceeds the broad phase).
+    #[inline]
+    pub fn near(&self, p: Vec2, reach: f32) -> &[u16] {
+        if reach > BROAD_MARGIN {
+            return &self.all;
+        }
+        let cell = (p - self.origin) / BROAD_CELL;
+        if !(cell.x >= 0.0 && cell.y >= 0.0) {
+            return &[];
+        }
+        let (col, row) = (cell.x as usize, cell.y as usize);
+        if col >= self.cols || row >= self.rows {
+            return &[];
+        }
+        let k = row * self.cols + col;
+        &self.items[self.start[k] as usize..self.start[k + 1] as usize]
+    }
+
     /// Is `p` strictly inside obstacle `k` grown by `grow`?
     #[inline]
     pub fn inside(&self, k: usize, p: Vec2, grow: f32) -> bool {
@@ -58,7 +126,7 @@ impl Obstacles {
 
     /// Is `p` strictly inside any obstacle grown by `grow`?
     pub fn inside_any(&self, p: Vec2, grow: f32) -> bool {
-        (0..self.len()).any(|k| self.inside(k, p, grow))
+        self.near(p, grow).iter().any(|&k| self.inside(k as usize, p, grow))
     }
 }
 
@@ -82,6 +150,7 @@ pub fn slide(p0: Vec2, v: Vec2, obstacles: &Obstacles, clearance: f32, size: f32
     let mut p = p0;
     let mut v = v;
     let hi = Vec2::splat(size);
+    let mut contacts = 0;
     for _ in 0..MAX_CONTACTS {
         v = (p + v).clamp(Vec2::ZERO, hi) - p;
         let a = v.length_squared();
@@ -92,7 +161,8 @@ pub fn slide(p0: Vec2, v: Vec2, obstacles: &Obstacles, clearance: f32, size: f32
         // Earliest entry into a grown circle along p + t v, t in [0, 1].
         let mut t_hit = f32::INFINITY;
         let mut hit = usize::MAX;
-        for k in 0..obstacles.len() {
+        for &k in obstacles.near(p, reach + clearance) {
+            let k = k as usize;
             let m = Vec2::new(p.x - obstacles.x[k], p.y - obstacles.y[k]);
             let rg = obstacles.r[k] + clearance;
             let mm = m.length_squared();
@@ -123,6 +193,7 @@ pub fn slide(p0: Vec2, v: Vec2, obstacles: &Obstacles, clearance: f32, size: f32
             p += v;
             break;
         }
+        contacts += 1;
         let centre = obstacles.centre(hit);
         let rg = obstacles.r[hit] + clearance;
         let contact = p + v * t_hit;
@@ -139,7 +210,7 @@ pub fn slide(p0: Vec2, v: Vec2, obstacles: &Obstacles, clearance: f32, size: f32
         v = if inward < 0.0 { rest - normal * inward } else { rest };
     }
     p = p.clamp(Vec2::ZERO, hi);
-    if obstacles.inside_any(p, 0.0) && !obstacles.inside_any(p0, 0.0) {
+    if contacts > 0 && obstacles.inside_any(p, 0.0) && !obstacles.inside_any(p0, 0.0) {
         // Rounding in a corner between two touching obstacles: refuse the
         // move rather than break the invariant.
         return p0;
@@ -242,6 +313,28 @@ mod tests {
         assert_eq!(clamp_length(Vec2::new(f32::NAN, 1.0), 2.0), Vec2::ZERO);
         assert_eq!(clamp_length(Vec2::new(3.0, 4.0), 2.0), Vec2::new(1.2, 1.6));
         assert_eq!(clamp_length(Vec2::new(0.3, 0.4), 2.0), Vec2::new(0.3, 0.4));
+    }
+
+    #[test]
+    fn broad_phase_finds_every_nearby_obstacle() {
+        let circles: Vec<(Vec2, f32)> =
+            (0..40).map(|k| (Vec2::new((k * 7 % 60) as f32 + 2.0, (k * 13 % 60) as f32 + 2.0), 1.0 + (k % 4) as f32)).collect();
+        let o = Obstacles::new(circles.clone());
+        for i in 0..64 {
+            for j in 0..64 {
+                let p = Vec2::new(i as f32 + 0.3, j as f32 + 0.7);
+                for reach in [0.0, 2.0, 4.0] {
+                    let near = o.near(p, reach);
+                    for (k, &(c, r)) in circles.iter().enumerate() {
+                        if p.distance(c) <= r + reach {
+                            assert!(near.contains(&(k as u16)), "obstacle {k} missed at {p} within {reach}");
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(o.near(Vec2::new(200.0, 5.0), 1.0), &[] as &[u16]);
+        assert_eq!(o.near(Vec2::ZERO, 10.0).len(), 40);
     }
 
     #[test]

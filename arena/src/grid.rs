@@ -4,7 +4,8 @@
 //! robot's window out of the grid are a few word operations per row. A set
 //! bit means grazable and not yet grazed.
 
-use crate::geometry::{Obstacles, point_segment_distance};
+use crate::geometry::Obstacles;
+use fleet_services::num::{bit_span, ceil_i32, floor_i32};
 use fleet_services::wire::{GRAZE_GRID_MAX, GRAZE_WINDOW, GRAZE_WINDOW_RADIUS};
 use glam::Vec2;
 
@@ -23,15 +24,25 @@ impl GrazeGrid {
     /// if its centre is not inside an obstacle.
     pub fn new(size: f32, cell: f32, obstacles: &Obstacles) -> GrazeGrid {
         let n = ((size / cell).round() as usize).min(GRAZE_GRID_MAX);
+        let full_row = if n == 128 { u128::MAX } else { (1u128 << n) - 1 };
         let mut g = GrazeGrid { n, cell, ungrazed: [0; GRAZE_GRID_MAX], grazable: 0, grazed: 0 };
-        for row in 0..n {
-            for col in 0..n {
-                if !obstacles.inside_any(g.centre(col as i32, row as i32), 0.0) {
-                    g.ungrazed[row] |= 1u128 << col;
-                    g.grazable += 1;
+        g.ungrazed[..n].fill(full_row);
+        // Clear the cells whose centre lies inside an obstacle, obstacle by
+        // obstacle over its bounding box.
+        for k in 0..obstacles.len() {
+            let c = obstacles.centre(k);
+            let r = obstacles.r[k];
+            let (c0, r0) = g.cell_of(c - Vec2::splat(r));
+            let (c1, r1) = g.cell_of(c + Vec2::splat(r));
+            for row in r0.max(0)..=r1.min(n as i32 - 1) {
+                for col in c0.max(0)..=c1.min(n as i32 - 1) {
+                    if obstacles.inside(k, g.centre(col, row), 0.0) {
+                        g.ungrazed[row as usize] &= !(1u128 << col);
+                    }
                 }
             }
         }
+        g.grazable = g.ungrazed[..n].iter().map(|b| b.count_ones()).sum();
         g
     }
 
@@ -65,7 +76,7 @@ impl GrazeGrid {
     /// The cell containing `p`.
     #[inline]
     pub fn cell_of(&self, p: Vec2) -> (i32, i32) {
-        ((p.x / self.cell).floor() as i32, (p.y / self.cell).floor() as i32)
+        (floor_i32(p.x / self.cell), floor_i32(p.y / self.cell))
     }
 
     pub fn is_ungrazed(&self, col: i32, row: i32) -> bool {
@@ -82,15 +93,24 @@ impl GrazeGrid {
         let (c0, r0) = self.cell_of(lo);
         let (c1, r1) = self.cell_of(hi);
         let last = self.n as i32 - 1;
+        let ab = b - a;
+        let l2 = ab.length_squared();
+        let inv_l2 = if l2 > 0.0 { 1.0 / l2 } else { 0.0 };
+        let h2 = half_width * half_width;
+        let within = |q: Vec2| {
+            let t = ((q - a).dot(ab) * inv_l2).clamp(0.0, 1.0);
+            (q - (a + ab * t)).length_squared() <= h2
+        };
         let mut newly = 0;
         for row in r0.max(0)..=r1.min(last) {
             let mut bits = self.ungrazed[row as usize];
-            if bits == 0 {
+            let (first, last) = (c0.max(0), c1.min(last));
+            if first > last || bits & bit_span(first as usize, last as usize + 1) == 0 {
                 continue;
             }
-            for col in c0.max(0)..=c1.min(last) {
+            for col in first..=last {
                 let mask = 1u128 << col;
-                if bits & mask != 0 && point_segment_distance(self.centre(col, row), a, b) <= half_width {
+                if bits & mask != 0 && within(self.centre(col, row)) {
                     bits &= !mask;
                     newly += 1;
                 }
@@ -107,26 +127,23 @@ impl GrazeGrid {
         let (pc, pr) = self.cell_of(p);
         let ox = pc - GRAZE_WINDOW_RADIUS as i32;
         let oy = pr - GRAZE_WINDOW_RADIUS as i32;
-        let window_mask: u128 = (1u128 << GRAZE_WINDOW) - 1;
+        // In cell units, window columns relative to ox.
+        let inv = 1.0 / self.cell;
+        let (px, py) = (p.x * inv - 0.5 - ox as f32, p.y * inv - 0.5);
+        let r2 = (range * inv) * (range * inv);
         for (r, slot) in out.iter_mut().enumerate() {
             let row = oy + r as i32;
             let mut bits = 0u128;
             if (0..self.n as i32).contains(&row) {
-                let dy = (row as f32 + 0.5) * self.cell - p.y;
-                let w2 = range * range - dy * dy;
+                let dy = row as f32 - py;
+                let w2 = r2 - dy * dy;
                 if w2 >= 0.0 {
                     let w = w2.sqrt();
-                    // Columns whose centre x lies in [p.x - w, p.x + w].
-                    let first = ((p.x - w) / self.cell - 0.5).ceil() as i32;
-                    let last = ((p.x + w) / self.cell - 0.5).floor() as i32;
-                    let first = first.max(0).max(ox);
-                    let last = last.min(self.n as i32 - 1).min(ox + GRAZE_WINDOW as i32 - 1);
-                    if first <= last {
-                        let span = (last - first + 1) as u32;
-                        let run = if span >= 128 { u128::MAX } else { (1u128 << span) - 1 };
-                        let in_grid = (self.ungrazed[row as usize] >> first) & run;
-                        bits = (in_grid << (first - ox)) & window_mask;
-                    }
+                    let first = ceil_i32(px - w).clamp(0, GRAZE_WINDOW as i32) as usize;
+                    let end = (floor_i32(px + w) + 1).clamp(0, GRAZE_WINDOW as i32) as usize;
+                    let grid_row = self.ungrazed[row as usize];
+                    let shifted = if ox >= 0 { grid_row >> ox } else { grid_row << -ox };
+                    bits = shifted & bit_span(first, end);
                 }
             }
             *slot = [bits as u64, (bits >> 64) as u64];

@@ -14,7 +14,7 @@ use fleet_services::config::Task;
 use fleet_services::params::Params;
 use fleet_services::profile::{DeviceProfile, PerceptionKind};
 use fleet_services::wire::{
-    AttractorSeen, Command, MAX_ROBOTS, NONE, ObstacleSeen, Perception, RobotSeen, RobotState, SONAR_RAYS,
+    AttractorSeen, Command, MAX_ATTRACTORS, MAX_OBSTACLES, MAX_ROBOTS, NONE, ObstacleSeen, Perception, RobotSeen, RobotState, SONAR_RAYS,
 };
 use glam::Vec2;
 use std::f32::consts::TAU;
@@ -92,6 +92,10 @@ pub enum WorldError {
     TooManyRobots { robots: usize },
     #[error("a fleet needs at least one robot")]
     NoRobots,
+    #[error("{0} obstacles exceed the maximum of {MAX_OBSTACLES} a perception slice can carry")]
+    TooManyObstacles(usize),
+    #[error("{0} attractors exceed the maximum of {MAX_ATTRACTORS} a perception slice can carry")]
+    TooManyAttractors(usize),
 }
 
 impl World {
@@ -103,6 +107,12 @@ impl World {
         }
         if n > MAX_ROBOTS {
             return Err(WorldError::TooManyRobots { robots: n });
+        }
+        if scenario.obstacles.len() > MAX_OBSTACLES {
+            return Err(WorldError::TooManyObstacles(scenario.obstacles.len()));
+        }
+        if scenario.attractors.len() > MAX_ATTRACTORS {
+            return Err(WorldError::TooManyAttractors(scenario.attractors.len()));
         }
         let w = &params.world;
         let rules = Rules {
@@ -243,20 +253,18 @@ impl World {
             PerceptionKind::Ideal => {
                 let range = prof.obstacle_range;
                 let o = &self.obstacles;
+                // Branch-free: write every candidate, advance past the ones in
+                // range (the world has at most MAX_OBSTACLES, so the slot exists).
                 for k in 0..o.len() {
                     let (dx, dy) = (o.x[k] - p.x, o.y[k] - p.y);
                     let reach = range + o.r[k];
-                    if dx * dx + dy * dy <= reach * reach {
-                        out.obstacles[n] = ObstacleSeen { centre: [o.x[k], o.y[k]], radius: o.r[k] };
-                        n += 1;
-                    }
+                    out.obstacles[n] = ObstacleSeen { centre: [o.x[k], o.y[k]], radius: o.r[k] };
+                    n += (dx * dx + dy * dy <= reach * reach) as usize;
                 }
                 let r2 = prof.robot_range * prof.robot_range;
                 for (j, other) in self.robots.iter().enumerate() {
-                    if j != i && other.position.distance_squared(p) <= r2 {
-                        out.robots[m] = RobotSeen { id: j as u32, position: other.position.into() };
-                        m += 1;
-                    }
+                    out.robots[m] = RobotSeen { id: j as u32, position: other.position.into() };
+                    m += (j != i && other.position.distance_squared(p) <= r2) as usize;
                 }
                 out.n_sonar = 0;
             }

@@ -22,8 +22,18 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 7)]
     pub work: u32,
     /// Scenarios per task and communication level.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 30)]
     pub runs: u32,
+    /// Time each cell this many times and report the fastest (the least
+    /// disturbed by whatever else the machine does).
+    #[arg(long, default_value_t = 5)]
+    pub repeat: u32,
+    /// Only these tasks (comma-separated) [default: all].
+    #[arg(long, value_delimiter = ',')]
+    pub task: Vec<Task>,
+    /// Only these communication levels (comma-separated) [default: all].
+    #[arg(long, value_delimiter = ',')]
+    pub comm: Vec<CommLevel>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -41,23 +51,28 @@ pub struct InProcessFigure {
     pub robot_steps_per_second: f64,
 }
 
-/// Time `runs` whole runs of one cell on this thread.
-pub fn in_process(task: Task, comm: CommLevel, robots: usize, work: u32, runs: u32) -> Result<InProcessFigure> {
+/// Time `runs` whole runs of one cell on this thread, `repeat` times; the
+/// fastest repetition counts.
+pub fn in_process(task: Task, comm: CommLevel, robots: usize, work: u32, runs: u32, repeat: u32) -> Result<InProcessFigure> {
     let params = Params::builtin();
-    let sims: Vec<Sim> = (0..runs)
-        .map(|run| {
-            let config = RunConfig::new(task, comm, robots, work, 1, run);
-            Sim::new(Setup::new(config, params.clone(), &[])?)
-        })
-        .collect::<Result<_>>()?;
-    // World generation is not part of the loop being measured.
-    let start = Instant::now();
+    let mut seconds = f64::INFINITY;
     let mut robot_steps = 0u64;
-    for sim in sims {
-        let r = sim.run();
-        robot_steps += r.steps as u64 * robots as u64;
+    for _ in 0..repeat.max(1) {
+        let sims: Vec<Sim> = (0..runs)
+            .map(|run| {
+                let config = RunConfig::new(task, comm, robots, work, 1, run);
+                Sim::new(Setup::new(config, params.clone(), &[])?)
+            })
+            .collect::<Result<_>>()?;
+        // World generation is not part of the loop being measured.
+        let start = Instant::now();
+        robot_steps = 0;
+        for sim in sims {
+            let r = sim.run();
+            robot_steps += r.steps as u64 * robots as u64;
+        }
+        seconds = seconds.min(start.elapsed().as_secs_f64());
     }
-    let seconds = start.elapsed().as_secs_f64();
     Ok(InProcessFigure {
         task: task.to_string(),
         comm: comm.to_string(),
@@ -72,15 +87,20 @@ pub fn in_process(task: Task, comm: CommLevel, robots: usize, work: u32, runs: u
 
 pub fn run(args: BenchArgs) -> Result<ExitCode> {
     let mut figures = Vec::new();
-    for &task in Task::ALL {
-        for &comm in CommLevel::ALL {
-            figures.push(in_process(task, comm, args.robots, args.work, args.runs)?);
+    let tasks = if args.task.is_empty() { Task::ALL.to_vec() } else { args.task.clone() };
+    let comms = if args.comm.is_empty() { CommLevel::ALL.to_vec() } else { args.comm.clone() };
+    for &task in &tasks {
+        for &comm in &comms {
+            figures.push(in_process(task, comm, args.robots, args.work, args.runs, args.repeat)?);
         }
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "in_process": figures }))?);
     } else {
-        println!("in-process, one core: {} robots, work {}, {} scenarios per cell", args.robots, args.work, args.runs);
+        println!(
+            "in-process, one core: {} robots, work {}, {} scenarios per cell, fastest of {}",
+            args.robots, args.work, args.runs, args.repeat
+        );
         println!("{:8} {:5} {:>12} {:>9} {:>16}", "task", "comm", "robot-steps", "seconds", "robot-steps/s");
         for f in &figures {
             println!(

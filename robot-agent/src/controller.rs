@@ -16,6 +16,7 @@ use fleet_services::profile::{DeviceProfile, PerceptionKind};
 use fleet_services::seed::robot_noise;
 use fleet_services::wire::{Command, NONE, Perception, RadioMsg, RobotState};
 use glam::Vec2;
+use std::cell::Cell;
 use std::f32::consts::TAU;
 
 /// What the robot is doing, with what it needs to remember.
@@ -104,6 +105,13 @@ pub struct Controller {
     mode: Mode,
 }
 
+/// What one tick has worked out about its slice, shared by the transition
+/// rules and the schemas so that nothing is computed twice.
+struct Senses<'a> {
+    graze: Option<&'a GrazeView<'a>>,
+    ahead: &'a Cell<Option<bool>>,
+}
+
 /// A wander-state safety net: passes of the transition rules per tick, so
 /// that chains like graze -> wander -> acquire -> graze settle in one step.
 const MAX_TRANSITIONS: usize = 4;
@@ -182,14 +190,16 @@ impl Controller {
     pub fn tick(&mut self, p: &Perception, inbox: &[RadioMsg]) -> Output {
         let pos = Vec2::from(p.position);
         let graze = GrazeView::new(p);
+        let ahead = Cell::new(None);
+        let senses = Senses { graze: graze.as_ref(), ahead: &ahead };
         for _ in 0..MAX_TRANSITIONS {
-            let next = self.next_mode(p, pos, graze.as_ref(), inbox);
+            let next = self.next_mode(p, pos, &senses, inbox);
             if next == self.mode {
                 break;
             }
             self.mode = next;
         }
-        let velocity = self.velocity(p, pos, graze.as_ref());
+        let velocity = self.velocity(p, pos, &senses);
         let state = self.mode.state();
         let command = Command {
             step: p.step,
@@ -204,16 +214,17 @@ impl Controller {
 
     /// The work this robot perceives itself, nearest first: an attractor
     /// (Forage, Consume) or an ungrazed cell (Graze).
-    fn perceived_work(&self, p: &Perception, pos: Vec2, graze: Option<&GrazeView>) -> Option<Mode> {
+    fn perceived_work(&self, p: &Perception, pos: Vec2, senses: &Senses) -> Option<Mode> {
         match self.task {
-            Task::Graze => graze.and_then(|g| g.nearest(pos)).map(Mode::AcquireCell),
+            Task::Graze => senses.graze.and_then(|g| g.nearest(pos)).map(Mode::AcquireCell),
             Task::Forage | Task::Consume => nearest_attractor(p, pos).map(Mode::AcquireAttractor),
         }
     }
 
     /// One pass of the transition rules from the current mode.
-    fn next_mode(&self, p: &Perception, pos: Vec2, graze: Option<&GrazeView>, inbox: &[RadioMsg]) -> Mode {
+    fn next_mode(&self, p: &Perception, pos: Vec2, senses: &Senses, inbox: &[RadioMsg]) -> Mode {
         let g = &self.gains;
+        let graze = senses.graze;
         if p.attached != NONE {
             return match self.task {
                 Task::Consume => Mode::Consume,
@@ -223,16 +234,16 @@ impl Controller {
         match self.mode {
             Mode::Deliver | Mode::Consume => Mode::Wander,
             Mode::Wander => {
-                self.perceived_work(p, pos, graze).or_else(|| self.heard_work(pos, inbox)).unwrap_or(Mode::Wander)
+                self.perceived_work(p, pos, senses).or_else(|| self.heard_work(pos, inbox)).unwrap_or(Mode::Wander)
             }
-            Mode::Follow { leader, .. } => self.perceived_work(p, pos, graze).unwrap_or_else(|| {
+            Mode::Follow { leader, .. } => self.perceived_work(p, pos, senses).unwrap_or_else(|| {
                 let heard = inbox.iter().find(|m| m.sender == leader && m.busy == 1);
                 match heard {
                     Some(m) => Mode::Follow { leader, at: m.position.into() },
                     None => nearest_busy(inbox, pos).unwrap_or(Mode::Wander),
                 }
             }),
-            Mode::SeekGoal { sender, goal } => self.perceived_work(p, pos, graze).unwrap_or_else(|| {
+            Mode::SeekGoal { sender, goal } => self.perceived_work(p, pos, senses).unwrap_or_else(|| {
                 let goal =
                     inbox.iter().find(|m| m.sender == sender && m.has_goal == 1).map_or(goal, |m| Vec2::from(m.goal));
                 if pos.distance(goal) <= g.arrival { Mode::Wander } else { Mode::SeekGoal { sender, goal } }
@@ -255,11 +266,26 @@ impl Controller {
             }
             Mode::Graze => {
                 let Some(view) = graze else { return Mode::Wander };
-                let heading = Vec2::from(p.heading);
-                let ahead = view.any_ahead(pos, heading, g.graze_half_swath, g.attractor_range);
-                if ahead || view.any_within(pos, g.graze_exit) { Mode::Graze } else { Mode::Wander }
+                if self.ungrazed_ahead(p, pos, senses) || view.any_within(pos, g.graze_exit) {
+                    Mode::Graze
+                } else {
+                    Mode::Wander
+                }
             }
         }
+    }
+
+    /// Does ungrazed ground lie ahead within the swath? Asked at most once a tick.
+    fn ungrazed_ahead(&self, p: &Perception, pos: Vec2, senses: &Senses) -> bool {
+        if let Some(known) = senses.ahead.get() {
+            return known;
+        }
+        let g = &self.gains;
+        let ahead = senses
+            .graze
+            .is_some_and(|v| v.any_ahead(pos, Vec2::from(p.heading), g.graze_half_swath, g.attractor_range));
+        senses.ahead.set(Some(ahead));
+        ahead
     }
 
     /// What a wandering robot makes of what it heard.
@@ -285,7 +311,7 @@ impl Controller {
     }
 
     /// The summed, capped schema vector times the maximum velocity.
-    fn velocity(&mut self, p: &Perception, pos: Vec2, graze: Option<&GrazeView>) -> Vec2 {
+    fn velocity(&mut self, p: &Perception, pos: Vec2, senses: &Senses) -> Vec2 {
         let g = self.gains;
         let (goal, robot_gain, noise_gain, persistence, probing) = match self.mode {
             Mode::Consume => return Vec2::ZERO,
@@ -305,9 +331,7 @@ impl Controller {
             sum += move_to_goal(pos, goal, g.goal);
         }
         if probing {
-            let heading = Vec2::from(p.heading);
-            let ahead = graze.is_some_and(|v| v.any_ahead(pos, heading, g.graze_half_swath, g.attractor_range));
-            sum += probe(heading, g.probe, ahead);
+            sum += probe(Vec2::from(p.heading), g.probe, self.ungrazed_ahead(p, pos, senses));
         }
         sum += self.obstacle_repulsion(p, pos);
         for r in p.robots() {

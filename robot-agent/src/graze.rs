@@ -4,6 +4,7 @@
 //! bits; a cell outside the window (beyond the sensor range) reads as grazed,
 //! since nothing beyond range is revealed.
 
+use fleet_services::num::{bit_span, ceil_i32, floor_i32};
 use fleet_services::wire::{GRAZE_WINDOW, Perception};
 use glam::Vec2;
 
@@ -43,26 +44,30 @@ impl<'a> GrazeView<'a> {
     /// Window columns whose centre x lies in `[x0, x1]`, as a bit mask.
     #[inline]
     fn span_mask(&self, x0: f32, x1: f32) -> u128 {
-        let first = ((x0 / self.cell - 0.5).ceil() as i32 - self.origin[0]).max(0);
-        let last = ((x1 / self.cell - 0.5).floor() as i32 - self.origin[0]).min(GRAZE_WINDOW as i32 - 1);
-        if first > last {
-            return 0;
-        }
-        let span = (last - first + 1) as u32;
-        ((1u128 << span) - 1) << first
+        let first = (ceil_i32(x0 / self.cell - 0.5) - self.origin[0]).max(0);
+        let last = (floor_i32(x1 / self.cell - 0.5) - self.origin[0]).min(GRAZE_WINDOW as i32 - 1);
+        if first > last { 0 } else { bit_span(first as usize, last as usize + 1) }
     }
 
     /// Is the cell containing `q` ungrazed (and seen)?
     pub fn ungrazed_at(&self, q: Vec2) -> bool {
-        let c = (q.x / self.cell).floor() as i32 - self.origin[0];
-        let r = (q.y / self.cell).floor() as i32 - self.origin[1];
+        let c = floor_i32(q.x / self.cell) - self.origin[0];
+        let r = floor_i32(q.y / self.cell) - self.origin[1];
         c >= 0 && r >= 0 && self.p.graze_bit(c as usize, r as usize)
+    }
+
+    /// Window rows whose centre y lies in `[y0, y1]`.
+    #[inline]
+    fn rows_between(&self, y0: f32, y1: f32) -> std::ops::Range<usize> {
+        let first = (ceil_i32(y0 / self.cell - 0.5) - self.origin[1]).max(0);
+        let last = (floor_i32(y1 / self.cell - 0.5) - self.origin[1]).min(GRAZE_WINDOW as i32 - 1);
+        if first > last { 0..0 } else { first as usize..last as usize + 1 }
     }
 
     /// Centre of the nearest ungrazed cell to `from`.
     pub fn nearest(&self, from: Vec2) -> Option<Vec2> {
         let col_f = from.x / self.cell - 0.5 - self.origin[0] as f32;
-        let k = (col_f.floor() as i32).clamp(-1, GRAZE_WINDOW as i32 - 1);
+        let k = floor_i32(col_f).clamp(-1, GRAZE_WINDOW as i32 - 1);
         let mut best: Option<(f32, Vec2)> = None;
         for r in 0..GRAZE_WINDOW {
             let bits = row_bits(self.p, r);
@@ -103,7 +108,7 @@ impl<'a> GrazeView<'a> {
 
     /// Is any ungrazed cell centre within `radius` of `from`?
     pub fn any_within(&self, from: Vec2, radius: f32) -> bool {
-        (0..GRAZE_WINDOW).any(|r| {
+        self.rows_between(from.y - radius, from.y + radius).any(|r| {
             let dy = self.row_centre_y(r) - from.y;
             let w2 = radius * radius - dy * dy;
             w2 >= 0.0 && {
@@ -120,7 +125,9 @@ impl<'a> GrazeView<'a> {
         if h == Vec2::ZERO {
             return false;
         }
-        (0..GRAZE_WINDOW).any(|r| {
+        let end = from + h * range;
+        let reach = half_swath * h.x.abs() + 1e-3;
+        self.rows_between(from.y.min(end.y) - reach, from.y.max(end.y) + reach).any(|r| {
             let bits = row_bits(self.p, r);
             if bits == 0 {
                 return false;

@@ -16,6 +16,7 @@
 //! ```
 
 pub mod config;
+pub mod num;
 pub mod params;
 pub mod profile;
 pub mod seed;

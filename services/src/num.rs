@@ -1,0 +1,64 @@
+//! Small numeric helpers the arena and the controller share.
+//!
+//! `f32::floor` and `f32::ceil` are library calls on baseline x86-64 (no
+//! SSE4.1); the graze grid rounds a few hundred coordinates per robot and
+//! step, so these integer versions keep that off the profile. Exact for
+//! `|x| < 2^31`, which every arena coordinate in cells is.
+
+/// `x.floor() as i32`.
+#[inline]
+pub fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    t - (x < t as f32) as i32
+}
+
+/// `x.ceil() as i32`.
+#[inline]
+pub fn ceil_i32(x: f32) -> i32 {
+    let t = x as i32;
+    t + (x > t as f32) as i32
+}
+
+/// `LOW_BITS[k]` has the low `k` bits set, `k` in `0..=128`.
+pub const LOW_BITS: [u128; 129] = {
+    let mut t = [0u128; 129];
+    let mut k = 1;
+    while k <= 128 {
+        t[k] = if k == 128 { u128::MAX } else { (1u128 << k) - 1 };
+        k += 1;
+    }
+    t
+};
+
+/// Bits `first..end` set (empty when `end <= first`); both in `0..=128`.
+#[inline]
+pub fn bit_span(first: usize, end: usize) -> u128 {
+    if end <= first { 0 } else { LOW_BITS[end] & !LOW_BITS[first] }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bit_spans() {
+        assert_eq!(bit_span(0, 0), 0);
+        assert_eq!(bit_span(2, 5), 0b11100);
+        assert_eq!(bit_span(5, 2), 0);
+        assert_eq!(bit_span(0, 128), u128::MAX);
+        assert_eq!(bit_span(127, 128), 1u128 << 127);
+    }
+
+    #[test]
+    fn match_the_library() {
+        for k in -2000..2000 {
+            let x = k as f32 * 0.37;
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+            assert_eq!(ceil_i32(x), x.ceil() as i32, "{x}");
+        }
+        for x in [-1.0f32, 0.0, -0.0, 1.0, 2.5, -2.5, 1e-7, -1e-7] {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+            assert_eq!(ceil_i32(x), x.ceil() as i32, "{x}");
+        }
+    }
+}
