@@ -317,8 +317,9 @@ mod tests {
 
     #[test]
     fn broad_phase_finds_every_nearby_obstacle() {
-        let circles: Vec<(Vec2, f32)> =
-            (0..40).map(|k| (Vec2::new((k * 7 % 60) as f32 + 2.0, (k * 13 % 60) as f32 + 2.0), 1.0 + (k % 4) as f32)).collect();
+        let circles: Vec<(Vec2, f32)> = (0..40)
+            .map(|k| (Vec2::new((k * 7 % 60) as f32 + 2.0, (k * 13 % 60) as f32 + 2.0), 1.0 + (k % 4) as f32))
+            .collect();
         let o = Obstacles::new(circles.clone());
         for i in 0..64 {
             for j in 0..64 {

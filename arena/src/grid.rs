@@ -131,22 +131,27 @@ impl GrazeGrid {
         let inv = 1.0 / self.cell;
         let (px, py) = (p.x * inv - 0.5 - ox as f32, p.y * inv - 0.5);
         let r2 = (range * inv) * (range * inv);
-        for (r, slot) in out.iter_mut().enumerate() {
-            let row = oy + r as i32;
-            let mut bits = 0u128;
-            if (0..self.n as i32).contains(&row) {
-                let dy = row as f32 - py;
-                let w2 = r2 - dy * dy;
-                if w2 >= 0.0 {
-                    let w = w2.sqrt();
-                    let first = ceil_i32(px - w).clamp(0, GRAZE_WINDOW as i32) as usize;
-                    let end = (floor_i32(px + w) + 1).clamp(0, GRAZE_WINDOW as i32) as usize;
-                    let grid_row = self.ungrazed[row as usize];
-                    let shifted = if ox >= 0 { grid_row >> ox } else { grid_row << -ox };
-                    bits = shifted & bit_span(first, end);
-                }
+        // First pass, branch-free so that it vectorises: each row's half
+        // width in cells (negative where the row is out of range).
+        let mut half = [0.0f32; GRAZE_WINDOW];
+        for (r, h) in half.iter_mut().enumerate() {
+            let dy = (oy + r as i32) as f32 - py;
+            let w2 = r2 - dy * dy;
+            *h = if w2 >= 0.0 { w2.sqrt() } else { -1.0 };
+        }
+        let rows = (oy.max(0) - oy) as usize..((self.n as i32).min(oy + GRAZE_WINDOW as i32) - oy).max(0) as usize;
+        out.fill([0; 2]);
+        for r in rows {
+            let w = half[r];
+            if w < 0.0 {
+                continue;
             }
-            *slot = [bits as u64, (bits >> 64) as u64];
+            let first = ceil_i32(px - w).clamp(0, GRAZE_WINDOW as i32) as usize;
+            let end = (floor_i32(px + w) + 1).clamp(0, GRAZE_WINDOW as i32) as usize;
+            let grid_row = self.ungrazed[(oy + r as i32) as usize];
+            let shifted = if ox >= 0 { grid_row >> ox } else { grid_row << -ox };
+            let bits = shifted & bit_span(first, end);
+            out[r] = [bits as u64, (bits >> 64) as u64];
         }
         [ox, oy]
     }

@@ -14,7 +14,8 @@ use fleet_services::config::Task;
 use fleet_services::params::Params;
 use fleet_services::profile::{DeviceProfile, PerceptionKind};
 use fleet_services::wire::{
-    AttractorSeen, Command, MAX_ATTRACTORS, MAX_OBSTACLES, MAX_ROBOTS, NONE, ObstacleSeen, Perception, RobotSeen, RobotState, SONAR_RAYS,
+    AttractorSeen, Command, MAX_ATTRACTORS, MAX_OBSTACLES, MAX_ROBOTS, NONE, ObstacleSeen, Perception, RobotSeen,
+    RobotState, SONAR_RAYS,
 };
 use glam::Vec2;
 use std::f32::consts::TAU;

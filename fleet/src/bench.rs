@@ -4,6 +4,7 @@
 //! run) and reports robot-steps per second on one core: the steps of every
 //! run times its robots, over the wall time of the runs.
 
+use crate::cli::emit;
 use crate::sim::{Setup, Sim};
 use anyhow::Result;
 use clap::Args;
@@ -53,7 +54,14 @@ pub struct InProcessFigure {
 
 /// Time `runs` whole runs of one cell on this thread, `repeat` times; the
 /// fastest repetition counts.
-pub fn in_process(task: Task, comm: CommLevel, robots: usize, work: u32, runs: u32, repeat: u32) -> Result<InProcessFigure> {
+pub fn in_process(
+    task: Task,
+    comm: CommLevel,
+    robots: usize,
+    work: u32,
+    runs: u32,
+    repeat: u32,
+) -> Result<InProcessFigure> {
     let params = Params::builtin();
     let mut seconds = f64::INFINITY;
     let mut robot_steps = 0u64;
@@ -95,19 +103,20 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
         }
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "in_process": figures }))?);
+        emit(&serde_json::to_string_pretty(&serde_json::json!({ "in_process": figures }))?)?;
     } else {
-        println!(
-            "in-process, one core: {} robots, work {}, {} scenarios per cell, fastest of {}",
+        let mut text = format!(
+            "in-process, one core: {} robots, work {}, {} scenarios per cell, fastest of {}\n",
             args.robots, args.work, args.runs, args.repeat
         );
-        println!("{:8} {:5} {:>12} {:>9} {:>16}", "task", "comm", "robot-steps", "seconds", "robot-steps/s");
+        text += &format!("{:8} {:5} {:>12} {:>9} {:>16}\n", "task", "comm", "robot-steps", "seconds", "robot-steps/s");
         for f in &figures {
-            println!(
-                "{:8} {:5} {:>12} {:>9.3} {:>16.0}",
+            text += &format!(
+                "{:8} {:5} {:>12} {:>9.3} {:>16.0}\n",
                 f.task, f.comm, f.robot_steps, f.seconds, f.robot_steps_per_second
             );
         }
+        emit(text.trim_end())?;
     }
     Ok(ExitCode::SUCCESS)
 }

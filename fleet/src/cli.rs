@@ -115,6 +115,17 @@ pub struct SimArgs {
     pub print_params: bool,
 }
 
+/// Print `text` and a newline on stdout. A closed pipe (`fleet ... | head`)
+/// ends the output quietly instead of panicking.
+pub fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|_| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other.context("cannot write to stdout")?),
+    }
+}
+
 /// Parse the command line and run it.
 pub fn main() -> Result<ExitCode> {
     let cli = Cli::parse();
@@ -133,9 +144,9 @@ fn sim(args: SimArgs) -> Result<ExitCode> {
     let setup = args.run.setup()?;
     let result = Sim::new(setup)?.run();
     if args.json {
-        println!("{}", serde_json::to_string(&result).context("cannot encode the result")?);
+        emit(&serde_json::to_string(&result).context("cannot encode the result")?)?;
     } else {
-        println!("{}", result.summary());
+        emit(&result.summary())?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -155,14 +166,14 @@ fn print_params(params: &Params, json: bool) -> Result<()> {
                 })
             })
             .collect();
-        println!("{}", serde_json::to_string_pretty(&rows)?);
-        return Ok(());
+        return emit(&serde_json::to_string_pretty(&rows)?);
     }
     let width = lines.iter().map(|l| l.name.len()).max().unwrap_or(0);
     let vwidth = lines.iter().map(|l| l.value.len() + l.unit.len() + 1).max().unwrap_or(0);
+    let mut text = String::new();
     for l in &lines {
         let value = format!("{} {}", l.value, l.unit);
-        println!("{:width$}  {:vwidth$}  {:6}  {}", l.name, value, l.source.to_string(), l.doc);
+        text += &format!("{:width$}  {:vwidth$}  {:6}  {}\n", l.name, value, l.source.to_string(), l.doc);
     }
-    Ok(())
+    emit(text.trim_end())
 }

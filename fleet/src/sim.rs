@@ -117,12 +117,14 @@ impl RunResult {
             "forage" => format!("{}/{} attractors delivered", self.attractors_removed, self.attractors),
             _ => format!("{}/{} attractors consumed", self.attractors_removed, self.attractors),
         };
+        let mut profiles = self.profiles.clone();
+        profiles.dedup();
         format!(
             "{} with comm {}: {} robots ({}), work {}, seed {}, run {}, {} obstacles ({:.1} %)\n{}: {}\ndigest {}",
             self.task,
             self.comm,
             self.robots,
-            self.profiles.join(","),
+            profiles.join(","),
             self.work,
             self.seed,
             self.run,

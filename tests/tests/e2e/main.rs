@@ -5,6 +5,7 @@
 //! watchdog fires.
 
 mod alloc;
+mod docs;
 mod harness;
 mod sim_cli;
 mod sim_core;

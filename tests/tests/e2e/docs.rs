@@ -1,0 +1,54 @@
+//! The docs stay true to the code.
+
+use fleet_services::params::Params;
+use std::path::PathBuf;
+
+fn repo_file(rel: &str) -> String {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(rel);
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn docs_list_every_parameter() {
+    let doc = repo_file("docs/model.md");
+    for line in Params::builtin().lines() {
+        let row = doc
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{}` |", line.name)))
+            .unwrap_or_else(|| panic!("docs/model.md has no row for {}", line.name));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        let value = line.value.trim_matches('"');
+        assert_eq!(
+            cells[2], value,
+            "docs/model.md gives {} as {}, the parameter file as {}",
+            line.name, cells[2], value
+        );
+        assert_eq!(cells[4], line.source.to_string(), "source of {}", line.name);
+    }
+}
+
+#[test]
+fn readme_test_command_is_what_ci_runs() {
+    let readme = repo_file("README.md");
+    let ci = repo_file(".ci/run");
+    let command = readme
+        .lines()
+        .find(|l| l.trim_start().starts_with("cargo test"))
+        .expect("README.md gives a cargo test command")
+        .trim();
+    assert!(ci.contains(command), ".ci/run does not run `{command}`");
+}
+
+#[test]
+fn readme_sim_example_is_real_output() {
+    let readme = repo_file("README.md");
+    let start =
+        readme.find("```text\nconsume with comm").expect("README shows a fleet sim summary") + "```text\n".len();
+    let shown = &readme[start..start + readme[start..].find("```").unwrap()];
+    let run = crate::harness::fleet(
+        &["sim", "--task", "consume", "--comm", "state", "--robots", "3", "--work", "5", "--seed", "7"],
+        std::time::Duration::from_secs(120),
+    );
+    run.ok();
+    assert_eq!(run.stdout, shown, "README's example output is stale");
+}
