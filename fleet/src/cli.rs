@@ -3,7 +3,9 @@
 use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
-use fleet_services::config::{CommLevel, Degradation, MassVariant, RunConfig, Task};
+use fleet_services::config::{
+    CommLevel, DEFAULT_RESTART_DELAY, Degradation, FaultPlan, Kill, MassVariant, RunConfig, Task,
+};
 use fleet_services::params::Params;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -73,6 +75,45 @@ pub struct RunArgs {
     /// A parameter file (a full, edited copy of params/model.toml).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
+    /// Cut the radio from this step on (drop rate 1.0).
+    #[arg(long, value_name = "STEP")]
+    pub radio_off_at: Option<u32>,
+    /// Drop-rate changes during the run, e.g. `100:0.5,300:0.9`.
+    #[arg(long, value_name = "STEP:RATE", value_delimiter = ',', value_parser = parse_schedule_entry)]
+    pub drop_schedule: Vec<(u32, f32)>,
+    /// Kill robot ROBOT's agent at the start of step STEP (0: during
+    /// start-up); repeatable. In `fleet run` a real SIGKILL.
+    #[arg(long, value_name = "ROBOT@STEP")]
+    pub kill: Vec<Kill>,
+    /// Kill K robots chosen from the seed, at STEP or at seeded steps in
+    /// 1..=500.
+    #[arg(long, value_name = "K[@STEP]", value_parser = parse_kill_random)]
+    pub kill_random: Option<(usize, Option<u32>)>,
+    /// Start killed agents again; they rejoin in wander after the restart delay.
+    #[arg(long)]
+    pub restart: bool,
+    /// Steps from a kill to the restarted agent's rejoining.
+    #[arg(long, value_name = "STEPS", default_value_t = DEFAULT_RESTART_DELAY)]
+    pub restart_delay: u32,
+}
+
+fn parse_schedule_entry(s: &str) -> Result<(u32, f32), String> {
+    let (step, rate) = s.split_once(':').ok_or_else(|| format!("'{s}' is not STEP:RATE (for example 100:0.5)"))?;
+    let step = step.parse().map_err(|_| format!("'{step}' in '{s}' is not a step number"))?;
+    let rate: f32 = rate.parse().map_err(|_| format!("'{rate}' in '{s}' is not a drop rate"))?;
+    if !(0.0..=1.0).contains(&rate) {
+        return Err(format!("drop rate {rate} in '{s}' is outside 0..=1"));
+    }
+    Ok((step, rate))
+}
+
+fn parse_kill_random(s: &str) -> Result<(usize, Option<u32>), String> {
+    let (k, at) = match s.split_once('@') {
+        Some((k, at)) => (k, Some(at.parse().map_err(|_| format!("'{at}' in '{s}' is not a step number"))?)),
+        None => (s, None),
+    };
+    let k = k.parse().map_err(|_| format!("'{k}' in '{s}' is not a number of robots"))?;
+    Ok((k, at))
 }
 
 impl RunArgs {
@@ -80,19 +121,26 @@ impl RunArgs {
     pub fn setup(&self) -> Result<Setup> {
         let params = self.load_params()?;
         let w = &params.world;
-        let config = RunConfig {
+        let mut config = RunConfig {
             task: self.task,
             comm: self.comm,
             robots: self.robots,
             work: self.work,
             seed: self.seed,
             run: self.run,
-            obstacle_coverage_pct: self.obstacles.unwrap_or(w.obstacle_coverage.value * 100.0),
+            // Rounded to 0.01 %, so that 0.15 prints as 15, not as its f32 neighbour.
+            obstacle_coverage_pct: self.obstacles.unwrap_or((w.obstacle_coverage.value * 1e4).round() / 100.0),
             mass: self.mass,
             degradation: Degradation { drop_rate: self.drop_rate, range: self.comm_range, delay: self.comm_delay },
+            radio_schedule: self.drop_schedule.iter().copied().chain(self.radio_off_at.map(|s| (s, 1.0))).collect(),
             max_steps: self.max_steps.unwrap_or(w.max_steps.value),
+            faults: FaultPlan { kills: self.kill.clone(), restart: self.restart, restart_delay: self.restart_delay },
         };
-        Setup::new(config, params, &self.profile)
+        if let Some((k, at)) = self.kill_random {
+            let random = FaultPlan::random_kills(k, at, config.robots, config.seed, config.run)?;
+            config.faults.kills.extend(random);
+        }
+        Ok(Setup::new(config, params, &self.profile)?)
     }
 
     pub fn load_params(&self) -> Result<Params> {

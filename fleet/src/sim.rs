@@ -10,64 +10,40 @@
 
 use anyhow::{Context, Result};
 use fleet_agent::controller::Controller;
-use fleet_agent::radio::{RadioRing, receive};
+use fleet_agent::radio::{RadioRing, Receiver, receive};
 use fleet_arena::scenario::{Scenario, ScenarioSpec};
 use fleet_arena::world::{StepOutcome, World};
-use fleet_services::config::{RunConfig, Task};
-use fleet_services::params::Params;
-use fleet_services::profile::DeviceProfile;
+pub use fleet_services::config::Setup;
+use fleet_services::config::Task;
+use fleet_services::seed::robot_noise;
 use fleet_services::wire::{Command, MAX_ROBOTS, Perception, RadioMsg};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-/// A validated run: configuration, parameter set and one profile per robot.
-#[derive(Clone, Debug)]
-pub struct Setup {
-    pub config: RunConfig,
-    pub params: Params,
-    pub profiles: Vec<DeviceProfile>,
+/// The scenario specification of a setup's world.
+pub fn scenario_spec(setup: &Setup) -> ScenarioSpec {
+    let c = &setup.config;
+    ScenarioSpec {
+        seed: c.seed,
+        run: c.run,
+        task: c.task,
+        work: c.work,
+        coverage: c.obstacle_coverage_pct / 100.0,
+        mass: c.mass,
+    }
 }
 
-impl Setup {
-    /// Resolve `profile_names` (one for all robots, or one per robot) and
-    /// validate everything.
-    pub fn new(config: RunConfig, params: Params, profile_names: &[String]) -> Result<Setup> {
-        config.validate()?;
-        let names: Vec<&str> = match profile_names.len() {
-            0 => vec!["baseline"; config.robots],
-            1 => vec![profile_names[0].as_str(); config.robots],
-            n if n == config.robots => profile_names.iter().map(String::as_str).collect(),
-            given => {
-                return Err(fleet_services::config::ConfigError::ProfileCount { given, robots: config.robots }.into());
-            }
-        };
-        let mut profiles: Vec<DeviceProfile> = Vec::with_capacity(names.len());
-        for name in names {
-            // Profiles repeat: resolve each distinct name once.
-            let p = match profiles.iter().find(|p: &&DeviceProfile| p.name == name) {
-                Some(p) => p.clone(),
-                None => DeviceProfile::load(name, &params)?,
-            };
-            profiles.push(p);
-        }
-        Ok(Setup { config, params, profiles })
-    }
-
-    /// The scenario specification of this run's world.
-    pub fn scenario_spec(&self) -> ScenarioSpec {
-        let c = &self.config;
-        ScenarioSpec {
-            seed: c.seed,
-            run: c.run,
-            task: c.task,
-            work: c.work,
-            coverage: c.obstacle_coverage_pct / 100.0,
-            mass: c.mass,
-        }
-    }
+/// One fault as it happened, in a result.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FaultRecord {
+    pub robot: usize,
+    /// The step from which it holds.
+    pub step: u32,
+    /// `killed`, `died`, `hung`, `never_started` or `rejoined`.
+    pub event: String,
 }
 
 /// The result of one run, as `fleet sim --json` prints it.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunResult {
     pub task: String,
     pub comm: String,
@@ -98,6 +74,8 @@ pub struct RunResult {
     /// Graze: coverage reached and asked for (fractions of grazable cells).
     pub graze_coverage: f32,
     pub graze_target: f32,
+    /// Kills, deaths and rejoins, in step order.
+    pub faults: Vec<FaultRecord>,
 }
 
 impl RunResult {
@@ -119,8 +97,13 @@ impl RunResult {
         };
         let mut profiles = self.profiles.clone();
         profiles.dedup();
+        let faults: String = self
+            .faults
+            .iter()
+            .map(|f| format!("\nrobot {} {} at step {}", f.robot, f.event.replace('_', " "), f.step))
+            .collect();
         format!(
-            "{} with comm {}: {} robots ({}), work {}, seed {}, run {}, {} obstacles ({:.1} %)\n{}: {}\ndigest {}",
+            "{} with comm {}: {} robots ({}), work {}, seed {}, run {}, {} obstacles ({:.1} %)\n{}: {}{}\ndigest {}",
             self.task,
             self.comm,
             self.robots,
@@ -132,6 +115,7 @@ impl RunResult {
             self.obstacle_coverage_pct,
             outcome,
             achieved,
+            faults,
             self.digest
         )
     }
@@ -147,12 +131,19 @@ pub struct Sim {
     commands: Vec<Command>,
     ring: RadioRing,
     inbox: Vec<RadioMsg>,
+    /// Per robot: the first step whose messages its current agent can hear.
+    since: Vec<u32>,
+    /// Per robot: its agent's incarnation (restarts so far).
+    incarnation: Vec<u32>,
+    /// Pending rejoins: (step, robot).
+    rejoins: Vec<(u32, usize)>,
+    faults: Vec<FaultRecord>,
 }
 
 impl Sim {
     /// Generate the world and build every controller.
     pub fn new(setup: Setup) -> Result<Sim> {
-        let scenario = Scenario::generate(setup.scenario_spec(), &setup.params).context("cannot generate the world")?;
+        let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
         let world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
         let c = &setup.config;
         let controllers = setup
@@ -161,8 +152,9 @@ impl Sim {
             .enumerate()
             .map(|(i, prof)| Controller::new(i as u32, c.task, c.comm, c.seed, c.run, prof, &setup.params))
             .collect();
+        let (robots, kills) = (c.robots, c.faults.kills.len());
         Ok(Sim {
-            commands: vec![Command::IDLE; c.robots],
+            commands: vec![Command::IDLE; robots],
             controllers,
             world,
             scenario,
@@ -170,7 +162,53 @@ impl Sim {
             slice: Box::new(Perception::EMPTY),
             ring: RadioRing::new(),
             inbox: Vec::with_capacity(MAX_ROBOTS),
+            since: vec![0; robots],
+            incarnation: vec![0; robots],
+            rejoins: Vec::with_capacity(kills),
+            faults: Vec::with_capacity(2 * kills),
         })
+    }
+
+    pub fn setup(&self) -> &Setup {
+        &self.setup
+    }
+
+    /// The planned faults due at the start of step `t`: kills (from step 0,
+    /// start-up, on) and rejoins of restarted agents.
+    fn apply_faults(&mut self, t: u32) {
+        let plan = &self.setup.config.faults;
+        for k in &plan.kills {
+            if k.step.max(1) == t {
+                self.world.fail_robot(k.robot);
+                self.faults.push(FaultRecord { robot: k.robot, step: k.step, event: "killed".into() });
+                if let Some(back) = plan.rejoin_step(k.step) {
+                    self.rejoins.push((back, k.robot));
+                }
+            }
+        }
+        let c = &self.setup.config;
+        let mut i = 0;
+        while i < self.rejoins.len() {
+            let (back, robot) = self.rejoins[i];
+            if back == t {
+                self.rejoins.swap_remove(i);
+                self.incarnation[robot] += 1;
+                let noise = robot_noise(c.seed, c.run, robot as u32, self.incarnation[robot]);
+                self.controllers[robot] = Controller::with_noise_seed(
+                    robot as u32,
+                    c.task,
+                    c.comm,
+                    noise,
+                    &self.setup.profiles[robot],
+                    &self.setup.params,
+                );
+                self.world.restore_robot(robot);
+                self.since[robot] = t;
+                self.faults.push(FaultRecord { robot, step: t, event: "rejoined".into() });
+            } else {
+                i += 1;
+            }
+        }
     }
 
     pub fn world(&self) -> &World {
@@ -188,9 +226,12 @@ impl Sim {
 
     /// One perceive-decide-act cycle of every live robot, then the world step.
     pub fn step(&mut self) -> StepOutcome {
-        let c = &self.setup.config;
         let t = self.world.step_count() + 1;
-        let deg = c.degradation;
+        if !self.setup.config.faults.kills.is_empty() {
+            self.apply_faults(t);
+        }
+        let c = &self.setup.config;
+        let deg = c.degradation_at(t);
         self.ring.begin(t);
         for (i, ctl) in self.controllers.iter_mut().enumerate() {
             if self.world.robots()[i].failed {
@@ -198,8 +239,13 @@ impl Sim {
             }
             self.world.perceive(i, &mut self.slice);
             let heard = self.ring.readable(t, deg.delay);
-            let range = self.setup.profiles[i].comm_range;
-            receive(c.seed, &deg, i as u32, self.slice.position.into(), range, heard, &mut self.inbox);
+            let rx = Receiver {
+                robot: i as u32,
+                position: self.slice.position.into(),
+                range: self.setup.profiles[i].comm_range,
+                since: self.since[i],
+            };
+            receive(c.seed, &deg, &rx, heard, &mut self.inbox);
             let out = ctl.tick(&self.slice, &self.inbox);
             self.commands[i] = out.command;
             if let Some(m) = out.message {
@@ -245,6 +291,7 @@ impl Sim {
             attractors_removed: self.world.removed(),
             graze_coverage: if c.task == Task::Graze { self.world.coverage() } else { 0.0 },
             graze_target: self.scenario.graze_target,
+            faults: self.faults.clone(),
         }
     }
 }

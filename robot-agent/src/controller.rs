@@ -128,11 +128,12 @@ impl Controller {
         profile: &DeviceProfile,
         params: &Params,
     ) -> Controller {
-        Controller::with_noise_seed(id, task, comm, robot_noise(seed, run, id), profile, params)
+        Controller::with_noise_seed(id, task, comm, robot_noise(seed, run, id, 0), profile, params)
     }
 
     /// As [`Controller::new`], with the noise generator's seed given (a
-    /// restarted agent draws a fresh stream).
+    /// restarted agent draws a fresh stream: [`robot_noise`] with its
+    /// incarnation).
     pub fn with_noise_seed(
         id: u32,
         task: Task,
@@ -202,6 +203,10 @@ impl Controller {
         let velocity = self.velocity(p, pos, &senses);
         let state = self.mode.state();
         let command = Command {
+            t_published: p.t_published,
+            t_received: 0,
+            t_computed: 0,
+            t_sent: 0,
             step: p.step,
             robot: self.id,
             velocity: velocity.into(),

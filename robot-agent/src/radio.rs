@@ -25,51 +25,46 @@ pub enum Fate {
     Dropped,
     /// The sender was beyond the range.
     OutOfRange,
+    /// Published before the receiver (a restarted agent) joined.
+    BeforeJoin,
 }
 
-/// The fate of `msg` at `receiver`, standing at `receiver_pos`, whose radio
-/// reaches `receiver_range` feet.
+/// Who is receiving: the robot, where it stands, how far its radio reaches,
+/// and the first step whose messages it can have heard (0 for an agent that
+/// has run from the start; its rejoin step for a restarted one).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Receiver {
+    pub robot: u32,
+    pub position: Vec2,
+    pub range: f32,
+    pub since: u32,
+}
+
+/// The fate of `msg` at the receiver.
 #[inline]
-pub fn fate(
-    seed: u64,
-    deg: &Degradation,
-    receiver: u32,
-    receiver_pos: Vec2,
-    receiver_range: f32,
-    msg: &RadioMsg,
-) -> Fate {
-    if msg.sender == receiver {
+pub fn fate(seed: u64, deg: &Degradation, rx: &Receiver, msg: &RadioMsg) -> Fate {
+    if msg.sender == rx.robot {
         return Fate::Own;
     }
-    let range = deg.range.min(receiver_range);
-    if Vec2::from(msg.position).distance_squared(receiver_pos) > range * range {
+    if msg.step < rx.since {
+        return Fate::BeforeJoin;
+    }
+    let range = deg.range.min(rx.range);
+    if Vec2::from(msg.position).distance_squared(rx.position) > range * range {
         return Fate::OutOfRange;
     }
-    if deg.drop_rate > 0.0 && drop_draw(seed, msg.step, msg.sender, receiver) < deg.drop_rate as f64 {
+    if deg.drop_rate > 0.0 && drop_draw(seed, msg.step, msg.sender, rx.robot) < deg.drop_rate as f64 {
         return Fate::Dropped;
     }
     Fate::Delivered
 }
 
-/// Append to `inbox` the messages of `published` that `receiver` hears, in
-/// sender order. `inbox` is cleared first; it never grows past its capacity
-/// when that is at least [`MAX_ROBOTS`].
-pub fn receive(
-    seed: u64,
-    deg: &Degradation,
-    receiver: u32,
-    receiver_pos: Vec2,
-    receiver_range: f32,
-    published: &[RadioMsg],
-    inbox: &mut Vec<RadioMsg>,
-) {
+/// Put into `inbox` the messages of `published` that the receiver hears, in
+/// the order given. `inbox` is cleared first; it never grows past its
+/// capacity when that is at least [`MAX_ROBOTS`].
+pub fn receive(seed: u64, deg: &Degradation, rx: &Receiver, published: &[RadioMsg], inbox: &mut Vec<RadioMsg>) {
     inbox.clear();
-    inbox.extend(
-        published
-            .iter()
-            .filter(|m| fate(seed, deg, receiver, receiver_pos, receiver_range, m) == Fate::Delivered)
-            .copied(),
-    );
+    inbox.extend(published.iter().filter(|m| fate(seed, deg, rx, m) == Fate::Delivered).copied());
 }
 
 /// The messages of the last `MAX_COMM_DELAY + 2` steps (the longest delay,
@@ -125,9 +120,13 @@ mod tests {
         RadioMsg { step, sender, position: [x, 0.0], busy: 1, ..RadioMsg::default() }
     }
 
+    fn rx(robot: u32, at: f32) -> Receiver {
+        Receiver { robot, position: Vec2::new(at, 0.0), range: 100.0, since: 0 }
+    }
+
     fn heard(deg: Degradation, receiver: u32, at: f32, msgs: &[RadioMsg]) -> Vec<u32> {
         let mut inbox = Vec::with_capacity(MAX_ROBOTS);
-        receive(9, &deg, receiver, Vec2::new(at, 0.0), 100.0, msgs, &mut inbox);
+        receive(9, &deg, &rx(receiver, at), msgs, &mut inbox);
         inbox.iter().map(|m| m.sender).collect()
     }
 
@@ -165,8 +164,17 @@ mod tests {
         assert_eq!(heard(deg, 9, 0.0, &msgs), vec![0, 1]);
         let mut inbox = Vec::new();
         // The receiver's own radio range counts too.
-        receive(9, &Degradation::default(), 9, Vec2::ZERO, 10.0, &msgs, &mut inbox);
+        receive(9, &Degradation::default(), &Receiver { range: 10.0, ..rx(9, 0.0) }, &msgs, &mut inbox);
         assert_eq!(inbox.len(), 1);
+    }
+
+    #[test]
+    fn a_rejoined_receiver_hears_nothing_from_before() {
+        let msgs = [msg(4, 0, 0.0), msg(5, 1, 0.0)];
+        let mut inbox = Vec::new();
+        receive(9, &Degradation::default(), &Receiver { since: 5, ..rx(2, 0.0) }, &msgs, &mut inbox);
+        assert_eq!(inbox.iter().map(|m| m.sender).collect::<Vec<_>>(), vec![1]);
+        assert_eq!(fate(9, &Degradation::default(), &Receiver { since: 5, ..rx(2, 0.0) }, &msgs[0]), Fate::BeforeJoin);
     }
 
     #[test]

@@ -1,12 +1,20 @@
 //! The configuration of one run, validated once so that the world's `step`
 //! and the controller's `tick` cannot fail.
 
+use crate::params::Params;
+use crate::profile::{DeviceProfile, ProfileError};
+use crate::seed::{derive, stream};
 use crate::wire::{MAX_COMM_DELAY, MAX_ROBOTS};
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::path::Path;
 use std::str::FromStr;
 
 /// The three tasks of the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Task {
     Forage,
     Consume,
@@ -14,7 +22,8 @@ pub enum Task {
 }
 
 /// The three communication levels of the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum CommLevel {
     None,
     State,
@@ -22,7 +31,8 @@ pub enum CommLevel {
 }
 
 /// Which attractor-mass range a world draws from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum MassVariant {
     /// Uniform in `[2, 8]`.
     Baseline,
@@ -60,7 +70,7 @@ named_enum!(CommLevel, "communication level", None => "none", State => "state", 
 named_enum!(MassVariant, "mass variant", Baseline => "baseline", Low => "low");
 
 /// Degradation of the radio (model.md section 5): defaults hear everything.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Degradation {
     /// Probability that one message-receiver pair is dropped, in `[0, 1]`.
     pub drop_rate: f32,
@@ -110,12 +120,123 @@ pub enum ConfigError {
     MaxSteps(u32),
     #[error("{given} device profiles given for {robots} robots: give one for all, or one per robot")]
     ProfileCount { given: usize, robots: usize },
+    #[error("--kill names robot {robot}, but the fleet has robots 0..{robots}")]
+    KillRobot { robot: usize, robots: usize },
+    #[error("--kill at step {step} is past the end of the run (max steps {max_steps})")]
+    KillStep { step: u32, max_steps: u32 },
+    #[error("robot {robot} is killed at step {step} while it is still down from an earlier kill")]
+    KillTwice { robot: usize, step: u32 },
+    #[error("--kill-random {kills} asks for more robots than the fleet's {robots}")]
+    KillRandom { kills: usize, robots: usize },
+    #[error("--restart-delay {0} must be at least 1 step")]
+    RestartDelay(u32),
+    #[error("radio schedule step {step}: drop rate {rate} is outside 0..=1")]
+    ScheduleRate { step: u32, rate: f32 },
+}
+
+/// One planned fault: robot `robot`'s agent is killed at the start of step
+/// `step` (0: during start-up, before the first step).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Kill {
+    pub robot: usize,
+    pub step: u32,
+}
+
+impl FromStr for Kill {
+    type Err = String;
+    /// `ROBOT@STEP`, e.g. `2@150`.
+    fn from_str(s: &str) -> Result<Kill, String> {
+        let (r, t) = s.split_once('@').ok_or_else(|| format!("'{s}' is not ROBOT@STEP (for example 2@150)"))?;
+        let robot = r.parse().map_err(|_| format!("'{r}' in '{s}' is not a robot index"))?;
+        let step = t.parse().map_err(|_| format!("'{t}' in '{s}' is not a step number"))?;
+        Ok(Kill { robot, step })
+    }
+}
+
+/// The faults of a run, known before it starts so that every transport
+/// applies them at the same steps.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FaultPlan {
+    /// Sorted by step, then robot.
+    pub kills: Vec<Kill>,
+    /// Killed agents are started again and rejoin in wander.
+    pub restart: bool,
+    /// Steps between a kill and the restarted agent's rejoining.
+    pub restart_delay: u32,
+}
+
+/// Steps within which `--kill-random` kills fall when no step is given
+/// (chosen: runs of the paper's sizes are busy well past this point, so a
+/// random kill hits a working fleet).
+pub const KILL_RANDOM_WINDOW: u32 = 500;
+
+/// Default steps between a kill and the restarted agent's rejoining (chosen:
+/// one second at the robots' 10 Hz, the time a supervisor takes to notice a
+/// crash and start a process again).
+pub const DEFAULT_RESTART_DELAY: u32 = 10;
+
+impl FaultPlan {
+    /// `k` distinct robots, drawn from the run's seeded kill stream, each
+    /// killed at `at` or at a step uniform in `1..=KILL_RANDOM_WINDOW`.
+    pub fn random_kills(
+        k: usize,
+        at: Option<u32>,
+        robots: usize,
+        seed: u64,
+        run: u32,
+    ) -> Result<Vec<Kill>, ConfigError> {
+        if k > robots {
+            return Err(ConfigError::KillRandom { kills: k, robots });
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(derive(&[seed, run as u64, stream::KILLS]));
+        let mut ids: Vec<usize> = (0..robots).collect();
+        // Partial Fisher-Yates: the first k are a uniform sample.
+        for i in 0..k {
+            let j = i + rng.random_range(0..robots - i);
+            ids.swap(i, j);
+        }
+        Ok(ids[..k]
+            .iter()
+            .map(|&robot| Kill { robot, step: at.unwrap_or_else(|| rng.random_range(1..=KILL_RANDOM_WINDOW)) })
+            .collect())
+    }
+
+    /// The step at which a robot killed at `step` rejoins, if it restarts.
+    pub fn rejoin_step(&self, step: u32) -> Option<u32> {
+        self.restart.then(|| step.max(1) + self.restart_delay)
+    }
+
+    fn validate(&mut self, robots: usize, max_steps: u32) -> Result<(), ConfigError> {
+        self.kills.sort_by_key(|k| (k.step, k.robot));
+        if self.restart && self.restart_delay == 0 {
+            return Err(ConfigError::RestartDelay(0));
+        }
+        for (i, k) in self.kills.iter().enumerate() {
+            if k.robot >= robots {
+                return Err(ConfigError::KillRobot { robot: k.robot, robots });
+            }
+            if k.step > max_steps {
+                return Err(ConfigError::KillStep { step: k.step, max_steps });
+            }
+            let earlier = self.kills[..i].iter().filter(|e| e.robot == k.robot).next_back();
+            if let Some(e) = earlier {
+                let still_down = match self.rejoin_step(e.step) {
+                    Some(back) => k.step < back,
+                    None => true,
+                };
+                if still_down {
+                    return Err(ConfigError::KillTwice { robot: k.robot, step: k.step });
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Everything that determines a run. The world depends only on `seed`,
 /// `run`, `work`, `obstacle_coverage`, `mass` (and the parameter set); never
 /// on `robots`, `comm` or the profiles.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunConfig {
     pub task: Task,
     pub comm: CommLevel,
@@ -129,7 +250,11 @@ pub struct RunConfig {
     pub obstacle_coverage_pct: f32,
     pub mass: MassVariant,
     pub degradation: Degradation,
+    /// Changes of the drop rate during the run: from step `.0` on, the drop
+    /// rate is `.1` (sorted by step; `--radio-off-at S` is `(S, 1.0)`).
+    pub radio_schedule: Vec<(u32, f32)>,
     pub max_steps: u32,
+    pub faults: FaultPlan,
 }
 
 impl RunConfig {
@@ -145,11 +270,26 @@ impl RunConfig {
             obstacle_coverage_pct: 15.0,
             mass: MassVariant::Baseline,
             degradation: Degradation::default(),
+            radio_schedule: Vec::new(),
             max_steps: 8000,
+            faults: FaultPlan { kills: Vec::new(), restart: false, restart_delay: DEFAULT_RESTART_DELAY },
         }
     }
 
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    /// The radio degradation in force when messages are read at `step`.
+    #[inline]
+    pub fn degradation_at(&self, step: u32) -> Degradation {
+        let mut d = self.degradation;
+        for &(from, rate) in &self.radio_schedule {
+            if from <= step {
+                d.drop_rate = rate;
+            }
+        }
+        d
+    }
+
+    /// Check every value; sorts the fault plan and the radio schedule.
+    pub fn validate(&mut self) -> Result<(), ConfigError> {
         if self.robots == 0 || self.robots > MAX_ROBOTS {
             return Err(ConfigError::Robots(self.robots));
         }
@@ -162,7 +302,80 @@ impl RunConfig {
         if self.max_steps == 0 {
             return Err(ConfigError::MaxSteps(self.max_steps));
         }
+        self.radio_schedule.sort_by_key(|&(step, _)| step);
+        for &(step, rate) in &self.radio_schedule {
+            if !(0.0..=1.0).contains(&rate) {
+                return Err(ConfigError::ScheduleRate { step, rate });
+            }
+        }
+        self.faults.validate(self.robots, self.max_steps)?;
         self.degradation.validate()
+    }
+}
+
+/// Why a run could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Profile(#[from] ProfileError),
+    #[error("cannot read run setup {path}: {message}")]
+    Read { path: String, message: String },
+}
+
+/// A validated run: configuration, parameter set and one device profile per
+/// robot. This is what the launcher hands every process of a fleet, so that
+/// all of them run with identical values.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Setup {
+    pub config: RunConfig,
+    pub params: Params,
+    pub profiles: Vec<DeviceProfile>,
+}
+
+impl Setup {
+    /// Resolve `profile_names` (none: baseline; one: for every robot; or one
+    /// per robot) and validate everything.
+    pub fn new(mut config: RunConfig, params: Params, profile_names: &[String]) -> Result<Setup, SetupError> {
+        config.validate()?;
+        let names: Vec<&str> = match profile_names.len() {
+            0 => vec!["baseline"; config.robots],
+            1 => vec![profile_names[0].as_str(); config.robots],
+            n if n == config.robots => profile_names.iter().map(String::as_str).collect(),
+            given => return Err(ConfigError::ProfileCount { given, robots: config.robots }.into()),
+        };
+        let mut resolved: Vec<(&str, DeviceProfile)> = Vec::new();
+        let mut profiles = Vec::with_capacity(names.len());
+        for name in names {
+            let p = match resolved.iter().find(|(n, _)| *n == name) {
+                Some((_, p)) => p.clone(),
+                None => {
+                    let p = DeviceProfile::load(name, &params)?;
+                    resolved.push((name, p.clone()));
+                    p
+                }
+            };
+            profiles.push(p);
+        }
+        Ok(Setup { config, params, profiles })
+    }
+
+    /// Write the setup as JSON (for the processes of a fleet).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a setup serializes")
+    }
+
+    /// Read a setup written by [`Setup::to_json`], validating it again.
+    pub fn from_file(path: &Path) -> Result<Setup, SetupError> {
+        let read = |message: String| SetupError::Read { path: path.display().to_string(), message };
+        let text = std::fs::read_to_string(path).map_err(|e| read(e.to_string()))?;
+        let mut setup: Setup = serde_json::from_str(&text).map_err(|e| read(e.to_string()))?;
+        setup.config.validate()?;
+        if setup.profiles.len() != setup.config.robots {
+            return Err(ConfigError::ProfileCount { given: setup.profiles.len(), robots: setup.config.robots }.into());
+        }
+        Ok(setup)
     }
 }
 
@@ -181,7 +394,7 @@ mod tests {
     #[test]
     fn validation_names_bad_values() {
         let ok = RunConfig::new(Task::Forage, CommLevel::None, 3, 3, 1, 0);
-        assert!(ok.validate().is_ok());
+        assert!(ok.clone().validate().is_ok());
         let mut c = ok.clone();
         c.robots = 0;
         assert_eq!(c.validate(), Err(ConfigError::Robots(0)));
@@ -199,6 +412,54 @@ mod tests {
         assert!(c.validate().is_err());
         let mut c = ok;
         c.obstacle_coverage_pct = -1.0;
+        assert!(c.validate().is_err());
+    }
+
+    #[test]
+    fn kills_are_checked_and_sorted() {
+        let base = RunConfig::new(Task::Forage, CommLevel::None, 3, 3, 1, 0);
+        let with = |kills: Vec<Kill>, restart: bool| {
+            let mut c = base.clone();
+            c.faults.kills = kills;
+            c.faults.restart = restart;
+            c.validate().map(|_| c.faults.kills)
+        };
+        assert_eq!("2@150".parse::<Kill>(), Ok(Kill { robot: 2, step: 150 }));
+        assert!("2".parse::<Kill>().unwrap_err().contains("ROBOT@STEP"));
+        assert!("x@3".parse::<Kill>().unwrap_err().contains("'x'"));
+        let sorted = with(vec![Kill { robot: 1, step: 90 }, Kill { robot: 0, step: 10 }], false).unwrap();
+        assert_eq!(sorted[0], Kill { robot: 0, step: 10 });
+        let e = with(vec![Kill { robot: 3, step: 10 }], false).unwrap_err();
+        assert_eq!(e.to_string(), "--kill names robot 3, but the fleet has robots 0..3");
+        let e = with(vec![Kill { robot: 0, step: 9000 }], false).unwrap_err();
+        assert!(e.to_string().contains("9000"), "{e}");
+        assert!(with(vec![Kill { robot: 0, step: 10 }, Kill { robot: 0, step: 50 }], false).is_err());
+        assert!(with(vec![Kill { robot: 0, step: 10 }, Kill { robot: 0, step: 15 }], true).is_err());
+        assert!(with(vec![Kill { robot: 0, step: 10 }, Kill { robot: 0, step: 50 }], true).is_ok());
+    }
+
+    #[test]
+    fn random_kills_are_seeded_and_distinct() {
+        let a = FaultPlan::random_kills(3, None, 5, 7, 0).unwrap();
+        assert_eq!(a, FaultPlan::random_kills(3, None, 5, 7, 0).unwrap());
+        let mut robots: Vec<usize> = a.iter().map(|k| k.robot).collect();
+        robots.sort();
+        robots.dedup();
+        assert_eq!(robots.len(), 3);
+        assert!(a.iter().all(|k| (1..=KILL_RANDOM_WINDOW).contains(&k.step)));
+        assert!(FaultPlan::random_kills(2, Some(40), 5, 7, 0).unwrap().iter().all(|k| k.step == 40));
+        assert!(FaultPlan::random_kills(6, None, 5, 7, 0).is_err());
+    }
+
+    #[test]
+    fn radio_schedule_changes_the_drop_rate() {
+        let mut c = RunConfig::new(Task::Forage, CommLevel::Goal, 3, 3, 1, 0);
+        c.radio_schedule = vec![(200, 1.0), (100, 0.5)];
+        c.validate().unwrap();
+        assert_eq!(c.degradation_at(99).drop_rate, 0.0);
+        assert_eq!(c.degradation_at(100).drop_rate, 0.5);
+        assert_eq!(c.degradation_at(250).drop_rate, 1.0);
+        c.radio_schedule = vec![(5, 2.0)];
         assert!(c.validate().is_err());
     }
 }

@@ -7,7 +7,7 @@
 //! is read as a path.
 
 use crate::params::Params;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The shipped profiles, by name.
@@ -18,7 +18,8 @@ pub const BUILTIN: [(&str, &str); 3] = [
 ];
 
 /// How a robot perceives obstacles (model.md section 6).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum PerceptionKind {
     /// Centre and radius of every obstacle within range, robots as points.
     Ideal,
@@ -38,7 +39,7 @@ impl PerceptionKind {
 }
 
 /// A resolved device: every value set.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DeviceProfile {
     pub name: String,
     pub description: String,

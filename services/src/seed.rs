@@ -34,9 +34,15 @@ pub fn derive(words: &[u64]) -> u64 {
     mix64(h)
 }
 
-/// The seed of one robot's noise generator: base seed, run index, robot id.
-pub fn robot_noise(seed: u64, run: u32, robot: u32) -> u64 {
-    derive(&[seed, run as u64, stream::NOISE, robot as u64])
+/// The seed of one robot's noise generator: base seed, run index, robot id,
+/// and incarnation (0 for the robot's first agent; a restarted agent draws a
+/// fresh stream).
+pub fn robot_noise(seed: u64, run: u32, robot: u32, incarnation: u32) -> u64 {
+    if incarnation == 0 {
+        derive(&[seed, run as u64, stream::NOISE, robot as u64])
+    } else {
+        derive(&[seed, run as u64, stream::NOISE, robot as u64, incarnation as u64])
+    }
 }
 
 /// A uniform number in `[0, 1)` from (seed, step, sender, receiver): decides
@@ -53,14 +59,17 @@ mod tests {
 
     #[test]
     fn streams_are_distinct_and_stable() {
-        assert_ne!(robot_noise(1, 0, 0), robot_noise(1, 0, 1));
-        assert_ne!(robot_noise(1, 0, 0), robot_noise(1, 1, 0));
-        assert_eq!(robot_noise(7, 3, 2), robot_noise(7, 3, 2));
-        // Pinned so that a change of the derivation (which changes every
-        // world and run) cannot go unnoticed.
-        assert_eq!(derive(&[1, 2, 3]), derive(&[1, 2, 3]));
+        assert_ne!(robot_noise(1, 0, 0, 0), robot_noise(1, 0, 1, 0));
+        assert_ne!(robot_noise(1, 0, 0, 0), robot_noise(1, 1, 0, 0));
+        assert_ne!(robot_noise(1, 0, 0, 0), robot_noise(1, 0, 0, 1));
+        assert_eq!(robot_noise(7, 3, 2, 0), robot_noise(7, 3, 2, 0));
         assert_ne!(derive(&[1, 2, 3]), derive(&[3, 2, 1]));
+        // Pinned: a change of the derivation changes every world and run
+        // ever recorded, so it must not go unnoticed.
+        assert_eq!(derive(&[1, 2, 3]), PINNED);
     }
+
+    const PINNED: u64 = 8_946_099_157_182_655_218;
 
     #[test]
     fn drop_draw_is_uniform_enough() {

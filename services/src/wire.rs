@@ -7,7 +7,11 @@
 //! Vectors are `[f32; 2]` here and `glam::Vec2` inside the cores.
 //!
 //! Field order is the protocol: a change to any payload bumps
-//! [`PROTOCOL_VERSION`].
+//! [`PROTOCOL_VERSION`]. Every service carries the version as an attribute
+//! and every payload's iceoryx2 type name carries it too, so processes of
+//! different versions refuse to talk instead of misreading each other.
+
+use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped on every change to a payload's layout or meaning.
 pub const PROTOCOL_VERSION: u32 = 1;
@@ -94,7 +98,8 @@ impl RobotState {
 
 /// An obstacle as perceived: centre and radius.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("fleet.ObstacleSeen.v1")]
 pub struct ObstacleSeen {
     pub centre: [f32; 2],
     pub radius: f32,
@@ -102,7 +107,8 @@ pub struct ObstacleSeen {
 
 /// An active attractor as perceived.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("fleet.AttractorSeen.v1")]
 pub struct AttractorSeen {
     pub id: i32,
     pub position: [f32; 2],
@@ -113,7 +119,8 @@ pub struct AttractorSeen {
 
 /// Another robot as perceived: id and position, never its state.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("fleet.RobotSeen.v1")]
 pub struct RobotSeen {
     pub id: u32,
     pub position: [f32; 2],
@@ -126,8 +133,12 @@ pub struct RobotSeen {
 /// bit where a cell is grazable and not yet grazed; bit `c` of row `r`
 /// (`graze[r][c / 64] >> (c % 64)`) is the cell `graze_origin + (c, r)`.
 #[repr(C)]
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, ZeroCopySend)]
+#[type_name("fleet.Perception.v1")]
 pub struct Perception {
+    /// Monotonic clock (ns) when the arena published this slice; 0 unless
+    /// latency profiling is on.
+    pub t_published: u64,
     /// The step this slice is for (the first step is 1).
     pub step: u32,
     pub robot: u32,
@@ -161,6 +172,7 @@ pub struct Perception {
 impl Perception {
     /// An empty slice (all counts zero).
     pub const EMPTY: Perception = Perception {
+        t_published: 0,
         step: 0,
         robot: 0,
         position: [0.0; 2],
@@ -204,8 +216,16 @@ impl Perception {
 
 /// A robot's motor command for one step.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("fleet.Command.v1")]
 pub struct Command {
+    /// Latency timestamps (monotonic ns), 0 unless profiling is on: the
+    /// slice's publication (echoed), its receipt by the agent, the
+    /// controller's end, and this command's publication.
+    pub t_published: u64,
+    pub t_received: u64,
+    pub t_computed: u64,
+    pub t_sent: u64,
     pub step: u32,
     pub robot: u32,
     /// Commanded velocity in ft/step; its length is at most the profile's
@@ -221,8 +241,18 @@ pub struct Command {
 
 impl Command {
     /// A robot standing still in wander.
-    pub const IDLE: Command =
-        Command { step: 0, robot: 0, velocity: [0.0; 2], state: RobotState::Wander as u8, _pad: [0; 3], target: NONE };
+    pub const IDLE: Command = Command {
+        t_published: 0,
+        t_received: 0,
+        t_computed: 0,
+        t_sent: 0,
+        step: 0,
+        robot: 0,
+        velocity: [0.0; 2],
+        state: RobotState::Wander as u8,
+        _pad: [0; 3],
+        target: NONE,
+    };
 
     pub fn state(&self) -> RobotState {
         RobotState::from_u8(self.state).unwrap_or(RobotState::Wander)
@@ -234,7 +264,8 @@ impl Command {
 /// State communication sets `busy`; goal communication sets `has_goal` and
 /// `goal`. Both carry the sender's position.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("fleet.RadioMsg.v1")]
 pub struct RadioMsg {
     /// The step the message was published in; it is read at `step + 1 + delay`.
     pub step: u32,
@@ -246,6 +277,191 @@ pub struct RadioMsg {
     /// 1 if `goal` holds the position of the sender's work (goal communication).
     pub has_goal: u8,
     pub _pad: [u8; 2],
+}
+
+/// One robot's ground truth in the world state.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("fleet.RobotTruth.v1")]
+pub struct RobotTruth {
+    pub position: [f32; 2],
+    pub heading: [f32; 2],
+    /// A [`RobotState`].
+    pub state: u8,
+    pub failed: u8,
+    pub _pad: [u8; 2],
+    pub attached: i32,
+}
+
+/// One attractor's ground truth in the world state.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("fleet.AttractorTruth.v1")]
+pub struct AttractorTruth {
+    pub position: [f32; 2],
+    pub mass: f32,
+    pub active: u8,
+    pub _pad: [u8; 3],
+    pub carriers: u32,
+}
+
+/// The whole world after a step, for the monitor and the launcher.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, ZeroCopySend)]
+#[type_name("fleet.WorldState.v1")]
+pub struct WorldState {
+    pub digest: u64,
+    /// Steps applied so far (0: the initial state).
+    pub step: u32,
+    pub n_robots: u32,
+    pub n_attractors: u32,
+    pub completed: u8,
+    pub _pad: [u8; 3],
+    /// Attractors delivered or consumed so far.
+    pub removed: u32,
+    pub grazed: u32,
+    pub grazable: u32,
+    pub robots: [RobotTruth; MAX_ROBOTS],
+    pub attractors: [AttractorTruth; MAX_ATTRACTORS],
+}
+
+impl WorldState {
+    pub const EMPTY: WorldState = WorldState {
+        digest: 0,
+        step: 0,
+        n_robots: 0,
+        n_attractors: 0,
+        completed: 0,
+        _pad: [0; 3],
+        removed: 0,
+        grazed: 0,
+        grazable: 0,
+        robots: [RobotTruth {
+            position: [0.0; 2],
+            heading: [0.0; 2],
+            state: 0,
+            failed: 0,
+            _pad: [0; 2],
+            attached: NONE,
+        }; MAX_ROBOTS],
+        attractors: [AttractorTruth { position: [0.0; 2], mass: 0.0, active: 0, _pad: [0; 3], carriers: 0 };
+            MAX_ATTRACTORS],
+    };
+}
+
+/// What a [`FleetEvent`] reports.
+#[repr(u8)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EventKind {
+    /// The arena has every agent and starts stepping.
+    Started = 0,
+    /// An agent announced itself (`value`: its incarnation).
+    AgentReady = 1,
+    /// The arena asks the launcher to kill `robot`'s agent now (a planned fault).
+    KillRequest = 2,
+    /// `robot` is marked failed from `step` on (`reason`: a [`FailReason`]).
+    RobotFailed = 3,
+    /// `robot` rejoined in wander at `step` (`value`: the incarnation).
+    RobotRejoined = 4,
+    /// `robot` missed the step's deadline (`value`: missed deadlines so far).
+    DeadlineMissed = 5,
+    /// Real-time mode: `robot`'s command for `step` came after the step was applied.
+    LateCommand = 6,
+    /// The run is over (`value`: 1 completed, 0 timed out).
+    Finished = 7,
+    /// The run was stopped before its end (Ctrl-C).
+    Stopped = 8,
+}
+
+impl EventKind {
+    pub fn from_u8(v: u8) -> Option<EventKind> {
+        use EventKind::*;
+        [Started, AgentReady, KillRequest, RobotFailed, RobotRejoined, DeadlineMissed, LateCommand, Finished, Stopped]
+            .get(v as usize)
+            .copied()
+    }
+}
+
+/// Why a robot was marked failed.
+#[repr(u8)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FailReason {
+    /// Killed by the launcher as planned (`--kill`, `--kill-random`).
+    Killed = 0,
+    /// Its agent process died (iceoryx2 reports its node dead, or it exited).
+    Died = 1,
+    /// Its agent stayed alive but answered no step for the hang limit.
+    Hung = 2,
+    /// Its agent never announced itself during start-up.
+    NeverStarted = 3,
+}
+
+impl FailReason {
+    pub fn from_u8(v: u8) -> Option<FailReason> {
+        use FailReason::*;
+        [Killed, Died, Hung, NeverStarted].get(v as usize).copied()
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            FailReason::Killed => "killed",
+            FailReason::Died => "died",
+            FailReason::Hung => "hung",
+            FailReason::NeverStarted => "never_started",
+        }
+    }
+}
+
+/// A lifecycle or fault event, published by the arena.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("fleet.FleetEvent.v1")]
+pub struct FleetEvent {
+    /// Wall clock (ns since the Unix epoch) when it happened.
+    pub wall_ns: u64,
+    pub step: u32,
+    pub robot: u32,
+    pub value: u32,
+    /// An [`EventKind`].
+    pub kind: u8,
+    /// A [`FailReason`] for [`EventKind::RobotFailed`].
+    pub reason: u8,
+    pub _pad: [u8; 2],
+}
+
+/// What the launcher tells the arena.
+#[repr(u8)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControlKind {
+    /// The agent of `robot` was killed as the arena asked (its process is gone).
+    Killed = 0,
+    /// The agent process of `robot` exited on its own.
+    AgentExited = 1,
+    /// Stop the run now (Ctrl-C).
+    Stop = 2,
+}
+
+/// A message from the launcher to the arena.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("fleet.Control.v1")]
+pub struct Control {
+    pub robot: u32,
+    pub step: u32,
+    /// A [`ControlKind`].
+    pub kind: u8,
+    pub _pad: [u8; 3],
+}
+
+/// An agent announcing itself to the arena.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("fleet.Hello.v1")]
+pub struct Hello {
+    pub robot: u32,
+    /// 0 for the first agent of a robot, then 1, 2, ... for restarts.
+    pub incarnation: u32,
+    pub pid: u32,
+    pub protocol: u32,
 }
 
 #[cfg(test)]
@@ -265,7 +481,7 @@ mod tests {
     #[test]
     fn payload_sizes_are_fixed() {
         // The layout is the protocol: these sizes change only with PROTOCOL_VERSION.
-        assert_eq!(std::mem::size_of::<Command>(), 24);
+        assert_eq!(std::mem::size_of::<Command>(), 56);
         assert_eq!(std::mem::size_of::<RadioMsg>(), 28);
         assert!(std::mem::size_of::<Perception>() < 8 * 1024);
     }
