@@ -28,5 +28,6 @@
 pub mod digest;
 pub mod geometry;
 pub mod grid;
+pub mod report;
 pub mod scenario;
 pub mod world;

@@ -11,115 +11,13 @@
 use anyhow::{Context, Result};
 use fleet_agent::controller::Controller;
 use fleet_agent::radio::{RadioRing, Receiver, receive};
-use fleet_arena::scenario::{Scenario, ScenarioSpec};
+use fleet_arena::report::{run_result, scenario_spec};
+use fleet_arena::scenario::Scenario;
 use fleet_arena::world::{StepOutcome, World};
 pub use fleet_services::config::Setup;
-use fleet_services::config::Task;
+pub use fleet_services::result::{FaultRecord, RunResult};
 use fleet_services::seed::robot_noise;
 use fleet_services::wire::{Command, MAX_ROBOTS, Perception, RadioMsg};
-use serde::{Deserialize, Serialize};
-
-/// The scenario specification of a setup's world.
-pub fn scenario_spec(setup: &Setup) -> ScenarioSpec {
-    let c = &setup.config;
-    ScenarioSpec {
-        seed: c.seed,
-        run: c.run,
-        task: c.task,
-        work: c.work,
-        coverage: c.obstacle_coverage_pct / 100.0,
-        mass: c.mass,
-    }
-}
-
-/// One fault as it happened, in a result.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct FaultRecord {
-    pub robot: usize,
-    /// The step from which it holds.
-    pub step: u32,
-    /// `killed`, `died`, `hung`, `never_started` or `rejoined`.
-    pub event: String,
-}
-
-/// The result of one run, as `fleet sim --json` prints it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RunResult {
-    pub task: String,
-    pub comm: String,
-    pub robots: usize,
-    pub work: u32,
-    pub seed: u64,
-    pub run: u32,
-    pub steps: u32,
-    pub completed: bool,
-    pub timed_out: bool,
-    /// The trajectory digest as 16 hex digits.
-    pub digest: String,
-    /// A hash of the world (obstacles, attractors) as 16 hex digits: runs on
-    /// the same world share it, whatever their robots or communication.
-    pub world: String,
-    pub profiles: Vec<String>,
-    pub obstacle_coverage_pct: f32,
-    pub obstacles: usize,
-    pub mass: String,
-    pub drop_rate: f32,
-    pub comm_range: f32,
-    pub comm_delay: u32,
-    pub max_steps: u32,
-    /// Forage, Consume: attractors in the world.
-    pub attractors: usize,
-    /// Forage: delivered; Consume: consumed.
-    pub attractors_removed: u32,
-    /// Graze: coverage reached and asked for (fractions of grazable cells).
-    pub graze_coverage: f32,
-    pub graze_target: f32,
-    /// Kills, deaths and rejoins, in step order.
-    pub faults: Vec<FaultRecord>,
-}
-
-impl RunResult {
-    /// The human summary `fleet sim` prints.
-    pub fn summary(&self) -> String {
-        let outcome = if self.completed {
-            format!("completed in {} steps", self.steps)
-        } else {
-            format!("timed out after {} steps", self.steps)
-        };
-        let achieved = match self.task.as_str() {
-            "graze" => format!(
-                "{:.1} % of the grazable cells grazed (target {:.1} %)",
-                self.graze_coverage * 100.0,
-                self.graze_target * 100.0
-            ),
-            "forage" => format!("{}/{} attractors delivered", self.attractors_removed, self.attractors),
-            _ => format!("{}/{} attractors consumed", self.attractors_removed, self.attractors),
-        };
-        let mut profiles = self.profiles.clone();
-        profiles.dedup();
-        let faults: String = self
-            .faults
-            .iter()
-            .map(|f| format!("\nrobot {} {} at step {}", f.robot, f.event.replace('_', " "), f.step))
-            .collect();
-        format!(
-            "{} with comm {}: {} robots ({}), work {}, seed {}, run {}, {} obstacles ({:.1} %)\n{}: {}{}\ndigest {}",
-            self.task,
-            self.comm,
-            self.robots,
-            profiles.join(","),
-            self.work,
-            self.seed,
-            self.run,
-            self.obstacles,
-            self.obstacle_coverage_pct,
-            outcome,
-            achieved,
-            faults,
-            self.digest
-        )
-    }
-}
 
 /// One run in progress.
 pub struct Sim {
@@ -265,33 +163,6 @@ impl Sim {
 
     /// The result so far.
     pub fn result(&self) -> RunResult {
-        let c = &self.setup.config;
-        let completed = self.world.completed();
-        RunResult {
-            task: c.task.to_string(),
-            comm: c.comm.to_string(),
-            robots: c.robots,
-            work: c.work,
-            seed: c.seed,
-            run: c.run,
-            steps: if completed { self.world.step_count() } else { c.max_steps },
-            completed,
-            timed_out: !completed && self.world.step_count() >= c.max_steps,
-            digest: format!("{:016x}", self.world.digest()),
-            world: format!("{:016x}", self.scenario.digest()),
-            profiles: self.setup.profiles.iter().map(|p| p.name.clone()).collect(),
-            obstacle_coverage_pct: c.obstacle_coverage_pct,
-            obstacles: self.scenario.obstacles.len(),
-            mass: c.mass.to_string(),
-            drop_rate: c.degradation.drop_rate,
-            comm_range: c.degradation.range,
-            comm_delay: c.degradation.delay,
-            max_steps: c.max_steps,
-            attractors: self.scenario.attractors.len(),
-            attractors_removed: self.world.removed(),
-            graze_coverage: if c.task == Task::Graze { self.world.coverage() } else { 0.0 },
-            graze_target: self.scenario.graze_target,
-            faults: self.faults.clone(),
-        }
+        run_result(&self.setup, &self.scenario, &self.world, &self.faults)
     }
 }

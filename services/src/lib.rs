@@ -15,9 +15,11 @@
 //! assert_eq!(params.world.max_steps.value, 8000);
 //! ```
 
+pub mod channels;
 pub mod config;
 pub mod num;
 pub mod params;
 pub mod profile;
+pub mod result;
 pub mod seed;
 pub mod wire;

@@ -1,0 +1,383 @@
+//! The iceoryx2 services of a fleet: names, settings, nodes, and the
+//! housekeeping of dead nodes.
+//!
+//! Every process opens every service through the one function here that
+//! names it, so all of them ask for the same settings (iceoryx2 treats the
+//! settings given on open as minimums, and the first process to open a
+//! service creates it with its settings). Every name carries the fleet id, so
+//! fleets on one machine never see each other; every service carries the
+//! protocol version as an attribute, so processes of different versions
+//! refuse each other with a clear error.
+//!
+//! | service | kind | publishers / notifiers | subscribers / listeners |
+//! | --- | --- | --- | --- |
+//! | `fleet/ID/perception/I` | pub-sub `Perception` | arena | agent I, monitor |
+//! | `fleet/ID/command` | pub-sub `Command` | every agent | arena, monitor |
+//! | `fleet/ID/radio` | pub-sub `RadioMsg` | every agent | every agent, monitor |
+//! | `fleet/ID/hello` | pub-sub `Hello` | every agent | arena |
+//! | `fleet/ID/world` | pub-sub `WorldState` | arena | monitor, launcher |
+//! | `fleet/ID/events` | pub-sub `FleetEvent` | arena | launcher, monitor |
+//! | `fleet/ID/control` | pub-sub `Control` | launcher | arena |
+//! | `fleet/ID/tick` | event | arena | every agent |
+//! | `fleet/ID/to-arena` | event | agents (id: robot), launcher ([`CONTROL_EVENT`]) | arena |
+//! | `fleet/ID/to-observers` | event | arena | launcher, monitor |
+
+use crate::wire::{
+    Command, Control, FleetEvent, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg, WorldState,
+};
+use iceoryx2::config::Config;
+use iceoryx2::node::NodeView;
+use iceoryx2::port::event_id::EventId;
+use iceoryx2::prelude::*;
+use iceoryx2::service::attribute::AttributeVerifier;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use std::fmt::Debug;
+
+/// The iceoryx2 service variant fleets run on: inter-process, shared memory.
+pub type Ipc = ipc::Service;
+pub type PubSub<T> = publish_subscribe::PortFactory<Ipc, T, ()>;
+pub type Event = event::PortFactory<Ipc>;
+
+/// Longest fleet id.
+pub const FLEET_ID_MAX: usize = 32;
+
+/// Agents a service must hold: every robot, and as many replacements whose
+/// killed predecessors iceoryx2 has not cleaned up yet.
+const AGENT_PORTS: usize = 2 * MAX_ROBOTS;
+/// Ports of the other processes: arena, launcher, monitor, and spares for
+/// tools that look at a running fleet.
+const OTHER_PORTS: usize = 6;
+/// Nodes that may open one service.
+const MAX_NODES: usize = AGENT_PORTS + OTHER_PORTS;
+
+/// Event id of a tick: a new step's slices are published.
+pub const TICK_EVENT: usize = 0;
+/// Event id of a tick that tells the agents to exit.
+pub const SHUTDOWN_EVENT: usize = 1;
+/// Event id on `to-arena` of a control message from the launcher (agents use
+/// their robot index).
+pub const CONTROL_EVENT: usize = MAX_ROBOTS;
+
+/// Why a fleet's services could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ChannelError {
+    #[error("fleet id '{0}' is invalid: use 1-32 letters, digits, '-' or '_'")]
+    FleetId(String),
+    #[error("fleet id '{0}' is already in use by a running fleet")]
+    InUse(String),
+    #[error("iceoryx2: cannot {what}: {detail}")]
+    Iceoryx { what: String, detail: String },
+}
+
+fn iox<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> ChannelError {
+    let what = what.into();
+    move |e| ChannelError::Iceoryx { what, detail: format!("{e:?}") }
+}
+
+/// Check a fleet id: it becomes part of service and node names.
+pub fn validate_fleet_id(id: &str) -> Result<(), ChannelError> {
+    let ok = !id.is_empty()
+        && id.len() <= FLEET_ID_MAX
+        && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    if ok { Ok(()) } else { Err(ChannelError::FleetId(id.to_string())) }
+}
+
+/// The iceoryx2 configuration of every fleet process: iceoryx2's defaults
+/// (one shared prefix; fleets are told apart by their names), given
+/// explicitly so that no process looks for, or warns about, a config file.
+pub fn config() -> Config {
+    Config::default()
+}
+
+/// What runs in a node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    Launcher,
+    Arena,
+    Agent(usize),
+    Monitor,
+}
+
+/// The node name of `role` in fleet `fleet`: `fleet-ID-arena`,
+/// `fleet-ID-agent-3`, ...
+pub fn node_name(fleet: &str, role: Role) -> String {
+    match role {
+        Role::Launcher => format!("fleet-{fleet}-launcher"),
+        Role::Arena => format!("fleet-{fleet}-arena"),
+        Role::Agent(i) => format!("fleet-{fleet}-agent-{i}"),
+        Role::Monitor => format!("fleet-{fleet}-monitor"),
+    }
+}
+
+/// Create the node of one fleet process. Creating a node also removes what
+/// dead nodes left behind.
+pub fn node(fleet: &str, role: Role) -> Result<Node<Ipc>, ChannelError> {
+    validate_fleet_id(fleet)?;
+    let name = node_name(fleet, role);
+    let node_name = NodeName::new(&name).map_err(iox(format!("name a node '{name}'")))?;
+    NodeBuilder::new().name(&node_name).config(&config()).create::<Ipc>().map_err(iox(format!("create node {name}")))
+}
+
+fn service_name(fleet: &str, suffix: &str) -> Result<ServiceName, ChannelError> {
+    let name = format!("fleet/{fleet}/{suffix}");
+    ServiceName::new(&name).map_err(iox(format!("name the service {name}")))
+}
+
+fn protocol() -> Result<AttributeVerifier, ChannelError> {
+    let key = "fleet-protocol".try_into().map_err(iox("name the protocol attribute"))?;
+    let value = PROTOCOL_VERSION.to_string().as_str().try_into().map_err(iox("write the protocol attribute"))?;
+    AttributeVerifier::new().require(&key, &value).map_err(iox("require the protocol attribute"))
+}
+
+/// Settings of one publish-subscribe service.
+struct PubSubSpec {
+    publishers: usize,
+    subscribers: usize,
+    buffer: usize,
+}
+
+fn pubsub<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    fleet: &str,
+    suffix: &str,
+    spec: PubSubSpec,
+) -> Result<PubSub<T>, ChannelError> {
+    node.service_builder(&service_name(fleet, suffix)?)
+        .publish_subscribe::<T>()
+        .max_publishers(spec.publishers)
+        .max_subscribers(spec.subscribers)
+        .subscriber_max_buffer_size(spec.buffer)
+        .history_size(0)
+        .max_nodes(MAX_NODES)
+        .open_or_create_with_attributes(&protocol()?)
+        .map_err(iox(format!("open the service fleet/{fleet}/{suffix}")))
+}
+
+fn events(
+    node: &Node<Ipc>,
+    fleet: &str,
+    suffix: &str,
+    notifiers: usize,
+    listeners: usize,
+) -> Result<Event, ChannelError> {
+    node.service_builder(&service_name(fleet, suffix)?)
+        .event()
+        .max_notifiers(notifiers)
+        .max_listeners(listeners)
+        .event_id_max_value(CONTROL_EVENT + 1)
+        .max_nodes(MAX_NODES)
+        .open_or_create_with_attributes(&protocol()?)
+        .map_err(iox(format!("open the event service fleet/{fleet}/{suffix}")))
+}
+
+/// Robot `robot`'s perception slices.
+pub fn perception(node: &Node<Ipc>, fleet: &str, robot: usize) -> Result<PubSub<Perception>, ChannelError> {
+    let spec = PubSubSpec { publishers: 2, subscribers: 4 + OTHER_PORTS, buffer: 2 };
+    pubsub(node, fleet, &format!("perception/{robot}"), spec)
+}
+
+/// Every robot's motor commands, to the arena.
+pub fn commands(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Command>, ChannelError> {
+    // Real-time mode can leave a late command queued beside the next one.
+    pubsub(node, fleet, "command", PubSubSpec { publishers: AGENT_PORTS, subscribers: OTHER_PORTS, buffer: 4 })
+}
+
+/// The radio: every agent publishes and subscribes.
+pub fn radio(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<RadioMsg>, ChannelError> {
+    let spec = PubSubSpec { publishers: AGENT_PORTS, subscribers: AGENT_PORTS + OTHER_PORTS, buffer: 4 };
+    pubsub(node, fleet, "radio", spec)
+}
+
+/// Agents announcing themselves to the arena.
+pub fn hello(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Hello>, ChannelError> {
+    pubsub(node, fleet, "hello", PubSubSpec { publishers: AGENT_PORTS, subscribers: OTHER_PORTS, buffer: 4 })
+}
+
+/// The world state after every step.
+pub fn world(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<WorldState>, ChannelError> {
+    pubsub(node, fleet, "world", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 8 })
+}
+
+/// Lifecycle and fault events.
+pub fn fleet_events(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<FleetEvent>, ChannelError> {
+    pubsub(node, fleet, "events", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 1024 })
+}
+
+/// The launcher's messages to the arena.
+pub fn control(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Control>, ChannelError> {
+    pubsub(node, fleet, "control", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 256 })
+}
+
+/// Arena to agents: a step's slices are out ([`TICK_EVENT`]), or exit
+/// ([`SHUTDOWN_EVENT`]).
+pub fn tick(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
+    events(node, fleet, "tick", 2, AGENT_PORTS + OTHER_PORTS)
+}
+
+/// Agents (event id: robot index) and the launcher ([`CONTROL_EVENT`]) to the arena.
+pub fn to_arena(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
+    events(node, fleet, "to-arena", AGENT_PORTS + OTHER_PORTS, 2)
+}
+
+/// Arena to launcher and monitor: new events or world state to read.
+pub fn to_observers(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
+    events(node, fleet, "to-observers", 2, OTHER_PORTS)
+}
+
+/// An event id as iceoryx2 wants it.
+pub fn event_id(id: usize) -> EventId {
+    EventId::new(id)
+}
+
+/// The state of one named node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Liveness {
+    Alive { pid: u32 },
+    Dead,
+    Absent,
+}
+
+/// Look a node up by name.
+pub fn liveness(name: &str) -> Result<Liveness, ChannelError> {
+    let mut found = Liveness::Absent;
+    Node::<Ipc>::list(&config(), |state| {
+        match &state {
+            NodeState::Alive(view) => {
+                if let Some(d) = view.details().as_ref().filter(|d| d.name().as_str() == name) {
+                    found = Liveness::Alive { pid: d.process_id().value() as u32 };
+                    return CallbackProgression::Stop;
+                }
+            }
+            NodeState::Dead(view) => {
+                if view.details().as_ref().is_some_and(|d| d.name().as_str() == name) {
+                    found = Liveness::Dead;
+                    return CallbackProgression::Stop;
+                }
+            }
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(iox("list nodes"))?;
+    Ok(found)
+}
+
+/// Remove what dead nodes left behind (all of them, or only those whose name
+/// starts with `prefix`), through iceoryx2's own clean-up. Returns the names
+/// of the nodes cleaned.
+pub fn cleanup_dead_nodes(prefix: Option<&str>) -> Result<Vec<String>, ChannelError> {
+    let mut dead = Vec::new();
+    Node::<Ipc>::list(&config(), |state| {
+        if let NodeState::Dead(view) = state {
+            let name = view.details().as_ref().map(|d| d.name().as_str().to_string()).unwrap_or_default();
+            if prefix.is_none_or(|p| name.starts_with(p)) {
+                dead.push((name, view));
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(iox("list nodes"))?;
+    let mut cleaned = Vec::new();
+    for (name, view) in dead {
+        // Another process may be cleaning the same node; either way it ends up gone.
+        if view.blocking_remove_stale_resources(std::time::Duration::from_secs(2)).is_ok() {
+            cleaned.push(name);
+        }
+    }
+    Ok(cleaned)
+}
+
+/// What of fleet `fleet` exists in iceoryx2 right now: node names (with
+/// "(dead)" for dead ones) and service names.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct FleetResources {
+    pub nodes: Vec<String>,
+    pub services: Vec<String>,
+}
+
+impl FleetResources {
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty() && self.services.is_empty()
+    }
+}
+
+/// List fleet `fleet`'s nodes and services, sorted.
+pub fn fleet_resources(fleet: &str) -> Result<FleetResources, ChannelError> {
+    let node_prefix = format!("fleet-{fleet}-");
+    let service_prefix = format!("fleet/{fleet}/");
+    let mut r = FleetResources::default();
+    Node::<Ipc>::list(&config(), |state| {
+        let (view_name, dead) = match &state {
+            NodeState::Alive(v) => (v.details().as_ref().map(|d| d.name().as_str().to_string()), false),
+            NodeState::Dead(v) => (v.details().as_ref().map(|d| d.name().as_str().to_string()), true),
+            _ => (None, false),
+        };
+        if let Some(name) = view_name.filter(|n| n.starts_with(&node_prefix)) {
+            r.nodes.push(if dead { format!("{name} (dead)") } else { name });
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(iox("list nodes"))?;
+    Ipc::list(&config(), |s| {
+        let name = s.static_details.name().as_str().to_string();
+        if name.starts_with(&service_prefix) {
+            r.services.push(name);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(iox("list services"))?;
+    r.nodes.sort();
+    r.services.sort();
+    Ok(r)
+}
+
+/// Is any node of fleet `fleet` alive?
+pub fn fleet_alive(fleet: &str) -> Result<Option<String>, ChannelError> {
+    Ok(fleet_resources(fleet)?.nodes.into_iter().find(|n| !n.ends_with("(dead)")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fleet_ids_are_checked() {
+        assert!(validate_fleet_id("run-42_a").is_ok());
+        for bad in ["", "a/b", "has space", &"x".repeat(33)] {
+            let e = validate_fleet_id(bad).unwrap_err().to_string();
+            assert!(e.contains(bad), "{e}");
+        }
+    }
+
+    #[test]
+    fn names_carry_the_fleet_id() {
+        assert_eq!(node_name("t1", Role::Agent(3)), "fleet-t1-agent-3");
+        assert_eq!(node_name("t1", Role::Arena), "fleet-t1-arena");
+    }
+
+    /// Services sized for a full fleet open, carry samples, and leave
+    /// nothing behind.
+    #[test]
+    fn services_open_for_a_full_fleet_and_clean_up() {
+        let fleet = format!("unit{}", std::process::id());
+        {
+            let node = node(&fleet, Role::Arena).unwrap();
+            let radio = radio(&node, &fleet).unwrap();
+            // Each connection costs a file handle, so one process holding
+            // both ends of many is far dearer than a fleet, where every agent
+            // has one publisher and one subscriber; the e2e tests run 64 agents.
+            let publishers: Vec<_> = (0..24).map(|_| radio.publisher_builder().create().unwrap()).collect();
+            let subscribers: Vec<_> = (0..24).map(|_| radio.subscriber_builder().create().unwrap()).collect();
+            publishers[3].send_copy(RadioMsg { sender: 3, ..RadioMsg::default() }).unwrap();
+            assert!(subscribers.iter().all(|s| s.receive().unwrap().is_some_and(|m| m.payload().sender == 3)));
+            let _ =
+                (perception(&node, &fleet, 0).unwrap(), commands(&node, &fleet).unwrap(), tick(&node, &fleet).unwrap());
+            let r = fleet_resources(&fleet).unwrap();
+            assert_eq!(r.nodes, vec![format!("fleet-{fleet}-arena")]);
+            assert!(r.services.contains(&format!("fleet/{fleet}/radio")), "{r:?}");
+            assert_eq!(liveness(&format!("fleet-{fleet}-arena")).unwrap(), Liveness::Alive { pid: std::process::id() });
+        }
+        assert!(fleet_resources(&fleet).unwrap().is_empty());
+        assert_eq!(liveness(&format!("fleet-{fleet}-arena")).unwrap(), Liveness::Absent);
+    }
+}
