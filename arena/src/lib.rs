@@ -28,6 +28,7 @@
 pub mod digest;
 pub mod geometry;
 pub mod grid;
+pub mod node;
 pub mod report;
 pub mod scenario;
 pub mod world;

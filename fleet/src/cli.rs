@@ -23,10 +23,28 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Run a fleet: the arena and one robot-agent per robot as processes
+    /// over iceoryx2 shared memory, supervised, with fault injection.
+    Run(RunCmd),
     /// Run one simulation in-process and print its result.
     Sim(SimArgs),
     /// Measure in-process robot-steps per second for each task.
     Bench(crate::bench::BenchArgs),
+    /// Process role: the arena of a fleet (started by `fleet run`).
+    Arena(fleet_arena::node::ArenaArgs),
+    /// Process role: one robot's agent (started by `fleet run`).
+    RobotAgent(fleet_agent::node::AgentArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct RunCmd {
+    #[command(flatten)]
+    pub run: RunArgs,
+    #[command(flatten)]
+    pub launch: crate::launch::LaunchArgs,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// What defines one run; shared by every subcommand that runs one.
@@ -178,9 +196,23 @@ pub fn emit(text: &str) -> Result<()> {
 pub fn main() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Run(args) => run(args),
         Command::Sim(args) => sim(args),
         Command::Bench(args) => crate::bench::run(args),
+        Command::Arena(args) => Ok(fleet_arena::node::main_with(args)),
+        Command::RobotAgent(args) => Ok(fleet_agent::node::main_with(args)),
     }
+}
+
+fn run(args: RunCmd) -> Result<ExitCode> {
+    let report = crate::launch::launch(&args.run, &args.launch)?;
+    if args.json {
+        emit(&serde_json::to_string(&report).context("cannot encode the result")?)?;
+    } else {
+        emit(&report.summary())?;
+    }
+    // 130: the conventional exit of a run stopped by Ctrl-C.
+    Ok(if report.stopped { ExitCode::from(130) } else { ExitCode::SUCCESS })
 }
 
 fn sim(args: SimArgs) -> Result<ExitCode> {

@@ -13,4 +13,5 @@
 
 pub mod bench;
 pub mod cli;
+pub mod launch;
 pub mod sim;

@@ -27,5 +27,6 @@
 
 pub mod controller;
 pub mod graze;
+pub mod node;
 pub mod radio;
 pub mod schemas;

@@ -103,6 +103,26 @@ impl RadioRing {
         self.slots[k].push(msg);
     }
 
+    /// Record a message received from the radio, whatever its step: a newer
+    /// step takes over the slot of the one `MAX_COMM_DELAY + 2` steps older,
+    /// a message older than the ring is dropped. Messages of one step are
+    /// kept in sender order, so that the order they arrived in never matters.
+    pub fn insert(&mut self, msg: RadioMsg) {
+        let k = msg.step as usize % self.slots.len();
+        if self.steps[k] != msg.step {
+            if self.steps[k] != u32::MAX && self.steps[k] > msg.step {
+                return;
+            }
+            self.slots[k].clear();
+            self.steps[k] = msg.step;
+        }
+        let slot = &mut self.slots[k];
+        if slot.len() < slot.capacity() {
+            let at = slot.partition_point(|m| m.sender < msg.sender);
+            slot.insert(at, msg);
+        }
+    }
+
     /// The messages read at `step` with `delay`: those published at
     /// `step - 1 - delay` (none before the first step).
     pub fn readable(&self, step: u32, delay: u32) -> &[RadioMsg] {
@@ -175,6 +195,20 @@ mod tests {
         receive(9, &Degradation::default(), &Receiver { since: 5, ..rx(2, 0.0) }, &msgs, &mut inbox);
         assert_eq!(inbox.iter().map(|m| m.sender).collect::<Vec<_>>(), vec![1]);
         assert_eq!(fate(9, &Degradation::default(), &Receiver { since: 5, ..rx(2, 0.0) }, &msgs[0]), Fate::BeforeJoin);
+    }
+
+    #[test]
+    fn insert_orders_by_sender_and_replaces_old_steps() {
+        let mut ring = RadioRing::new();
+        for sender in [5, 1, 3] {
+            ring.insert(msg(7, sender, 0.0));
+        }
+        assert_eq!(ring.readable(8, 0).iter().map(|m| m.sender).collect::<Vec<_>>(), vec![1, 3, 5]);
+        let later = 7 + MAX_COMM_DELAY + 2;
+        ring.insert(msg(later, 2, 0.0));
+        assert!(ring.readable(8, 0).is_empty(), "the slot now holds a newer step");
+        ring.insert(msg(7, 9, 0.0));
+        assert_eq!(ring.readable(later + 1, 0).len(), 1, "a message older than the ring is dropped");
     }
 
     #[test]

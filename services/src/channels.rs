@@ -84,8 +84,15 @@ pub fn validate_fleet_id(id: &str) -> Result<(), ChannelError> {
 
 /// The iceoryx2 configuration of every fleet process: iceoryx2's defaults
 /// (one shared prefix; fleets are told apart by their names), given
-/// explicitly so that no process looks for, or warns about, a config file.
+/// explicitly so that no process looks for a config file.
+///
+/// The first call also sets iceoryx2's log level: `IOX2_LOG_LEVEL` if set,
+/// else errors only. (Cleaning up a dead node whose details are unreadable
+/// falls back to iceoryx2's global config and warns that no config file was
+/// found; that is expected here, not worth a line on every run.)
 pub fn config() -> Config {
+    static LOG: std::sync::Once = std::sync::Once::new();
+    LOG.call_once(|| set_log_level_from_env_or(LogLevel::Error));
     Config::default()
 }
 
@@ -134,6 +141,8 @@ struct PubSubSpec {
     publishers: usize,
     subscribers: usize,
     buffer: usize,
+    /// Samples each publisher keeps for subscribers that join later.
+    history: usize,
 }
 
 fn pubsub<T: Debug + ZeroCopySend + 'static>(
@@ -146,8 +155,8 @@ fn pubsub<T: Debug + ZeroCopySend + 'static>(
         .publish_subscribe::<T>()
         .max_publishers(spec.publishers)
         .max_subscribers(spec.subscribers)
-        .subscriber_max_buffer_size(spec.buffer)
-        .history_size(0)
+        .subscriber_max_buffer_size(spec.buffer.max(spec.history))
+        .history_size(spec.history)
         .max_nodes(MAX_NODES)
         .open_or_create_with_attributes(&protocol()?)
         .map_err(iox(format!("open the service fleet/{fleet}/{suffix}")))
@@ -172,40 +181,51 @@ fn events(
 
 /// Robot `robot`'s perception slices.
 pub fn perception(node: &Node<Ipc>, fleet: &str, robot: usize) -> Result<PubSub<Perception>, ChannelError> {
-    let spec = PubSubSpec { publishers: 2, subscribers: 4 + OTHER_PORTS, buffer: 2 };
+    let spec = PubSubSpec { publishers: 2, subscribers: 4 + OTHER_PORTS, buffer: 2, history: 0 };
     pubsub(node, fleet, &format!("perception/{robot}"), spec)
 }
 
 /// Every robot's motor commands, to the arena.
 pub fn commands(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Command>, ChannelError> {
     // Real-time mode can leave a late command queued beside the next one.
-    pubsub(node, fleet, "command", PubSubSpec { publishers: AGENT_PORTS, subscribers: OTHER_PORTS, buffer: 4 })
+    pubsub(
+        node,
+        fleet,
+        "command",
+        PubSubSpec { publishers: AGENT_PORTS, subscribers: OTHER_PORTS, buffer: 4, history: 0 },
+    )
 }
 
 /// The radio: every agent publishes and subscribes.
 pub fn radio(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<RadioMsg>, ChannelError> {
-    let spec = PubSubSpec { publishers: AGENT_PORTS, subscribers: AGENT_PORTS + OTHER_PORTS, buffer: 4 };
+    let spec = PubSubSpec { publishers: AGENT_PORTS, subscribers: AGENT_PORTS + OTHER_PORTS, buffer: 4, history: 0 };
     pubsub(node, fleet, "radio", spec)
 }
 
 /// Agents announcing themselves to the arena.
 pub fn hello(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Hello>, ChannelError> {
-    pubsub(node, fleet, "hello", PubSubSpec { publishers: AGENT_PORTS, subscribers: OTHER_PORTS, buffer: 4 })
+    // An agent may announce itself before the arena subscribes: keep it.
+    pubsub(
+        node,
+        fleet,
+        "hello",
+        PubSubSpec { publishers: AGENT_PORTS, subscribers: OTHER_PORTS, buffer: 4, history: 1 },
+    )
 }
 
 /// The world state after every step.
 pub fn world(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<WorldState>, ChannelError> {
-    pubsub(node, fleet, "world", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 8 })
+    pubsub(node, fleet, "world", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 8, history: 0 })
 }
 
 /// Lifecycle and fault events.
 pub fn fleet_events(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<FleetEvent>, ChannelError> {
-    pubsub(node, fleet, "events", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 1024 })
+    pubsub(node, fleet, "events", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 1024, history: 0 })
 }
 
 /// The launcher's messages to the arena.
 pub fn control(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Control>, ChannelError> {
-    pubsub(node, fleet, "control", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 256 })
+    pubsub(node, fleet, "control", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 256, history: 0 })
 }
 
 /// Arena to agents: a step's slices are out ([`TICK_EVENT`]), or exit
@@ -222,6 +242,57 @@ pub fn to_arena(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
 /// Arena to launcher and monitor: new events or world state to read.
 pub fn to_observers(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
     events(node, fleet, "to-observers", 2, OTHER_PORTS)
+}
+
+/// How a process waits for its next input.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WaitMode {
+    /// Block on iceoryx2 events: no core is busy while waiting (the default).
+    Event,
+    /// Poll for this long before blocking: for machines with a core to
+    /// spare, it saves the cost of waking a sleeping core.
+    SpinThenBlock(std::time::Duration),
+}
+
+impl std::str::FromStr for WaitMode {
+    type Err = String;
+    /// `event`, or `spin:MICROS` (for example `spin:200`).
+    fn from_str(s: &str) -> Result<WaitMode, String> {
+        if s == "event" {
+            return Ok(WaitMode::Event);
+        }
+        let micros = s
+            .strip_prefix("spin:")
+            .and_then(|us| us.parse::<u64>().ok())
+            .filter(|&us| (1..=1_000_000).contains(&us))
+            .ok_or_else(|| {
+                format!("wait mode '{s}' is neither 'event' nor 'spin:MICROS' with 1-1000000 microseconds")
+            })?;
+        Ok(WaitMode::SpinThenBlock(std::time::Duration::from_micros(micros)))
+    }
+}
+
+impl std::fmt::Display for WaitMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            WaitMode::Event => f.write_str("event"),
+            WaitMode::SpinThenBlock(d) => write!(f, "spin:{}", d.as_micros()),
+        }
+    }
+}
+
+/// Poll `ready` for up to `budget`; true as soon as it holds.
+pub fn spin_until(budget: std::time::Duration, mut ready: impl FnMut() -> bool) -> bool {
+    let start = std::time::Instant::now();
+    loop {
+        if ready() {
+            return true;
+        }
+        if start.elapsed() >= budget {
+            return false;
+        }
+        std::hint::spin_loop();
+    }
 }
 
 /// An event id as iceoryx2 wants it.
@@ -346,6 +417,16 @@ mod tests {
         for bad in ["", "a/b", "has space", &"x".repeat(33)] {
             let e = validate_fleet_id(bad).unwrap_err().to_string();
             assert!(e.contains(bad), "{e}");
+        }
+    }
+
+    #[test]
+    fn wait_modes_parse() {
+        assert_eq!("event".parse::<WaitMode>(), Ok(WaitMode::Event));
+        assert_eq!("spin:200".parse::<WaitMode>(), Ok(WaitMode::SpinThenBlock(std::time::Duration::from_micros(200))));
+        assert_eq!("spin:200".parse::<WaitMode>().unwrap().to_string(), "spin:200");
+        for bad in ["spin", "spin:0", "spin:x", "busy"] {
+            assert!(bad.parse::<WaitMode>().unwrap_err().contains(bad));
         }
     }
 

@@ -1,0 +1,502 @@
+//! The arena process: ground truth on the fleet's iceoryx2 services. This is
+//! the edge; the world itself is [`crate::world::World`], unchanged.
+//!
+//! Lockstep (the default): for step `t` the arena applies the faults planned
+//! for `t`, writes every live robot's perception slice into a sample loaned
+//! from shared memory, wakes the agents with one tick event, and waits for a
+//! command from every live robot, up to a per-step deadline. A robot whose
+//! agent misses the deadline is checked with iceoryx2's node monitoring:
+//! dead, it is marked failed and the fleet carries on; alive, the arena waits
+//! another deadline, and after `--hang-limit` of them marks it failed as
+//! hung. Then it applies all commands at once and publishes the world state.
+//! The run's result is a pure function of its setup, as in-process.
+//!
+//! Real-time (`--rate HZ`): the step clock runs at a fixed rate; a command
+//! that has not arrived when its step is applied is late, is counted, and the
+//! robot keeps its previous command (a motor controller holds its setpoint).
+
+use crate::report::{run_result, scenario_spec};
+use crate::scenario::Scenario;
+use crate::world::World;
+use anyhow::{Context, Result, anyhow};
+use clap::Args;
+use fleet_services::channels::{
+    self, Liveness, Role, SHUTDOWN_EVENT, TICK_EVENT, WaitMode, event_id, node_name, spin_until,
+};
+use fleet_services::config::Setup;
+use fleet_services::result::{FaultRecord, RunResult};
+use fleet_services::wire::{
+    AttractorTruth, Command, ControlKind, EventKind, FailReason, FleetEvent, MAX_ROBOTS, PROTOCOL_VERSION, Perception,
+    RobotTruth, WorldState,
+};
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime};
+
+/// The options of the arena process.
+#[derive(Args, Debug, Clone)]
+pub struct ArenaArgs {
+    /// The fleet to run.
+    #[arg(long)]
+    pub fleet_id: String,
+    /// The run setup written by the launcher.
+    #[arg(long, value_name = "FILE")]
+    pub setup: PathBuf,
+    /// Per-step deadline in lockstep, in ms: an agent that has not answered
+    /// by then is checked for liveness.
+    #[arg(long, default_value_t = 1000)]
+    pub deadline_ms: u64,
+    /// Missed deadlines after which a live but silent agent counts as hung.
+    #[arg(long, default_value_t = 10)]
+    pub hang_limit: u32,
+    /// Real-time mode: run the step clock at this rate (steps per second).
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// `event` (block on iceoryx2 events) or `spin:MICROS` (poll first).
+    #[arg(long, default_value = "event")]
+    pub wait: WaitMode,
+    /// How long to wait for every agent to announce itself, in seconds.
+    #[arg(long, default_value_t = 60)]
+    pub startup_timeout: u64,
+    /// How long to wait for the launcher to carry out a planned kill, in seconds.
+    #[arg(long, default_value_t = 10)]
+    pub kill_timeout: u64,
+}
+
+/// What the arena reports when the run is over (one JSON line on stdout).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ArenaReport {
+    pub result: RunResult,
+    /// Stopped before its end (Ctrl-C, or the launcher asked).
+    pub stopped: bool,
+    pub missed_deadlines: u64,
+    pub late_commands: u64,
+    pub wall_seconds: f64,
+    pub steps_per_second: f64,
+}
+
+fn wall_ns() -> u64 {
+    SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+}
+
+macro_rules! iox {
+    ($e:expr, $what:expr) => {
+        $e.map_err(|e| anyhow!("{}: {:?}", $what, e))
+    };
+}
+
+/// What the arena has heard from agents and the launcher.
+struct Inputs {
+    fresh: Vec<bool>,
+    commands: Vec<Command>,
+    /// Latest incarnation announced per robot (`None`: none yet).
+    announced: Vec<Option<u32>>,
+    killed: Vec<bool>,
+    exited: Vec<bool>,
+    stop: bool,
+    late: u64,
+}
+
+/// Run the arena until the run completes, times out or is stopped.
+pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
+    let setup = Setup::from_file(&args.setup)?;
+    let fleet = args.fleet_id.as_str();
+    let c = setup.config.clone();
+    let n = c.robots;
+    let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
+    let mut world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
+
+    let node = channels::node(fleet, Role::Arena)?;
+    let slice_pubs = (0..n)
+        .map(|i| iox!(channels::perception(&node, fleet, i)?.publisher_builder().create(), "slice publisher"))
+        .collect::<Result<Vec<_>>>()?;
+    let cmd_in = iox!(channels::commands(&node, fleet)?.subscriber_builder().create(), "command subscriber")?;
+    let hello_in = iox!(channels::hello(&node, fleet)?.subscriber_builder().create(), "hello subscriber")?;
+    let control_in = iox!(channels::control(&node, fleet)?.subscriber_builder().create(), "control subscriber")?;
+    let world_out = iox!(channels::world(&node, fleet)?.publisher_builder().create(), "world publisher")?;
+    let events_out = iox!(channels::fleet_events(&node, fleet)?.publisher_builder().create(), "event publisher")?;
+    let tick = iox!(channels::tick(&node, fleet)?.notifier_builder().create(), "tick notifier")?;
+    let observers = iox!(channels::to_observers(&node, fleet)?.notifier_builder().create(), "observer notifier")?;
+    let wake = iox!(channels::to_arena(&node, fleet)?.listener_builder().create(), "arena listener")?;
+    let waitset = iox!(WaitSetBuilder::new().create::<channels::Ipc>(), "waitset")?;
+    let wake_guard = iox!(waitset.attach_notification(&wake), "attach the arena listener")?;
+
+    let emit = |kind: EventKind, step: u32, robot: usize, value: u32, reason: u8| -> Result<()> {
+        let ev =
+            FleetEvent { wall_ns: wall_ns(), step, robot: robot as u32, value, kind: kind as u8, reason, _pad: [0; 2] };
+        iox!(events_out.send_copy(ev), "publish an event")?;
+        iox!(observers.notify(), "notify observers")?;
+        Ok(())
+    };
+    let publish_world = |world: &World| -> Result<()> {
+        let mut sample = iox!(world_out.loan_uninit(), "loan a world state")?;
+        // SAFETY: WorldState is plain numbers; all-zero bytes are a valid value.
+        let state = unsafe {
+            sample.payload_mut().as_mut_ptr().write_bytes(0, 1);
+            sample.assume_init()
+        };
+        let mut state = state;
+        fill_world_state(world, state.payload_mut());
+        iox!(state.send(), "publish the world state")?;
+        iox!(observers.notify(), "notify observers")?;
+        Ok(())
+    };
+
+    let mut inputs = Inputs {
+        fresh: vec![false; n],
+        commands: vec![Command::IDLE; n],
+        announced: vec![None; n],
+        killed: vec![false; n],
+        exited: vec![false; n],
+        stop: false,
+        late: 0,
+    };
+    let pump = |inputs: &mut Inputs, t: u32, world: &World| -> Result<()> {
+        while let Some(s) = iox!(cmd_in.receive(), "receive a command")? {
+            let cmd = *s.payload();
+            let i = cmd.robot as usize;
+            if i < n && cmd.step == t && !world.robots()[i].failed && !inputs.fresh[i] {
+                inputs.commands[i] = cmd;
+                inputs.fresh[i] = true;
+            } else if i < n && cmd.step < t && args.rate.is_some() {
+                inputs.late += 1;
+            }
+        }
+        while let Some(s) = iox!(hello_in.receive(), "receive a hello")? {
+            let h = *s.payload();
+            let i = h.robot as usize;
+            if h.protocol != PROTOCOL_VERSION {
+                eprintln!(
+                    "arena: robot {i}'s agent speaks protocol {}, this arena {PROTOCOL_VERSION}; ignored",
+                    h.protocol
+                );
+                continue;
+            }
+            if i < n && inputs.announced[i].is_none_or(|k| h.incarnation > k) {
+                inputs.announced[i] = Some(h.incarnation);
+            }
+        }
+        while let Some(s) = iox!(control_in.receive(), "receive a control message")? {
+            let m = *s.payload();
+            let i = m.robot as usize;
+            match m.kind {
+                k if k == ControlKind::Killed as u8 && i < n => inputs.killed[i] = true,
+                k if k == ControlKind::AgentExited as u8 && i < n => inputs.exited[i] = true,
+                k if k == ControlKind::Stop as u8 => inputs.stop = true,
+                _ => {}
+            }
+        }
+        Ok(())
+    };
+    // Wait for input up to `until`; false when interrupted by a signal.
+    let wait = |until: Instant| -> Result<bool> {
+        let timeout = until.saturating_duration_since(Instant::now());
+        if let WaitMode::SpinThenBlock(budget) = args.wait
+            && spin_until(budget.min(timeout), || cmd_in.has_samples().unwrap_or(false))
+        {
+            let _ = wake.try_wait(|_| {});
+            return Ok(true);
+        }
+        let r = iox!(
+            waitset.wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_event_from(&wake_guard) {
+                        let _ = wake.try_wait(|_| {});
+                    }
+                    CallbackProgression::Continue
+                },
+                timeout,
+            ),
+            "wait for agents"
+        )?;
+        Ok(!matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt))
+    };
+
+    let mut faults: Vec<FaultRecord> = Vec::new();
+    let fail = |world: &mut World, faults: &mut Vec<FaultRecord>, i: usize, step: u32, reason: FailReason| {
+        if world.robots()[i].failed {
+            return Ok(());
+        }
+        world.fail_robot(i);
+        faults.push(FaultRecord { robot: i, step, event: reason.name().into() });
+        emit(EventKind::RobotFailed, step, i, 0, reason as u8)
+    };
+    let mut missed_total = 0u64;
+    let agent_prefix = format!("fleet-{fleet}-agent-");
+
+    // Start-up: every agent announces itself (those planned to die during
+    // start-up are not waited for).
+    let doomed = |i: usize| c.faults.kills.iter().any(|k| k.robot == i && k.step == 0);
+    let startup_end = Instant::now() + Duration::from_secs(args.startup_timeout);
+    let mut stopped = false;
+    loop {
+        pump(&mut inputs, 0, &world)?;
+        if inputs.stop {
+            stopped = true;
+            break;
+        }
+        if (0..n).all(|i| doomed(i) || inputs.announced[i].is_some()) || Instant::now() >= startup_end {
+            break;
+        }
+        if !wait(startup_end.min(Instant::now() + Duration::from_millis(100)))? {
+            stopped = true;
+            break;
+        }
+    }
+    for i in 0..n {
+        if !doomed(i) && inputs.announced[i].is_none() {
+            eprintln!("arena: robot {i}'s agent did not announce itself within {} s", args.startup_timeout);
+            fail(&mut world, &mut faults, i, 0, FailReason::NeverStarted)?;
+        }
+    }
+    // Incarnation each robot runs now, and planned rejoins (step, robot).
+    let mut incarnation = vec![0u32; n];
+    let mut rejoins: Vec<(u32, usize)> = Vec::new();
+    publish_world(&world)?;
+    emit(EventKind::Started, 0, 0, n as u32, 0)?;
+
+    let start = Instant::now();
+    let period = args.rate.map(|hz| Duration::from_secs_f64(1.0 / hz));
+    let mut next_tick = Instant::now();
+    let deadline = Duration::from_millis(args.deadline_ms.max(1));
+    let mut missed = vec![0u32; n];
+
+    while !stopped && !world.completed() && world.step_count() < c.max_steps {
+        let t = world.step_count() + 1;
+        pump(&mut inputs, t, &world)?;
+        if inputs.stop {
+            stopped = true;
+            break;
+        }
+        // Planned kills, carried out by the launcher.
+        for k in c.faults.kills.iter().filter(|k| k.step.max(1) == t) {
+            let i = k.robot;
+            inputs.killed[i] = false;
+            emit(EventKind::KillRequest, k.step, i, 0, 0)?;
+            let until = Instant::now() + Duration::from_secs(args.kill_timeout);
+            while !inputs.killed[i] && Instant::now() < until {
+                if !wait(until)? {
+                    stopped = true;
+                    break;
+                }
+                pump(&mut inputs, t, &world)?;
+            }
+            if !inputs.killed[i] {
+                eprintln!("arena: the launcher did not confirm the kill of robot {i}; the robot is stopped regardless");
+            }
+            if world.robots()[i].failed {
+                // Down already (it died on its own): the plan still counts it.
+                faults.push(FaultRecord { robot: i, step: k.step, event: FailReason::Killed.name().into() });
+            } else {
+                world.fail_robot(i);
+                faults.push(FaultRecord { robot: i, step: k.step, event: FailReason::Killed.name().into() });
+                emit(EventKind::RobotFailed, t, i, 0, FailReason::Killed as u8)?;
+            }
+            if let Some(back) = c.faults.rejoin_step(k.step) {
+                rejoins.push((back, i));
+            }
+        }
+        // Planned rejoins: wait for the restarted agent.
+        let mut r = 0;
+        while r < rejoins.len() {
+            let (back, i) = rejoins[r];
+            if back != t {
+                r += 1;
+                continue;
+            }
+            rejoins.swap_remove(r);
+            let want = incarnation[i] + 1;
+            let until = Instant::now() + Duration::from_secs(args.startup_timeout);
+            while inputs.announced[i].is_none_or(|k| k < want) && Instant::now() < until {
+                if !wait(until)? {
+                    stopped = true;
+                    break;
+                }
+                pump(&mut inputs, t, &world)?;
+            }
+            match inputs.announced[i] {
+                Some(k) if k >= want => {
+                    incarnation[i] = k;
+                    world.restore_robot(i);
+                    missed[i] = 0;
+                    faults.push(FaultRecord { robot: i, step: t, event: "rejoined".into() });
+                    emit(EventKind::RobotRejoined, t, i, k, 0)?;
+                }
+                _ => eprintln!("arena: robot {i}'s restarted agent did not announce itself; it stays down"),
+            }
+        }
+        // Unplanned restarts: a failed robot whose agent announced a new incarnation.
+        for i in 0..n {
+            if world.robots()[i].failed
+                && inputs.announced[i].is_some_and(|k| k > incarnation[i])
+                && !rejoins.iter().any(|&(_, j)| j == i)
+            {
+                incarnation[i] = inputs.announced[i].unwrap_or(0);
+                world.restore_robot(i);
+                missed[i] = 0;
+                faults.push(FaultRecord { robot: i, step: t, event: "rejoined".into() });
+                emit(EventKind::RobotRejoined, t, i, incarnation[i], 0)?;
+            }
+        }
+        if stopped {
+            break;
+        }
+
+        // Publish the slices, then wake every agent at once.
+        for (i, publisher) in slice_pubs.iter().enumerate() {
+            inputs.fresh[i] = false;
+            if world.robots()[i].failed {
+                continue;
+            }
+            let mut sample = iox!(publisher.loan_uninit(), "loan a slice")?;
+            // SAFETY: Perception is plain numbers; all-zero bytes are a valid value.
+            let mut slice = unsafe {
+                sample.payload_mut().as_mut_ptr().write_bytes(0, 1);
+                sample.assume_init()
+            };
+            let p: &mut Perception = slice.payload_mut();
+            world.perceive(i, p);
+            iox!(slice.send(), "publish a slice")?;
+        }
+        iox!(tick.notify_with_custom_event_id(event_id(TICK_EVENT)), "tick")?;
+
+        // Collect the commands.
+        let step_end = period.map(|p| {
+            next_tick += p;
+            next_tick
+        });
+        let mut step_deadline = Instant::now() + deadline;
+        loop {
+            pump(&mut inputs, t, &world)?;
+            if inputs.stop {
+                stopped = true;
+                break;
+            }
+            for i in 0..n {
+                if inputs.exited[i] && !inputs.fresh[i] {
+                    inputs.exited[i] = false;
+                    fail(&mut world, &mut faults, i, t, FailReason::Died)?;
+                }
+            }
+            let pending = (0..n).any(|i| !world.robots()[i].failed && !inputs.fresh[i]);
+            if !pending && step_end.is_none() {
+                break;
+            }
+            let until = match step_end {
+                Some(end) => end.min(step_deadline),
+                None => step_deadline,
+            };
+            if Instant::now() >= until {
+                if step_end.is_some_and(|end| Instant::now() >= end) {
+                    break; // real time: the step is applied with what has arrived
+                }
+                for i in 0..n {
+                    if world.robots()[i].failed || inputs.fresh[i] {
+                        continue;
+                    }
+                    match channels::liveness(&node_name(fleet, Role::Agent(i)))? {
+                        Liveness::Alive { .. } => {
+                            missed[i] += 1;
+                            missed_total += 1;
+                            emit(EventKind::DeadlineMissed, t, i, missed[i], 0)?;
+                            if missed[i] >= args.hang_limit {
+                                fail(&mut world, &mut faults, i, t, FailReason::Hung)?;
+                            }
+                        }
+                        Liveness::Dead | Liveness::Absent => {
+                            fail(&mut world, &mut faults, i, t, FailReason::Died)?;
+                            let _ = channels::cleanup_dead_nodes(Some(&agent_prefix));
+                        }
+                    }
+                }
+                step_deadline = Instant::now() + deadline;
+                continue;
+            }
+            if !pending {
+                // Real time, every command in: wait out the period.
+                std::thread::sleep(until.saturating_duration_since(Instant::now()));
+                continue;
+            }
+            if !wait(until)? {
+                stopped = true;
+                break;
+            }
+        }
+        if stopped {
+            break;
+        }
+        if period.is_some() {
+            for i in 0..n {
+                if !world.robots()[i].failed && !inputs.fresh[i] {
+                    inputs.late += 1;
+                    emit(EventKind::LateCommand, t, i, 0, 0)?;
+                }
+            }
+        }
+        world.step(&inputs.commands);
+        publish_world(&world)?;
+    }
+
+    let _ = tick.notify_with_custom_event_id(event_id(SHUTDOWN_EVENT));
+    let finished_kind = if stopped { EventKind::Stopped } else { EventKind::Finished };
+    emit(finished_kind, world.step_count(), 0, world.completed() as u32, 0)?;
+    let wall = start.elapsed().as_secs_f64();
+    Ok(ArenaReport {
+        result: run_result(&setup, &scenario, &world, &faults),
+        stopped,
+        missed_deadlines: missed_total,
+        late_commands: inputs.late,
+        wall_seconds: wall,
+        steps_per_second: if wall > 0.0 { world.step_count() as f64 / wall } else { 0.0 },
+    })
+}
+
+/// Copy the world into a world-state payload.
+pub fn fill_world_state(world: &World, out: &mut WorldState) {
+    out.digest = world.digest();
+    out.step = world.step_count();
+    out.n_robots = world.robots().len().min(MAX_ROBOTS) as u32;
+    out.completed = world.completed() as u8;
+    out.removed = world.removed();
+    if let Some(g) = world.grid() {
+        out.grazed = g.grazed();
+        out.grazable = g.grazable();
+    }
+    for (slot, r) in out.robots.iter_mut().zip(world.robots()) {
+        *slot = RobotTruth {
+            position: r.position.into(),
+            heading: r.heading.into(),
+            state: r.state as u8,
+            failed: r.failed as u8,
+            _pad: [0; 2],
+            attached: r.attached,
+        };
+    }
+    out.n_attractors = world.attractors().len().min(out.attractors.len()) as u32;
+    for (slot, a) in out.attractors.iter_mut().zip(world.attractors()) {
+        *slot = AttractorTruth {
+            position: a.position.into(),
+            mass: a.mass,
+            active: a.active as u8,
+            _pad: [0; 3],
+            carriers: a.carriers,
+        };
+    }
+}
+
+/// The thin `main` of the `arena` binary and of `fleet arena`: run, print
+/// the report as one JSON line, map errors to a message and exit code 1.
+pub fn main_with(args: ArenaArgs) -> std::process::ExitCode {
+    match run(args).context("arena") {
+        Ok(report) => {
+            println!("{}", serde_json::to_string(&report).expect("a report serializes"));
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

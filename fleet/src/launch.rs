@@ -1,0 +1,365 @@
+//! `fleet run`: the launcher and supervisor of a multi-process fleet.
+//!
+//! It cleans up what dead fleets left in iceoryx2, claims the fleet id,
+//! writes the run's setup for its processes, starts the arena and one
+//! robot-agent per robot (this same executable, in those roles), and then
+//! supervises: it carries out the kills the arena asks for (a real SIGKILL),
+//! restarts killed or crashed agents when asked to, tells the arena when an
+//! agent exits on its own, forwards Ctrl-C as a stop, and finally collects
+//! the arena's report. After the run nothing of the fleet is left in
+//! iceoryx2 (it checks).
+
+use crate::cli::RunArgs;
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args;
+use fleet_agent::node::Misbehave;
+use fleet_arena::node::ArenaReport;
+use fleet_services::channels::{self, CONTROL_EVENT, ChannelError, Role, WaitMode, event_id};
+use fleet_services::config::Setup;
+use fleet_services::result::RunResult;
+use fleet_services::wire::{Control, ControlKind, EventKind, FailReason};
+use iceoryx2::prelude::*;
+use serde::Serialize;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Options of `fleet run` beyond those of the run itself.
+#[derive(Args, Debug, Clone)]
+pub struct LaunchArgs {
+    /// Fleet id: names every service and node of this fleet [default: f<pid>].
+    #[arg(long)]
+    pub fleet_id: Option<String>,
+    /// Lockstep per-step deadline, in ms.
+    #[arg(long, default_value_t = 1000)]
+    pub deadline_ms: u64,
+    /// Missed deadlines after which a live but silent agent counts as hung.
+    #[arg(long, default_value_t = 10)]
+    pub hang_limit: u32,
+    /// Real-time mode: steps per second (e.g. 10, as on the robots); late
+    /// commands are counted.
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
+    /// `event` (block on iceoryx2 events, the default) or `spin:MICROS`
+    /// (poll that long before blocking; for machines with spare cores).
+    #[arg(long, default_value = "event")]
+    pub wait: WaitMode,
+    /// Seconds to wait for the agents to start.
+    #[arg(long, default_value_t = 60)]
+    pub startup_timeout: u64,
+    /// Test hook: make robot R's agent misbehave (`R=crash@STEP`, `R=hang@STEP`).
+    #[arg(long, hide = true, value_parser = parse_misbehave)]
+    pub misbehave: Vec<(usize, Misbehave)>,
+}
+
+fn parse_misbehave(s: &str) -> Result<(usize, Misbehave), String> {
+    let (r, m) = s.split_once('=').ok_or_else(|| format!("'{s}' is not ROBOT=crash@STEP or ROBOT=hang@STEP"))?;
+    Ok((r.parse().map_err(|_| format!("'{r}' is not a robot"))?, m.parse()?))
+}
+
+/// The result of `fleet run`: the run's result plus what the runtime saw.
+#[derive(Clone, Debug, Serialize)]
+pub struct LaunchReport {
+    #[serde(flatten)]
+    pub result: RunResult,
+    pub fleet_id: String,
+    pub transport: &'static str,
+    pub mode: String,
+    pub stopped: bool,
+    pub missed_deadlines: u64,
+    pub late_commands: u64,
+    pub wall_seconds: f64,
+    pub steps_per_second: f64,
+    /// Agent processes started, restarts included.
+    pub agents_started: usize,
+}
+
+impl LaunchReport {
+    pub fn summary(&self) -> String {
+        let mut s = self.result.summary();
+        let mode = if self.stopped { format!("{} (stopped)", self.mode) } else { self.mode.clone() };
+        s += &format!(
+            "\nfleet {}: {} processes ({} agents started), {}, {:.0} steps/s, {} missed deadlines, {} late commands",
+            self.fleet_id,
+            self.result.robots + 1,
+            self.agents_started,
+            mode,
+            self.steps_per_second,
+            self.missed_deadlines,
+            self.late_commands
+        );
+        s
+    }
+}
+
+/// A child process and what it is.
+struct Agent {
+    child: Option<Child>,
+    incarnation: u32,
+    /// Killed by the launcher on purpose (its exit is no news).
+    killed: bool,
+}
+
+/// Run one fleet to its end.
+pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
+    let setup = run.setup()?;
+    let fleet = args.fleet_id.clone().unwrap_or_else(|| format!("f{}", std::process::id()));
+    channels::validate_fleet_id(&fleet)?;
+    if let Some((r, _)) = args.misbehave.iter().find(|(r, _)| *r >= setup.config.robots) {
+        bail!("--misbehave names robot {r}, but the fleet has robots 0..{}", setup.config.robots);
+    }
+    if let Some(hz) = args.rate
+        && !(hz.is_finite() && hz > 0.0 && hz <= 100_000.0)
+    {
+        bail!("rate {hz} Hz is outside (0, 100000]");
+    }
+    // What killed fleets left behind goes first, through iceoryx2's own clean-up.
+    let cleaned = channels::cleanup_dead_nodes(None)?;
+    if !cleaned.is_empty() {
+        eprintln!("fleet: cleaned up {} dead iceoryx2 node(s) of earlier runs", cleaned.len());
+    }
+    if let Some(node) = channels::fleet_alive(&fleet)? {
+        return Err(ChannelError::InUse(fleet.clone())).with_context(|| format!("node {node} is running"));
+    }
+    let report = {
+        let node = channels::node(&fleet, Role::Launcher)?;
+        // Claim the id atomically: only one launcher can create the claim service.
+        let _claim = claim(&node, &fleet)?;
+        let dir = RunDir::new(&fleet, &setup)?;
+        supervise(&node, &fleet, &setup, &dir.setup, args)
+    };
+    // Everything of the fleet is gone once its processes and ports are.
+    let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
+    let left = channels::fleet_resources(&fleet)?;
+    if !left.is_empty() {
+        eprintln!("fleet: warning: fleet {fleet} left iceoryx2 resources behind: {left:?}");
+    }
+    report
+}
+
+/// Create the fleet's claim service; it exists while the launcher holds the
+/// returned factory, and a second launcher with the same id cannot create it.
+fn claim(node: &Node<channels::Ipc>, fleet: &str) -> Result<channels::Event> {
+    let name: ServiceName = format!("fleet/{fleet}/claim").as_str().try_into().map_err(|e| anyhow!("{e:?}"))?;
+    node.service_builder(&name)
+        .event()
+        .max_nodes(4)
+        .create()
+        .map_err(|_| ChannelError::InUse(fleet.to_string()))
+        .map_err(anyhow::Error::from)
+}
+
+/// The run's temporary folder, holding the setup for the processes; removed
+/// when the run is over.
+struct RunDir {
+    dir: PathBuf,
+    setup: PathBuf,
+}
+
+impl RunDir {
+    fn new(fleet: &str, setup: &Setup) -> Result<RunDir> {
+        let dir = std::env::temp_dir().join(format!("fleet-{fleet}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let d = RunDir { setup: dir.join("setup.json"), dir };
+        std::fs::write(&d.setup, setup.to_json()).context("cannot write the run setup")?;
+        Ok(d)
+    }
+}
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn spawn_agent(fleet: &str, setup_path: &Path, robot: usize, incarnation: u32, args: &LaunchArgs) -> Result<Child> {
+    let exe = std::env::current_exe().context("cannot find the fleet executable")?;
+    let mut cmd = Command::new(exe);
+    cmd.arg("robot-agent")
+        .args(["--fleet-id", fleet, "--robot", &robot.to_string(), "--incarnation", &incarnation.to_string()])
+        .arg("--setup")
+        .arg(setup_path)
+        .args(["--wait", &args.wait.to_string(), "--startup-timeout", &args.startup_timeout.to_string()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null());
+    if let Some((_, m)) = args.misbehave.iter().find(|(r, _)| *r == robot)
+        && incarnation == 0
+    {
+        let text = match m {
+            Misbehave::CrashAt(s) => format!("crash@{s}"),
+            Misbehave::HangAt(s) => format!("hang@{s}"),
+        };
+        cmd.args(["--misbehave", &text]);
+    }
+    cmd.spawn().with_context(|| format!("cannot start the agent of robot {robot}"))
+}
+
+fn supervise(
+    node: &Node<channels::Ipc>,
+    fleet: &str,
+    setup: &Setup,
+    setup_path: &Path,
+    args: &LaunchArgs,
+) -> Result<LaunchReport> {
+    let c = &setup.config;
+    let n = c.robots;
+    let events_in = channels::fleet_events(node, fleet)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let control_out = channels::control(node, fleet)?.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let to_arena = channels::to_arena(node, fleet)?.notifier_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let woken = channels::to_observers(node, fleet)?.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let tell_arena = |kind: ControlKind, robot: usize| -> Result<()> {
+        control_out
+            .send_copy(Control { robot: robot as u32, step: 0, kind: kind as u8, _pad: [0; 3] })
+            .map_err(|e| anyhow!("{e:?}"))?;
+        to_arena.notify_with_custom_event_id(event_id(CONTROL_EVENT)).map_err(|e| anyhow!("{e:?}"))?;
+        Ok(())
+    };
+
+    let exe = std::env::current_exe().context("cannot find the fleet executable")?;
+    let mut arena_cmd = Command::new(exe);
+    arena_cmd
+        .arg("arena")
+        .args(["--fleet-id", fleet])
+        .arg("--setup")
+        .arg(setup_path)
+        .args(["--deadline-ms", &args.deadline_ms.to_string(), "--hang-limit", &args.hang_limit.to_string()])
+        .args(["--wait", &args.wait.to_string(), "--startup-timeout", &args.startup_timeout.to_string()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped());
+    if let Some(hz) = args.rate {
+        arena_cmd.args(["--rate", &hz.to_string()]);
+    }
+    let mut arena = arena_cmd.spawn().context("cannot start the arena")?;
+    let mut arena_out = arena.stdout.take().expect("piped stdout");
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = arena_out.read_to_string(&mut s);
+        s
+    });
+
+    let mut agents: Vec<Agent> = Vec::with_capacity(n);
+    let mut started = 0usize;
+    for i in 0..n {
+        let mut child = spawn_agent(fleet, setup_path, i, 0, args)?;
+        started += 1;
+        let doomed = c.faults.kills.iter().any(|k| k.robot == i && k.step == 0);
+        if doomed {
+            // Killed during start-up, as planned: a real SIGKILL, right away.
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        agents.push(Agent { child: if doomed { None } else { Some(child) }, incarnation: 0, killed: doomed });
+    }
+
+    let mut interrupted = false;
+    let arena_status;
+    loop {
+        let _ = woken.timed_wait(|_| {}, Duration::from_millis(50));
+        if node.wait(Duration::ZERO).is_err() && !interrupted {
+            // Ctrl-C or SIGTERM: ask the arena to stop where it is.
+            interrupted = true;
+            let _ = tell_arena(ControlKind::Stop, 0);
+        }
+        while let Some(sample) = events_in.receive().map_err(|e| anyhow!("{e:?}"))? {
+            let ev = *sample.payload();
+            let i = ev.robot as usize;
+            match EventKind::from_u8(ev.kind) {
+                Some(EventKind::KillRequest) if i < n => {
+                    let a = &mut agents[i];
+                    a.killed = true;
+                    if let Some(mut child) = a.child.take() {
+                        let _ = child.kill();
+                        let _ = child.wait();
+                    }
+                    let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-agent-{i}")));
+                    tell_arena(ControlKind::Killed, i)?;
+                    if c.faults.restart {
+                        a.incarnation += 1;
+                        a.child = Some(spawn_agent(fleet, setup_path, i, a.incarnation, args)?);
+                        a.killed = false;
+                        started += 1;
+                    }
+                }
+                Some(EventKind::RobotFailed) if i < n && ev.reason == FailReason::Hung as u8 => {
+                    // Alive but silent: it will not come back by itself.
+                    let a = &mut agents[i];
+                    a.killed = true;
+                    if let Some(mut child) = a.child.take() {
+                        let _ = child.kill();
+                        let _ = child.wait();
+                    }
+                    let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-agent-{i}")));
+                    if c.faults.restart {
+                        a.incarnation += 1;
+                        a.child = Some(spawn_agent(fleet, setup_path, i, a.incarnation, args)?);
+                        a.killed = false;
+                        started += 1;
+                    }
+                }
+                _ => {}
+            }
+        }
+        // Agents that exited on their own.
+        for (i, a) in agents.iter_mut().enumerate() {
+            let exited = match a.child.as_mut() {
+                Some(child) => child.try_wait().ok().flatten().is_some(),
+                None => false,
+            };
+            if exited && !a.killed {
+                a.child = None;
+                let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-agent-{i}")));
+                let _ = tell_arena(ControlKind::AgentExited, i);
+                if c.faults.restart && !interrupted {
+                    a.incarnation += 1;
+                    a.child = Some(spawn_agent(fleet, setup_path, i, a.incarnation, args)?);
+                    started += 1;
+                }
+            }
+        }
+        if let Some(status) = arena.try_wait()? {
+            arena_status = status;
+            break;
+        }
+    }
+
+    // The arena has told the agents to exit; give them a moment, then make sure.
+    let grace = Instant::now() + Duration::from_secs(3);
+    for a in agents.iter_mut() {
+        if let Some(mut child) = a.child.take() {
+            loop {
+                if child.try_wait().ok().flatten().is_some() {
+                    break;
+                }
+                if Instant::now() > grace {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+    let out = reader.join().unwrap_or_default();
+    if !arena_status.success() {
+        bail!("the arena of fleet {fleet} failed ({arena_status}); see its message above");
+    }
+    let line = out.lines().last().ok_or_else(|| anyhow!("the arena of fleet {fleet} reported nothing"))?;
+    let report: ArenaReport =
+        serde_json::from_str(line).with_context(|| format!("the arena's report is not valid: {line}"))?;
+    Ok(LaunchReport {
+        result: report.result,
+        fleet_id: fleet.to_string(),
+        transport: "ipc",
+        mode: match args.rate {
+            Some(hz) => format!("real time at {hz} Hz"),
+            None => format!("lockstep, {} wait", args.wait),
+        },
+        stopped: report.stopped || interrupted,
+        missed_deadlines: report.missed_deadlines,
+        late_commands: report.late_commands,
+        wall_seconds: report.wall_seconds,
+        steps_per_second: report.steps_per_second,
+        agents_started: started,
+    })
+}
