@@ -15,6 +15,10 @@
 //! that has not arrived when its step is applied is late, is counted, and the
 //! robot keeps its previous command (a motor controller holds its setpoint).
 
+// Robot indices address several parallel tables (world, inputs, missed):
+// index loops read better here than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+
 use crate::report::{run_result, scenario_spec};
 use crate::scenario::Scenario;
 use crate::world::World;

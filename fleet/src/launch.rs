@@ -253,6 +253,8 @@ fn supervise(
     }
 
     let mut interrupted = false;
+    // Set once the arena reports the end: agents exiting now are shutting down.
+    let mut finishing = false;
     let arena_status;
     loop {
         let _ = woken.timed_wait(|_| {}, Duration::from_millis(50));
@@ -281,6 +283,7 @@ fn supervise(
                         started += 1;
                     }
                 }
+                Some(EventKind::Finished | EventKind::Stopped) => finishing = true,
                 Some(EventKind::RobotFailed) if i < n && ev.reason == FailReason::Hung as u8 => {
                     // Alive but silent: it will not come back by itself.
                     let a = &mut agents[i];
@@ -300,14 +303,15 @@ fn supervise(
                 _ => {}
             }
         }
-        // Agents that exited on their own.
+        // Agents that exited on their own: a crash, unless the run is ending.
         for (i, a) in agents.iter_mut().enumerate() {
-            let exited = match a.child.as_mut() {
-                Some(child) => child.try_wait().ok().flatten().is_some(),
-                None => false,
+            let status = match a.child.as_mut() {
+                Some(child) => child.try_wait().ok().flatten(),
+                None => None,
             };
-            if exited && !a.killed {
-                a.child = None;
+            let Some(status) = status else { continue };
+            a.child = None;
+            if !a.killed && !finishing && !status.success() {
                 let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-agent-{i}")));
                 let _ = tell_arena(ControlKind::AgentExited, i);
                 if c.faults.restart && !interrupted {

@@ -218,7 +218,7 @@ impl FaultPlan {
             if k.step > max_steps {
                 return Err(ConfigError::KillStep { step: k.step, max_steps });
             }
-            let earlier = self.kills[..i].iter().filter(|e| e.robot == k.robot).next_back();
+            let earlier = self.kills[..i].iter().rfind(|e| e.robot == k.robot);
             if let Some(e) = earlier {
                 let still_down = match self.rejoin_step(e.step) {
                     Some(back) => k.step < back,

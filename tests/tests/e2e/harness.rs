@@ -1,8 +1,10 @@
 //! Starting real `fleet` processes under a watchdog.
 
+use std::io::Read;
 use std::path::PathBuf;
-use std::process::{Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::sync::OnceLock;
+use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
 
 /// The `fleet` binary of this build profile, brought up to date once per
@@ -15,17 +17,15 @@ pub fn fleet_bin() -> PathBuf {
         // target/<profile>/deps/e2e-<hash> -> target/<profile>/fleet
         let profile_dir = exe.parent().and_then(|d| d.parent()).expect("target profile dir").to_path_buf();
         let bin = profile_dir.join(format!("fleet{}", std::env::consts::EXE_SUFFIX));
-        {
-            let release = profile_dir.file_name().is_some_and(|n| n == "release");
-            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-            let mut build = Command::new(cargo);
-            build.args(["build", "--quiet", "-p", "fleet", "--bin", "fleet"]);
-            if release {
-                build.arg("--release");
-            }
-            let status = build.status().expect("run cargo build");
-            assert!(status.success(), "cargo build of the fleet binary failed");
+        let release = profile_dir.file_name().is_some_and(|n| n == "release");
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut build = Command::new(cargo);
+        build.args(["build", "--quiet", "-p", "fleet", "--bin", "fleet"]);
+        if release {
+            build.arg("--release");
         }
+        let status = build.status().expect("run cargo build");
+        assert!(status.success(), "cargo build of the fleet binary failed");
         bin
     })
     .clone()
@@ -50,9 +50,28 @@ impl Run {
     }
 }
 
-/// Run `fleet ARGS` to the end; kill it and fail the test if it takes longer
-/// than `watchdog`.
-pub fn fleet(args: &[&str], watchdog: Duration) -> Run {
+/// A `fleet` process running in the background.
+pub struct Running {
+    pub child: Child,
+    started: Instant,
+    watchdog: Duration,
+    out: Receiver<String>,
+    err: Receiver<String>,
+    args: String,
+}
+
+fn drain(mut r: impl Read + Send + 'static) -> Receiver<String> {
+    let (tx, rx) = channel();
+    std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = r.read_to_string(&mut s);
+        let _ = tx.send(s);
+    });
+    rx
+}
+
+/// Start `fleet ARGS`; it is killed if it outlives `watchdog`.
+pub fn start(args: &[&str], watchdog: Duration) -> Running {
     let mut child = Command::new(fleet_bin())
         .args(args)
         .stdin(Stdio::null())
@@ -60,24 +79,42 @@ pub fn fleet(args: &[&str], watchdog: Duration) -> Run {
         .stderr(Stdio::piped())
         .spawn()
         .expect("start fleet");
-    let start = Instant::now();
-    loop {
-        if child.try_wait().expect("poll fleet").is_some() {
-            break;
-        }
-        if start.elapsed() > watchdog {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("watchdog: `fleet {}` still running after {watchdog:?}", args.join(" "));
-        }
-        std::thread::sleep(Duration::from_millis(10));
+    let out = drain(child.stdout.take().expect("stdout"));
+    let err = drain(child.stderr.take().expect("stderr"));
+    Running { child, started: Instant::now(), watchdog, out, err, args: args.join(" ") }
+}
+
+impl Running {
+    pub fn pid(&self) -> u32 {
+        self.child.id()
     }
-    let Output { status, stdout, stderr } = child.wait_with_output().expect("collect fleet output");
-    Run {
-        code: status.code(),
-        stdout: String::from_utf8_lossy(&stdout).into(),
-        stderr: String::from_utf8_lossy(&stderr).into(),
+
+    /// Wait for the end. The pipes must close soon after the process ends:
+    /// an open pipe means one of its children outlived it.
+    pub fn wait(mut self) -> Run {
+        let status = loop {
+            if let Some(status) = self.child.try_wait().expect("poll fleet") {
+                break status;
+            }
+            if self.started.elapsed() > self.watchdog {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                panic!("watchdog: `fleet {}` still running after {:?}", self.args, self.watchdog);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        let grace = Duration::from_secs(10);
+        let stdout =
+            self.out.recv_timeout(grace).unwrap_or_else(|_| panic!("a child of `fleet {}` outlived it", self.args));
+        let stderr =
+            self.err.recv_timeout(grace).unwrap_or_else(|_| panic!("a child of `fleet {}` outlived it", self.args));
+        Run { code: status.code(), stdout, stderr }
     }
+}
+
+/// Run `fleet ARGS` to the end under a watchdog.
+pub fn fleet(args: &[&str], watchdog: Duration) -> Run {
+    start(args, watchdog).wait()
 }
 
 /// `fleet sim ARGS --json` with a watchdog sized for a debug build.
@@ -85,4 +122,52 @@ pub fn sim_json(args: &[&str]) -> serde_json::Value {
     let mut all = vec!["sim", "--json"];
     all.extend_from_slice(args);
     fleet(&all, Duration::from_secs(120)).json()
+}
+
+/// A fleet id of this test process, unique per test name.
+pub fn fleet_id(test: &str) -> String {
+    let id = format!("t{}-{test}", std::process::id());
+    id.chars().take(32).collect()
+}
+
+/// `fleet run ARGS --json --fleet-id ID` under a watchdog; then checks that
+/// nothing of the fleet is left in iceoryx2.
+pub fn run_json(id: &str, args: &[&str]) -> serde_json::Value {
+    let mut all = vec!["run", "--json", "--fleet-id", id];
+    all.extend_from_slice(args);
+    let v = fleet(&all, Duration::from_secs(240)).json();
+    assert_clean(id);
+    v
+}
+
+/// Nothing of fleet `id` is left: no node, no service.
+pub fn assert_clean(id: &str) {
+    let left = fleet_services::channels::fleet_resources(id).expect("list iceoryx2 resources");
+    assert!(left.is_empty(), "fleet {id} left {left:?}");
+}
+
+/// Send a signal with the system's `kill`.
+pub fn signal(pid: u32, sig: &str) {
+    let status = Command::new("kill").args([&format!("-{sig}"), &pid.to_string()]).status().expect("run kill");
+    assert!(status.success(), "kill -{sig} {pid} failed");
+}
+
+/// Is process `pid` still there (and not a zombie)?
+pub fn alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat.rsplit(')').next().is_some_and(|rest| rest.trim_start().starts_with('Z')),
+        Err(_) => false,
+    }
+}
+
+/// Poll `cond` every 10 ms for up to `limit`.
+pub fn eventually(limit: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < limit {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    cond()
 }

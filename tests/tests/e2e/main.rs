@@ -6,6 +6,7 @@
 
 mod alloc;
 mod docs;
+mod fleet_run;
 mod harness;
 mod sim_cli;
 mod sim_core;
