@@ -55,8 +55,10 @@ impl RunResult {
     pub fn summary(&self) -> String {
         let outcome = if self.completed {
             format!("completed in {} steps", self.steps)
-        } else {
+        } else if self.timed_out {
             format!("timed out after {} steps", self.steps)
+        } else {
+            format!("stopped after {} steps", self.steps)
         };
         let achieved = match self.task.as_str() {
             "graze" => format!(

@@ -43,7 +43,7 @@ fn readme_test_command_is_what_ci_runs() {
 fn readme_sim_example_is_real_output() {
     let readme = repo_file("README.md");
     let start =
-        readme.find("```text\nconsume with comm").expect("README shows a fleet sim summary") + "```text\n".len();
+        readme.find("```text\nconsume with comm state").expect("README shows a fleet sim summary") + "```text\n".len();
     let shown = &readme[start..start + readme[start..].find("```").unwrap()];
     let run = crate::harness::fleet(
         &["sim", "--task", "consume", "--comm", "state", "--robots", "3", "--work", "5", "--seed", "7"],
