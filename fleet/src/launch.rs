@@ -25,6 +25,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// Seconds agents get to exit after the run before they are killed.
+const AGENT_EXIT_GRACE_SECS: u64 = 3;
+
 /// Options of `fleet run` beyond those of the run itself.
 #[derive(Args, Debug, Clone)]
 pub struct LaunchArgs {
@@ -48,7 +51,8 @@ pub struct LaunchArgs {
     /// Seconds to wait for the agents to start.
     #[arg(long, default_value_t = 60)]
     pub startup_timeout: u64,
-    /// Test hook: make robot R's agent misbehave (`R=crash@STEP`, `R=hang@STEP`).
+    /// Test hook: make robot R's agent misbehave (`R=crash@STEP`,
+    /// `R=hang@STEP`, `R=stubborn`).
     #[arg(long, hide = true, value_parser = parse_misbehave)]
     pub misbehave: Vec<(usize, Misbehave)>,
 }
@@ -189,6 +193,7 @@ fn spawn_agent(fleet: &str, setup_path: &Path, robot: usize, incarnation: u32, a
         let text = match m {
             Misbehave::CrashAt(s) => format!("crash@{s}"),
             Misbehave::HangAt(s) => format!("hang@{s}"),
+            Misbehave::Stubborn => "stubborn".to_string(),
         };
         cmd.args(["--misbehave", &text]);
     }
@@ -327,8 +332,9 @@ fn supervise(
         }
     }
 
-    // The arena has told the agents to exit; give them a moment, then make sure.
-    let grace = Instant::now() + Duration::from_secs(3);
+    // The arena has told the agents to exit; give them a moment, then make
+    // sure (an agent that ignores the shutdown gets a SIGKILL).
+    let grace = Instant::now() + Duration::from_secs(AGENT_EXIT_GRACE_SECS);
     for a in agents.iter_mut() {
         if let Some(mut child) = a.child.take() {
             loop {

@@ -33,12 +33,18 @@ pub enum Misbehave {
     CrashAt(u32),
     /// Stop answering (but stay alive) from this step on.
     HangAt(u32),
+    /// Work normally, but ignore the shutdown, SIGTERM and SIGINT, and the
+    /// arena's death: only SIGKILL ends it.
+    Stubborn,
 }
 
 impl std::str::FromStr for Misbehave {
     type Err = String;
-    /// `crash@STEP` or `hang@STEP`.
+    /// `crash@STEP`, `hang@STEP` or `stubborn`.
     fn from_str(s: &str) -> Result<Misbehave, String> {
+        if s == "stubborn" {
+            return Ok(Misbehave::Stubborn);
+        }
         let (what, step) = s.split_once('@').ok_or_else(|| format!("'{s}' is not crash@STEP or hang@STEP"))?;
         let step = step.parse().map_err(|_| format!("'{step}' in '{s}' is not a step"))?;
         match what {
@@ -73,7 +79,8 @@ pub struct AgentArgs {
     /// How long to wait for the arena's first step, in seconds.
     #[arg(long, default_value_t = 60)]
     pub startup_timeout: u64,
-    /// Test hook: a deliberately misbehaving agent (`crash@STEP`, `hang@STEP`).
+    /// Test hook: a deliberately misbehaving agent (`crash@STEP`,
+    /// `hang@STEP`, `stubborn`).
     #[arg(long, hide = true)]
     pub misbehave: Option<Misbehave>,
 }
@@ -135,6 +142,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
     let mut last_step = 0u32;
     let mut last_slice = Instant::now();
     let idle = Duration::from_millis(args.liveness_ms.max(10));
+    let stubborn = args.misbehave == Some(Misbehave::Stubborn);
     // A restarted agent hears nothing published before the step it rejoins in.
     let mut since: Option<u32> = (args.incarnation == 0).then_some(0);
 
@@ -159,14 +167,14 @@ pub fn run(args: AgentArgs) -> Result<()> {
                     CallbackProgression::Continue
                 })
                 .map_err(|e| anyhow::anyhow!("waiting for the arena failed: {e:?}"))?;
-            if matches!(result, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+            if matches!(result, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) && !stubborn {
                 return Ok(());
             }
         } else {
             // The slice came before its wake-up: consume that notification too.
             let _ = tick.try_wait(|e| shutdown |= e.id == event_id(SHUTDOWN_EVENT));
         }
-        if shutdown {
+        if shutdown && !stubborn {
             return Ok(());
         }
         if again && announce_guard.is_some() {
@@ -205,7 +213,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
         }
         // Only an idle agent asks after the arena: listing nodes is not free,
         // and a fleet that steps is alive.
-        if check && last_slice.elapsed() >= idle {
+        if check && last_slice.elapsed() >= idle && !stubborn {
             match channels::liveness(&arena_name)? {
                 Liveness::Alive { .. } => seen_arena = true,
                 Liveness::Dead => bail!("the arena of fleet '{fleet}' died; robot-agent {robot} exits"),

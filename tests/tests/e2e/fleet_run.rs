@@ -100,6 +100,17 @@ fn an_agent_that_hangs_is_marked_hung_and_stopped() {
     assert!(run["missed_deadlines"].as_u64().unwrap() >= 3);
 }
 
+/// An agent that ignores the shutdown, SIGTERM and the arena's end is killed
+/// after the grace period; the run's result stands and nothing is left.
+#[test]
+fn an_agent_that_will_not_exit_is_killed_after_the_run() {
+    let id = fleet_id("stubborn");
+    let args = ["--robots", "3", "--work", "2"];
+    let mut with = args.to_vec();
+    with.extend(["--misbehave", "0=stubborn"]);
+    same_run(&sim_json(&args), &run_json(&id, &with), "stubborn agent");
+}
+
 #[test]
 fn an_agent_killed_during_start_up_is_survived() {
     let id = fleet_id("startup");
