@@ -62,6 +62,7 @@ pub struct WorldParams {
     pub graze_cell: Entry<f32>,
     pub graze_coverage_per_level: Entry<f32>,
     pub max_steps: Entry<u32>,
+    pub step_period: Entry<f32>,
 }
 
 /// Device defaults; a profile overrides any of them (see
@@ -245,6 +246,7 @@ impl Params {
             "must be positive and at most 1/7, so that level 7 asks for at most all cells",
         )?;
         check(w.max_steps.value > 0, "world.max_steps", w.max_steps.value, "must be positive")?;
+        check(positive(w.step_period.value), "world.step_period", w.step_period.value, "must be a positive duration")?;
         let cells = w.arena_size.value / w.graze_cell.value;
         check(
             cells <= crate::wire::GRAZE_GRID_MAX as f32,
@@ -342,7 +344,7 @@ impl Params {
                 let text = |k: &str| field(k).as_str().unwrap_or_default().to_string();
                 out.push(ParamLine {
                     name: format!("{section}.{name}"),
-                    value: field("value").to_string(),
+                    value: show(&field("value")),
                     unit: text("unit"),
                     source: if text("source") == "paper" { Source::Paper } else { Source::Chosen },
                     doc: text("doc"),
@@ -350,6 +352,19 @@ impl Params {
             }
         }
         out
+    }
+}
+
+/// A parameter value as written in the file. Every float of the set is an
+/// `f32`, shown by its shortest form (0.15, not the f64 0.15000000596...).
+fn show(v: &toml::Value) -> String {
+    match v {
+        toml::Value::Float(f) => {
+            let s = format!("{}", *f as f32);
+            if s.contains(['.', 'e', 'N', 'i']) { s } else { format!("{s}.0") }
+        }
+        toml::Value::Array(items) => format!("[{}]", items.iter().map(show).collect::<Vec<_>>().join(", ")),
+        other => other.to_string(),
     }
 }
 
@@ -377,6 +392,11 @@ mod tests {
             assert!(!l.unit.is_empty(), "{} has no unit", l.name);
         }
         assert_eq!(lines[0].name, "world.arena_size", "file order is kept");
+        assert_eq!(lines[0].value, "64.0");
+        let coverage = lines.iter().find(|l| l.name == "world.obstacle_coverage").unwrap();
+        assert_eq!(coverage.value, "0.15", "floats print as written");
+        let home = lines.iter().find(|l| l.name == "world.home").unwrap();
+        assert_eq!(home.value, "[32.0, 32.0]");
         assert!(lines.iter().any(|l| l.source == Source::Chosen));
     }
 

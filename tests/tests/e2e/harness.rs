@@ -7,9 +7,11 @@ use std::sync::OnceLock;
 use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
 
-/// The `fleet` binary of this build profile, brought up to date once per
-/// test run (a no-op when `cargo test --workspace` has just built it), so
-/// that `cargo test -p fleet-tests` never runs a stale binary.
+/// The `fleet` binary of this build profile. `cargo test --workspace`
+/// builds it in the same run (the `fleet` package's own integration test
+/// needs it); if it is missing or older than a source file of the
+/// workspace, as after an edit and `cargo test -p fleet-tests`, it is built
+/// here first.
 pub fn fleet_bin() -> PathBuf {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
     BIN.get_or_init(|| {
@@ -17,18 +19,46 @@ pub fn fleet_bin() -> PathBuf {
         // target/<profile>/deps/e2e-<hash> -> target/<profile>/fleet
         let profile_dir = exe.parent().and_then(|d| d.parent()).expect("target profile dir").to_path_buf();
         let bin = profile_dir.join(format!("fleet{}", std::env::consts::EXE_SUFFIX));
-        let release = profile_dir.file_name().is_some_and(|n| n == "release");
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut build = Command::new(cargo);
-        build.args(["build", "--quiet", "-p", "fleet", "--bin", "fleet"]);
-        if release {
-            build.arg("--release");
+        let modified = |p: &std::path::Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let fresh = modified(&bin).is_some_and(|b| newest_source(&root).is_none_or(|src| b >= src));
+        if !fresh {
+            let release = profile_dir.file_name().is_some_and(|n| n == "release");
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+            let mut build = Command::new(cargo);
+            build.args(["build", "--quiet", "--workspace", "--bins"]);
+            if release {
+                build.arg("--release");
+            }
+            let status = build.status().expect("run cargo build");
+            assert!(status.success(), "cargo build of the fleet binary failed");
         }
-        let status = build.status().expect("run cargo build");
-        assert!(status.success(), "cargo build of the fleet binary failed");
         bin
     })
     .clone()
+}
+
+/// The newest modification time of the workspace's sources and manifests.
+fn newest_source(root: &std::path::Path) -> Option<std::time::SystemTime> {
+    let mut newest = None;
+    let mut dirs = vec![root.to_path_buf()];
+    while let Some(dir) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        for e in entries.flatten() {
+            let path = e.path();
+            let name = e.file_name();
+            let name = name.to_string_lossy();
+            if path.is_dir() {
+                if !name.starts_with('.') && name != "target" && name != "runs" {
+                    dirs.push(path);
+                }
+            } else if name.ends_with(".rs") || name.ends_with(".toml") {
+                let m = e.metadata().and_then(|m| m.modified()).ok();
+                newest = newest.max(m);
+            }
+        }
+    }
+    newest
 }
 
 /// The outcome of one process.

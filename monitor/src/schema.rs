@@ -1,0 +1,144 @@
+//! The JSON Schemas of every channel a recording holds.
+//!
+//! Data channels use JSON encoding with JSON Schema (`jsonschema`), so any
+//! MCAP reader decodes them. The world is also published as
+//! `foxglove.SceneUpdate` and events as `foxglove.Log`: Foxglove recognises
+//! those names and shows them in its 3D and Log panels. Their schemas here
+//! describe the subset of each well-known message that fleet writes, with the
+//! field names and types of the well-known definitions.
+
+/// Name and schema text of one channel's message type.
+pub struct SchemaDef {
+    pub name: &'static str,
+    pub text: &'static str,
+}
+
+/// `foxglove.SceneUpdate`: entities with spheres, cylinders, lines and texts.
+pub const SCENE_UPDATE: SchemaDef = SchemaDef {
+    name: "foxglove.SceneUpdate",
+    text: r##"{
+  "title": "foxglove.SceneUpdate",
+  "description": "An update to the entities displayed in a 3D scene",
+  "$comment": "The subset of the well-known foxglove.SceneUpdate that fleet writes",
+  "type": "object",
+  "$defs": {
+    "time": {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
+    "vector3": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}},
+    "point3": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}},
+    "quaternion": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}},
+    "pose": {"type": "object", "properties": {"position": {"$ref": "#/$defs/vector3"}, "orientation": {"$ref": "#/$defs/quaternion"}}},
+    "color": {"type": "object", "properties": {"r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}},
+    "sphere": {"type": "object", "properties": {"pose": {"$ref": "#/$defs/pose"}, "size": {"$ref": "#/$defs/vector3"}, "color": {"$ref": "#/$defs/color"}}},
+    "cylinder": {"type": "object", "properties": {"pose": {"$ref": "#/$defs/pose"}, "size": {"$ref": "#/$defs/vector3"}, "bottom_scale": {"type": "number"}, "top_scale": {"type": "number"}, "color": {"$ref": "#/$defs/color"}}},
+    "line": {"type": "object", "properties": {
+      "type": {"type": "integer", "description": "0 line strip, 1 line loop, 2 line list"},
+      "pose": {"$ref": "#/$defs/pose"}, "thickness": {"type": "number"}, "scale_invariant": {"type": "boolean"},
+      "points": {"type": "array", "items": {"$ref": "#/$defs/point3"}},
+      "color": {"$ref": "#/$defs/color"}, "colors": {"type": "array", "items": {"$ref": "#/$defs/color"}},
+      "indices": {"type": "array", "items": {"type": "integer"}}}},
+    "text": {"type": "object", "properties": {"pose": {"$ref": "#/$defs/pose"}, "billboard": {"type": "boolean"}, "font_size": {"type": "number"}, "scale_invariant": {"type": "boolean"}, "color": {"$ref": "#/$defs/color"}, "text": {"type": "string"}}},
+    "entity": {"type": "object", "properties": {
+      "timestamp": {"$ref": "#/$defs/time"}, "frame_id": {"type": "string"}, "id": {"type": "string"},
+      "lifetime": {"$ref": "#/$defs/time"}, "frame_locked": {"type": "boolean"},
+      "metadata": {"type": "array", "items": {"type": "object", "properties": {"key": {"type": "string"}, "value": {"type": "string"}}}},
+      "arrows": {"type": "array"}, "cubes": {"type": "array"},
+      "spheres": {"type": "array", "items": {"$ref": "#/$defs/sphere"}},
+      "cylinders": {"type": "array", "items": {"$ref": "#/$defs/cylinder"}},
+      "lines": {"type": "array", "items": {"$ref": "#/$defs/line"}},
+      "triangles": {"type": "array"},
+      "texts": {"type": "array", "items": {"$ref": "#/$defs/text"}},
+      "models": {"type": "array"}}}
+  },
+  "properties": {
+    "deletions": {"type": "array", "items": {"type": "object", "properties": {"timestamp": {"$ref": "#/$defs/time"}, "type": {"type": "integer"}, "id": {"type": "string"}}}},
+    "entities": {"type": "array", "items": {"$ref": "#/$defs/entity"}}
+  }
+}"##,
+};
+
+/// `foxglove.Log`: one line of the Log panel.
+pub const LOG: SchemaDef = SchemaDef {
+    name: "foxglove.Log",
+    text: r##"{
+  "title": "foxglove.Log",
+  "description": "A log message",
+  "type": "object",
+  "properties": {
+    "timestamp": {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
+    "level": {"type": "integer", "description": "1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
+    "message": {"type": "string"},
+    "name": {"type": "string"},
+    "file": {"type": "string"},
+    "line": {"type": "integer", "minimum": 0}
+  }
+}"##,
+};
+
+/// `fleet.WorldState`: every robot and attractor after a step.
+pub const WORLD: SchemaDef = SchemaDef {
+    name: "fleet.WorldState",
+    text: r##"{
+  "title": "fleet.WorldState",
+  "description": "Ground truth after a step (step 0: the start)",
+  "type": "object",
+  "properties": {
+    "step": {"type": "integer"},
+    "digest": {"type": "string", "description": "trajectory digest so far, 16 hex digits"},
+    "completed": {"type": "boolean"},
+    "removed": {"type": "integer", "description": "attractors delivered or consumed"},
+    "grazed": {"type": "integer"}, "grazable": {"type": "integer"},
+    "robots": {"type": "array", "items": {"type": "object", "properties": {
+      "id": {"type": "integer"}, "x": {"type": "number"}, "y": {"type": "number"},
+      "heading": {"type": "number", "description": "radians"},
+      "state": {"type": "string"}, "failed": {"type": "boolean"}, "attached": {"type": "integer"}}}},
+    "attractors": {"type": "array", "items": {"type": "object", "properties": {
+      "id": {"type": "integer"}, "x": {"type": "number"}, "y": {"type": "number"}, "mass": {"type": "number"},
+      "active": {"type": "boolean"}, "carriers": {"type": "integer"}}}}
+  }
+}"##,
+};
+
+/// `fleet.Command`: one robot's motor command.
+pub const COMMAND: SchemaDef = SchemaDef {
+    name: "fleet.Command",
+    text: r##"{
+  "title": "fleet.Command",
+  "type": "object",
+  "properties": {
+    "step": {"type": "integer"}, "robot": {"type": "integer"},
+    "vx": {"type": "number"}, "vy": {"type": "number"},
+    "state": {"type": "string"}, "target": {"type": "integer"}
+  }
+}"##,
+};
+
+/// `fleet.Radio`: one message sent, with its fate at every receiver.
+pub const RADIO: SchemaDef = SchemaDef {
+    name: "fleet.Radio",
+    text: r##"{
+  "title": "fleet.Radio",
+  "type": "object",
+  "properties": {
+    "step": {"type": "integer"}, "sender": {"type": "integer"},
+    "x": {"type": "number"}, "y": {"type": "number"},
+    "busy": {"type": "boolean"}, "goal": {"type": ["object", "null"], "properties": {"x": {"type": "number"}, "y": {"type": "number"}}},
+    "delivered": {"type": "array", "items": {"type": "integer"}},
+    "dropped": {"type": "array", "items": {"type": "integer"}},
+    "out_of_range": {"type": "array", "items": {"type": "integer"}}
+  }
+}"##,
+};
+
+/// `fleet.Run`: the run's setup (first message) and result (last).
+pub const RUN: SchemaDef = SchemaDef {
+    name: "fleet.Run",
+    text: r##"{
+  "title": "fleet.Run",
+  "type": "object",
+  "properties": {
+    "kind": {"type": "string", "enum": ["setup", "result"]},
+    "setup": {"type": "object"},
+    "result": {"type": "object"}
+  }
+}"##,
+};
