@@ -30,6 +30,10 @@ pub enum Command {
     Sim(SimArgs),
     /// Measure in-process robot-steps per second for each task.
     Bench(crate::bench::BenchArgs),
+    /// Check a recording: magic, summary, indexes, CRCs, schemas, counts.
+    Verify(FileArgs),
+    /// Show a recording's channels, counts, duration, configuration and result.
+    Inspect(FileArgs),
     /// Process role: the arena of a fleet (started by `fleet run`).
     Arena(fleet_arena::node::ArenaArgs),
     /// Process role: one robot's agent (started by `fleet run`).
@@ -179,6 +183,21 @@ pub struct SimArgs {
     /// Print the parameter set (value, unit, source, reason) and exit.
     #[arg(long)]
     pub print_params: bool,
+    /// Record the run to this MCAP file.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Chunk compression of the recording: zstd, lz4 or none.
+    #[arg(long, default_value = "zstd")]
+    pub compression: fleet_monitor::recorder::Compression,
+}
+
+#[derive(Args, Debug)]
+pub struct FileArgs {
+    /// An MCAP recording.
+    pub file: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Print `text` and a newline on stdout. A closed pipe (`fleet ... | head`)
@@ -199,6 +218,17 @@ pub fn main() -> Result<ExitCode> {
         Command::Run(args) => run(args),
         Command::Sim(args) => sim(args),
         Command::Bench(args) => crate::bench::run(args),
+        Command::Verify(args) => {
+            let report = fleet_monitor::check::verify(&args.file)?;
+            emit(&if args.json { serde_json::to_string(&report)? } else { report.verdict() })?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Inspect(args) => {
+            let report = fleet_monitor::check::verify(&args.file)
+                .with_context(|| format!("{} cannot be inspected", args.file.display()))?;
+            emit(&if args.json { serde_json::to_string(&report)? } else { report.inspection() })?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Arena(args) => Ok(fleet_arena::node::main_with(args)),
         Command::RobotAgent(args) => Ok(fleet_agent::node::main_with(args)),
     }
@@ -222,7 +252,16 @@ fn sim(args: SimArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let setup = args.run.setup()?;
-    let result = Sim::new(setup)?.run();
+    let sim = Sim::new(setup)?;
+    let result = match &args.record {
+        Some(path) => {
+            let (result, counts) = crate::record::run_recorded(sim, path, args.compression)?;
+            let total: u64 = counts.iter().map(|(_, n)| n).sum();
+            eprintln!("recorded {total} messages to {}", path.display());
+            result
+        }
+        None => sim.run(),
+    };
     if args.json {
         emit(&serde_json::to_string(&result).context("cannot encode the result")?)?;
     } else {

@@ -10,7 +10,7 @@
 
 use anyhow::{Context, Result};
 use fleet_agent::controller::Controller;
-use fleet_agent::radio::{RadioRing, Receiver, receive};
+use fleet_agent::radio::{Fate, RadioRing, Receiver, receive};
 use fleet_arena::report::{run_result, scenario_spec};
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::{StepOutcome, World};
@@ -69,6 +69,48 @@ impl Sim {
 
     pub fn setup(&self) -> &Setup {
         &self.setup
+    }
+
+    /// The commands of the last step, by robot (those of failed robots are stale).
+    pub fn commands(&self) -> &[Command] {
+        &self.commands
+    }
+
+    /// Faults so far.
+    pub fn faults(&self) -> &[FaultRecord] {
+        &self.faults
+    }
+
+    /// Called before step `t` runs: every message the robots will read in it,
+    /// with the receivers that hear it, lose it to the drop rate, or are out
+    /// of its range (for recordings; allocates, unlike `step`).
+    pub fn radio_fates(&self) -> Vec<(RadioMsg, [Vec<u32>; 3])> {
+        let c = &self.setup.config;
+        let t = self.world.step_count() + 1;
+        let deg = c.degradation_at(t);
+        let mut out = Vec::new();
+        for m in self.ring.readable(t, deg.delay) {
+            let mut fates: [Vec<u32>; 3] = Default::default();
+            for (i, r) in self.world.robots().iter().enumerate() {
+                if r.failed {
+                    continue;
+                }
+                let rx = Receiver {
+                    robot: i as u32,
+                    position: r.position,
+                    range: self.setup.profiles[i].comm_range,
+                    since: self.since[i],
+                };
+                match fleet_agent::radio::fate(c.seed, &deg, &rx, m) {
+                    Fate::Delivered => fates[0].push(i as u32),
+                    Fate::Dropped => fates[1].push(i as u32),
+                    Fate::OutOfRange => fates[2].push(i as u32),
+                    Fate::Own | Fate::BeforeJoin => {}
+                }
+            }
+            out.push((*m, fates));
+        }
+        out
     }
 
     /// The planned faults due at the start of step `t`: kills (from step 0,

@@ -8,5 +8,6 @@ mod alloc;
 mod docs;
 mod fleet_run;
 mod harness;
+mod recording;
 mod sim_cli;
 mod sim_core;

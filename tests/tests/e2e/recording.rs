@@ -1,0 +1,143 @@
+//! Recordings read back with the `mcap` crate, and `fleet verify` / `fleet
+//! inspect` on good, truncated and corrupt files.
+
+use crate::harness::fleet;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// A file name in a folder of this test process, removed with the guard.
+struct Temp(PathBuf);
+
+impl Temp {
+    fn new(test: &str) -> Temp {
+        let dir = std::env::temp_dir().join(format!("fleet-rec-{}-{test}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        Temp(dir)
+    }
+    fn file(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for Temp {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Record `fleet sim ARGS` to a file; its JSON result and the file's bytes.
+fn record(dir: &Temp, name: &str, args: &[&str]) -> (serde_json::Value, Vec<u8>, PathBuf) {
+    let path = dir.file(name);
+    let mut all = vec!["sim", "--json", "--record", path.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let v = fleet(&all, Duration::from_secs(120)).json();
+    let bytes = std::fs::read(&path).unwrap();
+    (v, bytes, path)
+}
+
+fn messages(bytes: &[u8]) -> BTreeMap<String, Vec<serde_json::Value>> {
+    let mut by_topic: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        let m = m.unwrap();
+        by_topic.entry(m.channel.topic.clone()).or_default().push(serde_json::from_slice(&m.data).unwrap());
+    }
+    by_topic
+}
+
+#[test]
+fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
+    let dir = Temp::new("full");
+    let (result, bytes, path) = record(&dir, "full.mcap", &["--comm", "goal", "--robots", "3", "--work", "2"]);
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    let stats = summary.stats.as_ref().unwrap();
+    assert!(stats.chunk_count >= 1);
+    for ch in summary.channels.values() {
+        let schema = ch.schema.as_ref().unwrap_or_else(|| panic!("{} has no schema", ch.topic));
+        assert_eq!(schema.encoding, "jsonschema", "{}", ch.topic);
+        assert_eq!(ch.message_encoding, "json");
+        let _: serde_json::Value = serde_json::from_slice(&schema.data).expect("the schema is JSON");
+    }
+    let names: BTreeMap<&str, &str> =
+        summary.channels.values().map(|c| (c.topic.as_str(), c.schema.as_ref().unwrap().name.as_str())).collect();
+    assert_eq!(names["/scene"], "foxglove.SceneUpdate");
+    assert_eq!(names["/events"], "foxglove.Log");
+
+    let m = messages(&bytes);
+    let steps = result["steps"].as_u64().unwrap();
+    // One world state per step plus the start; three commands per step.
+    assert_eq!(m["/world"].len() as u64, steps + 1);
+    assert_eq!(m["/commands"].len() as u64, 3 * steps);
+    for (id, &n) in &stats.channel_message_counts {
+        assert_eq!(m[&summary.channels[id].topic].len() as u64, n, "statistics of {}", summary.channels[id].topic);
+    }
+    // The recorded end is the run's result.
+    let last = m["/world"].last().unwrap();
+    assert_eq!(last["step"].as_u64(), Some(steps));
+    assert_eq!(last["digest"], result["digest"]);
+    assert_eq!(last["completed"], result["completed"]);
+    let run = &m["/run"];
+    assert_eq!(run[0]["kind"], "setup");
+    assert_eq!(run[1]["result"]["digest"], result["digest"]);
+    // The scene decodes as foxglove.SceneUpdate: entities with an id and a frame.
+    let first = &m["/scene"][0];
+    let ids: Vec<&str> = first["entities"].as_array().unwrap().iter().map(|e| e["id"].as_str().unwrap()).collect();
+    assert_eq!(ids, vec!["obstacles", "home", "arena"]);
+    let moving = &m["/scene"][1]["entities"][0];
+    assert_eq!(moving["frame_id"], "arena");
+    assert_eq!(moving["spheres"].as_array().unwrap().len(), 3, "one sphere per robot");
+    // Radio messages carry each receiver's fate.
+    let radio = &m["/radio"][0];
+    assert!(radio["delivered"].is_array() && radio["dropped"].is_array() && radio["out_of_range"].is_array());
+    // Log time is simulation time: step times 0.1 s.
+    assert!(
+        (mcap::Summary::read(&bytes).unwrap().unwrap().stats.unwrap().message_end_time as f64 / 1e8 - steps as f64)
+            .abs()
+            < 1.0
+    );
+    let v = fleet(&["verify", path.to_str().unwrap()], Duration::from_secs(60));
+    v.ok();
+    assert!(v.stdout.contains(": ok:"), "{}", v.stdout);
+}
+
+#[test]
+fn a_killed_robot_appears_as_a_fault_event() {
+    let dir = Temp::new("kill");
+    let (_, bytes, _) = record(&dir, "kill.mcap", &["--robots", "3", "--work", "2", "--kill", "2@20"]);
+    let m = messages(&bytes);
+    let lines: Vec<&str> = m["/events"].iter().map(|e| e["message"].as_str().unwrap()).collect();
+    assert!(lines.contains(&"robot 2 killed at step 20"), "{lines:?}");
+    let warn = m["/events"].iter().find(|e| e["message"] == "robot 2 killed at step 20").unwrap();
+    assert_eq!(warn["level"], 3);
+    assert_eq!(warn["timestamp"]["sec"], 2, "step 20 is 2 s of simulation time");
+    let failed = m["/world"].iter().find(|w| w["step"] == 20).unwrap();
+    assert_eq!(failed["robots"][2]["state"], "failed");
+}
+
+#[test]
+fn verify_and_inspect_refuse_truncated_and_corrupt_files() {
+    let dir = Temp::new("bad");
+    let (_, bytes, _) = record(&dir, "good.mcap", &["--robots", "2", "--work", "2"]);
+    let truncated = dir.file("truncated.mcap");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let mut flipped = bytes.clone();
+    let mid = bytes.len() / 3;
+    for b in &mut flipped[mid..mid + 64] {
+        *b ^= 0x5a;
+    }
+    let corrupt = dir.file("corrupt.mcap");
+    std::fs::write(&corrupt, &flipped).unwrap();
+    let not_mcap = dir.file("text.mcap");
+    std::fs::write(&not_mcap, "hello").unwrap();
+    let missing = dir.file("missing.mcap");
+    for (file, needle) in
+        [(&truncated, "truncated"), (&corrupt, "corrupt"), (&not_mcap, "not an MCAP file"), (&missing, "cannot read")]
+    {
+        for cmd in ["verify", "inspect"] {
+            let r = fleet(&[cmd, file.to_str().unwrap()], Duration::from_secs(60));
+            assert_eq!(r.code, Some(1), "{cmd} {}: {}", file.display(), r.stderr);
+            assert!(r.stderr.contains(needle) && r.stderr.contains(file.to_str().unwrap()), "{cmd}: {}", r.stderr);
+            assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
+        }
+    }
+}
