@@ -177,6 +177,27 @@ impl Drop for RunDir {
     }
 }
 
+impl Agent {
+    /// SIGKILL the agent's process (if it runs), reap it, and remove what
+    /// its node left in iceoryx2.
+    fn kill(&mut self, fleet: &str) {
+        self.killed = true;
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
+    }
+
+    /// Start the robot's next incarnation.
+    fn restart(&mut self, fleet: &str, setup_path: &Path, robot: usize, args: &LaunchArgs) -> Result<()> {
+        self.incarnation += 1;
+        self.child = Some(spawn_agent(fleet, setup_path, robot, self.incarnation, args)?);
+        self.killed = false;
+        Ok(())
+    }
+}
+
 fn spawn_agent(fleet: &str, setup_path: &Path, robot: usize, incarnation: u32, args: &LaunchArgs) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot find the fleet executable")?;
     let mut cmd = Command::new(exe);
@@ -273,35 +294,19 @@ fn supervise(
             let i = ev.robot as usize;
             match EventKind::from_u8(ev.kind) {
                 Some(EventKind::KillRequest) if i < n => {
-                    let a = &mut agents[i];
-                    a.killed = true;
-                    if let Some(mut child) = a.child.take() {
-                        let _ = child.kill();
-                        let _ = child.wait();
-                    }
-                    let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-agent-{i}")));
+                    agents[i].kill(fleet);
                     tell_arena(ControlKind::Killed, i)?;
                     if c.faults.restart {
-                        a.incarnation += 1;
-                        a.child = Some(spawn_agent(fleet, setup_path, i, a.incarnation, args)?);
-                        a.killed = false;
+                        agents[i].restart(fleet, setup_path, i, args)?;
                         started += 1;
                     }
                 }
                 Some(EventKind::Finished | EventKind::Stopped) => finishing = true,
                 Some(EventKind::RobotFailed) if i < n && ev.reason == FailReason::Hung as u8 => {
                     // Alive but silent: it will not come back by itself.
-                    let a = &mut agents[i];
-                    a.killed = true;
-                    if let Some(mut child) = a.child.take() {
-                        let _ = child.kill();
-                        let _ = child.wait();
-                    }
-                    let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-agent-{i}")));
+                    agents[i].kill(fleet);
                     if c.faults.restart {
-                        a.incarnation += 1;
-                        a.child = Some(spawn_agent(fleet, setup_path, i, a.incarnation, args)?);
-                        a.killed = false;
+                        agents[i].restart(fleet, setup_path, i, args)?;
                         started += 1;
                     }
                 }
@@ -317,11 +322,10 @@ fn supervise(
             let Some(status) = status else { continue };
             a.child = None;
             if !a.killed && !finishing && !status.success() {
-                let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-agent-{i}")));
+                let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
                 let _ = tell_arena(ControlKind::AgentExited, i);
                 if c.faults.restart && !interrupted {
-                    a.incarnation += 1;
-                    a.child = Some(spawn_agent(fleet, setup_path, i, a.incarnation, args)?);
+                    a.restart(fleet, setup_path, i, args)?;
                     started += 1;
                 }
             }
