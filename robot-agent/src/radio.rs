@@ -64,12 +64,17 @@ pub fn fate(seed: u64, deg: &Degradation, rx: &Receiver, msg: &RadioMsg) -> Fate
 /// capacity when that is at least [`MAX_ROBOTS`].
 pub fn receive(seed: u64, deg: &Degradation, rx: &Receiver, published: &[RadioMsg], inbox: &mut Vec<RadioMsg>) {
     inbox.clear();
-    inbox.extend(published.iter().filter(|m| fate(seed, deg, rx, m) == Fate::Delivered).copied());
+    for m in published {
+        if fate(seed, deg, rx, m) == Fate::Delivered {
+            inbox.push(*m);
+        }
+    }
 }
 
 /// The messages of the last `MAX_COMM_DELAY + 2` steps (the longest delay,
-/// plus the step being published), for the in-process runner. Allocated
-/// once; pushing and reading never allocate.
+/// plus the step being published), for the in-process runner and each
+/// agent. Allocated once; pushing and reading never allocate. The slot count
+/// is rounded up to a power of two, so that finding a step's slot is a mask.
 #[derive(Clone, Debug)]
 pub struct RadioRing {
     slots: Vec<Vec<RadioMsg>>,
@@ -85,30 +90,35 @@ impl Default for RadioRing {
 
 impl RadioRing {
     pub fn new() -> RadioRing {
-        let n = MAX_COMM_DELAY as usize + 2;
+        let n = (MAX_COMM_DELAY as usize + 2).next_power_of_two();
         RadioRing { slots: (0..n).map(|_| Vec::with_capacity(MAX_ROBOTS)).collect(), steps: vec![u32::MAX; n] }
+    }
+
+    #[inline]
+    fn slot(&self, step: u32) -> usize {
+        step as usize & (self.slots.len() - 1)
     }
 
     /// Start collecting the messages published at `step`.
     pub fn begin(&mut self, step: u32) {
-        let k = step as usize % self.slots.len();
+        let k = self.slot(step);
         self.slots[k].clear();
         self.steps[k] = step;
     }
 
     /// Record one message published at the step last begun.
     pub fn push(&mut self, msg: RadioMsg) {
-        let k = msg.step as usize % self.slots.len();
+        let k = self.slot(msg.step);
         debug_assert_eq!(self.steps[k], msg.step);
         self.slots[k].push(msg);
     }
 
     /// Record a message received from the radio, whatever its step: a newer
-    /// step takes over the slot of the one `MAX_COMM_DELAY + 2` steps older,
-    /// a message older than the ring is dropped. Messages of one step are
+    /// step takes over the slot of the step one ring length older, a message
+    /// older than the ring is dropped. Messages of one step are
     /// kept in sender order, so that the order they arrived in never matters.
     pub fn insert(&mut self, msg: RadioMsg) {
-        let k = msg.step as usize % self.slots.len();
+        let k = self.slot(msg.step);
         if self.steps[k] != msg.step {
             if self.steps[k] != u32::MAX && self.steps[k] > msg.step {
                 return;
@@ -127,7 +137,7 @@ impl RadioRing {
     /// `step - 1 - delay` (none before the first step).
     pub fn readable(&self, step: u32, delay: u32) -> &[RadioMsg] {
         let Some(sent) = step.checked_sub(1 + delay) else { return &[] };
-        let k = sent as usize % self.slots.len();
+        let k = self.slot(sent);
         if self.steps[k] == sent { &self.slots[k] } else { &[] }
     }
 }
@@ -204,7 +214,7 @@ mod tests {
             ring.insert(msg(7, sender, 0.0));
         }
         assert_eq!(ring.readable(8, 0).iter().map(|m| m.sender).collect::<Vec<_>>(), vec![1, 3, 5]);
-        let later = 7 + MAX_COMM_DELAY + 2;
+        let later = 7 + (MAX_COMM_DELAY + 2).next_power_of_two();
         ring.insert(msg(later, 2, 0.0));
         assert!(ring.readable(8, 0).is_empty(), "the slot now holds a newer step");
         ring.insert(msg(7, 9, 0.0));

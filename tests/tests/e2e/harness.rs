@@ -26,12 +26,14 @@ pub fn fleet_bin() -> PathBuf {
             let release = profile_dir.file_name().is_some_and(|n| n == "release");
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
             let mut build = Command::new(cargo);
-            build.args(["build", "--quiet", "--workspace", "--bins"]);
+            // The same build as `cargo test --workspace`, so the feature set
+            // matches and nothing else is rebuilt.
+            build.args(["test", "--quiet", "--workspace", "--no-run"]);
             if release {
                 build.arg("--release");
             }
             let status = build.status().expect("run cargo build");
-            assert!(status.success(), "cargo build of the fleet binary failed");
+            assert!(status.success(), "building the fleet binary failed");
         }
         bin
     })
