@@ -228,7 +228,6 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         emit(EventKind::RobotFailed, step, i, 0, reason as u8)
     };
     let mut missed_total = 0u64;
-    let agent_prefix = format!("fleet-{fleet}-agent-");
 
     // Start-up: every agent announces itself (those planned to die during
     // start-up are not waited for).
@@ -410,8 +409,8 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
                             }
                         }
                         Liveness::Dead | Liveness::Absent => {
+                            // The launcher removes what it left in iceoryx2.
                             fail(&mut world, &mut faults, i, t, FailReason::Died)?;
-                            let _ = channels::cleanup_dead_nodes(Some(&agent_prefix));
                         }
                     }
                 }

@@ -234,6 +234,7 @@ fn supervise(
     let control_out = channels::control(node, fleet)?.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
     let to_arena = channels::to_arena(node, fleet)?.notifier_builder().create().map_err(|e| anyhow!("{e:?}"))?;
     let woken = channels::to_observers(node, fleet)?.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let hellos = channels::hello(node, fleet)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
     let tell_arena = |kind: ControlKind, robot: usize| -> Result<()> {
         control_out
             .send_copy(Control { robot: robot as u32, step: 0, kind: kind as u8, _pad: [0; 3] })
@@ -271,9 +272,23 @@ fn supervise(
         started += 1;
         let doomed = c.faults.kills.iter().any(|k| k.robot == i && k.step == 0);
         if doomed {
-            // Killed during start-up, as planned: a real SIGKILL, right away.
+            // Killed during start-up, as planned: a real SIGKILL once the
+            // agent has announced itself, before the first step. (A process
+            // killed in the middle of opening its services leaves records
+            // that iceoryx2 0.10 cannot remove, so the kill waits for the
+            // announcement; the agent is still starting up.)
+            let until = Instant::now() + Duration::from_secs(args.startup_timeout);
+            'announced: while Instant::now() < until && child.try_wait()?.is_none() {
+                while let Some(h) = hellos.receive().map_err(|e| anyhow!("{e:?}"))? {
+                    if h.payload().robot as usize == i {
+                        break 'announced;
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
             let _ = child.kill();
             let _ = child.wait();
+            let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
         }
         agents.push(Agent { child: if doomed { None } else { Some(child) }, incarnation: 0, killed: doomed });
     }

@@ -84,7 +84,12 @@ pub fn validate_fleet_id(id: &str) -> Result<(), ChannelError> {
 
 /// The iceoryx2 configuration of every fleet process: iceoryx2's defaults
 /// (one shared prefix; fleets are told apart by their names), given
-/// explicitly so that no process looks for a config file.
+/// explicitly so that no process looks for a config file, except that no
+/// process cleans up dead nodes on its own when it creates or drops a node
+/// or opens a service: the launcher does, once, after each death it sees.
+/// (Many agents starting at once after a kill would otherwise clean the same
+/// dead node concurrently, and iceoryx2 0.10 can then leave a half-removed
+/// node behind that no later clean-up removes.)
 ///
 /// The first call also sets iceoryx2's log level: `IOX2_LOG_LEVEL` if set,
 /// else errors only. (Cleaning up a dead node whose details are unreadable
@@ -93,7 +98,11 @@ pub fn validate_fleet_id(id: &str) -> Result<(), ChannelError> {
 pub fn config() -> Config {
     static LOG: std::sync::Once = std::sync::Once::new();
     LOG.call_once(|| set_log_level_from_env_or(LogLevel::Error));
-    Config::default()
+    let mut c = Config::default();
+    c.global.node.cleanup_dead_nodes_on_creation = false;
+    c.global.node.cleanup_dead_nodes_on_destruction = false;
+    c.global.service.cleanup_dead_nodes_on_open = false;
+    c
 }
 
 /// What runs in a node.

@@ -172,10 +172,20 @@ pub fn run_json(id: &str, args: &[&str]) -> serde_json::Value {
     v
 }
 
-/// Nothing of fleet `id` is left: no node, no service.
+/// Nothing of fleet `id` is left: no node, no service, and no node record
+/// in iceoryx2's folder that names one of its nodes.
 pub fn assert_clean(id: &str) {
     let left = fleet_services::channels::fleet_resources(id).expect("list iceoryx2 resources");
     assert!(left.is_empty(), "fleet {id} left {left:?}");
+    let nodes = std::path::Path::new("/tmp/iceoryx2/nodes");
+    let needle = format!("fleet-{id}-");
+    for dir in std::fs::read_dir(nodes).into_iter().flatten().flatten() {
+        for file in std::fs::read_dir(dir.path()).into_iter().flatten().flatten() {
+            let bytes = std::fs::read(file.path()).unwrap_or_default();
+            let text = String::from_utf8_lossy(&bytes);
+            assert!(!text.contains(&needle), "fleet {id} left a node record in {}", dir.path().display());
+        }
+    }
 }
 
 /// Send a signal with the system's `kill`.
