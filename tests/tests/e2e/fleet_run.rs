@@ -1,7 +1,9 @@
 //! `fleet run`: the arena and one agent per robot as real processes over
 //! iceoryx2, compared with the in-process runner, killed for real.
 
-use crate::harness::{alive, assert_clean, eventually, fleet, fleet_id, run_json, signal, sim_json, start};
+use crate::harness::{
+    alive, assert_clean, assert_refused, eventually, fleet, fleet_id, run_json, signal, sim_json, start,
+};
 use fleet_services::channels::{Liveness, Role, liveness, node_name};
 use std::time::{Duration, Instant};
 
@@ -244,12 +246,5 @@ fn bad_run_input_is_named_and_fails() {
         (&["--kill-random", "9", "--robots", "3"], "9"),
         (&["--restart", "--restart-delay", "0", "--kill", "0@5"], "--restart-delay 0"),
     ];
-    for (args, needle) in cases {
-        let mut all = vec!["run"];
-        all.extend_from_slice(args);
-        let r = fleet(&all, Duration::from_secs(60));
-        assert_ne!(r.code, Some(0), "{args:?} succeeded");
-        assert!(r.stderr.contains(needle), "{args:?}: stderr does not name {needle:?}: {}", r.stderr);
-        assert!(!r.stderr.contains("panicked"), "{args:?} panicked: {}", r.stderr);
-    }
+    assert_refused("run", cases);
 }

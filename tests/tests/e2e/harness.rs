@@ -213,3 +213,17 @@ pub fn eventually(limit: Duration, mut cond: impl FnMut() -> bool) -> bool {
     }
     cond()
 }
+
+/// Each `fleet SUBCOMMAND ARGS` of `cases` must fail with a non-zero exit
+/// (not a signal, not a panic) and an error that names the given text.
+pub fn assert_refused(subcommand: &str, cases: &[(&[&str], &str)]) {
+    for (args, needle) in cases {
+        let mut all = vec![subcommand];
+        all.extend_from_slice(args);
+        let r = fleet(&all, Duration::from_secs(60));
+        assert_ne!(r.code, Some(0), "{subcommand} {args:?} succeeded");
+        assert!(r.code.is_some(), "{subcommand} {args:?} died from a signal");
+        assert!(r.stderr.contains(needle), "{subcommand} {args:?}: stderr does not name {needle:?}: {}", r.stderr);
+        assert!(!r.stderr.contains("panicked"), "{subcommand} {args:?} panicked: {}", r.stderr);
+    }
+}

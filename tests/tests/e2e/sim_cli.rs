@@ -1,6 +1,6 @@
 //! `fleet sim` as a user runs it: output, determinism, pairing, bad input.
 
-use crate::harness::{fleet, sim_json};
+use crate::harness::{assert_refused, fleet, sim_json};
 use std::time::Duration;
 
 #[test]
@@ -151,15 +151,7 @@ fn bad_input_is_named_and_fails() {
         (&["--max-steps", "0"], "max steps 0"),
         (&["--params", "/nonexistent/params.toml"], "/nonexistent/params.toml"),
     ];
-    for (args, needle) in cases {
-        let mut all = vec!["sim"];
-        all.extend_from_slice(args);
-        let r = fleet(&all, Duration::from_secs(60));
-        assert_ne!(r.code, Some(0), "{args:?} succeeded");
-        assert!(r.code.is_some(), "{args:?} died from a signal");
-        assert!(r.stderr.contains(needle), "{args:?}: stderr does not name {needle:?}: {}", r.stderr);
-        assert!(!r.stderr.contains("panicked"), "{args:?} panicked: {}", r.stderr);
-    }
+    assert_refused("sim", cases);
 }
 
 #[test]
