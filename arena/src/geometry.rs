@@ -239,15 +239,6 @@ pub fn ray_circle(p: Vec2, d: Vec2, c: Vec2, r: f32) -> Option<f32> {
     Some(-b - disc.sqrt())
 }
 
-/// Distance from `q` to the segment `a`-`b`.
-#[inline]
-pub fn point_segment_distance(q: Vec2, a: Vec2, b: Vec2) -> f32 {
-    let ab = b - a;
-    let l2 = ab.length_squared();
-    let t = if l2 > 0.0 { ((q - a).dot(ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
-    (q - (a + ab * t)).length()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -339,13 +330,11 @@ mod tests {
     }
 
     #[test]
-    fn rays_and_segments() {
+    fn rays_hit_circles() {
         let c = Vec2::new(10.0, 0.0);
         assert_eq!(ray_circle(Vec2::ZERO, Vec2::X, c, 2.0), Some(8.0));
         assert_eq!(ray_circle(Vec2::ZERO, -Vec2::X, c, 2.0), None);
         assert_eq!(ray_circle(Vec2::ZERO, Vec2::Y, c, 2.0), None);
         assert_eq!(ray_circle(c, Vec2::Y, c, 2.0), Some(0.0));
-        assert_eq!(point_segment_distance(Vec2::new(1.0, 1.0), Vec2::ZERO, Vec2::new(2.0, 0.0)), 1.0);
-        assert_eq!(point_segment_distance(Vec2::new(3.0, 0.0), Vec2::ZERO, Vec2::ZERO), 3.0);
     }
 }

@@ -28,7 +28,7 @@ use fleet_services::channels::{
     self, Liveness, Role, SHUTDOWN_EVENT, TICK_EVENT, WaitMode, event_id, node_name, spin_until,
 };
 use fleet_services::config::Setup;
-use fleet_services::result::{FaultRecord, RunResult};
+use fleet_services::result::{FaultRecord, REJOINED, RunResult};
 use fleet_services::wire::{
     AttractorTruth, Command, ControlKind, EventKind, FailReason, FleetEvent, MAX_ROBOTS, PROTOCOL_VERSION, Perception,
     RobotTruth, WorldState,
@@ -254,9 +254,8 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             fail(&mut world, &mut faults, i, 0, FailReason::NeverStarted)?;
         }
     }
-    // Incarnation each robot runs now, and planned rejoins (step, robot).
+    // Incarnation each robot runs now.
     let mut incarnation = vec![0u32; n];
-    let mut rejoins: Vec<(u32, usize)> = Vec::new();
     publish_world(&world)?;
     emit(EventKind::Started, 0, 0, n as u32, 0)?;
 
@@ -274,7 +273,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             break;
         }
         // Planned kills, carried out by the launcher.
-        for k in c.faults.kills.iter().filter(|k| k.step.max(1) == t) {
+        for k in c.faults.kills_at(t) {
             let i = k.robot;
             inputs.killed[i] = false;
             emit(EventKind::KillRequest, k.step, i, 0, 0)?;
@@ -289,27 +288,20 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             if !inputs.killed[i] {
                 eprintln!("arena: the launcher did not confirm the kill of robot {i}; the robot is stopped regardless");
             }
-            if world.robots()[i].failed {
-                // Down already (it died on its own): the plan still counts it.
-                faults.push(FaultRecord { robot: i, step: k.step, event: FailReason::Killed.name().into() });
-            } else {
+            // A robot already down (it died on its own) still counts as killed by the plan.
+            faults.push(FaultRecord { robot: i, step: k.step, event: FailReason::Killed.name().into() });
+            if !world.robots()[i].failed {
                 world.fail_robot(i);
-                faults.push(FaultRecord { robot: i, step: k.step, event: FailReason::Killed.name().into() });
                 emit(EventKind::RobotFailed, t, i, 0, FailReason::Killed as u8)?;
             }
-            if let Some(back) = c.faults.rejoin_step(k.step) {
-                rejoins.push((back, i));
-            }
         }
+        let rejoin = |world: &mut World, faults: &mut Vec<FaultRecord>, i: usize, incarnation: u32| {
+            world.restore_robot(i);
+            faults.push(FaultRecord { robot: i, step: t, event: REJOINED.into() });
+            emit(EventKind::RobotRejoined, t, i, incarnation, 0)
+        };
         // Planned rejoins: wait for the restarted agent.
-        let mut r = 0;
-        while r < rejoins.len() {
-            let (back, i) = rejoins[r];
-            if back != t {
-                r += 1;
-                continue;
-            }
-            rejoins.swap_remove(r);
+        for i in c.faults.rejoins_at(t) {
             let want = incarnation[i] + 1;
             let until = Instant::now() + Duration::from_secs(args.startup_timeout);
             while inputs.announced[i].is_none_or(|k| k < want) && Instant::now() < until {
@@ -322,25 +314,21 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             match inputs.announced[i] {
                 Some(k) if k >= want => {
                     incarnation[i] = k;
-                    world.restore_robot(i);
                     missed[i] = 0;
-                    faults.push(FaultRecord { robot: i, step: t, event: "rejoined".into() });
-                    emit(EventKind::RobotRejoined, t, i, k, 0)?;
+                    rejoin(&mut world, &mut faults, i, k)?;
                 }
                 _ => eprintln!("arena: robot {i}'s restarted agent did not announce itself; it stays down"),
             }
         }
         // Unplanned restarts: a failed robot whose agent announced a new incarnation.
         for i in 0..n {
-            if world.robots()[i].failed
-                && inputs.announced[i].is_some_and(|k| k > incarnation[i])
-                && !rejoins.iter().any(|&(_, j)| j == i)
+            if let Some(k) = inputs.announced[i].filter(|&k| k > incarnation[i])
+                && world.robots()[i].failed
+                && !c.faults.awaiting_rejoin(i, t)
             {
-                incarnation[i] = inputs.announced[i].unwrap_or(0);
-                world.restore_robot(i);
+                incarnation[i] = k;
                 missed[i] = 0;
-                faults.push(FaultRecord { robot: i, step: t, event: "rejoined".into() });
-                emit(EventKind::RobotRejoined, t, i, incarnation[i], 0)?;
+                rejoin(&mut world, &mut faults, i, k)?;
             }
         }
         if stopped {

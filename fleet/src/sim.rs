@@ -15,9 +15,9 @@ use fleet_arena::report::{run_result, scenario_spec};
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::{StepOutcome, World};
 pub use fleet_services::config::Setup;
-pub use fleet_services::result::{FaultRecord, RunResult};
+pub use fleet_services::result::{FaultRecord, REJOINED, RunResult};
 use fleet_services::seed::robot_noise;
-use fleet_services::wire::{Command, MAX_ROBOTS, Perception, RadioMsg};
+use fleet_services::wire::{Command, FailReason, MAX_ROBOTS, Perception, RadioMsg};
 
 /// One run in progress.
 pub struct Sim {
@@ -33,8 +33,6 @@ pub struct Sim {
     since: Vec<u32>,
     /// Per robot: its agent's incarnation (restarts so far).
     incarnation: Vec<u32>,
-    /// Pending rejoins: (step, robot).
-    rejoins: Vec<(u32, usize)>,
     faults: Vec<FaultRecord>,
 }
 
@@ -62,7 +60,6 @@ impl Sim {
             inbox: Vec::with_capacity(MAX_ROBOTS),
             since: vec![0; robots],
             incarnation: vec![0; robots],
-            rejoins: Vec::with_capacity(kills),
             faults: Vec::with_capacity(2 * kills),
         })
     }
@@ -116,38 +113,25 @@ impl Sim {
     /// The planned faults due at the start of step `t`: kills (from step 0,
     /// start-up, on) and rejoins of restarted agents.
     fn apply_faults(&mut self, t: u32) {
-        let plan = &self.setup.config.faults;
-        for k in &plan.kills {
-            if k.step.max(1) == t {
-                self.world.fail_robot(k.robot);
-                self.faults.push(FaultRecord { robot: k.robot, step: k.step, event: "killed".into() });
-                if let Some(back) = plan.rejoin_step(k.step) {
-                    self.rejoins.push((back, k.robot));
-                }
-            }
-        }
         let c = &self.setup.config;
-        let mut i = 0;
-        while i < self.rejoins.len() {
-            let (back, robot) = self.rejoins[i];
-            if back == t {
-                self.rejoins.swap_remove(i);
-                self.incarnation[robot] += 1;
-                let noise = robot_noise(c.seed, c.run, robot as u32, self.incarnation[robot]);
-                self.controllers[robot] = Controller::with_noise_seed(
-                    robot as u32,
-                    c.task,
-                    c.comm,
-                    noise,
-                    &self.setup.profiles[robot],
-                    &self.setup.params,
-                );
-                self.world.restore_robot(robot);
-                self.since[robot] = t;
-                self.faults.push(FaultRecord { robot, step: t, event: "rejoined".into() });
-            } else {
-                i += 1;
-            }
+        for k in c.faults.kills_at(t) {
+            self.world.fail_robot(k.robot);
+            self.faults.push(FaultRecord { robot: k.robot, step: k.step, event: FailReason::Killed.name().into() });
+        }
+        for robot in c.faults.rejoins_at(t) {
+            self.incarnation[robot] += 1;
+            let noise = robot_noise(c.seed, c.run, robot as u32, self.incarnation[robot]);
+            self.controllers[robot] = Controller::with_noise_seed(
+                robot as u32,
+                c.task,
+                c.comm,
+                noise,
+                &self.setup.profiles[robot],
+                &self.setup.params,
+            );
+            self.world.restore_robot(robot);
+            self.since[robot] = t;
+            self.faults.push(FaultRecord { robot, step: t, event: REJOINED.into() });
         }
     }
 

@@ -206,6 +206,24 @@ impl FaultPlan {
         self.restart.then(|| step.max(1) + self.restart_delay)
     }
 
+    /// The kills carried out at the start of step `t` (a start-up kill, step
+    /// 0, takes effect at step 1).
+    pub fn kills_at(&self, t: u32) -> impl Iterator<Item = &Kill> {
+        self.kills.iter().filter(move |k| k.step.max(1) == t)
+    }
+
+    /// The robots whose restarted agents rejoin at the start of step `t`.
+    pub fn rejoins_at(&self, t: u32) -> impl Iterator<Item = usize> + '_ {
+        self.kills.iter().filter(move |k| self.rejoin_step(k.step) == Some(t)).map(|k| k.robot)
+    }
+
+    /// Is `robot` down from a planned kill and due to rejoin after step `t`?
+    pub fn awaiting_rejoin(&self, robot: usize, t: u32) -> bool {
+        self.kills
+            .iter()
+            .any(|k| k.robot == robot && k.step.max(1) <= t && self.rejoin_step(k.step).is_some_and(|back| back > t))
+    }
+
     fn validate(&mut self, robots: usize, max_steps: u32) -> Result<(), ConfigError> {
         self.kills.sort_by_key(|k| (k.step, k.robot));
         if self.restart && self.restart_delay == 0 {
@@ -436,6 +454,24 @@ mod tests {
         assert!(with(vec![Kill { robot: 0, step: 10 }, Kill { robot: 0, step: 50 }], false).is_err());
         assert!(with(vec![Kill { robot: 0, step: 10 }, Kill { robot: 0, step: 15 }], true).is_err());
         assert!(with(vec![Kill { robot: 0, step: 10 }, Kill { robot: 0, step: 50 }], true).is_ok());
+    }
+
+    #[test]
+    fn the_plan_says_what_is_due_when() {
+        let plan = FaultPlan {
+            kills: vec![Kill { robot: 2, step: 0 }, Kill { robot: 1, step: 30 }],
+            restart: true,
+            restart_delay: 10,
+        };
+        assert_eq!(plan.kills_at(1).map(|k| k.robot).collect::<Vec<_>>(), vec![2]);
+        assert_eq!(plan.kills_at(30).map(|k| k.robot).collect::<Vec<_>>(), vec![1]);
+        assert_eq!(plan.kills_at(0).count(), 0);
+        assert_eq!(plan.rejoins_at(11).collect::<Vec<_>>(), vec![2]);
+        assert_eq!(plan.rejoins_at(40).collect::<Vec<_>>(), vec![1]);
+        assert!(plan.awaiting_rejoin(1, 35) && !plan.awaiting_rejoin(1, 40) && !plan.awaiting_rejoin(1, 29));
+        let no_restart = FaultPlan { restart: false, ..plan };
+        assert_eq!(no_restart.rejoins_at(11).count(), 0);
+        assert!(!no_restart.awaiting_rejoin(1, 35));
     }
 
     #[test]

@@ -4,6 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The `event` of a [`FaultRecord`] for a robot back in the run; the others
+/// are the names of `wire::FailReason`.
+pub const REJOINED: &str = "rejoined";
+
 /// One fault as it happened, in a result.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FaultRecord {
