@@ -64,7 +64,7 @@ impl GrazeGrid {
 
     /// Grazed share of the grazable cells.
     pub fn coverage(&self) -> f32 {
-        if self.grazable == 0 { 1.0 } else { self.grazed as f32 / self.grazable as f32 }
+        coverage(self.grazed, self.grazable)
     }
 
     /// Centre of cell `(col, row)`.
@@ -202,4 +202,9 @@ mod tests {
             }
         }
     }
+}
+
+/// Grazed share of `grazable` cells (1 when there are none).
+pub fn coverage(grazed: u32, grazable: u32) -> f32 {
+    if grazable == 0 { 1.0 } else { grazed as f32 / grazable as f32 }
 }

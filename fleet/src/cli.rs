@@ -255,9 +255,8 @@ fn sim(args: SimArgs) -> Result<ExitCode> {
     let sim = Sim::new(setup)?;
     let result = match &args.record {
         Some(path) => {
-            let (result, counts) = crate::record::run_recorded(sim, path, args.compression)?;
-            let total: u64 = counts.iter().map(|(_, n)| n).sum();
-            eprintln!("recorded {total} messages to {}", path.display());
+            let (result, summary) = crate::record::run_recorded(sim, path, args.compression)?;
+            eprintln!("recorded {} messages to {}", summary.total(), path.display());
             result
         }
         None => sim.run(),

@@ -1,53 +1,87 @@
-//! Recording an in-process run (`fleet sim --record`) with the same
-//! recorder the monitor process uses.
+//! Recording an in-process run (`fleet sim --record`) through the same
+//! [`Recording`] feed the monitor process uses, so both record a run alike.
 
-use crate::sim::{RunResult, Sim};
+use crate::sim::{FaultRecord, REJOINED, Sim, StepObserver};
 use anyhow::{Context, Result};
 use fleet_arena::node::fill_world_state;
-use fleet_monitor::recorder::{Compression, Recorder};
-use fleet_services::wire::WorldState;
+use fleet_monitor::recorder::{Compression, RecordError};
+use fleet_monitor::recording::{Recording, RecordingSummary};
+use fleet_services::result::RunResult;
+use fleet_services::wire::{EventKind, FailReason, FleetEvent, Perception, RadioMsg, WorldState};
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
 
+/// A fleet event as the arena would publish it (no wall clock in-process).
+pub fn event(kind: EventKind, step: u32, robot: usize, value: u32, reason: u8) -> FleetEvent {
+    FleetEvent { wall_ns: 0, step, robot: robot as u32, value, kind: kind as u8, reason, _pad: [0; 2] }
+}
+
+/// Feeds what happens inside a step into the recording, keeping the first error.
+struct Feed<'a, W: Write + Seek> {
+    rec: &'a mut Recording<W>,
+    error: Option<RecordError>,
+}
+
+impl<W: Write + Seek> Feed<'_, W> {
+    fn keep(&mut self, r: Result<(), RecordError>) {
+        if let Err(e) = r
+            && self.error.is_none()
+        {
+            self.error = Some(e);
+        }
+    }
+}
+
+impl<W: Write + Seek> StepObserver for Feed<'_, W> {
+    fn slice(&mut self, p: &Perception) {
+        let r = self.rec.perception(p);
+        self.keep(r);
+    }
+    fn radio(&mut self, m: &RadioMsg) {
+        let r = self.rec.radio(m);
+        self.keep(r);
+    }
+    fn fault(&mut self, f: &FaultRecord, step: u32, incarnation: u32) {
+        // The events the arena publishes for the same fault.
+        let r = if f.event == REJOINED {
+            self.rec.event(&event(EventKind::RobotRejoined, step, f.robot, incarnation, 0))
+        } else {
+            self.rec.event(&event(EventKind::KillRequest, f.step, f.robot, 0, 0)).and_then(|()| {
+                self.rec.event(&event(EventKind::RobotFailed, step, f.robot, 0, FailReason::Killed as u8))
+            })
+        };
+        self.keep(r);
+    }
+}
+
 /// Run `sim` to its end, recording every step into `path`.
-pub fn run_recorded(
-    mut sim: Sim,
-    path: &Path,
-    compression: Compression,
-) -> Result<(RunResult, Vec<(&'static str, u64)>)> {
+pub fn run_recorded(mut sim: Sim, path: &Path, compression: Compression) -> Result<(RunResult, RecordingSummary)> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    let mut rec = Recorder::create(BufWriter::new(file), compression, sim.setup(), sim.scenario())?;
+    let mut rec = Recording::create(BufWriter::new(file), compression, sim.setup(), sim.scenario(), true, "sim")?;
     let mut state = Box::new(WorldState::EMPTY);
+    rec.event(&event(EventKind::Started, 0, 0, sim.setup().config.robots as u32, 0))?;
     fill_world_state(sim.world(), &mut state);
     rec.world(&state)?;
-    rec.event(0, 2, "fleet", &format!("started: {} robots", sim.setup().config.robots))?;
-    let mut faults_seen = 0;
     while !sim.finished() {
-        let fates = sim.radio_fates();
-        let out = sim.step();
-        for (m, [delivered, dropped, out_of_range]) in &fates {
-            rec.radio(m, delivered, dropped, out_of_range)?;
+        let mut feed = Feed { rec: &mut rec, error: None };
+        let out = sim.step_observed(&mut feed);
+        if let Some(e) = feed.error {
+            return Err(e.into());
         }
         for (i, c) in sim.commands().iter().enumerate() {
             if !sim.world().robots()[i].failed && c.step == out.step {
                 rec.command(c)?;
             }
         }
-        for f in &sim.faults()[faults_seen..] {
-            let level = if f.event == "rejoined" { 2 } else { 3 };
-            rec.event(f.step, level, "fleet", &format!("robot {} {} at step {}", f.robot, f.event, f.step))?;
-        }
-        faults_seen = sim.faults().len();
         fill_world_state(sim.world(), &mut state);
         rec.world(&state)?;
     }
     let result = sim.result();
-    let end = if result.completed { "completed" } else { "timed out" };
-    rec.event(result.steps, 2, "fleet", &format!("{end} after {} steps", result.steps))?;
-    let counts = rec.finish(result.steps, &result)?;
-    Ok((result, counts))
+    rec.event(&event(EventKind::Finished, result.steps, 0, result.completed as u32, 0))?;
+    let summary = rec.finish()?;
+    Ok((result, summary))
 }

@@ -10,7 +10,7 @@
 
 use anyhow::{Context, Result};
 use fleet_agent::controller::Controller;
-use fleet_agent::radio::{Fate, RadioRing, Receiver, receive};
+use fleet_agent::radio::{RadioRing, Receiver, receive};
 use fleet_arena::report::{run_result, scenario_spec};
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::{StepOutcome, World};
@@ -18,6 +18,18 @@ pub use fleet_services::config::Setup;
 pub use fleet_services::result::{FaultRecord, REJOINED, RunResult};
 use fleet_services::seed::robot_noise;
 use fleet_services::wire::{Command, FailReason, MAX_ROBOTS, Perception, RadioMsg};
+
+/// What a caller can watch inside a step (for recordings): every slice as
+/// a robot perceives it, every radio message as it is sent, every fault as
+/// it is applied (`step`: the step it takes effect in). The no-op `()` is
+/// what plain runs use; it compiles away.
+pub trait StepObserver {
+    fn slice(&mut self, _p: &Perception) {}
+    fn radio(&mut self, _m: &RadioMsg) {}
+    fn fault(&mut self, _f: &FaultRecord, _step: u32, _incarnation: u32) {}
+}
+
+impl StepObserver for () {}
 
 /// One run in progress.
 pub struct Sim {
@@ -78,45 +90,15 @@ impl Sim {
         &self.faults
     }
 
-    /// Called before step `t` runs: every message the robots will read in it,
-    /// with the receivers that hear it, lose it to the drop rate, or are out
-    /// of its range (for recordings; allocates, unlike `step`).
-    pub fn radio_fates(&self) -> Vec<(RadioMsg, [Vec<u32>; 3])> {
-        let c = &self.setup.config;
-        let t = self.world.step_count() + 1;
-        let deg = c.degradation_at(t);
-        let mut out = Vec::new();
-        for m in self.ring.readable(t, deg.delay) {
-            let mut fates: [Vec<u32>; 3] = Default::default();
-            for (i, r) in self.world.robots().iter().enumerate() {
-                if r.failed {
-                    continue;
-                }
-                let rx = Receiver {
-                    robot: i as u32,
-                    position: r.position,
-                    range: self.setup.profiles[i].comm_range,
-                    since: self.since[i],
-                };
-                match fleet_agent::radio::fate(c.seed, &deg, &rx, m) {
-                    Fate::Delivered => fates[0].push(i as u32),
-                    Fate::Dropped => fates[1].push(i as u32),
-                    Fate::OutOfRange => fates[2].push(i as u32),
-                    Fate::Own | Fate::BeforeJoin => {}
-                }
-            }
-            out.push((*m, fates));
-        }
-        out
-    }
-
     /// The planned faults due at the start of step `t`: kills (from step 0,
     /// start-up, on) and rejoins of restarted agents.
-    fn apply_faults(&mut self, t: u32) {
+    fn apply_faults(&mut self, t: u32, obs: &mut impl StepObserver) {
         let c = &self.setup.config;
         for k in c.faults.kills_at(t) {
             self.world.fail_robot(k.robot);
-            self.faults.push(FaultRecord { robot: k.robot, step: k.step, event: FailReason::Killed.name().into() });
+            let f = FaultRecord { robot: k.robot, step: k.step, event: FailReason::Killed.name().into() };
+            obs.fault(&f, t, self.incarnation[k.robot]);
+            self.faults.push(f);
         }
         for robot in c.faults.rejoins_at(t) {
             self.incarnation[robot] += 1;
@@ -131,7 +113,9 @@ impl Sim {
             );
             self.world.restore_robot(robot);
             self.since[robot] = t;
-            self.faults.push(FaultRecord { robot, step: t, event: REJOINED.into() });
+            let f = FaultRecord { robot, step: t, event: REJOINED.into() };
+            obs.fault(&f, t, self.incarnation[robot]);
+            self.faults.push(f);
         }
     }
 
@@ -150,9 +134,14 @@ impl Sim {
 
     /// One perceive-decide-act cycle of every live robot, then the world step.
     pub fn step(&mut self) -> StepOutcome {
+        self.step_observed(&mut ())
+    }
+
+    /// [`Sim::step`], showing `obs` what happens inside the step.
+    pub fn step_observed(&mut self, obs: &mut impl StepObserver) -> StepOutcome {
         let t = self.world.step_count() + 1;
         if !self.setup.config.faults.kills.is_empty() {
-            self.apply_faults(t);
+            self.apply_faults(t, obs);
         }
         let c = &self.setup.config;
         let deg = c.degradation_at(t);
@@ -162,6 +151,7 @@ impl Sim {
                 continue;
             }
             self.world.perceive(i, &mut self.slice);
+            obs.slice(&self.slice);
             let heard = self.ring.readable(t, deg.delay);
             let rx = Receiver {
                 robot: i as u32,
@@ -173,6 +163,7 @@ impl Sim {
             let out = ctl.tick(&self.slice, &self.inbox);
             self.commands[i] = out.command;
             if let Some(m) = out.message {
+                obs.radio(&m);
                 self.ring.push(m);
             }
         }

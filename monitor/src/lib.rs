@@ -8,4 +8,5 @@
 
 pub mod check;
 pub mod recorder;
+pub mod recording;
 pub mod schema;

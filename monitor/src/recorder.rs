@@ -1,16 +1,16 @@
-//! Writing a run into MCAP: chunked, compressed, indexed, with a summary,
-//! statistics and a schema for every channel.
+//! Writing the channels of a recording into MCAP: chunked, compressed,
+//! indexed, with a summary, statistics and a schema for every channel.
 //!
-//! The recorder takes the wire payloads (world states, commands, radio
-//! messages) so that the monitor process and the in-process runner record
-//! the same way. Log time is simulation time: step times the step period.
+//! [`Recorder`] knows the channels and how each message is encoded (JSON,
+//! from typed structs, into one reused buffer); what to record when is
+//! [`crate::recording::Recording`]'s business. Log time is simulation time:
+//! step times the step period.
 
-use crate::schema::{COMMAND, LOG, RADIO, RUN, SCENE_UPDATE, SchemaDef, WORLD};
+use crate::schema::{COMMAND, LOG, PERCEPTION, RADIO, RUN, SCENE_UPDATE, SchemaDef, WORLD};
 use fleet_arena::scenario::Scenario;
 use fleet_services::config::Setup;
-use fleet_services::wire::{Command, RadioMsg, RobotState, WorldState};
+use fleet_services::wire::{Command, FleetEvent, Perception, RadioMsg, RobotState, WorldState};
 use serde::Serialize;
-use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
@@ -34,6 +34,16 @@ impl std::str::FromStr for Compression {
     }
 }
 
+impl std::fmt::Display for Compression {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Compression::Zstd => "zstd",
+            Compression::Lz4 => "lz4",
+            Compression::None => "none",
+        })
+    }
+}
+
 /// Why a recording could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
@@ -43,70 +53,346 @@ pub enum RecordError {
     Json(#[from] serde_json::Error),
 }
 
-/// The channels of a recording, in registration order.
-pub const TOPICS: [&str; 6] = ["/run", "/world", "/scene", "/events", "/commands", "/radio"];
-const DEFS: [&SchemaDef; 6] = [&RUN, &WORLD, &SCENE_UPDATE, &LOG, &COMMAND, &RADIO];
-const RUN_CH: usize = 0;
-const WORLD_CH: usize = 1;
-const SCENE_CH: usize = 2;
-const EVENTS_CH: usize = 3;
-const COMMANDS_CH: usize = 4;
-const RADIO_CH: usize = 5;
+/// A recording's channels, in registration order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Topic {
+    Run = 0,
+    World = 1,
+    Scene = 2,
+    Events = 3,
+    Perception = 4,
+    Commands = 5,
+    Radio = 6,
+}
 
-/// Points of each robot's trail in the scene.
-const TRAIL_POINTS: usize = 60;
+/// The channels of a recording, in registration order.
+pub const TOPICS: [&str; 7] = ["/run", "/world", "/scene", "/events", "/perception", "/commands", "/radio"];
+const DEFS: [&SchemaDef; 7] = [&RUN, &WORLD, &SCENE_UPDATE, &LOG, &PERCEPTION, &COMMAND, &RADIO];
+
+/// Steps a trail segment stays in the scene (Foxglove removes it after its
+/// lifetime): long enough to see where a robot came from, short enough to
+/// keep the scene readable.
+pub const TRAIL_STEPS: u64 = 100;
 /// zstd worker threads: one, since the recorder shares the machine with a fleet.
 const COMPRESSION_THREADS: u32 = 1;
+/// zstd level: 1, the fastest; recordings are JSON and compress well anyway.
+const ZSTD_LEVEL: u32 = 1;
 /// Chunk size before compression.
 const CHUNK_SIZE: u64 = 1 << 20;
+
+// The message shapes: well-known Foxglove types (a subset of their fields)
+// and fleet's own.
+
+#[derive(Serialize, Clone, Copy)]
+struct Time {
+    sec: u64,
+    nsec: u32,
+}
+
+impl Time {
+    fn ns(ns: u64) -> Time {
+        Time { sec: ns / 1_000_000_000, nsec: (ns % 1_000_000_000) as u32 }
+    }
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct Vec3 {
+    x: f32,
+    y: f32,
+    z: f32,
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct Quat {
+    x: f32,
+    y: f32,
+    z: f32,
+    w: f32,
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct Pose {
+    position: Vec3,
+    orientation: Quat,
+}
+
+fn at(x: f32, y: f32, z: f32) -> Pose {
+    Pose { position: Vec3 { x, y, z }, orientation: Quat { x: 0.0, y: 0.0, z: 0.0, w: 1.0 } }
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct Color {
+    r: f32,
+    g: f32,
+    b: f32,
+    a: f32,
+}
+
+const fn rgb(r: f32, g: f32, b: f32) -> Color {
+    Color { r, g, b, a: 1.0 }
+}
+
+/// The colour of a robot in each state, in the scene and in plots.
+pub fn state_rgb(state: RobotState) -> [f32; 3] {
+    match state {
+        RobotState::Wander => [0.55, 0.55, 0.55],
+        RobotState::Acquire => [0.95, 0.55, 0.1],
+        RobotState::Follow | RobotState::SeekGoal => [0.9, 0.8, 0.1],
+        RobotState::Deliver => [0.2, 0.45, 0.95],
+        RobotState::Consume => [0.8, 0.2, 0.75],
+        RobotState::Graze => [0.2, 0.7, 0.3],
+        RobotState::Failed => [0.9, 0.1, 0.1],
+    }
+}
+
+fn color(state: RobotState) -> Color {
+    let [r, g, b] = state_rgb(state);
+    rgb(r, g, b)
+}
+
+#[derive(Serialize)]
+struct Sphere {
+    pose: Pose,
+    size: Vec3,
+    color: Color,
+}
+
+#[derive(Serialize)]
+struct Cylinder {
+    pose: Pose,
+    size: Vec3,
+    bottom_scale: f32,
+    top_scale: f32,
+    color: Color,
+}
+
+#[derive(Serialize)]
+struct Line<'a> {
+    /// 0 line strip, 1 line loop, 2 line list.
+    #[serde(rename = "type")]
+    kind: u8,
+    pose: Pose,
+    thickness: f32,
+    scale_invariant: bool,
+    points: &'a [Vec3],
+    color: Color,
+    colors: &'a [Color],
+    indices: [u32; 0],
+}
+
+#[derive(Serialize)]
+struct Text<'a> {
+    pose: Pose,
+    billboard: bool,
+    font_size: f32,
+    scale_invariant: bool,
+    color: Color,
+    text: &'a str,
+}
+
+#[derive(Serialize)]
+struct Entity<'a> {
+    timestamp: Time,
+    frame_id: &'static str,
+    id: &'a str,
+    lifetime: Time,
+    frame_locked: bool,
+    metadata: [u8; 0],
+    arrows: [u8; 0],
+    cubes: [u8; 0],
+    spheres: &'a [Sphere],
+    cylinders: &'a [Cylinder],
+    lines: &'a [Line<'a>],
+    triangles: [u8; 0],
+    texts: &'a [Text<'a>],
+    models: [u8; 0],
+}
+
+impl<'a> Entity<'a> {
+    fn new(id: &'a str, ts: u64) -> Entity<'a> {
+        Entity {
+            timestamp: Time::ns(ts),
+            frame_id: "arena",
+            id,
+            lifetime: Time::ns(0),
+            frame_locked: false,
+            metadata: [],
+            arrows: [],
+            cubes: [],
+            spheres: &[],
+            cylinders: &[],
+            lines: &[],
+            triangles: [],
+            texts: &[],
+            models: [],
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct SceneUpdate<'a> {
+    deletions: [u8; 0],
+    entities: &'a [Entity<'a>],
+}
+
+#[derive(Serialize)]
+struct Log<'a> {
+    timestamp: Time,
+    level: u8,
+    message: &'a str,
+    name: &'a str,
+    file: &'static str,
+    line: u32,
+}
+
+#[derive(Serialize)]
+struct RobotRecord {
+    id: usize,
+    x: f32,
+    y: f32,
+    heading: f32,
+    state: &'static str,
+    failed: bool,
+    attached: i32,
+}
+
+#[derive(Serialize)]
+struct AttractorRecord {
+    id: usize,
+    x: f32,
+    y: f32,
+    mass: f32,
+    active: bool,
+    carriers: u32,
+}
+
+#[derive(Serialize)]
+struct WorldRecord<'a> {
+    step: u32,
+    digest: &'a str,
+    completed: bool,
+    removed: u32,
+    grazed: u32,
+    grazable: u32,
+    robots: &'a [RobotRecord],
+    attractors: &'a [AttractorRecord],
+}
+
+#[derive(Serialize)]
+struct Latency {
+    published: u64,
+    received: u64,
+    computed: u64,
+    sent: u64,
+}
+
+#[derive(Serialize)]
+struct CommandRecord {
+    step: u32,
+    robot: u32,
+    vx: f32,
+    vy: f32,
+    state: &'static str,
+    target: i32,
+    radio: bool,
+    /// Monotonic timestamps (ns) when latency profiling was on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    latency: Option<Latency>,
+}
+
+#[derive(Serialize)]
+struct Xy {
+    x: f32,
+    y: f32,
+}
+
+#[derive(Serialize)]
+struct SeenAttractor {
+    id: i32,
+    x: f32,
+    y: f32,
+    mass: f32,
+    carried: bool,
+}
+
+#[derive(Serialize)]
+struct SeenRobot {
+    id: u32,
+    x: f32,
+    y: f32,
+}
+
+#[derive(Serialize)]
+struct PerceptionRecord<'a> {
+    step: u32,
+    robot: u32,
+    x: f32,
+    y: f32,
+    heading: f32,
+    attached: i32,
+    obstacles: u32,
+    attractors: &'a [SeenAttractor],
+    robots: &'a [SeenRobot],
+    sonar: &'a [f32],
+    /// Ungrazed cells in the graze window.
+    ungrazed: u32,
+}
+
+#[derive(Serialize)]
+struct RadioRecord<'a> {
+    step: u32,
+    /// The step its receivers read it in; null if the run ended first.
+    read_step: Option<u32>,
+    sender: u32,
+    x: f32,
+    y: f32,
+    busy: bool,
+    goal: Option<Xy>,
+    delivered: &'a [u32],
+    dropped: &'a [u32],
+    out_of_range: &'a [u32],
+}
+
+#[derive(Serialize)]
+struct RunRecord<'a, T: Serialize> {
+    kind: &'static str,
+    #[serde(flatten)]
+    body: &'a T,
+}
+
+/// Buffers reused from message to message, so that recording a step does
+/// not allocate once they have grown.
+#[derive(Default)]
+struct Scratch {
+    json: Vec<u8>,
+    robots: Vec<RobotRecord>,
+    attractors: Vec<AttractorRecord>,
+    spheres: Vec<Sphere>,
+    attractor_spheres: Vec<Sphere>,
+    points: Vec<Vec3>,
+    colors: Vec<Color>,
+    labels: Vec<String>,
+    seen_attractors: Vec<SeenAttractor>,
+    seen_robots: Vec<SeenRobot>,
+    text: String,
+}
 
 /// An MCAP recording being written.
 pub struct Recorder<W: Write + Seek> {
     w: mcap::Writer<W>,
-    channel_ids: [u16; 6],
-    sequence: [u32; 6],
-    counts: [u64; 6],
+    channel_ids: [u16; 7],
+    sequence: [u32; 7],
+    counts: [u64; 7],
     period_ns: u64,
-    trails: Vec<Vec<[f32; 2]>>,
-}
-
-fn time(ns: u64) -> Value {
-    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
-}
-
-fn color(state: RobotState) -> Value {
-    let (r, g, b) = match state {
-        RobotState::Wander => (0.55, 0.55, 0.55),
-        RobotState::Acquire => (0.95, 0.65, 0.1),
-        RobotState::Follow | RobotState::SeekGoal => (0.95, 0.85, 0.2),
-        RobotState::Deliver => (0.2, 0.45, 0.95),
-        RobotState::Consume => (0.85, 0.2, 0.75),
-        RobotState::Graze => (0.2, 0.75, 0.3),
-        RobotState::Failed => (0.9, 0.1, 0.1),
-    };
-    json!({"r": r, "g": g, "b": b, "a": 1.0})
-}
-
-fn pose(x: f32, y: f32, z: f32) -> Value {
-    json!({"position": {"x": x, "y": y, "z": z}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}})
-}
-
-fn entity(id: &str, ts: u64, parts: Value) -> Value {
-    let mut e = json!({
-        "timestamp": time(ts), "frame_id": "arena", "id": id, "lifetime": time(0), "frame_locked": false,
-        "metadata": [], "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": [],
-        "triangles": [], "texts": [], "models": []
-    });
-    if let (Some(e), Some(p)) = (e.as_object_mut(), parts.as_object()) {
-        for (k, v) in p {
-            e.insert(k.clone(), v.clone());
-        }
-    }
-    e
+    /// Each robot's position in the last world state (trail segments start there).
+    last_positions: Vec<Option<[f32; 2]>>,
+    scratch: Scratch,
 }
 
 impl<W: Write + Seek> Recorder<W> {
-    /// Start a recording of `setup` on `scenario`'s world.
+    /// Start a recording of `setup` on `scenario`'s world: the channels, the
+    /// setup (as metadata and as the first `/run` message) and the scene's
+    /// fixed part.
     pub fn create(out: W, compression: Compression, setup: &Setup, scenario: &Scenario) -> Result<Self, RecordError> {
         let opts = mcap::WriteOptions::new()
             .compression(match compression {
@@ -114,160 +400,334 @@ impl<W: Write + Seek> Recorder<W> {
                 Compression::Lz4 => Some(mcap::Compression::Lz4),
                 Compression::None => None,
             })
+            .compression_level(ZSTD_LEVEL)
             .compression_threads(COMPRESSION_THREADS)
             .chunk_size(Some(CHUNK_SIZE))
             .profile("fleet")
             .library(concat!("fleet ", env!("CARGO_PKG_VERSION")));
         let mut w = opts.create(out)?;
-        let mut channel_ids = [0u16; 6];
+        let mut channel_ids = [0u16; 7];
         for (k, def) in DEFS.iter().enumerate() {
             let schema = w.add_schema(def.name, "jsonschema", def.text.as_bytes())?;
             channel_ids[k] = w.add_channel(schema, TOPICS[k], "json", &BTreeMap::new())?;
         }
-        let setup_json = serde_json::to_value(setup)?;
         let mut meta = BTreeMap::new();
-        meta.insert("setup".to_string(), setup_json.to_string());
+        meta.insert("setup".to_string(), serde_json::to_string(setup)?);
         w.write_metadata(&mcap::records::Metadata { name: "fleet.setup".into(), metadata: meta })?;
         let period_ns = (setup.params.world.step_period.value as f64 * 1e9) as u64;
         let mut r = Recorder {
             w,
             channel_ids,
-            sequence: [0; 6],
-            counts: [0; 6],
+            sequence: [0; 7],
+            counts: [0; 7],
             period_ns,
-            trails: vec![Vec::with_capacity(TRAIL_POINTS); setup.config.robots],
+            last_positions: vec![None; setup.config.robots],
+            scratch: Scratch::default(),
         };
-        r.write(RUN_CH, 0, &json!({"kind": "setup", "setup": setup_json}))?;
+        #[derive(Serialize)]
+        struct SetupBody<'a> {
+            setup: &'a Setup,
+        }
+        r.run_record(0, "setup", &SetupBody { setup })?;
         r.static_scene(setup, scenario)?;
         Ok(r)
     }
 
-    fn write<T: Serialize + ?Sized>(&mut self, ch: usize, step: u32, msg: &T) -> Result<(), RecordError> {
-        let data = serde_json::to_vec(msg)?;
-        let ts = step as u64 * self.period_ns;
-        self.sequence[ch] += 1;
+    /// Simulation time of `step`, in ns.
+    pub fn time_ns(&self, step: u32) -> u64 {
+        step as u64 * self.period_ns
+    }
+
+    fn put(&mut self, topic: Topic, log_step: u32, publish_step: u32) -> Result<(), RecordError> {
+        let ch = topic as usize;
+        self.sequence[ch] = self.sequence[ch].wrapping_add(1);
         let header = mcap::records::MessageHeader {
             channel_id: self.channel_ids[ch],
             sequence: self.sequence[ch],
-            log_time: ts,
-            publish_time: ts,
+            log_time: self.time_ns(log_step),
+            publish_time: self.time_ns(publish_step),
         };
-        self.w.write_to_known_channel(&header, &data)?;
+        self.w.write_to_known_channel(&header, &self.scratch.json)?;
         self.counts[ch] += 1;
         Ok(())
     }
 
-    /// Obstacles and home base: entities that never change.
+    fn encode<T: Serialize + ?Sized>(json: &mut Vec<u8>, msg: &T) -> Result<(), RecordError> {
+        json.clear();
+        serde_json::to_writer(&mut *json, msg)?;
+        Ok(())
+    }
+
+    /// A `/run` message: `{"kind": KIND, ...body}`.
+    pub fn run_record<T: Serialize>(&mut self, step: u32, kind: &'static str, body: &T) -> Result<(), RecordError> {
+        Self::encode(&mut self.scratch.json, &RunRecord { kind, body })?;
+        self.put(Topic::Run, step, step)
+    }
+
+    /// Obstacles, home base and the arena's border: entities that never change.
     fn static_scene(&mut self, setup: &Setup, scenario: &Scenario) -> Result<(), RecordError> {
-        let cylinders: Vec<Value> = scenario
+        let cylinders: Vec<Cylinder> = scenario
             .obstacles
             .iter()
-            .map(|o| {
-                json!({"pose": pose(o.centre.x, o.centre.y, 0.5), "size": {"x": 2.0 * o.radius, "y": 2.0 * o.radius, "z": 1.0},
-                       "bottom_scale": 1.0, "top_scale": 1.0, "color": {"r": 0.25, "g": 0.25, "b": 0.3, "a": 1.0}})
+            .map(|o| Cylinder {
+                pose: at(o.centre.x, o.centre.y, 0.5),
+                size: Vec3 { x: 2.0 * o.radius, y: 2.0 * o.radius, z: 1.0 },
+                bottom_scale: 1.0,
+                top_scale: 1.0,
+                color: rgb(0.25, 0.25, 0.3),
             })
             .collect();
         let [hx, hy] = setup.params.world.home.value;
         let r = setup.params.world.home_radius.value;
         let size = setup.params.world.arena_size.value;
-        let home = json!({"pose": pose(hx, hy, 0.01), "size": {"x": 2.0 * r, "y": 2.0 * r, "z": 0.02},
-                          "bottom_scale": 1.0, "top_scale": 1.0, "color": {"r": 0.2, "g": 0.8, "b": 0.9, "a": 0.5}});
-        let border: Vec<Value> = [[0.0, 0.0], [size, 0.0], [size, size], [0.0, size]]
+        let home = [Cylinder {
+            pose: at(hx, hy, 0.01),
+            size: Vec3 { x: 2.0 * r, y: 2.0 * r, z: 0.02 },
+            bottom_scale: 1.0,
+            top_scale: 1.0,
+            color: Color { r: 0.2, g: 0.8, b: 0.9, a: 0.5 },
+        }];
+        let border: Vec<Vec3> = [[0.0, 0.0], [size, 0.0], [size, size], [0.0, size]]
             .iter()
-            .map(|p| json!({"x": p[0], "y": p[1], "z": 0.0}))
+            .map(|p| Vec3 { x: p[0], y: p[1], z: 0.0 })
             .collect();
-        let scene = json!({"deletions": [], "entities": [
-            entity("obstacles", 0, json!({"cylinders": cylinders})),
-            entity("home", 0, json!({"cylinders": [home]})),
-            entity("arena", 0, json!({"lines": [{"type": 1, "pose": pose(0.0, 0.0, 0.0), "thickness": 0.1, "scale_invariant": false,
-                                                 "points": border, "color": {"r": 1, "g": 1, "b": 1, "a": 1}, "colors": [], "indices": []}]})),
-        ]});
-        self.write(SCENE_CH, 0, &scene)
+        let lines = [Line {
+            kind: 1,
+            pose: at(0.0, 0.0, 0.0),
+            thickness: 0.1,
+            scale_invariant: false,
+            points: &border,
+            color: rgb(1.0, 1.0, 1.0),
+            colors: &[],
+            indices: [],
+        }];
+        let entities = [
+            Entity { cylinders: &cylinders, ..Entity::new("obstacles", 0) },
+            Entity { cylinders: &home, ..Entity::new("home", 0) },
+            Entity { lines: &lines, ..Entity::new("arena", 0) },
+        ];
+        Self::encode(&mut self.scratch.json, &SceneUpdate { deletions: [], entities: &entities })?;
+        self.put(Topic::Scene, 0, 0)
     }
 
-    /// Record the world after a step: `/world` and the moving part of `/scene`.
+    /// Record the world after a step: `/world`, and the moving part of
+    /// `/scene` (robots coloured by state and labelled, attractors, and the
+    /// step's trail segments, which fade after [`TRAIL_STEPS`]).
     pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
         let n = s.n_robots as usize;
-        let robots: Vec<Value> = s.robots[..n]
-            .iter()
-            .enumerate()
-            .map(|(i, r)| {
-                let state = RobotState::from_u8(r.state).unwrap_or(RobotState::Wander);
-                json!({"id": i, "x": r.position[0], "y": r.position[1], "heading": r.heading[1].atan2(r.heading[0]),
-                       "state": state.name(), "failed": r.failed == 1, "attached": r.attached})
-            })
-            .collect();
-        let attractors: Vec<Value> = s.attractors[..s.n_attractors as usize]
-            .iter()
-            .enumerate()
-            .map(|(i, a)| {
-                json!({"id": i, "x": a.position[0], "y": a.position[1], "mass": a.mass, "active": a.active == 1, "carriers": a.carriers})
-            })
-            .collect();
-        let world = json!({"step": s.step, "digest": format!("{:016x}", s.digest), "completed": s.completed == 1,
-                           "removed": s.removed, "grazed": s.grazed, "grazable": s.grazable,
-                           "robots": robots, "attractors": attractors});
-        self.write(WORLD_CH, s.step, &world)?;
-
-        let ts = s.step as u64 * self.period_ns;
-        let mut spheres = Vec::with_capacity(n);
-        let mut lines = Vec::with_capacity(n);
+        let na = s.n_attractors as usize;
+        let sc = &mut self.scratch;
+        sc.robots.clear();
         for (i, r) in s.robots[..n].iter().enumerate() {
-            let state = RobotState::from_u8(r.state).unwrap_or(RobotState::Wander);
-            spheres.push(json!({"pose": pose(r.position[0], r.position[1], 0.5), "size": {"x": 1.0, "y": 1.0, "z": 1.0}, "color": color(state)}));
-            let trail = &mut self.trails[i];
-            if trail.len() == TRAIL_POINTS {
-                trail.remove(0);
-            }
-            trail.push(r.position);
-            let points: Vec<Value> = trail.iter().map(|p| json!({"x": p[0], "y": p[1], "z": 0.05})).collect();
-            lines.push(json!({"type": 0, "pose": pose(0.0, 0.0, 0.0), "thickness": 0.15, "scale_invariant": false,
-                              "points": points, "color": color(state), "colors": [], "indices": []}));
+            sc.robots.push(RobotRecord {
+                id: i,
+                x: r.position[0],
+                y: r.position[1],
+                heading: r.heading[1].atan2(r.heading[0]),
+                state: RobotState::from_u8(r.state).unwrap_or(RobotState::Wander).name(),
+                failed: r.failed == 1,
+                attached: r.attached,
+            });
         }
-        let attr: Vec<Value> = s.attractors[..s.n_attractors as usize]
+        sc.attractors.clear();
+        for (i, a) in s.attractors[..na].iter().enumerate() {
+            sc.attractors.push(AttractorRecord {
+                id: i,
+                x: a.position[0],
+                y: a.position[1],
+                mass: a.mass,
+                active: a.active == 1,
+                carriers: a.carriers,
+            });
+        }
+        sc.text.clear();
+        use std::fmt::Write as _;
+        let _ = write!(sc.text, "{:016x}", s.digest);
+        let world = WorldRecord {
+            step: s.step,
+            digest: &sc.text,
+            completed: s.completed == 1,
+            removed: s.removed,
+            grazed: s.grazed,
+            grazable: s.grazable,
+            robots: &sc.robots,
+            attractors: &sc.attractors,
+        };
+        Self::encode(&mut sc.json, &world)?;
+        self.put(Topic::World, s.step, s.step)?;
+
+        let ts = self.time_ns(s.step);
+        let sc = &mut self.scratch;
+        sc.spheres.clear();
+        sc.points.clear();
+        sc.colors.clear();
+        while sc.labels.len() < n {
+            sc.labels.push(sc.labels.len().to_string());
+        }
+        for (i, r) in s.robots[..n].iter().enumerate() {
+            let state = if r.failed == 1 {
+                RobotState::Failed
+            } else {
+                RobotState::from_u8(r.state).unwrap_or(RobotState::Wander)
+            };
+            sc.spheres.push(Sphere {
+                pose: at(r.position[0], r.position[1], 0.5),
+                size: Vec3 { x: 1.0, y: 1.0, z: 1.0 },
+                color: color(state),
+            });
+            if let Some(p) = self.last_positions[i]
+                && p != r.position
+            {
+                sc.points.push(Vec3 { x: p[0], y: p[1], z: 0.05 });
+                sc.points.push(Vec3 { x: r.position[0], y: r.position[1], z: 0.05 });
+                sc.colors.push(color(state));
+                sc.colors.push(color(state));
+            }
+            self.last_positions[i] = Some(r.position);
+        }
+        let texts: Vec<Text> = s.robots[..n]
             .iter()
-            .filter(|a| a.active == 1)
-            .map(|a| {
-                let d = 0.4 + 0.15 * a.mass;
-                json!({"pose": pose(a.position[0], a.position[1], 0.3), "size": {"x": d, "y": d, "z": d},
-                       "color": {"r": 1.0, "g": 0.85, "b": 0.0, "a": 1.0}})
+            .zip(&sc.labels)
+            .map(|(r, label)| Text {
+                pose: at(r.position[0], r.position[1], 1.6),
+                billboard: true,
+                font_size: 12.0,
+                scale_invariant: true,
+                color: rgb(1.0, 1.0, 1.0),
+                text: label,
             })
             .collect();
-        let scene = json!({"deletions": [], "entities": [
-            entity("robots", ts, json!({"spheres": spheres})),
-            entity("trails", ts, json!({"lines": lines})),
-            entity("attractors", ts, json!({"spheres": attr})),
-        ]});
-        self.write(SCENE_CH, s.step, &scene)
+        sc.attractor_spheres.clear();
+        for a in s.attractors[..na].iter().filter(|a| a.active == 1) {
+            let d = 0.4 + 0.15 * a.mass;
+            let c = if a.carriers > 0 { rgb(1.0, 0.55, 0.0) } else { rgb(1.0, 0.85, 0.0) };
+            sc.attractor_spheres.push(Sphere {
+                pose: at(a.position[0], a.position[1], 0.3),
+                size: Vec3 { x: d, y: d, z: d },
+                color: c,
+            });
+        }
+        sc.text.clear();
+        let _ = write!(sc.text, "trail-{}", s.step);
+        let trail = [Line {
+            kind: 2,
+            pose: at(0.0, 0.0, 0.0),
+            thickness: 0.15,
+            scale_invariant: false,
+            points: &sc.points,
+            color: rgb(0.55, 0.55, 0.55),
+            colors: &sc.colors,
+            indices: [],
+        }];
+        let mut entities = vec![
+            Entity { spheres: &sc.spheres, texts: &texts, ..Entity::new("robots", ts) },
+            Entity { spheres: &sc.attractor_spheres, ..Entity::new("attractors", ts) },
+        ];
+        if !sc.points.is_empty() {
+            entities.push(Entity {
+                lines: &trail,
+                lifetime: Time::ns(TRAIL_STEPS * self.period_ns),
+                ..Entity::new(&sc.text, ts)
+            });
+        }
+        Self::encode(&mut sc.json, &SceneUpdate { deletions: [], entities: &entities })?;
+        self.put(Topic::Scene, s.step, s.step)
+    }
+
+    /// Record what one robot perceived in a step.
+    pub fn perception(&mut self, p: &Perception) -> Result<(), RecordError> {
+        let sc = &mut self.scratch;
+        sc.seen_attractors.clear();
+        sc.seen_attractors.extend(p.attractors().iter().map(|a| SeenAttractor {
+            id: a.id,
+            x: a.position[0],
+            y: a.position[1],
+            mass: a.mass,
+            carried: a.carried == 1,
+        }));
+        sc.seen_robots.clear();
+        sc.seen_robots.extend(p.robots().iter().map(|r| SeenRobot { id: r.id, x: r.position[0], y: r.position[1] }));
+        let rows = (p.n_graze_rows as usize).min(p.graze.len());
+        let ungrazed = p.graze[..rows].iter().map(|r| r[0].count_ones() + r[1].count_ones()).sum();
+        let rec = PerceptionRecord {
+            step: p.step,
+            robot: p.robot,
+            x: p.position[0],
+            y: p.position[1],
+            heading: p.heading[1].atan2(p.heading[0]),
+            attached: p.attached,
+            obstacles: p.n_obstacles,
+            attractors: &sc.seen_attractors,
+            robots: &sc.seen_robots,
+            sonar: p.sonar(),
+            ungrazed,
+        };
+        Self::encode(&mut sc.json, &rec)?;
+        self.put(Topic::Perception, p.step, p.step)
     }
 
     /// Record one motor command.
     pub fn command(&mut self, c: &Command) -> Result<(), RecordError> {
-        let msg = json!({"step": c.step, "robot": c.robot, "vx": c.velocity[0], "vy": c.velocity[1],
-                         "state": c.state().name(), "target": c.target});
-        self.write(COMMANDS_CH, c.step, &msg)
+        let latency = (c.t_published != 0).then_some(Latency {
+            published: c.t_published,
+            received: c.t_received,
+            computed: c.t_computed,
+            sent: c.t_sent,
+        });
+        let rec = CommandRecord {
+            step: c.step,
+            robot: c.robot,
+            vx: c.velocity[0],
+            vy: c.velocity[1],
+            state: c.state().name(),
+            target: c.target,
+            radio: c.radio == 1,
+            latency,
+        };
+        Self::encode(&mut self.scratch.json, &rec)?;
+        self.put(Topic::Commands, c.step, c.step)
     }
 
-    /// Record one radio message and what became of it at every receiver.
+    /// Record one radio message and what became of it at every receiver when
+    /// it was read (`read_step`; `None` if the run ended first). Log time is
+    /// the read step, publish time the step it was sent in.
     pub fn radio(
         &mut self,
         m: &RadioMsg,
+        read_step: Option<u32>,
         delivered: &[u32],
         dropped: &[u32],
         out_of_range: &[u32],
     ) -> Result<(), RecordError> {
-        let goal = if m.has_goal == 1 { json!({"x": m.goal[0], "y": m.goal[1]}) } else { Value::Null };
-        let msg = json!({"step": m.step, "sender": m.sender, "x": m.position[0], "y": m.position[1], "busy": m.busy == 1,
-                         "goal": goal, "delivered": delivered, "dropped": dropped, "out_of_range": out_of_range});
-        self.write(RADIO_CH, m.step, &msg)
+        let rec = RadioRecord {
+            step: m.step,
+            read_step,
+            sender: m.sender,
+            x: m.position[0],
+            y: m.position[1],
+            busy: m.busy == 1,
+            goal: (m.has_goal == 1).then_some(Xy { x: m.goal[0], y: m.goal[1] }),
+            delivered,
+            dropped,
+            out_of_range,
+        };
+        Self::encode(&mut self.scratch.json, &rec)?;
+        self.put(Topic::Radio, read_step.unwrap_or(m.step), m.step)
     }
 
-    /// Record a lifecycle or fault event as a log line (level: 2 info, 3 warning, 4 error).
-    pub fn event(&mut self, step: u32, level: u8, name: &str, message: &str) -> Result<(), RecordError> {
-        let ts = step as u64 * self.period_ns;
-        let msg =
-            json!({"timestamp": time(ts), "level": level, "message": message, "name": name, "file": "", "line": 0});
-        self.write(EVENTS_CH, step, &msg)
+    /// Record a lifecycle or fault event as a log line (level: 2 info, 3
+    /// warning, 4 error); `source` names who saw it.
+    pub fn log(&mut self, step: u32, level: u8, source: &str, message: &str) -> Result<(), RecordError> {
+        let log = Log { timestamp: Time::ns(self.time_ns(step)), level, message, name: source, file: "", line: 0 };
+        Self::encode(&mut self.scratch.json, &log)?;
+        self.put(Topic::Events, step, step)
+    }
+
+    /// Close the current chunk and write it out, so that a reader of a file
+    /// whose writer dies later gets everything up to here.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.w.flush()?;
+        Ok(())
     }
 
     /// Messages recorded so far, per topic.
@@ -275,10 +735,36 @@ impl<W: Write + Seek> Recorder<W> {
         TOPICS.iter().copied().zip(self.counts).collect()
     }
 
-    /// Record the result, write the summary and close the file.
-    pub fn finish<R: Serialize>(mut self, step: u32, result: &R) -> Result<Vec<(&'static str, u64)>, RecordError> {
-        self.write(RUN_CH, step, &json!({"kind": "result", "result": result}))?;
+    /// Write the summary and close the file.
+    pub fn finish(mut self) -> Result<Vec<(&'static str, u64)>, RecordError> {
         self.w.finish()?;
         Ok(self.counts())
+    }
+}
+
+/// The log line of a fleet event: level and text.
+pub fn describe(ev: &FleetEvent) -> (u8, String) {
+    use fleet_services::wire::{EventKind, FailReason};
+    let (r, s) = (ev.robot, ev.step);
+    match EventKind::from_u8(ev.kind) {
+        Some(EventKind::Started) => (2, format!("started with {} robots", ev.value)),
+        Some(EventKind::AgentReady) => (2, format!("robot {r}'s agent is ready (incarnation {})", ev.value)),
+        Some(EventKind::KillRequest) => (3, format!("robot {r} killed at step {s} (planned)")),
+        Some(EventKind::RobotFailed) => {
+            let why = FailReason::from_u8(ev.reason).map_or("failed", FailReason::name);
+            (if why == "killed" { 3 } else { 4 }, format!("robot {r} failed at step {s}: {why}"))
+        }
+        Some(EventKind::RobotRejoined) => (2, format!("robot {r} rejoined at step {s} (incarnation {})", ev.value)),
+        Some(EventKind::DeadlineMissed) => {
+            (3, format!("robot {r} missed the deadline of step {s} ({} so far)", ev.value))
+        }
+        Some(EventKind::LateCommand) => (3, format!("robot {r}'s command for step {s} came late")),
+        Some(EventKind::Finished) => {
+            let end = if ev.value == 1 { "completed" } else { "timed out" };
+            (2, format!("{end} after {s} steps"))
+        }
+        Some(EventKind::Stopped) => (3, format!("stopped at step {s}")),
+        Some(EventKind::MonitorLost) => (4, format!("the monitor was lost at step {s}")),
+        None => (3, format!("unknown event {} at step {s}", ev.kind)),
     }
 }

@@ -107,7 +107,33 @@ pub const COMMAND: SchemaDef = SchemaDef {
   "properties": {
     "step": {"type": "integer"}, "robot": {"type": "integer"},
     "vx": {"type": "number"}, "vy": {"type": "number"},
-    "state": {"type": "string"}, "target": {"type": "integer"}
+    "state": {"type": "string"}, "target": {"type": "integer"},
+    "radio": {"type": "boolean", "description": "a radio message was sent this step"},
+    "latency": {"type": "object", "description": "monotonic ns, when profiling", "properties": {
+      "published": {"type": "integer"}, "received": {"type": "integer"},
+      "computed": {"type": "integer"}, "sent": {"type": "integer"}}}
+  }
+}"##,
+};
+
+/// `fleet.Perception`: what one robot perceived in a step.
+pub const PERCEPTION: SchemaDef = SchemaDef {
+    name: "fleet.Perception",
+    text: r##"{
+  "title": "fleet.Perception",
+  "description": "One robot's perception slice (obstacles counted, not listed)",
+  "type": "object",
+  "properties": {
+    "step": {"type": "integer"}, "robot": {"type": "integer"},
+    "x": {"type": "number"}, "y": {"type": "number"}, "heading": {"type": "number", "description": "radians"},
+    "attached": {"type": "integer"}, "obstacles": {"type": "integer"},
+    "attractors": {"type": "array", "items": {"type": "object", "properties": {
+      "id": {"type": "integer"}, "x": {"type": "number"}, "y": {"type": "number"},
+      "mass": {"type": "number"}, "carried": {"type": "boolean"}}}},
+    "robots": {"type": "array", "items": {"type": "object", "properties": {
+      "id": {"type": "integer"}, "x": {"type": "number"}, "y": {"type": "number"}}}},
+    "sonar": {"type": "array", "items": {"type": "number"}, "description": "ranges of the 24 rays, if a sonar ring"},
+    "ungrazed": {"type": "integer", "description": "ungrazed cells in the graze window"}
   }
 }"##,
 };
@@ -119,7 +145,9 @@ pub const RADIO: SchemaDef = SchemaDef {
   "title": "fleet.Radio",
   "type": "object",
   "properties": {
-    "step": {"type": "integer"}, "sender": {"type": "integer"},
+    "step": {"type": "integer", "description": "the step it was sent in"},
+    "read_step": {"type": ["integer", "null"], "description": "the step it was read in; null if the run ended first"},
+    "sender": {"type": "integer"},
     "x": {"type": "number"}, "y": {"type": "number"},
     "busy": {"type": "boolean"}, "goal": {"type": ["object", "null"], "properties": {"x": {"type": "number"}, "y": {"type": "number"}}},
     "delivered": {"type": "array", "items": {"type": "integer"}},
@@ -138,7 +166,10 @@ pub const RUN: SchemaDef = SchemaDef {
   "properties": {
     "kind": {"type": "string", "enum": ["setup", "result"]},
     "setup": {"type": "object"},
-    "result": {"type": "object"}
+    "result": {"type": "object"},
+    "gaps": {"type": "integer", "description": "messages the recorder found missing"},
+    "complete": {"type": "boolean", "description": "the run's end was recorded"},
+    "recorder": {"type": "string", "description": "monitor (multi-process) or sim (in-process)"}
   }
 }"##,
 };

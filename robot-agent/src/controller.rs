@@ -211,10 +211,12 @@ impl Controller {
             robot: self.id,
             velocity: velocity.into(),
             state: state as u8,
-            _pad: [0; 3],
+            radio: 0,
+            _pad: [0; 2],
             target: if let Mode::AcquireAttractor(k) = self.mode { k } else { NONE },
         };
-        Output { command, message: self.message(p, pos, state) }
+        let message = self.message(p, pos, state);
+        Output { command: Command { radio: message.is_some() as u8, ..command }, message }
     }
 
     /// The work this robot perceives itself, nearest first: an attractor

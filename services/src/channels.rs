@@ -20,10 +20,16 @@
 //! | `fleet/ID/control` | pub-sub `Control` | launcher | arena |
 //! | `fleet/ID/tick` | event | arena | every agent |
 //! | `fleet/ID/to-arena` | event | agents (id: robot), launcher ([`CONTROL_EVENT`]) | arena |
+//! | `fleet/ID/monitor` | pub-sub `MonitorStatus` | monitor | arena |
 //! | `fleet/ID/to-observers` | event | arena | launcher, monitor |
+//!
+//! The services the monitor records (world, perception, command, radio)
+//! give every subscriber a buffer of [`MONITOR_WINDOW`] steps and some:
+//! the arena never runs more than that ahead of the monitor, so no sample
+//! can be pushed out of the monitor's buffers while it lives.
 
 use crate::wire::{
-    Command, Control, FleetEvent, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg, WorldState,
+    Command, Control, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus, PROTOCOL_VERSION, Perception, RadioMsg, WorldState,
 };
 use iceoryx2::config::Config;
 use iceoryx2::node::NodeView;
@@ -50,6 +56,13 @@ const OTHER_PORTS: usize = 6;
 /// Nodes that may open one service.
 const MAX_NODES: usize = AGENT_PORTS + OTHER_PORTS;
 
+/// Steps the arena may run ahead of the monitor's last recorded step before
+/// it waits for the monitor (lockstep mode).
+pub const MONITOR_WINDOW: u32 = 64;
+/// Subscriber buffer (per publisher) on the recorded services: a window of
+/// steps, the step in flight, and slack.
+const RECORDED_BUFFER: usize = MONITOR_WINDOW as usize + 4;
+
 /// Event id of a tick: a new step's slices are published.
 pub const TICK_EVENT: usize = 0;
 /// Event id of a tick that tells the agents to exit.
@@ -57,6 +70,10 @@ pub const SHUTDOWN_EVENT: usize = 1;
 /// Event id on `to-arena` of a control message from the launcher (agents use
 /// their robot index).
 pub const CONTROL_EVENT: usize = MAX_ROBOTS;
+/// Event id on `to-arena` of new monitor progress.
+pub const MONITOR_EVENT: usize = MAX_ROBOTS + 1;
+/// Event id on `to-observers` of an arena waiting for the monitor.
+pub const MONITOR_WAIT_EVENT: usize = 2;
 
 /// Why a fleet's services could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -182,7 +199,7 @@ fn events(
         .event()
         .max_notifiers(notifiers)
         .max_listeners(listeners)
-        .event_id_max_value(CONTROL_EVENT + 1)
+        .event_id_max_value(MONITOR_EVENT + 1)
         .max_nodes(MAX_NODES)
         .open_or_create_with_attributes(&protocol()?)
         .map_err(iox(format!("open the event service fleet/{fleet}/{suffix}")))
@@ -190,7 +207,7 @@ fn events(
 
 /// Robot `robot`'s perception slices.
 pub fn perception(node: &Node<Ipc>, fleet: &str, robot: usize) -> Result<PubSub<Perception>, ChannelError> {
-    let spec = PubSubSpec { publishers: 2, subscribers: 4 + OTHER_PORTS, buffer: 2, history: 0 };
+    let spec = PubSubSpec { publishers: 2, subscribers: 4 + OTHER_PORTS, buffer: RECORDED_BUFFER, history: 0 };
     pubsub(node, fleet, &format!("perception/{robot}"), spec)
 }
 
@@ -201,13 +218,18 @@ pub fn commands(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Command>, Channe
         node,
         fleet,
         "command",
-        PubSubSpec { publishers: AGENT_PORTS, subscribers: OTHER_PORTS, buffer: 4, history: 0 },
+        PubSubSpec { publishers: AGENT_PORTS, subscribers: OTHER_PORTS, buffer: RECORDED_BUFFER, history: 0 },
     )
 }
 
 /// The radio: every agent publishes and subscribes.
 pub fn radio(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<RadioMsg>, ChannelError> {
-    let spec = PubSubSpec { publishers: AGENT_PORTS, subscribers: AGENT_PORTS + OTHER_PORTS, buffer: 4, history: 0 };
+    let spec = PubSubSpec {
+        publishers: AGENT_PORTS,
+        subscribers: AGENT_PORTS + OTHER_PORTS,
+        buffer: RECORDED_BUFFER,
+        history: 0,
+    };
     pubsub(node, fleet, "radio", spec)
 }
 
@@ -224,7 +246,8 @@ pub fn hello(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Hello>, ChannelErro
 
 /// The world state after every step.
 pub fn world(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<WorldState>, ChannelError> {
-    pubsub(node, fleet, "world", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 8, history: 0 })
+    let spec = PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: RECORDED_BUFFER, history: 0 };
+    pubsub(node, fleet, "world", spec)
 }
 
 /// Lifecycle and fault events.
@@ -235,6 +258,11 @@ pub fn fleet_events(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<FleetEvent>,
 /// The launcher's messages to the arena.
 pub fn control(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Control>, ChannelError> {
     pubsub(node, fleet, "control", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 256, history: 0 })
+}
+
+/// The monitor's progress, for the arena.
+pub fn monitor_status(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<MonitorStatus>, ChannelError> {
+    pubsub(node, fleet, "monitor", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 4, history: 1 })
 }
 
 /// Arena to agents: a step's slices are out ([`TICK_EVENT`]), or exit
@@ -248,7 +276,8 @@ pub fn to_arena(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
     events(node, fleet, "to-arena", AGENT_PORTS + OTHER_PORTS, 2)
 }
 
-/// Arena to launcher and monitor: new events or world state to read.
+/// Arena to launcher and monitor: new events to read, or
+/// ([`MONITOR_WAIT_EVENT`]) the arena waits for the monitor.
 pub fn to_observers(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
     events(node, fleet, "to-observers", 2, OTHER_PORTS)
 }

@@ -14,7 +14,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped on every change to a payload's layout or meaning.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Most robots in one fleet.
 pub const MAX_ROBOTS: usize = 128;
@@ -99,7 +99,7 @@ impl RobotState {
 /// An obstacle as perceived: centre and radius.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("fleet.ObstacleSeen.v1")]
+#[type_name("fleet.ObstacleSeen.v2")]
 pub struct ObstacleSeen {
     pub centre: [f32; 2],
     pub radius: f32,
@@ -108,7 +108,7 @@ pub struct ObstacleSeen {
 /// An active attractor as perceived.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("fleet.AttractorSeen.v1")]
+#[type_name("fleet.AttractorSeen.v2")]
 pub struct AttractorSeen {
     pub id: i32,
     pub position: [f32; 2],
@@ -120,7 +120,7 @@ pub struct AttractorSeen {
 /// Another robot as perceived: id and position, never its state.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("fleet.RobotSeen.v1")]
+#[type_name("fleet.RobotSeen.v2")]
 pub struct RobotSeen {
     pub id: u32,
     pub position: [f32; 2],
@@ -134,7 +134,7 @@ pub struct RobotSeen {
 /// (`graze[r][c / 64] >> (c % 64)`) is the cell `graze_origin + (c, r)`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
-#[type_name("fleet.Perception.v1")]
+#[type_name("fleet.Perception.v2")]
 pub struct Perception {
     /// Monotonic clock (ns) when the arena published this slice; 0 unless
     /// latency profiling is on.
@@ -217,7 +217,7 @@ impl Perception {
 /// A robot's motor command for one step.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("fleet.Command.v1")]
+#[type_name("fleet.Command.v2")]
 pub struct Command {
     /// Latency timestamps (monotonic ns), 0 unless profiling is on: the
     /// slice's publication (echoed), its receipt by the agent, the
@@ -233,7 +233,11 @@ pub struct Command {
     pub velocity: [f32; 2],
     /// The controller's [`RobotState`] during this step.
     pub state: u8,
-    pub _pad: [u8; 3],
+    /// 1 if the agent published a radio message for this step (published
+    /// before the command), so that a recorder can tell a lost message
+    /// from one never sent.
+    pub radio: u8,
+    pub _pad: [u8; 2],
     /// The attractor the robot is acquiring (it attaches on reaching it), or
     /// [`NONE`].
     pub target: i32,
@@ -250,7 +254,8 @@ impl Command {
         robot: 0,
         velocity: [0.0; 2],
         state: RobotState::Wander as u8,
-        _pad: [0; 3],
+        radio: 0,
+        _pad: [0; 2],
         target: NONE,
     };
 
@@ -265,7 +270,7 @@ impl Command {
 /// `goal`. Both carry the sender's position.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("fleet.RadioMsg.v1")]
+#[type_name("fleet.RadioMsg.v2")]
 pub struct RadioMsg {
     /// The step the message was published in; it is read at `step + 1 + delay`.
     pub step: u32,
@@ -282,7 +287,7 @@ pub struct RadioMsg {
 /// One robot's ground truth in the world state.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("fleet.RobotTruth.v1")]
+#[type_name("fleet.RobotTruth.v2")]
 pub struct RobotTruth {
     pub position: [f32; 2],
     pub heading: [f32; 2],
@@ -296,7 +301,7 @@ pub struct RobotTruth {
 /// One attractor's ground truth in the world state.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("fleet.AttractorTruth.v1")]
+#[type_name("fleet.AttractorTruth.v2")]
 pub struct AttractorTruth {
     pub position: [f32; 2],
     pub mass: f32,
@@ -308,7 +313,7 @@ pub struct AttractorTruth {
 /// The whole world after a step, for the monitor and the launcher.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
-#[type_name("fleet.WorldState.v1")]
+#[type_name("fleet.WorldState.v2")]
 pub struct WorldState {
     pub digest: u64,
     /// Steps applied so far (0: the initial state).
@@ -371,14 +376,27 @@ pub enum EventKind {
     Finished = 7,
     /// The run was stopped before its end (Ctrl-C).
     Stopped = 8,
+    /// The monitor died or stopped answering; the run goes on unrecorded.
+    MonitorLost = 9,
 }
 
 impl EventKind {
     pub fn from_u8(v: u8) -> Option<EventKind> {
         use EventKind::*;
-        [Started, AgentReady, KillRequest, RobotFailed, RobotRejoined, DeadlineMissed, LateCommand, Finished, Stopped]
-            .get(v as usize)
-            .copied()
+        [
+            Started,
+            AgentReady,
+            KillRequest,
+            RobotFailed,
+            RobotRejoined,
+            DeadlineMissed,
+            LateCommand,
+            Finished,
+            Stopped,
+            MonitorLost,
+        ]
+        .get(v as usize)
+        .copied()
     }
 }
 
@@ -414,7 +432,7 @@ impl FailReason {
 /// A lifecycle or fault event, published by the arena.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("fleet.FleetEvent.v1")]
+#[type_name("fleet.FleetEvent.v2")]
 pub struct FleetEvent {
     /// Wall clock (ns since the Unix epoch) when it happened.
     pub wall_ns: u64,
@@ -438,12 +456,14 @@ pub enum ControlKind {
     AgentExited = 1,
     /// Stop the run now (Ctrl-C).
     Stop = 2,
+    /// The monitor process exited: stop waiting for it.
+    MonitorExited = 3,
 }
 
 /// A message from the launcher to the arena.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("fleet.Control.v1")]
+#[type_name("fleet.Control.v2")]
 pub struct Control {
     pub robot: u32,
     pub step: u32,
@@ -455,13 +475,32 @@ pub struct Control {
 /// An agent announcing itself to the arena.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("fleet.Hello.v1")]
+#[type_name("fleet.Hello.v2")]
 pub struct Hello {
     pub robot: u32,
     /// 0 for the first agent of a robot, then 1, 2, ... for restarts.
     pub incarnation: u32,
     pub pid: u32,
     pub protocol: u32,
+}
+
+/// The monitor's progress, for the arena (history 1: the latest counts).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("fleet.MonitorStatus.v2")]
+pub struct MonitorStatus {
+    /// The last step whose world state and every message before it are
+    /// recorded; [`MonitorStatus::NOTHING`] before the initial state.
+    pub recorded: u32,
+    /// Messages found missing so far.
+    pub gaps: u32,
+    /// 1 once every subscription is open.
+    pub ready: u8,
+    pub _pad: [u8; 3],
+}
+
+impl MonitorStatus {
+    pub const NOTHING: u32 = u32::MAX;
 }
 
 #[cfg(test)]

@@ -106,8 +106,8 @@ fn a_killed_robot_appears_as_a_fault_event() {
     let (_, bytes, _) = record(&dir, "kill.mcap", &["--robots", "3", "--work", "2", "--kill", "2@20"]);
     let m = messages(&bytes);
     let lines: Vec<&str> = m["/events"].iter().map(|e| e["message"].as_str().unwrap()).collect();
-    assert!(lines.contains(&"robot 2 killed at step 20"), "{lines:?}");
-    let warn = m["/events"].iter().find(|e| e["message"] == "robot 2 killed at step 20").unwrap();
+    assert!(lines.contains(&"robot 2 killed at step 20 (planned)"), "{lines:?}");
+    let warn = m["/events"].iter().find(|e| e["message"] == "robot 2 killed at step 20 (planned)").unwrap();
     assert_eq!(warn["level"], 3);
     assert_eq!(warn["timestamp"]["sec"], 2, "step 20 is 2 s of simulation time");
     let failed = m["/world"].iter().find(|w| w["step"] == 20).unwrap();

@@ -1,0 +1,347 @@
+//! What a recording holds and when: the step-by-step feed that both the
+//! monitor process and the in-process runner (`fleet sim --record`) use, so
+//! that the two record a run the same way.
+//!
+//! A runner feeds every message as it sees it: events, perception slices,
+//! radio messages, commands, and the world state after each step, which
+//! closes that step. Closing step `t` records the fate of every radio
+//! message read in `t` at every robot that perceived in `t` (the same pure
+//! function the agents apply), checks that nothing of the step is missing,
+//! and records the world and the scene. At the end the result is rebuilt
+//! from what was recorded: the last world state and the fault events.
+//!
+//! A gap is a message that should be there and is not: a world state out of
+//! sequence; in a step, a slice or (in lockstep) a command of a robot the
+//! world reports live; a radio message a command says was sent.
+
+use crate::recorder::{Compression, RecordError, Recorder, describe};
+use fleet_agent::radio::{Fate, RadioRing, Receiver, fate};
+use fleet_arena::report::{Outcome, result_of};
+use fleet_arena::scenario::Scenario;
+use fleet_services::config::Setup;
+use fleet_services::result::{FaultRecord, REJOINED, RunResult};
+use fleet_services::wire::{
+    Command, EventKind, FailReason, FleetEvent, MAX_COMM_DELAY, Perception, RadioMsg, WorldState,
+};
+use glam::Vec2;
+use serde::Serialize;
+use std::io::{Seek, Write};
+
+/// Steps of per-robot bookkeeping kept: more than a lagging monitor can
+/// have open (the arena stays within `MONITOR_WINDOW` steps of it).
+const BOOK_STEPS: usize = 256;
+/// Gaps described one by one in the result; the rest are only counted.
+const GAP_NOTES: usize = 20;
+
+/// What a finished recording holds.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RecordingSummary {
+    /// Messages per channel.
+    pub messages: Vec<(String, u64)>,
+    pub gaps: u64,
+    /// The first gaps, described.
+    pub gap_notes: Vec<String>,
+    /// The run's end (its last world state and finish event) was recorded.
+    pub complete: bool,
+    /// The result rebuilt from the recording (none before the first world state).
+    pub result: Option<RunResult>,
+}
+
+impl RecordingSummary {
+    pub fn total(&self) -> u64 {
+        self.messages.iter().map(|(_, n)| n).sum()
+    }
+}
+
+/// A recording fed step by step.
+pub struct Recording<W: Write + Seek> {
+    rec: Recorder<W>,
+    setup: Setup,
+    scenario: Scenario,
+    n: usize,
+    /// Check commands too (lockstep: every live robot answers every step).
+    lockstep: bool,
+    /// Who says what was recorded: `monitor` or `sim`.
+    source: &'static str,
+    ring: RadioRing,
+    /// Per (step mod BOOK_STEPS, robot): the step of the slice seen there
+    /// and the robot's position in it.
+    slices: Vec<(u32, [f32; 2])>,
+    /// Per (step mod BOOK_STEPS, robot): the step of the command / radio
+    /// message seen there.
+    commands: Vec<u32>,
+    radios: Vec<u32>,
+    /// Per robot: the steps it rejoined in (it hears only what was sent since).
+    rejoins: Vec<Vec<u32>>,
+    faults: Vec<FaultRecord>,
+    /// The last step closed.
+    closed: Option<u32>,
+    last: Box<WorldState>,
+    ended: bool,
+    gaps: u64,
+    gap_notes: Vec<String>,
+    fates: [Vec<u32>; 3],
+}
+
+fn unseen() -> u32 {
+    u32::MAX
+}
+
+impl<W: Write + Seek> Recording<W> {
+    pub fn create(
+        out: W,
+        compression: Compression,
+        setup: &Setup,
+        scenario: &Scenario,
+        lockstep: bool,
+        source: &'static str,
+    ) -> Result<Self, RecordError> {
+        let n = setup.config.robots;
+        Ok(Recording {
+            rec: Recorder::create(out, compression, setup, scenario)?,
+            setup: setup.clone(),
+            scenario: scenario.clone(),
+            n,
+            lockstep,
+            source,
+            ring: RadioRing::new(),
+            slices: vec![(unseen(), [0.0; 2]); BOOK_STEPS * n],
+            commands: vec![unseen(); BOOK_STEPS * n],
+            radios: vec![unseen(); BOOK_STEPS * n],
+            rejoins: vec![Vec::new(); n],
+            faults: Vec::new(),
+            closed: None,
+            last: Box::new(WorldState::EMPTY),
+            ended: false,
+            gaps: 0,
+            gap_notes: Vec::new(),
+            fates: Default::default(),
+        })
+    }
+
+    fn book(&self, step: u32, robot: usize) -> usize {
+        (step as usize % BOOK_STEPS) * self.n + robot
+    }
+
+    fn gap(&mut self, note: impl FnOnce() -> String) {
+        self.gaps += 1;
+        if self.gap_notes.len() < GAP_NOTES {
+            self.gap_notes.push(note());
+        }
+    }
+
+    /// Gaps found so far.
+    pub fn gaps(&self) -> u64 {
+        self.gaps
+    }
+
+    /// The last step whose world state is recorded.
+    pub fn closed(&self) -> Option<u32> {
+        self.closed
+    }
+
+    /// Has the run's finish (or stop) been recorded?
+    pub fn ended(&self) -> bool {
+        self.ended
+    }
+
+    /// A lifecycle or fault event.
+    pub fn event(&mut self, ev: &FleetEvent) -> Result<(), RecordError> {
+        let (level, text) = describe(ev);
+        self.rec.log(ev.step, level, "fleet", &text)?;
+        let i = ev.robot as usize;
+        match EventKind::from_u8(ev.kind) {
+            // A planned kill counts as one even if the robot was down already.
+            Some(EventKind::KillRequest) if i < self.n => {
+                self.faults.push(FaultRecord { robot: i, step: ev.step, event: FailReason::Killed.name().into() })
+            }
+            Some(EventKind::RobotFailed) if i < self.n && ev.reason != FailReason::Killed as u8 => {
+                let why = FailReason::from_u8(ev.reason).map_or("failed", FailReason::name);
+                self.faults.push(FaultRecord { robot: i, step: ev.step, event: why.into() });
+            }
+            Some(EventKind::RobotRejoined) if i < self.n => {
+                self.faults.push(FaultRecord { robot: i, step: ev.step, event: REJOINED.into() });
+                self.rejoins[i].push(ev.step);
+            }
+            Some(EventKind::Finished | EventKind::Stopped) => self.ended = true,
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// A note of the recorder's own (a log line at warning level).
+    pub fn note(&mut self, step: u32, text: &str) -> Result<(), RecordError> {
+        self.rec.log(step, 3, self.source, text)
+    }
+
+    /// One robot's perception slice.
+    pub fn perception(&mut self, p: &Perception) -> Result<(), RecordError> {
+        self.rec.perception(p)?;
+        let i = p.robot as usize;
+        if i < self.n {
+            let k = self.book(p.step, i);
+            self.slices[k] = (p.step, p.position);
+        }
+        Ok(())
+    }
+
+    /// One radio message, as sent; its fate is recorded when it is read.
+    pub fn radio(&mut self, m: &RadioMsg) -> Result<(), RecordError> {
+        let i = m.sender as usize;
+        if i < self.n {
+            let k = self.book(m.step, i);
+            self.radios[k] = m.step;
+        }
+        let read_at = m.step + 1 + self.setup.config.degradation_at(m.step + 1).delay;
+        if self.closed.is_some_and(|c| read_at <= c) {
+            // Sent after its readers' step was closed (real time only): its
+            // fates are unknown here.
+            return self.rec.radio(m, None, &[], &[], &[]);
+        }
+        self.ring.insert(*m);
+        Ok(())
+    }
+
+    /// One motor command.
+    pub fn command(&mut self, c: &Command) -> Result<(), RecordError> {
+        self.rec.command(c)?;
+        let i = c.robot as usize;
+        if i < self.n {
+            let k = self.book(c.step, i);
+            self.commands[k] = c.step;
+            if c.radio == 1 && self.radios[k] != c.step {
+                let (r, s) = (c.robot, c.step);
+                self.gap(|| format!("robot {r}'s radio message of step {s}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The first step whose messages robot `i` hears at step `t`.
+    fn since(&self, i: usize, t: u32) -> u32 {
+        self.rejoins[i].iter().copied().filter(|&s| s <= t).max().unwrap_or(0)
+    }
+
+    /// The world state after a step: closes the step.
+    pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
+        let t = s.step;
+        match self.closed {
+            Some(c) if t <= c => {
+                self.gap(|| format!("world state of step {t} after that of step {c}"));
+                return Ok(());
+            }
+            Some(c) if t > c + 1 => {
+                self.gaps += (t - c - 2) as u64;
+                self.gap(|| format!("world states of steps {}-{}", c + 1, t - 1));
+            }
+            None if t > 0 => self.gap(|| format!("world states of steps 0-{}", t - 1)),
+            _ => {}
+        }
+        if t > 0 {
+            self.read_radio(t)?;
+            for i in 0..(s.n_robots as usize).min(self.n) {
+                if s.robots[i].failed == 1 {
+                    continue;
+                }
+                let k = self.book(t, i);
+                if self.slices[k].0 != t {
+                    self.gap(|| format!("robot {i}'s perception slice of step {t}"));
+                }
+                if self.lockstep && self.commands[k] != t {
+                    self.gap(|| format!("robot {i}'s command of step {t}"));
+                }
+            }
+        }
+        self.rec.world(s)?;
+        self.closed = Some(t);
+        *self.last = *s;
+        Ok(())
+    }
+
+    /// Record the fates of the messages read in step `t`.
+    fn read_radio(&mut self, t: u32) -> Result<(), RecordError> {
+        let c = &self.setup.config;
+        let deg = c.degradation_at(t);
+        let msgs = self.ring.readable(t, deg.delay);
+        if msgs.is_empty() {
+            return Ok(());
+        }
+        let msgs: Vec<RadioMsg> = msgs.to_vec();
+        for m in &msgs {
+            for f in &mut self.fates {
+                f.clear();
+            }
+            for i in 0..self.n {
+                let (step, position) = self.slices[self.book(t, i)];
+                if step != t {
+                    continue;
+                }
+                let rx = Receiver {
+                    robot: i as u32,
+                    position: Vec2::from(position),
+                    range: self.setup.profiles[i].comm_range,
+                    since: self.since(i, t),
+                };
+                match fate(c.seed, &deg, &rx, m) {
+                    Fate::Delivered => self.fates[0].push(i as u32),
+                    Fate::Dropped => self.fates[1].push(i as u32),
+                    Fate::OutOfRange => self.fates[2].push(i as u32),
+                    Fate::Own | Fate::BeforeJoin => {}
+                }
+            }
+            let [d, x, o] = &self.fates;
+            self.rec.radio(m, Some(t), d, x, o)?;
+        }
+        Ok(())
+    }
+
+    /// Close the current chunk (see [`Recorder::flush`]).
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.rec.flush()
+    }
+
+    /// Messages recorded so far, per topic.
+    pub fn counts(&self) -> Vec<(&'static str, u64)> {
+        self.rec.counts()
+    }
+
+    /// Record the messages never read (the run ended first) and the result
+    /// rebuilt from the recording, write the summary and close the file.
+    pub fn finish(mut self) -> Result<RecordingSummary, RecordError> {
+        let result = match self.closed {
+            Some(end) => {
+                let delay = self.setup.config.degradation.delay.min(MAX_COMM_DELAY);
+                for sent in end.saturating_sub(delay)..=end {
+                    let msgs: Vec<RadioMsg> = self.ring.readable(sent + 1 + delay, delay).to_vec();
+                    for m in &msgs {
+                        self.rec.radio(m, None, &[], &[], &[])?;
+                    }
+                }
+                Some(result_of(&self.setup, &self.scenario, Outcome::of_state(&self.last), &self.faults))
+            }
+            None => None,
+        };
+        let complete = self.ended && result.is_some();
+        #[derive(Serialize)]
+        struct Body<'a> {
+            result: &'a Option<RunResult>,
+            gaps: u64,
+            complete: bool,
+            recorder: &'static str,
+        }
+        let step = self.closed.unwrap_or(0);
+        self.rec.run_record(
+            step,
+            "result",
+            &Body { result: &result, gaps: self.gaps, complete, recorder: self.source },
+        )?;
+        let counts = self.rec.finish()?;
+        Ok(RecordingSummary {
+            messages: counts.into_iter().map(|(t, n)| (t.to_string(), n)).collect(),
+            gaps: self.gaps,
+            gap_notes: self.gap_notes,
+            complete,
+            result,
+        })
+    }
+}
