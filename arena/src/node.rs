@@ -11,6 +11,13 @@
 //! hung. Then it applies all commands at once and publishes the world state.
 //! The run's result is a pure function of its setup, as in-process.
 //!
+//! With a monitor (`--monitor`), the arena waits for it to be ready before
+//! the first step and never runs more than `MONITOR_WINDOW` steps ahead of
+//! what it has recorded; before a planned kill and at the end it lets it
+//! catch up completely, so that nothing a killed agent sent is lost. A
+//! monitor that dies (or stops making progress for `MONITOR_HANG`) is let
+//! go: the run goes on unrecorded.
+//!
 //! Real-time (`--rate HZ`): the step clock runs at a fixed rate; a command
 //! that has not arrived when its step is applied is late, is counted, and the
 //! robot keeps its previous command (a motor controller holds its setpoint).
@@ -25,13 +32,14 @@ use crate::world::World;
 use anyhow::{Context, Result, anyhow};
 use clap::Args;
 use fleet_services::channels::{
-    self, Liveness, Role, SHUTDOWN_EVENT, TICK_EVENT, WaitMode, event_id, node_name, spin_until,
+    self, Liveness, MONITOR_WAIT_EVENT, MONITOR_WINDOW, Role, SHUTDOWN_EVENT, TICK_EVENT, WaitMode, event_id,
+    node_name, spin_until,
 };
 use fleet_services::config::Setup;
 use fleet_services::result::{FaultRecord, REJOINED, RunResult};
 use fleet_services::wire::{
-    AttractorTruth, Command, ControlKind, EventKind, FailReason, FleetEvent, MAX_ROBOTS, PROTOCOL_VERSION, Perception,
-    RobotTruth, WorldState,
+    AttractorTruth, Command, ControlKind, EventKind, FailReason, FleetEvent, MAX_ROBOTS, MonitorStatus,
+    PROTOCOL_VERSION, Perception, RobotTruth, WorldState,
 };
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -67,6 +75,24 @@ pub struct ArenaArgs {
     /// How long to wait for the launcher to carry out a planned kill, in seconds.
     #[arg(long, default_value_t = 10)]
     pub kill_timeout: u64,
+    /// A monitor records this fleet: wait until it is ready, and never run
+    /// more than MONITOR_WINDOW steps ahead of what it has recorded.
+    #[arg(long)]
+    pub monitor: bool,
+}
+
+/// A live monitor that records nothing for this long is let go.
+const MONITOR_HANG: Duration = Duration::from_secs(10);
+/// How often a waiting arena asks whether the monitor still lives.
+const MONITOR_CHECK: Duration = Duration::from_millis(200);
+
+/// What the arena knows of the monitor.
+struct MonitorLink {
+    ready: bool,
+    /// The last step it has recorded entirely.
+    recorded: Option<u32>,
+    /// Gone, or never asked for: nobody to wait for.
+    lost: bool,
 }
 
 /// What the arena reports when the run is over (one JSON line on stdout).
@@ -99,6 +125,7 @@ struct Inputs {
     announced: Vec<Option<u32>>,
     killed: Vec<bool>,
     exited: Vec<bool>,
+    monitor_exited: bool,
     stop: bool,
     late: u64,
 }
@@ -124,6 +151,13 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let tick = iox!(channels::tick(&node, fleet)?.notifier_builder().create(), "tick notifier")?;
     let observers = iox!(channels::to_observers(&node, fleet)?.notifier_builder().create(), "observer notifier")?;
     let wake = iox!(channels::to_arena(&node, fleet)?.listener_builder().create(), "arena listener")?;
+    let status_in = match args.monitor {
+        true => Some(iox!(
+            channels::monitor_status(&node, fleet)?.subscriber_builder().create(),
+            "monitor status subscriber"
+        )?),
+        false => None,
+    };
     let waitset = iox!(WaitSetBuilder::new().create::<channels::Ipc>(), "waitset")?;
     let wake_guard = iox!(waitset.attach_notification(&wake), "attach the arena listener")?;
 
@@ -144,7 +178,6 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         let mut state = state;
         fill_world_state(world, state.payload_mut());
         iox!(state.send(), "publish the world state")?;
-        iox!(observers.notify(), "notify observers")?;
         Ok(())
     };
 
@@ -154,6 +187,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         announced: vec![None; n],
         killed: vec![false; n],
         exited: vec![false; n],
+        monitor_exited: false,
         stop: false,
         late: 0,
     };
@@ -189,6 +223,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
                 k if k == ControlKind::Killed as u8 && i < n => inputs.killed[i] = true,
                 k if k == ControlKind::AgentExited as u8 && i < n => inputs.exited[i] = true,
                 k if k == ControlKind::Stop as u8 => inputs.stop = true,
+                k if k == ControlKind::MonitorExited as u8 => inputs.monitor_exited = true,
                 _ => {}
             }
         }
@@ -217,6 +252,64 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         )?;
         Ok(!matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt))
     };
+
+    // Wait until the monitor is ready (`need` None) or has recorded step
+    // `need`; let it go if it dies or stops making progress.
+    let monitor_name = node_name(fleet, Role::Monitor);
+    let sync = |link: &mut MonitorLink, inputs: &mut Inputs, need: Option<u32>, t: u32, world: &World| -> Result<()> {
+        let Some(status_in) = &status_in else { return Ok(()) };
+        let mut last_progress = Instant::now();
+        let mut last_check = Instant::now();
+        let patience = if need.is_none() { Duration::from_secs(args.startup_timeout) } else { MONITOR_HANG };
+        loop {
+            let before = link.recorded;
+            while let Some(s) = iox!(status_in.receive(), "receive the monitor's status")? {
+                let st: MonitorStatus = *s.payload();
+                link.ready |= st.ready == 1;
+                link.recorded = (st.recorded != MonitorStatus::NOTHING).then_some(st.recorded);
+            }
+            if link.lost {
+                return Ok(());
+            }
+            let done = match need {
+                None => link.ready,
+                Some(k) => link.recorded.is_some_and(|r| r >= k),
+            };
+            if done {
+                return Ok(());
+            }
+            if link.recorded != before {
+                last_progress = Instant::now();
+            }
+            let why = if inputs.monitor_exited {
+                Some("exited".to_string())
+            } else if last_check.elapsed() >= MONITOR_CHECK {
+                last_check = Instant::now();
+                match channels::liveness(&monitor_name)? {
+                    Liveness::Dead | Liveness::Absent => Some("is gone".to_string()),
+                    Liveness::Alive { .. } if last_progress.elapsed() >= patience => {
+                        Some(format!("recorded nothing for {} s", patience.as_secs()))
+                    }
+                    Liveness::Alive { .. } => None,
+                }
+            } else {
+                None
+            };
+            if let Some(why) = why {
+                eprintln!("arena: the monitor {why}; the run goes on unrecorded");
+                link.lost = true;
+                emit(EventKind::MonitorLost, t, 0, 0, 0)?;
+                return Ok(());
+            }
+            iox!(observers.notify_with_custom_event_id(event_id(MONITOR_WAIT_EVENT)), "wake the monitor")?;
+            if !wait(Instant::now() + Duration::from_millis(50))? {
+                // Interrupted: the end still waits for the monitor, without a wake-up.
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            pump(inputs, t, world)?;
+        }
+    };
+    let mut link = MonitorLink { ready: false, recorded: None, lost: status_in.is_none() };
 
     let mut faults: Vec<FaultRecord> = Vec::new();
     let fail = |world: &mut World, faults: &mut Vec<FaultRecord>, i: usize, step: u32, reason: FailReason| {
@@ -254,6 +347,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             fail(&mut world, &mut faults, i, 0, FailReason::NeverStarted)?;
         }
     }
+    sync(&mut link, &mut inputs, None, 0, &world)?;
     // Incarnation each robot runs now.
     let mut incarnation = vec![0u32; n];
     publish_world(&world)?;
@@ -272,9 +366,14 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             stopped = true;
             break;
         }
-        // Planned kills, carried out by the launcher.
+        if !link.lost && t > MONITOR_WINDOW && link.recorded.is_none_or(|r| r < t - MONITOR_WINDOW) {
+            sync(&mut link, &mut inputs, Some(t - MONITOR_WINDOW), t, &world)?;
+        }
+        // Planned kills, carried out by the launcher once the monitor has
+        // everything the agent sent.
         for k in c.faults.kills_at(t) {
             let i = k.robot;
+            sync(&mut link, &mut inputs, Some(t - 1), t, &world)?;
             inputs.killed[i] = false;
             emit(EventKind::KillRequest, k.step, i, 0, 0)?;
             let until = Instant::now() + Duration::from_secs(args.kill_timeout);
@@ -430,9 +529,11 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         publish_world(&world)?;
     }
 
-    let _ = tick.notify_with_custom_event_id(event_id(SHUTDOWN_EVENT));
     let finished_kind = if stopped { EventKind::Stopped } else { EventKind::Finished };
     emit(finished_kind, world.step_count(), 0, world.completed() as u32, 0)?;
+    // The agents' last messages must reach the monitor before they exit.
+    sync(&mut link, &mut inputs, Some(world.step_count()), world.step_count(), &world)?;
+    let _ = tick.notify_with_custom_event_id(event_id(SHUTDOWN_EVENT));
     let wall = start.elapsed().as_secs_f64();
     Ok(ArenaReport {
         result: run_result(&setup, &scenario, &world, &faults),

@@ -38,6 +38,8 @@ pub enum Command {
     Arena(fleet_arena::node::ArenaArgs),
     /// Process role: one robot's agent (started by `fleet run`).
     RobotAgent(fleet_agent::node::AgentArgs),
+    /// Process role: the recorder of a fleet (started by `fleet run`).
+    Monitor(fleet_monitor::node::MonitorArgs),
 }
 
 #[derive(Args, Debug)]
@@ -231,6 +233,7 @@ pub fn main() -> Result<ExitCode> {
         }
         Command::Arena(args) => Ok(fleet_arena::node::main_with(args)),
         Command::RobotAgent(args) => Ok(fleet_agent::node::main_with(args)),
+        Command::Monitor(args) => Ok(fleet_monitor::node::main_with(args)),
     }
 }
 

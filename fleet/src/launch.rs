@@ -6,14 +6,18 @@
 //! supervises: it carries out the kills the arena asks for (a real SIGKILL),
 //! restarts killed or crashed agents when asked to, tells the arena when an
 //! agent exits on its own, forwards Ctrl-C as a stop, and finally collects
-//! the arena's report. After the run nothing of the fleet is left in
-//! iceoryx2 (it checks).
+//! the arena's report. Unless told not to, it also starts the monitor,
+//! which records the run to MCAP (by default under `runs/`); a monitor that
+//! dies costs the recording, never the run. After the run nothing of the
+//! fleet is left in iceoryx2 (it checks).
 
 use crate::cli::RunArgs;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use fleet_agent::node::Misbehave;
 use fleet_arena::node::ArenaReport;
+use fleet_monitor::node::MonitorReport;
+use fleet_monitor::recorder::Compression;
 use fleet_services::channels::{self, CONTROL_EVENT, ChannelError, Role, WaitMode, event_id};
 use fleet_services::config::Setup;
 use fleet_services::result::RunResult;
@@ -27,6 +31,8 @@ use std::time::{Duration, Instant};
 
 /// Seconds agents get to exit after the run before they are killed.
 const AGENT_EXIT_GRACE_SECS: u64 = 3;
+/// Seconds the monitor gets to close its file after the run before it is killed.
+const MONITOR_EXIT_GRACE_SECS: u64 = 30;
 
 /// Options of `fleet run` beyond those of the run itself.
 #[derive(Args, Debug, Clone)]
@@ -51,6 +57,16 @@ pub struct LaunchArgs {
     /// Seconds to wait for the agents to start.
     #[arg(long, default_value_t = 60)]
     pub startup_timeout: u64,
+    /// Record the run to this MCAP file [default:
+    /// runs/TASK-COMM-Nr-wWORK-seedSEED-runRUN-HASH.mcap].
+    #[arg(long, value_name = "FILE", conflicts_with = "no_record")]
+    pub record: Option<PathBuf>,
+    /// Do not record the run (no monitor process).
+    #[arg(long)]
+    pub no_record: bool,
+    /// Chunk compression of the recording: zstd, lz4 or none.
+    #[arg(long, default_value = "zstd")]
+    pub compression: Compression,
     /// Test hook: make robot R's agent misbehave (`R=crash@STEP`,
     /// `R=hang@STEP`, `R=stubborn`).
     #[arg(long, hide = true, value_parser = parse_misbehave)]
@@ -77,6 +93,62 @@ pub struct LaunchReport {
     pub steps_per_second: f64,
     /// Agent processes started, restarts included.
     pub agents_started: usize,
+    /// The recording, unless `--no-record`.
+    pub recording: Option<RecordingInfo>,
+}
+
+/// What became of a run's recording.
+#[derive(Clone, Debug, Serialize)]
+pub struct RecordingInfo {
+    pub path: PathBuf,
+    pub bytes: u64,
+    /// Messages per channel, as the monitor counted them.
+    pub messages: std::collections::BTreeMap<String, u64>,
+    pub gaps: u64,
+    /// The first gaps, described.
+    pub gap_notes: Vec<String>,
+    /// The run's end is in the file, which is closed properly.
+    pub complete: bool,
+    /// What went wrong with it, if anything.
+    pub problem: Option<String>,
+}
+
+impl RecordingInfo {
+    fn from_monitor(path: &Path, report: Option<MonitorReport>, problem: Option<String>) -> RecordingInfo {
+        match report {
+            Some(r) => RecordingInfo {
+                path: r.path,
+                bytes: r.bytes,
+                messages: r.summary.messages.into_iter().collect(),
+                gaps: r.summary.gaps,
+                gap_notes: r.summary.gap_notes,
+                complete: r.summary.complete && problem.is_none(),
+                problem: problem.or(r.cut_short),
+            },
+            None => RecordingInfo {
+                path: path.to_path_buf(),
+                bytes: std::fs::metadata(path).map_or(0, |m| m.len()),
+                messages: Default::default(),
+                gaps: 0,
+                gap_notes: Vec::new(),
+                complete: false,
+                problem: problem.or_else(|| Some("the monitor reported nothing".into())),
+            },
+        }
+    }
+
+    pub fn summary(&self) -> String {
+        let total: u64 = self.messages.values().sum();
+        match &self.problem {
+            None => format!(
+                "recorded {total} messages ({:.1} MB) to {}, {} gaps",
+                self.bytes as f64 / 1e6,
+                self.path.display(),
+                self.gaps
+            ),
+            Some(p) => format!("recording {} is incomplete: {p}", self.path.display()),
+        }
+    }
 }
 
 impl LaunchReport {
@@ -93,6 +165,9 @@ impl LaunchReport {
             self.missed_deadlines,
             self.late_commands
         );
+        if let Some(r) = &self.recording {
+            s += &format!("\n{}", r.summary());
+        }
         s
     }
 }
@@ -118,6 +193,11 @@ pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
     {
         bail!("rate {hz} Hz is outside (0, 100000]");
     }
+    let record = match (&args.record, args.no_record) {
+        (_, true) => None,
+        (Some(p), false) => Some(p.clone()),
+        (None, false) => Some(fleet_monitor::default_path(&setup)),
+    };
     // What killed fleets left behind goes first, through iceoryx2's own clean-up.
     let cleaned = channels::cleanup_dead_nodes(None)?;
     if !cleaned.is_empty() {
@@ -126,12 +206,25 @@ pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
     if let Some(node) = channels::fleet_alive(&fleet)? {
         return Err(ChannelError::InUse(fleet.clone())).with_context(|| format!("node {node} is running"));
     }
+    if let Some(path) = &record {
+        // Fail before anything starts if the file cannot be written.
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)
+            .with_context(|| format!("cannot write the recording {}", path.display()))?;
+    }
+
     let report = {
         let node = channels::node(&fleet, Role::Launcher)?;
         // Claim the id atomically: only one launcher can create the claim service.
         let _claim = claim(&node, &fleet)?;
         let dir = RunDir::new(&fleet, &setup)?;
-        supervise(&node, &fleet, &setup, &dir.setup, args)
+        supervise(&node, &fleet, &setup, &dir.setup, args, record.as_deref())
     };
     // Everything of the fleet is gone once its processes and ports are.
     let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
@@ -227,6 +320,7 @@ fn supervise(
     setup: &Setup,
     setup_path: &Path,
     args: &LaunchArgs,
+    record: Option<&Path>,
 ) -> Result<LaunchReport> {
     let c = &setup.config;
     let n = c.robots;
@@ -244,6 +338,36 @@ fn supervise(
     };
 
     let exe = std::env::current_exe().context("cannot find the fleet executable")?;
+    // The monitor first: the arena waits until it has subscribed to everything.
+    let mut monitor = match record {
+        Some(path) => {
+            let mut cmd = Command::new(&exe);
+            cmd.arg("monitor")
+                .args(["--fleet-id", fleet])
+                .arg("--setup")
+                .arg(setup_path)
+                .arg("--out")
+                .arg(path)
+                .args(["--compression", &args.compression.to_string()])
+                .args(["--startup-timeout", &args.startup_timeout.to_string()])
+                .stdin(Stdio::null())
+                .stdout(Stdio::piped());
+            if args.rate.is_some() {
+                cmd.arg("--realtime");
+            }
+            let mut child = cmd.spawn().context("cannot start the monitor")?;
+            let mut out = child.stdout.take().expect("piped stdout");
+            let reader = std::thread::spawn(move || {
+                let mut s = String::new();
+                let _ = out.read_to_string(&mut s);
+                s
+            });
+            Some((child, reader, path.to_path_buf()))
+        }
+        None => None,
+    };
+    let mut monitor_problem: Option<String> = None;
+    let mut monitor_gone = false;
     let mut arena_cmd = Command::new(exe);
     arena_cmd
         .arg("arena")
@@ -256,6 +380,9 @@ fn supervise(
         .stdout(Stdio::piped());
     if let Some(hz) = args.rate {
         arena_cmd.args(["--rate", &hz.to_string()]);
+    }
+    if monitor.is_some() {
+        arena_cmd.arg("--monitor");
     }
     let mut arena = arena_cmd.spawn().context("cannot start the arena")?;
     let mut arena_out = arena.stdout.take().expect("piped stdout");
@@ -345,6 +472,22 @@ fn supervise(
                 }
             }
         }
+        // The monitor exits once it has recorded the end; earlier, the run
+        // goes on unrecorded.
+        if !monitor_gone
+            && let Some((child, _, _)) = monitor.as_mut()
+            && let Some(status) = child.try_wait()?
+        {
+            monitor_gone = true;
+            if !status.success() {
+                let problem =
+                    format!("the monitor died during the run ({status}); the file ends at its last complete chunk");
+                eprintln!("fleet: {problem}");
+                monitor_problem = Some(problem);
+                let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
+            }
+            tell_arena(ControlKind::MonitorExited, 0)?;
+        }
         if let Some(status) = arena.try_wait()? {
             arena_status = status;
             break;
@@ -369,6 +512,23 @@ fn supervise(
             }
         }
     }
+    // The monitor closes its file once it has recorded the end (or seen the arena go).
+    let recording = monitor.map(|(mut child, reader, path)| {
+        let until = Instant::now() + Duration::from_secs(MONITOR_EXIT_GRACE_SECS);
+        while child.try_wait().ok().flatten().is_none() && Instant::now() < until {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        if child.try_wait().ok().flatten().is_none() {
+            let _ = child.kill();
+            monitor_problem.get_or_insert_with(|| {
+                format!("the monitor did not finish within {MONITOR_EXIT_GRACE_SECS} s and was killed")
+            });
+        }
+        let _ = child.wait();
+        let out = reader.join().unwrap_or_default();
+        let report = out.lines().last().and_then(|l| serde_json::from_str::<MonitorReport>(l).ok());
+        RecordingInfo::from_monitor(&path, report, monitor_problem.take())
+    });
     let out = reader.join().unwrap_or_default();
     if !arena_status.success() {
         bail!("the arena of fleet {fleet} failed ({arena_status}); see its message above");
@@ -390,5 +550,6 @@ fn supervise(
         wall_seconds: report.wall_seconds,
         steps_per_second: report.steps_per_second,
         agents_started: started,
+        recording,
     })
 }

@@ -10,8 +10,8 @@ use std::path::Path;
 /// Why a recording failed verification.
 #[derive(Debug, thiserror::Error)]
 pub enum VerifyError {
-    #[error("cannot read {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    #[error("cannot read {path}: {error}")]
+    Io { path: String, error: std::io::Error },
     #[error("{path} is not an MCAP file: {what}")]
     NotMcap { path: String, what: &'static str },
     #[error("{path} is truncated or was not closed: {what}")]
@@ -51,7 +51,7 @@ pub struct Report {
 /// statistics equal to the messages actually there.
 pub fn verify(path: &Path) -> Result<Report, VerifyError> {
     let p = path.display().to_string();
-    let buf = std::fs::read(path).map_err(|source| VerifyError::Io { path: p.clone(), source })?;
+    let buf = std::fs::read(path).map_err(|error| VerifyError::Io { path: p.clone(), error })?;
     if buf.len() < mcap::MAGIC.len() || &buf[..mcap::MAGIC.len()] != mcap::MAGIC {
         return Err(VerifyError::NotMcap { path: p, what: "the MCAP magic is missing at its start" });
     }

@@ -414,7 +414,9 @@ impl<W: Write + Seek> Recorder<W> {
         let mut meta = BTreeMap::new();
         meta.insert("setup".to_string(), serde_json::to_string(setup)?);
         w.write_metadata(&mcap::records::Metadata { name: "fleet.setup".into(), metadata: meta })?;
-        let period_ns = (setup.params.world.step_period.value as f64 * 1e9) as u64;
+        // Through the value's shortest decimal form: 0.1 (an f32) is 0.1 s, not 0.100000001 s.
+        let period = setup.params.world.step_period.value;
+        let period_ns = (period.to_string().parse::<f64>().unwrap_or(period as f64) * 1e9).round() as u64;
         let mut r = Recorder {
             w,
             channel_ids,

@@ -24,7 +24,7 @@ use fleet_services::wire::{
     Command, EventKind, FailReason, FleetEvent, MAX_COMM_DELAY, Perception, RadioMsg, WorldState,
 };
 use glam::Vec2;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::io::{Seek, Write};
 
 /// Steps of per-robot bookkeeping kept: more than a lagging monitor can
@@ -34,7 +34,7 @@ const BOOK_STEPS: usize = 256;
 const GAP_NOTES: usize = 20;
 
 /// What a finished recording holds.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RecordingSummary {
     /// Messages per channel.
     pub messages: Vec<(String, u64)>,
@@ -71,6 +71,8 @@ pub struct Recording<W: Write + Seek> {
     /// message seen there.
     commands: Vec<u32>,
     radios: Vec<u32>,
+    /// Per (step mod BOOK_STEPS, robot): the command says a radio message went out.
+    said_radio: Vec<bool>,
     /// Per robot: the steps it rejoined in (it hears only what was sent since).
     rejoins: Vec<Vec<u32>>,
     faults: Vec<FaultRecord>,
@@ -108,6 +110,7 @@ impl<W: Write + Seek> Recording<W> {
             slices: vec![(unseen(), [0.0; 2]); BOOK_STEPS * n],
             commands: vec![unseen(); BOOK_STEPS * n],
             radios: vec![unseen(); BOOK_STEPS * n],
+            said_radio: vec![false; BOOK_STEPS * n],
             rejoins: vec![Vec::new(); n],
             faults: Vec::new(),
             closed: None,
@@ -209,10 +212,7 @@ impl<W: Write + Seek> Recording<W> {
         if i < self.n {
             let k = self.book(c.step, i);
             self.commands[k] = c.step;
-            if c.radio == 1 && self.radios[k] != c.step {
-                let (r, s) = (c.robot, c.step);
-                self.gap(|| format!("robot {r}'s radio message of step {s}"));
-            }
+            self.said_radio[k] = c.radio == 1;
         }
         Ok(())
     }
@@ -240,10 +240,15 @@ impl<W: Write + Seek> Recording<W> {
         if t > 0 {
             self.read_radio(t)?;
             for i in 0..(s.n_robots as usize).min(self.n) {
+                let k = self.book(t, i);
+                // Checked here, not on the command: the two come on different
+                // services, and only the world state orders them.
+                if self.commands[k] == t && self.said_radio[k] && self.radios[k] != t {
+                    self.gap(|| format!("robot {i}'s radio message of step {t}"));
+                }
                 if s.robots[i].failed == 1 {
                     continue;
                 }
-                let k = self.book(t, i);
                 if self.slices[k].0 != t {
                     self.gap(|| format!("robot {i}'s perception slice of step {t}"));
                 }

@@ -68,6 +68,16 @@ pub struct Run {
     pub code: Option<i32>,
     pub stdout: String,
     pub stderr: String,
+    /// The recording of a `fleet run`, removed with the `Run`.
+    pub recording: Option<PathBuf>,
+}
+
+impl Drop for Run {
+    fn drop(&mut self) {
+        if let Some(p) = &self.recording {
+            let _ = std::fs::remove_file(p);
+        }
+    }
 }
 
 impl Run {
@@ -90,6 +100,7 @@ pub struct Running {
     out: Receiver<String>,
     err: Receiver<String>,
     args: String,
+    recording: Option<PathBuf>,
 }
 
 fn drain(mut r: impl Read + Send + 'static) -> Receiver<String> {
@@ -102,10 +113,21 @@ fn drain(mut r: impl Read + Send + 'static) -> Receiver<String> {
     rx
 }
 
-/// Start `fleet ARGS`; it is killed if it outlives `watchdog`.
+/// Start `fleet ARGS`; it is killed if it outlives `watchdog`. A `fleet
+/// run` that names no recording records to a file of its own in the
+/// system's temporary folder (not under `runs/`), removed with its [`Run`].
 pub fn start(args: &[&str], watchdog: Duration) -> Running {
+    let mut args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+    let mut recording = None;
+    if args.first().is_some_and(|a| a == "run") && !args.iter().any(|a| a == "--record" || a == "--no-record") {
+        static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let path = std::env::temp_dir().join(format!("fleet-e2e-{}-{k}.mcap", std::process::id()));
+        args.extend(["--record".to_string(), path.to_string_lossy().into_owned()]);
+        recording = Some(path);
+    }
     let mut child = Command::new(fleet_bin())
-        .args(args)
+        .args(&args)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -113,7 +135,7 @@ pub fn start(args: &[&str], watchdog: Duration) -> Running {
         .expect("start fleet");
     let out = drain(child.stdout.take().expect("stdout"));
     let err = drain(child.stderr.take().expect("stderr"));
-    Running { child, started: Instant::now(), watchdog, out, err, args: args.join(" ") }
+    Running { child, started: Instant::now(), watchdog, out, err, args: args.join(" "), recording }
 }
 
 impl Running {
@@ -140,7 +162,7 @@ impl Running {
             self.out.recv_timeout(grace).unwrap_or_else(|_| panic!("a child of `fleet {}` outlived it", self.args));
         let stderr =
             self.err.recv_timeout(grace).unwrap_or_else(|_| panic!("a child of `fleet {}` outlived it", self.args));
-        Run { code: status.code(), stdout, stderr }
+        Run { code: status.code(), stdout, stderr, recording: self.recording.take() }
     }
 }
 
@@ -163,12 +185,24 @@ pub fn fleet_id(test: &str) -> String {
 }
 
 /// `fleet run ARGS --json --fleet-id ID` under a watchdog; then checks that
-/// nothing of the fleet is left in iceoryx2.
+/// nothing of the fleet is left in iceoryx2, and that the run's recording is
+/// complete, without gaps, verifies, and ends in the run's result.
 pub fn run_json(id: &str, args: &[&str]) -> serde_json::Value {
     let mut all = vec!["run", "--json", "--fleet-id", id];
     all.extend_from_slice(args);
-    let v = fleet(&all, Duration::from_secs(240)).json();
+    let run = fleet(&all, Duration::from_secs(240));
+    let v = run.json();
     assert_clean(id);
+    if let Some(path) = &run.recording {
+        let rec = &v["recording"];
+        assert_eq!(rec["gaps"], 0, "{id}: gaps in the recording: {rec}");
+        assert_eq!(rec["complete"], true, "{id}: {rec}");
+        let report = fleet_monitor::check::verify(path).unwrap_or_else(|e| panic!("{id}: {e}"));
+        let recorded = report.result.expect("a recorded result");
+        for key in ["steps", "completed", "digest", "world", "faults", "attractors_removed"] {
+            assert_eq!(recorded[key], v[key], "{id}: recorded {key}");
+        }
+    }
     v
 }
 

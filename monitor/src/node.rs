@@ -1,0 +1,234 @@
+//! The monitor process: records a running fleet from its iceoryx2 services
+//! into MCAP, through the same [`Recording`] feed as `fleet sim --record`.
+//!
+//! It subscribes to the world state, every robot's perception slices, the
+//! commands, the radio and the fleet's events, then tells the arena it is
+//! ready. It wakes every `--poll-ms` (or when the arena says it is waiting
+//! for it), takes everything that has arrived, and feeds it in step order:
+//! first it takes the world states that are there, then everything else,
+//! which then holds every message published before those world states. After
+//! each round it publishes how far it has recorded; in lockstep the arena
+//! never runs more than `MONITOR_WINDOW` steps ahead of that, so with
+//! buffers of that size nothing is pushed out (any gap is found and
+//! reported). It closes a chunk at least every `--flush-ms`, so that a
+//! killed monitor leaves a file readable up to then.
+//!
+//! It ends when the run's end is recorded, when the arena dies (recording
+//! what it has), or shortly after SIGINT/SIGTERM; it then writes the summary
+//! and prints one JSON line: where the file is, the counts, the gaps.
+
+use crate::recorder::Compression;
+use crate::recording::{Recording, RecordingSummary};
+use anyhow::{Context, Result, anyhow};
+use clap::Args;
+use fleet_arena::report::scenario_spec;
+use fleet_arena::scenario::Scenario;
+use fleet_services::channels::{self, Liveness, MONITOR_EVENT, MONITOR_WAIT_EVENT, Role, event_id, node_name};
+use fleet_services::config::Setup;
+use fleet_services::wire::{MonitorStatus, WorldState};
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// How long the monitor goes on after SIGINT/SIGTERM, for the run's end.
+const TERMINATION_GRACE: Duration = Duration::from_secs(2);
+/// Quiet time after which the monitor asks whether the arena still lives.
+const IDLE_CHECK: Duration = Duration::from_millis(200);
+
+/// The options of the monitor process.
+#[derive(Args, Debug, Clone)]
+pub struct MonitorArgs {
+    /// The fleet to record.
+    #[arg(long)]
+    pub fleet_id: String,
+    /// The run setup written by the launcher.
+    #[arg(long, value_name = "FILE")]
+    pub setup: PathBuf,
+    /// The MCAP file to write.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Chunk compression: zstd, lz4 or none.
+    #[arg(long, default_value = "zstd")]
+    pub compression: Compression,
+    /// The fleet runs in real time: a command may come after its step, so a
+    /// missing command is not a gap.
+    #[arg(long)]
+    pub realtime: bool,
+    /// How often to look for new messages, in ms.
+    #[arg(long, default_value_t = 2)]
+    pub poll_ms: u64,
+    /// Close a chunk at least this often, in ms: a killed monitor loses at
+    /// most this much.
+    #[arg(long, default_value_t = 1000)]
+    pub flush_ms: u64,
+    /// How long to wait for the arena, in seconds.
+    #[arg(long, default_value_t = 60)]
+    pub startup_timeout: u64,
+}
+
+/// What the monitor reports when it is done (one JSON line on stdout).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MonitorReport {
+    pub path: PathBuf,
+    pub bytes: u64,
+    #[serde(flatten)]
+    pub summary: RecordingSummary,
+    /// Why it stopped before the run's end, if it did.
+    pub cut_short: Option<String>,
+}
+
+macro_rules! iox {
+    ($e:expr, $what:expr) => {
+        $e.map_err(|e| anyhow!("{}: {:?}", $what, e))
+    };
+}
+
+/// Record fleet `--fleet-id` until its run is over.
+pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
+    let setup = Setup::from_file(&args.setup)?;
+    let fleet = args.fleet_id.as_str();
+    let n = setup.config.robots;
+    let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
+    let file = File::create(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let mut rec =
+        Recording::create(BufWriter::new(file), args.compression, &setup, &scenario, !args.realtime, "monitor")?;
+
+    let node = channels::node(fleet, Role::Monitor)?;
+    let world_in = iox!(channels::world(&node, fleet)?.subscriber_builder().create(), "world subscriber")?;
+    let events_in = iox!(channels::fleet_events(&node, fleet)?.subscriber_builder().create(), "event subscriber")?;
+    let commands_in = iox!(channels::commands(&node, fleet)?.subscriber_builder().create(), "command subscriber")?;
+    let radio_in = iox!(channels::radio(&node, fleet)?.subscriber_builder().create(), "radio subscriber")?;
+    let slices_in = (0..n)
+        .map(|i| iox!(channels::perception(&node, fleet, i)?.subscriber_builder().create(), "slice subscriber"))
+        .collect::<Result<Vec<_>>>()?;
+    let status_out = iox!(channels::monitor_status(&node, fleet)?.publisher_builder().create(), "status publisher")?;
+    let to_arena = iox!(channels::to_arena(&node, fleet)?.notifier_builder().create(), "arena notifier")?;
+    let woken = iox!(channels::to_observers(&node, fleet)?.listener_builder().create(), "observer listener")?;
+    let waitset = iox!(WaitSetBuilder::new().create::<channels::Ipc>(), "waitset")?;
+    let woken_guard = iox!(waitset.attach_notification(&woken), "attach the observer listener")?;
+    let _poll = iox!(waitset.attach_interval(Duration::from_millis(args.poll_ms.max(1))), "attach the poll interval")?;
+
+    let publish = |rec: &Recording<_>, ready: bool| -> Result<()> {
+        let status = MonitorStatus {
+            recorded: rec.closed().unwrap_or(MonitorStatus::NOTHING),
+            gaps: rec.gaps().min(u32::MAX as u64) as u32,
+            ready: ready as u8,
+            _pad: [0; 3],
+        };
+        iox!(status_out.send_copy(status), "publish the monitor's status")?;
+        Ok(())
+    };
+    publish(&rec, true)?;
+
+    let arena_name = node_name(fleet, Role::Arena);
+    let started = Instant::now();
+    let mut seen_arena = false;
+    let mut last_input = Instant::now();
+    let mut last_check = Instant::now();
+    let mut last_flush = Instant::now();
+    let mut stop_by: Option<Instant> = None;
+    let mut worlds: Vec<WorldState> = Vec::with_capacity(channels::MONITOR_WINDOW as usize * 2);
+    let mut reported = (rec.closed(), rec.gaps());
+    let cut_short = loop {
+        let mut arena_waits = false;
+        let r = iox!(
+            waitset.wait_and_process_once(|id| {
+                if id.has_event_from(&woken_guard) {
+                    let _ = woken.try_wait(|e| arena_waits |= e.id == event_id(MONITOR_WAIT_EVENT));
+                }
+                CallbackProgression::Continue
+            }),
+            "wait for the fleet"
+        )?;
+        if matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+            stop_by.get_or_insert(Instant::now() + TERMINATION_GRACE);
+        }
+
+        // The world states first: everything else they follow is then there too.
+        worlds.clear();
+        while let Some(s) = iox!(world_in.receive(), "receive a world state")? {
+            worlds.push(*s.payload());
+        }
+        let mut got = worlds.len();
+        while let Some(s) = iox!(events_in.receive(), "receive an event")? {
+            rec.event(s.payload())?;
+            got += 1;
+        }
+        for sub in &slices_in {
+            while let Some(s) = iox!(sub.receive(), "receive a slice")? {
+                rec.perception(s.payload())?;
+                got += 1;
+            }
+        }
+        while let Some(s) = iox!(radio_in.receive(), "receive a radio message")? {
+            rec.radio(s.payload())?;
+            got += 1;
+        }
+        while let Some(s) = iox!(commands_in.receive(), "receive a command")? {
+            rec.command(s.payload())?;
+            got += 1;
+        }
+        for s in &worlds {
+            rec.world(s)?;
+        }
+
+        if (rec.closed(), rec.gaps()) != reported || arena_waits {
+            reported = (rec.closed(), rec.gaps());
+            publish(&rec, true)?;
+            iox!(to_arena.notify_with_custom_event_id(event_id(MONITOR_EVENT)), "notify the arena")?;
+        }
+        if last_flush.elapsed() >= Duration::from_millis(args.flush_ms) {
+            rec.flush()?;
+            last_flush = Instant::now();
+        }
+        if got > 0 {
+            seen_arena = true;
+            last_input = Instant::now();
+        }
+        if rec.ended() && rec.closed().is_some() && worlds.is_empty() && got == 0 {
+            // The end is recorded and nothing more came in a whole round.
+            break None;
+        }
+        if stop_by.is_some_and(|t| Instant::now() >= t) {
+            break Some("interrupted".to_string());
+        }
+        if last_input.elapsed() >= IDLE_CHECK && last_check.elapsed() >= IDLE_CHECK {
+            last_check = Instant::now();
+            match channels::liveness(&arena_name)? {
+                Liveness::Alive { .. } => seen_arena = true,
+                Liveness::Dead => break Some("the arena died".to_string()),
+                Liveness::Absent if seen_arena => break Some("the arena is gone".to_string()),
+                Liveness::Absent if started.elapsed() > Duration::from_secs(args.startup_timeout) => {
+                    break Some(format!("no arena after {} s", args.startup_timeout));
+                }
+                Liveness::Absent => {}
+            }
+        }
+    };
+    if let Some(why) = &cut_short {
+        let step = rec.closed().unwrap_or(0);
+        rec.note(step, &format!("the monitor stopped before the run's end: {why}"))?;
+    }
+    let summary = rec.finish()?;
+    let bytes = std::fs::metadata(&args.out).map_or(0, |m| m.len());
+    Ok(MonitorReport { path: args.out, bytes, summary, cut_short })
+}
+
+/// The thin `main` of the `monitor` binary and of `fleet monitor`: run,
+/// print the report as one JSON line, map errors to a message and exit code 1.
+pub fn main_with(args: MonitorArgs) -> std::process::ExitCode {
+    match run(args).context("monitor") {
+        Ok(report) => {
+            println!("{}", serde_json::to_string(&report).expect("a report serializes"));
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
