@@ -188,6 +188,11 @@ pub fn fleet_id(test: &str) -> String {
 /// nothing of the fleet is left in iceoryx2, and that the run's recording is
 /// complete, without gaps, verifies, and ends in the run's result.
 pub fn run_json(id: &str, args: &[&str]) -> serde_json::Value {
+    run_recorded(id, args).0
+}
+
+/// [`run_json`], and the bytes of the run's recording (empty if none).
+pub fn run_recorded(id: &str, args: &[&str]) -> (serde_json::Value, Vec<u8>) {
     let mut all = vec!["run", "--json", "--fleet-id", id];
     all.extend_from_slice(args);
     let run = fleet(&all, Duration::from_secs(240));
@@ -203,7 +208,8 @@ pub fn run_json(id: &str, args: &[&str]) -> serde_json::Value {
             assert_eq!(recorded[key], v[key], "{id}: recorded {key}");
         }
     }
-    v
+    let bytes = run.recording.as_ref().map(|p| std::fs::read(p).expect("read the recording")).unwrap_or_default();
+    (v, bytes)
 }
 
 /// Nothing of fleet `id` is left: no node, no service, and no node record

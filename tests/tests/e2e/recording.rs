@@ -1,7 +1,10 @@
-//! Recordings read back with the `mcap` crate, and `fleet verify` / `fleet
-//! inspect` on good, truncated and corrupt files.
+//! Recordings read back with the `mcap` crate: of `fleet sim --record` and
+//! of real fleets (`fleet run`, whose monitor process records), with faults
+//! and a killed monitor; and `fleet verify` / `fleet inspect` on good,
+//! truncated and corrupt files.
 
-use crate::harness::fleet;
+use crate::harness::{assert_clean, eventually, fleet, fleet_id, run_recorded, signal, start};
+use fleet_services::channels::{Liveness, Role, liveness, node_name};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -140,4 +143,113 @@ fn verify_and_inspect_refuse_truncated_and_corrupt_files() {
             assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
         }
     }
+}
+
+/// The messages of `topic`, each as JSON text, sorted: a multiset that does
+/// not depend on the order a recorder took them in.
+fn sorted(m: &BTreeMap<String, Vec<serde_json::Value>>, topic: &str) -> Vec<String> {
+    let mut v: Vec<String> = m.get(topic).map_or(Vec::new(), |v| v.iter().map(|x| x.to_string()).collect());
+    v.sort();
+    v
+}
+
+/// A real fleet's monitor records exactly what the in-process runner
+/// records for the same setup: every world state, scene update, slice,
+/// command, radio message with its fates, event and the result; so the
+/// monitor lost nothing the fleet published. With radio degradation, a
+/// planned kill and a restart, in three tasks.
+#[test]
+fn a_fleet_run_records_what_fleet_sim_records() {
+    let dir = Temp::new("same");
+    let cases: [&[&str]; 3] = [
+        &["--comm", "goal", "--robots", "4", "--work", "3", "--drop-rate", "0.3", "--comm-delay", "2"],
+        &["--task", "consume", "--comm", "state", "--robots", "3", "--work", "2", "--kill", "1@25", "--restart"],
+        &["--task", "graze", "--comm", "goal", "--robots", "3", "--work", "1", "--comm-range", "20"],
+    ];
+    for (k, args) in cases.iter().enumerate() {
+        let id = fleet_id(&format!("same{k}"));
+        let (run, bytes) = run_recorded(&id, args);
+        let (sim, sim_bytes, _) = record(&dir, &format!("sim{k}.mcap"), args);
+        assert_eq!(run["digest"], sim["digest"], "{args:?}");
+        let (a, b) = (messages(&bytes), messages(&sim_bytes));
+        for topic in ["/world", "/scene", "/perception", "/commands", "/radio", "/events"] {
+            let (x, y) = (sorted(&a, topic), sorted(&b, topic));
+            assert_eq!(x.len(), y.len(), "{args:?}: {topic} counts");
+            assert!(x == y, "{args:?}: {topic} differs");
+        }
+        let steps = run["steps"].as_u64().unwrap() as usize;
+        assert_eq!(a["/world"].len(), steps + 1, "{args:?}");
+        assert_eq!(a["/run"][1]["recorder"], "monitor");
+        assert_eq!(a["/run"][1]["result"], b["/run"][1]["result"], "{args:?}");
+        assert_eq!(a["/run"][1]["gaps"], 0);
+        let counts: BTreeMap<String, u64> = serde_json::from_value(run["recording"]["messages"].clone()).unwrap();
+        for (topic, msgs) in &a {
+            assert_eq!(counts[topic], msgs.len() as u64, "{args:?}: the monitor's count of {topic}");
+        }
+    }
+}
+
+/// Faults of a real fleet are log lines of the recording: a planned kill,
+/// and an agent that crashes by itself.
+#[test]
+fn a_fleet_run_records_its_faults_as_events() {
+    let id = fleet_id("recfault");
+    let args = ["--robots", "3", "--work", "7", "--kill", "1@30", "--misbehave", "2=crash@40"];
+    let (run, bytes) = run_recorded(&id, &args);
+    let m = messages(&bytes);
+    let events: Vec<(&str, u64)> =
+        m["/events"].iter().map(|e| (e["message"].as_str().unwrap(), e["level"].as_u64().unwrap())).collect();
+    assert!(events.contains(&("robot 1 killed at step 30 (planned)", 3)), "{events:?}");
+    let died = events.iter().find(|(t, _)| t.starts_with("robot 2 failed at step") && t.ends_with("died"));
+    assert_eq!(died.map(|d| d.1), Some(4), "{events:?}");
+    assert_eq!(run["faults"][1]["event"], "died");
+    let step = run["faults"][1]["step"].as_u64().unwrap();
+    let world = m["/world"].iter().find(|w| w["step"] == step).unwrap();
+    assert_eq!(world["robots"][2]["failed"], true);
+    assert_eq!(world["robots"][1]["state"], "failed");
+}
+
+/// SIGKILL the monitor in the middle of a run: the fleet carries on to its
+/// end, says the recording is incomplete, and the file reads, from the
+/// start and in order, up to its last complete chunk.
+#[test]
+fn a_killed_monitor_leaves_a_readable_file_and_the_fleet_carries_on() {
+    let id = fleet_id("monkill");
+    let dir = Temp::new("monkill");
+    let path = dir.file("cut.mcap");
+    let p = path.to_str().unwrap();
+    // About 3100 steps at 500 Hz: six seconds.
+    let args = ["run", "--json", "--fleet-id", &id, "--robots", "1", "--work", "7", "--rate", "500", "--record", p];
+    let running = start(&args, Duration::from_secs(120));
+    let monitor = node_name(&id, Role::Monitor);
+    let pid = || match liveness(&monitor).unwrap() {
+        Liveness::Alive { pid } => Some(pid),
+        _ => None,
+    };
+    assert!(eventually(Duration::from_secs(60), || pid().is_some()), "no monitor");
+    // The monitor closes a chunk every second.
+    std::thread::sleep(Duration::from_millis(2500));
+    signal(pid().unwrap(), "KILL");
+    let run = running.wait();
+    let v = run.json();
+    let rec = &v["recording"];
+    assert_eq!(rec["complete"], false, "{rec}");
+    assert!(rec["problem"].as_str().unwrap().contains("monitor died"), "{rec}");
+    assert!(v["completed"] == true || v["timed_out"] == true, "the fleet ran to its end: {v}");
+    let bytes = std::fs::read(&path).unwrap();
+    let mut steps = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let Ok(m) = m else { break };
+        if m.channel.topic == "/world" {
+            let w: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            steps.push(w["step"].as_u64().unwrap());
+        }
+    }
+    assert!(steps.len() > 100, "only {} world states readable", steps.len());
+    assert_eq!(steps, (0..steps.len() as u64).collect::<Vec<_>>(), "world states in order from the start");
+    assert!((steps.len() as u64) < v["steps"].as_u64().unwrap(), "the file ends before the run did");
+    let r = fleet(&["verify", p], Duration::from_secs(60));
+    assert_eq!(r.code, Some(1));
+    assert!(r.stderr.contains("truncated"), "{}", r.stderr);
+    assert_clean(&id);
 }
