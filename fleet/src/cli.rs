@@ -34,6 +34,9 @@ pub enum Command {
     Verify(FileArgs),
     /// Show a recording's channels, counts, duration, configuration and result.
     Inspect(FileArgs),
+    /// Draw a recording's run from above: obstacles, attractors, home base,
+    /// each robot's path (dashed while wandering), as SVG or PNG.
+    Plot(PlotArgs),
     /// Process role: the arena of a fleet (started by `fleet run`).
     Arena(fleet_arena::node::ArenaArgs),
     /// Process role: one robot's agent (started by `fleet run`).
@@ -202,6 +205,18 @@ pub struct FileArgs {
     pub json: bool,
 }
 
+#[derive(Args, Debug)]
+pub struct PlotArgs {
+    /// An MCAP recording.
+    pub file: PathBuf,
+    /// The picture to write: a .svg or .png file.
+    #[arg(short, long, value_name = "OUT")]
+    pub out: PathBuf,
+    /// Width and height of the picture, in pixels.
+    #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u32).range(100..=8000))]
+    pub size: u32,
+}
+
 /// Print `text` and a newline on stdout. A closed pipe (`fleet ... | head`)
 /// ends the output quietly instead of panicking.
 pub fn emit(text: &str) -> Result<()> {
@@ -229,6 +244,12 @@ pub fn main() -> Result<ExitCode> {
             let report = fleet_monitor::check::verify(&args.file)
                 .with_context(|| format!("{} cannot be inspected", args.file.display()))?;
             emit(&if args.json { serde_json::to_string(&report)? } else { report.inspection() })?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Plot(args) => {
+            let drawn = fleet_monitor::plot::plot(&args.file, &args.out, args.size)
+                .with_context(|| format!("{} cannot be plotted", args.file.display()))?;
+            emit(&format!("wrote {} ({} robots, {} steps)", drawn.out.display(), drawn.robots, drawn.steps))?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Arena(args) => Ok(fleet_arena::node::main_with(args)),

@@ -10,6 +10,7 @@
 
 pub mod check;
 pub mod node;
+pub mod plot;
 pub mod recorder;
 pub mod recording;
 pub mod schema;

@@ -136,13 +136,48 @@ fn verify_and_inspect_refuse_truncated_and_corrupt_files() {
     for (file, needle) in
         [(&truncated, "truncated"), (&corrupt, "corrupt"), (&not_mcap, "not an MCAP file"), (&missing, "cannot read")]
     {
-        for cmd in ["verify", "inspect"] {
-            let r = fleet(&[cmd, file.to_str().unwrap()], Duration::from_secs(60));
+        let picture = dir.file("never.svg");
+        for cmd in ["verify", "inspect", "plot"] {
+            let mut args = vec![cmd, file.to_str().unwrap()];
+            if cmd == "plot" {
+                args.extend(["-o", picture.to_str().unwrap()]);
+            }
+            let r = fleet(&args, Duration::from_secs(60));
             assert_eq!(r.code, Some(1), "{cmd} {}: {}", file.display(), r.stderr);
             assert!(r.stderr.contains(needle) && r.stderr.contains(file.to_str().unwrap()), "{cmd}: {}", r.stderr);
             assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
         }
+        assert!(!picture.exists(), "plot drew a refused file");
     }
+}
+
+/// `fleet plot` draws the paper's top-down picture, as SVG and as PNG.
+#[test]
+fn plot_draws_a_recording_as_svg_and_png() {
+    let dir = Temp::new("plot");
+    let (_, _, path) = record(&dir, "p.mcap", &["--comm", "state", "--robots", "3", "--work", "3", "--kill", "1@60"]);
+    let svg = dir.file("p.svg");
+    let r = fleet(&["plot", path.to_str().unwrap(), "-o", svg.to_str().unwrap()], Duration::from_secs(60));
+    r.ok();
+    assert!(r.stdout.contains("3 robots"), "{}", r.stdout);
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+    let obstacles =
+        messages(&std::fs::read(&path).unwrap())["/scene"][0]["entities"][0]["cylinders"].as_array().unwrap().len();
+    // Filled circles: every obstacle, the robots' start marks; lines: paths.
+    assert!(text.matches("<circle").count() >= obstacles + 3, "{obstacles} obstacles");
+    assert!(text.matches("<polyline").count() >= 3, "a path per robot");
+    let png = dir.file("p.png");
+    fleet(&["plot", path.to_str().unwrap(), "-o", png.to_str().unwrap(), "--size", "400"], Duration::from_secs(60))
+        .ok();
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let width = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    assert_eq!(width, 400);
+    let r =
+        fleet(&["plot", path.to_str().unwrap(), "-o", dir.file("p.gif").to_str().unwrap()], Duration::from_secs(60));
+    assert_eq!(r.code, Some(1));
+    assert!(r.stderr.contains("p.gif") && r.stderr.contains(".svg or .png"), "{}", r.stderr);
 }
 
 /// The messages of `topic`, each as JSON text, sorted: a multiset that does
