@@ -377,13 +377,30 @@ struct Scratch {
     text: String,
 }
 
+/// A message held back until its step is closed.
+struct Held {
+    topic: Topic,
+    log_step: u32,
+    publish_step: u32,
+    data: Vec<u8>,
+}
+
 /// An MCAP recording being written.
+///
+/// Messages are written in log-time order: one whose step is later than the
+/// last world state recorded waits until that step's world state comes
+/// (a monitor that lags takes messages of several steps at once).
 pub struct Recorder<W: Write + Seek> {
     w: mcap::Writer<W>,
     channel_ids: [u16; 7],
     sequence: [u32; 7],
     counts: [u64; 7],
     period_ns: u64,
+    /// The step of the last world state written.
+    closed: Option<u32>,
+    held: Vec<Held>,
+    /// Buffers of written held messages, for reuse.
+    spare: Vec<Vec<u8>>,
     /// Each robot's position in the last world state (trail segments start there).
     last_positions: Vec<Option<[f32; 2]>>,
     scratch: Scratch,
@@ -406,14 +423,16 @@ impl<W: Write + Seek> Recorder<W> {
             .profile("fleet")
             .library(concat!("fleet ", env!("CARGO_PKG_VERSION")));
         let mut w = opts.create(out)?;
+        // Metadata first: written later, it would close a chunk holding only
+        // the schema and channel records.
+        let mut meta = BTreeMap::new();
+        meta.insert("setup".to_string(), serde_json::to_string(setup)?);
+        w.write_metadata(&mcap::records::Metadata { name: "fleet.setup".into(), metadata: meta })?;
         let mut channel_ids = [0u16; 7];
         for (k, def) in DEFS.iter().enumerate() {
             let schema = w.add_schema(def.name, "jsonschema", def.text.as_bytes())?;
             channel_ids[k] = w.add_channel(schema, TOPICS[k], "json", &BTreeMap::new())?;
         }
-        let mut meta = BTreeMap::new();
-        meta.insert("setup".to_string(), serde_json::to_string(setup)?);
-        w.write_metadata(&mcap::records::Metadata { name: "fleet.setup".into(), metadata: meta })?;
         // Through the value's shortest decimal form: 0.1 (an f32) is 0.1 s, not 0.100000001 s.
         let period = setup.params.world.step_period.value;
         let period_ns = (period.to_string().parse::<f64>().unwrap_or(period as f64) * 1e9).round() as u64;
@@ -423,6 +442,9 @@ impl<W: Write + Seek> Recorder<W> {
             sequence: [0; 7],
             counts: [0; 7],
             period_ns,
+            closed: None,
+            held: Vec::new(),
+            spare: Vec::new(),
             last_positions: vec![None; setup.config.robots],
             scratch: Scratch::default(),
         };
@@ -440,17 +462,48 @@ impl<W: Write + Seek> Recorder<W> {
         step as u64 * self.period_ns
     }
 
+    /// Write the message in `scratch.json` now, or hold it until its step is closed.
     fn put(&mut self, topic: Topic, log_step: u32, publish_step: u32) -> Result<(), RecordError> {
+        if self.closed.is_none_or(|c| log_step > c) && topic != Topic::World && topic != Topic::Scene {
+            let mut data = self.spare.pop().unwrap_or_default();
+            data.clear();
+            data.extend_from_slice(&self.scratch.json);
+            self.held.push(Held { topic, log_step, publish_step, data });
+            return Ok(());
+        }
+        let header = self.header(topic, log_step, publish_step);
+        self.w.write_to_known_channel(&header, &self.scratch.json)?;
+        Ok(())
+    }
+
+    fn header(&mut self, topic: Topic, log_step: u32, publish_step: u32) -> mcap::records::MessageHeader {
         let ch = topic as usize;
         self.sequence[ch] = self.sequence[ch].wrapping_add(1);
-        let header = mcap::records::MessageHeader {
+        self.counts[ch] += 1;
+        mcap::records::MessageHeader {
             channel_id: self.channel_ids[ch],
             sequence: self.sequence[ch],
             log_time: self.time_ns(log_step),
             publish_time: self.time_ns(publish_step),
-        };
-        self.w.write_to_known_channel(&header, &self.scratch.json)?;
-        self.counts[ch] += 1;
+        }
+    }
+
+    /// Write the held messages of steps up to `step` (all: `None`), in the
+    /// order they came.
+    fn release(&mut self, step: Option<u32>) -> Result<(), RecordError> {
+        if self.held.is_empty() {
+            return Ok(());
+        }
+        let held = std::mem::take(&mut self.held);
+        for h in held {
+            if step.is_none_or(|s| h.log_step <= s) {
+                let header = self.header(h.topic, h.log_step, h.publish_step);
+                self.w.write_to_known_channel(&header, &h.data)?;
+                self.spare.push(h.data);
+            } else {
+                self.held.push(h);
+            }
+        }
         Ok(())
     }
 
@@ -516,6 +569,8 @@ impl<W: Write + Seek> Recorder<W> {
     /// `/scene` (robots coloured by state and labelled, attractors, and the
     /// step's trail segments, which fade after [`TRAIL_STEPS`]).
     pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
+        self.release(Some(s.step))?;
+        self.closed = Some(s.step);
         let n = s.n_robots as usize;
         let na = s.n_attractors as usize;
         let sc = &mut self.scratch;
@@ -737,8 +792,14 @@ impl<W: Write + Seek> Recorder<W> {
         TOPICS.iter().copied().zip(self.counts).collect()
     }
 
-    /// Write the summary and close the file.
+    /// Write every held message now (the run is over: no later world state comes).
+    pub fn release_all(&mut self) -> Result<(), RecordError> {
+        self.release(None)
+    }
+
+    /// Write what is held, the summary, and close the file.
     pub fn finish(mut self) -> Result<Vec<(&'static str, u64)>, RecordError> {
+        self.release(None)?;
         self.w.finish()?;
         Ok(self.counts())
     }

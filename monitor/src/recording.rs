@@ -313,6 +313,7 @@ impl<W: Write + Seek> Recording<W> {
     /// Record the messages never read (the run ended first) and the result
     /// rebuilt from the recording, write the summary and close the file.
     pub fn finish(mut self) -> Result<RecordingSummary, RecordError> {
+        self.rec.release_all()?;
         let result = match self.closed {
             Some(end) => {
                 let delay = self.setup.config.degradation.delay.min(MAX_COMM_DELAY);

@@ -214,6 +214,9 @@ fn a_fleet_run_records_what_fleet_sim_records() {
         }
         let steps = run["steps"].as_u64().unwrap() as usize;
         assert_eq!(a["/world"].len(), steps + 1, "{args:?}");
+        // Written in log-time order, though the monitor takes several steps at once.
+        let times: Vec<u64> = mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap().log_time).collect();
+        assert!(times.windows(2).all(|w| w[0] <= w[1]), "{args:?}: log times out of order");
         assert_eq!(a["/run"][1]["recorder"], "monitor");
         assert_eq!(a["/run"][1]["result"], b["/run"][1]["result"], "{args:?}");
         assert_eq!(a["/run"][1]["gaps"], 0);
