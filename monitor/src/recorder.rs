@@ -747,7 +747,8 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Record one radio message and what became of it at every receiver when
     /// it was read (`read_step`; `None` if the run ended first). Log time is
-    /// the read step, publish time the step it was sent in.
+    /// the read step (unread: the last step), publish time the step it was
+    /// sent in.
     pub fn radio(
         &mut self,
         m: &RadioMsg,
@@ -769,7 +770,9 @@ impl<W: Write + Seek> Recorder<W> {
             out_of_range,
         };
         Self::encode(&mut self.scratch.json, &rec)?;
-        self.put(Topic::Radio, read_step.unwrap_or(m.step), m.step)
+        // Unread: logged at the end of the run, when that became certain.
+        let log_step = read_step.unwrap_or_else(|| self.closed.map_or(m.step, |c| c.max(m.step)));
+        self.put(Topic::Radio, log_step, m.step)
     }
 
     /// Record a lifecycle or fault event as a log line (level: 2 info, 3
