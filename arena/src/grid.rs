@@ -157,6 +157,11 @@ impl GrazeGrid {
     }
 }
 
+/// Grazed share of `grazable` cells (1 when there are none).
+pub fn coverage(grazed: u32, grazable: u32) -> f32 {
+    if grazable == 0 { 1.0 } else { grazed as f32 / grazable as f32 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,9 +207,4 @@ mod tests {
             }
         }
     }
-}
-
-/// Grazed share of `grazable` cells (1 when there are none).
-pub fn coverage(grazed: u32, grazable: u32) -> f32 {
-    if grazable == 0 { 1.0 } else { grazed as f32 / grazable as f32 }
 }

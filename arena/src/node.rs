@@ -286,7 +286,10 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             } else if last_check.elapsed() >= MONITOR_CHECK {
                 last_check = Instant::now();
                 match channels::liveness(&monitor_name)? {
-                    Liveness::Dead | Liveness::Absent => Some("is gone".to_string()),
+                    Liveness::Dead => Some("died".to_string()),
+                    // Before it is ready, an absent monitor may not have started yet.
+                    Liveness::Absent if need.is_none() && last_progress.elapsed() < patience => None,
+                    Liveness::Absent => Some("is gone".to_string()),
                     Liveness::Alive { .. } if last_progress.elapsed() >= patience => {
                         Some(format!("recorded nothing for {} s", patience.as_secs()))
                     }

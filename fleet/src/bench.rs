@@ -1,21 +1,37 @@
 //! `fleet bench`: figures measured on this machine, printed, never asserted.
 //!
-//! The in-process benchmark runs whole simulations (the same code sweeps
-//! run) and reports robot-steps per second on one core: the steps of every
-//! run times its robots, over the wall time of the runs.
+//! `in-process` runs whole simulations (the same code sweeps run) and
+//! reports robot-steps per second on one core: the steps of every run times
+//! its robots, over the wall time of the runs.
+//!
+//! `recording` runs real fleets in lockstep (`fleet run`, as processes) with
+//! the monitor recording and without, alternately, in the same invocation,
+//! and reports the step rate of each and what recording costs.
 
 use crate::cli::emit;
 use crate::sim::{Setup, Sim};
 use anyhow::Result;
-use clap::Args;
+use clap::{Args, Parser};
 use fleet_services::config::{CommLevel, RunConfig, Task};
 use fleet_services::params::Params;
 use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
 
+/// A part of the benchmark suite.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Section {
+    /// Robot-steps per second of whole runs in-process, per task and level.
+    InProcess,
+    /// Lockstep step rate of real fleets with and without recording.
+    Recording,
+}
+
 #[derive(Args, Debug)]
 pub struct BenchArgs {
+    /// Only these parts (comma-separated) [default: all].
+    #[arg(long, value_delimiter = ',', value_enum)]
+    pub only: Vec<Section>,
     /// Robots per run.
     #[arg(long, default_value_t = 5)]
     pub robots: usize,
@@ -35,9 +51,56 @@ pub struct BenchArgs {
     /// Only these communication levels (comma-separated) [default: all].
     #[arg(long, value_delimiter = ',')]
     pub comm: Vec<CommLevel>,
+    /// Recording: fleet sizes to measure (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "1,5,16")]
+    pub fleet_robots: Vec<usize>,
+    /// Recording: steps per pair of measurements (forage, goal
+    /// communication, work 7; as many scenarios as it takes).
+    #[arg(long, default_value_t = 3000)]
+    pub fleet_steps: u32,
+    /// Recording: pairs of runs (off, then on) per fleet size; the medians count.
+    #[arg(long, default_value_t = 5)]
+    pub fleet_pairs: u32,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The cost of recording a lockstep fleet of one size.
+#[derive(Debug, Serialize)]
+pub struct RecordingFigure {
+    pub robots: usize,
+    pub steps: u32,
+    pub pairs: u32,
+    /// Median steps per second without and with the monitor.
+    pub off_steps_per_second: f64,
+    pub on_steps_per_second: f64,
+    /// 1 - on / off: the share of the step rate recording costs.
+    pub cost: f64,
+    /// Messages and bytes recorded per pair.
+    pub messages: u64,
+    pub bytes: u64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        0.0
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// Run a real fleet `fleet run ARGS` from this process and report it.
+fn fleet_run(args: &[String]) -> Result<crate::launch::LaunchReport> {
+    let mut all = vec!["fleet".to_string(), "run".to_string()];
+    all.extend_from_slice(args);
+    let cli = crate::cli::Cli::try_parse_from(&all)?;
+    let crate::cli::Command::Run(cmd) = cli.command else { unreachable!("parsed as run") };
+    crate::launch::launch(&cmd.run, &cmd.launch)
 }
 
 #[derive(Debug, Serialize)]
@@ -93,19 +156,86 @@ pub fn in_process(
     })
 }
 
+/// Alternate runs without and with recording of one fleet size: each pair
+/// runs the same scenarios (seeds 1, 2, ... until `steps` steps are done),
+/// first unrecorded, then recorded; a rate is the pair's steps over the
+/// wall time of their step loops (start-up excluded, the recording's final
+/// catch-up included).
+pub fn recording(robots: usize, steps: u32, pairs: u32) -> Result<RecordingFigure> {
+    let dir = std::env::temp_dir().join(format!("fleet-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let file = dir.join("bench.mcap");
+    let (mut off, mut on) = (Vec::new(), Vec::new());
+    let (mut messages, mut bytes, mut done) = (0, 0, 0);
+    for k in 0..pairs.max(1) {
+        let mut totals = [(0u64, 0f64); 2];
+        let mut seed = 1u64;
+        while totals[0].0 < steps as u64 {
+            for record in [false, true] {
+                let mut args: Vec<String> =
+                    ["--task", "forage", "--comm", "goal", "--work", "7"].iter().map(|s| s.to_string()).collect();
+                args.extend(["--robots".into(), robots.to_string(), "--seed".into(), seed.to_string()]);
+                args.extend(["--fleet-id".into(), format!("b{}-{k}-{seed}-{}", std::process::id(), record as u8)]);
+                if record {
+                    args.extend(["--record".into(), file.to_string_lossy().into_owned()]);
+                } else {
+                    args.push("--no-record".into());
+                }
+                let r = fleet_run(&args)?;
+                let t = &mut totals[record as usize];
+                t.0 += r.result.steps as u64;
+                t.1 += r.wall_seconds;
+                if let Some(rec) = &r.recording {
+                    messages += rec.messages.values().sum::<u64>();
+                    bytes += rec.bytes;
+                }
+            }
+            seed += 1;
+        }
+        done = totals[0].0;
+        off.push(totals[0].0 as f64 / totals[0].1);
+        on.push(totals[1].0 as f64 / totals[1].1);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let (off, on) = (median(off), median(on));
+    let n = pairs.max(1) as u64;
+    Ok(RecordingFigure {
+        robots,
+        steps: done as u32,
+        pairs,
+        off_steps_per_second: off,
+        on_steps_per_second: on,
+        cost: if off > 0.0 { 1.0 - on / off } else { 0.0 },
+        messages: messages / n,
+        bytes: bytes / n,
+    })
+}
+
 pub fn run(args: BenchArgs) -> Result<ExitCode> {
+    let wants = |s: Section| args.only.is_empty() || args.only.contains(&s);
     let mut figures = Vec::new();
     let tasks = if args.task.is_empty() { Task::ALL.to_vec() } else { args.task.clone() };
     let comms = if args.comm.is_empty() { CommLevel::ALL.to_vec() } else { args.comm.clone() };
-    for &task in &tasks {
-        for &comm in &comms {
-            figures.push(in_process(task, comm, args.robots, args.work, args.runs, args.repeat)?);
+    if wants(Section::InProcess) {
+        for &task in &tasks {
+            for &comm in &comms {
+                figures.push(in_process(task, comm, args.robots, args.work, args.runs, args.repeat)?);
+            }
+        }
+    }
+    let mut rec = Vec::new();
+    if wants(Section::Recording) {
+        for &n in &args.fleet_robots {
+            rec.push(recording(n, args.fleet_steps, args.fleet_pairs)?);
         }
     }
     if args.json {
-        emit(&serde_json::to_string_pretty(&serde_json::json!({ "in_process": figures }))?)?;
-    } else {
-        let mut text = format!(
+        emit(&serde_json::to_string_pretty(&serde_json::json!({ "in_process": figures, "recording": rec }))?)?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut text = String::new();
+    if !figures.is_empty() {
+        text += &format!(
             "in-process, one core: {} robots, work {}, {} scenarios per cell, fastest of {}\n",
             args.robots, args.work, args.runs, args.repeat
         );
@@ -116,7 +246,29 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
                 f.task, f.comm, f.robot_steps, f.seconds, f.robot_steps_per_second
             );
         }
-        emit(text.trim_end())?;
     }
+    if !rec.is_empty() {
+        text += &format!(
+            "\nrecording, lockstep fleets (forage, goal, work 7), median of {} pairs off/on:\n",
+            args.fleet_pairs
+        );
+        text += &format!(
+            "{:>6} {:>6} {:>12} {:>12} {:>7} {:>9} {:>9}\n",
+            "robots", "steps", "off steps/s", "on steps/s", "cost", "messages", "MB"
+        );
+        for f in &rec {
+            text += &format!(
+                "{:>6} {:>6} {:>12.0} {:>12.0} {:>6.1}% {:>9} {:>9.2}\n",
+                f.robots,
+                f.steps,
+                f.off_steps_per_second,
+                f.on_steps_per_second,
+                100.0 * f.cost,
+                f.messages,
+                f.bytes as f64 / 1e6
+            );
+        }
+    }
+    emit(text.trim_end())?;
     Ok(ExitCode::SUCCESS)
 }

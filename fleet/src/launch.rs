@@ -67,6 +67,10 @@ pub struct LaunchArgs {
     /// Chunk compression of the recording: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: Compression,
+    /// Test hook: how often the monitor looks for new messages, in ms (a
+    /// slow monitor lets the fleet run a whole window ahead of it).
+    #[arg(long, hide = true, default_value_t = 5)]
+    pub monitor_poll_ms: u64,
     /// Test hook: make robot R's agent misbehave (`R=crash@STEP`,
     /// `R=hang@STEP`, `R=stubborn`).
     #[arg(long, hide = true, value_parser = parse_misbehave)]
@@ -350,6 +354,7 @@ fn supervise(
                 .arg(path)
                 .args(["--compression", &args.compression.to_string()])
                 .args(["--startup-timeout", &args.startup_timeout.to_string()])
+                .args(["--poll-ms", &args.monitor_poll_ms.to_string()])
                 .stdin(Stdio::null())
                 .stdout(Stdio::piped());
             if args.rate.is_some() {

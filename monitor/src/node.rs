@@ -59,7 +59,7 @@ pub struct MonitorArgs {
     #[arg(long)]
     pub realtime: bool,
     /// How often to look for new messages, in ms.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 5)]
     pub poll_ms: u64,
     /// Close a chunk at least this often, in ms: a killed monitor loses at
     /// most this much.
@@ -68,6 +68,27 @@ pub struct MonitorArgs {
     /// How long to wait for the arena, in seconds.
     #[arg(long, default_value_t = 60)]
     pub startup_timeout: u64,
+    /// CPU priority: `low` (the lowest nice value, 19: the control loop's
+    /// processes always come first, and the arena's window makes the
+    /// monitor catch up when they wait) or `normal`.
+    #[arg(long, default_value = "low")]
+    pub priority: Priority,
+}
+
+/// The monitor's CPU priority.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Priority {
+    Low,
+    Normal,
+}
+
+/// Give this process the lowest priority (nice 19). Failing is not fatal:
+/// the monitor then records at normal priority and says so.
+fn lower_priority() {
+    // SAFETY: a plain system call on this process.
+    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 19) } != 0 {
+        eprintln!("monitor: cannot lower its priority; it records at normal priority");
+    }
 }
 
 /// What the monitor reports when it is done (one JSON line on stdout).
@@ -89,6 +110,9 @@ macro_rules! iox {
 
 /// Record fleet `--fleet-id` until its run is over.
 pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
+    if args.priority == Priority::Low {
+        lower_priority();
+    }
     let setup = Setup::from_file(&args.setup)?;
     let fleet = args.fleet_id.as_str();
     let n = setup.config.robots;
@@ -176,9 +200,15 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
             rec.world(s)?;
         }
 
+        // Published when it changes, and whenever the arena waits: iceoryx2
+        // hands a late subscriber the history only with the next sample.
         if (rec.closed(), rec.gaps()) != reported || arena_waits {
             reported = (rec.closed(), rec.gaps());
             publish(&rec, true)?;
+        }
+        // Wake the arena only when it waits for us: a wake-up it did not ask
+        // for would cost the control loop.
+        if arena_waits {
             iox!(to_arena.notify_with_custom_event_id(event_id(MONITOR_EVENT)), "notify the arena")?;
         }
         if last_flush.elapsed() >= Duration::from_millis(args.flush_ms) {

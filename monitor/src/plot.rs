@@ -130,7 +130,7 @@ pub fn plot(recording: &Path, out: &Path, size: u32) -> Result<Drawn, PlotError>
     for m in stream {
         let m = m.map_err(|e| content(&e.to_string()))?;
         match m.channel.topic.as_str() {
-            "/scene" if obstacles.is_empty() => {
+            "/scene/static" if obstacles.is_empty() => {
                 let scene: Scene = serde_json::from_slice(&m.data).map_err(|e| content(&format!("/scene: {e}")))?;
                 for e in scene.entities.iter().filter(|e| e.id == "obstacles") {
                     obstacles

@@ -9,7 +9,7 @@
 use crate::schema::{COMMAND, LOG, PERCEPTION, RADIO, RUN, SCENE_UPDATE, SchemaDef, WORLD};
 use fleet_arena::scenario::Scenario;
 use fleet_services::config::Setup;
-use fleet_services::wire::{Command, FleetEvent, Perception, RadioMsg, RobotState, WorldState};
+use fleet_services::wire::{AttractorTruth, Command, FleetEvent, Perception, RadioMsg, RobotState, WorldState};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -58,23 +58,41 @@ pub enum RecordError {
 pub enum Topic {
     Run = 0,
     World = 1,
-    Scene = 2,
-    Events = 3,
-    Perception = 4,
-    Commands = 5,
-    Radio = 6,
+    StaticScene = 2,
+    SceneAttractors = 3,
+    Scene = 4,
+    Events = 5,
+    Perception = 6,
+    Commands = 7,
+    Radio = 8,
 }
 
-/// The channels of a recording, in registration order.
-pub const TOPICS: [&str; 7] = ["/run", "/world", "/scene", "/events", "/perception", "/commands", "/radio"];
-const DEFS: [&SchemaDef; 7] = [&RUN, &WORLD, &SCENE_UPDATE, &LOG, &PERCEPTION, &COMMAND, &RADIO];
+const N_TOPICS: usize = 9;
+
+/// The channels of a recording, in registration order. The scene comes in
+/// three topics: its fixed part (obstacles, home base, border), written
+/// once; the attractors, written when they change; and the robots with the
+/// step's trail segments, written every step. A player that seeks shows the
+/// last message of each topic, so all three stay in view wherever one seeks.
+pub const TOPICS: [&str; N_TOPICS] =
+    ["/run", "/world", "/scene/static", "/scene/attractors", "/scene", "/events", "/perception", "/commands", "/radio"];
+const DEFS: [&SchemaDef; N_TOPICS] =
+    [&RUN, &WORLD, &SCENE_UPDATE, &SCENE_UPDATE, &SCENE_UPDATE, &LOG, &PERCEPTION, &COMMAND, &RADIO];
+
+/// Scene coordinates and sizes are drawn to a hundredth of a foot (the
+/// exact values are in `/world`): shorter to write, to compress and to read.
+fn r2(v: f32) -> f32 {
+    (v * 100.0).round() / 100.0
+}
 
 /// Steps a trail segment stays in the scene (Foxglove removes it after its
 /// lifetime): long enough to see where a robot came from, short enough to
 /// keep the scene readable.
 pub const TRAIL_STEPS: u64 = 100;
-/// zstd worker threads: one, since the recorder shares the machine with a fleet.
-const COMPRESSION_THREADS: u32 = 1;
+/// zstd worker threads: none; the recorder compresses on its own thread
+/// (the machine's cores belong to the fleet, and a worker would cost a copy
+/// and a hand-off per chunk segment).
+const COMPRESSION_THREADS: u32 = 0;
 /// zstd level: 1, the fastest; recordings are JSON and compress well anyway.
 const ZSTD_LEVEL: u32 = 1;
 /// Chunk size before compression.
@@ -181,16 +199,6 @@ struct Line<'a> {
 }
 
 #[derive(Serialize)]
-struct Text<'a> {
-    pose: Pose,
-    billboard: bool,
-    font_size: f32,
-    scale_invariant: bool,
-    color: Color,
-    text: &'a str,
-}
-
-#[derive(Serialize)]
 struct Entity<'a> {
     timestamp: Time,
     frame_id: &'static str,
@@ -204,7 +212,7 @@ struct Entity<'a> {
     cylinders: &'a [Cylinder],
     lines: &'a [Line<'a>],
     triangles: [u8; 0],
-    texts: &'a [Text<'a>],
+    texts: [u8; 0],
     models: [u8; 0],
 }
 
@@ -223,7 +231,7 @@ impl<'a> Entity<'a> {
             cylinders: &[],
             lines: &[],
             triangles: [],
-            texts: &[],
+            texts: [],
             models: [],
         }
     }
@@ -307,22 +315,6 @@ struct Xy {
 }
 
 #[derive(Serialize)]
-struct SeenAttractor {
-    id: i32,
-    x: f32,
-    y: f32,
-    mass: f32,
-    carried: bool,
-}
-
-#[derive(Serialize)]
-struct SeenRobot {
-    id: u32,
-    x: f32,
-    y: f32,
-}
-
-#[derive(Serialize)]
 struct PerceptionRecord<'a> {
     step: u32,
     robot: u32,
@@ -331,8 +323,9 @@ struct PerceptionRecord<'a> {
     heading: f32,
     attached: i32,
     obstacles: u32,
-    attractors: &'a [SeenAttractor],
-    robots: &'a [SeenRobot],
+    /// Ids of the attractors and robots in view (their positions are in `/world`).
+    attractors: &'a [i32],
+    robots: &'a [u32],
     sonar: &'a [f32],
     /// Ungrazed cells in the graze window.
     ungrazed: u32,
@@ -371,9 +364,8 @@ struct Scratch {
     attractor_spheres: Vec<Sphere>,
     points: Vec<Vec3>,
     colors: Vec<Color>,
-    labels: Vec<String>,
-    seen_attractors: Vec<SeenAttractor>,
-    seen_robots: Vec<SeenRobot>,
+    seen_attractors: Vec<i32>,
+    seen_robots: Vec<u32>,
     text: String,
 }
 
@@ -392,9 +384,9 @@ struct Held {
 /// (a monitor that lags takes messages of several steps at once).
 pub struct Recorder<W: Write + Seek> {
     w: mcap::Writer<W>,
-    channel_ids: [u16; 7],
-    sequence: [u32; 7],
-    counts: [u64; 7],
+    channel_ids: [u16; N_TOPICS],
+    sequence: [u32; N_TOPICS],
+    counts: [u64; N_TOPICS],
     period_ns: u64,
     /// The step of the last world state written.
     closed: Option<u32>,
@@ -403,6 +395,8 @@ pub struct Recorder<W: Write + Seek> {
     spare: Vec<Vec<u8>>,
     /// Each robot's position in the last world state (trail segments start there).
     last_positions: Vec<Option<[f32; 2]>>,
+    /// The attractors as last drawn.
+    last_attractors: Vec<AttractorTruth>,
     scratch: Scratch,
 }
 
@@ -428,7 +422,7 @@ impl<W: Write + Seek> Recorder<W> {
         let mut meta = BTreeMap::new();
         meta.insert("setup".to_string(), serde_json::to_string(setup)?);
         w.write_metadata(&mcap::records::Metadata { name: "fleet.setup".into(), metadata: meta })?;
-        let mut channel_ids = [0u16; 7];
+        let mut channel_ids = [0u16; N_TOPICS];
         for (k, def) in DEFS.iter().enumerate() {
             let schema = w.add_schema(def.name, "jsonschema", def.text.as_bytes())?;
             channel_ids[k] = w.add_channel(schema, TOPICS[k], "json", &BTreeMap::new())?;
@@ -439,13 +433,14 @@ impl<W: Write + Seek> Recorder<W> {
         let mut r = Recorder {
             w,
             channel_ids,
-            sequence: [0; 7],
-            counts: [0; 7],
+            sequence: [0; N_TOPICS],
+            counts: [0; N_TOPICS],
             period_ns,
             closed: None,
             held: Vec::new(),
             spare: Vec::new(),
             last_positions: vec![None; setup.config.robots],
+            last_attractors: Vec::new(),
             scratch: Scratch::default(),
         };
         #[derive(Serialize)]
@@ -464,7 +459,9 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Write the message in `scratch.json` now, or hold it until its step is closed.
     fn put(&mut self, topic: Topic, log_step: u32, publish_step: u32) -> Result<(), RecordError> {
-        if self.closed.is_none_or(|c| log_step > c) && topic != Topic::World && topic != Topic::Scene {
+        if self.closed.is_none_or(|c| log_step > c)
+            && !matches!(topic, Topic::World | Topic::Scene | Topic::StaticScene | Topic::SceneAttractors)
+        {
             let mut data = self.spare.pop().unwrap_or_default();
             data.clear();
             data.extend_from_slice(&self.scratch.json);
@@ -562,12 +559,12 @@ impl<W: Write + Seek> Recorder<W> {
             Entity { lines: &lines, ..Entity::new("arena", 0) },
         ];
         Self::encode(&mut self.scratch.json, &SceneUpdate { deletions: [], entities: &entities })?;
-        self.put(Topic::Scene, 0, 0)
+        self.put(Topic::StaticScene, 0, 0)
     }
 
-    /// Record the world after a step: `/world`, and the moving part of
-    /// `/scene` (robots coloured by state and labelled, attractors, and the
-    /// step's trail segments, which fade after [`TRAIL_STEPS`]).
+    /// Record the world after a step: `/world`; `/scene` with the robots
+    /// coloured by state and the step's trail segments (they fade after
+    /// [`TRAIL_STEPS`]); and `/scene/attractors` if they changed.
     pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
         self.release(Some(s.step))?;
         self.closed = Some(s.step);
@@ -618,9 +615,6 @@ impl<W: Write + Seek> Recorder<W> {
         sc.spheres.clear();
         sc.points.clear();
         sc.colors.clear();
-        while sc.labels.len() < n {
-            sc.labels.push(sc.labels.len().to_string());
-        }
         for (i, r) in s.robots[..n].iter().enumerate() {
             let state = if r.failed == 1 {
                 RobotState::Failed
@@ -628,42 +622,26 @@ impl<W: Write + Seek> Recorder<W> {
                 RobotState::from_u8(r.state).unwrap_or(RobotState::Wander)
             };
             sc.spheres.push(Sphere {
-                pose: at(r.position[0], r.position[1], 0.5),
+                pose: at(r2(r.position[0]), r2(r.position[1]), 0.5),
                 size: Vec3 { x: 1.0, y: 1.0, z: 1.0 },
                 color: color(state),
             });
             if let Some(p) = self.last_positions[i]
                 && p != r.position
             {
-                sc.points.push(Vec3 { x: p[0], y: p[1], z: 0.05 });
-                sc.points.push(Vec3 { x: r.position[0], y: r.position[1], z: 0.05 });
+                sc.points.push(Vec3 { x: r2(p[0]), y: r2(p[1]), z: 0.05 });
+                sc.points.push(Vec3 { x: r2(r.position[0]), y: r2(r.position[1]), z: 0.05 });
                 sc.colors.push(color(state));
                 sc.colors.push(color(state));
             }
             self.last_positions[i] = Some(r.position);
         }
-        let texts: Vec<Text> = s.robots[..n]
-            .iter()
-            .zip(&sc.labels)
-            .map(|(r, label)| Text {
-                pose: at(r.position[0], r.position[1], 1.6),
-                billboard: true,
-                font_size: 12.0,
-                scale_invariant: true,
-                color: rgb(1.0, 1.0, 1.0),
-                text: label,
-            })
-            .collect();
-        sc.attractor_spheres.clear();
-        for a in s.attractors[..na].iter().filter(|a| a.active == 1) {
-            let d = 0.4 + 0.15 * a.mass;
-            let c = if a.carriers > 0 { rgb(1.0, 0.55, 0.0) } else { rgb(1.0, 0.85, 0.0) };
-            sc.attractor_spheres.push(Sphere {
-                pose: at(a.position[0], a.position[1], 0.3),
-                size: Vec3 { x: d, y: d, z: d },
-                color: c,
-            });
+        if s.step == 0 || self.last_attractors.as_slice() != &s.attractors[..na] {
+            self.last_attractors.clear();
+            self.last_attractors.extend_from_slice(&s.attractors[..na]);
+            self.attractor_scene(s.step)?;
         }
+        let sc = &mut self.scratch;
         sc.text.clear();
         let _ = write!(sc.text, "trail-{}", s.step);
         let trail = [Line {
@@ -676,10 +654,7 @@ impl<W: Write + Seek> Recorder<W> {
             colors: &sc.colors,
             indices: [],
         }];
-        let mut entities = vec![
-            Entity { spheres: &sc.spheres, texts: &texts, ..Entity::new("robots", ts) },
-            Entity { spheres: &sc.attractor_spheres, ..Entity::new("attractors", ts) },
-        ];
+        let mut entities = vec![Entity { spheres: &sc.spheres, ..Entity::new("robots", ts) }];
         if !sc.points.is_empty() {
             entities.push(Entity {
                 lines: &trail,
@@ -691,19 +666,32 @@ impl<W: Write + Seek> Recorder<W> {
         self.put(Topic::Scene, s.step, s.step)
     }
 
+    /// The attractors as they are now (active ones only; carried ones darker).
+    fn attractor_scene(&mut self, step: u32) -> Result<(), RecordError> {
+        let ts = self.time_ns(step);
+        let sc = &mut self.scratch;
+        sc.attractor_spheres.clear();
+        for a in self.last_attractors.iter().filter(|a| a.active == 1) {
+            let d = r2(0.4 + 0.15 * a.mass);
+            let c = if a.carriers > 0 { rgb(1.0, 0.55, 0.0) } else { rgb(1.0, 0.85, 0.0) };
+            sc.attractor_spheres.push(Sphere {
+                pose: at(r2(a.position[0]), r2(a.position[1]), 0.3),
+                size: Vec3 { x: d, y: d, z: d },
+                color: c,
+            });
+        }
+        let entities = [Entity { spheres: &sc.attractor_spheres, ..Entity::new("attractors", ts) }];
+        Self::encode(&mut sc.json, &SceneUpdate { deletions: [], entities: &entities })?;
+        self.put(Topic::SceneAttractors, step, step)
+    }
+
     /// Record what one robot perceived in a step.
     pub fn perception(&mut self, p: &Perception) -> Result<(), RecordError> {
         let sc = &mut self.scratch;
         sc.seen_attractors.clear();
-        sc.seen_attractors.extend(p.attractors().iter().map(|a| SeenAttractor {
-            id: a.id,
-            x: a.position[0],
-            y: a.position[1],
-            mass: a.mass,
-            carried: a.carried == 1,
-        }));
+        sc.seen_attractors.extend(p.attractors().iter().map(|a| a.id));
         sc.seen_robots.clear();
-        sc.seen_robots.extend(p.robots().iter().map(|r| SeenRobot { id: r.id, x: r.position[0], y: r.position[1] }));
+        sc.seen_robots.extend(p.robots().iter().map(|r| r.id));
         let rows = (p.n_graze_rows as usize).min(p.graze.len());
         let ungrazed = p.graze[..rows].iter().map(|r| r[0].count_ones() + r[1].count_ones()).sum();
         let rec = PerceptionRecord {

@@ -18,6 +18,7 @@ use crate::recorder::{Compression, RecordError, Recorder, describe};
 use fleet_agent::radio::{Fate, RadioRing, Receiver, fate};
 use fleet_arena::report::{Outcome, result_of};
 use fleet_arena::scenario::Scenario;
+use fleet_services::channels::MONITOR_WINDOW;
 use fleet_services::config::Setup;
 use fleet_services::result::{FaultRecord, REJOINED, RunResult};
 use fleet_services::wire::{
@@ -106,7 +107,8 @@ impl<W: Write + Seek> Recording<W> {
             n,
             lockstep,
             source,
-            ring: RadioRing::new(),
+            // Messages wait here until read, while the monitor may lag a window behind.
+            ring: RadioRing::spanning(MONITOR_WINDOW as usize + MAX_COMM_DELAY as usize + 4),
             slices: vec![(unseen(), [0.0; 2]); BOOK_STEPS * n],
             commands: vec![unseen(); BOOK_STEPS * n],
             radios: vec![unseen(); BOOK_STEPS * n],
@@ -201,7 +203,10 @@ impl<W: Write + Seek> Recording<W> {
             // fates are unknown here.
             return self.rec.radio(m, None, &[], &[], &[]);
         }
-        self.ring.insert(*m);
+        if !self.ring.insert(*m) {
+            let (r, s) = (m.sender, m.step);
+            self.gap(|| format!("robot {r}'s radio message of step {s} (no room to hold it)"));
+        }
         Ok(())
     }
 

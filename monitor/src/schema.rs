@@ -121,17 +121,14 @@ pub const PERCEPTION: SchemaDef = SchemaDef {
     name: "fleet.Perception",
     text: r##"{
   "title": "fleet.Perception",
-  "description": "One robot's perception slice (obstacles counted, not listed)",
+  "description": "One robot's perception slice: what it saw, by id and count (positions are in fleet.WorldState)",
   "type": "object",
   "properties": {
     "step": {"type": "integer"}, "robot": {"type": "integer"},
     "x": {"type": "number"}, "y": {"type": "number"}, "heading": {"type": "number", "description": "radians"},
     "attached": {"type": "integer"}, "obstacles": {"type": "integer"},
-    "attractors": {"type": "array", "items": {"type": "object", "properties": {
-      "id": {"type": "integer"}, "x": {"type": "number"}, "y": {"type": "number"},
-      "mass": {"type": "number"}, "carried": {"type": "boolean"}}}},
-    "robots": {"type": "array", "items": {"type": "object", "properties": {
-      "id": {"type": "integer"}, "x": {"type": "number"}, "y": {"type": "number"}}}},
+    "attractors": {"type": "array", "items": {"type": "integer"}, "description": "ids of the attractors in view"},
+    "robots": {"type": "array", "items": {"type": "integer"}, "description": "ids of the robots in view"},
     "sonar": {"type": "array", "items": {"type": "number"}, "description": "ranges of the 24 rays, if a sonar ring"},
     "ungrazed": {"type": "integer", "description": "ungrazed cells in the graze window"}
   }

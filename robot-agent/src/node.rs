@@ -198,7 +198,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
             }
             let since = *since.get_or_insert(p.step);
             while let Some(m) = radio_in.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
-                ring.insert(*m.payload());
+                let _ = ring.insert(*m.payload());
             }
             let deg = c.degradation_at(p.step);
             let rx = Receiver { robot: robot as u32, position: p.position.into(), range: profile.comm_range, since };

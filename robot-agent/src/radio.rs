@@ -90,7 +90,13 @@ impl Default for RadioRing {
 
 impl RadioRing {
     pub fn new() -> RadioRing {
-        let n = (MAX_COMM_DELAY as usize + 2).next_power_of_two();
+        RadioRing::spanning(MAX_COMM_DELAY as usize + 2)
+    }
+
+    /// A ring that holds the messages of at least `steps` consecutive steps
+    /// (a recorder that lags behind the fleet needs more than an agent).
+    pub fn spanning(steps: usize) -> RadioRing {
+        let n = steps.max(1).next_power_of_two();
         RadioRing { slots: (0..n).map(|_| Vec::with_capacity(MAX_ROBOTS)).collect(), steps: vec![u32::MAX; n] }
     }
 
@@ -117,11 +123,12 @@ impl RadioRing {
     /// step takes over the slot of the step one ring length older, a message
     /// older than the ring is dropped. Messages of one step are
     /// kept in sender order, so that the order they arrived in never matters.
-    pub fn insert(&mut self, msg: RadioMsg) {
+    /// False if the message was dropped (too old, or its step full).
+    pub fn insert(&mut self, msg: RadioMsg) -> bool {
         let k = self.slot(msg.step);
         if self.steps[k] != msg.step {
             if self.steps[k] != u32::MAX && self.steps[k] > msg.step {
-                return;
+                return false;
             }
             self.slots[k].clear();
             self.steps[k] = msg.step;
@@ -130,6 +137,9 @@ impl RadioRing {
         if slot.len() < slot.capacity() {
             let at = slot.partition_point(|m| m.sender < msg.sender);
             slot.insert(at, msg);
+            true
+        } else {
+            false
         }
     }
 
@@ -211,13 +221,13 @@ mod tests {
     fn insert_orders_by_sender_and_replaces_old_steps() {
         let mut ring = RadioRing::new();
         for sender in [5, 1, 3] {
-            ring.insert(msg(7, sender, 0.0));
+            let _ = ring.insert(msg(7, sender, 0.0));
         }
         assert_eq!(ring.readable(8, 0).iter().map(|m| m.sender).collect::<Vec<_>>(), vec![1, 3, 5]);
         let later = 7 + (MAX_COMM_DELAY + 2).next_power_of_two();
-        ring.insert(msg(later, 2, 0.0));
+        let _ = ring.insert(msg(later, 2, 0.0));
         assert!(ring.readable(8, 0).is_empty(), "the slot now holds a newer step");
-        ring.insert(msg(7, 9, 0.0));
+        let _ = ring.insert(msg(7, 9, 0.0));
         assert_eq!(ring.readable(later + 1, 0).len(), 1, "a message older than the ring is dropped");
     }
 

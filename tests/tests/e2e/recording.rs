@@ -64,6 +64,7 @@ fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
     let names: BTreeMap<&str, &str> =
         summary.channels.values().map(|c| (c.topic.as_str(), c.schema.as_ref().unwrap().name.as_str())).collect();
     assert_eq!(names["/scene"], "foxglove.SceneUpdate");
+    assert_eq!(names["/scene/static"], "foxglove.SceneUpdate");
     assert_eq!(names["/events"], "foxglove.Log");
 
     let m = messages(&bytes);
@@ -83,10 +84,13 @@ fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
     assert_eq!(run[0]["kind"], "setup");
     assert_eq!(run[1]["result"]["digest"], result["digest"]);
     // The scene decodes as foxglove.SceneUpdate: entities with an id and a frame.
-    let first = &m["/scene"][0];
+    assert_eq!(m["/scene/static"].len(), 1);
+    assert_eq!(m["/scene"].len() as u64, steps + 1);
+    let first = &m["/scene/static"][0];
     let ids: Vec<&str> = first["entities"].as_array().unwrap().iter().map(|e| e["id"].as_str().unwrap()).collect();
     assert_eq!(ids, vec!["obstacles", "home", "arena"]);
     let moving = &m["/scene"][1]["entities"][0];
+    assert_eq!(moving["id"], "robots");
     assert_eq!(moving["frame_id"], "arena");
     assert_eq!(moving["spheres"].as_array().unwrap().len(), 3, "one sphere per robot");
     // Radio messages carry each receiver's fate.
@@ -162,8 +166,10 @@ fn plot_draws_a_recording_as_svg_and_png() {
     assert!(r.stdout.contains("3 robots"), "{}", r.stdout);
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
-    let obstacles =
-        messages(&std::fs::read(&path).unwrap())["/scene"][0]["entities"][0]["cylinders"].as_array().unwrap().len();
+    let obstacles = messages(&std::fs::read(&path).unwrap())["/scene/static"][0]["entities"][0]["cylinders"]
+        .as_array()
+        .unwrap()
+        .len();
     // Filled circles: every obstacle, the robots' start marks; lines: paths.
     assert!(text.matches("<circle").count() >= obstacles + 3, "{obstacles} obstacles");
     assert!(text.matches("<polyline").count() >= 3, "a path per robot");
@@ -192,22 +198,34 @@ fn sorted(m: &BTreeMap<String, Vec<serde_json::Value>>, topic: &str) -> Vec<Stri
 /// records for the same setup: every world state, scene update, slice,
 /// command, radio message with its fates, event and the result; so the
 /// monitor lost nothing the fleet published. With radio degradation, a
-/// planned kill and a restart, in three tasks.
+/// planned kill and a restart, in three tasks, and with a monitor that lags.
 #[test]
 fn a_fleet_run_records_what_fleet_sim_records() {
     let dir = Temp::new("same");
-    let cases: [&[&str]; 3] = [
+    let cases: [&[&str]; 4] = [
         &["--comm", "goal", "--robots", "4", "--work", "3", "--drop-rate", "0.3", "--comm-delay", "2"],
+        // A monitor that looks only every 300 ms: the fleet runs a whole
+        // window ahead of it, again and again, and waits.
+        &["--comm", "goal", "--robots", "3", "--work", "3", "--comm-delay", "5", "--monitor-poll-ms", "300"],
         &["--task", "consume", "--comm", "state", "--robots", "3", "--work", "2", "--kill", "1@25", "--restart"],
         &["--task", "graze", "--comm", "goal", "--robots", "3", "--work", "1", "--comm-range", "20"],
     ];
     for (k, args) in cases.iter().enumerate() {
         let id = fleet_id(&format!("same{k}"));
         let (run, bytes) = run_recorded(&id, args);
-        let (sim, sim_bytes, _) = record(&dir, &format!("sim{k}.mcap"), args);
+        let hook = args.iter().position(|a| *a == "--monitor-poll-ms");
+        let sim_args: Vec<&str> = args
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| hook.is_none_or(|h| *i != h && *i != h + 1))
+            .map(|(_, a)| *a)
+            .collect();
+        let (sim, sim_bytes, _) = record(&dir, &format!("sim{k}.mcap"), &sim_args);
         assert_eq!(run["digest"], sim["digest"], "{args:?}");
         let (a, b) = (messages(&bytes), messages(&sim_bytes));
-        for topic in ["/world", "/scene", "/perception", "/commands", "/radio", "/events"] {
+        for topic in
+            ["/world", "/scene/static", "/scene/attractors", "/scene", "/perception", "/commands", "/radio", "/events"]
+        {
             let (x, y) = (sorted(&a, topic), sorted(&b, topic));
             assert_eq!(x.len(), y.len(), "{args:?}: {topic} counts");
             assert!(x == y, "{args:?}: {topic} differs");
