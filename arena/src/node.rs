@@ -81,8 +81,9 @@ pub struct ArenaArgs {
     pub monitor: bool,
 }
 
-/// A live monitor that records nothing for this long is let go.
-const MONITOR_HANG: Duration = Duration::from_secs(10);
+/// A live monitor that records nothing for this long is let go (long: on a
+/// machine busy with other work a low-priority monitor can be slow).
+const MONITOR_HANG: Duration = Duration::from_secs(30);
 /// How often a waiting arena asks whether the monitor still lives.
 const MONITOR_CHECK: Duration = Duration::from_millis(200);
 

@@ -61,6 +61,9 @@ pub struct BenchArgs {
     /// Recording: pairs of runs (off, then on) per fleet size; the medians count.
     #[arg(long, default_value_t = 5)]
     pub fleet_pairs: u32,
+    /// Recording: chunk compression of the recordings (zstd, lz4, none).
+    #[arg(long, default_value = "zstd")]
+    pub fleet_compression: fleet_monitor::recorder::Compression,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -69,6 +72,7 @@ pub struct BenchArgs {
 /// The cost of recording a lockstep fleet of one size.
 #[derive(Debug, Serialize)]
 pub struct RecordingFigure {
+    pub compression: String,
     pub robots: usize,
     pub steps: u32,
     pub pairs: u32,
@@ -161,7 +165,12 @@ pub fn in_process(
 /// first unrecorded, then recorded; a rate is the pair's steps over the
 /// wall time of their step loops (start-up excluded, the recording's final
 /// catch-up included).
-pub fn recording(robots: usize, steps: u32, pairs: u32) -> Result<RecordingFigure> {
+pub fn recording(
+    robots: usize,
+    steps: u32,
+    pairs: u32,
+    compression: fleet_monitor::recorder::Compression,
+) -> Result<RecordingFigure> {
     let dir = std::env::temp_dir().join(format!("fleet-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let file = dir.join("bench.mcap");
@@ -178,6 +187,7 @@ pub fn recording(robots: usize, steps: u32, pairs: u32) -> Result<RecordingFigur
                 args.extend(["--fleet-id".into(), format!("b{}-{k}-{seed}-{}", std::process::id(), record as u8)]);
                 if record {
                     args.extend(["--record".into(), file.to_string_lossy().into_owned()]);
+                    args.extend(["--compression".into(), compression.to_string()]);
                 } else {
                     args.push("--no-record".into());
                 }
@@ -200,6 +210,7 @@ pub fn recording(robots: usize, steps: u32, pairs: u32) -> Result<RecordingFigur
     let (off, on) = (median(off), median(on));
     let n = pairs.max(1) as u64;
     Ok(RecordingFigure {
+        compression: compression.to_string(),
         robots,
         steps: done as u32,
         pairs,
@@ -226,7 +237,7 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     let mut rec = Vec::new();
     if wants(Section::Recording) {
         for &n in &args.fleet_robots {
-            rec.push(recording(n, args.fleet_steps, args.fleet_pairs)?);
+            rec.push(recording(n, args.fleet_steps, args.fleet_pairs, args.fleet_compression)?);
         }
     }
     if args.json {
@@ -249,8 +260,8 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     }
     if !rec.is_empty() {
         text += &format!(
-            "\nrecording, lockstep fleets (forage, goal, work 7), median of {} pairs off/on:\n",
-            args.fleet_pairs
+            "\nrecording ({}), lockstep fleets (forage, goal, work 7), median of {} pairs off/on:\n",
+            args.fleet_compression, args.fleet_pairs
         );
         text += &format!(
             "{:>6} {:>6} {:>12} {:>12} {:>7} {:>9} {:>9}\n",

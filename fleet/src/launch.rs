@@ -162,7 +162,7 @@ impl LaunchReport {
         s += &format!(
             "\nfleet {}: {} processes ({} agents started), {}, {:.0} steps/s, {} missed deadlines, {} late commands",
             self.fleet_id,
-            self.result.robots + 1,
+            self.result.robots + 1 + self.recording.is_some() as usize,
             self.agents_started,
             mode,
             self.steps_per_second,

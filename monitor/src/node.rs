@@ -68,9 +68,10 @@ pub struct MonitorArgs {
     /// How long to wait for the arena, in seconds.
     #[arg(long, default_value_t = 60)]
     pub startup_timeout: u64,
-    /// CPU priority: `low` (the lowest nice value, 19: the control loop's
-    /// processes always come first, and the arena's window makes the
-    /// monitor catch up when they wait) or `normal`.
+    /// CPU priority: `low` (nice 10: the control loop's processes come
+    /// first, and the arena's window makes the monitor catch up when they
+    /// wait; a tenth of a core even on a machine busy with other work) or
+    /// `normal`.
     #[arg(long, default_value = "low")]
     pub priority: Priority,
 }
@@ -82,11 +83,16 @@ pub enum Priority {
     Normal,
 }
 
-/// Give this process the lowest priority (nice 19). Failing is not fatal:
-/// the monitor then records at normal priority and says so.
+/// The nice value of a low-priority monitor: below the fleet, but not so far
+/// that a machine busy with other work (parallel test runs, sweeps) starves
+/// it (nice 19 gets about 1.5 % of a contended core, nice 10 about 10 %).
+const LOW_NICE: i32 = 10;
+
+/// Give this process a low priority. Failing is not fatal: the monitor
+/// then records at normal priority and says so.
 fn lower_priority() {
     // SAFETY: a plain system call on this process.
-    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 19) } != 0 {
+    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, LOW_NICE) } != 0 {
         eprintln!("monitor: cannot lower its priority; it records at normal priority");
     }
 }
