@@ -251,7 +251,9 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             ),
             "wait for agents"
         )?;
-        Ok(!matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt))
+        // SIGINT or SIGTERM stops the run; any other signal (a debugger
+        // attaching, say) only interrupts the wait.
+        Ok(!matches!(r, WaitSetRunResult::TerminationRequest))
     };
 
     // Wait until the monitor is ready (`need` None) or has recorded step

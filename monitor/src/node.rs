@@ -174,7 +174,7 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
             }),
             "wait for the fleet"
         )?;
-        if matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+        if matches!(r, WaitSetRunResult::TerminationRequest) {
             stop_by.get_or_insert(Instant::now() + TERMINATION_GRACE);
         }
 

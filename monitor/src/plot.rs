@@ -86,7 +86,7 @@ struct World {
 }
 
 /// One robot's recorded path: positions, and whether it wandered on the way there.
-struct Path2 {
+struct Track {
     points: Vec<(f32, f32)>,
     wander: Vec<bool>,
     failed_at: Option<(f32, f32)>,
@@ -124,7 +124,7 @@ pub fn plot(recording: &Path, out: &Path, size: u32) -> Result<Drawn, PlotError>
     let bytes = std::fs::read(recording).map_err(|e| content(&e.to_string()))?;
     let mut obstacles: Vec<(f32, f32, f32)> = Vec::new();
     let mut start: Option<Vec<Attractor>> = None;
-    let mut paths: Vec<Path2> = Vec::new();
+    let mut paths: Vec<Track> = Vec::new();
     let mut steps = 0;
     let stream = mcap::MessageStream::new(&bytes).map_err(|e| content(&e.to_string()))?;
     for m in stream {
@@ -142,7 +142,7 @@ pub fn plot(recording: &Path, out: &Path, size: u32) -> Result<Drawn, PlotError>
                 steps = steps.max(w.step);
                 if paths.is_empty() {
                     paths = (0..w.robots.len())
-                        .map(|_| Path2 { points: Vec::new(), wander: Vec::new(), failed_at: None })
+                        .map(|_| Track { points: Vec::new(), wander: Vec::new(), failed_at: None })
                         .collect();
                 }
                 for (path, r) in paths.iter_mut().zip(&w.robots) {
@@ -186,7 +186,7 @@ fn draw<DB: DrawingBackend>(
     home_r: f32,
     obstacles: &[(f32, f32, f32)],
     attractors: &[Attractor],
-    paths: &[Path2],
+    paths: &[Track],
 ) -> Result<(), String> {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     root.fill(&WHITE).map_err(e)?;

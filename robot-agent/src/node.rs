@@ -167,7 +167,8 @@ pub fn run(args: AgentArgs) -> Result<()> {
                     CallbackProgression::Continue
                 })
                 .map_err(|e| anyhow::anyhow!("waiting for the arena failed: {e:?}"))?;
-            if matches!(result, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) && !stubborn {
+            // SIGINT or SIGTERM ends the agent; another signal only interrupts the wait.
+            if matches!(result, WaitSetRunResult::TerminationRequest) && !stubborn {
                 return Ok(());
             }
         } else {

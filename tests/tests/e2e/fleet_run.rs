@@ -245,6 +245,9 @@ fn bad_run_input_is_named_and_fails() {
         (&["--wait", "spin:0"], "spin:0"),
         (&["--kill-random", "9", "--robots", "3"], "9"),
         (&["--restart", "--restart-delay", "0", "--kill", "0@5"], "--restart-delay 0"),
+        (&["--record", "/proc/fleet-cannot/run.mcap"], "/proc/fleet-cannot"),
+        (&["--record", "x.mcap", "--no-record"], "--no-record"),
+        (&["--compression", "bz2"], "bz2"),
     ];
     assert_refused("run", cases);
 }
