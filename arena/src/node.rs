@@ -163,8 +163,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let wake_guard = iox!(waitset.attach_notification(&wake), "attach the arena listener")?;
 
     let emit = |kind: EventKind, step: u32, robot: usize, value: u32, reason: u8| -> Result<()> {
-        let ev =
-            FleetEvent { wall_ns: wall_ns(), step, robot: robot as u32, value, kind: kind as u8, reason, _pad: [0; 2] };
+        let ev = FleetEvent { wall_ns: wall_ns(), ..FleetEvent::new(kind, step, robot, value, reason) };
         iox!(events_out.send_copy(ev), "publish an event")?;
         iox!(observers.notify(), "notify observers")?;
         Ok(())
@@ -587,14 +586,5 @@ pub fn fill_world_state(world: &World, out: &mut WorldState) {
 /// The thin `main` of the `arena` binary and of `fleet arena`: run, print
 /// the report as one JSON line, map errors to a message and exit code 1.
 pub fn main_with(args: ArenaArgs) -> std::process::ExitCode {
-    match run(args).context("arena") {
-        Ok(report) => {
-            println!("{}", serde_json::to_string(&report).expect("a report serializes"));
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    fleet_services::process::exit_with("arena", run(args).map(Some))
 }

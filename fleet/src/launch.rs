@@ -295,6 +295,17 @@ impl Agent {
     }
 }
 
+/// Read a child's piped stdout to its end on a thread of its own (a child
+/// never blocks on a full pipe); its report is the last line.
+fn collect_stdout(child: &mut Child) -> std::thread::JoinHandle<String> {
+    let mut out = child.stdout.take().expect("stdout is piped");
+    std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = out.read_to_string(&mut s);
+        s
+    })
+}
+
 fn spawn_agent(fleet: &str, setup_path: &Path, robot: usize, incarnation: u32, args: &LaunchArgs) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot find the fleet executable")?;
     let mut cmd = Command::new(exe);
@@ -361,12 +372,7 @@ fn supervise(
                 cmd.arg("--realtime");
             }
             let mut child = cmd.spawn().context("cannot start the monitor")?;
-            let mut out = child.stdout.take().expect("piped stdout");
-            let reader = std::thread::spawn(move || {
-                let mut s = String::new();
-                let _ = out.read_to_string(&mut s);
-                s
-            });
+            let reader = collect_stdout(&mut child);
             Some((child, reader, path.to_path_buf()))
         }
         None => None,
@@ -390,12 +396,7 @@ fn supervise(
         arena_cmd.arg("--monitor");
     }
     let mut arena = arena_cmd.spawn().context("cannot start the arena")?;
-    let mut arena_out = arena.stdout.take().expect("piped stdout");
-    let reader = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = arena_out.read_to_string(&mut s);
-        s
-    });
+    let reader = collect_stdout(&mut arena);
 
     let mut agents: Vec<Agent> = Vec::with_capacity(n);
     let mut started = 0usize;

@@ -12,11 +12,6 @@ use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
 
-/// A fleet event as the arena would publish it (no wall clock in-process).
-pub fn event(kind: EventKind, step: u32, robot: usize, value: u32, reason: u8) -> FleetEvent {
-    FleetEvent { wall_ns: 0, step, robot: robot as u32, value, kind: kind as u8, reason, _pad: [0; 2] }
-}
-
 /// Feeds what happens inside a step into the recording, keeping the first error.
 struct Feed<'a, W: Write + Seek> {
     rec: &'a mut Recording<W>,
@@ -45,10 +40,10 @@ impl<W: Write + Seek> StepObserver for Feed<'_, W> {
     fn fault(&mut self, f: &FaultRecord, step: u32, incarnation: u32) {
         // The events the arena publishes for the same fault.
         let r = if f.event == REJOINED {
-            self.rec.event(&event(EventKind::RobotRejoined, step, f.robot, incarnation, 0))
+            self.rec.event(&FleetEvent::new(EventKind::RobotRejoined, step, f.robot, incarnation, 0))
         } else {
-            self.rec.event(&event(EventKind::KillRequest, f.step, f.robot, 0, 0)).and_then(|()| {
-                self.rec.event(&event(EventKind::RobotFailed, step, f.robot, 0, FailReason::Killed as u8))
+            self.rec.event(&FleetEvent::new(EventKind::KillRequest, f.step, f.robot, 0, 0)).and_then(|()| {
+                self.rec.event(&FleetEvent::new(EventKind::RobotFailed, step, f.robot, 0, FailReason::Killed as u8))
             })
         };
         self.keep(r);
@@ -63,7 +58,7 @@ pub fn run_recorded(mut sim: Sim, path: &Path, compression: Compression) -> Resu
     let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
     let mut rec = Recording::create(BufWriter::new(file), compression, sim.setup(), sim.scenario(), true, "sim")?;
     let mut state = Box::new(WorldState::EMPTY);
-    rec.event(&event(EventKind::Started, 0, 0, sim.setup().config.robots as u32, 0))?;
+    rec.event(&FleetEvent::new(EventKind::Started, 0, 0, sim.setup().config.robots as u32, 0))?;
     fill_world_state(sim.world(), &mut state);
     rec.world(&state)?;
     while !sim.finished() {
@@ -81,7 +76,7 @@ pub fn run_recorded(mut sim: Sim, path: &Path, compression: Compression) -> Resu
         rec.world(&state)?;
     }
     let result = sim.result();
-    rec.event(&event(EventKind::Finished, result.steps, 0, result.completed as u32, 0))?;
+    rec.event(&FleetEvent::new(EventKind::Finished, result.steps, 0, result.completed as u32, 0))?;
     let summary = rec.finish()?;
     Ok((result, summary))
 }

@@ -257,14 +257,5 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
 /// The thin `main` of the `monitor` binary and of `fleet monitor`: run,
 /// print the report as one JSON line, map errors to a message and exit code 1.
 pub fn main_with(args: MonitorArgs) -> std::process::ExitCode {
-    match run(args).context("monitor") {
-        Ok(report) => {
-            println!("{}", serde_json::to_string(&report).expect("a report serializes"));
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    fleet_services::process::exit_with("monitor", run(args).map(Some))
 }

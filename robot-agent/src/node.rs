@@ -12,7 +12,7 @@
 
 use crate::controller::Controller;
 use crate::radio::{RadioRing, Receiver, receive};
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use fleet_services::channels::{self, Liveness, Role, SHUTDOWN_EVENT, WaitMode, event_id, node_name, spin_until};
 use fleet_services::config::Setup;
@@ -232,11 +232,5 @@ pub fn run(args: AgentArgs) -> Result<()> {
 
 /// The thin `main` of the `robot-agent` binary and of `fleet robot-agent`.
 pub fn main_with(args: AgentArgs) -> std::process::ExitCode {
-    match run(args).context("robot-agent") {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    fleet_services::process::exit_with::<()>("robot-agent", run(args).map(|()| None))
 }

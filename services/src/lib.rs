@@ -19,6 +19,7 @@ pub mod channels;
 pub mod config;
 pub mod num;
 pub mod params;
+pub mod process;
 pub mod profile;
 pub mod result;
 pub mod seed;

@@ -446,6 +446,13 @@ pub struct FleetEvent {
     pub _pad: [u8; 2],
 }
 
+impl FleetEvent {
+    /// An event of `kind` at `step` (no wall clock: set `wall_ns` where one is read).
+    pub fn new(kind: EventKind, step: u32, robot: usize, value: u32, reason: u8) -> FleetEvent {
+        FleetEvent { wall_ns: 0, step, robot: robot as u32, value, kind: kind as u8, reason, _pad: [0; 2] }
+    }
+}
+
 /// What the launcher tells the arena.
 #[repr(u8)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
