@@ -11,7 +11,7 @@
 use crate::cli::emit;
 use crate::sim::{Setup, Sim};
 use anyhow::Result;
-use clap::{Args, Parser};
+use clap::Args;
 use fleet_services::config::{CommLevel, RunConfig, Task};
 use fleet_services::params::Params;
 use serde::Serialize;
@@ -98,15 +98,6 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Run a real fleet `fleet run ARGS` from this process and report it.
-fn fleet_run(args: &[String]) -> Result<crate::launch::LaunchReport> {
-    let mut all = vec!["fleet".to_string(), "run".to_string()];
-    all.extend_from_slice(args);
-    let cli = crate::cli::Cli::try_parse_from(&all)?;
-    let crate::cli::Command::Run(cmd) = cli.command else { unreachable!("parsed as run") };
-    crate::launch::launch(&cmd.run, &cmd.launch)
-}
-
 #[derive(Debug, Serialize)]
 pub struct InProcessFigure {
     pub task: String,
@@ -191,7 +182,7 @@ pub fn recording(
                 } else {
                     args.push("--no-record".into());
                 }
-                let r = fleet_run(&args)?;
+                let r = crate::launch::launch_with_args(&args)?;
                 let t = &mut totals[record as usize];
                 t.0 += r.result.steps as u64;
                 t.1 += r.wall_seconds;

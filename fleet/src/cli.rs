@@ -28,6 +28,12 @@ pub enum Command {
     Run(RunCmd),
     /// Run one simulation in-process and print its result.
     Sim(SimArgs),
+    /// Run a grid of runs (a preset such as the paper's whole study, or a
+    /// grid file) in-process on all cores, one record per run, resumable.
+    Sweep(SweepArgs),
+    /// Make the tables and figures of a sweep folder (all its shards):
+    /// REPORT.md, tables/*.csv, figures/*.svg; print the summaries.
+    Report(ReportArgs),
     /// Measure in-process robot-steps per second for each task.
     Bench(crate::bench::BenchArgs),
     /// Check a recording: magic, summary, indexes, CRCs, schemas, counts.
@@ -197,6 +203,53 @@ pub struct SimArgs {
 }
 
 #[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// A built-in grid: paper (the paper's 9,450 runs and low-mass Consume)
+    /// or faults (drop rates, ranges, killed agents).
+    #[arg(long, conflicts_with = "grid")]
+    pub preset: Option<String>,
+    /// A grid file (TOML, as the presets in grids/).
+    #[arg(long, value_name = "FILE")]
+    pub grid: Option<PathBuf>,
+    /// The sweep folder: records, then the report [default: results/NAME].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Runs at a time [default: one per core; 1 with --transport ipc].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub jobs: Option<u32>,
+    /// Run only the K-th of N disjoint shares of the grid (K/N, e.g. 2/3);
+    /// the report merges the shards found in the folder.
+    #[arg(long, value_name = "K/N", default_value = "1/1")]
+    pub shard: crate::sweep::Shard,
+    /// in-process, or ipc: every run as a real fleet of processes (slow;
+    /// for spot checks).
+    #[arg(long, value_enum, default_value = "in-process")]
+    pub transport: crate::sweep::Transport,
+    /// A parameter file (a full, edited copy of params/model.toml).
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// With --transport ipc: run K of the grid is fleet ID-K [default: s<pid>].
+    #[arg(long, value_name = "ID")]
+    pub fleet_id: Option<String>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// A sweep folder (`fleet sweep --out DIR`).
+    pub dir: PathBuf,
+    /// Print the summaries as one JSON object: speedup and performance
+    /// ratios per task, as fractions.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
 pub struct FileArgs {
     /// An MCAP recording.
     pub file: PathBuf,
@@ -234,6 +287,27 @@ pub fn main() -> Result<ExitCode> {
     match cli.command {
         Command::Run(args) => run(args),
         Command::Sim(args) => sim(args),
+        Command::Sweep(args) => sweep(args),
+        Command::Report(args) => {
+            let report = crate::report::Report::build(&args.dir)?;
+            let written = report.write()?;
+            if args.json {
+                emit(&serde_json::to_string(&report.json())?)?;
+            } else {
+                let missing = report.expected - report.recorded;
+                let note =
+                    if missing > 0 { format!(" ({missing} runs of the grid are missing)") } else { String::new() };
+                emit(&format!(
+                    "{}\nwrote {} with {} tables and {} figures, from {} runs{note}",
+                    report.summary_markdown().trim_end(),
+                    written.report.display(),
+                    written.tables,
+                    written.figures,
+                    report.recorded
+                ))?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bench(args) => crate::bench::run(args),
         Command::Verify(args) => {
             let report = fleet_monitor::check::verify(&args.file)?;
@@ -290,6 +364,38 @@ fn sim(args: SimArgs) -> Result<ExitCode> {
     } else {
         emit(&result.summary())?;
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn sweep(args: SweepArgs) -> Result<ExitCode> {
+    use crate::sweep::{Grid, SweepOptions, Transport};
+    use std::io::IsTerminal;
+    let grid = Grid::load(args.preset.as_deref(), args.grid.as_deref())?;
+    let params = match &args.params {
+        Some(path) => Params::from_file(path)?,
+        None => Params::builtin(),
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = args.jobs.map_or(
+        match args.transport {
+            Transport::InProcess => cores,
+            Transport::Ipc => 1,
+        },
+        |j| j as usize,
+    );
+    let out = args.out.unwrap_or_else(|| PathBuf::from("results").join(&grid.name));
+    let opts = SweepOptions {
+        grid,
+        params,
+        out,
+        shard: args.shard,
+        transport: args.transport,
+        jobs,
+        fleet_id: args.fleet_id.unwrap_or_else(|| format!("s{}", std::process::id())),
+        progress: !args.quiet && std::io::stderr().is_terminal(),
+    };
+    let summary = crate::sweep::sweep(&opts)?;
+    emit(&if args.json { serde_json::to_string(&summary)? } else { summary.text() })?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -185,6 +185,15 @@ struct Agent {
 }
 
 /// Run one fleet to its end.
+/// Run a real fleet as `fleet run ARGS` would, from this process.
+pub fn launch_with_args(args: &[String]) -> Result<LaunchReport> {
+    use clap::Parser;
+    let all = ["fleet", "run"].into_iter().map(String::from).chain(args.iter().cloned());
+    let cli = crate::cli::Cli::try_parse_from(all)?;
+    let crate::cli::Command::Run(cmd) = cli.command else { unreachable!("parsed as run") };
+    launch(&cmd.run, &cmd.launch)
+}
+
 pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
     let setup = run.setup()?;
     let fleet = args.fleet_id.clone().unwrap_or_else(|| format!("f{}", std::process::id()));

@@ -13,6 +13,10 @@
 
 pub mod bench;
 pub mod cli;
+pub mod figures;
 pub mod launch;
 pub mod record;
+pub mod report;
 pub mod sim;
+pub mod stats;
+pub mod sweep;

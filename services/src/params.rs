@@ -161,6 +161,11 @@ impl Params {
         Params::from_toml(&text, &path.display().to_string())
     }
 
+    /// The set as a parameter file that [`Params::from_toml`] reads back.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a parameter set serializes as TOML")
+    }
+
     /// Parse and validate parameter-file text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Params, ParamsError> {
         let params: Params = toml::from_str(text)
@@ -371,6 +376,12 @@ fn show(v: &toml::Value) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_parameter_set_written_as_toml_reads_back_the_same() {
+        let p = Params::builtin();
+        assert_eq!(Params::from_toml(&p.to_toml(), "written").unwrap(), p);
+    }
 
     #[test]
     fn builtin_parses_and_keeps_table_1() {

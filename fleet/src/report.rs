@@ -1,0 +1,900 @@
+//! `fleet report DIR`: the figures of experiments.md from a sweep folder's
+//! records (all shards found there, merged): per cell the performance `P`
+//! with its 95 % confidence interval, timeouts, speedup, cost-aware
+//! performance and performance ratios; the summaries over cells; curves of
+//! the fault studies. Written as `REPORT.md`, CSV and Markdown tables and
+//! SVG figures in the folder.
+//!
+//! A study without a `factor` is a set of heat-map panels, one per task and
+//! fixed setting: its label is the task, followed by what differs from the
+//! baseline (`consume_low_mass`). A study with a factor gives curves: for
+//! each task, communication level and value of the factor, the mean `P`
+//! over the study's cells (each cell weighing the same) and the share of
+//! runs that timed out.
+
+use crate::figures::{Chart, Heatmap, Scale, Series, curves, heatmap};
+use crate::stats::{Estimate, Summary, cost_aware, ratio, speedup};
+use crate::sweep::{Factor, Manifest, Record, RunSpec, read_records};
+use anyhow::{Context, Result, bail};
+use fleet_services::config::{CommLevel, MassVariant, Task};
+use fleet_services::params::Params;
+use serde::Serialize;
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The pairs of communication levels compared, A vs B.
+pub const PAIRS: [(CommLevel, CommLevel); 3] =
+    [(CommLevel::State, CommLevel::None), (CommLevel::Goal, CommLevel::None), (CommLevel::Goal, CommLevel::State)];
+
+pub fn pair_name(a: CommLevel, b: CommLevel) -> String {
+    format!("{a}_vs_{b}")
+}
+
+/// A figure by robots (rows) and work levels (columns).
+type Values = Vec<Vec<Option<f64>>>;
+
+/// A fault study's cells, by level and index of the factor's value.
+type PointCells = BTreeMap<(CommLevel, usize), Vec<CellStat>>;
+
+/// The runs of one cell, summed up.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CellStat {
+    /// Performance `P`: the mean of the runs' steps (the timeout for a run
+    /// that timed out), with its interval.
+    pub p: Estimate,
+    /// Share of the runs that timed out.
+    pub timeouts: f64,
+}
+
+impl CellStat {
+    pub fn of(records: &[&Record]) -> CellStat {
+        let steps: Vec<f64> = records.iter().map(|r| r.steps as f64).collect();
+        let timeouts = records.iter().filter(|r| r.timed_out).count() as f64 / records.len() as f64;
+        CellStat { p: Estimate::of(&steps), timeouts }
+    }
+}
+
+/// Heat-map panels: one label (task and fixed setting), cells by
+/// communication level, robots and work level.
+#[derive(Clone, Debug)]
+pub struct Panel {
+    pub label: String,
+    pub task: Task,
+    pub comms: Vec<CommLevel>,
+    pub robots: Vec<usize>,
+    pub work: Vec<u32>,
+    pub cells: BTreeMap<(CommLevel, usize, u32), CellStat>,
+}
+
+impl Panel {
+    pub fn p(&self, comm: CommLevel, robots: usize, work: u32) -> Option<f64> {
+        self.cells.get(&(comm, robots, work)).map(|c| c.p.mean)
+    }
+
+    /// `S[i,j]`, where the one-robot cell of the same work level exists.
+    pub fn speedup(&self, comm: CommLevel, robots: usize, work: u32) -> Option<f64> {
+        Some(speedup(self.p(comm, 1, work)?, self.p(comm, robots, work)?, robots))
+    }
+
+    /// The performance ratio of `a` vs `b` in one cell.
+    pub fn ratio(&self, a: CommLevel, b: CommLevel, robots: usize, work: u32) -> Option<f64> {
+        Some(ratio(self.p(a, robots, work)?, self.p(b, robots, work)?))
+    }
+
+    /// The pairs both of whose levels this panel has.
+    pub fn pairs(&self) -> Vec<(CommLevel, CommLevel)> {
+        PAIRS.iter().copied().filter(|(a, b)| self.comms.contains(a) && self.comms.contains(b)).collect()
+    }
+
+    fn grid(&self) -> impl Iterator<Item = (usize, u32)> + '_ {
+        self.robots.iter().flat_map(|&i| self.work.iter().map(move |&j| (i, j)))
+    }
+
+    /// The speedup over every level's cells with two robots or more.
+    pub fn speedup_summary(&self) -> Option<Summary> {
+        Summary::of(
+            self.comms
+                .iter()
+                .flat_map(|&c| self.grid().filter(|&(i, _)| i >= 2).filter_map(move |(i, j)| self.speedup(c, i, j))),
+        )
+    }
+
+    /// The improvement (ratio - 1) of `a` vs `b` over the cells.
+    pub fn improvement_summary(&self, a: CommLevel, b: CommLevel) -> Option<Summary> {
+        Summary::of(self.grid().filter_map(|(i, j)| self.ratio(a, b, i, j)).map(|r| r - 1.0))
+    }
+}
+
+/// One point of a fault study's curve.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Point {
+    /// The mean `P` over the cells, with its interval.
+    pub p: Estimate,
+    /// Share of all the runs at this point that timed out.
+    pub timeouts: f64,
+    pub cells: usize,
+}
+
+/// A fault study of one task: curves per communication level.
+#[derive(Clone, Debug)]
+pub struct Curves {
+    pub study: String,
+    pub factor: Factor,
+    pub task: Task,
+    pub values: Vec<f64>,
+    pub comms: Vec<CommLevel>,
+    /// By level and index into `values`.
+    pub points: BTreeMap<(CommLevel, usize), Point>,
+    /// What the study's cells share: robots and work levels.
+    pub robots: Vec<usize>,
+    pub work: Vec<u32>,
+    pub restart: bool,
+}
+
+impl Curves {
+    pub fn title(&self) -> String {
+        if self.study == self.factor.name() {
+            format!("{}: {}", self.task, self.factor.label())
+        } else {
+            format!("{}: {} ({})", self.task, self.factor.label(), self.study.replace('_', " "))
+        }
+    }
+}
+
+/// Does a drop rate of 1.0 give exactly the runs without communication?
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct DropCheck {
+    pub compared: usize,
+    pub identical: usize,
+    /// The first runs that differ.
+    pub differing: Vec<String>,
+}
+
+/// Everything the report says.
+#[derive(Clone, Debug)]
+pub struct Report {
+    pub dir: PathBuf,
+    pub grid: String,
+    pub description: String,
+    pub expected: usize,
+    pub recorded: usize,
+    pub panels: Vec<Panel>,
+    pub curves: Vec<Curves>,
+    pub drop_check: Option<DropCheck>,
+}
+
+fn push_unique<T: PartialEq + Copy>(v: &mut Vec<T>, x: T) {
+    if !v.contains(&x) {
+        v.push(x);
+    }
+}
+
+/// The label of a heat-map cell: its task and what differs from the
+/// baseline.
+pub fn label(spec: &RunSpec, params: &Params) -> String {
+    let w = &params.world;
+    let mut s = spec.task.to_string();
+    if spec.mass == MassVariant::Low {
+        s += "_low_mass";
+    }
+    if spec.obstacles != (w.obstacle_coverage.value * 1e4).round() / 100.0 {
+        s += &format!("_obstacles_{}", spec.obstacles);
+    }
+    if spec.drop_rate != 0.0 {
+        s += &format!("_drop_{}", spec.drop_rate);
+    }
+    if spec.comm_range != 100.0 {
+        s += &format!("_range_{}", spec.comm_range);
+    }
+    if spec.comm_delay != 0 {
+        s += &format!("_delay_{}", spec.comm_delay);
+    }
+    if spec.kills > 0 {
+        s += &format!("_kills_{}", spec.kills);
+        if let Some(at) = spec.kill_step {
+            s += &format!("_at_{at}");
+        }
+        if spec.restart {
+            s += "_restart";
+        }
+    }
+    if spec.max_steps != w.max_steps.value {
+        s += &format!("_timeout_{}", spec.max_steps);
+    }
+    s
+}
+
+impl Report {
+    /// Read a sweep folder and work out every figure.
+    pub fn build(dir: &Path) -> Result<Report> {
+        let manifest = Manifest::read(dir)?;
+        let (grid, params) = (&manifest.grid, &manifest.params);
+        let expected = grid.expand(params)?;
+        let expected_keys: BTreeSet<String> = expected.iter().map(RunSpec::key).collect();
+        let mut runs: BTreeMap<String, Record> = BTreeMap::new();
+        for r in read_records(dir)? {
+            let key = r.spec.key();
+            if !expected_keys.contains(&key) {
+                bail!("{}: a record is not a run of grid '{}': {key}", dir.display(), grid.name);
+            }
+            match runs.get(&key) {
+                Some(prev) if prev != &r => bail!(
+                    "{}: two records of run {key} disagree ({} steps, digest {} and {} steps, digest {})",
+                    dir.display(),
+                    prev.steps,
+                    prev.digest,
+                    r.steps,
+                    r.digest
+                ),
+                Some(_) => {}
+                None => {
+                    runs.insert(key, r);
+                }
+            }
+        }
+        let mut by_cell: BTreeMap<String, Vec<&Record>> = BTreeMap::new();
+        for r in runs.values() {
+            by_cell.entry(r.spec.cell().key()).or_default().push(r);
+        }
+        let stat = |spec: &RunSpec| by_cell.get(&spec.cell().key()).map(|rs| CellStat::of(rs));
+
+        let mut panels: Vec<Panel> = Vec::new();
+        let mut curves: Vec<Curves> = Vec::new();
+        for study in &grid.studies {
+            let cells = grid.study_runs(study, params).into_iter().filter(|s| s.run == 0);
+            match study.factor {
+                None => {
+                    for spec in cells {
+                        let label = label(&spec, params);
+                        let at = match panels.iter().position(|p| p.label == label) {
+                            Some(at) => at,
+                            None => {
+                                panels.push(Panel {
+                                    label,
+                                    task: spec.task,
+                                    comms: Vec::new(),
+                                    robots: Vec::new(),
+                                    work: Vec::new(),
+                                    cells: BTreeMap::new(),
+                                });
+                                panels.len() - 1
+                            }
+                        };
+                        let p = &mut panels[at];
+                        push_unique(&mut p.comms, spec.comm);
+                        push_unique(&mut p.robots, spec.robots);
+                        push_unique(&mut p.work, spec.work);
+                        if let Some(s) = stat(&spec) {
+                            p.cells.insert((spec.comm, spec.robots, spec.work), s);
+                        }
+                    }
+                }
+                Some(factor) => {
+                    let mut per_task: BTreeMap<Task, (Curves, PointCells)> = BTreeMap::new();
+                    for spec in cells {
+                        let (c, stats) = per_task.entry(spec.task).or_insert_with(|| {
+                            let c = Curves {
+                                study: study.name.clone(),
+                                factor,
+                                task: spec.task,
+                                values: Vec::new(),
+                                comms: Vec::new(),
+                                points: BTreeMap::new(),
+                                robots: Vec::new(),
+                                work: Vec::new(),
+                                restart: study.restart,
+                            };
+                            (c, BTreeMap::new())
+                        });
+                        let v = factor.of(&spec);
+                        let vi = match c.values.iter().position(|&x| x == v) {
+                            Some(i) => i,
+                            None => {
+                                c.values.push(v);
+                                c.values.len() - 1
+                            }
+                        };
+                        push_unique(&mut c.comms, spec.comm);
+                        push_unique(&mut c.robots, spec.robots);
+                        push_unique(&mut c.work, spec.work);
+                        if let Some(s) = stat(&spec) {
+                            stats.entry((spec.comm, vi)).or_default().push(s);
+                        }
+                    }
+                    for (_, (mut c, stats)) in per_task {
+                        for (k, cells) in stats {
+                            let est: Vec<Estimate> = cells.iter().map(|s| s.p).collect();
+                            let timeouts = cells.iter().map(|s| s.timeouts * s.p.n as f64).sum::<f64>()
+                                / cells.iter().map(|s| s.p.n as f64).sum::<f64>();
+                            c.points.insert(k, Point { p: Estimate::pooled(&est), timeouts, cells: cells.len() });
+                        }
+                        curves.push(c);
+                    }
+                }
+            }
+        }
+        panels.sort_by(|a, b| (a.task, &a.label).cmp(&(b.task, &b.label)));
+        let drop_check = drop_check(&runs);
+        Ok(Report {
+            dir: dir.to_path_buf(),
+            grid: grid.name.clone(),
+            description: grid.description.clone(),
+            expected: expected.len(),
+            recorded: runs.len(),
+            panels,
+            curves,
+            drop_check,
+        })
+    }
+
+    /// The summaries, as `fleet report --json` prints them.
+    pub fn json(&self) -> serde_json::Value {
+        let mut speedups = serde_json::Map::new();
+        let mut ratios = serde_json::Map::new();
+        for p in &self.panels {
+            if let Some(s) = p.speedup_summary() {
+                speedups.insert(p.label.clone(), serde_json::to_value(s).expect("a summary serializes"));
+            }
+            let mut pairs = serde_json::Map::new();
+            for (a, b) in p.pairs() {
+                if let Some(s) = p.improvement_summary(a, b) {
+                    pairs.insert(pair_name(a, b), serde_json::to_value(s).expect("a summary serializes"));
+                }
+            }
+            if !pairs.is_empty() {
+                ratios.insert(p.label.clone(), pairs.into());
+            }
+        }
+        serde_json::json!({ "speedup": speedups, "ratios": ratios })
+    }
+
+    /// The summary tables, in Markdown.
+    pub fn summary_markdown(&self) -> String {
+        let mut s = String::new();
+        if self.panels.is_empty() {
+            return s;
+        }
+        s += "| task | speedup S, average | best | worst |\n| --- | ---: | ---: | ---: |\n";
+        for p in &self.panels {
+            if let Some(x) = p.speedup_summary() {
+                let _ = writeln!(s, "| {} | {:.2} | {:.2} | {:.2} |", p.label, x.avg, x.best, x.worst);
+            }
+        }
+        s += "\nPerformance ratio A vs B, as the improvement of A over B (average; best, worst over the cells):\n\n";
+        s += "| task | state vs none | goal vs none | goal vs state |\n| --- | ---: | ---: | ---: |\n";
+        for p in &self.panels {
+            let cols: Vec<String> = PAIRS
+                .iter()
+                .map(|&(a, b)| match p.improvement_summary(a, b) {
+                    Some(x) => format!("{} ({}, {})", pct(x.avg), pct(x.best), pct(x.worst)),
+                    None => "-".into(),
+                })
+                .collect();
+            if cols.iter().any(|c| c != "-") {
+                let _ = writeln!(s, "| {} | {} |", p.label, cols.join(" | "));
+            }
+        }
+        s
+    }
+
+    /// Write REPORT.md, the tables and the figures into the folder.
+    pub fn write(&self) -> Result<Written> {
+        let dir = &self.dir;
+        let (tables, figures) = (dir.join("tables"), dir.join("figures"));
+        for d in [&tables, &figures] {
+            std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
+        }
+        let mut written = Written::default();
+        let put = |path: PathBuf, text: String, w: &mut Written| -> Result<()> {
+            std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+            w.tables += 1;
+            Ok(())
+        };
+        put(tables.join("cells.csv"), self.cells_csv(), &mut written)?;
+        put(tables.join("ratios.csv"), self.ratios_csv(), &mut written)?;
+        put(tables.join("summary.csv"), self.summary_csv(), &mut written)?;
+        put(tables.join("summary.md"), self.summary_markdown(), &mut written)?;
+        if !self.curves.is_empty() {
+            put(tables.join("faults.csv"), self.faults_csv(), &mut written)?;
+        }
+        let figs = self.draw(&figures)?;
+        written.figures = figs.len();
+        let md = self.markdown(&figs);
+        let path = dir.join("REPORT.md");
+        std::fs::write(&path, md).with_context(|| format!("cannot write {}", path.display()))?;
+        written.report = path;
+        Ok(written)
+    }
+
+    fn cells_csv(&self) -> String {
+        let mut s = String::from("label,task,comm,robots,work,runs,P,ci95,sd,timeouts,speedup,cost_aware\n");
+        for p in &self.panels {
+            for &c in &p.comms {
+                for (i, j) in p.grid() {
+                    let Some(cell) = p.cells.get(&(c, i, j)) else { continue };
+                    let sp = p.speedup(c, i, j).map(|v| format!("{v:.4}")).unwrap_or_default();
+                    let _ = writeln!(
+                        s,
+                        "{},{},{c},{i},{j},{},{:.2},{},{:.2},{:.4},{sp},{:.2}",
+                        p.label,
+                        p.task,
+                        cell.p.n,
+                        cell.p.mean,
+                        finite(cell.p.ci95, 2),
+                        cell.p.sd,
+                        cell.timeouts,
+                        cost_aware(i, cell.p.mean)
+                    );
+                }
+            }
+        }
+        s
+    }
+
+    fn ratios_csv(&self) -> String {
+        let mut s = String::from("label,pair,robots,work,ratio,improvement\n");
+        for p in &self.panels {
+            for (a, b) in p.pairs() {
+                for (i, j) in p.grid() {
+                    if let Some(r) = p.ratio(a, b, i, j) {
+                        let _ = writeln!(s, "{},{},{i},{j},{r:.4},{:.4}", p.label, pair_name(a, b), r - 1.0);
+                    }
+                }
+            }
+        }
+        s
+    }
+
+    fn summary_csv(&self) -> String {
+        let mut s = String::from("label,figure,avg,best,worst\n");
+        for p in &self.panels {
+            let mut rows: Vec<(String, Summary)> =
+                p.speedup_summary().map(|x| ("speedup".into(), x)).into_iter().collect();
+            rows.extend(
+                p.pairs().into_iter().filter_map(|(a, b)| Some((pair_name(a, b), p.improvement_summary(a, b)?))),
+            );
+            for (fig, x) in rows {
+                let _ = writeln!(s, "{},{fig},{:.4},{:.4},{:.4}", p.label, x.avg, x.best, x.worst);
+            }
+        }
+        s
+    }
+
+    fn faults_csv(&self) -> String {
+        let mut s = String::from("study,factor,task,comm,value,cells,runs,P,ci95,timeouts\n");
+        for c in &self.curves {
+            for &comm in &c.comms {
+                for (vi, v) in c.values.iter().enumerate() {
+                    let Some(pt) = c.points.get(&(comm, vi)) else { continue };
+                    let _ = writeln!(
+                        s,
+                        "{},{},{},{comm},{},{},{},{:.2},{},{:.4}",
+                        c.study,
+                        c.factor.name(),
+                        c.task,
+                        value(*v),
+                        pt.cells,
+                        pt.p.n,
+                        pt.p.mean,
+                        finite(pt.p.ci95, 2),
+                        pt.timeouts
+                    );
+                }
+            }
+        }
+        s
+    }
+
+    /// Draw every figure; returns their names, by what they show.
+    fn draw(&self, dir: &Path) -> Result<BTreeMap<String, String>> {
+        let mut out = BTreeMap::new();
+        for p in &self.panels {
+            let values = |f: &dyn Fn(usize, u32) -> Option<f64>| -> Values {
+                p.robots.iter().map(|&i| p.work.iter().map(|&j| f(i, j)).collect()).collect()
+            };
+            for &c in &p.comms {
+                let cell = |i, j| p.cells.get(&(c, i, j));
+                let map = |title: String, values, scale, format| Heatmap {
+                    title: format!("{}, {c}: {title}", p.label),
+                    robots: &p.robots,
+                    work: &p.work,
+                    values,
+                    scale,
+                    format,
+                };
+                let maps = [
+                    (
+                        "performance",
+                        map(
+                            "performance P (mean steps)".into(),
+                            values(&|i, j| cell(i, j).map(|s| s.p.mean)),
+                            Scale::Sequential,
+                            |v| format!("{v:.0}"),
+                        ),
+                    ),
+                    (
+                        "speedup",
+                        map(
+                            "speedup S = P[1,j] / (i P[i,j])".into(),
+                            values(&|i, j| p.speedup(c, i, j)),
+                            Scale::AroundOne,
+                            |v| format!("{v:.2}"),
+                        ),
+                    ),
+                    (
+                        "timeouts",
+                        map(
+                            "runs timed out".into(),
+                            values(&|i, j| cell(i, j).map(|s| s.timeouts)),
+                            Scale::Sequential,
+                            pct0,
+                        ),
+                    ),
+                    (
+                        "cost",
+                        map(
+                            "cost-aware performance 300 N + P".into(),
+                            values(&|i, j| cell(i, j).map(|s| cost_aware(i, s.p.mean))),
+                            Scale::Sequential,
+                            |v| format!("{v:.0}"),
+                        ),
+                    ),
+                ];
+                for (what, map) in maps {
+                    let name = format!("{}-{c}-{what}.svg", p.label);
+                    heatmap(&dir.join(&name), &map)?;
+                    out.insert(format!("{}/{c}/{what}", p.label), name);
+                }
+            }
+            for (a, b) in p.pairs() {
+                let pair = pair_name(a, b);
+                let name = format!("{}-{pair}.svg", p.label);
+                let map = Heatmap {
+                    title: format!("{}: performance ratio {a} vs {b} (P_{b} / P_{a})", p.label),
+                    robots: &p.robots,
+                    work: &p.work,
+                    values: values(&|i, j| p.ratio(a, b, i, j)),
+                    scale: Scale::AroundOne,
+                    format: |v| format!("{v:.2}"),
+                };
+                heatmap(&dir.join(&name), &map)?;
+                out.insert(format!("{}/{pair}", p.label), name);
+            }
+        }
+        for c in &self.curves {
+            let series = |f: &dyn Fn(&Point) -> (f64, f64)| -> Vec<Series> {
+                c.comms
+                    .iter()
+                    .map(|&comm| Series {
+                        name: comm.to_string(),
+                        points: c
+                            .values
+                            .iter()
+                            .enumerate()
+                            .filter_map(|(vi, &x)| c.points.get(&(comm, vi)).map(|pt| (x, f(pt).0, f(pt).1)))
+                            .collect(),
+                    })
+                    .collect()
+            };
+            let charts = [
+                Chart { y_label: "P (mean steps)".into(), series: series(&|pt| (pt.p.mean, pt.p.ci95)) },
+                Chart { y_label: "runs timed out (%)".into(), series: series(&|pt| (pt.timeouts * 100.0, 0.0)) },
+            ];
+            let name = format!("{}-{}.svg", c.study, c.task);
+            let title = c.title();
+            curves(&dir.join(&name), &title, c.factor.label(), &charts)?;
+            out.insert(format!("{}/{}", c.study, c.task), name);
+        }
+        Ok(out)
+    }
+
+    fn markdown(&self, figs: &BTreeMap<String, String>) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "# Report: sweep `{}`\n", self.grid);
+        if !self.description.is_empty() {
+            let _ = writeln!(s, "{}\n", self.description);
+        }
+        let missing = self.expected - self.recorded;
+        let _ = writeln!(
+            s,
+            "{} of the grid's {} runs are recorded{}. Made by `fleet report` from the records in this folder (`runs*.jsonl`); the grid and the parameter set are in `sweep.json`. Tables: `tables/` (CSV; `summary.md`); figures: `figures/` (SVG).\n",
+            thousands(self.recorded),
+            thousands(self.expected),
+            if missing > 0 {
+                format!(" (**{} missing**: the figures below use what there is)", thousands(missing))
+            } else {
+                String::new()
+            }
+        );
+        s += "Definitions (experiments.md): `P` is the mean of a cell's steps (8000 for a run that timed out), with the half-width of its 95 % confidence interval (Student's t); speedup `S[i,j] = P[1,j] / (i P[i,j])` (1: linear); cost-aware performance `300 N + P`; the performance ratio of A vs B is `P_B / P_A`, and the improvement is the ratio minus one. Lower `P` is better.\n\n";
+        if !self.panels.is_empty() {
+            s += "## Summary\n\nSpeedup over the cells with two robots or more, all communication levels:\n\n";
+            s += &self.summary_markdown();
+            s += "\n";
+        }
+        for p in &self.panels {
+            let _ = writeln!(s, "## {}\n", p.label);
+            for &c in &p.comms {
+                let _ = writeln!(s, "### {}, communication {c}\n", p.label);
+                s += "Performance `P` ± 95 % interval (runs timed out, if any):\n\n";
+                s += &self.table(p, |i, j| {
+                    let cell = p.cells.get(&(c, i, j))?;
+                    let t = if cell.timeouts > 0.0 { format!(" ({} t/o)", pct0(cell.timeouts)) } else { String::new() };
+                    Some(format!("{:.0} ± {}{t}", cell.p.mean, finite(cell.p.ci95, 0)))
+                });
+                s += "\nSpeedup `S`:\n\n";
+                s += &self.table(p, |i, j| p.speedup(c, i, j).map(|v| format!("{v:.2}")));
+                s += "\n";
+                for what in ["performance", "speedup", "timeouts", "cost"] {
+                    if let Some(f) = figs.get(&format!("{}/{c}/{what}", p.label)) {
+                        let _ = write!(s, "![{what}](figures/{f}) ");
+                    }
+                }
+                s += "\n\n";
+            }
+            for (a, b) in p.pairs() {
+                let pair = pair_name(a, b);
+                let _ = writeln!(
+                    s,
+                    "### {}, {a} vs {b}\n\nPerformance ratio `P_{b} / P_{a}` (above 1: {a} is better):\n",
+                    p.label
+                );
+                s += &self.table(p, |i, j| p.ratio(a, b, i, j).map(|v| format!("{v:.2}")));
+                if let Some(f) = figs.get(&format!("{}/{pair}", p.label)) {
+                    let _ = writeln!(s, "\n![{pair}](figures/{f})");
+                }
+                s += "\n";
+            }
+        }
+        if !self.curves.is_empty() {
+            s += "## Fault studies\n\n";
+            s += "Each point: the mean `P` over the study's cells (each cell weighing the same) ± its 95 % interval, and the share of all its runs that timed out.\n\n";
+            if let Some(d) = &self.drop_check {
+                let _ = writeln!(
+                    s,
+                    "Drop rate 1.0 against no communication, run by run (steps and trajectory digest): **{} of {} identical**.{}\n",
+                    thousands(d.identical),
+                    thousands(d.compared),
+                    if d.differing.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" Differing: {}", d.differing.join("; "))
+                    }
+                );
+            }
+        }
+        for c in &self.curves {
+            let robots: Vec<String> = c.robots.iter().map(|r| r.to_string()).collect();
+            let work: Vec<String> = c.work.iter().map(|r| r.to_string()).collect();
+            let _ = writeln!(
+                s,
+                "### {}\n\nCells: robots {}, work levels {}{}.\n",
+                c.title(),
+                robots.join(", "),
+                work.join(", "),
+                if c.factor == Factor::Kills {
+                    if c.restart { "; killed agents restart" } else { "; killed agents stay dead" }
+                } else {
+                    ""
+                }
+            );
+            let head: Vec<String> = c.values.iter().map(|&v| value(v)).collect();
+            let _ = writeln!(s, "| comm | {} |\n| --- |{}", head.join(" | "), " ---: |".repeat(head.len()));
+            for &comm in &c.comms {
+                let row: Vec<String> = (0..c.values.len())
+                    .map(|vi| match c.points.get(&(comm, vi)) {
+                        Some(pt) => {
+                            let t =
+                                if pt.timeouts > 0.0 { format!(" ({} t/o)", pct0(pt.timeouts)) } else { String::new() };
+                            format!("{:.0} ± {}{t}", pt.p.mean, finite(pt.p.ci95, 0))
+                        }
+                        None => "-".into(),
+                    })
+                    .collect();
+                let _ = writeln!(s, "| {comm} | {} |", row.join(" | "));
+            }
+            if let Some(f) = figs.get(&format!("{}/{}", c.study, c.task)) {
+                let _ = writeln!(s, "\n![{} {}](figures/{f})", c.study, c.task);
+            }
+            s += "\n";
+        }
+        s
+    }
+
+    /// A Markdown table robots x work levels.
+    fn table(&self, p: &Panel, cell: impl Fn(usize, u32) -> Option<String>) -> String {
+        let head: Vec<String> = p.work.iter().map(|j| format!("j={j}")).collect();
+        let mut s = format!("| robots | {} |\n| ---: |{}\n", head.join(" | "), " ---: |".repeat(head.len()));
+        for &i in &p.robots {
+            let row: Vec<String> = p.work.iter().map(|&j| cell(i, j).unwrap_or_else(|| "-".into())).collect();
+            let _ = writeln!(s, "| {i} | {} |", row.join(" | "));
+        }
+        s
+    }
+}
+
+/// What `Report::write` wrote.
+#[derive(Debug, Default, Serialize)]
+pub struct Written {
+    pub report: PathBuf,
+    pub tables: usize,
+    pub figures: usize,
+}
+
+/// Compare every run with drop rate 1.0 and communication with the same
+/// run without communication (at drop rate 1.0 if the folder has it, else
+/// at 0).
+fn drop_check(runs: &BTreeMap<String, Record>) -> Option<DropCheck> {
+    let mut check = DropCheck::default();
+    for r in runs.values().filter(|r| r.spec.drop_rate == 1.0 && r.spec.comm != CommLevel::None) {
+        let none = RunSpec { comm: CommLevel::None, ..r.spec.clone() };
+        let reference = runs.get(&none.key()).or_else(|| runs.get(&RunSpec { drop_rate: 0.0, ..none }.key()));
+        let Some(reference) = reference else { continue };
+        check.compared += 1;
+        if reference.steps == r.steps && reference.digest == r.digest {
+            check.identical += 1;
+        } else if check.differing.len() < 5 {
+            check.differing.push(format!("{} ({} vs {} steps)", r.spec.key(), r.steps, reference.steps));
+        }
+    }
+    (check.compared > 0).then_some(check)
+}
+
+fn finite(v: f64, digits: usize) -> String {
+    if v.is_finite() { format!("{v:.digits$}") } else { "inf".into() }
+}
+
+/// An improvement as a signed percentage.
+fn pct(v: f64) -> String {
+    format!("{:+.1} %", v * 100.0)
+}
+
+/// A share as a percentage: whole percent, or one decimal below 1 %
+/// (so that one timeout in a thousand runs does not print as 0 %).
+fn pct0(v: f64) -> String {
+    if v > 0.0 && v < 0.01 { format!("{:.1} %", v * 100.0) } else { format!("{:.0} %", v * 100.0) }
+}
+
+/// A factor's value as it was given (the grid's values are f32).
+fn value(v: f64) -> String {
+    (v as f32).to_string()
+}
+
+fn thousands(n: usize) -> String {
+    let s = n.to_string();
+    let mut out = String::new();
+    for (i, ch) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(ch);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sweep::{Grid, MANIFEST};
+
+    const GRID: &str = r#"
+name = "hand"
+seed = 1
+runs = 2
+[[study]]
+name = "cells"
+task = ["forage"]
+comm = ["none", "goal"]
+robots = [1, 2]
+work = [1]
+"#;
+
+    /// A sweep folder holding hand-made records of `GRID`: steps by
+    /// (comm, robots), two runs each.
+    fn folder(name: &str, steps: &[(CommLevel, usize, [u32; 2])]) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("fleet-report-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let grid = Grid::parse(GRID, "test").unwrap();
+        let params = Params::builtin();
+        let manifest = Manifest { fleet_version: "test".into(), grid: grid.clone(), params: params.clone() };
+        std::fs::write(dir.join(MANIFEST), serde_json::to_string(&manifest).unwrap()).unwrap();
+        let mut lines = String::new();
+        for spec in grid.expand(&params).unwrap() {
+            let (_, _, runs) = steps.iter().find(|(c, r, _)| *c == spec.comm && *r == spec.robots).unwrap();
+            let steps = runs[spec.run as usize];
+            let r = Record { spec, steps, completed: steps < 8000, timed_out: steps >= 8000, digest: "0".into() };
+            lines += &(serde_json::to_string(&r).unwrap() + "\n");
+        }
+        std::fs::write(dir.join("runs.jsonl"), lines).unwrap();
+        dir
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-9
+    }
+
+    #[test]
+    fn a_hand_made_sweep_gives_the_known_figures() {
+        use CommLevel::{Goal, None};
+        // P: none 1 robot 1100, 2 robots 600; goal 1100 and 440.
+        let dir = folder(
+            "known",
+            &[(None, 1, [1000, 1200]), (None, 2, [500, 700]), (Goal, 1, [1000, 1200]), (Goal, 2, [400, 480])],
+        );
+        let report = Report::build(&dir).unwrap();
+        assert_eq!((report.expected, report.recorded), (8, 8));
+        let p = &report.panels[0];
+        assert_eq!(p.label, "forage");
+        let cell = p.cells[&(None, 1, 1)];
+        assert_eq!(cell.p.mean, 1100.0);
+        // sd of 1000, 1200 is 141.42; t(0.975, 1) = 12.7062.
+        assert!(close(cell.p.ci95, 12.7062 * 20000f64.sqrt() / 2f64.sqrt()), "{}", cell.p.ci95);
+        assert_eq!(cell.timeouts, 0.0);
+        // S = P[1] / (i P[i]): none 1100 / 1200, goal 1100 / 880.
+        assert!(close(p.speedup(None, 2, 1).unwrap(), 1100.0 / 1200.0));
+        assert!(close(p.speedup(Goal, 2, 1).unwrap(), 1.25));
+        assert_eq!(p.speedup(Goal, 1, 1), Some(1.0));
+        // Goal vs none: 1100 / 1100 with one robot, 600 / 440 with two.
+        assert!(close(p.ratio(Goal, None, 2, 1).unwrap(), 600.0 / 440.0));
+        let json = report.json();
+        let s = &json["speedup"]["forage"];
+        assert!(close(s["avg"].as_f64().unwrap(), (1100.0 / 1200.0 + 1.25) / 2.0), "{s}");
+        assert!(close(s["best"].as_f64().unwrap(), 1.25));
+        assert!(close(s["worst"].as_f64().unwrap(), 1100.0 / 1200.0));
+        let r = &json["ratios"]["forage"]["goal_vs_none"];
+        assert!(close(r["avg"].as_f64().unwrap(), (600.0 / 440.0 - 1.0) / 2.0), "{r}");
+        assert!(close(r["best"].as_f64().unwrap(), 600.0 / 440.0 - 1.0));
+        assert!(close(r["worst"].as_f64().unwrap(), 0.0));
+        // Only the pairs whose levels were run.
+        assert_eq!(json["ratios"]["forage"].as_object().unwrap().len(), 1);
+        let written = report.write().unwrap();
+        let md = std::fs::read_to_string(&written.report).unwrap();
+        assert!(md.contains("| forage | 1.08 | 1.25 | 0.92 |"), "{md}");
+        assert!(md.contains("| forage | - | +18.2 % (+36.4 %, +0.0 %) | - |"), "{md}");
+        let csv = std::fs::read_to_string(dir.join("tables/cells.csv")).unwrap();
+        assert!(csv.contains("forage,forage,goal,2,1,2,440.00,"), "{csv}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn timeouts_count_at_the_timeout_and_as_a_share() {
+        use CommLevel::{Goal, None};
+        let dir = folder(
+            "timeouts",
+            &[(None, 1, [8000, 1000]), (None, 2, [500, 700]), (Goal, 1, [8000, 8000]), (Goal, 2, [400, 480])],
+        );
+        let report = Report::build(&dir).unwrap();
+        let p = &report.panels[0];
+        assert_eq!(p.cells[&(None, 1, 1)].p.mean, 4500.0);
+        assert_eq!(p.cells[&(None, 1, 1)].timeouts, 0.5);
+        assert_eq!(p.cells[&(Goal, 1, 1)].timeouts, 1.0);
+        // Two equal values: no spread.
+        assert_eq!(p.cells[&(Goal, 1, 1)].p.ci95, 0.0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn records_that_disagree_or_belong_elsewhere_are_refused() {
+        use CommLevel::{Goal, None};
+        let dir = folder(
+            "refused",
+            &[(None, 1, [1000, 1200]), (None, 2, [500, 700]), (Goal, 1, [1000, 1200]), (Goal, 2, [400, 480])],
+        );
+        let text = std::fs::read_to_string(dir.join("runs.jsonl")).unwrap();
+        let first = text.lines().next().unwrap();
+        // The same run again, with another result, in another shard's file.
+        std::fs::write(dir.join("runs-2-of-2.jsonl"), first.replace("\"steps\":1000", "\"steps\":999") + "\n").unwrap();
+        let e = format!("{:#}", Report::build(&dir).unwrap_err());
+        assert!(e.contains("disagree") && e.contains("999"), "{e}");
+        // A run of another grid.
+        std::fs::write(dir.join("runs-2-of-2.jsonl"), first.replace("\"work\":1", "\"work\":5") + "\n").unwrap();
+        let e = format!("{:#}", Report::build(&dir).unwrap_err());
+        assert!(e.contains("not a run of grid 'hand'"), "{e}");
+        // The same record twice is one run.
+        std::fs::write(dir.join("runs-2-of-2.jsonl"), first.to_string() + "\n").unwrap();
+        assert_eq!(Report::build(&dir).unwrap().recorded, 8);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

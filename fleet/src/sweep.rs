@@ -1,0 +1,684 @@
+//! `fleet sweep`: a grid of runs, run in-process on all cores (or through
+//! real fleets), one record per run appended to a folder as it finishes.
+//!
+//! A grid (a TOML file; the presets are in `grids/`) is a list of studies,
+//! each a product of factor lists. Expanding it gives every run once (runs
+//! two studies share, such as the baseline cell of a fault study, are run
+//! once), in a fixed order: the `k`-th of `N` shards takes the runs whose
+//! index is `k - 1` modulo `N`.
+//!
+//! The folder holds `sweep.json` (the grid and the parameter set; a resumed
+//! or sharded sweep must match it) and the records as JSON Lines, one file
+//! per shard (`runs.jsonl`, or `runs-K-of-N.jsonl`). A sweep started again
+//! skips every run already recorded in any of them; a record cut short by
+//! an interruption is dropped and run again.
+
+use crate::sim::{Setup, Sim};
+use anyhow::{Context, Result, bail, ensure};
+use fleet_services::config::{CommLevel, FaultPlan, MassVariant, RunConfig, Task};
+use fleet_services::params::Params;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
+use std::fmt;
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::time::Instant;
+
+/// The built-in grids, by name.
+pub const PRESETS: &[(&str, &str)] =
+    &[("paper", include_str!("../../grids/paper.toml")), ("faults", include_str!("../../grids/faults.toml"))];
+
+/// The factor a study varies, for the report's curves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Factor {
+    DropRate,
+    CommRange,
+    Kills,
+}
+
+impl Factor {
+    pub fn name(self) -> &'static str {
+        match self {
+            Factor::DropRate => "drop_rate",
+            Factor::CommRange => "comm_range",
+            Factor::Kills => "kills",
+        }
+    }
+
+    /// The axis label of the report's curves.
+    pub fn label(self) -> &'static str {
+        match self {
+            Factor::DropRate => "message drop rate",
+            Factor::CommRange => "communication range (ft)",
+            Factor::Kills => "agents killed",
+        }
+    }
+
+    /// This factor's value in a run.
+    pub fn of(self, spec: &RunSpec) -> f64 {
+        match self {
+            Factor::DropRate => spec.drop_rate as f64,
+            Factor::CommRange => spec.comm_range as f64,
+            Factor::Kills => spec.kills as f64,
+        }
+    }
+}
+
+fn baseline_mass() -> Vec<MassVariant> {
+    vec![MassVariant::Baseline]
+}
+fn no_drop() -> Vec<f32> {
+    vec![0.0]
+}
+fn full_range() -> Vec<f32> {
+    vec![100.0]
+}
+fn no_delay() -> Vec<u32> {
+    vec![0]
+}
+fn no_kills() -> Vec<usize> {
+    vec![0]
+}
+
+/// One study of a grid: the product of its factor lists. Factors left out
+/// take the baseline (model.md), obstacles and timeout the parameter set's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Study {
+    pub name: String,
+    /// The factor the report draws curves of (none: heat maps of cells).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub factor: Option<Factor>,
+    pub task: Vec<Task>,
+    pub comm: Vec<CommLevel>,
+    pub robots: Vec<usize>,
+    pub work: Vec<u32>,
+    #[serde(default = "baseline_mass")]
+    pub mass: Vec<MassVariant>,
+    /// Obstacle coverage, percent [default: the parameter set's].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obstacles: Option<Vec<f32>>,
+    #[serde(default = "no_drop")]
+    pub drop_rate: Vec<f32>,
+    #[serde(default = "full_range")]
+    pub comm_range: Vec<f32>,
+    #[serde(default = "no_delay")]
+    pub comm_delay: Vec<u32>,
+    /// Agents killed per run (robots drawn from the run's seed); a count
+    /// that would leave no robot alive is skipped for that team size.
+    #[serde(default = "no_kills")]
+    pub kills: Vec<usize>,
+    /// The step the kills happen at [default: seeded steps in 1..=500].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kill_step: Option<u32>,
+    /// Killed agents are restarted.
+    #[serde(default)]
+    pub restart: bool,
+    /// Timeout in steps [default: the parameter set's].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_steps: Option<u32>,
+}
+
+/// A sweep: studies over `runs` scenarios each (run index `0..runs`, base
+/// seed `seed`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Grid {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub seed: u64,
+    pub runs: u32,
+    #[serde(rename = "study")]
+    pub studies: Vec<Study>,
+}
+
+/// Everything that determines one run of a sweep.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    pub task: Task,
+    pub comm: CommLevel,
+    pub robots: usize,
+    pub work: u32,
+    pub seed: u64,
+    pub run: u32,
+    pub mass: MassVariant,
+    pub obstacles: f32,
+    pub drop_rate: f32,
+    pub comm_range: f32,
+    pub comm_delay: u32,
+    pub kills: usize,
+    pub kill_step: Option<u32>,
+    pub restart: bool,
+    pub max_steps: u32,
+}
+
+/// What a sweep keeps of one run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    #[serde(flatten)]
+    pub spec: RunSpec,
+    pub steps: u32,
+    pub completed: bool,
+    pub timed_out: bool,
+    pub digest: String,
+}
+
+impl RunSpec {
+    /// The run's identity in a sweep folder: its JSON (fixed field order).
+    pub fn key(&self) -> String {
+        serde_json::to_string(self).expect("a run spec serializes")
+    }
+
+    /// The run's cell: everything but the scenario index.
+    pub fn cell(&self) -> RunSpec {
+        RunSpec { run: 0, ..self.clone() }
+    }
+
+    pub fn config(&self) -> Result<RunConfig> {
+        let mut c = RunConfig::new(self.task, self.comm, self.robots, self.work, self.seed, self.run);
+        c.mass = self.mass;
+        c.obstacle_coverage_pct = self.obstacles;
+        c.degradation.drop_rate = self.drop_rate;
+        c.degradation.range = self.comm_range;
+        c.degradation.delay = self.comm_delay;
+        c.max_steps = self.max_steps;
+        c.faults.restart = self.restart;
+        c.faults.kills = FaultPlan::random_kills(self.kills, self.kill_step, self.robots, self.seed, self.run)?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// The same run as `fleet run`/`fleet sim` options.
+    pub fn cli_args(&self) -> Vec<String> {
+        let mut a: Vec<String> = vec![
+            "--task".into(),
+            self.task.to_string(),
+            "--comm".into(),
+            self.comm.to_string(),
+            "--robots".into(),
+            self.robots.to_string(),
+            "--work".into(),
+            self.work.to_string(),
+            "--seed".into(),
+            self.seed.to_string(),
+            "--run".into(),
+            self.run.to_string(),
+            "--mass".into(),
+            self.mass.to_string(),
+            "--obstacles".into(),
+            self.obstacles.to_string(),
+            "--drop-rate".into(),
+            self.drop_rate.to_string(),
+            "--comm-range".into(),
+            self.comm_range.to_string(),
+            "--comm-delay".into(),
+            self.comm_delay.to_string(),
+            "--max-steps".into(),
+            self.max_steps.to_string(),
+        ];
+        if self.kills > 0 {
+            let at = self.kill_step.map(|s| format!("@{s}")).unwrap_or_default();
+            a.extend(["--kill-random".into(), format!("{}{at}", self.kills)]);
+            if self.restart {
+                a.push("--restart".into());
+            }
+        }
+        a
+    }
+}
+
+impl Grid {
+    /// A preset by name, or a grid file.
+    pub fn load(preset: Option<&str>, file: Option<&Path>) -> Result<Grid> {
+        match (preset, file) {
+            (Some(name), None) => {
+                let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == name) else {
+                    let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+                    bail!("unknown preset '{name}' (expected one of: {})", names.join(", "));
+                };
+                Grid::parse(text, &format!("preset {name}"))
+            }
+            (None, Some(path)) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read grid file {}", path.display()))?;
+                Grid::parse(&text, &path.display().to_string())
+            }
+            (Some(_), Some(_)) => bail!("give --preset or --grid, not both"),
+            (None, None) => bail!("give a grid: --preset paper, --preset faults or --grid FILE"),
+        }
+    }
+
+    pub fn parse(text: &str, origin: &str) -> Result<Grid> {
+        let grid: Grid = toml::from_str(text).with_context(|| format!("{origin} is not a valid grid"))?;
+        ensure!(grid.runs >= 1, "{origin}: runs {} must be at least 1", grid.runs);
+        ensure!(!grid.studies.is_empty(), "{origin}: a grid needs at least one [[study]]");
+        for s in &grid.studies {
+            for (what, empty) in [
+                ("task", s.task.is_empty()),
+                ("comm", s.comm.is_empty()),
+                ("robots", s.robots.is_empty()),
+                ("work", s.work.is_empty()),
+                ("mass", s.mass.is_empty()),
+                ("drop_rate", s.drop_rate.is_empty()),
+                ("comm_range", s.comm_range.is_empty()),
+                ("comm_delay", s.comm_delay.is_empty()),
+                ("kills", s.kills.is_empty()),
+            ] {
+                ensure!(!empty, "{origin}: study '{}' has an empty {what} list", s.name);
+            }
+        }
+        Ok(grid)
+    }
+
+    /// Every run of the grid, once, in the grid's order; each checked.
+    pub fn expand(&self, params: &Params) -> Result<Vec<RunSpec>> {
+        let mut seen = BTreeSet::new();
+        let mut out = Vec::new();
+        for s in &self.studies {
+            for spec in self.study_runs(s, params) {
+                spec.config().with_context(|| format!("study '{}': impossible run {}", s.name, spec.key()))?;
+                if seen.insert(spec.key()) {
+                    out.push(spec);
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The runs of one study (unchecked, possibly shared with other studies).
+    pub fn study_runs(&self, s: &Study, params: &Params) -> Vec<RunSpec> {
+        let w = &params.world;
+        let default_obstacles = [(w.obstacle_coverage.value * 1e4).round() / 100.0];
+        let obstacles = s.obstacles.as_deref().unwrap_or(&default_obstacles);
+        let max_steps = s.max_steps.unwrap_or(w.max_steps.value);
+        let mut out = Vec::new();
+        for &task in &s.task {
+            for &comm in &s.comm {
+                for &mass in &s.mass {
+                    for &obstacles in obstacles {
+                        for &drop_rate in &s.drop_rate {
+                            for &comm_range in &s.comm_range {
+                                for &comm_delay in &s.comm_delay {
+                                    for &kills in &s.kills {
+                                        for &robots in &s.robots {
+                                            if kills > 0 && kills >= robots {
+                                                continue;
+                                            }
+                                            for &work in &s.work {
+                                                for run in 0..self.runs {
+                                                    out.push(RunSpec {
+                                                        task,
+                                                        comm,
+                                                        robots,
+                                                        work,
+                                                        seed: self.seed,
+                                                        run,
+                                                        mass,
+                                                        obstacles,
+                                                        drop_rate,
+                                                        comm_range,
+                                                        comm_delay,
+                                                        kills,
+                                                        kill_step: if kills > 0 { s.kill_step } else { None },
+                                                        restart: kills > 0 && s.restart,
+                                                        max_steps,
+                                                    });
+                                                }
+                                            }
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// A share of a sweep: the `k`-th of `n` (1-based).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub k: usize,
+    pub n: usize,
+}
+
+impl Shard {
+    pub const WHOLE: Shard = Shard { k: 1, n: 1 };
+
+    pub fn takes(self, index: usize) -> bool {
+        index % self.n == self.k - 1
+    }
+
+    /// The records file this shard appends to.
+    pub fn file_name(self) -> String {
+        if self.n == 1 { "runs.jsonl".into() } else { format!("runs-{}-of-{}.jsonl", self.k, self.n) }
+    }
+}
+
+impl FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Shard, String> {
+        let (k, n) = s.split_once('/').ok_or_else(|| format!("'{s}' is not K/N (for example 2/3)"))?;
+        let k: usize = k.parse().map_err(|_| format!("'{k}' in '{s}' is not a shard number"))?;
+        let n: usize = n.parse().map_err(|_| format!("'{n}' in '{s}' is not a number of shards"))?;
+        if n == 0 || k == 0 || k > n {
+            return Err(format!("shard {s}: K must be in 1..=N and N at least 1"));
+        }
+        Ok(Shard { k, n })
+    }
+}
+
+impl fmt::Display for Shard {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}", self.k, self.n)
+    }
+}
+
+/// How the runs of a sweep are carried out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Transport {
+    /// The in-process runner, one run per core at a time.
+    InProcess,
+    /// A real fleet of processes per run (`fleet run --no-record`).
+    Ipc,
+}
+
+/// What a sweep folder's `sweep.json` holds.
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub fleet_version: String,
+    pub grid: Grid,
+    pub params: Params,
+}
+
+pub const MANIFEST: &str = "sweep.json";
+
+impl Manifest {
+    pub fn read(dir: &Path) -> Result<Manifest> {
+        let path = dir.join(MANIFEST);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("{} is not a sweep folder: cannot read {}", dir.display(), path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{} is corrupt", path.display()))
+    }
+}
+
+/// Every record in a sweep folder, from all its records files, in file
+/// name order then line order. A last line cut short (an interrupted
+/// sweep) is skipped; any other unreadable line is an error.
+pub fn read_records(dir: &Path) -> Result<Vec<Record>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot read sweep folder {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("runs") && n.ends_with(".jsonl"))
+        })
+        .collect();
+    files.sort();
+    let mut out = Vec::new();
+    for path in files {
+        let (records, _) = read_records_file(&path)?;
+        out.extend(records);
+    }
+    Ok(out)
+}
+
+/// The records of one file and the length of its intact part.
+fn read_records_file(path: &Path) -> Result<(Vec<Record>, u64)> {
+    let file = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut reader = std::io::BufReader::new(file);
+    let (mut out, mut intact, mut line, mut number) = (Vec::new(), 0u64, String::new(), 0);
+    loop {
+        line.clear();
+        let n = reader.read_line(&mut line).with_context(|| format!("cannot read {}", path.display()))?;
+        if n == 0 {
+            break;
+        }
+        number += 1;
+        if !line.ends_with('\n') {
+            // The last record was being written when the sweep stopped.
+            break;
+        }
+        let record: Record = serde_json::from_str(&line)
+            .with_context(|| format!("{} line {number} is not a run record", path.display()))?;
+        out.push(record);
+        intact += n as u64;
+    }
+    Ok((out, intact))
+}
+
+/// Options of one sweep.
+#[derive(Clone, Debug)]
+pub struct SweepOptions {
+    pub grid: Grid,
+    pub params: Params,
+    pub out: PathBuf,
+    pub shard: Shard,
+    pub transport: Transport,
+    /// Runs at a time.
+    pub jobs: usize,
+    /// With the ipc transport, run `k` of the grid is fleet `{fleet_id}-{k}`.
+    pub fleet_id: String,
+    pub progress: bool,
+}
+
+/// What a sweep did.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepSummary {
+    pub grid: String,
+    pub out: PathBuf,
+    pub records: PathBuf,
+    pub shard: String,
+    pub transport: Transport,
+    pub jobs: usize,
+    /// Runs of the whole grid, and of this shard.
+    pub grid_runs: usize,
+    pub shard_runs: usize,
+    /// Runs of this shard already recorded before this sweep started.
+    pub skipped: usize,
+    pub ran: usize,
+    pub timeouts: usize,
+    pub robot_steps: u64,
+    pub seconds: f64,
+    pub robot_steps_per_second: f64,
+}
+
+impl SweepSummary {
+    pub fn text(&self) -> String {
+        let skipped = if self.skipped > 0 { format!(" ({} already recorded)", self.skipped) } else { String::new() };
+        let shard = if self.shard == "1/1" { String::new() } else { format!(", shard {}", self.shard) };
+        format!(
+            "sweep {}{shard}: ran {} of {} runs{skipped} in {:.1} s, {} at a time ({}): {} robot-steps/s, {} timeouts\nrecords in {}; tables and figures: fleet report {}",
+            self.grid,
+            self.ran,
+            self.shard_runs,
+            self.seconds,
+            self.jobs,
+            match self.transport {
+                Transport::InProcess => "in-process",
+                Transport::Ipc => "through real fleets",
+            },
+            rate(self.robot_steps_per_second),
+            self.timeouts,
+            self.records.display(),
+            self.out.display(),
+        )
+    }
+}
+
+/// A rate with a unit prefix: 5.28 M, 730 k.
+fn rate(per_second: f64) -> String {
+    if per_second >= 1e6 { format!("{:.2} M", per_second / 1e6) } else { format!("{:.0} k", per_second / 1e3) }
+}
+
+/// Run one run on this thread.
+pub fn run_in_process(spec: &RunSpec, params: &Params) -> Result<Record> {
+    let setup = Setup::new(spec.config()?, params.clone(), &[])?;
+    let r = Sim::new(setup)?.run();
+    Ok(Record { spec: spec.clone(), steps: r.steps, completed: r.completed, timed_out: r.timed_out, digest: r.digest })
+}
+
+/// Run one run as a real fleet of processes (no recording).
+pub fn run_ipc(spec: &RunSpec, params_file: Option<&Path>, fleet_id: &str) -> Result<Record> {
+    let mut args = spec.cli_args();
+    args.extend(["--fleet-id".into(), fleet_id.into(), "--no-record".into()]);
+    if let Some(p) = params_file {
+        args.extend(["--params".into(), p.to_string_lossy().into_owned()]);
+    }
+    let r = crate::launch::launch_with_args(&args)?.result;
+    ensure!(
+        !r.faults.iter().any(|f| f.event != "killed" && f.event != "rejoined"),
+        "run {} had faults {:?} it did not plan",
+        spec.key(),
+        r.faults
+    );
+    Ok(Record { spec: spec.clone(), steps: r.steps, completed: r.completed, timed_out: r.timed_out, digest: r.digest })
+}
+
+/// Run a sweep (or what is left of it) into its folder.
+pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
+    use rayon::prelude::*;
+    let all = opts.grid.expand(&opts.params)?;
+    if opts.transport == Transport::Ipc {
+        let last = format!("{}-{}", opts.fleet_id, all.len().saturating_sub(1));
+        fleet_services::channels::validate_fleet_id(&last).context("--fleet-id cannot name the sweep's fleets")?;
+    }
+    let mine: Vec<(usize, &RunSpec)> = all.iter().enumerate().filter(|(i, _)| opts.shard.takes(*i)).collect();
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create sweep folder {}", opts.out.display()))?;
+    let manifest = Manifest {
+        fleet_version: env!("CARGO_PKG_VERSION").into(),
+        grid: opts.grid.clone(),
+        params: opts.params.clone(),
+    };
+    let manifest_path = opts.out.join(MANIFEST);
+    if manifest_path.exists() {
+        let found = Manifest::read(&opts.out)?;
+        ensure!(
+            found.grid == manifest.grid && found.params == manifest.params,
+            "{} holds a sweep of another grid or parameter set ('{}'); give another --out, or the same grid and parameters to resume it",
+            opts.out.display(),
+            found.grid.name
+        );
+    } else {
+        let text = serde_json::to_string_pretty(&manifest)?;
+        std::fs::write(&manifest_path, text + "\n")
+            .with_context(|| format!("cannot write {}", manifest_path.display()))?;
+    }
+    // What is already done, in any records file of the folder; this
+    // shard's own file is cut back to its intact part before appending.
+    let records_path = opts.out.join(opts.shard.file_name());
+    if records_path.exists() {
+        let (_, intact) = read_records_file(&records_path)?;
+        let f = std::fs::OpenOptions::new().write(true).open(&records_path)?;
+        f.set_len(intact).with_context(|| format!("cannot repair {}", records_path.display()))?;
+    }
+    let done: BTreeSet<String> = read_records(&opts.out)?.iter().map(|r| r.spec.key()).collect();
+    let pending: Vec<(usize, &RunSpec)> = mine.iter().copied().filter(|(_, s)| !done.contains(&s.key())).collect();
+    let skipped = mine.len() - pending.len();
+
+    let mut file = std::io::BufWriter::new(
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&records_path)
+            .with_context(|| format!("cannot write {}", records_path.display()))?,
+    );
+    let bar = progress_bar(pending.len() as u64, opts.progress);
+    let params_file = match opts.transport {
+        Transport::Ipc if opts.params != Params::builtin() => {
+            let p = opts.out.join("params.toml");
+            std::fs::write(&p, opts.params.to_toml()).with_context(|| format!("cannot write {}", p.display()))?;
+            Some(p)
+        }
+        _ => None,
+    };
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.jobs).build()?;
+    let start = Instant::now();
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Record>>(1024);
+    let (mut ran, mut timeouts, mut robot_steps) = (0usize, 0usize, 0u64);
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    let result: Result<()> = std::thread::scope(|scope| {
+        let failed = &failed;
+        let pending = &pending;
+        let params_file = params_file.as_deref();
+        let worker = scope.spawn(move || {
+            pool.install(|| {
+                pending.par_iter().for_each_with(tx, |tx, &(i, spec)| {
+                    if failed.load(std::sync::atomic::Ordering::Relaxed) {
+                        return;
+                    }
+                    let r = match opts.transport {
+                        Transport::InProcess => run_in_process(spec, &opts.params),
+                        Transport::Ipc => run_ipc(spec, params_file, &format!("{}-{i}", opts.fleet_id)),
+                    };
+                    let _ = tx.send(r.with_context(|| format!("run {} failed", spec.key())));
+                })
+            })
+        });
+        let mut first_error = None;
+        for r in rx {
+            match r {
+                Ok(record) => {
+                    let line = serde_json::to_string(&record)?;
+                    writeln!(file, "{line}")
+                        .and_then(|_| file.flush())
+                        .with_context(|| format!("cannot write {}", records_path.display()))?;
+                    ran += 1;
+                    timeouts += record.timed_out as usize;
+                    robot_steps += record.steps as u64 * record.spec.robots as u64;
+                    bar.inc(1);
+                }
+                Err(e) => {
+                    failed.store(true, std::sync::atomic::Ordering::Relaxed);
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        worker.join().expect("the sweep's workers do not panic");
+        first_error.map_or(Ok(()), Err)
+    });
+    bar.finish_and_clear();
+    let seconds = start.elapsed().as_secs_f64();
+    result.with_context(|| {
+        format!(
+            "the sweep stopped after {ran} new runs (kept in {}; the same command resumes it)",
+            records_path.display()
+        )
+    })?;
+    Ok(SweepSummary {
+        grid: opts.grid.name.clone(),
+        out: opts.out.clone(),
+        records: records_path,
+        shard: opts.shard.to_string(),
+        transport: opts.transport,
+        jobs: opts.jobs,
+        grid_runs: all.len(),
+        shard_runs: mine.len(),
+        skipped,
+        ran,
+        timeouts,
+        robot_steps,
+        seconds,
+        robot_steps_per_second: if seconds > 0.0 { robot_steps as f64 / seconds } else { 0.0 },
+    })
+}
+
+fn progress_bar(len: u64, show: bool) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs, {per_sec}, ETA {eta}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    bar
+}
