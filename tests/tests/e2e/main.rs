@@ -11,3 +11,4 @@ mod harness;
 mod recording;
 mod sim_cli;
 mod sim_core;
+mod sweep;

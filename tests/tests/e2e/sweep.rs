@@ -1,0 +1,296 @@
+//! `fleet sweep` and `fleet report` as a user runs them: resuming, shards,
+//! both transports, the drop-rate check, bad input.
+
+use crate::harness::{alive, assert_clean, assert_refused, eventually, fleet, fleet_id, signal, start};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+const WATCHDOG: Duration = Duration::from_secs(240);
+
+/// A folder of this test process, empty, removed on drop.
+struct Dir(PathBuf);
+
+impl Dir {
+    fn new(name: &str) -> Dir {
+        let p = std::env::temp_dir().join(format!("fleet-sweep-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Dir(p)
+    }
+
+    fn path(&self, rel: &str) -> PathBuf {
+        self.0.join(rel)
+    }
+
+    fn s(&self) -> &str {
+        self.0.to_str().unwrap()
+    }
+}
+
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Write a grid file into `dir`.
+fn grid(dir: &Dir, text: &str) -> String {
+    let p = dir.path("grid.toml");
+    std::fs::write(&p, text).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+/// Every record of a folder's records files, as sorted JSON lines.
+fn records(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with("runs") && name.ends_with(".jsonl") {
+            let text = std::fs::read_to_string(e.path()).unwrap();
+            for line in text.lines() {
+                let v: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("{name}: {e}: {line}"));
+                out.push(v.to_string());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+fn sweep(args: &[&str]) -> serde_json::Value {
+    let mut all = vec!["sweep", "--json"];
+    all.extend_from_slice(args);
+    fleet(&all, WATCHDOG).json()
+}
+
+const CELLS: &str = r#"
+name = "resume"
+seed = 3
+runs = 12
+[[study]]
+name = "cells"
+task = ["forage", "graze"]
+comm = ["none", "goal"]
+robots = [1, 3]
+work = [1, 2]
+"#;
+
+#[test]
+fn an_interrupted_sweep_resumes_to_the_records_of_an_uninterrupted_one() {
+    let (whole, cut, killed) = (Dir::new("whole"), Dir::new("cut"), Dir::new("killed"));
+    let file = grid(&whole, CELLS);
+    let s = sweep(&["--grid", &file, "--out", whole.s()]);
+    assert_eq!((s["grid_runs"].as_u64(), s["ran"].as_u64(), s["skipped"].as_u64()), (Some(192), Some(192), Some(0)));
+    let reference = records(&whole.0);
+    assert_eq!(reference.len(), 192);
+
+    // Cut short by hand: ten records and half of the eleventh.
+    std::fs::copy(whole.path("sweep.json"), cut.path("sweep.json")).unwrap();
+    let text = std::fs::read_to_string(whole.path("runs.jsonl")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let partial = format!("{}\n{}", lines[..10].join("\n"), &lines[10][..lines[10].len() / 2]);
+    std::fs::write(cut.path("runs.jsonl"), partial).unwrap();
+    let s = sweep(&["--grid", &file, "--out", cut.s()]);
+    assert_eq!((s["ran"].as_u64(), s["skipped"].as_u64()), (Some(182), Some(10)));
+    assert_eq!(records(&cut.0), reference, "resumed after a cut-short record");
+
+    // Killed for real, one run at a time, some way in.
+    let running = start(&["sweep", "--grid", &file, "--out", killed.s(), "--jobs", "1"], WATCHDOG);
+    let pid = running.pid();
+    let lines = || std::fs::read_to_string(killed.path("runs.jsonl")).map_or(0, |t| t.lines().count());
+    assert!(eventually(Duration::from_secs(60), || lines() >= 20), "the sweep recorded nothing");
+    signal(pid, "KILL");
+    let r = running.wait();
+    assert_eq!(r.code, None, "the sweep ended before it was killed");
+    assert!(!alive(pid));
+    let before = lines();
+    assert!((20..192).contains(&before), "{before} records before the kill");
+    let s = sweep(&["--grid", &file, "--out", killed.s()]);
+    assert_eq!(s["skipped"].as_u64(), Some(before as u64));
+    assert_eq!(s["ran"].as_u64(), Some(192 - before as u64));
+    assert_eq!(records(&killed.0), reference, "resumed after a SIGKILL");
+    // Nothing is left to do, and nothing is run twice.
+    let s = sweep(&["--grid", &file, "--out", killed.s()]);
+    assert_eq!((s["ran"].as_u64(), s["skipped"].as_u64()), (Some(0), Some(192)));
+    assert_eq!(records(&killed.0).len(), 192);
+}
+
+#[test]
+fn shards_merged_give_the_report_of_the_whole() {
+    let (whole, shards) = (Dir::new("shard-whole"), Dir::new("shards"));
+    let file = grid(&whole, CELLS);
+    sweep(&["--grid", &file, "--out", whole.s()]);
+    let mut counts = Vec::new();
+    for k in 1..=3 {
+        let s = sweep(&["--grid", &file, "--out", shards.s(), "--shard", &format!("{k}/3")]);
+        counts.push(s["ran"].as_u64().unwrap());
+        assert_eq!(s["shard_runs"], s["ran"]);
+        assert!(shards.path(&format!("runs-{k}-of-3.jsonl")).exists());
+    }
+    assert_eq!(counts, [64, 64, 64], "disjoint, even shares");
+    assert_eq!(records(&shards.0), records(&whole.0));
+    let report = |dir: &Dir| fleet(&["report", dir.s(), "--json"], WATCHDOG).json();
+    assert_eq!(report(&shards), report(&whole));
+    for f in
+        ["REPORT.md", "tables/cells.csv", "tables/ratios.csv", "tables/summary.csv", "figures/graze-goal-speedup.svg"]
+    {
+        let (a, b) = (std::fs::read(whole.path(f)).unwrap(), std::fs::read(shards.path(f)).unwrap());
+        assert!(a == b, "{f} differs between the whole and the merged shards");
+    }
+    let md = std::fs::read_to_string(shards.path("REPORT.md")).unwrap();
+    assert!(md.contains("192 of the grid's 192 runs are recorded"), "{md}");
+    // A report of one shard alone says what is missing.
+    let one = Dir::new("one-shard");
+    std::fs::copy(shards.path("sweep.json"), one.path("sweep.json")).unwrap();
+    std::fs::copy(shards.path("runs-2-of-3.jsonl"), one.path("runs-2-of-3.jsonl")).unwrap();
+    let r = fleet(&["report", one.s()], WATCHDOG);
+    r.ok();
+    assert!(r.stdout.contains("128 runs of the grid are missing"), "{}", r.stdout);
+}
+
+#[test]
+fn in_process_and_ipc_sweeps_record_the_same_runs() {
+    let (inproc, ipc) = (Dir::new("inproc"), Dir::new("ipc"));
+    let file = grid(
+        &inproc,
+        r#"
+name = "spot"
+seed = 2
+runs = 2
+[[study]]
+name = "cells"
+task = ["forage", "consume"]
+comm = ["none", "goal"]
+robots = [2]
+work = [1]
+drop_rate = [0.0, 0.5]
+[[study]]
+name = "kills"
+factor = "kills"
+task = ["forage"]
+comm = ["goal"]
+robots = [3]
+work = [1]
+kills = [1]
+kill_step = 20
+restart = true
+"#,
+    );
+    sweep(&["--grid", &file, "--out", inproc.s()]);
+    let id = fleet_id("sweep-ipc");
+    let s = sweep(&["--grid", &file, "--out", ipc.s(), "--transport", "ipc", "--fleet-id", &id]);
+    assert_eq!((s["ran"].as_u64(), s["transport"].as_str(), s["jobs"].as_u64()), (Some(18), Some("ipc"), Some(1)));
+    for k in 0..18 {
+        assert_clean(&format!("{id}-{k}"));
+    }
+    let (a, b) = (records(&inproc.0), records(&ipc.0));
+    assert_eq!(a.len(), 18);
+    assert_eq!(a, b, "the transports disagree");
+}
+
+#[test]
+fn drop_rate_one_equals_no_communication_cell_by_cell() {
+    let dir = Dir::new("drop");
+    let file = grid(
+        &dir,
+        r#"
+name = "drop"
+seed = 5
+runs = 4
+[[study]]
+name = "drop_rate"
+factor = "drop_rate"
+task = ["forage", "consume", "graze"]
+comm = ["none", "state", "goal"]
+robots = [2, 4]
+work = [1, 3]
+drop_rate = [0.0, 1.0]
+"#,
+    );
+    sweep(&["--grid", &file, "--out", dir.s()]);
+    let recs: Vec<serde_json::Value> = records(&dir.0).iter().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let find = |r: &serde_json::Value, comm: &str, drop: f64| {
+        recs.iter()
+            .find(|o| {
+                ["task", "robots", "work", "run"].iter().all(|k| o[k] == r[k])
+                    && o["comm"] == comm
+                    && o["drop_rate"].as_f64() == Some(drop)
+            })
+            .unwrap_or_else(|| panic!("no {comm} run at drop {drop} for {r}"))
+    };
+    let (mut compared, mut helped) = (0, 0);
+    for r in recs.iter().filter(|r| r["comm"] != "none") {
+        let none = find(r, "none", r["drop_rate"].as_f64().unwrap());
+        if r["drop_rate"].as_f64() == Some(1.0) {
+            assert_eq!((&r["steps"], &r["digest"]), (&none["steps"], &none["digest"]), "{r} vs {none}");
+            // And none itself is untouched by the drop rate.
+            let none0 = find(r, "none", 0.0);
+            assert_eq!((&none["steps"], &none["digest"]), (&none0["steps"], &none0["digest"]));
+            compared += 1;
+        } else if r["digest"] != none["digest"] {
+            helped += 1;
+        }
+    }
+    assert_eq!(compared, 3 * 2 * 2 * 2 * 4);
+    // With the radio on, communication changes runs (else this proves nothing).
+    assert!(helped > 0, "no run with communication differs from none");
+    let r = fleet(&["report", dir.s()], WATCHDOG);
+    r.ok();
+    let md = std::fs::read_to_string(dir.path("REPORT.md")).unwrap();
+    assert!(md.contains(&format!("**{compared} of {compared} identical**")), "{md}");
+    assert!(dir.path("figures/drop_rate-forage.svg").exists());
+    let csv = std::fs::read_to_string(dir.path("tables/faults.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3 * 3 * 2, "{csv}");
+}
+
+#[test]
+fn bad_sweeps_are_refused_and_lose_nothing() {
+    let dir = Dir::new("refused");
+    let bad_field = grid(&dir, &CELLS.replace("work = [1, 2]", "work = [1, 2]\nspeed = [3]"));
+    let unknown_field = bad_field.clone();
+    let bad_rate = dir.path("rate.toml");
+    std::fs::write(&bad_rate, CELLS.replace("work = [1, 2]", "work = [1, 2]\ndrop_rate = [1.5]")).unwrap();
+    let bad_rate = bad_rate.to_string_lossy().into_owned();
+    let empty = dir.path("empty.toml");
+    std::fs::write(&empty, CELLS.replace("robots = [1, 3]", "robots = []")).unwrap();
+    let empty = empty.to_string_lossy().into_owned();
+    let out = dir.path("out");
+    let out = out.to_str().unwrap();
+    assert_refused(
+        "sweep",
+        &[
+            (&[], "give a grid"),
+            (&["--preset", "nope"], "unknown preset 'nope'"),
+            (&["--preset", "paper", "--shard", "4/3"], "shard 4/3"),
+            (&["--preset", "paper", "--shard", "x"], "'x' is not K/N"),
+            (&["--preset", "paper", "--jobs", "0"], "0"),
+            (&["--grid", "/nonexistent/grid.toml"], "/nonexistent/grid.toml"),
+            (&["--grid", &unknown_field, "--out", out], "speed"),
+            (&["--grid", &bad_rate, "--out", out], "drop rate 1.5"),
+            (&["--grid", &empty, "--out", out], "empty robots list"),
+            (&["--preset", "paper", "--transport", "ipc", "--fleet-id", "bad id"], "bad id"),
+        ],
+    );
+    assert!(!dir.path("out").exists(), "a refused sweep made its folder");
+    // A folder of another sweep is not touched.
+    let good = dir.path("good.toml");
+    std::fs::write(&good, CELLS.replace("runs = 12", "runs = 1")).unwrap();
+    let good = good.to_string_lossy().into_owned();
+    sweep(&["--grid", &good, "--out", out]);
+    let before = std::fs::read(dir.path("out/runs.jsonl")).unwrap();
+    assert_refused("sweep", &[(&["--preset", "paper", "--out", out], "holds a sweep of another grid")]);
+    assert_eq!(std::fs::read(dir.path("out/runs.jsonl")).unwrap(), before);
+    // Reports of what is not a sweep folder, or of a corrupt one.
+    let mut corrupt = String::from_utf8(before.clone()).unwrap();
+    corrupt.insert_str(corrupt.find('\n').unwrap() + 1, "{not a record\n");
+    std::fs::write(dir.path("out/runs-2-of-2.jsonl"), corrupt).unwrap();
+    assert_refused(
+        "report",
+        &[
+            (&[dir.s()], "not a sweep folder"),
+            (&["/nonexistent/sweep"], "/nonexistent/sweep"),
+            (&[out], "runs-2-of-2.jsonl line 2 is not a run record"),
+        ],
+    );
+    assert!(!dir.path("out/REPORT.md").exists(), "a refused report wrote something");
+}
