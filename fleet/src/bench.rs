@@ -4,6 +4,9 @@
 //! reports robot-steps per second on one core: the steps of every run times
 //! its robots, over the wall time of the runs.
 //!
+//! `sweep` times a whole sweep preset (the paper's by default) in-process,
+//! records and all, with one job and with one per core.
+//!
 //! `recording` runs real fleets in lockstep (`fleet run`, as processes) with
 //! the monitor recording and without, alternately, in the same invocation,
 //! and reports the step rate of each and what recording costs.
@@ -25,6 +28,8 @@ pub enum Section {
     InProcess,
     /// Lockstep step rate of real fleets with and without recording.
     Recording,
+    /// Wall time of a whole sweep preset on one core and on all of them.
+    Sweep,
 }
 
 #[derive(Args, Debug)]
@@ -64,9 +69,70 @@ pub struct BenchArgs {
     /// Recording: chunk compression of the recordings (zstd, lz4, none).
     #[arg(long, default_value = "zstd")]
     pub fleet_compression: fleet_monitor::recorder::Compression,
+    /// Sweep: the preset to time.
+    #[arg(long, default_value = "paper")]
+    pub sweep_preset: String,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The wall time of a whole sweep with some number of jobs.
+#[derive(Debug, Serialize)]
+pub struct SweepFigure {
+    pub preset: String,
+    pub jobs: usize,
+    pub runs: usize,
+    pub robot_steps: u64,
+    /// From the grid's expansion to the last record written.
+    pub seconds: f64,
+    pub robot_steps_per_second: f64,
+}
+
+/// A sweep preset timed on one core and on all cores.
+#[derive(Debug, Serialize)]
+pub struct SweepBench {
+    pub one: SweepFigure,
+    pub all: SweepFigure,
+    /// Time on one core over `cores` times the time on `cores` cores (1:
+    /// perfectly parallel).
+    pub parallel_efficiency: f64,
+}
+
+/// Run the whole preset into fresh temporary folders, one job, then one
+/// per core.
+pub fn sweep_bench(preset: &str) -> Result<SweepBench> {
+    let grid = crate::sweep::Grid::load(Some(preset), None)?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let time = |jobs: usize| -> Result<SweepFigure> {
+        let out = std::env::temp_dir().join(format!("fleet-bench-sweep-{}-{jobs}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let opts = crate::sweep::SweepOptions {
+            grid: grid.clone(),
+            params: Params::builtin(),
+            out: out.clone(),
+            shard: crate::sweep::Shard::WHOLE,
+            transport: crate::sweep::Transport::InProcess,
+            jobs,
+            fleet_id: String::new(),
+            progress: false,
+        };
+        let s = crate::sweep::sweep(&opts);
+        let _ = std::fs::remove_dir_all(&out);
+        let s = s?;
+        Ok(SweepFigure {
+            preset: preset.into(),
+            jobs,
+            runs: s.ran,
+            robot_steps: s.robot_steps,
+            seconds: s.seconds,
+            robot_steps_per_second: s.robot_steps_per_second,
+        })
+    };
+    let one = time(1)?;
+    let all = time(cores)?;
+    let parallel_efficiency = one.seconds / (cores as f64 * all.seconds);
+    Ok(SweepBench { one, all, parallel_efficiency })
 }
 
 /// The cost of recording a lockstep fleet of one size.
@@ -231,8 +297,10 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
             rec.push(recording(n, args.fleet_steps, args.fleet_pairs, args.fleet_compression)?);
         }
     }
+    let sweep = if wants(Section::Sweep) { Some(sweep_bench(&args.sweep_preset)?) } else { None };
     if args.json {
-        emit(&serde_json::to_string_pretty(&serde_json::json!({ "in_process": figures, "recording": rec }))?)?;
+        let all = serde_json::json!({ "in_process": figures, "recording": rec, "sweep": sweep });
+        emit(&serde_json::to_string_pretty(&all)?)?;
         return Ok(ExitCode::SUCCESS);
     }
     let mut text = String::new();
@@ -271,6 +339,21 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
             );
         }
     }
-    emit(text.trim_end())?;
+    if let Some(b) = &sweep {
+        text += &format!("\nsweep --preset {}, in-process, whole grid:\n", args.sweep_preset);
+        text +=
+            &format!("{:>5} {:>7} {:>14} {:>9} {:>16}\n", "jobs", "runs", "robot-steps", "seconds", "robot-steps/s");
+        for f in [&b.one, &b.all] {
+            text += &format!(
+                "{:>5} {:>7} {:>14} {:>9.2} {:>16.0}\n",
+                f.jobs, f.runs, f.robot_steps, f.seconds, f.robot_steps_per_second
+            );
+        }
+        text += &format!(
+            "parallel efficiency {:.2} (time on 1 core / ({} x time on {}))\n",
+            b.parallel_efficiency, b.all.jobs, b.all.jobs
+        );
+    }
+    emit(text.trim())?;
     Ok(ExitCode::SUCCESS)
 }

@@ -247,6 +247,10 @@ pub struct ReportArgs {
     /// ratios per task, as fractions.
     #[arg(long)]
     pub json: bool,
+    /// Also draw every figure as PNG (twice the SVG's size; needs a system
+    /// font for the text).
+    #[arg(long)]
+    pub png: bool,
 }
 
 #[derive(Args, Debug)]
@@ -290,7 +294,7 @@ pub fn main() -> Result<ExitCode> {
         Command::Sweep(args) => sweep(args),
         Command::Report(args) => {
             let report = crate::report::Report::build(&args.dir)?;
-            let written = report.write()?;
+            let written = report.write(args.png)?;
             if args.json {
                 emit(&serde_json::to_string(&report.json())?)?;
             } else {

@@ -191,3 +191,44 @@ fn draw_curves<DB: DrawingBackend>(
     }
     Ok(())
 }
+
+/// The fonts PNG figures are drawn with: the system's, with a common sans
+/// family as `sans-serif`.
+pub struct Fonts(std::sync::Arc<resvg::usvg::fontdb::Database>);
+
+/// Sans families looked for, in this order, for the figures' text.
+const SANS: [&str; 6] = ["DejaVu Sans", "Liberation Sans", "Noto Sans", "Arial", "Helvetica", "FreeSans"];
+
+impl Fonts {
+    /// The system's fonts; an error if it has none (the SVG figures carry
+    /// their text as text, a PNG needs glyphs).
+    pub fn system() -> Result<Fonts> {
+        let mut db = resvg::usvg::fontdb::Database::new();
+        db.load_system_fonts();
+        let families: Vec<String> = db.faces().flat_map(|f| f.families.iter().map(|(name, _)| name.clone())).collect();
+        let sans = SANS.iter().find(|s| families.iter().any(|f| f == *s)).map(|s| s.to_string());
+        let Some(sans) = sans.or_else(|| families.first().cloned()) else {
+            anyhow::bail!(
+                "PNG figures need a font for their text, and this system has none (install one, e.g. Debian's fonts-dejavu-core); the SVG figures need none"
+            );
+        };
+        db.set_sans_serif_family(sans);
+        Ok(Fonts(std::sync::Arc::new(db)))
+    }
+}
+
+/// Draw an SVG file as a PNG file beside it, at twice its size.
+pub fn png(svg: &Path, fonts: &Fonts) -> Result<std::path::PathBuf> {
+    use resvg::{tiny_skia, usvg};
+    let out = svg.with_extension("png");
+    let text = std::fs::read_to_string(svg).map_err(|e| anyhow!("cannot read {}: {e}", svg.display()))?;
+    let opts = usvg::Options { fontdb: fonts.0.clone(), ..Default::default() };
+    let tree = usvg::Tree::from_str(&text, &opts).map_err(|e| anyhow!("cannot read {}: {e}", svg.display()))?;
+    let size = tree.size().to_int_size().scale_by(2.0).ok_or_else(|| anyhow!("{} has no size", svg.display()))?;
+    let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height())
+        .ok_or_else(|| anyhow!("{} is too large to draw", svg.display()))?;
+    pixmap.fill(tiny_skia::Color::WHITE);
+    resvg::render(&tree, tiny_skia::Transform::from_scale(2.0, 2.0), &mut pixmap.as_mut());
+    pixmap.save_png(&out).map_err(|e| anyhow!("cannot write {}: {e}", out.display()))?;
+    Ok(out)
+}

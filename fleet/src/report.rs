@@ -378,8 +378,10 @@ impl Report {
         s
     }
 
-    /// Write REPORT.md, the tables and the figures into the folder.
-    pub fn write(&self) -> Result<Written> {
+    /// Write REPORT.md, the tables and the figures into the folder (with
+    /// `png`, each figure also as PNG).
+    pub fn write(&self, png: bool) -> Result<Written> {
+        let fonts = if png { Some(crate::figures::Fonts::system()?) } else { None };
         let dir = &self.dir;
         let (tables, figures) = (dir.join("tables"), dir.join("figures"));
         for d in [&tables, &figures] {
@@ -400,6 +402,11 @@ impl Report {
         }
         let figs = self.draw(&figures)?;
         written.figures = figs.len();
+        if let Some(fonts) = &fonts {
+            for name in figs.values() {
+                crate::figures::png(&figures.join(name), fonts)?;
+            }
+        }
         let md = self.markdown(&figs);
         let path = dir.join("REPORT.md");
         std::fs::write(&path, md).with_context(|| format!("cannot write {}", path.display()))?;
@@ -849,7 +856,7 @@ work = [1]
         assert!(close(r["worst"].as_f64().unwrap(), 0.0));
         // Only the pairs whose levels were run.
         assert_eq!(json["ratios"]["forage"].as_object().unwrap().len(), 1);
-        let written = report.write().unwrap();
+        let written = report.write(false).unwrap();
         let md = std::fs::read_to_string(&written.report).unwrap();
         assert!(md.contains("| forage | 1.08 | 1.25 | 0.92 |"), "{md}");
         assert!(md.contains("| forage | - | +18.2 % (+36.4 %, +0.0 %) | - |"), "{md}");
