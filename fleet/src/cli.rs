@@ -302,11 +302,11 @@ pub fn main() -> Result<ExitCode> {
                 let note =
                     if missing > 0 { format!(" ({missing} runs of the grid are missing)") } else { String::new() };
                 emit(&format!(
-                    "{}\nwrote {} with {} tables and {} figures, from {} runs{note}",
+                    "{}\nwrote {} with {} and {}, from {} runs{note}",
                     report.summary_markdown().trim_end(),
                     written.report.display(),
-                    written.tables,
-                    written.figures,
+                    count(written.tables, "table"),
+                    count(written.figures, "figure"),
                     report.recorded
                 ))?;
             }
@@ -369,6 +369,11 @@ fn sim(args: SimArgs) -> Result<ExitCode> {
         emit(&result.summary())?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `1 table`, `4 tables`.
+fn count(n: usize, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
 }
 
 fn sweep(args: SweepArgs) -> Result<ExitCode> {

@@ -393,10 +393,12 @@ impl Report {
             w.tables += 1;
             Ok(())
         };
-        put(tables.join("cells.csv"), self.cells_csv(), &mut written)?;
-        put(tables.join("ratios.csv"), self.ratios_csv(), &mut written)?;
-        put(tables.join("summary.csv"), self.summary_csv(), &mut written)?;
-        put(tables.join("summary.md"), self.summary_markdown(), &mut written)?;
+        if !self.panels.is_empty() {
+            put(tables.join("cells.csv"), self.cells_csv(), &mut written)?;
+            put(tables.join("ratios.csv"), self.ratios_csv(), &mut written)?;
+            put(tables.join("summary.csv"), self.summary_csv(), &mut written)?;
+            put(tables.join("summary.md"), self.summary_markdown(), &mut written)?;
+        }
         if !self.curves.is_empty() {
             put(tables.join("faults.csv"), self.faults_csv(), &mut written)?;
         }
@@ -605,14 +607,15 @@ impl Report {
         let missing = self.expected - self.recorded;
         let _ = writeln!(
             s,
-            "{} of the grid's {} runs are recorded{}. Made by `fleet report` from the records in this folder (`runs*.jsonl`); the grid and the parameter set are in `sweep.json`. Tables: `tables/` (CSV; `summary.md`); figures: `figures/` (SVG).\n",
+            "{} of the grid's {} runs are recorded{}. Made by `fleet report` from the records in this folder (`runs*.jsonl`); the grid and the parameter set are in `sweep.json`. Tables: `tables/` (CSV{}); figures: `figures/` (SVG).\n",
             thousands(self.recorded),
             thousands(self.expected),
             if missing > 0 {
                 format!(" (**{} missing**: the figures below use what there is)", thousands(missing))
             } else {
                 String::new()
-            }
+            },
+            if self.panels.is_empty() { "" } else { "; the summaries also as Markdown, `summary.md`" }
         );
         s += "Definitions (experiments.md): `P` is the mean of a cell's steps (8000 for a run that timed out), with the half-width of its 95 % confidence interval (Student's t); speedup `S[i,j] = P[1,j] / (i P[i,j])` (1: linear); cost-aware performance `300 N + P`; the performance ratio of A vs B is `P_B / P_A`, and the improvement is the ratio minus one. Lower `P` is better.\n\n";
         if !self.panels.is_empty() {
@@ -752,15 +755,16 @@ fn finite(v: f64, digits: usize) -> String {
     if v.is_finite() { format!("{v:.digits$}") } else { "inf".into() }
 }
 
-/// An improvement as a signed percentage.
+/// An improvement as a signed percentage (no sign where it rounds to 0).
 fn pct(v: f64) -> String {
-    format!("{:+.1} %", v * 100.0)
+    let x = (v * 1000.0).round() / 10.0;
+    if x == 0.0 { "0.0 %".into() } else { format!("{x:+.1} %") }
 }
 
-/// A share as a percentage: whole percent, or one decimal below 1 %
-/// (so that one timeout in a thousand runs does not print as 0 %).
+/// A share as a percentage: one decimal below 10 % (so that one timeout
+/// in a thousand runs does not print as 0 %), whole percent above.
 fn pct0(v: f64) -> String {
-    if v > 0.0 && v < 0.01 { format!("{:.1} %", v * 100.0) } else { format!("{:.0} %", v * 100.0) }
+    if v > 0.0 && v < 0.1 { format!("{:.1} %", v * 100.0) } else { format!("{:.0} %", v * 100.0) }
 }
 
 /// A factor's value as it was given (the grid's values are f32).
@@ -859,7 +863,7 @@ work = [1]
         let written = report.write(false).unwrap();
         let md = std::fs::read_to_string(&written.report).unwrap();
         assert!(md.contains("| forage | 1.08 | 1.25 | 0.92 |"), "{md}");
-        assert!(md.contains("| forage | - | +18.2 % (+36.4 %, +0.0 %) | - |"), "{md}");
+        assert!(md.contains("| forage | - | +18.2 % (+36.4 %, 0.0 %) | - |"), "{md}");
         let csv = std::fs::read_to_string(dir.join("tables/cells.csv")).unwrap();
         assert!(csv.contains("forage,forage,goal,2,1,2,440.00,"), "{csv}");
         std::fs::remove_dir_all(&dir).unwrap();

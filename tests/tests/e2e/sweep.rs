@@ -234,8 +234,15 @@ drop_rate = [0.0, 1.0]
     assert_eq!(compared, 3 * 2 * 2 * 2 * 4);
     // With the radio on, communication changes runs (else this proves nothing).
     assert!(helped > 0, "no run with communication differs from none");
-    let r = fleet(&["report", dir.s()], WATCHDOG);
-    r.ok();
+    let r = fleet(&["report", dir.s(), "--png"], WATCHDOG);
+    if r.code == Some(0) {
+        let png = std::fs::read(dir.path("figures/drop_rate-forage.png")).unwrap();
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "not a PNG");
+    } else {
+        // A machine without fonts says so.
+        assert!(r.stderr.contains("need a font"), "{}", r.stderr);
+        fleet(&["report", dir.s()], WATCHDOG).ok();
+    }
     let md = std::fs::read_to_string(dir.path("REPORT.md")).unwrap();
     assert!(md.contains(&format!("**{compared} of {compared} identical**")), "{md}");
     assert!(dir.path("figures/drop_rate-forage.svg").exists());
@@ -293,4 +300,80 @@ fn bad_sweeps_are_refused_and_lose_nothing() {
         ],
     );
     assert!(!dir.path("out/REPORT.md").exists(), "a refused report wrote something");
+}
+
+fn repo(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(rel)
+}
+
+/// Every file under `dir`, relative, sorted.
+fn files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                todo.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).unwrap().to_path_buf());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn the_committed_paper_report_is_what_the_code_makes() {
+    let committed = repo("docs/results/paper");
+    let manifest = fleet::sweep::Manifest::read(&committed).unwrap();
+    assert_eq!(manifest.grid, fleet::sweep::Grid::load(Some("paper"), None).unwrap(), "the paper preset changed");
+    assert_eq!(manifest.params, fleet_services::params::Params::builtin(), "the parameter set changed");
+    // The records are all the grid's, and the code's: a sample runs again.
+    let records = fleet::sweep::read_records(&committed).unwrap();
+    assert_eq!(records.len(), 12_600);
+    for r in records.iter().step_by(97) {
+        let again = fleet::sweep::run_in_process(&r.spec, &manifest.params).unwrap();
+        assert_eq!(&again, r, "a committed record is not what the code gives now");
+    }
+    // The report is the records': made again, it is the same, file by file.
+    let dir = Dir::new("committed");
+    for f in ["sweep.json", "runs.jsonl"] {
+        std::fs::copy(committed.join(f), dir.path(f)).unwrap();
+    }
+    fleet(&["report", dir.s()], WATCHDOG).ok();
+    let made = files(&dir.0);
+    assert_eq!(files(&committed), made, "the committed report has other files than a new one");
+    for f in &made {
+        let (a, b) = (std::fs::read(committed.join(f)).unwrap(), std::fs::read(dir.0.join(f)).unwrap());
+        assert!(a == b, "docs/results/paper/{} differs from the report made again", f.display());
+    }
+    // README shows its summary tables.
+    let summary = std::fs::read_to_string(committed.join("tables/summary.md")).unwrap();
+    let readme = std::fs::read_to_string(repo("README.md")).unwrap();
+    assert!(readme.contains(summary.trim()), "README.md does not show docs/results/paper/tables/summary.md");
+}
+
+#[test]
+fn the_committed_fault_report_is_the_fault_preset() {
+    let committed = repo("docs/results/faults");
+    let manifest = fleet::sweep::Manifest::read(&committed).unwrap();
+    assert_eq!(manifest.grid, fleet::sweep::Grid::load(Some("faults"), None).unwrap(), "the faults preset changed");
+    let md = std::fs::read_to_string(committed.join("REPORT.md")).unwrap();
+    assert!(md.contains("109,620 of the grid's 109,620 runs are recorded"), "{}", &md[..400]);
+    assert!(md.contains("**6,300 of 6,300 identical**"));
+    for f in fault_figures() {
+        assert!(committed.join("figures").join(&f).exists(), "docs/results/faults/figures/{f} is missing");
+    }
+}
+
+fn fault_figures() -> Vec<String> {
+    let mut out = Vec::new();
+    for study in ["drop_rate", "comm_range", "kills", "kills_restart"] {
+        for task in ["forage", "consume", "graze"] {
+            out.push(format!("{study}-{task}.svg"));
+        }
+    }
+    out
 }
