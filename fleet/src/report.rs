@@ -65,6 +65,8 @@ pub struct Panel {
     pub robots: Vec<usize>,
     pub work: Vec<u32>,
     pub cells: BTreeMap<(CommLevel, usize, u32), CellStat>,
+    /// The configuration of each cell (its run 0).
+    pub specs: BTreeMap<(CommLevel, usize, u32), RunSpec>,
 }
 
 impl Panel {
@@ -80,6 +82,12 @@ impl Panel {
     /// The performance ratio of `a` vs `b` in one cell.
     pub fn ratio(&self, a: CommLevel, b: CommLevel, robots: usize, work: u32) -> Option<f64> {
         Some(ratio(self.p(a, robots, work)?, self.p(b, robots, work)?))
+    }
+
+    /// The cell whose run 0 the report draws from above: the largest team
+    /// at the middle work level.
+    pub fn example(&self) -> Option<(usize, u32)> {
+        Some((*self.robots.iter().max()?, self.work[self.work.len() / 2]))
     }
 
     /// The pairs both of whose levels this panel has.
@@ -155,6 +163,7 @@ pub struct DropCheck {
 #[derive(Clone, Debug)]
 pub struct Report {
     pub dir: PathBuf,
+    pub params: Params,
     pub grid: String,
     pub description: String,
     pub expected: usize,
@@ -257,6 +266,7 @@ impl Report {
                                     robots: Vec::new(),
                                     work: Vec::new(),
                                     cells: BTreeMap::new(),
+                                    specs: BTreeMap::new(),
                                 });
                                 panels.len() - 1
                             }
@@ -268,6 +278,7 @@ impl Report {
                         if let Some(s) = stat(&spec) {
                             p.cells.insert((spec.comm, spec.robots, spec.work), s);
                         }
+                        p.specs.insert((spec.comm, spec.robots, spec.work), spec);
                     }
                 }
                 Some(factor) => {
@@ -318,6 +329,7 @@ impl Report {
         let drop_check = drop_check(&runs);
         Ok(Report {
             dir: dir.to_path_buf(),
+            params: params.clone(),
             grid: grid.name.clone(),
             description: grid.description.clone(),
             expected: expected.len(),
@@ -556,6 +568,14 @@ impl Report {
                     out.insert(format!("{}/{c}/{what}", p.label), name);
                 }
             }
+            if let Some((i, j)) = p.example() {
+                for &c in &p.comms {
+                    let Some(spec) = p.specs.get(&(c, i, j)) else { continue };
+                    let name = format!("{}-{c}-trajectory.svg", p.label);
+                    trajectory(spec, &self.params, &dir.join(&name))?;
+                    out.insert(format!("{}/{c}/trajectory", p.label), name);
+                }
+            }
             for (a, b) in p.pairs() {
                 let pair = pair_name(a, b);
                 let name = format!("{}-{pair}.svg", p.label);
@@ -642,6 +662,12 @@ impl Report {
                     }
                 }
                 s += "\n\n";
+                if let (Some(f), Some((i, j))) = (figs.get(&format!("{}/{c}/trajectory", p.label)), p.example()) {
+                    let _ = writeln!(
+                        s,
+                        "Run 0 of {i} robots at work level {j}, from above: obstacles, attractors where they started, home base, each robot's path, dashed while it wanders:\n\n![trajectory](figures/{f})\n"
+                    );
+                }
             }
             for (a, b) in p.pairs() {
                 let pair = pair_name(a, b);
@@ -730,6 +756,18 @@ pub struct Written {
     pub report: PathBuf,
     pub tables: usize,
     pub figures: usize,
+}
+
+/// Run `spec` again, recorded to a scratch file beside `out`, and draw it
+/// from above.
+fn trajectory(spec: &RunSpec, params: &Params, out: &Path) -> Result<()> {
+    let scratch = out.with_extension("mcap.part");
+    let setup = crate::sim::Setup::new(spec.config()?, params.clone(), &[])?;
+    let drawn =
+        crate::record::run_recorded(crate::sim::Sim::new(setup)?, &scratch, fleet_monitor::recorder::Compression::Zstd)
+            .and_then(|_| Ok(fleet_monitor::plot::plot(&scratch, out, 640)?));
+    let _ = std::fs::remove_file(&scratch);
+    drawn.map(|_| ()).with_context(|| format!("cannot draw run {}", spec.key()))
 }
 
 /// Compare every run with drop rate 1.0 and communication with the same
