@@ -676,7 +676,7 @@ fn progress_bar(len: u64, show: bool) -> indicatif::ProgressBar {
     }
     let bar = indicatif::ProgressBar::new(len);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs, {per_sec}, ETA {eta}")
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} runs ({percent} %), ETA {eta}")
             .expect("a valid template")
             .progress_chars("=> "),
     );
