@@ -36,10 +36,11 @@ use fleet_services::channels::{
     node_name, spin_until,
 };
 use fleet_services::config::Setup;
+use fleet_services::latency::{LatencyReport, Profiler, now_ns};
 use fleet_services::result::{FaultRecord, REJOINED, RunResult};
 use fleet_services::wire::{
     AttractorTruth, Command, ControlKind, EventKind, FailReason, FleetEvent, MAX_ROBOTS, MonitorStatus,
-    PROTOCOL_VERSION, Perception, RobotTruth, WorldState,
+    PROTOCOL_VERSION, Perception, RobotStamps, RobotTruth, StepLatency, WorldState,
 };
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -79,6 +80,10 @@ pub struct ArenaArgs {
     /// more than MONITOR_WINDOW steps ahead of what it has recorded.
     #[arg(long)]
     pub monitor: bool,
+    /// Latency profiling: stamp every slice, publish each step's samples
+    /// and report their histograms.
+    #[arg(long)]
+    pub latency: bool,
 }
 
 /// A live monitor that records nothing for this long is let go (long: on a
@@ -106,6 +111,9 @@ pub struct ArenaReport {
     pub late_commands: u64,
     pub wall_seconds: f64,
     pub steps_per_second: f64,
+    /// With `--latency`: the histograms of every stage.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency: Option<LatencyReport>,
 }
 
 fn wall_ns() -> u64 {
@@ -122,6 +130,8 @@ macro_rules! iox {
 struct Inputs {
     fresh: Vec<bool>,
     commands: Vec<Command>,
+    /// When each fresh command was received (monotonic ns; profiling only).
+    arrived: Vec<u64>,
     /// Latest incarnation announced per robot (`None`: none yet).
     announced: Vec<Option<u32>>,
     killed: Vec<bool>,
@@ -148,6 +158,12 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let hello_in = iox!(channels::hello(&node, fleet)?.subscriber_builder().create(), "hello subscriber")?;
     let control_in = iox!(channels::control(&node, fleet)?.subscriber_builder().create(), "control subscriber")?;
     let world_out = iox!(channels::world(&node, fleet)?.publisher_builder().create(), "world publisher")?;
+    let latency_out = match args.latency {
+        true => Some(iox!(channels::latency(&node, fleet)?.publisher_builder().create(), "latency publisher")?),
+        false => None,
+    };
+    let mut profiler = args.latency.then(|| Profiler::new(n));
+    let mut stamps = Box::new(StepLatency::EMPTY);
     let events_out = iox!(channels::fleet_events(&node, fleet)?.publisher_builder().create(), "event publisher")?;
     let tick = iox!(channels::tick(&node, fleet)?.notifier_builder().create(), "tick notifier")?;
     let observers = iox!(channels::to_observers(&node, fleet)?.notifier_builder().create(), "observer notifier")?;
@@ -184,6 +200,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let mut inputs = Inputs {
         fresh: vec![false; n],
         commands: vec![Command::IDLE; n],
+        arrived: vec![0; n],
         announced: vec![None; n],
         killed: vec![false; n],
         exited: vec![false; n],
@@ -198,6 +215,9 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             if i < n && cmd.step == t && !world.robots()[i].failed && !inputs.fresh[i] {
                 inputs.commands[i] = cmd;
                 inputs.fresh[i] = true;
+                if args.latency {
+                    inputs.arrived[i] = now_ns();
+                }
             } else if i < n && cmd.step < t && args.rate.is_some() {
                 inputs.late += 1;
             }
@@ -440,6 +460,9 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         }
 
         // Publish the slices, then wake every agent at once.
+        if args.latency {
+            stamps.t_begin = now_ns();
+        }
         for (i, publisher) in slice_pubs.iter().enumerate() {
             inputs.fresh[i] = false;
             if world.robots()[i].failed {
@@ -453,6 +476,9 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             };
             let p: &mut Perception = slice.payload_mut();
             world.perceive(i, p);
+            if args.latency {
+                p.t_published = now_ns();
+            }
             iox!(slice.send(), "publish a slice")?;
         }
         iox!(tick.notify_with_custom_event_id(event_id(TICK_EVENT)), "tick")?;
@@ -495,6 +521,9 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
                         Liveness::Alive { .. } => {
                             missed[i] += 1;
                             missed_total += 1;
+                            if let Some(p) = profiler.as_mut() {
+                                p.missed(i);
+                            }
                             emit(EventKind::DeadlineMissed, t, i, missed[i], 0)?;
                             if missed[i] >= args.hang_limit {
                                 fail(&mut world, &mut faults, i, t, FailReason::Hung)?;
@@ -526,11 +555,35 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             for i in 0..n {
                 if !world.robots()[i].failed && !inputs.fresh[i] {
                     inputs.late += 1;
+                    if let Some(p) = profiler.as_mut() {
+                        p.missed(i);
+                    }
                     emit(EventKind::LateCommand, t, i, 0, 0)?;
                 }
             }
         }
         world.step(&inputs.commands);
+        if let (Some(out), Some(p)) = (&latency_out, profiler.as_mut()) {
+            stamps.t_applied = now_ns();
+            stamps.step = t;
+            stamps.n_robots = n as u32;
+            for i in 0..n {
+                let c = &inputs.commands[i];
+                stamps.robots[i] = match inputs.fresh[i] {
+                    true => RobotStamps {
+                        t_published: c.t_published,
+                        t_received: c.t_received,
+                        t_computed: c.t_computed,
+                        t_sent: c.t_sent,
+                        t_arrived: inputs.arrived[i],
+                    },
+                    false => RobotStamps::default(),
+                };
+            }
+            p.record(&stamps);
+            let sample = iox!(out.loan_uninit(), "loan a latency sample")?;
+            iox!(sample.write_payload(*stamps).send(), "publish a latency sample")?;
+        }
         publish_world(&world)?;
     }
 
@@ -547,6 +600,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         late_commands: inputs.late,
         wall_seconds: wall,
         steps_per_second: if wall > 0.0 { world.step_count() as f64 / wall } else { 0.0 },
+        latency: profiler.map(|p| p.report()),
     })
 }
 

@@ -30,6 +30,12 @@ pub enum Section {
     Recording,
     /// Wall time of a whole sweep preset on one core and on all of them.
     Sweep,
+    /// The floor: a raw iceoryx2 round trip between two processes, busy
+    /// and with event wake-ups.
+    Floor,
+    /// The fleet's lockstep step time (p50, p99) for several sizes, in
+    /// event and in spin-then-block mode, against the floor.
+    Lockstep,
 }
 
 #[derive(Args, Debug)]
@@ -69,12 +75,77 @@ pub struct BenchArgs {
     /// Recording: chunk compression of the recordings (zstd, lz4, none).
     #[arg(long, default_value = "zstd")]
     pub fleet_compression: fleet_monitor::recorder::Compression,
+    /// Floor: round trips per mode.
+    #[arg(long, default_value_t = 20_000)]
+    pub floor_count: u32,
+    /// Lockstep: fleet sizes (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "1,5,16,64")]
+    pub lockstep_robots: Vec<usize>,
+    /// Lockstep: steps per fleet (forage, goal communication, work 7, seed 1).
+    #[arg(long, default_value_t = 2000)]
+    pub lockstep_steps: u32,
+    /// Lockstep: the spin budget of spin-then-block mode, in microseconds.
+    #[arg(long, default_value_t = 50)]
+    pub lockstep_spin: u32,
     /// Sweep: the preset to time.
     #[arg(long, default_value = "paper")]
     pub sweep_preset: String,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// One floor measurement.
+#[derive(Debug, Serialize)]
+pub struct FloorFigure {
+    pub mode: crate::floor::FloorMode,
+    pub round_trip: fleet_services::latency::Quantiles,
+}
+
+/// One fleet's lockstep step time.
+#[derive(Debug, Serialize)]
+pub struct LockstepFigure {
+    pub robots: usize,
+    pub wait: String,
+    pub steps: u32,
+    pub steps_per_second: f64,
+    pub step: fleet_services::latency::Quantiles,
+    /// Processes per core (the arena and one agent per robot).
+    pub processes_per_core: f64,
+    /// p50 step over the p50 floor round trip of the matching mode (event
+    /// for event, busy for spin).
+    pub vs_floor: Option<f64>,
+}
+
+/// Run one profiled, unrecorded lockstep fleet.
+pub fn lockstep(robots: usize, wait: &str, steps: u32) -> Result<LockstepFigure> {
+    let args: Vec<String> =
+        ["--task", "forage", "--comm", "goal", "--work", "7", "--seed", "1", "--no-record", "--latency"]
+            .iter()
+            .map(|s| s.to_string())
+            .chain([
+                "--robots".into(),
+                robots.to_string(),
+                "--max-steps".into(),
+                steps.to_string(),
+                "--wait".into(),
+                wait.to_string(),
+                "--fleet-id".into(),
+                format!("bl{}-{robots}-{}", std::process::id(), wait.replace(':', "")),
+            ])
+            .collect();
+    let r = crate::launch::launch_with_args(&args)?;
+    let latency = r.latency.ok_or_else(|| anyhow::anyhow!("a profiled fleet reported no latency"))?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    Ok(LockstepFigure {
+        robots,
+        wait: wait.to_string(),
+        steps: r.result.steps,
+        steps_per_second: r.steps_per_second,
+        step: latency.step,
+        processes_per_core: (robots + 1) as f64 / cores as f64,
+        vs_floor: None,
+    })
 }
 
 /// The wall time of a whole sweep with some number of jobs.
@@ -298,8 +369,30 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
         }
     }
     let sweep = if wants(Section::Sweep) { Some(sweep_bench(&args.sweep_preset)?) } else { None };
+    let mut floor = Vec::new();
+    if wants(Section::Floor) || wants(Section::Lockstep) {
+        for mode in [crate::floor::FloorMode::Busy, crate::floor::FloorMode::Event] {
+            floor.push(FloorFigure { mode, round_trip: crate::floor::round_trip(mode, args.floor_count)? });
+        }
+    }
+    let mut steps = Vec::new();
+    if wants(Section::Lockstep) {
+        let spin = format!("spin:{}", args.lockstep_spin);
+        for &n in &args.lockstep_robots {
+            for (wait, mode) in
+                [("event", crate::floor::FloorMode::Event), (spin.as_str(), crate::floor::FloorMode::Busy)]
+            {
+                let mut f = lockstep(n, wait, args.lockstep_steps)?;
+                let base = floor.iter().find(|x| x.mode == mode).map(|x| x.round_trip.p50_us);
+                f.vs_floor = base.filter(|&b| b > 0.0).map(|b| f.step.p50_us / b);
+                steps.push(f);
+            }
+        }
+    }
     if args.json {
-        let all = serde_json::json!({ "in_process": figures, "recording": rec, "sweep": sweep });
+        let all = serde_json::json!({
+            "in_process": figures, "recording": rec, "sweep": sweep, "floor": floor, "lockstep": steps,
+        });
         emit(&serde_json::to_string_pretty(&all)?)?;
         return Ok(ExitCode::SUCCESS);
     }
@@ -336,6 +429,38 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
                 100.0 * f.cost,
                 f.messages,
                 f.bytes as f64 / 1e6
+            );
+        }
+    }
+    if !floor.is_empty() {
+        text += &format!(
+            "\nfloor: raw iceoryx2 round trip between two processes, {} round trips (us):\n",
+            args.floor_count
+        );
+        text += &format!("{:>6} {:>9} {:>9} {:>9} {:>9}\n", "mode", "p50", "p90", "p99", "max");
+        for f in &floor {
+            let q = &f.round_trip;
+            let mode = match f.mode {
+                crate::floor::FloorMode::Busy => "busy",
+                crate::floor::FloorMode::Event => "event",
+            };
+            text += &format!("{mode:>6} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n", q.p50_us, q.p90_us, q.p99_us, q.max_us);
+        }
+    }
+    if !steps.is_empty() {
+        text += &format!(
+            "\nlockstep step time, profiled fleets (forage, goal, work 7, {} steps), us:\n",
+            args.lockstep_steps
+        );
+        text += &format!(
+            "{:>6} {:>9} {:>9} {:>9} {:>11} {:>10} {:>9}\n",
+            "robots", "wait", "p50", "p99", "steps/s", "procs/core", "vs floor"
+        );
+        for f in &steps {
+            let vs = f.vs_floor.map_or("-".to_string(), |v| format!("{v:.2}x"));
+            text += &format!(
+                "{:>6} {:>9} {:>9.1} {:>9.1} {:>11.0} {:>10.1} {:>9}\n",
+                f.robots, f.wait, f.step.p50_us, f.step.p99_us, f.steps_per_second, f.processes_per_core, vs
             );
         }
     }

@@ -49,6 +49,9 @@ pub enum Command {
     RobotAgent(fleet_agent::node::AgentArgs),
     /// Process role: the recorder of a fleet (started by `fleet run`).
     Monitor(fleet_monitor::node::MonitorArgs),
+    /// Process role: the echoing peer of `fleet bench`'s floor measurement.
+    #[command(hide = true)]
+    FloorPeer(crate::floor::PeerArgs),
 }
 
 #[derive(Args, Debug)]
@@ -333,6 +336,10 @@ pub fn main() -> Result<ExitCode> {
         Command::Arena(args) => Ok(fleet_arena::node::main_with(args)),
         Command::RobotAgent(args) => Ok(fleet_agent::node::main_with(args)),
         Command::Monitor(args) => Ok(fleet_monitor::node::main_with(args)),
+        Command::FloorPeer(args) => {
+            crate::floor::peer(args)?;
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

@@ -64,6 +64,11 @@ pub struct LaunchArgs {
     /// Do not record the run (no monitor process).
     #[arg(long)]
     pub no_record: bool,
+    /// Latency profiling: every message stamped with the monotonic clock;
+    /// report per stage and robot p50, p90, p99, p99.9 and max, and record
+    /// the samples (`/latency`).
+    #[arg(long)]
+    pub latency: bool,
     /// Chunk compression of the recording: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: Compression,
@@ -99,6 +104,9 @@ pub struct LaunchReport {
     pub agents_started: usize,
     /// The recording, unless `--no-record`.
     pub recording: Option<RecordingInfo>,
+    /// With `--latency`: per stage and robot.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latency: Option<fleet_services::latency::LatencyReport>,
 }
 
 /// What became of a run's recording.
@@ -169,6 +177,9 @@ impl LaunchReport {
             self.missed_deadlines,
             self.late_commands
         );
+        if let Some(l) = &self.latency {
+            s += &format!("\n{}", l.table());
+        }
         if let Some(r) = &self.recording {
             s += &format!("\n{}", r.summary());
         }
@@ -325,6 +336,9 @@ fn spawn_agent(fleet: &str, setup_path: &Path, robot: usize, incarnation: u32, a
         .args(["--wait", &args.wait.to_string(), "--startup-timeout", &args.startup_timeout.to_string()])
         .stdin(Stdio::null())
         .stdout(Stdio::null());
+    if args.latency {
+        cmd.arg("--latency");
+    }
     if let Some((_, m)) = args.misbehave.iter().find(|(r, _)| *r == robot)
         && incarnation == 0
     {
@@ -380,6 +394,9 @@ fn supervise(
             if args.rate.is_some() {
                 cmd.arg("--realtime");
             }
+            if args.latency {
+                cmd.arg("--latency");
+            }
             let mut child = cmd.spawn().context("cannot start the monitor")?;
             let reader = collect_stdout(&mut child);
             Some((child, reader, path.to_path_buf()))
@@ -403,6 +420,9 @@ fn supervise(
     }
     if monitor.is_some() {
         arena_cmd.arg("--monitor");
+    }
+    if args.latency {
+        arena_cmd.arg("--latency");
     }
     let mut arena = arena_cmd.spawn().context("cannot start the arena")?;
     let reader = collect_stdout(&mut arena);
@@ -566,5 +586,6 @@ fn supervise(
         steps_per_second: report.steps_per_second,
         agents_started: started,
         recording,
+        latency: report.latency,
     })
 }

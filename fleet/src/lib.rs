@@ -14,6 +14,7 @@
 pub mod bench;
 pub mod cli;
 pub mod figures;
+pub mod floor;
 pub mod launch;
 pub mod record;
 pub mod report;

@@ -146,7 +146,7 @@ impl Report {
             self.path, self.bytes, self.messages, self.chunks, self.start_s, self.end_s
         );
         for c in &self.channels {
-            s += &format!("  {:12} {:22} {:>8} messages ({})\n", c.topic, c.schema, c.messages, c.encoding);
+            s += &format!("  {:18} {:22} {:>8} messages ({})\n", c.topic, c.schema, c.messages, c.encoding);
         }
         if let Some(cfg) = self.setup.as_ref().and_then(|v| v.get("config")) {
             s += &format!("\nconfiguration: {cfg}\n");

@@ -74,6 +74,9 @@ pub struct MonitorArgs {
     /// `normal`.
     #[arg(long, default_value = "low")]
     pub priority: Priority,
+    /// The fleet profiles latency: record each step's samples.
+    #[arg(long)]
+    pub latency: bool,
 }
 
 /// The monitor's CPU priority.
@@ -132,6 +135,13 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
     let events_in = iox!(channels::fleet_events(&node, fleet)?.subscriber_builder().create(), "event subscriber")?;
     let commands_in = iox!(channels::commands(&node, fleet)?.subscriber_builder().create(), "command subscriber")?;
     let radio_in = iox!(channels::radio(&node, fleet)?.subscriber_builder().create(), "radio subscriber")?;
+    let latency_in = match args.latency {
+        true => {
+            rec.expect_latency();
+            Some(iox!(channels::latency(&node, fleet)?.subscriber_builder().create(), "latency subscriber")?)
+        }
+        false => None,
+    };
     let slices_in = (0..n)
         .map(|i| iox!(channels::perception(&node, fleet, i)?.subscriber_builder().create(), "slice subscriber"))
         .collect::<Result<Vec<_>>>()?;
@@ -201,6 +211,12 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
         while let Some(s) = iox!(commands_in.receive(), "receive a command")? {
             rec.command(s.payload())?;
             got += 1;
+        }
+        if let Some(sub) = &latency_in {
+            while let Some(s) = iox!(sub.receive(), "receive latency samples")? {
+                rec.latency(s.payload())?;
+                got += 1;
+            }
         }
         for s in &worlds {
             rec.world(s)?;

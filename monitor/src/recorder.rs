@@ -6,10 +6,12 @@
 //! [`crate::recording::Recording`]'s business. Log time is simulation time:
 //! step times the step period.
 
-use crate::schema::{COMMAND, LOG, PERCEPTION, RADIO, RUN, SCENE_UPDATE, SchemaDef, WORLD};
+use crate::schema::{COMMAND, LATENCY, LOG, PERCEPTION, RADIO, RUN, SCENE_UPDATE, SchemaDef, WORLD};
 use fleet_arena::scenario::Scenario;
 use fleet_services::config::Setup;
-use fleet_services::wire::{AttractorTruth, Command, FleetEvent, Perception, RadioMsg, RobotState, WorldState};
+use fleet_services::wire::{
+    AttractorTruth, Command, FleetEvent, Perception, RadioMsg, RobotState, StepLatency, WorldState,
+};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -65,19 +67,30 @@ pub enum Topic {
     Perception = 6,
     Commands = 7,
     Radio = 8,
+    Latency = 9,
 }
 
-const N_TOPICS: usize = 9;
+const N_TOPICS: usize = 10;
 
 /// The channels of a recording, in registration order. The scene comes in
 /// three topics: its fixed part (obstacles, home base, border), written
 /// once; the attractors, written when they change; and the robots with the
 /// step's trail segments, written every step. A player that seeks shows the
 /// last message of each topic, so all three stay in view wherever one seeks.
-pub const TOPICS: [&str; N_TOPICS] =
-    ["/run", "/world", "/scene/static", "/scene/attractors", "/scene", "/events", "/perception", "/commands", "/radio"];
+pub const TOPICS: [&str; N_TOPICS] = [
+    "/run",
+    "/world",
+    "/scene/static",
+    "/scene/attractors",
+    "/scene",
+    "/events",
+    "/perception",
+    "/commands",
+    "/radio",
+    "/latency",
+];
 const DEFS: [&SchemaDef; N_TOPICS] =
-    [&RUN, &WORLD, &SCENE_UPDATE, &SCENE_UPDATE, &SCENE_UPDATE, &LOG, &PERCEPTION, &COMMAND, &RADIO];
+    [&RUN, &WORLD, &SCENE_UPDATE, &SCENE_UPDATE, &SCENE_UPDATE, &LOG, &PERCEPTION, &COMMAND, &RADIO, &LATENCY];
 
 /// Scene coordinates and sizes are drawn to a hundredth of a foot (the
 /// exact values are in `/world`): shorter to write, to compress and to read.
@@ -309,6 +322,23 @@ struct CommandRecord {
 }
 
 #[derive(Serialize)]
+struct RobotLatencyRecord {
+    robot: usize,
+    perception_us: f64,
+    compute_us: f64,
+    command_us: f64,
+    round_trip_us: f64,
+}
+
+#[derive(Serialize)]
+struct LatencyRecord<'a> {
+    step: u32,
+    step_us: f64,
+    /// The robots that answered in the step.
+    robots: &'a [RobotLatencyRecord],
+}
+
+#[derive(Serialize)]
 struct Xy {
     x: f32,
     y: f32,
@@ -358,6 +388,7 @@ struct RunRecord<'a, T: Serialize> {
 #[derive(Default)]
 struct Scratch {
     json: Vec<u8>,
+    latencies: Vec<RobotLatencyRecord>,
     robots: Vec<RobotRecord>,
     attractors: Vec<AttractorRecord>,
     spheres: Vec<Sphere>,
@@ -731,6 +762,28 @@ impl<W: Write + Seek> Recorder<W> {
         };
         Self::encode(&mut self.scratch.json, &rec)?;
         self.put(Topic::Commands, c.step, c.step)
+    }
+
+    /// Record one step's latency samples (`fleet run --latency`).
+    pub fn latency(&mut self, l: &StepLatency) -> Result<(), RecordError> {
+        let sc = &mut self.scratch;
+        let us = |ns: u64| ns as f64 / 1000.0;
+        sc.latencies.clear();
+        for (robot, stamps) in l.robots.iter().enumerate().take(l.n_robots as usize) {
+            if let Some([perception, compute, command, round_trip]) = stamps.stages() {
+                sc.latencies.push(RobotLatencyRecord {
+                    robot,
+                    perception_us: us(perception),
+                    compute_us: us(compute),
+                    command_us: us(command),
+                    round_trip_us: us(round_trip),
+                });
+            }
+        }
+        let rec =
+            LatencyRecord { step: l.step, step_us: us(l.t_applied.saturating_sub(l.t_begin)), robots: &sc.latencies };
+        Self::encode(&mut sc.json, &rec)?;
+        self.put(Topic::Latency, l.step, l.step)
     }
 
     /// Record one radio message and what became of it at every receiver when

@@ -22,7 +22,7 @@ use fleet_services::channels::MONITOR_WINDOW;
 use fleet_services::config::Setup;
 use fleet_services::result::{FaultRecord, REJOINED, RunResult};
 use fleet_services::wire::{
-    Command, EventKind, FailReason, FleetEvent, MAX_COMM_DELAY, Perception, RadioMsg, WorldState,
+    Command, EventKind, FailReason, FleetEvent, MAX_COMM_DELAY, Perception, RadioMsg, StepLatency, WorldState,
 };
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
@@ -74,6 +74,9 @@ pub struct Recording<W: Write + Seek> {
     radios: Vec<u32>,
     /// Per (step mod BOOK_STEPS, robot): the command says a radio message went out.
     said_radio: Vec<bool>,
+    /// Per step mod BOOK_STEPS: the step of the latency sample seen there,
+    /// when the fleet profiles (`expect_latency`).
+    latency: Option<Vec<u32>>,
     /// Per robot: the steps it rejoined in (it hears only what was sent since).
     rejoins: Vec<Vec<u32>>,
     faults: Vec<FaultRecord>,
@@ -113,6 +116,7 @@ impl<W: Write + Seek> Recording<W> {
             commands: vec![unseen(); BOOK_STEPS * n],
             radios: vec![unseen(); BOOK_STEPS * n],
             said_radio: vec![false; BOOK_STEPS * n],
+            latency: None,
             rejoins: vec![Vec::new(); n],
             faults: Vec::new(),
             closed: None,
@@ -210,6 +214,21 @@ impl<W: Write + Seek> Recording<W> {
         Ok(())
     }
 
+    /// The fleet profiles latency: every step has a latency sample, and a
+    /// missing one is a gap.
+    pub fn expect_latency(&mut self) {
+        self.latency = Some(vec![unseen(); BOOK_STEPS]);
+    }
+
+    /// One step's latency samples.
+    pub fn latency(&mut self, l: &StepLatency) -> Result<(), RecordError> {
+        self.rec.latency(l)?;
+        if let Some(seen) = self.latency.as_mut() {
+            seen[l.step as usize % BOOK_STEPS] = l.step;
+        }
+        Ok(())
+    }
+
     /// One motor command.
     pub fn command(&mut self, c: &Command) -> Result<(), RecordError> {
         self.rec.command(c)?;
@@ -243,6 +262,9 @@ impl<W: Write + Seek> Recording<W> {
             _ => {}
         }
         if t > 0 {
+            if self.latency.as_ref().is_some_and(|seen| seen[t as usize % BOOK_STEPS] != t) {
+                self.gap(|| format!("the latency samples of step {t}"));
+            }
             self.read_radio(t)?;
             for i in 0..(s.n_robots as usize).min(self.n) {
                 let k = self.book(t, i);

@@ -116,6 +116,26 @@ pub const COMMAND: SchemaDef = SchemaDef {
 }"##,
 };
 
+/// `fleet.StepLatency`: one step's latency samples (`fleet run --latency`).
+pub const LATENCY: SchemaDef = SchemaDef {
+    name: "fleet.StepLatency",
+    text: r##"{
+  "title": "fleet.StepLatency",
+  "description": "One lockstep step's latencies, in microseconds of the machine's monotonic clock",
+  "type": "object",
+  "properties": {
+    "step": {"type": "integer"},
+    "step_us": {"type": "number", "description": "from the step's first slice published to the step applied"},
+    "robots": {"type": "array", "description": "the robots that answered in the step", "items": {"type": "object", "properties": {
+      "robot": {"type": "integer"},
+      "perception_us": {"type": "number", "description": "slice published to received by the agent"},
+      "compute_us": {"type": "number", "description": "slice received to controller done"},
+      "command_us": {"type": "number", "description": "command published to received by the arena"},
+      "round_trip_us": {"type": "number", "description": "slice published to command received by the arena"}}}}
+  }
+}"##,
+};
+
 /// `fleet.Perception`: what one robot perceived in a step.
 pub const PERCEPTION: SchemaDef = SchemaDef {
     name: "fleet.Perception",

@@ -16,6 +16,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use fleet_services::channels::{self, Liveness, Role, SHUTDOWN_EVENT, WaitMode, event_id, node_name, spin_until};
 use fleet_services::config::Setup;
+use fleet_services::latency::now_ns;
 use fleet_services::seed::robot_noise;
 use fleet_services::wire::{Hello, MAX_ROBOTS, PROTOCOL_VERSION, RadioMsg};
 use iceoryx2::prelude::*;
@@ -79,6 +80,9 @@ pub struct AgentArgs {
     /// How long to wait for the arena's first step, in seconds.
     #[arg(long, default_value_t = 60)]
     pub startup_timeout: u64,
+    /// Stamp every command with the monotonic clock (latency profiling).
+    #[arg(long)]
+    pub latency: bool,
     /// Test hook: a deliberately misbehaving agent (`crash@STEP`,
     /// `hang@STEP`, `stubborn`).
     #[arg(long, hide = true)]
@@ -182,6 +186,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
             announce()?;
         }
         while let Some(sample) = slices.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+            let t_received = if args.latency { now_ns() } else { 0 };
             let p = sample.payload();
             if p.step <= last_step {
                 continue;
@@ -204,11 +209,19 @@ pub fn run(args: AgentArgs) -> Result<()> {
             let deg = c.degradation_at(p.step);
             let rx = Receiver { robot: robot as u32, position: p.position.into(), range: profile.comm_range, since };
             receive(c.seed, &deg, &rx, ring.readable(p.step, deg.delay), &mut inbox);
-            let out = controller.tick(p, &inbox);
+            let mut out = controller.tick(p, &inbox);
+            if args.latency {
+                out.command.t_published = p.t_published;
+                out.command.t_received = t_received;
+                out.command.t_computed = now_ns();
+            }
             if let Some(m) = out.message {
                 radio_out.send_copy(m).map_err(|e| anyhow::anyhow!("cannot send on the radio: {e:?}"))?;
             }
             let cmd = commands.loan_uninit().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            if args.latency {
+                out.command.t_sent = now_ns();
+            }
             cmd.write_payload(out.command).send().map_err(|e| anyhow::anyhow!("cannot send the command: {e:?}"))?;
             to_arena.notify_with_custom_event_id(event_id(robot)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
         }

@@ -29,7 +29,8 @@
 //! can be pushed out of the monitor's buffers while it lives.
 
 use crate::wire::{
-    Command, Control, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus, PROTOCOL_VERSION, Perception, RadioMsg, WorldState,
+    Command, Control, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus, PROTOCOL_VERSION, Perception, RadioMsg,
+    StepLatency, WorldState,
 };
 use iceoryx2::config::Config;
 use iceoryx2::node::NodeView;
@@ -258,6 +259,12 @@ pub fn fleet_events(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<FleetEvent>,
 /// The launcher's messages to the arena.
 pub fn control(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Control>, ChannelError> {
     pubsub(node, fleet, "control", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 256, history: 0 })
+}
+
+/// Arena to monitor: each step's latency samples, when profiling.
+pub fn latency(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<StepLatency>, ChannelError> {
+    let spec = PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: RECORDED_BUFFER, history: 0 };
+    pubsub(node, fleet, "latency", spec)
 }
 
 /// The monitor's progress, for the arena.

@@ -17,6 +17,7 @@
 
 pub mod channels;
 pub mod config;
+pub mod latency;
 pub mod num;
 pub mod params;
 pub mod process;

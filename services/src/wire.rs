@@ -14,7 +14,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped on every change to a payload's layout or meaning.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Most robots in one fleet.
 pub const MAX_ROBOTS: usize = 128;
@@ -489,6 +489,46 @@ pub struct Hello {
     pub incarnation: u32,
     pub pid: u32,
     pub protocol: u32,
+}
+
+/// One robot's timestamps in one step (monotonic ns; all 0 when the robot
+/// did not answer in the step): the slice's publication by the arena, its
+/// receipt by the agent, the controller's end, the command's publication,
+/// and its receipt by the arena.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("fleet.RobotStamps.v3")]
+pub struct RobotStamps {
+    pub t_published: u64,
+    pub t_received: u64,
+    pub t_computed: u64,
+    pub t_sent: u64,
+    pub t_arrived: u64,
+}
+
+/// A step's latency samples, published by the arena (when profiling)
+/// after the step is applied and before its world state.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, ZeroCopySend)]
+#[type_name("fleet.StepLatency.v3")]
+pub struct StepLatency {
+    pub step: u32,
+    pub n_robots: u32,
+    /// The arena starts publishing the step's slices.
+    pub t_begin: u64,
+    /// The arena has applied the step.
+    pub t_applied: u64,
+    pub robots: [RobotStamps; MAX_ROBOTS],
+}
+
+impl StepLatency {
+    pub const EMPTY: StepLatency = StepLatency {
+        step: 0,
+        n_robots: 0,
+        t_begin: 0,
+        t_applied: 0,
+        robots: [RobotStamps { t_published: 0, t_received: 0, t_computed: 0, t_sent: 0, t_arrived: 0 }; MAX_ROBOTS],
+    };
 }
 
 /// The monitor's progress, for the arena (history 1: the latest counts).

@@ -39,7 +39,7 @@ fn record(dir: &Temp, name: &str, args: &[&str]) -> (serde_json::Value, Vec<u8>,
     (v, bytes, path)
 }
 
-fn messages(bytes: &[u8]) -> BTreeMap<String, Vec<serde_json::Value>> {
+pub fn messages(bytes: &[u8]) -> BTreeMap<String, Vec<serde_json::Value>> {
     let mut by_topic: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
     for m in mcap::MessageStream::new(bytes).unwrap() {
         let m = m.unwrap();

@@ -1,0 +1,77 @@
+//! Latency profiling of a real fleet: `fleet run --latency` reports every
+//! stage and records the samples; without it nothing is stamped.
+
+use crate::harness::{fleet_id, run_recorded};
+use crate::recording::messages;
+
+fn ordered(q: &serde_json::Value, what: &str) {
+    let f = |k: &str| q[k].as_f64().unwrap_or_else(|| panic!("{what}: no {k} in {q}"));
+    let (p50, p90, p99, p999, max) = (f("p50_us"), f("p90_us"), f("p99_us"), f("p999_us"), f("max_us"));
+    assert!(p50 > 0.0, "{what}: {q}");
+    assert!(p50 <= p90 && p90 <= p99 && p99 <= p999 && p999 <= max * 1.01, "{what}: {q}");
+}
+
+#[test]
+fn a_profiled_fleet_reports_and_records_every_stage() {
+    let id = fleet_id("latency");
+    let args = ["--robots", "3", "--work", "2", "--comm", "goal", "--latency", "--kill", "1@40"];
+    let (v, bytes) = run_recorded(&id, &args);
+    let steps = v["steps"].as_u64().unwrap();
+    assert!(steps > 40, "{v}");
+    let l = &v["latency"];
+    assert_eq!(l["step"]["count"].as_u64(), Some(steps), "{l}");
+    ordered(&l["step"], "step");
+    for stage in ["perception", "compute", "command", "round_trip"] {
+        ordered(&l[stage], stage);
+        // Robot 1 answered steps 1-39, the others every step.
+        assert_eq!(l[stage]["count"].as_u64(), Some(2 * steps + 39), "{stage}: {l}");
+    }
+    let robots = l["robots"].as_array().unwrap();
+    assert_eq!(robots.len(), 3);
+    for (i, r) in robots.iter().enumerate() {
+        let expect = if i == 1 { 39 } else { steps };
+        assert_eq!(r["round_trip"]["count"].as_u64(), Some(expect), "robot {i}: {r}");
+        ordered(&r["round_trip"], "round trip");
+        assert_eq!(r["missed_deadlines"], 0);
+    }
+
+    // The same samples, step by step, in the recording.
+    let m = messages(&bytes);
+    let recorded = &m["/latency"];
+    assert_eq!(recorded.len() as u64, steps);
+    for (k, s) in recorded.iter().enumerate() {
+        let step = s["step"].as_u64().unwrap();
+        assert_eq!(step, k as u64 + 1, "in step order");
+        let rs = s["robots"].as_array().unwrap();
+        let ids: Vec<u64> = rs.iter().map(|r| r["robot"].as_u64().unwrap()).collect();
+        assert_eq!(ids, if step < 40 { vec![0, 1, 2] } else { vec![0, 2] }, "step {step}");
+        let step_us = s["step_us"].as_f64().unwrap();
+        for r in rs {
+            let f = |k: &str| r[k].as_f64().unwrap();
+            // The stages lie inside the round trip, which lies inside the step.
+            let inside = f("perception_us") + f("compute_us") + f("command_us");
+            assert!(inside <= f("round_trip_us") + 1e-6, "step {step}: {r}");
+            assert!(f("round_trip_us") <= step_us + 1e-6, "step {step}: {r} in {step_us} us");
+            assert!(f("perception_us") > 0.0 && f("command_us") > 0.0, "step {step}: {r}");
+        }
+    }
+    // The commands carry the agents' stamps.
+    for c in &m["/commands"] {
+        let t = &c["latency"];
+        let f = |k: &str| t[k].as_u64().unwrap_or_else(|| panic!("{c}"));
+        assert!(f("published") < f("received") && f("received") <= f("computed") && f("computed") <= f("sent"), "{c}");
+    }
+}
+
+#[test]
+fn without_profiling_nothing_is_stamped() {
+    let id = fleet_id("no-latency");
+    let (v, bytes) = run_recorded(&id, &["--robots", "2", "--work", "1"]);
+    assert!(v.get("latency").is_none(), "{v}");
+    let m = messages(&bytes);
+    assert!(!m.contains_key("/latency"), "latency samples without --latency");
+    assert!(!m["/commands"].is_empty());
+    for c in &m["/commands"] {
+        assert!(c.get("latency").is_none(), "a stamped command: {c}");
+    }
+}
