@@ -383,6 +383,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let mut next_tick = Instant::now();
     let deadline = Duration::from_millis(args.deadline_ms.max(1));
     let mut missed = vec![0u32; n];
+    let mut allocations = fleet_services::alloc::LoopCount::from_env();
 
     while !stopped && !world.completed() && world.step_count() < c.max_steps {
         let t = world.step_count() + 1;
@@ -585,7 +586,9 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             iox!(sample.write_payload(*stamps).send(), "publish a latency sample")?;
         }
         publish_world(&world)?;
+        allocations.step();
     }
+    allocations.report("arena");
 
     let finished_kind = if stopped { EventKind::Stopped } else { EventKind::Finished };
     emit(finished_kind, world.step_count(), 0, world.completed() as u32, 0)?;

@@ -147,6 +147,8 @@ pub fn run(args: AgentArgs) -> Result<()> {
     let mut last_slice = Instant::now();
     let idle = Duration::from_millis(args.liveness_ms.max(10));
     let stubborn = args.misbehave == Some(Misbehave::Stubborn);
+    let mut allocations = fleet_services::alloc::LoopCount::from_env();
+    let who = format!("robot-agent {robot}");
     // A restarted agent hears nothing published before the step it rejoins in.
     let mut since: Option<u32> = (args.incarnation == 0).then_some(0);
 
@@ -173,6 +175,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
                 .map_err(|e| anyhow::anyhow!("waiting for the arena failed: {e:?}"))?;
             // SIGINT or SIGTERM ends the agent; another signal only interrupts the wait.
             if matches!(result, WaitSetRunResult::TerminationRequest) && !stubborn {
+                allocations.report(&who);
                 return Ok(());
             }
         } else {
@@ -180,6 +183,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
             let _ = tick.try_wait(|e| shutdown |= e.id == event_id(SHUTDOWN_EVENT));
         }
         if shutdown && !stubborn {
+            allocations.report(&who);
             return Ok(());
         }
         if again && announce_guard.is_some() {
@@ -224,6 +228,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
             }
             cmd.write_payload(out.command).send().map_err(|e| anyhow::anyhow!("cannot send the command: {e:?}"))?;
             to_arena.notify_with_custom_event_id(event_id(robot)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            allocations.step();
         }
         // Only an idle agent asks after the arena: listing nodes is not free,
         // and a fleet that steps is alive.

@@ -15,6 +15,7 @@
 //! assert_eq!(params.world.max_steps.value, 8000);
 //! ```
 
+pub mod alloc;
 pub mod channels;
 pub mod config;
 pub mod latency;

@@ -65,3 +65,84 @@ fn the_counter_counts() {
     drop(v);
     assert!(allocations() > before);
 }
+
+/// The innermost frame of an allocation's stack outside the allocator and
+/// the standard library.
+fn origin(stack: &str) -> Option<&str> {
+    const ALLOCATOR: [&str; 6] = ["fleet_services::alloc", "alloc::", "core::", "std::", "__rust", "__rdl"];
+    stack
+        .lines()
+        .filter_map(|l| l.trim_start().split_once(": ").filter(|(n, _)| n.parse::<u32>().is_ok()).map(|(_, f)| f))
+        .find(|f| {
+            let name = f.trim_start_matches(['<', '&']).trim_start_matches("mut ");
+            !ALLOCATOR.iter().any(|a| name.starts_with(a))
+        })
+}
+
+/// In real fleet processes, every allocation of the arena's and the
+/// agents' step loops is made inside iceoryx2 (0.10 allocates a reference
+/// count per loaned sample and two small buffers per WaitSet wait): fleet's
+/// own code allocates nothing per step. The loops report their counts, and
+/// the stacks of their allocations, through `fleet_services::alloc`.
+#[test]
+fn the_fleet_step_loops_allocate_only_inside_iceoryx2() {
+    use crate::harness::{assert_clean, fleet_id, start_with_env};
+    for (task, wait) in [("consume", "event"), ("graze", "spin:20")] {
+        let id = fleet_id(&format!("alloc-{task}"));
+        let record = std::env::temp_dir().join(format!("fleet-alloc-{}-{task}.mcap", std::process::id()));
+        let args = [
+            "run",
+            "--fleet-id",
+            &id,
+            "--task",
+            task,
+            "--comm",
+            "goal",
+            "--robots",
+            "3",
+            "--work",
+            "3",
+            "--latency",
+            "--max-steps",
+            "60",
+            // No deadline is missed on a loaded machine: the liveness check
+            // after a missed deadline is no step of the loop.
+            "--deadline-ms",
+            "120000",
+            "--wait",
+            wait,
+            "--record",
+            record.to_str().unwrap(),
+        ];
+        let traces = std::env::temp_dir().join(format!("fleet-alloc-{}-{task}", std::process::id()));
+        std::fs::create_dir_all(&traces).unwrap();
+        let env = [("FLEET_COUNT_ALLOCATIONS", "1"), ("FLEET_TRACE_ALLOCATIONS", traces.to_str().unwrap())];
+        let r = start_with_env(&args, &env, std::time::Duration::from_secs(240)).wait();
+        let _ = std::fs::remove_file(&record);
+        let mut text = String::new();
+        let mut files = 0;
+        for e in std::fs::read_dir(&traces).unwrap().flatten() {
+            text += &std::fs::read_to_string(e.path()).unwrap();
+            files += 1;
+        }
+        std::fs::remove_dir_all(&traces).unwrap();
+        r.ok();
+        assert_clean(&id);
+        let reports: Vec<&str> = r.stderr.lines().filter(|l| l.contains(" allocations in ")).collect();
+        assert_eq!(reports.len(), 4, "the arena and three agents report: {}", r.stderr);
+        for l in &reports {
+            assert!(l.ends_with("in 58 steps"), "{l}");
+        }
+        assert_eq!(files, 4, "a trace per process");
+        let stacks: Vec<&str> = text.split("allocation:\n").skip(1).collect();
+        assert!(!stacks.is_empty(), "{task}: no allocation traced at all (is the allocator counting?)");
+        for s in &stacks {
+            let s = s.split("end of allocation").next().unwrap();
+            let from = origin(s).unwrap_or_else(|| panic!("an allocation without a caller:{s}"));
+            assert!(
+                from.contains("iceoryx2"),
+                "{task}/{wait}: fleet's own code allocated in a step loop, in {from}:{s}"
+            );
+        }
+    }
+}

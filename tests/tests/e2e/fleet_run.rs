@@ -193,7 +193,14 @@ fn a_fleet_id_in_use_is_refused_and_ctrl_c_stops_cleanly() {
     let second = fleet(&["run", "--fleet-id", &id, "--robots", "2"], Duration::from_secs(60));
     assert_ne!(second.code, Some(0));
     assert!(second.stderr.contains(&format!("fleet id '{id}' is already in use")), "{}", second.stderr);
-    std::thread::sleep(Duration::from_millis(300));
+    // Let it step a while (on a loaded machine the agents can take seconds to start).
+    for robot in 0..2 {
+        assert!(eventually(Duration::from_secs(60), || matches!(
+            liveness(&node_name(&id, Role::Agent(robot))).unwrap(),
+            Liveness::Alive { .. }
+        )));
+    }
+    std::thread::sleep(Duration::from_millis(600));
     signal(first.pid(), "INT");
     let run = first.wait();
     assert_eq!(run.code, Some(130), "stopped by Ctrl-C: {}", run.stderr);

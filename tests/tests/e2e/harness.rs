@@ -117,6 +117,12 @@ fn drain(mut r: impl Read + Send + 'static) -> Receiver<String> {
 /// run` that names no recording records to a file of its own in the
 /// system's temporary folder (not under `runs/`), removed with its [`Run`].
 pub fn start(args: &[&str], watchdog: Duration) -> Running {
+    start_with_env(args, &[], watchdog)
+}
+
+/// [`start`], with these environment variables set for `fleet` (and so for
+/// the processes it starts).
+pub fn start_with_env(args: &[&str], env: &[(&str, &str)], watchdog: Duration) -> Running {
     let mut args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
     let mut recording = None;
     if args.first().is_some_and(|a| a == "run") && !args.iter().any(|a| a == "--record" || a == "--no-record") {
@@ -128,6 +134,7 @@ pub fn start(args: &[&str], watchdog: Duration) -> Running {
     }
     let mut child = Command::new(fleet_bin())
         .args(&args)
+        .envs(env.iter().copied())
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
