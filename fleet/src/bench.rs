@@ -7,6 +7,10 @@
 //! `sweep` times a whole sweep preset (the paper's by default) in-process,
 //! records and all, with one job and with one per core.
 //!
+//! `floor` measures a raw iceoryx2 round trip between two processes
+//! ([`crate::floor`]); `lockstep` the step time of profiled fleets of
+//! several sizes, in event and spin-then-block mode, against it.
+//!
 //! `recording` runs real fleets in lockstep (`fleet run`, as processes) with
 //! the monitor recording and without, alternately, in the same invocation,
 //! and reports the step rate of each and what recording costs.
