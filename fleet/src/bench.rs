@@ -9,7 +9,9 @@
 //!
 //! `floor` measures a raw iceoryx2 round trip between two processes
 //! ([`crate::floor`]); `lockstep` the step time of profiled fleets of
-//! several sizes, in event and spin-then-block mode, against it.
+//! several sizes, in event and spin-then-block mode, against it; `sockets`
+//! the same lockstep run over Unix domain sockets with postcard
+//! ([`crate::uds`]) against iceoryx2.
 //!
 //! `recording` runs real fleets in lockstep (`fleet run`, as processes) with
 //! the monitor recording and without, alternately, in the same invocation,
@@ -40,6 +42,9 @@ pub enum Section {
     /// The fleet's lockstep step time (p50, p99) for several sizes, in
     /// event and in spin-then-block mode, against the floor.
     Lockstep,
+    /// The same lockstep loop over Unix domain sockets with postcard,
+    /// against iceoryx2, for the same fleet sizes.
+    Sockets,
 }
 
 #[derive(Args, Debug)]
@@ -119,29 +124,49 @@ pub struct LockstepFigure {
     /// p50 step over the p50 floor round trip of the matching mode (event
     /// for event, busy for spin).
     pub vs_floor: Option<f64>,
+    pub digest: String,
 }
 
-/// Run one profiled, unrecorded lockstep fleet.
-pub fn lockstep(robots: usize, wait: &str, steps: u32) -> Result<LockstepFigure> {
-    let args: Vec<String> =
-        ["--task", "forage", "--comm", "goal", "--work", "7", "--seed", "1", "--no-record", "--latency"]
-            .iter()
-            .map(|s| s.to_string())
-            .chain([
-                "--robots".into(),
-                robots.to_string(),
-                "--max-steps".into(),
-                steps.to_string(),
-                "--wait".into(),
-                wait.to_string(),
-                "--fleet-id".into(),
-                format!("bl{}-{robots}-{}", std::process::id(), wait.replace(':', "")),
-            ])
-            .collect();
+/// iceoryx2 against Unix sockets with postcard, one fleet size.
+#[derive(Debug, Serialize)]
+pub struct SocketsFigure {
+    pub iceoryx2: LockstepFigure,
+    pub sockets: crate::uds::UdsFigure,
+    /// Socket p50 step over iceoryx2's: above 1, iceoryx2 is faster.
+    pub ratio: f64,
+}
+
+/// Run one profiled, unrecorded lockstep fleet (Forage, work 7, seed 1).
+pub fn lockstep(robots: usize, wait: &str, steps: u32, comm: CommLevel) -> Result<LockstepFigure> {
+    let id = format!("bl{}-{robots}-{}-{comm}", std::process::id(), wait.replace(':', ""));
+    let args: Vec<String> = [
+        "--task",
+        "forage",
+        "--work",
+        "7",
+        "--seed",
+        "1",
+        "--no-record",
+        "--latency",
+        "--comm",
+        comm.name(),
+        "--robots",
+        &robots.to_string(),
+        "--max-steps",
+        &steps.to_string(),
+        "--wait",
+        wait,
+        "--fleet-id",
+        &id,
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
     let r = crate::launch::launch_with_args(&args)?;
     let latency = r.latency.ok_or_else(|| anyhow::anyhow!("a profiled fleet reported no latency"))?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     Ok(LockstepFigure {
+        digest: r.result.digest.clone(),
         robots,
         wait: wait.to_string(),
         steps: r.result.steps,
@@ -386,16 +411,32 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
             for (wait, mode) in
                 [("event", crate::floor::FloorMode::Event), (spin.as_str(), crate::floor::FloorMode::Busy)]
             {
-                let mut f = lockstep(n, wait, args.lockstep_steps)?;
+                let mut f = lockstep(n, wait, args.lockstep_steps, CommLevel::Goal)?;
                 let base = floor.iter().find(|x| x.mode == mode).map(|x| x.round_trip.p50_us);
                 f.vs_floor = base.filter(|&b| b > 0.0).map(|b| f.step.p50_us / b);
                 steps.push(f);
             }
         }
     }
+    let mut sockets = Vec::new();
+    if wants(Section::Sockets) {
+        for &n in &args.lockstep_robots {
+            let iox = lockstep(n, "event", args.lockstep_steps, CommLevel::None)?;
+            let uds = crate::uds::lockstep(&crate::uds::comparison_setup(n, args.lockstep_steps)?)?;
+            anyhow::ensure!(
+                uds.digest == iox.digest && uds.steps == iox.steps,
+                "the socket fleet of {n} robots ran another run than the iceoryx2 fleet ({} vs {} steps)",
+                uds.steps,
+                iox.steps
+            );
+            let ratio = uds.step.p50_us / iox.step.p50_us;
+            sockets.push(SocketsFigure { iceoryx2: iox, sockets: uds, ratio });
+        }
+    }
     if args.json {
         let all = serde_json::json!({
             "in_process": figures, "recording": rec, "sweep": sweep, "floor": floor, "lockstep": steps,
+            "sockets": sockets,
         });
         emit(&serde_json::to_string_pretty(&all)?)?;
         return Ok(ExitCode::SUCCESS);
@@ -465,6 +506,28 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
             text += &format!(
                 "{:>6} {:>9} {:>9.1} {:>9.1} {:>11.0} {:>10.1} {:>9}\n",
                 f.robots, f.wait, f.step.p50_us, f.step.p99_us, f.steps_per_second, f.processes_per_core, vs
+            );
+        }
+    }
+    if !sockets.is_empty() {
+        text += &format!(
+            "\niceoryx2 vs Unix sockets + postcard, lockstep (forage, no communication, work 7, {} steps), us:\n",
+            args.lockstep_steps
+        );
+        text += &format!(
+            "{:>6} {:>11} {:>10} {:>10} {:>10} {:>10} {:>9}\n",
+            "robots", "slice bytes", "iox2 p50", "iox2 p99", "uds p50", "uds p99", "uds/iox2"
+        );
+        for f in &sockets {
+            text += &format!(
+                "{:>6} {:>11.0} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x\n",
+                f.sockets.robots,
+                f.sockets.slice_bytes,
+                f.iceoryx2.step.p50_us,
+                f.iceoryx2.step.p99_us,
+                f.sockets.step.p50_us,
+                f.sockets.step.p99_us,
+                f.ratio
             );
         }
     }

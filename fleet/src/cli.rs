@@ -52,6 +52,9 @@ pub enum Command {
     /// Process role: the echoing peer of `fleet bench`'s floor measurement.
     #[command(hide = true)]
     FloorPeer(crate::floor::PeerArgs),
+    /// Process role: one agent of `fleet bench`'s Unix-socket fleet.
+    #[command(hide = true)]
+    UdsAgent(crate::uds::AgentArgs),
 }
 
 #[derive(Args, Debug)]
@@ -338,6 +341,10 @@ pub fn main() -> Result<ExitCode> {
         Command::Monitor(args) => Ok(fleet_monitor::node::main_with(args)),
         Command::FloorPeer(args) => {
             crate::floor::peer(args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::UdsAgent(args) => {
+            crate::uds::agent(args)?;
             Ok(ExitCode::SUCCESS)
         }
     }

@@ -374,7 +374,8 @@ pub fn liveness(name: &str) -> Result<Liveness, ChannelError> {
         }
         CallbackProgression::Continue
     })
-    .map_err(iox("list nodes"))?;
+    // The error is made only on failure: an idle agent asks this often.
+    .map_err(|e| iox("list nodes")(e))?;
     Ok(found)
 }
 

@@ -98,7 +98,7 @@ impl RobotState {
 
 /// An obstacle as perceived: centre and radius.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("fleet.ObstacleSeen.v2")]
 pub struct ObstacleSeen {
     pub centre: [f32; 2],
@@ -107,7 +107,7 @@ pub struct ObstacleSeen {
 
 /// An active attractor as perceived.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("fleet.AttractorSeen.v2")]
 pub struct AttractorSeen {
     pub id: i32,
@@ -119,7 +119,7 @@ pub struct AttractorSeen {
 
 /// Another robot as perceived: id and position, never its state.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("fleet.RobotSeen.v2")]
 pub struct RobotSeen {
     pub id: u32,
@@ -216,7 +216,7 @@ impl Perception {
 
 /// A robot's motor command for one step.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("fleet.Command.v2")]
 pub struct Command {
     /// Latency timestamps (monotonic ns), 0 unless profiling is on: the

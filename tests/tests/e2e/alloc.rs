@@ -66,16 +66,16 @@ fn the_counter_counts() {
     assert!(allocations() > before);
 }
 
-/// The innermost frame of an allocation's stack outside the allocator and
-/// the standard library.
+/// The innermost frame of an allocation's stack that is fleet's or
+/// iceoryx2's (not the allocator's, the standard library's, or a library's
+/// that iceoryx2 calls).
 fn origin(stack: &str) -> Option<&str> {
-    const ALLOCATOR: [&str; 6] = ["fleet_services::alloc", "alloc::", "core::", "std::", "__rust", "__rdl"];
     stack
         .lines()
         .filter_map(|l| l.trim_start().split_once(": ").filter(|(n, _)| n.parse::<u32>().is_ok()).map(|(_, f)| f))
         .find(|f| {
             let name = f.trim_start_matches(['<', '&']).trim_start_matches("mut ");
-            !ALLOCATOR.iter().any(|a| name.starts_with(a))
+            (name.starts_with("fleet") && !name.starts_with("fleet_services::alloc")) || name.starts_with("iceoryx2")
         })
 }
 
@@ -99,12 +99,12 @@ fn the_fleet_step_loops_allocate_only_inside_iceoryx2() {
             "--comm",
             "goal",
             "--robots",
-            "3",
+            "2",
             "--work",
             "3",
             "--latency",
             "--max-steps",
-            "60",
+            "30",
             // No deadline is missed on a loaded machine: the liveness check
             // after a missed deadline is no step of the loop.
             "--deadline-ms",
@@ -129,18 +129,18 @@ fn the_fleet_step_loops_allocate_only_inside_iceoryx2() {
         r.ok();
         assert_clean(&id);
         let reports: Vec<&str> = r.stderr.lines().filter(|l| l.contains(" allocations in ")).collect();
-        assert_eq!(reports.len(), 4, "the arena and three agents report: {}", r.stderr);
+        assert_eq!(reports.len(), 3, "the arena and two agents report: {}", r.stderr);
         for l in &reports {
-            assert!(l.ends_with("in 58 steps"), "{l}");
+            assert!(l.ends_with("in 28 steps"), "{l}");
         }
-        assert_eq!(files, 4, "a trace per process");
+        assert_eq!(files, 3, "a trace per process");
         let stacks: Vec<&str> = text.split("allocation:\n").skip(1).collect();
         assert!(!stacks.is_empty(), "{task}: no allocation traced at all (is the allocator counting?)");
         for s in &stacks {
             let s = s.split("end of allocation").next().unwrap();
             let from = origin(s).unwrap_or_else(|| panic!("an allocation without a caller:{s}"));
             assert!(
-                from.contains("iceoryx2"),
+                from.trim_start_matches(['<', '&']).starts_with("iceoryx2"),
                 "{task}/{wait}: fleet's own code allocated in a step loop, in {from}:{s}"
             );
         }

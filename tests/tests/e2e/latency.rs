@@ -75,3 +75,23 @@ fn without_profiling_nothing_is_stamped() {
         assert!(c.get("latency").is_none(), "a stamped command: {c}");
     }
 }
+
+/// The benchmark's Unix-socket fleet runs the very run the iceoryx2 fleet
+/// runs (the bench fails otherwise), and both report their step times.
+#[test]
+fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
+    let r = crate::harness::fleet(
+        &["bench", "--only", "sockets", "--lockstep-robots", "1,3", "--lockstep-steps", "150", "--json"],
+        std::time::Duration::from_secs(240),
+    );
+    let v = r.json();
+    let figures = v["sockets"].as_array().unwrap();
+    assert_eq!(figures.len(), 2);
+    for (f, robots) in figures.iter().zip([1, 3]) {
+        assert_eq!(f["sockets"]["robots"], robots);
+        assert_eq!(f["sockets"]["digest"], f["iceoryx2"]["digest"], "{f}");
+        assert_eq!(f["sockets"]["steps"], f["iceoryx2"]["steps"], "{f}");
+        assert!(f["sockets"]["step"]["count"].as_u64().unwrap() > 0, "{f}");
+        assert!(f["sockets"]["slice_bytes"].as_f64().unwrap() > 50.0, "{f}");
+    }
+}

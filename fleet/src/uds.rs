@@ -1,0 +1,272 @@
+//! The transport a user would otherwise reach for, for comparison: the same
+//! lockstep loop (the same world, the same controllers, the same slices and
+//! commands) over Unix domain sockets, each message serialized with
+//! postcard and sent as a length-prefixed frame.
+//!
+//! The measuring process plays the arena: each step it perceives every
+//! robot's slice into a reused `Perception`, serializes it (the meaningful
+//! part: the counts' worth of each array) into a reused buffer and writes
+//! it to that robot's socket; then it reads every robot's command and
+//! applies the step. Each agent (`fleet uds-agent`, a process) reads its
+//! frame, deserializes it, fills its own `Perception`, ticks its controller
+//! and writes its command back. Without a radio (communication `none`):
+//! this compares the transport of slices and commands.
+
+use crate::sim::Setup;
+use anyhow::{Context, Result, anyhow, bail, ensure};
+use clap::Args;
+use fleet_agent::controller::Controller;
+use fleet_arena::report::scenario_spec;
+use fleet_arena::scenario::Scenario;
+use fleet_arena::world::World;
+use fleet_services::config::{CommLevel, RunConfig, Task};
+use fleet_services::latency::{Quantiles, now_ns};
+use fleet_services::params::Params;
+use fleet_services::seed::robot_noise;
+use fleet_services::wire::{AttractorSeen, Command, ObstacleSeen, Perception, RobotSeen};
+use serde::{Deserialize, Serialize};
+use std::io::{Read, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command as Process, Stdio};
+use std::time::Duration;
+
+/// A perception slice as a serde type: the arrays cut to their counts.
+#[derive(Serialize, Deserialize, Default)]
+struct Slice {
+    step: u32,
+    robot: u32,
+    position: [f32; 2],
+    heading: [f32; 2],
+    home: [f32; 2],
+    attached: i32,
+    graze_origin: [i32; 2],
+    graze_cell: f32,
+    sonar_max_range: f32,
+    obstacles: Vec<ObstacleSeen>,
+    attractors: Vec<AttractorSeen>,
+    robots: Vec<RobotSeen>,
+    sonar: Vec<f32>,
+    graze: Vec<[u64; 2]>,
+}
+
+impl Slice {
+    fn fill_from(&mut self, p: &Perception) {
+        self.step = p.step;
+        self.robot = p.robot;
+        self.position = p.position;
+        self.heading = p.heading;
+        self.home = p.home;
+        self.attached = p.attached;
+        self.graze_origin = p.graze_origin;
+        self.graze_cell = p.graze_cell;
+        self.sonar_max_range = p.sonar_max_range;
+        self.obstacles.clear();
+        self.obstacles.extend_from_slice(p.obstacles());
+        self.attractors.clear();
+        self.attractors.extend_from_slice(p.attractors());
+        self.robots.clear();
+        self.robots.extend_from_slice(p.robots());
+        self.sonar.clear();
+        self.sonar.extend_from_slice(p.sonar());
+        self.graze.clear();
+        self.graze.extend_from_slice(&p.graze[..p.n_graze_rows as usize]);
+    }
+
+    fn write_into(&self, p: &mut Perception) {
+        p.step = self.step;
+        p.robot = self.robot;
+        p.position = self.position;
+        p.heading = self.heading;
+        p.home = self.home;
+        p.attached = self.attached;
+        p.graze_origin = self.graze_origin;
+        p.graze_cell = self.graze_cell;
+        p.sonar_max_range = self.sonar_max_range;
+        p.n_obstacles = self.obstacles.len() as u32;
+        p.obstacles[..self.obstacles.len()].copy_from_slice(&self.obstacles);
+        p.n_attractors = self.attractors.len() as u32;
+        p.attractors[..self.attractors.len()].copy_from_slice(&self.attractors);
+        p.n_robots = self.robots.len() as u32;
+        p.robots[..self.robots.len()].copy_from_slice(&self.robots);
+        p.n_sonar = self.sonar.len() as u32;
+        p.sonar[..self.sonar.len()].copy_from_slice(&self.sonar);
+        p.n_graze_rows = self.graze.len() as u32;
+        p.graze[..self.graze.len()].copy_from_slice(&self.graze);
+    }
+}
+
+fn send(stream: &mut UnixStream, bytes: &[u8]) -> std::io::Result<()> {
+    stream.write_all(&(bytes.len() as u32).to_le_bytes())?;
+    stream.write_all(bytes)
+}
+
+fn receive(stream: &mut UnixStream, buf: &mut Vec<u8>) -> std::io::Result<()> {
+    let mut len = [0u8; 4];
+    stream.read_exact(&mut len)?;
+    buf.resize(u32::from_le_bytes(len) as usize, 0);
+    stream.read_exact(buf)
+}
+
+/// The agent's options (`fleet uds-agent`, hidden).
+#[derive(Args, Debug, Clone)]
+pub struct AgentArgs {
+    #[arg(long)]
+    pub socket: PathBuf,
+    #[arg(long, value_name = "FILE")]
+    pub setup: PathBuf,
+    #[arg(long)]
+    pub robot: usize,
+}
+
+/// One agent: connect, say who it is, then answer every slice until the
+/// arena hangs up.
+pub fn agent(args: AgentArgs) -> Result<()> {
+    let setup = Setup::from_file(&args.setup)?;
+    let c = &setup.config;
+    let i = args.robot;
+    let noise = robot_noise(c.seed, c.run, i as u32, 0);
+    let mut controller =
+        Controller::with_noise_seed(i as u32, c.task, c.comm, noise, &setup.profiles[i], &setup.params);
+    let mut stream =
+        UnixStream::connect(&args.socket).with_context(|| format!("cannot connect to {}", args.socket.display()))?;
+    send(&mut stream, &(i as u32).to_le_bytes())?;
+    let (mut frame, mut out) = (Vec::new(), Vec::new());
+    let mut p = Box::new(Perception::EMPTY);
+    loop {
+        if receive(&mut stream, &mut frame).is_err() {
+            return Ok(()); // the arena is done
+        }
+        let slice: Slice = postcard::from_bytes(&frame).map_err(|e| anyhow!("a bad slice: {e}"))?;
+        slice.write_into(&mut p);
+        let command = controller.tick(&p, &[]).command;
+        out.clear();
+        let bytes = postcard::to_extend(&command, std::mem::take(&mut out)).map_err(|e| anyhow!("{e}"))?;
+        send(&mut stream, &bytes)?;
+        out = bytes;
+    }
+}
+
+/// What one fleet over Unix sockets measured.
+#[derive(Debug, Serialize)]
+pub struct UdsFigure {
+    pub robots: usize,
+    pub steps: u32,
+    pub step: Quantiles,
+    pub steps_per_second: f64,
+    /// Mean serialized size of a slice, in bytes.
+    pub slice_bytes: f64,
+    /// The trajectory digest: the same as the iceoryx2 fleet's for the same setup.
+    pub digest: String,
+}
+
+/// Kill and reap every agent when dropped.
+struct Agents(Vec<Child>);
+
+impl Drop for Agents {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// The setup both transports run for a comparison: Forage without
+/// communication, work 7, seed 1.
+pub fn comparison_setup(robots: usize, steps: u32) -> Result<Setup> {
+    let mut config = RunConfig::new(Task::Forage, CommLevel::None, robots, 7, 1, 0);
+    config.max_steps = steps;
+    Ok(Setup::new(config, Params::builtin(), &[])?)
+}
+
+/// Run `setup` in lockstep over Unix sockets and time every step.
+pub fn lockstep(setup: &Setup) -> Result<UdsFigure> {
+    let n = setup.config.robots;
+    let dir = std::env::temp_dir().join(format!("fleet-uds-{}-{n}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let result = run_in(&dir, setup);
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+fn run_in(dir: &Path, setup: &Setup) -> Result<UdsFigure> {
+    let n = setup.config.robots;
+    let socket = dir.join("arena.sock");
+    let setup_path = dir.join("setup.json");
+    std::fs::write(&setup_path, setup.to_json())?;
+    let listener = UnixListener::bind(&socket).with_context(|| format!("cannot listen on {}", socket.display()))?;
+    let exe = std::env::current_exe().context("cannot find the fleet executable")?;
+    let mut agents = Agents(Vec::with_capacity(n));
+    for i in 0..n {
+        let child = Process::new(&exe)
+            .arg("uds-agent")
+            .arg("--socket")
+            .arg(&socket)
+            .arg("--setup")
+            .arg(&setup_path)
+            .args(["--robot", &i.to_string()])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .spawn()
+            .context("cannot start a socket agent")?;
+        agents.0.push(child);
+    }
+    let mut streams: Vec<Option<UnixStream>> = (0..n).map(|_| None).collect();
+    let mut id = Vec::new();
+    for _ in 0..n {
+        let (mut s, _) = listener.accept()?;
+        s.set_read_timeout(Some(Duration::from_secs(30)))?;
+        receive(&mut s, &mut id)?;
+        let i = u32::from_le_bytes(id[..4].try_into()?) as usize;
+        ensure!(i < n && streams[i].is_none(), "a socket agent said it is robot {i}");
+        streams[i] = Some(s);
+    }
+    let mut streams: Vec<UnixStream> = streams.into_iter().map(|s| s.expect("every agent connected")).collect();
+    let scenario = Scenario::generate(scenario_spec(setup), &setup.params)?;
+    let mut world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
+    let mut p = Box::new(Perception::EMPTY);
+    let mut slice = Slice::default();
+    let (mut out, mut frame) = (Vec::new(), Vec::new());
+    let mut commands = vec![Command::IDLE; n];
+    let mut h = hdrhistogram::Histogram::<u32>::new_with_bounds(1, 60_000_000_000, 3)?;
+    let (mut bytes, mut slices) = (0u64, 0u64);
+    let start = std::time::Instant::now();
+    while !world.completed() && world.step_count() < setup.config.max_steps {
+        let t0 = now_ns();
+        for (i, s) in streams.iter_mut().enumerate() {
+            world.perceive(i, &mut p);
+            slice.fill_from(&p);
+            out.clear();
+            let b = postcard::to_extend(&slice, std::mem::take(&mut out)).map_err(|e| anyhow!("{e}"))?;
+            send(s, &b)?;
+            bytes += b.len() as u64;
+            slices += 1;
+            out = b;
+        }
+        for (i, s) in streams.iter_mut().enumerate() {
+            receive(s, &mut frame).with_context(|| format!("socket agent {i} went silent"))?;
+            commands[i] = postcard::from_bytes(&frame).map_err(|e| anyhow!("a bad command: {e}"))?;
+        }
+        world.step(&commands);
+        h.saturating_record(now_ns() - t0);
+    }
+    let wall = start.elapsed().as_secs_f64();
+    drop(streams);
+    for c in &mut agents.0 {
+        let status = c.wait()?;
+        if !status.success() {
+            bail!("a socket agent failed: {status}");
+        }
+    }
+    agents.0.clear();
+    let steps = world.step_count();
+    Ok(UdsFigure {
+        robots: n,
+        steps,
+        step: Quantiles::of(&h),
+        steps_per_second: steps as f64 / wall,
+        slice_bytes: bytes as f64 / slices.max(1) as f64,
+        digest: format!("{:016x}", world.digest()),
+    })
+}
