@@ -86,7 +86,8 @@ fn origin(stack: &str) -> Option<&str> {
 /// the stacks of their allocations, through `fleet_services::alloc`.
 #[test]
 fn the_fleet_step_loops_allocate_only_inside_iceoryx2() {
-    use crate::harness::{assert_clean, fleet_id, start_with_env};
+    use crate::harness::{assert_clean, exclusive, fleet_id, start_with_env};
+    let _alone = exclusive();
     for (task, wait) in [("consume", "event"), ("graze", "spin:20")] {
         let id = fleet_id(&format!("alloc-{task}"));
         let record = std::env::temp_dir().join(format!("fleet-alloc-{}-{task}.mcap", std::process::id()));

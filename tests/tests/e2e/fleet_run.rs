@@ -159,6 +159,7 @@ fn when_the_arena_dies_every_agent_exits_within_two_seconds() {
 
 #[test]
 fn two_fleets_at_once_do_not_interfere() {
+    let _alone = crate::harness::exclusive();
     let (a, b) = (fleet_id("twin-a"), fleet_id("twin-b"));
     let args_a = ["--comm", "goal", "--robots", "4", "--work", "3", "--seed", "11"];
     let args_b = ["--comm", "state", "--robots", "3", "--work", "4", "--seed", "12", "--task", "consume"];

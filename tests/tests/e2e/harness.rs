@@ -12,6 +12,16 @@ use std::time::{Duration, Instant};
 /// needs it); if it is missing or older than a source file of the
 /// workspace, as after an edit and `cargo test -p fleet-tests`, it is built
 /// here first.
+/// Held by the tests that load both cores for a while (allocation stacks
+/// symbolized by the thousand, benchmarks) and by those that run several
+/// fleets at once, so that one of them never runs beside another: on two
+/// cores a fleet's low-priority monitor can starve beside such a load, and
+/// its arena then waits for it step window by step window.
+pub fn exclusive() -> std::sync::MutexGuard<'static, ()> {
+    static HEAVY: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    HEAVY.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 pub fn fleet_bin() -> PathBuf {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
     BIN.get_or_init(|| {

@@ -80,6 +80,7 @@ fn without_profiling_nothing_is_stamped() {
 /// runs (the bench fails otherwise), and both report their step times.
 #[test]
 fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
+    let _alone = crate::harness::exclusive();
     let r = crate::harness::fleet(
         &["bench", "--only", "sockets", "--lockstep-robots", "1,3", "--lockstep-steps", "150", "--json"],
         std::time::Duration::from_secs(240),

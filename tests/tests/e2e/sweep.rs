@@ -77,6 +77,8 @@ work = [1, 2]
 
 #[test]
 fn an_interrupted_sweep_resumes_to_the_records_of_an_uninterrupted_one() {
+    // Sweeps take both cores.
+    let _alone = crate::harness::exclusive();
     let (whole, cut, killed) = (Dir::new("whole"), Dir::new("cut"), Dir::new("killed"));
     let file = grid(&whole, CELLS);
     let s = sweep(&["--grid", &file, "--out", whole.s()]);
@@ -117,6 +119,8 @@ fn an_interrupted_sweep_resumes_to_the_records_of_an_uninterrupted_one() {
 
 #[test]
 fn shards_merged_give_the_report_of_the_whole() {
+    // Sweeps take both cores.
+    let _alone = crate::harness::exclusive();
     let (whole, shards) = (Dir::new("shard-whole"), Dir::new("shards"));
     let file = grid(&whole, CELLS);
     sweep(&["--grid", &file, "--out", whole.s()]);
@@ -190,6 +194,8 @@ restart = true
 
 #[test]
 fn drop_rate_one_equals_no_communication_cell_by_cell() {
+    // Sweeps take both cores.
+    let _alone = crate::harness::exclusive();
     let dir = Dir::new("drop");
     let file = grid(
         &dir,
@@ -326,6 +332,8 @@ fn files(dir: &Path) -> Vec<PathBuf> {
 
 #[test]
 fn the_committed_paper_report_is_what_the_code_makes() {
+    // Sweeps take both cores.
+    let _alone = crate::harness::exclusive();
     let committed = repo("docs/results/paper");
     let manifest = fleet::sweep::Manifest::read(&committed).unwrap();
     assert_eq!(manifest.grid, fleet::sweep::Grid::load(Some("paper"), None).unwrap(), "the paper preset changed");
