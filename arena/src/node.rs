@@ -158,11 +158,14 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let hello_in = iox!(channels::hello(&node, fleet)?.subscriber_builder().create(), "hello subscriber")?;
     let control_in = iox!(channels::control(&node, fleet)?.subscriber_builder().create(), "control subscriber")?;
     let world_out = iox!(channels::world(&node, fleet)?.publisher_builder().create(), "world publisher")?;
-    let latency_out = match args.latency {
-        true => Some(iox!(channels::latency(&node, fleet)?.publisher_builder().create(), "latency publisher")?),
+    // With profiling: where each step's samples go, and their histograms.
+    let mut profiling = match args.latency {
+        true => {
+            let out = iox!(channels::latency(&node, fleet)?.publisher_builder().create(), "latency publisher")?;
+            Some((out, Profiler::new(n)))
+        }
         false => None,
     };
-    let mut profiler = args.latency.then(|| Profiler::new(n));
     let mut stamps = Box::new(StepLatency::EMPTY);
     let events_out = iox!(channels::fleet_events(&node, fleet)?.publisher_builder().create(), "event publisher")?;
     let tick = iox!(channels::tick(&node, fleet)?.notifier_builder().create(), "tick notifier")?;
@@ -522,7 +525,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
                         Liveness::Alive { .. } => {
                             missed[i] += 1;
                             missed_total += 1;
-                            if let Some(p) = profiler.as_mut() {
+                            if let Some((_, p)) = profiling.as_mut() {
                                 p.missed(i);
                             }
                             emit(EventKind::DeadlineMissed, t, i, missed[i], 0)?;
@@ -556,7 +559,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             for i in 0..n {
                 if !world.robots()[i].failed && !inputs.fresh[i] {
                     inputs.late += 1;
-                    if let Some(p) = profiler.as_mut() {
+                    if let Some((_, p)) = profiling.as_mut() {
                         p.missed(i);
                     }
                     emit(EventKind::LateCommand, t, i, 0, 0)?;
@@ -564,7 +567,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             }
         }
         world.step(&inputs.commands);
-        if let (Some(out), Some(p)) = (&latency_out, profiler.as_mut()) {
+        if let Some((out, p)) = profiling.as_mut() {
             stamps.t_applied = now_ns();
             stamps.step = t;
             stamps.n_robots = n as u32;
@@ -603,7 +606,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         late_commands: inputs.late,
         wall_seconds: wall,
         steps_per_second: if wall > 0.0 { world.step_count() as f64 / wall } else { 0.0 },
-        latency: profiler.map(|p| p.report()),
+        latency: profiling.map(|(_, p)| p.report()),
     })
 }
 

@@ -136,32 +136,20 @@ pub struct SocketsFigure {
     pub ratio: f64,
 }
 
-/// Run one profiled, unrecorded lockstep fleet (Forage, work 7, seed 1).
-pub fn lockstep(robots: usize, wait: &str, steps: u32, comm: CommLevel) -> Result<LockstepFigure> {
-    let id = format!("bl{}-{robots}-{}-{comm}", std::process::id(), wait.replace(':', ""));
-    let args: Vec<String> = [
-        "--task",
-        "forage",
-        "--work",
-        "7",
-        "--seed",
-        "1",
-        "--no-record",
-        "--latency",
-        "--comm",
-        comm.name(),
-        "--robots",
-        &robots.to_string(),
-        "--max-steps",
-        &steps.to_string(),
-        "--wait",
-        wait,
-        "--fleet-id",
-        &id,
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
+/// The run the lockstep benchmarks time: Forage, work 7, seed 1, run 0,
+/// `steps` steps at most, the baseline for everything else.
+pub fn bench_run(robots: usize, comm: CommLevel, steps: u32) -> crate::sweep::RunSpec {
+    let mut spec = crate::sweep::RunSpec::baseline(Task::Forage, comm, robots, 7, 1, 0, &Params::builtin());
+    spec.max_steps = steps;
+    spec
+}
+
+/// Run `spec` as one profiled, unrecorded lockstep fleet.
+pub fn lockstep(spec: &crate::sweep::RunSpec, wait: &str) -> Result<LockstepFigure> {
+    let robots = spec.robots;
+    let id = format!("bl{}-{robots}-{}-{}", std::process::id(), wait.replace(':', ""), spec.comm);
+    let mut args = spec.cli_args();
+    args.extend(["--no-record", "--latency", "--wait", wait, "--fleet-id", &id].map(String::from));
     let r = crate::launch::launch_with_args(&args)?;
     let latency = r.latency.ok_or_else(|| anyhow::anyhow!("a profiled fleet reported no latency"))?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -411,7 +399,7 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
             for (wait, mode) in
                 [("event", crate::floor::FloorMode::Event), (spin.as_str(), crate::floor::FloorMode::Busy)]
             {
-                let mut f = lockstep(n, wait, args.lockstep_steps, CommLevel::Goal)?;
+                let mut f = lockstep(&bench_run(n, CommLevel::Goal, args.lockstep_steps), wait)?;
                 let base = floor.iter().find(|x| x.mode == mode).map(|x| x.round_trip.p50_us);
                 f.vs_floor = base.filter(|&b| b > 0.0).map(|b| f.step.p50_us / b);
                 steps.push(f);
@@ -421,8 +409,10 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     let mut sockets = Vec::new();
     if wants(Section::Sockets) {
         for &n in &args.lockstep_robots {
-            let iox = lockstep(n, "event", args.lockstep_steps, CommLevel::None)?;
-            let uds = crate::uds::lockstep(&crate::uds::comparison_setup(n, args.lockstep_steps)?)?;
+            // One run, over both transports.
+            let spec = bench_run(n, CommLevel::None, args.lockstep_steps);
+            let iox = lockstep(&spec, "event")?;
+            let uds = crate::uds::lockstep(&Setup::new(spec.config()?, Params::builtin(), &[])?)?;
             anyhow::ensure!(
                 uds.digest == iox.digest && uds.steps == iox.steps,
                 "the socket fleet of {n} robots ran another run than the iceoryx2 fleet ({} vs {} steps)",
@@ -485,11 +475,14 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
         text += &format!("{:>6} {:>9} {:>9} {:>9} {:>9}\n", "mode", "p50", "p90", "p99", "max");
         for f in &floor {
             let q = &f.round_trip;
-            let mode = match f.mode {
-                crate::floor::FloorMode::Busy => "busy",
-                crate::floor::FloorMode::Event => "event",
-            };
-            text += &format!("{mode:>6} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n", q.p50_us, q.p90_us, q.p99_us, q.max_us);
+            text += &format!(
+                "{:>6} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+                f.mode.name(),
+                q.p50_us,
+                q.p90_us,
+                q.p99_us,
+                q.max_us
+            );
         }
     }
     if !steps.is_empty() {

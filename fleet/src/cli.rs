@@ -167,8 +167,7 @@ impl RunArgs {
             work: self.work,
             seed: self.seed,
             run: self.run,
-            // Rounded to 0.01 %, so that 0.15 prints as 15, not as its f32 neighbour.
-            obstacle_coverage_pct: self.obstacles.unwrap_or((w.obstacle_coverage.value * 1e4).round() / 100.0),
+            obstacle_coverage_pct: self.obstacles.unwrap_or(params.obstacle_coverage_pct()),
             mass: self.mass,
             degradation: Degradation { drop_rate: self.drop_rate, range: self.comm_range, delay: self.comm_delay },
             radio_schedule: self.drop_schedule.iter().copied().chain(self.radio_off_at.map(|s| (s, 1.0))).collect(),

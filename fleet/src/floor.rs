@@ -27,6 +27,16 @@ pub enum FloorMode {
     Event,
 }
 
+impl FloorMode {
+    /// The name on the command line and in the tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            FloorMode::Busy => "busy",
+            FloorMode::Event => "event",
+        }
+    }
+}
+
 /// The peer's options (`fleet floor-peer`, hidden).
 #[derive(Args, Debug, Clone)]
 pub struct PeerArgs {
@@ -127,12 +137,8 @@ pub fn round_trip(mode: FloorMode, count: u32) -> Result<Quantiles> {
     let id = format!("floor{}", std::process::id());
     let exe = std::env::current_exe().context("cannot find the fleet executable")?;
     let e = ends(&id, "a", "ping", "pong")?;
-    let mode_name = match mode {
-        FloorMode::Busy => "busy",
-        FloorMode::Event => "event",
-    };
     let mut child = Command::new(exe)
-        .args(["floor-peer", "--id", &id, "--mode", mode_name])
+        .args(["floor-peer", "--id", &id, "--mode", mode.name()])
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .spawn()

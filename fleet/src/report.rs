@@ -187,7 +187,7 @@ pub fn label(spec: &RunSpec, params: &Params) -> String {
     if spec.mass == MassVariant::Low {
         s += "_low_mass";
     }
-    if spec.obstacles != (w.obstacle_coverage.value * 1e4).round() / 100.0 {
+    if spec.obstacles != params.obstacle_coverage_pct() {
         s += &format!("_obstacles_{}", spec.obstacles);
     }
     if spec.drop_rate != 0.0 {

@@ -17,6 +17,8 @@ use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result, bail, ensure};
 use fleet_services::config::{CommLevel, FaultPlan, MassVariant, RunConfig, Task};
 use fleet_services::params::Params;
+use fleet_services::result::REJOINED;
+use fleet_services::wire::FailReason;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 use std::fmt;
@@ -168,6 +170,36 @@ pub struct Record {
 }
 
 impl RunSpec {
+    /// A run with the baseline (and the parameter set's obstacles and
+    /// timeout) for everything not given.
+    pub fn baseline(
+        task: Task,
+        comm: CommLevel,
+        robots: usize,
+        work: u32,
+        seed: u64,
+        run: u32,
+        params: &Params,
+    ) -> RunSpec {
+        RunSpec {
+            task,
+            comm,
+            robots,
+            work,
+            seed,
+            run,
+            mass: MassVariant::Baseline,
+            obstacles: params.obstacle_coverage_pct(),
+            drop_rate: 0.0,
+            comm_range: 100.0,
+            comm_delay: 0,
+            kills: 0,
+            kill_step: None,
+            restart: false,
+            max_steps: params.world.max_steps.value,
+        }
+    }
+
     /// The run's identity in a sweep folder: its JSON (fixed field order).
     pub fn key(&self) -> String {
         serde_json::to_string(self).expect("a run spec serializes")
@@ -289,57 +321,49 @@ impl Grid {
         Ok(out)
     }
 
-    /// The runs of one study (unchecked, possibly shared with other studies).
+    /// The runs of one study (unchecked, possibly shared with other studies),
+    /// in the order task, comm, mass, obstacles, drop rate, range, delay,
+    /// kills, robots, work, run (the first outermost).
     pub fn study_runs(&self, s: &Study, params: &Params) -> Vec<RunSpec> {
-        let w = &params.world;
-        let default_obstacles = [(w.obstacle_coverage.value * 1e4).round() / 100.0];
-        let obstacles = s.obstacles.as_deref().unwrap_or(&default_obstacles);
-        let max_steps = s.max_steps.unwrap_or(w.max_steps.value);
-        let mut out = Vec::new();
-        for &task in &s.task {
-            for &comm in &s.comm {
-                for &mass in &s.mass {
-                    for &obstacles in obstacles {
-                        for &drop_rate in &s.drop_rate {
-                            for &comm_range in &s.comm_range {
-                                for &comm_delay in &s.comm_delay {
-                                    for &kills in &s.kills {
-                                        for &robots in &s.robots {
-                                            if kills > 0 && kills >= robots {
-                                                continue;
-                                            }
-                                            for &work in &s.work {
-                                                for run in 0..self.runs {
-                                                    out.push(RunSpec {
-                                                        task,
-                                                        comm,
-                                                        robots,
-                                                        work,
-                                                        seed: self.seed,
-                                                        run,
-                                                        mass,
-                                                        obstacles,
-                                                        drop_rate,
-                                                        comm_range,
-                                                        comm_delay,
-                                                        kills,
-                                                        kill_step: if kills > 0 { s.kill_step } else { None },
-                                                        restart: kills > 0 && s.restart,
-                                                        max_steps,
-                                                    });
-                                                }
-                                            }
-                                        }
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
-            }
+        let default_obstacles = [params.obstacle_coverage_pct()];
+        let mut first = RunSpec::baseline(Task::Forage, CommLevel::None, 1, 1, self.seed, 0, params);
+        if let Some(m) = s.max_steps {
+            first.max_steps = m;
         }
+        let runs: Vec<u32> = (0..self.runs).collect();
+        let mut out = vec![first];
+        product(&mut out, &s.task, |r, v| r.task = v);
+        product(&mut out, &s.comm, |r, v| r.comm = v);
+        product(&mut out, &s.mass, |r, v| r.mass = v);
+        product(&mut out, s.obstacles.as_deref().unwrap_or(&default_obstacles), |r, v| r.obstacles = v);
+        product(&mut out, &s.drop_rate, |r, v| r.drop_rate = v);
+        product(&mut out, &s.comm_range, |r, v| r.comm_range = v);
+        product(&mut out, &s.comm_delay, |r, v| r.comm_delay = v);
+        product(&mut out, &s.kills, |r, k| {
+            r.kills = k;
+            r.kill_step = if k > 0 { s.kill_step } else { None };
+            r.restart = k > 0 && s.restart;
+        });
+        product(&mut out, &s.robots, |r, v| r.robots = v);
+        // A kill count that would leave no robot alive is skipped.
+        out.retain(|r| r.kills == 0 || r.kills < r.robots);
+        product(&mut out, &s.work, |r, v| r.work = v);
+        product(&mut out, &runs, |r, v| r.run = v);
         out
     }
+}
+
+/// Replace every run by one per value of a factor, set by `set`.
+fn product<T: Copy>(runs: &mut Vec<RunSpec>, values: &[T], set: impl Fn(&mut RunSpec, T)) {
+    let mut out = Vec::with_capacity(runs.len() * values.len());
+    for r in runs.iter() {
+        for &v in values {
+            let mut r = r.clone();
+            set(&mut r, v);
+            out.push(r);
+        }
+    }
+    *runs = out;
 }
 
 /// A share of a sweep: the `k`-th of `n` (1-based).
@@ -414,6 +438,12 @@ impl Manifest {
 /// name order then line order. A last line cut short (an interrupted
 /// sweep) is skipped; any other unreadable line is an error.
 pub fn read_records(dir: &Path) -> Result<Vec<Record>> {
+    Ok(read_records_files(dir)?.into_iter().flat_map(|(_, records, _)| records).collect())
+}
+
+/// Each records file of a folder (in name order) with its records and the
+/// length of its intact part.
+fn read_records_files(dir: &Path) -> Result<Vec<(PathBuf, Vec<Record>, u64)>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("cannot read sweep folder {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -422,12 +452,13 @@ pub fn read_records(dir: &Path) -> Result<Vec<Record>> {
         })
         .collect();
     files.sort();
-    let mut out = Vec::new();
-    for path in files {
-        let (records, _) = read_records_file(&path)?;
-        out.extend(records);
-    }
-    Ok(out)
+    files
+        .into_iter()
+        .map(|path| {
+            let (records, intact) = read_records_file(&path)?;
+            Ok((path, records, intact))
+        })
+        .collect()
 }
 
 /// The records of one file and the length of its intact part.
@@ -534,7 +565,7 @@ pub fn run_ipc(spec: &RunSpec, params_file: Option<&Path>, fleet_id: &str) -> Re
     }
     let r = crate::launch::launch_with_args(&args)?.result;
     ensure!(
-        !r.faults.iter().any(|f| f.event != "killed" && f.event != "rejoined"),
+        !r.faults.iter().any(|f| f.event != FailReason::Killed.name() && f.event != REJOINED),
         "run {} had faults {:?} it did not plan",
         spec.key(),
         r.faults
@@ -574,12 +605,14 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     // What is already done, in any records file of the folder; this
     // shard's own file is cut back to its intact part before appending.
     let records_path = opts.out.join(opts.shard.file_name());
-    if records_path.exists() {
-        let (_, intact) = read_records_file(&records_path)?;
-        let f = std::fs::OpenOptions::new().write(true).open(&records_path)?;
-        f.set_len(intact).with_context(|| format!("cannot repair {}", records_path.display()))?;
+    let mut done = BTreeSet::new();
+    for (path, records, intact) in read_records_files(&opts.out)? {
+        if path == records_path {
+            let f = std::fs::OpenOptions::new().write(true).open(&path)?;
+            f.set_len(intact).with_context(|| format!("cannot repair {}", path.display()))?;
+        }
+        done.extend(records.iter().map(|r| r.spec.key()));
     }
-    let done: BTreeSet<String> = read_records(&opts.out)?.iter().map(|r| r.spec.key()).collect();
     let pending: Vec<(usize, &RunSpec)> = mine.iter().copied().filter(|(_, s)| !done.contains(&s.key())).collect();
     let skipped = mine.len() - pending.len();
 

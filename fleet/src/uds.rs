@@ -19,9 +19,7 @@ use fleet_agent::controller::Controller;
 use fleet_arena::report::scenario_spec;
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::World;
-use fleet_services::config::{CommLevel, RunConfig, Task};
 use fleet_services::latency::{Quantiles, now_ns};
-use fleet_services::params::Params;
 use fleet_services::seed::robot_noise;
 use fleet_services::wire::{AttractorSeen, Command, ObstacleSeen, Perception, RobotSeen};
 use serde::{Deserialize, Serialize};
@@ -170,14 +168,6 @@ impl Drop for Agents {
             let _ = c.wait();
         }
     }
-}
-
-/// The setup both transports run for a comparison: Forage without
-/// communication, work 7, seed 1.
-pub fn comparison_setup(robots: usize, steps: u32) -> Result<Setup> {
-    let mut config = RunConfig::new(Task::Forage, CommLevel::None, robots, 7, 1, 0);
-    config.max_steps = steps;
-    Ok(Setup::new(config, Params::builtin(), &[])?)
 }
 
 /// Run `setup` in lockstep over Unix sockets and time every step.

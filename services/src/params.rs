@@ -161,6 +161,12 @@ impl Params {
         Params::from_toml(&text, &path.display().to_string())
     }
 
+    /// The obstacle coverage in percent, rounded to 0.01 % (so that 0.15
+    /// is 15, not its f32 neighbour): the default of every run.
+    pub fn obstacle_coverage_pct(&self) -> f32 {
+        (self.world.obstacle_coverage.value * 1e4).round() / 100.0
+    }
+
     /// The set as a parameter file that [`Params::from_toml`] reads back.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a parameter set serializes as TOML")
