@@ -42,8 +42,6 @@ use fleet_services::wire::{
     AttractorTruth, Command, ControlKind, EventKind, FailReason, FleetEvent, MAX_ROBOTS, MonitorStatus,
     PROTOCOL_VERSION, Perception, RobotStamps, RobotTruth, StepLatency, WorldState,
 };
-use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime};
@@ -151,6 +149,8 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let mut world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
 
     let node = channels::node(fleet, Role::Arena)?;
+    // From here SIGINT and SIGTERM stop the run instead of the process.
+    let _ = channels::termination_requested();
     let slice_pubs = (0..n)
         .map(|i| iox!(channels::perception(&node, fleet, i)?.publisher_builder().create(), "slice publisher"))
         .collect::<Result<Vec<_>>>()?;
@@ -178,9 +178,6 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         )?),
         false => None,
     };
-    let waitset = iox!(WaitSetBuilder::new().create::<channels::Ipc>(), "waitset")?;
-    let wake_guard = iox!(waitset.attach_notification(&wake), "attach the arena listener")?;
-
     let emit = |kind: EventKind, step: u32, robot: usize, value: u32, reason: u8| -> Result<()> {
         let ev = FleetEvent { wall_ns: wall_ns(), ..FleetEvent::new(kind, step, robot, value, reason) };
         iox!(events_out.send_copy(ev), "publish an event")?;
@@ -252,30 +249,25 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         }
         Ok(())
     };
-    // Wait for input up to `until`; false when interrupted by a signal.
+    // Wait for input up to `until` (on the one listener every input wakes);
+    // false when SIGINT or SIGTERM asks the run to stop. Any other signal (a
+    // debugger attaching, say) only interrupts the wait.
     let wait = |until: Instant| -> Result<bool> {
+        if channels::termination_requested() {
+            return Ok(false);
+        }
         let timeout = until.saturating_duration_since(Instant::now());
         if let WaitMode::SpinThenBlock(budget) = args.wait
             && spin_until(budget.min(timeout), || cmd_in.has_samples().unwrap_or(false))
         {
-            let _ = wake.try_wait(|_| {});
+            // The notification is left unread: while it is, the agents'
+            // next notifications cost no system call (iceoryx2 sends one
+            // only to a listener that has read the last), and the one
+            // blocking wait it shortens, once spinning fails, is harmless.
             return Ok(true);
         }
-        let r = iox!(
-            waitset.wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&wake_guard) {
-                        let _ = wake.try_wait(|_| {});
-                    }
-                    CallbackProgression::Continue
-                },
-                timeout,
-            ),
-            "wait for agents"
-        )?;
-        // SIGINT or SIGTERM stops the run; any other signal (a debugger
-        // attaching, say) only interrupts the wait.
-        Ok(!matches!(r, WaitSetRunResult::TerminationRequest))
+        channels::wait_on(&wake, timeout, |_| {})?;
+        Ok(!channels::termination_requested())
     };
 
     // Wait until the monitor is ready (`need` None) or has recorded step

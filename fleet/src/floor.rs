@@ -113,7 +113,7 @@ impl Ends {
                 FloorMode::Event => {
                     let left = limit.saturating_sub(start.elapsed());
                     // Drain every notification: one per message, or one stale.
-                    self.listen.timed_wait(|_| {}, left).map_err(|e| anyhow!("cannot wait: {e:?}"))?;
+                    channels::wait_on(&self.listen, left, |_| {})?;
                 }
             }
         }

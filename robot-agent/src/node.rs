@@ -2,8 +2,8 @@
 //! services. This is the edge; the controller itself is
 //! [`crate::controller`], unchanged.
 //!
-//! Each step: wake on the arena's tick (a WaitSet, so no core spins unless
-//! `--wait spin:US` asks for it), take this robot's perception slice, read
+//! Each step: wake on the arena's tick (blocking on its listener, so no core
+//! spins unless `--wait spin:US` asks for it), take this robot's perception slice, read
 //! the radio messages of step `t - 1 - delay` through the same pure
 //! [`crate::radio::receive`] the in-process runner uses, tick the controller,
 //! publish the radio message, then the command, then notify the arena. When
@@ -19,8 +19,6 @@ use fleet_services::config::Setup;
 use fleet_services::latency::now_ns;
 use fleet_services::seed::robot_noise;
 use fleet_services::wire::{Hello, MAX_ROBOTS, PROTOCOL_VERSION, RadioMsg};
-use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -134,19 +132,20 @@ pub fn run(args: AgentArgs) -> Result<()> {
     };
     announce()?;
 
-    let waitset = WaitSetBuilder::new().create::<channels::Ipc>().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let tick_guard = waitset.attach_notification(&tick).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let check_guard = waitset
-        .attach_interval(Duration::from_millis(args.liveness_ms.max(10)))
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let mut announce_guard = Some(waitset.attach_interval(ANNOUNCE_INTERVAL).map_err(|e| anyhow::anyhow!("{e:?}"))?);
+    // The only wait: the tick listener, with a timeout for whichever comes
+    // first of the next liveness check and the next announcement.
+    let idle = Duration::from_millis(args.liveness_ms.max(10));
+    let mut next_check = Instant::now() + idle;
+    let mut next_announce = Some(Instant::now() + ANNOUNCE_INTERVAL);
     let arena_name = node_name(fleet, Role::Arena);
     let started = Instant::now();
     let mut seen_arena = false;
     let mut last_step = 0u32;
     let mut last_slice = Instant::now();
-    let idle = Duration::from_millis(args.liveness_ms.max(10));
     let stubborn = args.misbehave == Some(Misbehave::Stubborn);
+    // SIGINT or SIGTERM ends the agent (this call also installs their handlers).
+    let ending = || channels::termination_requested() && !stubborn;
+    let _ = ending();
     let mut allocations = fleet_services::alloc::LoopCount::from_env();
     let who = format!("robot-agent {robot}");
     // A restarted agent hears nothing published before the step it rejoins in.
@@ -154,39 +153,40 @@ pub fn run(args: AgentArgs) -> Result<()> {
 
     loop {
         let mut shutdown = false;
-        let mut check = false;
-        let mut again = false;
         let ready_early = match args.wait {
             WaitMode::SpinThenBlock(budget) => spin_until(budget, || slices.has_samples().unwrap_or(false)),
             WaitMode::Event => false,
         };
+        let on_tick = |id| shutdown |= id == event_id(SHUTDOWN_EVENT);
+        // A slice found by spinning leaves its notification unread: while it
+        // is, the arena's next ticks cost it no system call, and the one
+        // blocking wait it shortens (after a spin that found nothing) only
+        // loops once more. A shutdown comes without a slice, so it is
+        // always read by a wait.
         if !ready_early {
-            let result = waitset
-                .wait_and_process_once(|id| {
-                    if id.has_event_from(&tick_guard) {
-                        let _ = tick.try_wait(|e| shutdown |= e.id == event_id(SHUTDOWN_EVENT));
-                    } else if id.has_event_from(&check_guard) {
-                        check = true;
-                    } else if announce_guard.as_ref().is_some_and(|g| id.has_event_from(g)) {
-                        again = true;
-                    }
-                    CallbackProgression::Continue
-                })
-                .map_err(|e| anyhow::anyhow!("waiting for the arena failed: {e:?}"))?;
-            // SIGINT or SIGTERM ends the agent; another signal only interrupts the wait.
-            if matches!(result, WaitSetRunResult::TerminationRequest) && !stubborn {
+            if ending() {
                 allocations.report(&who);
                 return Ok(());
             }
-        } else {
-            // The slice came before its wake-up: consume that notification too.
-            let _ = tick.try_wait(|e| shutdown |= e.id == event_id(SHUTDOWN_EVENT));
+            let until = next_announce.map_or(next_check, |a| a.min(next_check));
+            channels::wait_on(&tick, until.saturating_duration_since(Instant::now()), on_tick)
+                .map_err(|e| anyhow::anyhow!("waiting for the arena failed: {e}"))?;
+            if ending() {
+                allocations.report(&who);
+                return Ok(());
+            }
         }
         if shutdown && !stubborn {
             allocations.report(&who);
             return Ok(());
         }
-        if again && announce_guard.is_some() {
+        let now = Instant::now();
+        let check = now >= next_check;
+        if check {
+            next_check = now + idle;
+        }
+        if next_announce.is_some_and(|a| now >= a) {
+            next_announce = Some(now + ANNOUNCE_INTERVAL);
             announce()?;
         }
         while let Some(sample) = slices.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
@@ -197,7 +197,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
             }
             seen_arena = true;
             last_slice = Instant::now();
-            announce_guard = None;
+            next_announce = None;
             last_step = p.step;
             match args.misbehave {
                 Some(Misbehave::CrashAt(s)) if p.step >= s => std::process::abort(),

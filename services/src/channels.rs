@@ -40,8 +40,9 @@ use iceoryx2::service::attribute::AttributeVerifier;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use std::fmt::Debug;
 
-/// The iceoryx2 service variant fleets run on: inter-process, shared memory.
-pub type Ipc = ipc::Service;
+/// The iceoryx2 service variant fleets run on: inter-process, shared memory,
+/// with no heap allocation per loaned sample ([`crate::ipc`]).
+pub type Ipc = crate::ipc::Service;
 pub type PubSub<T> = publish_subscribe::PortFactory<Ipc, T, ()>;
 pub type Event = event::PortFactory<Ipc>;
 
@@ -338,6 +339,65 @@ pub fn spin_until(budget: std::time::Duration, mut ready: impl FnMut() -> bool) 
         }
         std::hint::spin_loop();
     }
+}
+
+/// Whether SIGINT or SIGTERM asked this process to end. The first call
+/// installs iceoryx2's handlers for them (which only note the signal); once
+/// a request is seen it stays seen (iceoryx2 reports each signal once).
+pub fn termination_requested() -> bool {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    static REQUESTED: AtomicBool = AtomicBool::new(false);
+    if REQUESTED.load(Ordering::Relaxed) {
+        return true;
+    }
+    let now = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
+    if now {
+        REQUESTED.store(true, Ordering::Relaxed);
+    }
+    now
+}
+
+/// Block on `listener` for up to `timeout`, and hand every event id that
+/// woke it to `on`. A signal ends the wait early; whether it asked the
+/// process to end is [`termination_requested`]'s to say.
+///
+/// This is a process's only wait, and the cheapest one iceoryx2 0.10 allows:
+/// `ppoll` on the listener's socket, then one non-blocking read of what came.
+/// (A WaitSet allocates on every wait; the listener's own timed wait
+/// switches its socket between blocking and non-blocking and sets a
+/// timeout each time, five system calls more per wake-up.)
+pub fn wait_on(
+    listener: &iceoryx2::port::listener::Listener<Ipc>,
+    timeout: std::time::Duration,
+    on: impl FnMut(EventId),
+) -> Result<(), ChannelError> {
+    use iceoryx2_bb_posix::file_descriptor::FileDescriptorBased;
+    // SAFETY: the listener owns its socket for as long as it lives, and
+    // `poll` only looks at it.
+    let fd = unsafe { listener.file_descriptor().native_handle() };
+    let mut poll = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+    let wait = libc::timespec {
+        tv_sec: timeout.as_secs().min(i32::MAX as u64) as libc::time_t,
+        tv_nsec: timeout.subsec_nanos() as libc::c_long,
+    };
+    // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+    let ready = unsafe { libc::ppoll(&mut poll, 1, &wait, std::ptr::null()) };
+    if ready < 0 {
+        let e = std::io::Error::last_os_error();
+        return match e.kind() {
+            std::io::ErrorKind::Interrupted => Ok(()),
+            _ => Err(ChannelError::Iceoryx { what: "wait for an event".into(), detail: e.to_string() }),
+        };
+    }
+    if ready > 0 {
+        drain(listener, on);
+    }
+    Ok(())
+}
+
+/// Take the notifications `listener` has already received, without waiting.
+fn drain(listener: &iceoryx2::port::listener::Listener<Ipc>, mut on: impl FnMut(EventId)) {
+    let _ = listener.try_wait(|e| on(e.id));
 }
 
 /// An event id as iceoryx2 wants it.

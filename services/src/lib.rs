@@ -18,6 +18,7 @@
 pub mod alloc;
 pub mod channels;
 pub mod config;
+pub mod ipc;
 pub mod latency;
 pub mod num;
 pub mod params;

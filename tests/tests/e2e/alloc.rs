@@ -66,26 +66,13 @@ fn the_counter_counts() {
     assert!(allocations() > before);
 }
 
-/// The innermost frame of an allocation's stack that is fleet's or
-/// iceoryx2's (not the allocator's, the standard library's, or a library's
-/// that iceoryx2 calls).
-fn origin(stack: &str) -> Option<&str> {
-    stack
-        .lines()
-        .filter_map(|l| l.trim_start().split_once(": ").filter(|(n, _)| n.parse::<u32>().is_ok()).map(|(_, f)| f))
-        .find(|f| {
-            let name = f.trim_start_matches(['<', '&']).trim_start_matches("mut ");
-            (name.starts_with("fleet") && !name.starts_with("fleet_services::alloc")) || name.starts_with("iceoryx2")
-        })
-}
-
-/// In real fleet processes, every allocation of the arena's and the
-/// agents' step loops is made inside iceoryx2 (0.10 allocates a reference
-/// count per loaned sample and two small buffers per WaitSet wait): fleet's
-/// own code allocates nothing per step. The loops report their counts, and
-/// the stacks of their allocations, through `fleet_services::alloc`.
+/// In real fleet processes, recorded, profiled, in both wait modes, the
+/// arena's and the agents' step loops make no heap allocation at all, fleet's
+/// or iceoryx2's (whose per-sample bookkeeping the fleet's service variant
+/// recycles). The loops report their counts, and the stacks of any
+/// allocation, through `fleet_services::alloc`; a failure shows the stacks.
 #[test]
-fn the_fleet_step_loops_allocate_only_inside_iceoryx2() {
+fn the_fleet_step_loops_do_not_allocate() {
     use crate::harness::{assert_clean, exclusive, fleet_id, start_with_env};
     let _alone = exclusive();
     for (task, wait) in [("consume", "event"), ("graze", "spin:20")] {
@@ -105,7 +92,7 @@ fn the_fleet_step_loops_allocate_only_inside_iceoryx2() {
             "3",
             "--latency",
             "--max-steps",
-            "30",
+            "200",
             // No deadline is missed on a loaded machine: the liveness check
             // after a missed deadline is no step of the loop.
             "--deadline-ms",
@@ -132,18 +119,11 @@ fn the_fleet_step_loops_allocate_only_inside_iceoryx2() {
         let reports: Vec<&str> = r.stderr.lines().filter(|l| l.contains(" allocations in ")).collect();
         assert_eq!(reports.len(), 3, "the arena and two agents report: {}", r.stderr);
         for l in &reports {
-            assert!(l.ends_with("in 28 steps"), "{l}");
+            assert!(l.ends_with("in 198 steps"), "{l}");
         }
         assert_eq!(files, 3, "a trace per process");
-        let stacks: Vec<&str> = text.split("allocation:\n").skip(1).collect();
-        assert!(!stacks.is_empty(), "{task}: no allocation traced at all (is the allocator counting?)");
-        for s in &stacks {
-            let s = s.split("end of allocation").next().unwrap();
-            let from = origin(s).unwrap_or_else(|| panic!("an allocation without a caller:{s}"));
-            assert!(
-                from.trim_start_matches(['<', '&']).starts_with("iceoryx2"),
-                "{task}/{wait}: fleet's own code allocated in a step loop, in {from}:{s}"
-            );
+        for l in &reports {
+            assert!(l.contains(": 0 allocations in "), "{task}/{wait}: {l}; their stacks:\n{text}");
         }
     }
 }
