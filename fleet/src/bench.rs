@@ -116,6 +116,9 @@ pub struct FloorFigure {
 pub struct LockstepFigure {
     pub robots: usize,
     pub wait: String,
+    /// Run with `--pin`: the arena and each agent on a core of their own
+    /// (round robin), so that every wake-up crosses cores.
+    pub pinned: bool,
     pub steps: u32,
     pub steps_per_second: f64,
     pub step: fleet_services::latency::Quantiles,
@@ -145,11 +148,14 @@ pub fn bench_run(robots: usize, comm: CommLevel, steps: u32) -> crate::sweep::Ru
 }
 
 /// Run `spec` as one profiled, unrecorded lockstep fleet.
-pub fn lockstep(spec: &crate::sweep::RunSpec, wait: &str) -> Result<LockstepFigure> {
+pub fn lockstep(spec: &crate::sweep::RunSpec, wait: &str, pinned: bool) -> Result<LockstepFigure> {
     let robots = spec.robots;
-    let id = format!("bl{}-{robots}-{}-{}", std::process::id(), wait.replace(':', ""), spec.comm);
+    let id = format!("bl{}-{robots}-{}-{}-{}", std::process::id(), wait.replace(':', ""), spec.comm, pinned as u8);
     let mut args = spec.cli_args();
     args.extend(["--no-record", "--latency", "--wait", wait, "--fleet-id", &id].map(String::from));
+    if pinned {
+        args.push("--pin".into());
+    }
     let r = crate::launch::launch_with_args(&args)?;
     let latency = r.latency.ok_or_else(|| anyhow::anyhow!("a profiled fleet reported no latency"))?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -157,6 +163,7 @@ pub fn lockstep(spec: &crate::sweep::RunSpec, wait: &str) -> Result<LockstepFigu
         digest: r.result.digest.clone(),
         robots,
         wait: wait.to_string(),
+        pinned,
         steps: r.result.steps,
         steps_per_second: r.steps_per_second,
         step: latency.step,
@@ -396,31 +403,35 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     if wants(Section::Lockstep) {
         let spin = format!("spin:{}", args.lockstep_spin);
         for &n in &args.lockstep_robots {
-            for (wait, mode) in
-                [("event", crate::floor::FloorMode::Event), (spin.as_str(), crate::floor::FloorMode::Busy)]
-            {
-                let mut f = lockstep(&bench_run(n, CommLevel::Goal, args.lockstep_steps), wait)?;
-                let base = floor.iter().find(|x| x.mode == mode).map(|x| x.round_trip.p50_us);
-                f.vs_floor = base.filter(|&b| b > 0.0).map(|b| f.step.p50_us / b);
-                steps.push(f);
+            for pinned in [false, true] {
+                for (wait, mode) in
+                    [("event", crate::floor::FloorMode::Event), (spin.as_str(), crate::floor::FloorMode::Busy)]
+                {
+                    let mut f = lockstep(&bench_run(n, CommLevel::Goal, args.lockstep_steps), wait, pinned)?;
+                    let base = floor.iter().find(|x| x.mode == mode).map(|x| x.round_trip.p50_us);
+                    f.vs_floor = base.filter(|&b| b > 0.0).map(|b| f.step.p50_us / b);
+                    steps.push(f);
+                }
             }
         }
     }
     let mut sockets = Vec::new();
     if wants(Section::Sockets) {
         for &n in &args.lockstep_robots {
-            // One run, over both transports.
-            let spec = bench_run(n, CommLevel::None, args.lockstep_steps);
-            let iox = lockstep(&spec, "event")?;
-            let uds = crate::uds::lockstep(&Setup::new(spec.config()?, Params::builtin(), &[])?)?;
-            anyhow::ensure!(
-                uds.digest == iox.digest && uds.steps == iox.steps,
-                "the socket fleet of {n} robots ran another run than the iceoryx2 fleet ({} vs {} steps)",
-                uds.steps,
-                iox.steps
-            );
-            let ratio = uds.step.p50_us / iox.step.p50_us;
-            sockets.push(SocketsFigure { iceoryx2: iox, sockets: uds, ratio });
+            for pinned in [false, true] {
+                // One run, over both transports, placed alike.
+                let spec = bench_run(n, CommLevel::None, args.lockstep_steps);
+                let iox = lockstep(&spec, "event", pinned)?;
+                let uds = crate::uds::lockstep(&Setup::new(spec.config()?, Params::builtin(), &[])?, pinned)?;
+                anyhow::ensure!(
+                    uds.digest == iox.digest && uds.steps == iox.steps,
+                    "the socket fleet of {n} robots ran another run than the iceoryx2 fleet ({} vs {} steps)",
+                    uds.steps,
+                    iox.steps
+                );
+                let ratio = uds.step.p50_us / iox.step.p50_us;
+                sockets.push(SocketsFigure { iceoryx2: iox, sockets: uds, ratio });
+            }
         }
     }
     if args.json {
@@ -491,14 +502,15 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
             args.lockstep_steps
         );
         text += &format!(
-            "{:>6} {:>9} {:>9} {:>9} {:>11} {:>10} {:>9}\n",
-            "robots", "wait", "p50", "p99", "steps/s", "procs/core", "vs floor"
+            "{:>6} {:>9} {:>6} {:>9} {:>9} {:>11} {:>10} {:>9}\n",
+            "robots", "wait", "pinned", "p50", "p99", "steps/s", "procs/core", "vs floor"
         );
         for f in &steps {
             let vs = f.vs_floor.map_or("-".to_string(), |v| format!("{v:.2}x"));
+            let pinned = if f.pinned { "yes" } else { "no" };
             text += &format!(
-                "{:>6} {:>9} {:>9.1} {:>9.1} {:>11.0} {:>10.1} {:>9}\n",
-                f.robots, f.wait, f.step.p50_us, f.step.p99_us, f.steps_per_second, f.processes_per_core, vs
+                "{:>6} {:>9} {:>6} {:>9.1} {:>9.1} {:>11.0} {:>10.1} {:>9}\n",
+                f.robots, f.wait, pinned, f.step.p50_us, f.step.p99_us, f.steps_per_second, f.processes_per_core, vs
             );
         }
     }
@@ -508,13 +520,14 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
             args.lockstep_steps
         );
         text += &format!(
-            "{:>6} {:>11} {:>10} {:>10} {:>10} {:>10} {:>9}\n",
-            "robots", "slice bytes", "iox2 p50", "iox2 p99", "uds p50", "uds p99", "uds/iox2"
+            "{:>6} {:>6} {:>11} {:>10} {:>10} {:>10} {:>10} {:>9}\n",
+            "robots", "pinned", "slice bytes", "iox2 p50", "iox2 p99", "uds p50", "uds p99", "uds/iox2"
         );
         for f in &sockets {
             text += &format!(
-                "{:>6} {:>11.0} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x\n",
+                "{:>6} {:>6} {:>11.0} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x\n",
                 f.sockets.robots,
+                if f.iceoryx2.pinned { "yes" } else { "no" },
                 f.sockets.slice_bytes,
                 f.iceoryx2.step.p50_us,
                 f.iceoryx2.step.p99_us,

@@ -54,6 +54,13 @@ pub struct LaunchArgs {
     /// (poll that long before blocking; for machines with spare cores).
     #[arg(long, default_value = "event")]
     pub wait: WaitMode,
+    /// Pin the arena to the first CPU this command may use and robot i's
+    /// agent to the next ones in turn (i + 1, modulo the CPUs): every
+    /// process keeps its core, and a wake-up always crosses to another one
+    /// (the scheduler otherwise moves a woken process as it sees fit). The
+    /// monitor and the launcher are not pinned.
+    #[arg(long)]
+    pub pin: bool,
     /// Seconds to wait for the agents to start.
     #[arg(long, default_value_t = 60)]
     pub startup_timeout: u64,
@@ -349,7 +356,24 @@ fn spawn_agent(fleet: &str, setup_path: &Path, robot: usize, incarnation: u32, a
         };
         cmd.args(["--misbehave", &text]);
     }
-    cmd.spawn().with_context(|| format!("cannot start the agent of robot {robot}"))
+    let child = cmd.spawn().with_context(|| format!("cannot start the agent of robot {robot}"))?;
+    if args.pin {
+        pin(child.id(), 1 + robot);
+    }
+    Ok(child)
+}
+
+/// With `--pin`: pin process `pid` to the `k`-th CPU (modulo their number)
+/// of those this command may use. A process that cannot be pinned runs
+/// unpinned, with a warning: the run itself is the same either way.
+pub fn pin(pid: u32, k: usize) {
+    let pinned = fleet_services::process::allowed_cpus().and_then(|cpus| {
+        let cpu = *cpus.get(k % cpus.len().max(1)).ok_or_else(|| std::io::Error::other("no CPU is allowed"))?;
+        fleet_services::process::pin(pid, &[cpu])
+    });
+    if let Err(e) = pinned {
+        eprintln!("fleet: cannot pin process {pid} ({e}); it runs unpinned");
+    }
 }
 
 fn supervise(
@@ -425,6 +449,9 @@ fn supervise(
         arena_cmd.arg("--latency");
     }
     let mut arena = arena_cmd.spawn().context("cannot start the arena")?;
+    if args.pin {
+        pin(arena.id(), 0);
+    }
     let reader = collect_stdout(&mut arena);
 
     let mut agents: Vec<Agent> = Vec::with_capacity(n);
@@ -578,7 +605,7 @@ fn supervise(
         mode: match args.rate {
             Some(hz) => format!("real time at {hz} Hz"),
             None => format!("lockstep, {} wait", args.wait),
-        },
+        } + if args.pin { ", pinned" } else { "" },
         stopped: report.stopped || interrupted,
         missed_deadlines: report.missed_deadlines,
         late_commands: report.late_commands,

@@ -170,17 +170,24 @@ impl Drop for Agents {
     }
 }
 
-/// Run `setup` in lockstep over Unix sockets and time every step.
-pub fn lockstep(setup: &Setup) -> Result<UdsFigure> {
+/// Run `setup` in lockstep over Unix sockets and time every step. With
+/// `pinned`, placed as `fleet run --pin` places a fleet: this thread (the
+/// arena) on the first CPU it may use, agent i on the next ones in turn;
+/// the thread's CPUs are given back afterwards.
+pub fn lockstep(setup: &Setup, pinned: bool) -> Result<UdsFigure> {
     let n = setup.config.robots;
     let dir = std::env::temp_dir().join(format!("fleet-uds-{}-{n}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let result = run_in(&dir, setup);
+    let cpus = fleet_services::process::allowed_cpus()?;
+    let result = run_in(&dir, setup, pinned.then_some(cpus.as_slice()));
+    if pinned {
+        fleet_services::process::pin(0, &cpus)?;
+    }
     let _ = std::fs::remove_dir_all(&dir);
     result
 }
 
-fn run_in(dir: &Path, setup: &Setup) -> Result<UdsFigure> {
+fn run_in(dir: &Path, setup: &Setup, pin_to: Option<&[usize]>) -> Result<UdsFigure> {
     let n = setup.config.robots;
     let socket = dir.join("arena.sock");
     let setup_path = dir.join("setup.json");
@@ -200,7 +207,13 @@ fn run_in(dir: &Path, setup: &Setup) -> Result<UdsFigure> {
             .stdout(Stdio::null())
             .spawn()
             .context("cannot start a socket agent")?;
+        if let Some(cpus) = pin_to {
+            fleet_services::process::pin(child.id(), &cpus[(1 + i) % cpus.len()..][..1])?;
+        }
         agents.0.push(child);
+    }
+    if let Some(cpus) = pin_to {
+        fleet_services::process::pin(0, &cpus[..1])?;
     }
     let mut streams: Vec<Option<UnixStream>> = (0..n).map(|_| None).collect();
     let mut id = Vec::new();

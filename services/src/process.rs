@@ -21,3 +21,48 @@ pub fn exit_with<R: Serialize>(role: &str, result: anyhow::Result<Option<R>>) ->
         }
     }
 }
+
+/// The CPUs this process may run on, in order (Linux `sched_getaffinity`).
+pub fn allowed_cpus() -> std::io::Result<Vec<usize>> {
+    // SAFETY: a zeroed cpu_set_t is empty; the call fills it for this process.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    if unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // SAFETY: CPU_ISSET only reads the set.
+    Ok((0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, &set) }).collect())
+}
+
+/// Let process `pid` (0: the calling thread) run only on `cpus` (Linux
+/// `sched_setaffinity`).
+pub fn pin(pid: u32, cpus: &[usize]) -> std::io::Result<()> {
+    // SAFETY: a zeroed cpu_set_t is empty; CPU_SET adds CPUs below CPU_SETSIZE.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    for &cpu in cpus {
+        if cpu >= libc::CPU_SETSIZE as usize {
+            return Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("no CPU {cpu}")));
+        }
+        unsafe { libc::CPU_SET(cpu, &mut set) };
+    }
+    if unsafe { libc::sched_setaffinity(pid as libc::pid_t, std::mem::size_of::<libc::cpu_set_t>(), &set) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_process_can_be_pinned_to_a_cpu_it_may_use() {
+        let cpus = super::allowed_cpus().unwrap();
+        assert!(!cpus.is_empty());
+        let mut child = std::process::Command::new("sleep").arg("5").spawn().unwrap();
+        super::pin(child.id(), &cpus[cpus.len() - 1..]).unwrap();
+        let status = std::fs::read_to_string(format!("/proc/{}/status", child.id())).unwrap();
+        let allowed = status.lines().find(|l| l.starts_with("Cpus_allowed_list:")).unwrap();
+        assert_eq!(allowed.split_whitespace().last().unwrap(), cpus[cpus.len() - 1].to_string());
+        assert!(super::pin(child.id(), &[usize::MAX]).is_err());
+        child.kill().unwrap();
+        child.wait().unwrap();
+    }
+}

@@ -241,6 +241,18 @@ fn spin_then_block_gives_the_same_run() {
     same_run(&sim_json(&args), &run_json(&id, &spin), "spin");
 }
 
+/// `--pin` places the processes, and changes nothing of the run.
+#[test]
+fn a_pinned_fleet_gives_the_same_run() {
+    let id = fleet_id("pin");
+    let args = ["--robots", "3", "--work", "2", "--comm", "goal"];
+    let mut pinned = args.to_vec();
+    pinned.push("--pin");
+    let run = run_json(&id, &pinned);
+    assert!(run["mode"].as_str().unwrap().ends_with(", pinned"), "{run}");
+    same_run(&sim_json(&args), &run, "pinned");
+}
+
 #[test]
 fn bad_run_input_is_named_and_fails() {
     let cases: &[(&[&str], &str)] = &[

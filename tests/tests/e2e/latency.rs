@@ -77,7 +77,8 @@ fn without_profiling_nothing_is_stamped() {
 }
 
 /// The benchmark's Unix-socket fleet runs the very run the iceoryx2 fleet
-/// runs (the bench fails otherwise), and both report their step times.
+/// runs (the bench fails otherwise), pinned or not, and both report their
+/// step times.
 #[test]
 fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
     let _alone = crate::harness::exclusive();
@@ -87,9 +88,10 @@ fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
     );
     let v = r.json();
     let figures = v["sockets"].as_array().unwrap();
-    assert_eq!(figures.len(), 2);
-    for (f, robots) in figures.iter().zip([1, 3]) {
+    assert_eq!(figures.len(), 4, "each size unpinned, then pinned");
+    for (f, (robots, pinned)) in figures.iter().zip([(1, false), (1, true), (3, false), (3, true)]) {
         assert_eq!(f["sockets"]["robots"], robots);
+        assert_eq!(f["iceoryx2"]["pinned"], pinned, "{f}");
         assert_eq!(f["sockets"]["digest"], f["iceoryx2"]["digest"], "{f}");
         assert_eq!(f["sockets"]["steps"], f["iceoryx2"]["steps"], "{f}");
         assert!(f["sockets"]["step"]["count"].as_u64().unwrap() > 0, "{f}");
