@@ -366,11 +366,9 @@ fn spawn_agent(fleet: &str, setup_path: &Path, robot: usize, incarnation: u32, a
 /// With `--pin`: pin process `pid` to the `k`-th CPU (modulo their number)
 /// of those this command may use. A process that cannot be pinned runs
 /// unpinned, with a warning: the run itself is the same either way.
-pub fn pin(pid: u32, k: usize) {
-    let pinned = fleet_services::process::allowed_cpus().and_then(|cpus| {
-        let cpu = *cpus.get(k % cpus.len().max(1)).ok_or_else(|| std::io::Error::other("no CPU is allowed"))?;
-        fleet_services::process::pin(pid, &[cpu])
-    });
+fn pin(pid: u32, k: usize) {
+    use fleet_services::process::{allowed_cpus, placement};
+    let pinned = allowed_cpus().and_then(|cpus| fleet_services::process::pin(pid, &[placement(&cpus, k)?]));
     if let Err(e) = pinned {
         eprintln!("fleet: cannot pin process {pid} ({e}); it runs unpinned");
     }

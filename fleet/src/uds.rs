@@ -208,12 +208,12 @@ fn run_in(dir: &Path, setup: &Setup, pin_to: Option<&[usize]>) -> Result<UdsFigu
             .spawn()
             .context("cannot start a socket agent")?;
         if let Some(cpus) = pin_to {
-            fleet_services::process::pin(child.id(), &cpus[(1 + i) % cpus.len()..][..1])?;
+            fleet_services::process::pin(child.id(), &[fleet_services::process::placement(cpus, 1 + i)?])?;
         }
         agents.0.push(child);
     }
     if let Some(cpus) = pin_to {
-        fleet_services::process::pin(0, &cpus[..1])?;
+        fleet_services::process::pin(0, &[fleet_services::process::placement(cpus, 0)?])?;
     }
     let mut streams: Vec<Option<UnixStream>> = (0..n).map(|_| None).collect();
     let mut id = Vec::new();

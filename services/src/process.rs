@@ -33,6 +33,15 @@ pub fn allowed_cpus() -> std::io::Result<Vec<usize>> {
     Ok((0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, &set) }).collect())
 }
 
+/// Where `--pin` puts the `k`-th process of a fleet (0: the arena, 1 + i:
+/// robot i's agent): the `k`-th of `cpus`, modulo their number.
+pub fn placement(cpus: &[usize], k: usize) -> std::io::Result<usize> {
+    match cpus.len() {
+        0 => Err(std::io::Error::other("no CPU is allowed")),
+        n => Ok(cpus[k % n]),
+    }
+}
+
 /// Let process `pid` (0: the calling thread) run only on `cpus` (Linux
 /// `sched_setaffinity`).
 pub fn pin(pid: u32, cpus: &[usize]) -> std::io::Result<()> {
