@@ -361,17 +361,33 @@ pub fn termination_requested() -> bool {
 /// woke it to `on`. A signal ends the wait early; whether it asked the
 /// process to end is [`termination_requested`]'s to say.
 ///
-/// This is a process's only wait, and the cheapest one iceoryx2 0.10 allows:
-/// `ppoll` on the listener's socket, then one non-blocking read of what came.
+/// This is how the arena and the agents wait, the cheapest way iceoryx2 0.10
+/// allows: iceoryx2's own look at what has come (a non-blocking read), and
+/// only if nothing has, `ppoll` on the listener's socket and another look.
 /// (A WaitSet allocates on every wait; the listener's own timed wait
 /// switches its socket between blocking and non-blocking and sets a
-/// timeout each time, five system calls more per wake-up.)
+/// timeout each time: two or three system calls more per wake-up.)
+///
+/// The first look is not optional. iceoryx2 sends a notification's datagram
+/// only to a listener it believes has read the last one; a read that takes
+/// the datagram of a notifier still between its send and its bookkeeping
+/// leaves that belief standing with nothing on the socket, and from then
+/// on no notifier sends anything. Only iceoryx2's read clears it: a bare
+/// `ppoll` would sleep out every timeout.
 pub fn wait_on(
     listener: &iceoryx2::port::listener::Listener<Ipc>,
     timeout: std::time::Duration,
-    on: impl FnMut(EventId),
+    mut on: impl FnMut(EventId),
 ) -> Result<(), ChannelError> {
-    use iceoryx2_bb_posix::file_descriptor::FileDescriptorBased;
+    let mut woken = false;
+    take(listener, |id| {
+        woken = true;
+        on(id)
+    })?;
+    // The socket takes its timeout in whole microseconds: a shorter wait only looks.
+    if woken || timeout < std::time::Duration::from_micros(1) {
+        return Ok(());
+    }
     // SAFETY: the listener owns its socket for as long as it lives, and
     // `poll` only looks at it.
     let fd = unsafe { listener.file_descriptor().native_handle() };
@@ -389,15 +405,23 @@ pub fn wait_on(
             _ => Err(ChannelError::Iceoryx { what: "wait for an event".into(), detail: e.to_string() }),
         };
     }
+    if poll.revents & (libc::POLLERR | libc::POLLHUP | libc::POLLNVAL) != 0 {
+        let detail = format!("the listener's socket reports poll events {:#x}", poll.revents);
+        return Err(ChannelError::Iceoryx { what: "wait for an event".into(), detail });
+    }
     if ready > 0 {
-        drain(listener, on);
+        take(listener, on)?;
     }
     Ok(())
 }
 
 /// Take the notifications `listener` has already received, without waiting.
-fn drain(listener: &iceoryx2::port::listener::Listener<Ipc>, mut on: impl FnMut(EventId)) {
-    let _ = listener.try_wait(|e| on(e.id));
+fn take(listener: &iceoryx2::port::listener::Listener<Ipc>, mut on: impl FnMut(EventId)) -> Result<(), ChannelError> {
+    use iceoryx2::port::listener::ListenerWaitError;
+    match listener.try_wait(|e| on(e.id)) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(e) => Err(iox("read events")(e)),
+    }
 }
 
 /// An event id as iceoryx2 wants it.
