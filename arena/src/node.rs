@@ -166,7 +166,8 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         }
         false => None,
     };
-    let mut stamps = Box::new(StepLatency::EMPTY);
+    // With profiling: when the step began (the rest is stamped into its sample).
+    let mut t_begin = 0u64;
     let events_out = iox!(channels::fleet_events(&node, fleet)?.publisher_builder().create(), "event publisher")?;
     let tick = iox!(channels::tick(&node, fleet)?.notifier_builder().create(), "tick notifier")?;
     let observers = iox!(channels::to_observers(&node, fleet)?.notifier_builder().create(), "observer notifier")?;
@@ -185,13 +186,8 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         Ok(())
     };
     let publish_world = |world: &World| -> Result<()> {
-        let mut sample = iox!(world_out.loan_uninit(), "loan a world state")?;
         // SAFETY: WorldState is plain numbers; all-zero bytes are a valid value.
-        let state = unsafe {
-            sample.payload_mut().as_mut_ptr().write_bytes(0, 1);
-            sample.assume_init()
-        };
-        let mut state = state;
+        let mut state = unsafe { channels::loan_zeroed(&world_out) }?;
         fill_world_state(world, state.payload_mut());
         iox!(state.send(), "publish the world state")?;
         Ok(())
@@ -250,8 +246,9 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         Ok(())
     };
     // Wait for input up to `until` (on the one listener every input wakes);
-    // false when SIGINT or SIGTERM asks the run to stop. Any other signal (a
-    // debugger attaching, say) only interrupts the wait.
+    // false when SIGINT or SIGTERM has asked the run to stop (a signal that
+    // ends a wait is seen by the next one). Any other signal (a debugger
+    // attaching, say) only interrupts the wait.
     let wait = |until: Instant| -> Result<bool> {
         if channels::termination_requested() {
             return Ok(false);
@@ -267,7 +264,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             return Ok(true);
         }
         channels::wait_on(&wake, timeout, |_| {})?;
-        Ok(!channels::termination_requested())
+        Ok(true)
     };
 
     // Wait until the monitor is ready (`need` None) or has recorded step
@@ -456,20 +453,16 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         }
 
         // Publish the slices, then wake every agent at once.
-        if args.latency {
-            stamps.t_begin = now_ns();
+        if profiling.is_some() {
+            t_begin = now_ns();
         }
         for (i, publisher) in slice_pubs.iter().enumerate() {
             inputs.fresh[i] = false;
             if world.robots()[i].failed {
                 continue;
             }
-            let mut sample = iox!(publisher.loan_uninit(), "loan a slice")?;
             // SAFETY: Perception is plain numbers; all-zero bytes are a valid value.
-            let mut slice = unsafe {
-                sample.payload_mut().as_mut_ptr().write_bytes(0, 1);
-                sample.assume_init()
-            };
+            let mut slice = unsafe { channels::loan_zeroed(publisher) }?;
             let p: &mut Perception = slice.payload_mut();
             world.perceive(i, p);
             if args.latency {
@@ -560,7 +553,12 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
         }
         world.step(&inputs.commands);
         if let Some((out, p)) = profiling.as_mut() {
-            stamps.t_applied = now_ns();
+            let t_applied = now_ns();
+            // SAFETY: StepLatency is plain numbers; all-zero bytes are a valid value.
+            let mut sample = unsafe { channels::loan_zeroed(out) }?;
+            let stamps: &mut StepLatency = sample.payload_mut();
+            stamps.t_begin = t_begin;
+            stamps.t_applied = t_applied;
             stamps.step = t;
             stamps.n_robots = n as u32;
             for i in 0..n {
@@ -576,9 +574,8 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
                     false => RobotStamps::default(),
                 };
             }
-            p.record(&stamps);
-            let sample = iox!(out.loan_uninit(), "loan a latency sample")?;
-            iox!(sample.write_payload(*stamps).send(), "publish a latency sample")?;
+            p.record(stamps);
+            iox!(sample.send(), "publish a latency sample")?;
         }
         publish_world(&world)?;
         allocations.step();

@@ -111,23 +111,39 @@ pub struct FloorFigure {
     pub round_trip: fleet_services::latency::Quantiles,
 }
 
+/// What one timed lockstep run gave, whatever carried it.
+#[derive(Debug, Serialize)]
+pub struct Stepping {
+    pub robots: usize,
+    pub steps: u32,
+    pub steps_per_second: f64,
+    /// From the first slice sent to the step applied.
+    pub step: fleet_services::latency::Quantiles,
+    /// The trajectory digest: the same run gives the same one.
+    pub digest: String,
+}
+
+impl Stepping {
+    /// Whether `other` ran the very run this did.
+    pub fn same_run(&self, other: &Stepping) -> bool {
+        self.digest == other.digest && self.steps == other.steps
+    }
+}
+
 /// One fleet's lockstep step time.
 #[derive(Debug, Serialize)]
 pub struct LockstepFigure {
-    pub robots: usize,
+    #[serde(flatten)]
+    pub run: Stepping,
     pub wait: String,
     /// Run with `--pin`: the arena and each agent on a core of their own
     /// (round robin), so that every wake-up crosses cores.
     pub pinned: bool,
-    pub steps: u32,
-    pub steps_per_second: f64,
-    pub step: fleet_services::latency::Quantiles,
     /// Processes per core (the arena and one agent per robot).
     pub processes_per_core: f64,
     /// p50 step over the p50 floor round trip of the matching mode (event
     /// for event, busy for spin).
     pub vs_floor: Option<f64>,
-    pub digest: String,
 }
 
 /// iceoryx2 against Unix sockets with postcard, one fleet size.
@@ -139,6 +155,10 @@ pub struct SocketsFigure {
     pub ratio: f64,
 }
 
+fn yes_no(b: bool) -> &'static str {
+    if b { "yes" } else { "no" }
+}
+
 /// The run the lockstep benchmarks time: Forage, work 7, seed 1, run 0,
 /// `steps` steps at most, the baseline for everything else.
 pub fn bench_run(robots: usize, comm: CommLevel, steps: u32) -> crate::sweep::RunSpec {
@@ -147,8 +167,9 @@ pub fn bench_run(robots: usize, comm: CommLevel, steps: u32) -> crate::sweep::Ru
     spec
 }
 
-/// Run `spec` as one profiled, unrecorded lockstep fleet.
-pub fn lockstep(spec: &crate::sweep::RunSpec, wait: &str, pinned: bool) -> Result<LockstepFigure> {
+/// Run `spec` as one profiled, unrecorded lockstep fleet; `floor` is the
+/// p50 round trip to compare its step with.
+pub fn lockstep(spec: &crate::sweep::RunSpec, wait: &str, pinned: bool, floor: Option<f64>) -> Result<LockstepFigure> {
     let robots = spec.robots;
     let id = format!("bl{}-{robots}-{}-{}-{}", std::process::id(), wait.replace(':', ""), spec.comm, pinned as u8);
     let mut args = spec.cli_args();
@@ -158,17 +179,18 @@ pub fn lockstep(spec: &crate::sweep::RunSpec, wait: &str, pinned: bool) -> Resul
     }
     let r = crate::launch::launch_with_args(&args)?;
     let latency = r.latency.ok_or_else(|| anyhow::anyhow!("a profiled fleet reported no latency"))?;
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     Ok(LockstepFigure {
-        digest: r.result.digest.clone(),
-        robots,
+        run: Stepping {
+            robots,
+            steps: r.result.steps,
+            steps_per_second: r.steps_per_second,
+            step: latency.step,
+            digest: r.result.digest.clone(),
+        },
         wait: wait.to_string(),
         pinned,
-        steps: r.result.steps,
-        steps_per_second: r.steps_per_second,
-        step: latency.step,
-        processes_per_core: (robots + 1) as f64 / cores as f64,
-        vs_floor: None,
+        processes_per_core: (robots + 1) as f64 / fleet_services::process::cores() as f64,
+        vs_floor: floor.filter(|&b| b > 0.0).map(|b| latency.step.p50_us / b),
     })
 }
 
@@ -198,7 +220,7 @@ pub struct SweepBench {
 /// per core.
 pub fn sweep_bench(preset: &str) -> Result<SweepBench> {
     let grid = crate::sweep::Grid::load(Some(preset), None)?;
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = fleet_services::process::cores();
     let time = |jobs: usize| -> Result<SweepFigure> {
         let out = std::env::temp_dir().join(format!("fleet-bench-sweep-{}-{jobs}", std::process::id()));
         let _ = std::fs::remove_dir_all(&out);
@@ -402,15 +424,16 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     let mut steps = Vec::new();
     if wants(Section::Lockstep) {
         let spin = format!("spin:{}", args.lockstep_spin);
+        let base = |mode| floor.iter().find(|x: &&FloorFigure| x.mode == mode).map(|x| x.round_trip.p50_us);
+        let waits = [
+            (String::from("event"), base(crate::floor::FloorMode::Event)),
+            (spin, base(crate::floor::FloorMode::Busy)),
+        ];
         for &n in &args.lockstep_robots {
+            let spec = bench_run(n, CommLevel::Goal, args.lockstep_steps);
             for pinned in [false, true] {
-                for (wait, mode) in
-                    [("event", crate::floor::FloorMode::Event), (spin.as_str(), crate::floor::FloorMode::Busy)]
-                {
-                    let mut f = lockstep(&bench_run(n, CommLevel::Goal, args.lockstep_steps), wait, pinned)?;
-                    let base = floor.iter().find(|x| x.mode == mode).map(|x| x.round_trip.p50_us);
-                    f.vs_floor = base.filter(|&b| b > 0.0).map(|b| f.step.p50_us / b);
-                    steps.push(f);
+                for (wait, floor) in &waits {
+                    steps.push(lockstep(&spec, wait, pinned, *floor)?);
                 }
             }
         }
@@ -418,18 +441,19 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     let mut sockets = Vec::new();
     if wants(Section::Sockets) {
         for &n in &args.lockstep_robots {
+            // One run, over both transports, placed alike.
+            let spec = bench_run(n, CommLevel::None, args.lockstep_steps);
+            let setup = Setup::new(spec.config()?, Params::builtin(), &[])?;
             for pinned in [false, true] {
-                // One run, over both transports, placed alike.
-                let spec = bench_run(n, CommLevel::None, args.lockstep_steps);
-                let iox = lockstep(&spec, "event", pinned)?;
-                let uds = crate::uds::lockstep(&Setup::new(spec.config()?, Params::builtin(), &[])?, pinned)?;
+                let iox = lockstep(&spec, "event", pinned, None)?;
+                let uds = crate::uds::lockstep(&setup, pinned)?;
                 anyhow::ensure!(
-                    uds.digest == iox.digest && uds.steps == iox.steps,
+                    uds.run.same_run(&iox.run),
                     "the socket fleet of {n} robots ran another run than the iceoryx2 fleet ({} vs {} steps)",
-                    uds.steps,
-                    iox.steps
+                    uds.run.steps,
+                    iox.run.steps
                 );
-                let ratio = uds.step.p50_us / iox.step.p50_us;
+                let ratio = uds.run.step.p50_us / iox.run.step.p50_us;
                 sockets.push(SocketsFigure { iceoryx2: iox, sockets: uds, ratio });
             }
         }
@@ -507,10 +531,11 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
         );
         for f in &steps {
             let vs = f.vs_floor.map_or("-".to_string(), |v| format!("{v:.2}x"));
-            let pinned = if f.pinned { "yes" } else { "no" };
+            let pinned = yes_no(f.pinned);
+            let r = &f.run;
             text += &format!(
                 "{:>6} {:>9} {:>6} {:>9.1} {:>9.1} {:>11.0} {:>10.1} {:>9}\n",
-                f.robots, f.wait, pinned, f.step.p50_us, f.step.p99_us, f.steps_per_second, f.processes_per_core, vs
+                r.robots, f.wait, pinned, r.step.p50_us, r.step.p99_us, r.steps_per_second, f.processes_per_core, vs
             );
         }
     }
@@ -526,13 +551,13 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
         for f in &sockets {
             text += &format!(
                 "{:>6} {:>6} {:>11.0} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x\n",
-                f.sockets.robots,
-                if f.iceoryx2.pinned { "yes" } else { "no" },
+                f.sockets.run.robots,
+                yes_no(f.iceoryx2.pinned),
                 f.sockets.slice_bytes,
-                f.iceoryx2.step.p50_us,
-                f.iceoryx2.step.p99_us,
-                f.sockets.step.p50_us,
-                f.sockets.step.p99_us,
+                f.iceoryx2.run.step.p50_us,
+                f.iceoryx2.run.step.p99_us,
+                f.sockets.run.step.p50_us,
+                f.sockets.run.step.p99_us,
                 f.ratio
             );
         }

@@ -397,7 +397,7 @@ fn sweep(args: SweepArgs) -> Result<ExitCode> {
         Some(path) => Params::from_file(path)?,
         None => Params::builtin(),
     };
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = fleet_services::process::cores();
     let jobs = args.jobs.map_or(
         match args.transport {
             Transport::InProcess => cores,

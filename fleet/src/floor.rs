@@ -156,7 +156,7 @@ pub fn round_trip(mode: FloorMode, count: u32) -> Result<Quantiles> {
             }
         }
         while e.receive(FloorMode::Busy, Duration::from_millis(20))?.is_some() {}
-        let mut h = hdrhistogram::Histogram::<u32>::new_with_bounds(1, 60_000_000_000, 3)?;
+        let mut h = fleet_services::latency::histogram();
         for k in 0..count + count / 10 {
             let t0 = now_ns();
             e.send(t0, mode)?;

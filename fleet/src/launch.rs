@@ -202,7 +202,6 @@ struct Agent {
     killed: bool,
 }
 
-/// Run one fleet to its end.
 /// Run a real fleet as `fleet run ARGS` would, from this process.
 pub fn launch_with_args(args: &[String]) -> Result<LaunchReport> {
     use clap::Parser;
@@ -212,6 +211,7 @@ pub fn launch_with_args(args: &[String]) -> Result<LaunchReport> {
     launch(&cmd.run, &cmd.launch)
 }
 
+/// Run one fleet to its end.
 pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
     let setup = run.setup()?;
     let fleet = args.fleet_id.clone().unwrap_or_else(|| format!("f{}", std::process::id()));
@@ -280,14 +280,16 @@ fn claim(node: &Node<channels::Ipc>, fleet: &str) -> Result<channels::Event> {
 
 /// The run's temporary folder, holding the setup for the processes; removed
 /// when the run is over.
-struct RunDir {
-    dir: PathBuf,
-    setup: PathBuf,
+pub(crate) struct RunDir {
+    pub(crate) dir: PathBuf,
+    /// The setup file.
+    pub(crate) setup: PathBuf,
 }
 
 impl RunDir {
-    fn new(fleet: &str, setup: &Setup) -> Result<RunDir> {
-        let dir = std::env::temp_dir().join(format!("fleet-{fleet}-{}", std::process::id()));
+    /// A fresh folder for run `name` (a fleet id) of this process.
+    pub(crate) fn new(name: &str, setup: &Setup) -> Result<RunDir> {
+        let dir = std::env::temp_dir().join(format!("fleet-{name}-{}", std::process::id()));
         std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
         let d = RunDir { setup: dir.join("setup.json"), dir };
         std::fs::write(&d.setup, setup.to_json()).context("cannot write the run setup")?;
@@ -485,8 +487,8 @@ fn supervise(
     let mut finishing = false;
     let arena_status;
     loop {
-        let _ = woken.timed_wait(|_| {}, Duration::from_millis(50));
-        if node.wait(Duration::ZERO).is_err() && !interrupted {
+        channels::wait_on(&woken, Duration::from_millis(50), |_| {})?;
+        if channels::termination_requested() && !interrupted {
             // Ctrl-C or SIGTERM: ask the arena to stop where it is.
             interrupted = true;
             let _ = tell_arena(ControlKind::Stop, 0);

@@ -20,18 +20,19 @@ use fleet_arena::report::scenario_spec;
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::World;
 use fleet_services::latency::{Quantiles, now_ns};
-use fleet_services::seed::robot_noise;
 use fleet_services::wire::{AttractorSeen, Command, ObstacleSeen, Perception, RobotSeen};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, Command as Process, Stdio};
 use std::time::Duration;
 
-/// A perception slice as a serde type: the arrays cut to their counts.
-#[derive(Serialize, Deserialize, Default)]
-struct Slice {
+/// A perception slice as a serde type: the arrays cut to their counts,
+/// borrowed from the slice when sending, owned when received.
+#[derive(Serialize, Deserialize)]
+struct Slice<'a> {
     step: u32,
     robot: u32,
     position: [f32; 2],
@@ -41,34 +42,31 @@ struct Slice {
     graze_origin: [i32; 2],
     graze_cell: f32,
     sonar_max_range: f32,
-    obstacles: Vec<ObstacleSeen>,
-    attractors: Vec<AttractorSeen>,
-    robots: Vec<RobotSeen>,
-    sonar: Vec<f32>,
-    graze: Vec<[u64; 2]>,
+    obstacles: Cow<'a, [ObstacleSeen]>,
+    attractors: Cow<'a, [AttractorSeen]>,
+    robots: Cow<'a, [RobotSeen]>,
+    sonar: Cow<'a, [f32]>,
+    graze: Cow<'a, [[u64; 2]]>,
 }
 
-impl Slice {
-    fn fill_from(&mut self, p: &Perception) {
-        self.step = p.step;
-        self.robot = p.robot;
-        self.position = p.position;
-        self.heading = p.heading;
-        self.home = p.home;
-        self.attached = p.attached;
-        self.graze_origin = p.graze_origin;
-        self.graze_cell = p.graze_cell;
-        self.sonar_max_range = p.sonar_max_range;
-        self.obstacles.clear();
-        self.obstacles.extend_from_slice(p.obstacles());
-        self.attractors.clear();
-        self.attractors.extend_from_slice(p.attractors());
-        self.robots.clear();
-        self.robots.extend_from_slice(p.robots());
-        self.sonar.clear();
-        self.sonar.extend_from_slice(p.sonar());
-        self.graze.clear();
-        self.graze.extend_from_slice(&p.graze[..p.n_graze_rows as usize]);
+impl<'a> Slice<'a> {
+    fn of(p: &'a Perception) -> Slice<'a> {
+        Slice {
+            step: p.step,
+            robot: p.robot,
+            position: p.position,
+            heading: p.heading,
+            home: p.home,
+            attached: p.attached,
+            graze_origin: p.graze_origin,
+            graze_cell: p.graze_cell,
+            sonar_max_range: p.sonar_max_range,
+            obstacles: Cow::Borrowed(p.obstacles()),
+            attractors: Cow::Borrowed(p.attractors()),
+            robots: Cow::Borrowed(p.robots()),
+            sonar: Cow::Borrowed(p.sonar()),
+            graze: Cow::Borrowed(&p.graze[..p.n_graze_rows as usize]),
+        }
     }
 
     fn write_into(&self, p: &mut Perception) {
@@ -123,9 +121,7 @@ pub fn agent(args: AgentArgs) -> Result<()> {
     let setup = Setup::from_file(&args.setup)?;
     let c = &setup.config;
     let i = args.robot;
-    let noise = robot_noise(c.seed, c.run, i as u32, 0);
-    let mut controller =
-        Controller::with_noise_seed(i as u32, c.task, c.comm, noise, &setup.profiles[i], &setup.params);
+    let mut controller = Controller::new(i as u32, c.task, c.comm, c.seed, c.run, &setup.profiles[i], &setup.params);
     let mut stream =
         UnixStream::connect(&args.socket).with_context(|| format!("cannot connect to {}", args.socket.display()))?;
     send(&mut stream, &(i as u32).to_le_bytes())?;
@@ -148,14 +144,11 @@ pub fn agent(args: AgentArgs) -> Result<()> {
 /// What one fleet over Unix sockets measured.
 #[derive(Debug, Serialize)]
 pub struct UdsFigure {
-    pub robots: usize,
-    pub steps: u32,
-    pub step: Quantiles,
-    pub steps_per_second: f64,
+    /// Its digest is the iceoryx2 fleet's for the same setup.
+    #[serde(flatten)]
+    pub run: crate::bench::Stepping,
     /// Mean serialized size of a slice, in bytes.
     pub slice_bytes: f64,
-    /// The trajectory digest: the same as the iceoryx2 fleet's for the same setup.
-    pub digest: String,
 }
 
 /// Kill and reap every agent when dropped.
@@ -175,23 +168,19 @@ impl Drop for Agents {
 /// arena) on the first CPU it may use, agent i on the next ones in turn;
 /// the thread's CPUs are given back afterwards.
 pub fn lockstep(setup: &Setup, pinned: bool) -> Result<UdsFigure> {
-    let n = setup.config.robots;
-    let dir = std::env::temp_dir().join(format!("fleet-uds-{}-{n}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
+    let dir = crate::launch::RunDir::new(&format!("uds-{}", setup.config.robots), setup)?;
     let cpus = fleet_services::process::allowed_cpus()?;
     let result = run_in(&dir, setup, pinned.then_some(cpus.as_slice()));
     if pinned {
         fleet_services::process::pin(0, &cpus)?;
     }
-    let _ = std::fs::remove_dir_all(&dir);
     result
 }
 
-fn run_in(dir: &Path, setup: &Setup, pin_to: Option<&[usize]>) -> Result<UdsFigure> {
+fn run_in(dir: &crate::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) -> Result<UdsFigure> {
     let n = setup.config.robots;
-    let socket = dir.join("arena.sock");
-    let setup_path = dir.join("setup.json");
-    std::fs::write(&setup_path, setup.to_json())?;
+    let socket = dir.dir.join("arena.sock");
+    let setup_path = &dir.setup;
     let listener = UnixListener::bind(&socket).with_context(|| format!("cannot listen on {}", socket.display()))?;
     let exe = std::env::current_exe().context("cannot find the fleet executable")?;
     let mut agents = Agents(Vec::with_capacity(n));
@@ -201,7 +190,7 @@ fn run_in(dir: &Path, setup: &Setup, pin_to: Option<&[usize]>) -> Result<UdsFigu
             .arg("--socket")
             .arg(&socket)
             .arg("--setup")
-            .arg(&setup_path)
+            .arg(setup_path)
             .args(["--robot", &i.to_string()])
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -229,19 +218,17 @@ fn run_in(dir: &Path, setup: &Setup, pin_to: Option<&[usize]>) -> Result<UdsFigu
     let scenario = Scenario::generate(scenario_spec(setup), &setup.params)?;
     let mut world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
     let mut p = Box::new(Perception::EMPTY);
-    let mut slice = Slice::default();
     let (mut out, mut frame) = (Vec::new(), Vec::new());
     let mut commands = vec![Command::IDLE; n];
-    let mut h = hdrhistogram::Histogram::<u32>::new_with_bounds(1, 60_000_000_000, 3)?;
+    let mut h = fleet_services::latency::histogram();
     let (mut bytes, mut slices) = (0u64, 0u64);
     let start = std::time::Instant::now();
     while !world.completed() && world.step_count() < setup.config.max_steps {
         let t0 = now_ns();
         for (i, s) in streams.iter_mut().enumerate() {
             world.perceive(i, &mut p);
-            slice.fill_from(&p);
             out.clear();
-            let b = postcard::to_extend(&slice, std::mem::take(&mut out)).map_err(|e| anyhow!("{e}"))?;
+            let b = postcard::to_extend(&Slice::of(&p), std::mem::take(&mut out)).map_err(|e| anyhow!("{e}"))?;
             send(s, &b)?;
             bytes += b.len() as u64;
             slices += 1;
@@ -265,11 +252,13 @@ fn run_in(dir: &Path, setup: &Setup, pin_to: Option<&[usize]>) -> Result<UdsFigu
     agents.0.clear();
     let steps = world.step_count();
     Ok(UdsFigure {
-        robots: n,
-        steps,
-        step: Quantiles::of(&h),
-        steps_per_second: steps as f64 / wall,
+        run: crate::bench::Stepping {
+            robots: n,
+            steps,
+            step: Quantiles::of(&h),
+            steps_per_second: steps as f64 / wall,
+            digest: format!("{:016x}", world.digest()),
+        },
         slice_bytes: bytes as f64 / slices.max(1) as f64,
-        digest: format!("{:016x}", world.digest()),
     })
 }

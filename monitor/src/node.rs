@@ -3,8 +3,9 @@
 //!
 //! It subscribes to the world state, every robot's perception slices, the
 //! commands, the radio and the fleet's events, then tells the arena it is
-//! ready. It wakes every `--poll-ms` (or when the arena says it is waiting
-//! for it), takes everything that has arrived, and feeds it in step order:
+//! ready. It wakes when the arena tells it something (an event, or that it
+//! is waiting for it), and at the latest `--poll-ms` after its last look
+//! (blocking on its one listener, as the arena and the agents do), takes everything that has arrived, and feeds it in step order:
 //! first it takes the world states that are there, then everything else,
 //! which then holds every message published before those world states. After
 //! each round it publishes how far it has recorded; in lockstep the arena
@@ -26,8 +27,6 @@ use fleet_arena::scenario::Scenario;
 use fleet_services::channels::{self, Liveness, MONITOR_EVENT, MONITOR_WAIT_EVENT, Role, event_id, node_name};
 use fleet_services::config::Setup;
 use fleet_services::wire::{MonitorStatus, WorldState};
-use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::io::BufWriter;
@@ -58,7 +57,7 @@ pub struct MonitorArgs {
     /// missing command is not a gap.
     #[arg(long)]
     pub realtime: bool,
-    /// How often to look for new messages, in ms.
+    /// The longest time between two looks for new messages, in ms.
     #[arg(long, default_value_t = 5)]
     pub poll_ms: u64,
     /// Close a chunk at least this often, in ms: a killed monitor loses at
@@ -148,9 +147,9 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
     let status_out = iox!(channels::monitor_status(&node, fleet)?.publisher_builder().create(), "status publisher")?;
     let to_arena = iox!(channels::to_arena(&node, fleet)?.notifier_builder().create(), "arena notifier")?;
     let woken = iox!(channels::to_observers(&node, fleet)?.listener_builder().create(), "observer listener")?;
-    let waitset = iox!(WaitSetBuilder::new().create::<channels::Ipc>(), "waitset")?;
-    let woken_guard = iox!(waitset.attach_notification(&woken), "attach the observer listener")?;
-    let _poll = iox!(waitset.attach_interval(Duration::from_millis(args.poll_ms.max(1))), "attach the poll interval")?;
+    let poll = Duration::from_millis(args.poll_ms.max(1));
+    // From here SIGINT and SIGTERM close the recording instead of ending the process.
+    let _ = channels::termination_requested();
 
     let publish = |rec: &Recording<_>, ready: bool| -> Result<()> {
         let status = MonitorStatus {
@@ -175,16 +174,11 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
     let mut reported = (rec.closed(), rec.gaps());
     let cut_short = loop {
         let mut arena_waits = false;
-        let r = iox!(
-            waitset.wait_and_process_once(|id| {
-                if id.has_event_from(&woken_guard) {
-                    let _ = woken.try_wait(|e| arena_waits |= e.id == event_id(MONITOR_WAIT_EVENT));
-                }
-                CallbackProgression::Continue
-            }),
+        iox!(
+            channels::wait_on(&woken, poll, |id| arena_waits |= id == event_id(MONITOR_WAIT_EVENT)),
             "wait for the fleet"
         )?;
-        if matches!(r, WaitSetRunResult::TerminationRequest) {
+        if channels::termination_requested() {
             stop_by.get_or_insert(Instant::now() + TERMINATION_GRACE);
         }
 

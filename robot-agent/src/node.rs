@@ -164,21 +164,16 @@ pub fn run(args: AgentArgs) -> Result<()> {
         // loops once more. A shutdown comes without a slice, so it is
         // always read by a wait.
         if !ready_early {
+            // A signal that ends this wait is seen here on the next turn.
             if ending() {
-                allocations.report(&who);
-                return Ok(());
+                break;
             }
             let until = next_announce.map_or(next_check, |a| a.min(next_check));
             channels::wait_on(&tick, until.saturating_duration_since(Instant::now()), on_tick)
                 .map_err(|e| anyhow::anyhow!("waiting for the arena failed: {e}"))?;
-            if ending() {
-                allocations.report(&who);
-                return Ok(());
-            }
         }
         if shutdown && !stubborn {
-            allocations.report(&who);
-            return Ok(());
+            break;
         }
         let now = Instant::now();
         let check = now >= next_check;
@@ -196,7 +191,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
                 continue;
             }
             seen_arena = true;
-            last_slice = Instant::now();
+            last_slice = now;
             next_announce = None;
             last_step = p.step;
             match args.misbehave {
@@ -246,6 +241,8 @@ pub fn run(args: AgentArgs) -> Result<()> {
             }
         }
     }
+    allocations.report(&who);
+    Ok(())
 }
 
 /// The thin `main` of the `robot-agent` binary and of `fleet robot-agent`.

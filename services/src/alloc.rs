@@ -111,13 +111,15 @@ impl LoopCount {
         }
     }
 
-    /// Print `who: N allocations in M steps` on stderr, if asked to.
+    /// Print `who: N allocations in M steps (K before)` on stderr, if asked
+    /// to: K, the allocations of start-up and warm-up, shows the counter
+    /// counts.
     pub fn report(&self, who: &str) {
-        if let Some(from) = self.from.filter(|_| self.on) {
+        if let Some(from) = self.from {
             let _ = TRACE.try_with(|c| c.set(false));
             let n = allocations() - from;
             // One write, so that the lines of a fleet's processes do not mix.
-            let line = format!("{who}: {n} allocations in {} steps\n", self.steps - WARM_UP_STEPS);
+            let line = format!("{who}: {n} allocations in {} steps ({from} before)\n", self.steps - WARM_UP_STEPS);
             let _ = std::io::Write::write_all(&mut std::io::stderr(), line.as_bytes());
         }
     }

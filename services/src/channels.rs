@@ -20,10 +20,11 @@
 //! | `fleet/ID/control` | pub-sub `Control` | launcher | arena |
 //! | `fleet/ID/tick` | event | arena | every agent |
 //! | `fleet/ID/to-arena` | event | agents (id: robot), launcher ([`CONTROL_EVENT`]) | arena |
+//! | `fleet/ID/latency` | pub-sub `StepLatency` (with `--latency`) | arena | monitor |
 //! | `fleet/ID/monitor` | pub-sub `MonitorStatus` | monitor | arena |
 //! | `fleet/ID/to-observers` | event | arena | launcher, monitor |
 //!
-//! The services the monitor records (world, perception, command, radio)
+//! The services the monitor records (world, perception, command, radio, latency)
 //! give every subscriber a buffer of [`MONITOR_WINDOW`] steps and some:
 //! the arena never runs more than that ahead of the monitor, so no sample
 //! can be pushed out of the monitor's buffers while it lives.
@@ -361,7 +362,7 @@ pub fn termination_requested() -> bool {
 /// woke it to `on`. A signal ends the wait early; whether it asked the
 /// process to end is [`termination_requested`]'s to say.
 ///
-/// This is how the arena and the agents wait, the cheapest way iceoryx2 0.10
+/// This is how every fleet process waits, the cheapest way iceoryx2 0.10
 /// allows: iceoryx2's own look at what has come (a non-blocking read), and
 /// only if nothing has, `ppoll` on the listener's socket and another look.
 /// (A WaitSet allocates on every wait; the listener's own timed wait
@@ -421,6 +422,24 @@ fn take(listener: &iceoryx2::port::listener::Listener<Ipc>, mut on: impl FnMut(E
     match listener.try_wait(|e| on(e.id)) {
         Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
         Err(e) => Err(iox("read events")(e)),
+    }
+}
+
+/// Loan a sample of `publisher` with every byte of its payload zero, to be
+/// filled in place.
+///
+/// # Safety
+/// All-zero bytes must be a valid `T` (true of the wire's payloads: plain
+/// numbers and arrays of them).
+pub unsafe fn loan_zeroed<T: Debug + ZeroCopySend>(
+    publisher: &iceoryx2::port::publisher::Publisher<Ipc, T, ()>,
+) -> Result<iceoryx2::sample_mut::SampleMut<Ipc, T, ()>, ChannelError> {
+    // The error is made only on failure: this runs every step.
+    let mut sample = publisher.loan_uninit().map_err(|e| iox("loan a sample")(e))?;
+    // SAFETY: the caller vouches that zero bytes are a valid T.
+    unsafe {
+        sample.payload_mut().as_mut_ptr().write_bytes(0, 1);
+        Ok(sample.assume_init())
     }
 }
 

@@ -60,7 +60,10 @@ const MAX_NS: u64 = 60_000_000_000;
 /// takes about 15 KB and a 128-robot fleet's a few MB.
 const SIGFIGS: u8 = 2;
 
-fn histogram() -> Histogram<u32> {
+/// An empty histogram of nanoseconds, as every latency figure of fleet
+/// (profiles and benchmarks) is kept, so that compared figures share one
+/// resolution.
+pub fn histogram() -> Histogram<u32> {
     Histogram::new_with_bounds(1, MAX_NS, SIGFIGS).expect("valid histogram bounds")
 }
 

@@ -22,6 +22,11 @@ pub fn exit_with<R: Serialize>(role: &str, result: anyhow::Result<Option<R>>) ->
     }
 }
 
+/// The cores this machine gives the process (at least 1).
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// The CPUs this process may run on, in order (Linux `sched_getaffinity`).
 pub fn allowed_cpus() -> std::io::Result<Vec<usize>> {
     // SAFETY: a zeroed cpu_set_t is empty; the call fills it for this process.

@@ -2,37 +2,12 @@
 //! while whole steps of the in-process runner execute.
 
 use fleet::sim::{Setup, Sim};
+use fleet_services::alloc::{Counting, ENV, TRACE_ENV, WARM_UP_STEPS, allocations};
 use fleet_services::config::{CommLevel, RunConfig, Task};
 use fleet_services::params::Params;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
 
 #[test]
 fn steps_do_not_allocate() {
@@ -75,6 +50,8 @@ fn the_counter_counts() {
 fn the_fleet_step_loops_do_not_allocate() {
     use crate::harness::{assert_clean, exclusive, fleet_id, start_with_env};
     let _alone = exclusive();
+    const STEPS: u32 = 200;
+    let steps = STEPS.to_string();
     for (task, wait) in [("consume", "event"), ("graze", "spin:20")] {
         let id = fleet_id(&format!("alloc-{task}"));
         let record = std::env::temp_dir().join(format!("fleet-alloc-{}-{task}.mcap", std::process::id()));
@@ -92,7 +69,7 @@ fn the_fleet_step_loops_do_not_allocate() {
             "3",
             "--latency",
             "--max-steps",
-            "200",
+            &steps,
             // No deadline is missed on a loaded machine: the liveness check
             // after a missed deadline is no step of the loop.
             "--deadline-ms",
@@ -104,7 +81,7 @@ fn the_fleet_step_loops_do_not_allocate() {
         ];
         let traces = std::env::temp_dir().join(format!("fleet-alloc-{}-{task}", std::process::id()));
         std::fs::create_dir_all(&traces).unwrap();
-        let env = [("FLEET_COUNT_ALLOCATIONS", "1"), ("FLEET_TRACE_ALLOCATIONS", traces.to_str().unwrap())];
+        let env = [(ENV, "1"), (TRACE_ENV, traces.to_str().unwrap())];
         let r = start_with_env(&args, &env, std::time::Duration::from_secs(240)).wait();
         let _ = std::fs::remove_file(&record);
         let mut text = String::new();
@@ -118,12 +95,14 @@ fn the_fleet_step_loops_do_not_allocate() {
         assert_clean(&id);
         let reports: Vec<&str> = r.stderr.lines().filter(|l| l.contains(" allocations in ")).collect();
         assert_eq!(reports.len(), 3, "the arena and two agents report: {}", r.stderr);
-        for l in &reports {
-            assert!(l.ends_with("in 198 steps"), "{l}");
-        }
         assert_eq!(files, 3, "a trace per process");
         for l in &reports {
-            assert!(l.contains(": 0 allocations in "), "{task}/{wait}: {l}; their stacks:\n{text}");
+            // `WHO: N allocations in M steps (K before)`
+            let words: Vec<&str> = l.rsplit(": ").next().unwrap().split_whitespace().collect();
+            let number = |k: usize| words[k].trim_start_matches('(').parse::<u64>().unwrap_or_else(|_| panic!("{l}"));
+            assert_eq!(number(3), (STEPS - WARM_UP_STEPS) as u64, "{l}");
+            assert!(number(5) > 0, "start-up allocated nothing: is the allocator counting? {l}");
+            assert_eq!(number(0), 0, "{task}/{wait}: {l}; their stacks:\n{text}");
         }
     }
 }

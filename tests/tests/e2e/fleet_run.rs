@@ -241,14 +241,18 @@ fn spin_then_block_gives_the_same_run() {
     same_run(&sim_json(&args), &run_json(&id, &spin), "spin");
 }
 
-/// `--pin` places the processes, and changes nothing of the run.
+/// `--pin` places the processes (a process it cannot pin would be named
+/// on stderr), and changes nothing of the run.
 #[test]
 fn a_pinned_fleet_gives_the_same_run() {
     let id = fleet_id("pin");
     let args = ["--robots", "3", "--work", "2", "--comm", "goal"];
-    let mut pinned = args.to_vec();
-    pinned.push("--pin");
-    let run = run_json(&id, &pinned);
+    let mut pinned = vec!["run", "--json", "--no-record", "--pin", "--fleet-id", &id];
+    pinned.extend(args);
+    let r = fleet(&pinned, Duration::from_secs(240));
+    assert_clean(&id);
+    assert!(!r.stderr.contains("cannot pin"), "{}", r.stderr);
+    let run = r.json();
     assert!(run["mode"].as_str().unwrap().ends_with(", pinned"), "{run}");
     same_run(&sim_json(&args), &run, "pinned");
 }

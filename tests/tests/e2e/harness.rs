@@ -7,13 +7,8 @@ use std::sync::OnceLock;
 use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
 
-/// The `fleet` binary of this build profile. `cargo test --workspace`
-/// builds it in the same run (the `fleet` package's own integration test
-/// needs it); if it is missing or older than a source file of the
-/// workspace, as after an edit and `cargo test -p fleet-tests`, it is built
-/// here first.
-/// Held by the tests that load both cores for a while (allocation stacks
-/// symbolized by the thousand, benchmarks) and by those that run several
+/// Held by the tests that load both cores for a while (sweeps, spinning
+/// fleets, benchmarks) and by those that run several
 /// fleets at once, so that one of them never runs beside another: on two
 /// cores a fleet's low-priority monitor can starve beside such a load, and
 /// its arena then waits for it step window by step window.
@@ -22,6 +17,11 @@ pub fn exclusive() -> std::sync::MutexGuard<'static, ()> {
     HEAVY.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
+/// The `fleet` binary of this build profile. `cargo test --workspace`
+/// builds it in the same run (the `fleet` package's own integration test
+/// needs it); if it is missing or older than a source file of the
+/// workspace, as after an edit and `cargo test -p fleet-tests`, it is built
+/// here first.
 pub fn fleet_bin() -> PathBuf {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
     BIN.get_or_init(|| {

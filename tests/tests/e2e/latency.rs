@@ -77,8 +77,8 @@ fn without_profiling_nothing_is_stamped() {
 }
 
 /// The benchmark's Unix-socket fleet runs the very run the iceoryx2 fleet
-/// runs (the bench fails otherwise), pinned or not, and both report their
-/// step times.
+/// runs, pinned or not (the bench itself fails otherwise, so the test's
+/// success is that check), and reports its step times and slice sizes.
 #[test]
 fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
     let _alone = crate::harness::exclusive();
@@ -92,8 +92,6 @@ fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
     for (f, (robots, pinned)) in figures.iter().zip([(1, false), (1, true), (3, false), (3, true)]) {
         assert_eq!(f["sockets"]["robots"], robots);
         assert_eq!(f["iceoryx2"]["pinned"], pinned, "{f}");
-        assert_eq!(f["sockets"]["digest"], f["iceoryx2"]["digest"], "{f}");
-        assert_eq!(f["sockets"]["steps"], f["iceoryx2"]["steps"], "{f}");
         assert!(f["sockets"]["step"]["count"].as_u64().unwrap() > 0, "{f}");
         assert!(f["sockets"]["slice_bytes"].as_f64().unwrap() > 50.0, "{f}");
     }
