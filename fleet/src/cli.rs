@@ -303,12 +303,12 @@ pub fn main() -> Result<ExitCode> {
             if args.json {
                 emit(&serde_json::to_string(&report.json())?)?;
             } else {
-                let missing = report.expected - report.recorded;
+                let missing = report.missing();
                 let note =
                     if missing > 0 { format!(" ({missing} runs of the grid are missing)") } else { String::new() };
                 emit(&format!(
                     "{}\nwrote {} with {} and {}, from {} runs{note}",
-                    report.summary_markdown().trim_end(),
+                    written.summary.trim_end(),
                     written.report.display(),
                     count(written.tables, "table"),
                     count(written.figures, "figure"),

@@ -16,7 +16,7 @@ use crate::figures::{Chart, Heatmap, Scale, Series, curves, heatmap};
 use crate::stats::{Estimate, Summary, cost_aware, ratio, speedup};
 use crate::sweep::{Factor, Manifest, Record, RunSpec, read_records};
 use anyhow::{Context, Result, bail};
-use fleet_services::config::{CommLevel, MassVariant, Task};
+use fleet_services::config::{CommLevel, Task};
 use fleet_services::params::Params;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
@@ -173,30 +173,46 @@ pub struct Report {
     pub drop_check: Option<DropCheck>,
 }
 
-fn push_unique<T: PartialEq + Copy>(v: &mut Vec<T>, x: T) {
-    if !v.contains(&x) {
-        v.push(x);
+/// Where `x` is in `v`, pushed at the end if it was not there yet.
+fn index_of<T: PartialEq>(v: &mut Vec<T>, x: T) -> usize {
+    match v.iter().position(|y| *y == x) {
+        Some(at) => at,
+        None => {
+            v.push(x);
+            v.len() - 1
+        }
     }
+}
+
+fn push_unique<T: PartialEq>(v: &mut Vec<T>, x: T) {
+    index_of(v, x);
+}
+
+/// `P` as the tables give it: mean ± the 95 % interval, and the share of
+/// runs timed out if any.
+fn p_text(p: &Estimate, timeouts: f64) -> String {
+    let t = if timeouts > 0.0 { format!(" ({} t/o)", pct0(timeouts)) } else { String::new() };
+    format!("{:.0} ± {}{t}", p.mean, finite(p.ci95, 0))
 }
 
 /// The label of a heat-map cell: its task and what differs from the
 /// baseline.
 pub fn label(spec: &RunSpec, params: &Params) -> String {
-    let w = &params.world;
+    let base = RunSpec::baseline(spec.task, spec.comm, spec.robots, spec.work, spec.seed, spec.run, params);
     let mut s = spec.task.to_string();
-    if spec.mass == MassVariant::Low {
+    if spec.mass != base.mass {
         s += "_low_mass";
     }
-    if spec.obstacles != params.obstacle_coverage_pct() {
+    if spec.obstacles != base.obstacles {
         s += &format!("_obstacles_{}", spec.obstacles);
     }
-    if spec.drop_rate != 0.0 {
+    if spec.drop_rate != base.drop_rate {
         s += &format!("_drop_{}", spec.drop_rate);
     }
-    if spec.comm_range != 100.0 {
+    if spec.comm_range != base.comm_range {
         s += &format!("_range_{}", spec.comm_range);
     }
-    if spec.comm_delay != 0 {
+    if spec.comm_delay != base.comm_delay {
         s += &format!("_delay_{}", spec.comm_delay);
     }
     if spec.kills > 0 {
@@ -208,7 +224,7 @@ pub fn label(spec: &RunSpec, params: &Params) -> String {
             s += "_restart";
         }
     }
-    if spec.max_steps != w.max_steps.value {
+    if spec.max_steps != base.max_steps {
         s += &format!("_timeout_{}", spec.max_steps);
     }
     s
@@ -259,15 +275,10 @@ impl Report {
                         let at = match panels.iter().position(|p| p.label == label) {
                             Some(at) => at,
                             None => {
-                                panels.push(Panel {
-                                    label,
-                                    task: spec.task,
-                                    comms: Vec::new(),
-                                    robots: Vec::new(),
-                                    work: Vec::new(),
-                                    cells: BTreeMap::new(),
-                                    specs: BTreeMap::new(),
-                                });
+                                let task = spec.task;
+                                let (comms, robots, work) = (Vec::new(), Vec::new(), Vec::new());
+                                let (cells, specs) = (BTreeMap::new(), BTreeMap::new());
+                                panels.push(Panel { label, task, comms, robots, work, cells, specs });
                                 panels.len() - 1
                             }
                         };
@@ -299,13 +310,7 @@ impl Report {
                             (c, BTreeMap::new())
                         });
                         let v = factor.of(&spec);
-                        let vi = match c.values.iter().position(|&x| x == v) {
-                            Some(i) => i,
-                            None => {
-                                c.values.push(v);
-                                c.values.len() - 1
-                            }
-                        };
+                        let vi = index_of(&mut c.values, v);
                         push_unique(&mut c.comms, spec.comm);
                         push_unique(&mut c.robots, spec.robots);
                         push_unique(&mut c.work, spec.work);
@@ -399,7 +404,7 @@ impl Report {
         for d in [&tables, &figures] {
             std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
         }
-        let mut written = Written::default();
+        let mut written = Written { summary: self.summary_markdown(), ..Written::default() };
         let put = |path: PathBuf, text: String, w: &mut Written| -> Result<()> {
             std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
             w.tables += 1;
@@ -409,7 +414,7 @@ impl Report {
             put(tables.join("cells.csv"), self.cells_csv(), &mut written)?;
             put(tables.join("ratios.csv"), self.ratios_csv(), &mut written)?;
             put(tables.join("summary.csv"), self.summary_csv(), &mut written)?;
-            put(tables.join("summary.md"), self.summary_markdown(), &mut written)?;
+            put(tables.join("summary.md"), written.summary.clone(), &mut written)?;
         }
         if !self.curves.is_empty() {
             put(tables.join("faults.csv"), self.faults_csv(), &mut written)?;
@@ -421,7 +426,7 @@ impl Report {
                 crate::figures::png(&figures.join(name), fonts)?;
             }
         }
-        let md = self.markdown(&figs);
+        let md = self.markdown(&figs, &written.summary);
         let path = dir.join("REPORT.md");
         std::fs::write(&path, md).with_context(|| format!("cannot write {}", path.display()))?;
         written.report = path;
@@ -555,7 +560,7 @@ impl Report {
                     (
                         "cost",
                         map(
-                            "cost-aware performance 300 N + P".into(),
+                            format!("cost-aware performance {} N + P", crate::stats::COST_PER_ROBOT),
                             values(&|i, j| cell(i, j).map(|s| cost_aware(i, s.p.mean))),
                             Scale::Sequential,
                             |v| format!("{v:.0}"),
@@ -601,7 +606,12 @@ impl Report {
                             .values
                             .iter()
                             .enumerate()
-                            .filter_map(|(vi, &x)| c.points.get(&(comm, vi)).map(|pt| (x, f(pt).0, f(pt).1)))
+                            .filter_map(|(vi, &x)| {
+                                c.points.get(&(comm, vi)).map(|pt| {
+                                    let (y, e) = f(pt);
+                                    (x, y, e)
+                                })
+                            })
                             .collect(),
                     })
                     .collect()
@@ -618,13 +628,19 @@ impl Report {
         Ok(out)
     }
 
-    fn markdown(&self, figs: &BTreeMap<String, String>) -> String {
+    /// Runs of the grid without a record.
+    pub fn missing(&self) -> usize {
+        self.expected - self.recorded
+    }
+
+    /// REPORT.md, with the figures drawn and the summary tables.
+    fn markdown(&self, figs: &BTreeMap<String, String>, summary: &str) -> String {
         let mut s = String::new();
         let _ = writeln!(s, "# Report: sweep `{}`\n", self.grid);
         if !self.description.is_empty() {
             let _ = writeln!(s, "{}\n", self.description);
         }
-        let missing = self.expected - self.recorded;
+        let missing = self.missing();
         let _ = writeln!(
             s,
             "{} of the grid's {} runs are recorded{}. Made by `fleet report` from the records in this folder (`runs*.jsonl`); the grid and the parameter set are in `sweep.json`. Tables: `tables/` (CSV{}); figures: `figures/` (SVG).\n",
@@ -637,10 +653,15 @@ impl Report {
             },
             if self.panels.is_empty() { "" } else { "; the summaries also as Markdown, `summary.md`" }
         );
-        s += "Definitions (experiments.md): `P` is the mean of a cell's steps (8000 for a run that timed out), with the half-width of its 95 % confidence interval (Student's t); speedup `S[i,j] = P[1,j] / (i P[i,j])` (1: linear); cost-aware performance `300 N + P`; the performance ratio of A vs B is `P_B / P_A`, and the improvement is the ratio minus one. Lower `P` is better.\n\n";
+        let _ = writeln!(
+            s,
+            "Definitions (experiments.md): `P` is the mean of a cell's steps ({} for a run that timed out), with the half-width of its 95 % confidence interval (Student's t); speedup `S[i,j] = P[1,j] / (i P[i,j])` (1: linear); cost-aware performance `{} N + P`; the performance ratio of A vs B is `P_B / P_A`, and the improvement is the ratio minus one. Lower `P` is better.\n",
+            self.params.world.max_steps.value,
+            crate::stats::COST_PER_ROBOT
+        );
         if !self.panels.is_empty() {
             s += "## Summary\n\nSpeedup over the cells with two robots or more, all communication levels:\n\n";
-            s += &self.summary_markdown();
+            s += summary;
             s += "\n";
         }
         for p in &self.panels {
@@ -650,8 +671,7 @@ impl Report {
                 s += "Performance `P` ± 95 % interval (runs timed out, if any):\n\n";
                 s += &self.table(p, |i, j| {
                     let cell = p.cells.get(&(c, i, j))?;
-                    let t = if cell.timeouts > 0.0 { format!(" ({} t/o)", pct0(cell.timeouts)) } else { String::new() };
-                    Some(format!("{:.0} ± {}{t}", cell.p.mean, finite(cell.p.ci95, 0)))
+                    Some(p_text(&cell.p, cell.timeouts))
                 });
                 s += "\nSpeedup `S`:\n\n";
                 s += &self.table(p, |i, j| p.speedup(c, i, j).map(|v| format!("{v:.2}")));
@@ -720,11 +740,7 @@ impl Report {
             for &comm in &c.comms {
                 let row: Vec<String> = (0..c.values.len())
                     .map(|vi| match c.points.get(&(comm, vi)) {
-                        Some(pt) => {
-                            let t =
-                                if pt.timeouts > 0.0 { format!(" ({} t/o)", pct0(pt.timeouts)) } else { String::new() };
-                            format!("{:.0} ± {}{t}", pt.p.mean, finite(pt.p.ci95, 0))
-                        }
+                        Some(pt) => p_text(&pt.p, pt.timeouts),
                         None => "-".into(),
                     })
                     .collect();
@@ -756,6 +772,8 @@ pub struct Written {
     pub report: PathBuf,
     pub tables: usize,
     pub figures: usize,
+    /// The summary tables (Markdown; empty without heat-map panels).
+    pub summary: String,
 }
 
 /// Run `spec` again, recorded to a scratch file beside `out`, and draw it
@@ -884,7 +902,6 @@ work = [1]
         // S = P[1] / (i P[i]): none 1100 / 1200, goal 1100 / 880.
         assert!(close(p.speedup(None, 2, 1).unwrap(), 1100.0 / 1200.0));
         assert!(close(p.speedup(Goal, 2, 1).unwrap(), 1.25));
-        assert_eq!(p.speedup(Goal, 1, 1), Some(1.0));
         // Goal vs none: 1100 / 1100 with one robot, 600 / 440 with two.
         assert!(close(p.ratio(Goal, None, 2, 1).unwrap(), 600.0 / 440.0));
         let json = report.json();

@@ -171,8 +171,8 @@ mod tests {
         // Four robots taking 200 steps are superlinear, 500 sublinear.
         assert_eq!(speedup(1000.0, 200.0, 4), 1.25);
         assert_eq!(speedup(1000.0, 500.0, 4), 0.5);
-        // The factor i is there: without it 1000/250 would be 4.
-        assert_eq!(speedup(1000.0, 1000.0, 1), 1.0);
+        // The factor i is there: without it these would be 4 and 2.
+        assert_eq!(speedup(1000.0, 500.0, 2), 1.0);
         assert_eq!(cost_aware(3, 1000.0), 1900.0);
         // Goal takes 800 steps where none takes 1000: goal vs none is
         // 1.25, an improvement of 25 %; none vs goal is 0.8.

@@ -15,7 +15,7 @@
 
 use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result, bail, ensure};
-use fleet_services::config::{CommLevel, FaultPlan, MassVariant, RunConfig, Task};
+use fleet_services::config::{CommLevel, Degradation, FaultPlan, MassVariant, RunConfig, Task};
 use fleet_services::params::Params;
 use fleet_services::result::REJOINED;
 use fleet_services::wire::FailReason;
@@ -72,13 +72,13 @@ fn baseline_mass() -> Vec<MassVariant> {
     vec![MassVariant::Baseline]
 }
 fn no_drop() -> Vec<f32> {
-    vec![0.0]
+    vec![Degradation::default().drop_rate]
 }
 fn full_range() -> Vec<f32> {
-    vec![100.0]
+    vec![Degradation::default().range]
 }
 fn no_delay() -> Vec<u32> {
-    vec![0]
+    vec![Degradation::default().delay]
 }
 fn no_kills() -> Vec<usize> {
     vec![0]
@@ -169,6 +169,13 @@ pub struct Record {
     pub digest: String,
 }
 
+impl Record {
+    /// The record of run `spec` that ended in `r`.
+    pub fn of(spec: &RunSpec, r: fleet_services::result::RunResult) -> Record {
+        Record { spec: spec.clone(), steps: r.steps, completed: r.completed, timed_out: r.timed_out, digest: r.digest }
+    }
+}
+
 impl RunSpec {
     /// A run with the baseline (and the parameter set's obstacles and
     /// timeout) for everything not given.
@@ -181,6 +188,7 @@ impl RunSpec {
         run: u32,
         params: &Params,
     ) -> RunSpec {
+        let radio = Degradation::default();
         RunSpec {
             task,
             comm,
@@ -190,9 +198,9 @@ impl RunSpec {
             run,
             mass: MassVariant::Baseline,
             obstacles: params.obstacle_coverage_pct(),
-            drop_rate: 0.0,
-            comm_range: 100.0,
-            comm_delay: 0,
+            drop_rate: radio.drop_rate,
+            comm_range: radio.range,
+            comm_delay: radio.delay,
             kills: 0,
             kill_step: None,
             restart: false,
@@ -500,13 +508,19 @@ pub struct SweepOptions {
     pub progress: bool,
 }
 
+/// A value serialized as its text (`K/N` for a shard).
+fn as_text<T: fmt::Display, S: serde::Serializer>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(v)
+}
+
 /// What a sweep did.
 #[derive(Clone, Debug, Serialize)]
 pub struct SweepSummary {
     pub grid: String,
     pub out: PathBuf,
     pub records: PathBuf,
-    pub shard: String,
+    #[serde(serialize_with = "as_text")]
+    pub shard: Shard,
     pub transport: Transport,
     pub jobs: usize,
     /// Runs of the whole grid, and of this shard.
@@ -524,7 +538,7 @@ pub struct SweepSummary {
 impl SweepSummary {
     pub fn text(&self) -> String {
         let skipped = if self.skipped > 0 { format!(" ({} already recorded)", self.skipped) } else { String::new() };
-        let shard = if self.shard == "1/1" { String::new() } else { format!(", shard {}", self.shard) };
+        let shard = if self.shard == Shard::WHOLE { String::new() } else { format!(", shard {}", self.shard) };
         format!(
             "sweep {}{shard}: ran {} of {} runs{skipped} in {:.1} s, {} at a time ({}): {} robot-steps/s, {} timeouts\nrecords in {}; tables and figures: fleet report {}",
             self.grid,
@@ -553,7 +567,7 @@ fn rate(per_second: f64) -> String {
 pub fn run_in_process(spec: &RunSpec, params: &Params) -> Result<Record> {
     let setup = Setup::new(spec.config()?, params.clone(), &[])?;
     let r = Sim::new(setup)?.run();
-    Ok(Record { spec: spec.clone(), steps: r.steps, completed: r.completed, timed_out: r.timed_out, digest: r.digest })
+    Ok(Record::of(spec, r))
 }
 
 /// Run one run as a real fleet of processes (no recording).
@@ -570,7 +584,7 @@ pub fn run_ipc(spec: &RunSpec, params_file: Option<&Path>, fleet_id: &str) -> Re
         spec.key(),
         r.faults
     );
-    Ok(Record { spec: spec.clone(), steps: r.steps, completed: r.completed, timed_out: r.timed_out, digest: r.digest })
+    Ok(Record::of(spec, r))
 }
 
 /// Run a sweep (or what is left of it) into its folder.
@@ -689,7 +703,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         grid: opts.grid.name.clone(),
         out: opts.out.clone(),
         records: records_path,
-        shard: opts.shard.to_string(),
+        shard: opts.shard,
         transport: opts.transport,
         jobs: opts.jobs,
         grid_runs: all.len(),

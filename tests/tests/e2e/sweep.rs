@@ -35,7 +35,12 @@ impl Drop for Dir {
 
 /// Write a grid file into `dir`.
 fn grid(dir: &Dir, text: &str) -> String {
-    let p = dir.path("grid.toml");
+    grid_named(dir, "grid.toml", text)
+}
+
+/// Write grid `text` into file `name` of `dir`; its path.
+fn grid_named(dir: &Dir, name: &str, text: &str) -> String {
+    let p = dir.path(name);
     std::fs::write(&p, text).unwrap();
     p.to_string_lossy().into_owned()
 }
@@ -259,14 +264,9 @@ drop_rate = [0.0, 1.0]
 #[test]
 fn bad_sweeps_are_refused_and_lose_nothing() {
     let dir = Dir::new("refused");
-    let bad_field = grid(&dir, &CELLS.replace("work = [1, 2]", "work = [1, 2]\nspeed = [3]"));
-    let unknown_field = bad_field.clone();
-    let bad_rate = dir.path("rate.toml");
-    std::fs::write(&bad_rate, CELLS.replace("work = [1, 2]", "work = [1, 2]\ndrop_rate = [1.5]")).unwrap();
-    let bad_rate = bad_rate.to_string_lossy().into_owned();
-    let empty = dir.path("empty.toml");
-    std::fs::write(&empty, CELLS.replace("robots = [1, 3]", "robots = []")).unwrap();
-    let empty = empty.to_string_lossy().into_owned();
+    let unknown_field = grid(&dir, &CELLS.replace("work = [1, 2]", "work = [1, 2]\nspeed = [3]"));
+    let bad_rate = grid_named(&dir, "rate.toml", &CELLS.replace("work = [1, 2]", "work = [1, 2]\ndrop_rate = [1.5]"));
+    let empty = grid_named(&dir, "empty.toml", &CELLS.replace("robots = [1, 3]", "robots = []"));
     let out = dir.path("out");
     let out = out.to_str().unwrap();
     assert_refused(
@@ -276,7 +276,7 @@ fn bad_sweeps_are_refused_and_lose_nothing() {
             (&["--preset", "nope"], "unknown preset 'nope'"),
             (&["--preset", "paper", "--shard", "4/3"], "shard 4/3"),
             (&["--preset", "paper", "--shard", "x"], "'x' is not K/N"),
-            (&["--preset", "paper", "--jobs", "0"], "0"),
+            (&["--preset", "paper", "--jobs", "0"], "0 is not in 1..=1024"),
             (&["--grid", "/nonexistent/grid.toml"], "/nonexistent/grid.toml"),
             (&["--grid", &unknown_field, "--out", out], "speed"),
             (&["--grid", &bad_rate, "--out", out], "drop rate 1.5"),
@@ -286,9 +286,7 @@ fn bad_sweeps_are_refused_and_lose_nothing() {
     );
     assert!(!dir.path("out").exists(), "a refused sweep made its folder");
     // A folder of another sweep is not touched.
-    let good = dir.path("good.toml");
-    std::fs::write(&good, CELLS.replace("runs = 12", "runs = 1")).unwrap();
-    let good = good.to_string_lossy().into_owned();
+    let good = grid_named(&dir, "good.toml", &CELLS.replace("runs = 12", "runs = 1"));
     sweep(&["--grid", &good, "--out", out]);
     let before = std::fs::read(dir.path("out/runs.jsonl")).unwrap();
     assert_refused("sweep", &[(&["--preset", "paper", "--out", out], "holds a sweep of another grid")]);
