@@ -17,7 +17,7 @@
 //!
 //! (`round_trip` minus the other three is the agent's own work around its
 //! controller: reading the radio, sending its message.) With profiling off
-//! nothing reads the clock and every stamp stays 0.
+//! no stamp is taken and every one stays 0.
 
 use crate::wire::{RobotStamps, StepLatency};
 use hdrhistogram::Histogram;
