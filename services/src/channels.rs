@@ -360,7 +360,9 @@ pub fn termination_requested() -> bool {
 
 /// Block on `listener` for up to `timeout`, and hand every event id that
 /// woke it to `on`. A signal ends the wait early; whether it asked the
-/// process to end is [`termination_requested`]'s to say.
+/// process to end is [`termination_requested`]'s to say (a signal that
+/// lands after the caller's look and before the poll is seen when the wait
+/// ends, at the latest after `timeout`).
 ///
 /// This is how every fleet process waits, the cheapest way iceoryx2 0.10
 /// allows: iceoryx2's own look at what has come (a non-blocking read), and

@@ -246,6 +246,42 @@ mod tests {
         assert_eq!(drops.get(), 2);
     }
 
+    /// Every part but the shared pointer is `ipc::Service`'s: a new
+    /// iceoryx2 that changes one of them fails here, not in a fleet.
+    #[test]
+    fn the_variant_is_iceoryx2s_ipc_but_for_its_pointer() {
+        use iceoryx2::service::Service as S;
+        use std::any::type_name;
+        type I = iceoryx2::service::ipc::Service;
+        type F = Service;
+        macro_rules! same {
+            ($($part:ident $(<$arg:ty>)?),*) => {$(
+                assert_eq!(
+                    type_name::<<F as S>::$part$(<$arg>)?>(),
+                    type_name::<<I as S>::$part$(<$arg>)?>(),
+                    stringify!($part)
+                );
+            )*};
+        }
+        same!(
+            StaticStorage,
+            ConfigSerializer,
+            PersistentDynamicStorage<u64>,
+            Bag,
+            DynamicStorage<u64>,
+            ServiceNameHasher,
+            SharedMemory,
+            ResizableSharedMemory,
+            Connection,
+            Event,
+            Monitoring,
+            Reactor,
+            BlackboardMgmt<u64>,
+            BlackboardPayload,
+            UniqueId
+        );
+    }
+
     #[test]
     fn the_fleet_variant_carries_samples() {
         let node =
