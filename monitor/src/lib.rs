@@ -9,6 +9,7 @@
 //! runner.
 
 pub mod check;
+mod json;
 pub mod node;
 pub mod plot;
 pub mod recorder;

@@ -2,10 +2,13 @@
 //! indexed, with a summary, statistics and a schema for every channel.
 //!
 //! [`Recorder`] knows the channels and how each message is encoded (JSON,
-//! from typed structs, into one reused buffer); what to record when is
+//! from typed structs, into one reused buffer: the messages of every step
+//! through [`crate::json`], which writes exactly what serde_json would, the
+//! run's setup and result through serde_json); what to record when is
 //! [`crate::recording::Recording`]'s business. Log time is simulation time:
 //! step times the step period.
 
+use crate::json::{self, json_object};
 use crate::schema::{COMMAND, LATENCY, LOG, PERCEPTION, RADIO, RUN, SCENE_UPDATE, SchemaDef, WORLD};
 use fleet_arena::scenario::Scenario;
 use fleet_services::config::Setup;
@@ -114,11 +117,13 @@ const CHUNK_SIZE: u64 = 1 << 20;
 // The message shapes: well-known Foxglove types (a subset of their fields)
 // and fleet's own.
 
-#[derive(Serialize, Clone, Copy)]
+#[derive(Clone, Copy, PartialEq)]
+#[cfg_attr(test, derive(Serialize))]
 struct Time {
     sec: u64,
     nsec: u32,
 }
+json_object!(Time { sec, nsec });
 
 impl Time {
     fn ns(ns: u64) -> Time {
@@ -126,38 +131,46 @@ impl Time {
     }
 }
 
-#[derive(Serialize, Clone, Copy)]
+#[derive(Clone, Copy, PartialEq)]
+#[cfg_attr(test, derive(Serialize))]
 struct Vec3 {
     x: f32,
     y: f32,
     z: f32,
 }
+json_object!(Vec3 { x, y, z });
 
-#[derive(Serialize, Clone, Copy)]
+#[derive(Clone, Copy, PartialEq)]
+#[cfg_attr(test, derive(Serialize))]
 struct Quat {
     x: f32,
     y: f32,
     z: f32,
     w: f32,
 }
+json_object!(Quat { x, y, z, w });
 
-#[derive(Serialize, Clone, Copy)]
+#[derive(Clone, Copy, PartialEq)]
+#[cfg_attr(test, derive(Serialize))]
 struct Pose {
     position: Vec3,
     orientation: Quat,
 }
+json_object!(Pose { position, orientation });
 
 fn at(x: f32, y: f32, z: f32) -> Pose {
     Pose { position: Vec3 { x, y, z }, orientation: Quat { x: 0.0, y: 0.0, z: 0.0, w: 1.0 } }
 }
 
-#[derive(Serialize, Clone, Copy)]
+#[derive(Clone, Copy, PartialEq)]
+#[cfg_attr(test, derive(Serialize))]
 struct Color {
     r: f32,
     g: f32,
     b: f32,
     a: f32,
 }
+json_object!(Color { r, g, b, a });
 
 const fn rgb(r: f32, g: f32, b: f32) -> Color {
     Color { r, g, b, a: 1.0 }
@@ -181,14 +194,16 @@ fn color(state: RobotState) -> Color {
     rgb(r, g, b)
 }
 
-#[derive(Serialize)]
+#[derive(Clone, Copy, PartialEq)]
+#[cfg_attr(test, derive(Serialize))]
 struct Sphere {
     pose: Pose,
     size: Vec3,
     color: Color,
 }
+json_object!(Sphere { pose, size, color });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct Cylinder {
     pose: Pose,
     size: Vec3,
@@ -196,11 +211,12 @@ struct Cylinder {
     top_scale: f32,
     color: Color,
 }
+json_object!(Cylinder { pose, size, bottom_scale, top_scale, color });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct Line<'a> {
     /// 0 line strip, 1 line loop, 2 line list.
-    #[serde(rename = "type")]
+    #[cfg_attr(test, serde(rename = "type"))]
     kind: u8,
     pose: Pose,
     thickness: f32,
@@ -210,8 +226,9 @@ struct Line<'a> {
     colors: &'a [Color],
     indices: [u32; 0],
 }
+json_object!(Line<'a> { kind as "type", pose, thickness, scale_invariant, points, color, colors, indices });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct Entity<'a> {
     timestamp: Time,
     frame_id: &'static str,
@@ -228,6 +245,7 @@ struct Entity<'a> {
     texts: [u8; 0],
     models: [u8; 0],
 }
+json_object!(Entity<'a> { timestamp, frame_id, id, lifetime, frame_locked, metadata, arrows, cubes, spheres, cylinders, lines, triangles, texts, models });
 
 impl<'a> Entity<'a> {
     fn new(id: &'a str, ts: u64) -> Entity<'a> {
@@ -250,13 +268,14 @@ impl<'a> Entity<'a> {
     }
 }
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct SceneUpdate<'a> {
     deletions: [u8; 0],
     entities: &'a [Entity<'a>],
 }
+json_object!(SceneUpdate<'a> { deletions, entities });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct Log<'a> {
     timestamp: Time,
     level: u8,
@@ -265,8 +284,9 @@ struct Log<'a> {
     file: &'static str,
     line: u32,
 }
+json_object!(Log<'a> { timestamp, level, message, name, file, line });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct RobotRecord {
     id: usize,
     x: f32,
@@ -276,8 +296,9 @@ struct RobotRecord {
     failed: bool,
     attached: i32,
 }
+json_object!(RobotRecord { id, x, y, heading, state, failed, attached });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct AttractorRecord {
     id: usize,
     x: f32,
@@ -286,8 +307,9 @@ struct AttractorRecord {
     active: bool,
     carriers: u32,
 }
+json_object!(AttractorRecord { id, x, y, mass, active, carriers });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct WorldRecord<'a> {
     step: u32,
     digest: &'a str,
@@ -298,16 +320,18 @@ struct WorldRecord<'a> {
     robots: &'a [RobotRecord],
     attractors: &'a [AttractorRecord],
 }
+json_object!(WorldRecord<'a> { step, digest, completed, removed, grazed, grazable, robots, attractors });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct Latency {
     published: u64,
     received: u64,
     computed: u64,
     sent: u64,
 }
+json_object!(Latency { published, received, computed, sent });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct CommandRecord {
     step: u32,
     robot: u32,
@@ -317,11 +341,12 @@ struct CommandRecord {
     target: i32,
     radio: bool,
     /// Monotonic timestamps (ns) when latency profiling was on.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(test, serde(skip_serializing_if = "Option::is_none"))]
     latency: Option<Latency>,
 }
+json_object!(CommandRecord { step, robot, vx, vy, state, target, radio } skip_none { latency });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct RobotLatencyRecord {
     robot: usize,
     perception_us: f64,
@@ -329,22 +354,25 @@ struct RobotLatencyRecord {
     command_us: f64,
     round_trip_us: f64,
 }
+json_object!(RobotLatencyRecord { robot, perception_us, compute_us, command_us, round_trip_us });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct LatencyRecord<'a> {
     step: u32,
     step_us: f64,
     /// The robots that answered in the step.
     robots: &'a [RobotLatencyRecord],
 }
+json_object!(LatencyRecord<'a> { step, step_us, robots });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct Xy {
     x: f32,
     y: f32,
 }
+json_object!(Xy { x, y });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct PerceptionRecord<'a> {
     step: u32,
     robot: u32,
@@ -360,8 +388,9 @@ struct PerceptionRecord<'a> {
     /// Ungrazed cells in the graze window.
     ungrazed: u32,
 }
+json_object!(PerceptionRecord<'a> { step, robot, x, y, heading, attached, obstacles, attractors, robots, sonar, ungrazed });
 
-#[derive(Serialize)]
+#[cfg_attr(test, derive(Serialize))]
 struct RadioRecord<'a> {
     step: u32,
     /// The step its receivers read it in; null if the run ended first.
@@ -375,6 +404,7 @@ struct RadioRecord<'a> {
     dropped: &'a [u32],
     out_of_range: &'a [u32],
 }
+json_object!(RadioRecord<'a> { step, read_step, sender, x, y, busy, goal, delivered, dropped, out_of_range });
 
 #[derive(Serialize)]
 struct RunRecord<'a, T: Serialize> {
@@ -535,15 +565,10 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(())
     }
 
-    fn encode<T: Serialize + ?Sized>(json: &mut Vec<u8>, msg: &T) -> Result<(), RecordError> {
-        json.clear();
-        serde_json::to_writer(&mut *json, msg)?;
-        Ok(())
-    }
-
     /// A `/run` message: `{"kind": KIND, ...body}`.
     pub fn run_record<T: Serialize>(&mut self, step: u32, kind: &'static str, body: &T) -> Result<(), RecordError> {
-        Self::encode(&mut self.scratch.json, &RunRecord { kind, body })?;
+        self.scratch.json.clear();
+        serde_json::to_writer(&mut self.scratch.json, &RunRecord { kind, body })?;
         self.put(Topic::Run, step, step)
     }
 
@@ -589,7 +614,7 @@ impl<W: Write + Seek> Recorder<W> {
             Entity { cylinders: &home, ..Entity::new("home", 0) },
             Entity { lines: &lines, ..Entity::new("arena", 0) },
         ];
-        Self::encode(&mut self.scratch.json, &SceneUpdate { deletions: [], entities: &entities })?;
+        json::encode(&mut self.scratch.json, &SceneUpdate { deletions: [], entities: &entities });
         self.put(Topic::StaticScene, 0, 0)
     }
 
@@ -638,7 +663,7 @@ impl<W: Write + Seek> Recorder<W> {
             robots: &sc.robots,
             attractors: &sc.attractors,
         };
-        Self::encode(&mut sc.json, &world)?;
+        json::encode(&mut sc.json, &world);
         self.put(Topic::World, s.step, s.step)?;
 
         let ts = self.time_ns(s.step);
@@ -693,7 +718,7 @@ impl<W: Write + Seek> Recorder<W> {
                 ..Entity::new(&sc.text, ts)
             });
         }
-        Self::encode(&mut sc.json, &SceneUpdate { deletions: [], entities: &entities })?;
+        json::encode(&mut sc.json, &SceneUpdate { deletions: [], entities: &entities });
         self.put(Topic::Scene, s.step, s.step)
     }
 
@@ -712,7 +737,7 @@ impl<W: Write + Seek> Recorder<W> {
             });
         }
         let entities = [Entity { spheres: &sc.attractor_spheres, ..Entity::new("attractors", ts) }];
-        Self::encode(&mut sc.json, &SceneUpdate { deletions: [], entities: &entities })?;
+        json::encode(&mut sc.json, &SceneUpdate { deletions: [], entities: &entities });
         self.put(Topic::SceneAttractors, step, step)
     }
 
@@ -738,7 +763,7 @@ impl<W: Write + Seek> Recorder<W> {
             sonar: p.sonar(),
             ungrazed,
         };
-        Self::encode(&mut sc.json, &rec)?;
+        json::encode(&mut sc.json, &rec);
         self.put(Topic::Perception, p.step, p.step)
     }
 
@@ -760,7 +785,7 @@ impl<W: Write + Seek> Recorder<W> {
             radio: c.radio == 1,
             latency,
         };
-        Self::encode(&mut self.scratch.json, &rec)?;
+        json::encode(&mut self.scratch.json, &rec);
         self.put(Topic::Commands, c.step, c.step)
     }
 
@@ -782,7 +807,7 @@ impl<W: Write + Seek> Recorder<W> {
         }
         let rec =
             LatencyRecord { step: l.step, step_us: us(l.t_applied.saturating_sub(l.t_begin)), robots: &sc.latencies };
-        Self::encode(&mut sc.json, &rec)?;
+        json::encode(&mut sc.json, &rec);
         self.put(Topic::Latency, l.step, l.step)
     }
 
@@ -810,7 +835,7 @@ impl<W: Write + Seek> Recorder<W> {
             dropped,
             out_of_range,
         };
-        Self::encode(&mut self.scratch.json, &rec)?;
+        json::encode(&mut self.scratch.json, &rec);
         // Unread: logged at the end of the run, when that became certain.
         let log_step = read_step.unwrap_or_else(|| self.closed.map_or(m.step, |c| c.max(m.step)));
         self.put(Topic::Radio, log_step, m.step)
@@ -820,7 +845,7 @@ impl<W: Write + Seek> Recorder<W> {
     /// warning, 4 error); `source` names who saw it.
     pub fn log(&mut self, step: u32, level: u8, source: &str, message: &str) -> Result<(), RecordError> {
         let log = Log { timestamp: Time::ns(self.time_ns(step)), level, message, name: source, file: "", line: 0 };
-        Self::encode(&mut self.scratch.json, &log)?;
+        json::encode(&mut self.scratch.json, &log);
         self.put(Topic::Events, step, step)
     }
 
@@ -873,5 +898,104 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
         Some(EventKind::Stopped) => (3, format!("stopped at step {s}")),
         Some(EventKind::MonitorLost) => (4, format!("the monitor was lost at step {s}")),
         None => (3, format!("unknown event {} at step {s}", ev.kind)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The hand-written JSON of a message is serde_json's, byte for byte.
+    fn same<T: json::ToJson + Serialize>(v: &T) {
+        let mut o = Vec::new();
+        json::encode(&mut o, v);
+        assert_eq!(String::from_utf8(o).unwrap(), serde_json::to_string(v).unwrap());
+    }
+
+    proptest! {
+        #[test]
+        fn every_message_is_written_as_serde_json_writes_it(
+            f in proptest::array::uniform8(-100.0f32..100.0),
+            k in any::<u32>(),
+            id in -1i32..20,
+            flag in any::<bool>(),
+        ) {
+            let ts = Time::ns(k as u64 * 100_000_000 + 7);
+            let pose = at(f[0], r2(f[1]), 0.5);
+            let sphere = Sphere { pose, size: Vec3 { x: f[2], y: 1.0, z: 1.0 }, color: color(RobotState::Deliver) };
+            let cylinder =
+                Cylinder { pose, size: Vec3 { x: f[3], y: f[3], z: 1.0 }, bottom_scale: 1.0, top_scale: 0.5, color: rgb(f[4], 0.25, 0.3) };
+            let points = [Vec3 { x: f[5], y: f[6], z: 0.05 }, Vec3 { x: r2(f[7]), y: 0.0, z: -0.0 }];
+            let colors = [color(RobotState::Wander), Color { r: 0.2, g: 0.8, b: 0.9, a: 0.5 }];
+            let lines = [Line {
+                kind: 2,
+                pose,
+                thickness: 0.15,
+                scale_invariant: flag,
+                points: &points,
+                color: rgb(1.0, 1.0, 1.0),
+                colors: &colors,
+                indices: [],
+            }];
+            let spheres = [sphere, sphere];
+            let cylinders = [cylinder];
+            let entities = [
+                Entity { spheres: &spheres, cylinders: &cylinders, ..Entity::new("robots", k as u64) },
+                Entity { lines: &lines, lifetime: ts, frame_locked: flag, ..Entity::new("trail-3", 0) },
+            ];
+            same(&SceneUpdate { deletions: [], entities: &entities });
+            same(&Log { timestamp: ts, level: 3, message: "robot 2 failed at step 9: \"killed\"", name: "monitor", file: "", line: 0 });
+
+            let robots = [RobotRecord { id: 3, x: f[0], y: f[1], heading: f[2], state: "acquire", failed: flag, attached: id }];
+            let attractors =
+                [AttractorRecord { id: 0, x: f[3], y: f[4], mass: f[5], active: !flag, carriers: k % 3 }];
+            same(&WorldRecord {
+                step: k,
+                digest: "00ff00ff00ff00ff",
+                completed: flag,
+                removed: k % 7,
+                grazed: k,
+                grazable: k / 2,
+                robots: &robots,
+                attractors: &attractors,
+            });
+            for latency in [None, Some(Latency { published: k as u64, received: 2, computed: u64::MAX, sent: 0 })] {
+                same(&CommandRecord {
+                    step: k, robot: 4, vx: f[6], vy: f[7], state: "deliver", target: id, radio: flag, latency,
+                });
+            }
+            let samples = [RobotLatencyRecord {
+                robot: 1, perception_us: f[0] as f64, compute_us: 0.125, command_us: 1e-7, round_trip_us: k as f64,
+            }];
+            same(&LatencyRecord { step: k, step_us: f[1] as f64 * 3.0, robots: &samples });
+            same(&PerceptionRecord {
+                step: k,
+                robot: 2,
+                x: f[0],
+                y: f[1],
+                heading: f[2],
+                attached: id,
+                obstacles: 17,
+                attractors: &[1, id, 4],
+                robots: &[0, k],
+                sonar: &f,
+                ungrazed: k % 100,
+            });
+            for (read_step, goal) in [(Some(k), Some(Xy { x: f[3], y: f[4] })), (None, None)] {
+                same(&RadioRecord {
+                    step: k,
+                    read_step,
+                    sender: 1,
+                    x: f[5],
+                    y: f[6],
+                    busy: flag,
+                    goal,
+                    delivered: &[0, 2],
+                    dropped: &[],
+                    out_of_range: &[k],
+                });
+            }
+        }
     }
 }
