@@ -12,9 +12,7 @@ use crate::json::{self, json_object};
 use crate::schema::{COMMAND, LATENCY, LOG, PERCEPTION, RADIO, RUN, SCENE_UPDATE, SchemaDef, WORLD};
 use fleet_arena::scenario::Scenario;
 use fleet_services::config::Setup;
-use fleet_services::wire::{
-    AttractorTruth, Command, FleetEvent, Perception, RadioMsg, RobotState, StepLatency, WorldState,
-};
+use fleet_services::wire::{Command, FleetEvent, Perception, RadioMsg, RobotState, StepLatency, WorldState};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -77,8 +75,9 @@ const N_TOPICS: usize = 10;
 
 /// The channels of a recording, in registration order. The scene comes in
 /// three topics: its fixed part (obstacles, home base, border), written
-/// once; the attractors, written when they change; and the robots with the
-/// step's trail segments, written every step. A player that seeks shows the
+/// once; the attractors lying free, written when they change; and, written
+/// every step, the robots, the attractors being carried or consumed (they
+/// move or shrink every step) and the step's trail segments. A player that seeks shows the
 /// last message of each topic, so all three stay in view wherever one seeks.
 pub const TOPICS: [&str; N_TOPICS] = [
     "/run",
@@ -422,7 +421,9 @@ struct Scratch {
     robots: Vec<RobotRecord>,
     attractors: Vec<AttractorRecord>,
     spheres: Vec<Sphere>,
-    attractor_spheres: Vec<Sphere>,
+    /// Attractors lying free, and being carried or consumed.
+    free: Vec<Sphere>,
+    carried: Vec<Sphere>,
     points: Vec<Vec3>,
     colors: Vec<Color>,
     seen_attractors: Vec<i32>,
@@ -456,8 +457,10 @@ pub struct Recorder<W: Write + Seek> {
     spare: Vec<Vec<u8>>,
     /// Each robot's position in the last world state (trail segments start there).
     last_positions: Vec<Option<[f32; 2]>>,
-    /// The attractors as last drawn.
-    last_attractors: Vec<AttractorTruth>,
+    /// The free attractors as last drawn.
+    last_free: Vec<Sphere>,
+    /// The last scene drew carried attractors.
+    carried_shown: bool,
     scratch: Scratch,
 }
 
@@ -501,7 +504,8 @@ impl<W: Write + Seek> Recorder<W> {
             held: Vec::new(),
             spare: Vec::new(),
             last_positions: vec![None; setup.config.robots],
-            last_attractors: Vec::new(),
+            last_free: Vec::new(),
+            carried_shown: false,
             scratch: Scratch::default(),
         };
         #[derive(Serialize)]
@@ -619,8 +623,9 @@ impl<W: Write + Seek> Recorder<W> {
     }
 
     /// Record the world after a step: `/world`; `/scene` with the robots
-    /// coloured by state and the step's trail segments (they fade after
-    /// [`TRAIL_STEPS`]); and `/scene/attractors` if they changed.
+    /// coloured by state, the attractors being carried or consumed, and the
+    /// step's trail segments (they fade after [`TRAIL_STEPS`]); and
+    /// `/scene/attractors` if those lying free changed.
     pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
         self.release(Some(s.step))?;
         self.closed = Some(s.step);
@@ -692,10 +697,28 @@ impl<W: Write + Seek> Recorder<W> {
             }
             self.last_positions[i] = Some(r.position);
         }
-        if s.step == 0 || self.last_attractors.as_slice() != &s.attractors[..na] {
-            self.last_attractors.clear();
-            self.last_attractors.extend_from_slice(&s.attractors[..na]);
-            self.attractor_scene(s.step)?;
+        // Attractors lying free change seldom and have a topic of their
+        // own; those being carried or consumed move or shrink every step
+        // and are drawn with the robots.
+        sc.free.clear();
+        sc.carried.clear();
+        for a in s.attractors[..na].iter().filter(|a| a.active == 1) {
+            let d = r2(0.4 + 0.15 * a.mass);
+            let (list, c) = match a.carriers {
+                0 => (&mut sc.free, rgb(1.0, 0.85, 0.0)),
+                _ => (&mut sc.carried, rgb(1.0, 0.55, 0.0)),
+            };
+            list.push(Sphere {
+                pose: at(r2(a.position[0]), r2(a.position[1]), 0.3),
+                size: Vec3 { x: d, y: d, z: d },
+                color: c,
+            });
+        }
+        if s.step == 0 || self.last_free != sc.free {
+            std::mem::swap(&mut self.last_free, &mut sc.free);
+            let entities = [Entity { spheres: &self.last_free, ..Entity::new("attractors", ts) }];
+            json::encode(&mut sc.json, &SceneUpdate { deletions: [], entities: &entities });
+            self.put(Topic::SceneAttractors, s.step, s.step)?;
         }
         let sc = &mut self.scratch;
         sc.text.clear();
@@ -710,35 +733,25 @@ impl<W: Write + Seek> Recorder<W> {
             colors: &sc.colors,
             indices: [],
         }];
-        let mut entities = vec![Entity { spheres: &sc.spheres, ..Entity::new("robots", ts) }];
-        if !sc.points.is_empty() {
-            entities.push(Entity {
-                lines: &trail,
-                lifetime: Time::ns(TRAIL_STEPS * self.period_ns),
-                ..Entity::new(&sc.text, ts)
-            });
+        let robots = Entity { spheres: &sc.spheres, ..Entity::new("robots", ts) };
+        // Written while any is carried, and once more, empty, to clear the last.
+        let carried = (!sc.carried.is_empty() || self.carried_shown)
+            .then(|| Entity { spheres: &sc.carried, ..Entity::new("carried", ts) });
+        self.carried_shown = !sc.carried.is_empty();
+        let trail = (!sc.points.is_empty()).then(|| Entity {
+            lines: &trail,
+            lifetime: Time::ns(TRAIL_STEPS * self.period_ns),
+            ..Entity::new(&sc.text, ts)
+        });
+        // At most three, in an array: no allocation per step.
+        let mut entities = [robots, Entity::new("", 0), Entity::new("", 0)];
+        let mut k = 1;
+        for e in [carried, trail].into_iter().flatten() {
+            entities[k] = e;
+            k += 1;
         }
-        json::encode(&mut sc.json, &SceneUpdate { deletions: [], entities: &entities });
+        json::encode(&mut sc.json, &SceneUpdate { deletions: [], entities: &entities[..k] });
         self.put(Topic::Scene, s.step, s.step)
-    }
-
-    /// The attractors as they are now (active ones only; carried ones darker).
-    fn attractor_scene(&mut self, step: u32) -> Result<(), RecordError> {
-        let ts = self.time_ns(step);
-        let sc = &mut self.scratch;
-        sc.attractor_spheres.clear();
-        for a in self.last_attractors.iter().filter(|a| a.active == 1) {
-            let d = r2(0.4 + 0.15 * a.mass);
-            let c = if a.carriers > 0 { rgb(1.0, 0.55, 0.0) } else { rgb(1.0, 0.85, 0.0) };
-            sc.attractor_spheres.push(Sphere {
-                pose: at(r2(a.position[0]), r2(a.position[1]), 0.3),
-                size: Vec3 { x: d, y: d, z: d },
-                color: c,
-            });
-        }
-        let entities = [Entity { spheres: &sc.attractor_spheres, ..Entity::new("attractors", ts) }];
-        json::encode(&mut sc.json, &SceneUpdate { deletions: [], entities: &entities });
-        self.put(Topic::SceneAttractors, step, step)
     }
 
     /// Record what one robot perceived in a step.

@@ -93,6 +93,27 @@ fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
     assert_eq!(moving["id"], "robots");
     assert_eq!(moving["frame_id"], "arena");
     assert_eq!(moving["spheres"].as_array().unwrap().len(), 3, "one sphere per robot");
+    // Every active attractor is drawn once in every step: lying free in
+    // /scene/attractors (written when that changes), carried in /scene.
+    let (mut active, mut free, mut carried_seen) = (usize::MAX, usize::MAX, false);
+    let len = |v: &serde_json::Value| v.as_array().unwrap().len();
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&msg.data).unwrap();
+        match msg.channel.topic.as_str() {
+            "/world" => active = v["attractors"].as_array().unwrap().iter().filter(|a| a["active"] == true).count(),
+            "/scene/attractors" => free = len(&v["entities"][0]["spheres"]),
+            "/scene" => {
+                let entities = v["entities"].as_array().unwrap();
+                let carried = entities.iter().find(|e| e["id"] == "carried").map_or(0, |e| len(&e["spheres"]));
+                carried_seen |= carried > 0;
+                assert_eq!(free + carried, active, "attractors drawn at {} ns", msg.log_time);
+            }
+            _ => {}
+        }
+    }
+    assert!(carried_seen, "no attractor was ever drawn as carried");
+    assert!(m["/scene/attractors"].len() < m["/scene"].len() / 2, "the free attractors are written when they change");
     // Radio messages carry each receiver's fate.
     let radio = &m["/radio"][0];
     assert!(radio["delivered"].is_array() && radio["dropped"].is_array() && radio["out_of_range"].is_array());
