@@ -32,8 +32,8 @@ use crate::world::World;
 use anyhow::{Context, Result, anyhow};
 use clap::Args;
 use fleet_services::channels::{
-    self, Liveness, MONITOR_WAIT_EVENT, MONITOR_WINDOW, Role, SHUTDOWN_EVENT, TICK_EVENT, WaitMode, event_id,
-    node_name, spin_until,
+    self, Liveness, MONITOR_WAIT_EVENT, MONITOR_WINDOW, RECORD_EVENT, Role, SHUTDOWN_EVENT, TICK_EVENT, WaitMode,
+    event_id, node_name, spin_until,
 };
 use fleet_services::config::Setup;
 use fleet_services::latency::{LatencyReport, Profiler, now_ns};
@@ -170,7 +170,17 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let mut t_begin = 0u64;
     let events_out = iox!(channels::fleet_events(&node, fleet)?.publisher_builder().create(), "event publisher")?;
     let tick = iox!(channels::tick(&node, fleet)?.notifier_builder().create(), "tick notifier")?;
-    let observers = iox!(channels::to_observers(&node, fleet)?.notifier_builder().create(), "observer notifier")?;
+    let launcher = iox!(channels::to_launcher(&node, fleet)?.notifier_builder().create(), "launcher notifier")?;
+    let to_monitor = match args.monitor {
+        true => Some(iox!(channels::to_monitor(&node, fleet)?.notifier_builder().create(), "monitor notifier")?),
+        false => None,
+    };
+    let tell_monitor = |id: usize| -> Result<()> {
+        if let Some(n) = &to_monitor {
+            iox!(n.notify_with_custom_event_id(event_id(id)), "wake the monitor")?;
+        }
+        Ok(())
+    };
     let wake = iox!(channels::to_arena(&node, fleet)?.listener_builder().create(), "arena listener")?;
     let status_in = match args.monitor {
         true => Some(iox!(
@@ -182,7 +192,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let emit = |kind: EventKind, step: u32, robot: usize, value: u32, reason: u8| -> Result<()> {
         let ev = FleetEvent { wall_ns: wall_ns(), ..FleetEvent::new(kind, step, robot, value, reason) };
         iox!(events_out.send_copy(ev), "publish an event")?;
-        iox!(observers.notify(), "notify observers")?;
+        iox!(launcher.notify(), "notify the launcher")?;
         Ok(())
     };
     let publish_world = |world: &World| -> Result<()> {
@@ -318,7 +328,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
                 emit(EventKind::MonitorLost, t, 0, 0, 0)?;
                 return Ok(());
             }
-            iox!(observers.notify_with_custom_event_id(event_id(MONITOR_WAIT_EVENT)), "wake the monitor")?;
+            tell_monitor(MONITOR_WAIT_EVENT)?;
             if !wait(Instant::now() + Duration::from_millis(50))? {
                 // Interrupted: the end still waits for the monitor, without a wake-up.
                 std::thread::sleep(Duration::from_millis(5));
@@ -578,6 +588,9 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             iox!(sample.send(), "publish a latency sample")?;
         }
         publish_world(&world)?;
+        if !link.lost {
+            tell_monitor(RECORD_EVENT)?;
+        }
         allocations.step();
     }
     allocations.report("arena");

@@ -15,7 +15,8 @@
 //!
 //! `recording` runs real fleets in lockstep (`fleet run`, as processes) with
 //! the monitor recording and without, alternately, in the same invocation,
-//! and reports the step rate of each and what recording costs.
+//! unpinned and pinned (`--pin`), and reports the step rate of each and
+//! what recording costs.
 
 use crate::cli::emit;
 use crate::sim::{Setup, Sim};
@@ -78,7 +79,8 @@ pub struct BenchArgs {
     /// communication, work 7; as many scenarios as it takes).
     #[arg(long, default_value_t = 3000)]
     pub fleet_steps: u32,
-    /// Recording: pairs of runs (off, then on) per fleet size; the medians count.
+    /// Recording: pairs of runs (off, then on) per fleet size and placement
+    /// (unpinned, pinned); the medians count.
     #[arg(long, default_value_t = 5)]
     pub fleet_pairs: u32,
     /// Recording: chunk compression of the recordings (zstd, lz4, none).
@@ -257,6 +259,9 @@ pub fn sweep_bench(preset: &str) -> Result<SweepBench> {
 pub struct RecordingFigure {
     pub compression: String,
     pub robots: usize,
+    /// Run with `--pin` (the arena and the agents each on a CPU of their own,
+    /// as far as there are CPUs; the monitor where the scheduler puts it).
+    pub pinned: bool,
     pub steps: u32,
     pub pairs: u32,
     /// Median steps per second without and with the monitor.
@@ -344,6 +349,7 @@ pub fn recording(
     steps: u32,
     pairs: u32,
     compression: fleet_monitor::recorder::Compression,
+    pinned: bool,
 ) -> Result<RecordingFigure> {
     let dir = std::env::temp_dir().join(format!("fleet-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
@@ -359,6 +365,9 @@ pub fn recording(
                     ["--task", "forage", "--comm", "goal", "--work", "7"].iter().map(|s| s.to_string()).collect();
                 args.extend(["--robots".into(), robots.to_string(), "--seed".into(), seed.to_string()]);
                 args.extend(["--fleet-id".into(), format!("b{}-{k}-{seed}-{}", std::process::id(), record as u8)]);
+                if pinned {
+                    args.push("--pin".into());
+                }
                 if record {
                     args.extend(["--record".into(), file.to_string_lossy().into_owned()]);
                     args.extend(["--compression".into(), compression.to_string()]);
@@ -386,6 +395,7 @@ pub fn recording(
     Ok(RecordingFigure {
         compression: compression.to_string(),
         robots,
+        pinned,
         steps: done as u32,
         pairs,
         off_steps_per_second: off,
@@ -411,7 +421,9 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     let mut rec = Vec::new();
     if wants(Section::Recording) {
         for &n in &args.fleet_robots {
-            rec.push(recording(n, args.fleet_steps, args.fleet_pairs, args.fleet_compression)?);
+            for pinned in [false, true] {
+                rec.push(recording(n, args.fleet_steps, args.fleet_pairs, args.fleet_compression, pinned)?);
+            }
         }
     }
     let sweep = if wants(Section::Sweep) { Some(sweep_bench(&args.sweep_preset)?) } else { None };
@@ -486,13 +498,14 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
             args.fleet_compression, args.fleet_pairs
         );
         text += &format!(
-            "{:>6} {:>6} {:>12} {:>12} {:>7} {:>9} {:>9}\n",
-            "robots", "steps", "off steps/s", "on steps/s", "cost", "messages", "MB"
+            "{:>6} {:>9} {:>6} {:>12} {:>12} {:>7} {:>9} {:>9}\n",
+            "robots", "placement", "steps", "off steps/s", "on steps/s", "cost", "messages", "MB"
         );
         for f in &rec {
             text += &format!(
-                "{:>6} {:>6} {:>12.0} {:>12.0} {:>6.1}% {:>9} {:>9.2}\n",
+                "{:>6} {:>9} {:>6} {:>12.0} {:>12.0} {:>6.1}% {:>9} {:>9.2}\n",
                 f.robots,
+                if f.pinned { "pinned" } else { "unpinned" },
                 f.steps,
                 f.off_steps_per_second,
                 f.on_steps_per_second,

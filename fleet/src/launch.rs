@@ -389,7 +389,7 @@ fn supervise(
     let events_in = channels::fleet_events(node, fleet)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
     let control_out = channels::control(node, fleet)?.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
     let to_arena = channels::to_arena(node, fleet)?.notifier_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let woken = channels::to_observers(node, fleet)?.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let woken = channels::to_launcher(node, fleet)?.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
     let hellos = channels::hello(node, fleet)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
     let tell_arena = |kind: ControlKind, robot: usize| -> Result<()> {
         control_out

@@ -3,9 +3,11 @@
 //!
 //! It subscribes to the world state, every robot's perception slices, the
 //! commands, the radio and the fleet's events, then tells the arena it is
-//! ready. It wakes when the arena tells it something (an event, or that it
-//! is waiting for it), and at the latest `--poll-ms` after its last look
-//! (blocking on its one listener, as the arena and the agents do), takes everything that has arrived, and feeds it in step order:
+//! ready. It wakes when the arena tells it something on its own event (a
+//! step to record, after every world state; or that the arena waits for
+//! it), and at the latest `--poll-ms` after its last look (blocking on its
+//! one listener, as the arena and the agents do), takes everything that
+//! has arrived, and feeds it in step order:
 //! first it takes the world states that are there, then everything else,
 //! which then holds every message published before those world states. After
 //! each round it publishes how far it has recorded; in lockstep the arena
@@ -146,7 +148,7 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
         .collect::<Result<Vec<_>>>()?;
     let status_out = iox!(channels::monitor_status(&node, fleet)?.publisher_builder().create(), "status publisher")?;
     let to_arena = iox!(channels::to_arena(&node, fleet)?.notifier_builder().create(), "arena notifier")?;
-    let woken = iox!(channels::to_observers(&node, fleet)?.listener_builder().create(), "observer listener")?;
+    let woken = iox!(channels::to_monitor(&node, fleet)?.listener_builder().create(), "monitor listener")?;
     let poll = Duration::from_millis(args.poll_ms.max(1));
     // From here SIGINT and SIGTERM close the recording instead of ending the process.
     let _ = channels::termination_requested();

@@ -22,7 +22,8 @@
 //! | `fleet/ID/to-arena` | event | agents (id: robot), launcher ([`CONTROL_EVENT`]) | arena |
 //! | `fleet/ID/latency` | pub-sub `StepLatency` (with `--latency`) | arena | monitor |
 //! | `fleet/ID/monitor` | pub-sub `MonitorStatus` | monitor | arena |
-//! | `fleet/ID/to-observers` | event | arena | launcher, monitor |
+//! | `fleet/ID/to-launcher` | event | arena | launcher |
+//! | `fleet/ID/to-monitor` | event (with a monitor) | arena | monitor |
 //!
 //! The services the monitor records (world, perception, command, radio, latency)
 //! give every subscriber a buffer of [`MONITOR_WINDOW`] steps and some:
@@ -75,7 +76,14 @@ pub const SHUTDOWN_EVENT: usize = 1;
 pub const CONTROL_EVENT: usize = MAX_ROBOTS;
 /// Event id on `to-arena` of new monitor progress.
 pub const MONITOR_EVENT: usize = MAX_ROBOTS + 1;
-/// Event id on `to-observers` of an arena waiting for the monitor.
+/// Event id on `to-monitor` of a step to record, sent after every world
+/// state: the monitor records while the fleet runs (on the core time the
+/// fleet leaves idle while it waits for its wake-ups) instead of in batches
+/// that let the arena run a whole window ahead and stop to wait for it.
+/// It costs the arena no system call while the monitor is busy: iceoryx2
+/// sends a listener nothing until it has read the last notification.
+pub const RECORD_EVENT: usize = 1;
+/// Event id on `to-monitor` of an arena waiting for the monitor.
 pub const MONITOR_WAIT_EVENT: usize = 2;
 
 /// Why a fleet's services could not be used.
@@ -285,10 +293,16 @@ pub fn to_arena(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
     events(node, fleet, "to-arena", AGENT_PORTS + OTHER_PORTS, 2)
 }
 
-/// Arena to launcher and monitor: new events to read, or
-/// ([`MONITOR_WAIT_EVENT`]) the arena waits for the monitor.
-pub fn to_observers(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
-    events(node, fleet, "to-observers", 2, OTHER_PORTS)
+/// Arena to launcher: new events to read.
+pub fn to_launcher(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
+    events(node, fleet, "to-launcher", 2, OTHER_PORTS)
+}
+
+/// Arena to monitor: a step to record ([`RECORD_EVENT`]), or the arena waits
+/// for the monitor ([`MONITOR_WAIT_EVENT`]). The monitor has an event of its
+/// own so that these wake no other process.
+pub fn to_monitor(node: &Node<Ipc>, fleet: &str) -> Result<Event, ChannelError> {
+    events(node, fleet, "to-monitor", 2, OTHER_PORTS)
 }
 
 /// How a process waits for its next input.
