@@ -6,15 +6,16 @@
 //! same structs, so both transports give the controller identical bytes.
 //! Vectors are `[f32; 2]` here and `glam::Vec2` inside the cores.
 //!
-//! Field order is the protocol: a change to any payload bumps
-//! [`PROTOCOL_VERSION`]. Every service carries the version as an attribute
+//! Field order is the protocol: a change to any payload (or to the set of
+//! services) bumps [`PROTOCOL_VERSION`]. Every service carries the version as an attribute
 //! and every payload's iceoryx2 type name carries it too, so processes of
 //! different versions refuse to talk instead of misreading each other.
 
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Bumped on every change to a payload's layout or meaning.
-pub const PROTOCOL_VERSION: u32 = 3;
+/// Bumped on every change to a payload's layout or meaning, or to the
+/// services processes talk over (4: the monitor's own event, `to-monitor`).
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// Most robots in one fleet.
 pub const MAX_ROBOTS: usize = 128;
