@@ -172,16 +172,18 @@ macro_rules! json_object {
 }
 pub(crate) use json_object;
 
+/// Test helper: `v` written here is what serde_json writes, byte for byte.
+#[cfg(test)]
+pub(crate) fn same<T: ToJson + serde::Serialize + ?Sized>(v: &T) {
+    let mut o = Vec::new();
+    encode(&mut o, v);
+    assert_eq!(String::from_utf8(o).unwrap(), serde_json::to_string(v).unwrap());
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
-
-    fn same<T: ToJson + serde::Serialize + ?Sized>(v: &T) {
-        let mut o = Vec::new();
-        encode(&mut o, v);
-        assert_eq!(String::from_utf8(o).unwrap(), serde_json::to_string(v).unwrap());
-    }
 
     #[test]
     fn numbers_are_written_as_serde_json_writes_them() {

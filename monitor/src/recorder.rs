@@ -917,14 +917,8 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::json::same;
     use proptest::prelude::*;
-
-    /// The hand-written JSON of a message is serde_json's, byte for byte.
-    fn same<T: json::ToJson + Serialize>(v: &T) {
-        let mut o = Vec::new();
-        json::encode(&mut o, v);
-        assert_eq!(String::from_utf8(o).unwrap(), serde_json::to_string(v).unwrap());
-    }
 
     proptest! {
         #[test]
