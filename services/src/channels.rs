@@ -153,10 +153,26 @@ pub fn node_name(fleet: &str, role: Role) -> String {
     }
 }
 
-/// Create the node of one fleet process. Creating a node also removes what
-/// dead nodes left behind.
+/// The kernel's name of a process in `role` ([`crate::process::set_name`]):
+/// `fleet-arena`, `fleet-agent-3`, `fleet-monitor`; the launcher keeps the
+/// name of the command that launched it.
+pub fn process_name(role: Role) -> Option<String> {
+    match role {
+        Role::Launcher => None,
+        Role::Arena => Some("fleet-arena".into()),
+        Role::Agent(i) => Some(format!("fleet-agent-{i}")),
+        Role::Monitor => Some("fleet-monitor".into()),
+    }
+}
+
+/// Create the node of one fleet process, and name the calling thread after
+/// its role ([`process_name`]). Creating a node also removes what dead nodes
+/// left behind.
 pub fn node(fleet: &str, role: Role) -> Result<Node<Ipc>, ChannelError> {
     validate_fleet_id(fleet)?;
+    if let Some(name) = process_name(role) {
+        crate::process::set_name(&name);
+    }
     let name = node_name(fleet, role);
     let node_name = NodeName::new(&name).map_err(iox(format!("name a node '{name}'")))?;
     NodeBuilder::new().name(&node_name).config(&config()).create::<Ipc>().map_err(iox(format!("create node {name}")))
@@ -599,6 +615,19 @@ mod tests {
     fn names_carry_the_fleet_id() {
         assert_eq!(node_name("t1", Role::Agent(3)), "fleet-t1-agent-3");
         assert_eq!(node_name("t1", Role::Arena), "fleet-t1-arena");
+    }
+
+    #[test]
+    fn process_names_fit_the_kernel_and_differ() {
+        let mut names: Vec<String> =
+            (0..crate::wire::MAX_ROBOTS).filter_map(|i| process_name(Role::Agent(i))).collect();
+        names.extend([Role::Arena, Role::Monitor].into_iter().filter_map(process_name));
+        assert!(names.iter().all(|n| n.len() <= 15), "{names:?}");
+        let count = names.len();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), count);
+        assert_eq!(process_name(Role::Launcher), None);
     }
 
     /// Services sized for a full fleet open, carry samples, and leave

@@ -22,6 +22,19 @@ pub fn exit_with<R: Serialize>(role: &str, result: anyhow::Result<Option<R>>) ->
     }
 }
 
+/// Name the calling thread `name` for the kernel (Linux `PR_SET_NAME`, cut
+/// to its 15 bytes): called on a process's main thread, this is the name
+/// `top`, `ps -o comm`, `pgrep` and `perf` show, where every fleet process
+/// started as `fleet ROLE` would otherwise be `fleet`.
+pub fn set_name(name: &str) {
+    let mut bytes = [0u8; 16];
+    let n = name.len().min(15);
+    bytes[..n].copy_from_slice(&name.as_bytes()[..n]);
+    // SAFETY: `bytes` is NUL-terminated and outlives the call, which copies it.
+    // A failure leaves the old name, which is harmless.
+    unsafe { libc::prctl(libc::PR_SET_NAME, bytes.as_ptr() as libc::c_ulong, 0, 0, 0) };
+}
+
 /// The cores this machine gives the process (at least 1).
 pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())

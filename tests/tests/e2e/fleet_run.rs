@@ -143,6 +143,12 @@ fn when_the_arena_dies_every_agent_exits_within_two_seconds() {
     std::thread::sleep(Duration::from_millis(500));
     let agents: Vec<u32> = names.iter().map(|n| pid_of(n).unwrap()).collect();
     let arena = pid_of(&node_name(&id, Role::Arena)).unwrap();
+    // Each process carries its role's name, as top and perf show it.
+    let comm = |pid: u32| std::fs::read_to_string(format!("/proc/{pid}/comm")).unwrap().trim_end().to_string();
+    assert_eq!(comm(arena), "fleet-arena");
+    for (i, &pid) in agents.iter().enumerate() {
+        assert_eq!(comm(pid), format!("fleet-agent-{i}"));
+    }
     signal(arena, "KILL");
     let killed = Instant::now();
     let gone = eventually(Duration::from_secs(5), || agents.iter().all(|&p| !alive(p)));
