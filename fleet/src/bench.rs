@@ -37,14 +37,15 @@ pub enum Section {
     Recording,
     /// Wall time of a whole sweep preset on one core and on all of them.
     Sweep,
-    /// The floor: a raw iceoryx2 round trip between two processes, busy
-    /// and with event wake-ups.
+    /// The floor: a raw round trip between two processes over iceoryx2
+    /// (polling, and with event wake-ups) and over a Unix stream socket
+    /// (polling, and blocking).
     Floor,
     /// The fleet's lockstep step time (p50, p99) for several sizes, in
     /// event and in spin-then-block mode, against the floor.
     Lockstep,
     /// The same lockstep loop over Unix domain sockets with postcard,
-    /// against iceoryx2, for the same fleet sizes.
+    /// against iceoryx2, for the same fleet sizes, each against its floor.
     Sockets,
 }
 
@@ -155,6 +156,10 @@ pub struct SocketsFigure {
     pub sockets: crate::uds::UdsFigure,
     /// Socket p50 step over iceoryx2's: above 1, iceoryx2 is faster.
     pub ratio: f64,
+    /// iceoryx2's p50 step over the floor's event round trip.
+    pub iceoryx2_vs_floor: Option<f64>,
+    /// The sockets' p50 step over the floor's socket round trip.
+    pub sockets_vs_floor: Option<f64>,
 }
 
 fn yes_no(b: bool) -> &'static str {
@@ -428,18 +433,19 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     }
     let sweep = if wants(Section::Sweep) { Some(sweep_bench(&args.sweep_preset)?) } else { None };
     let mut floor = Vec::new();
-    if wants(Section::Floor) || wants(Section::Lockstep) {
-        for mode in [crate::floor::FloorMode::Busy, crate::floor::FloorMode::Event] {
+    if wants(Section::Floor) || wants(Section::Lockstep) || wants(Section::Sockets) {
+        use crate::floor::FloorMode;
+        for mode in [FloorMode::Busy, FloorMode::Event, FloorMode::SocketBusy, FloorMode::Socket] {
             floor.push(FloorFigure { mode, round_trip: crate::floor::round_trip(mode, args.floor_count)? });
         }
     }
+    let floor_p50 = |mode| floor.iter().find(|x: &&FloorFigure| x.mode == mode).map(|x| x.round_trip.p50_us);
     let mut steps = Vec::new();
     if wants(Section::Lockstep) {
         let spin = format!("spin:{}", args.lockstep_spin);
-        let base = |mode| floor.iter().find(|x: &&FloorFigure| x.mode == mode).map(|x| x.round_trip.p50_us);
         let waits = [
-            (String::from("event"), base(crate::floor::FloorMode::Event)),
-            (spin, base(crate::floor::FloorMode::Busy)),
+            (String::from("event"), floor_p50(crate::floor::FloorMode::Event)),
+            (spin, floor_p50(crate::floor::FloorMode::Busy)),
         ];
         for &n in &args.lockstep_robots {
             let spec = bench_run(n, CommLevel::Goal, args.lockstep_steps);
@@ -466,7 +472,10 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
                     iox.run.steps
                 );
                 let ratio = uds.run.step.p50_us / iox.run.step.p50_us;
-                sockets.push(SocketsFigure { iceoryx2: iox, sockets: uds, ratio });
+                let over = |mode, p50: f64| floor_p50(mode).map(|f| p50 / f);
+                let iceoryx2_vs_floor = over(crate::floor::FloorMode::Event, iox.run.step.p50_us);
+                let sockets_vs_floor = over(crate::floor::FloorMode::Socket, uds.run.step.p50_us);
+                sockets.push(SocketsFigure { iceoryx2: iox, sockets: uds, ratio, iceoryx2_vs_floor, sockets_vs_floor });
             }
         }
     }
@@ -517,14 +526,14 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     }
     if !floor.is_empty() {
         text += &format!(
-            "\nfloor: raw iceoryx2 round trip between two processes, {} round trips (us):\n",
+            "\nfloor: a raw round trip between two processes (iceoryx2 polling and with events; a Unix stream socket polling and blocking), {} round trips (us):\n",
             args.floor_count
         );
-        text += &format!("{:>6} {:>9} {:>9} {:>9} {:>9}\n", "mode", "p50", "p90", "p99", "max");
+        text += &format!("{:>11} {:>9} {:>9} {:>9} {:>9}\n", "mode", "p50", "p90", "p99", "max");
         for f in &floor {
             let q = &f.round_trip;
             text += &format!(
-                "{:>6} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+                "{:>11} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
                 f.mode.name(),
                 q.p50_us,
                 q.p90_us,
@@ -558,12 +567,22 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
             args.lockstep_steps
         );
         text += &format!(
-            "{:>6} {:>6} {:>11} {:>10} {:>10} {:>10} {:>10} {:>9}\n",
-            "robots", "pinned", "slice bytes", "iox2 p50", "iox2 p99", "uds p50", "uds p99", "uds/iox2"
+            "{:>6} {:>6} {:>11} {:>10} {:>10} {:>10} {:>10} {:>9} {:>10} {:>10}\n",
+            "robots",
+            "pinned",
+            "slice bytes",
+            "iox2 p50",
+            "iox2 p99",
+            "uds p50",
+            "uds p99",
+            "uds/iox2",
+            "iox2/floor",
+            "uds/floor"
         );
+        let times = |r: Option<f64>| r.map_or("-".to_string(), |r| format!("{r:.2}x"));
         for f in &sockets {
             text += &format!(
-                "{:>6} {:>6} {:>11.0} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x\n",
+                "{:>6} {:>6} {:>11.0} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x {:>10} {:>10}\n",
                 f.sockets.run.robots,
                 yes_no(f.iceoryx2.pinned),
                 f.sockets.slice_bytes,
@@ -571,7 +590,9 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
                 f.iceoryx2.run.step.p99_us,
                 f.sockets.run.step.p50_us,
                 f.sockets.run.step.p99_us,
-                f.ratio
+                f.ratio,
+                times(f.iceoryx2_vs_floor),
+                times(f.sockets_vs_floor)
             );
         }
     }

@@ -34,7 +34,9 @@ pub enum Command {
     /// Make the tables and figures of a sweep folder (all its shards):
     /// REPORT.md, tables/*.csv, figures/*.svg; print the summaries.
     Report(ReportArgs),
-    /// Measure in-process robot-steps per second for each task.
+    /// Measure: in-process robot-steps per second, a sweep's wall time,
+    /// recording's cost, the machine's floor, lockstep step times, and
+    /// iceoryx2 against Unix sockets; a table, or one JSON object.
     Bench(crate::bench::BenchArgs),
     /// Check a recording: magic, summary, indexes, CRCs, schemas, counts.
     Verify(FileArgs),

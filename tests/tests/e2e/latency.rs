@@ -78,15 +78,34 @@ fn without_profiling_nothing_is_stamped() {
 
 /// The benchmark's Unix-socket fleet runs the very run the iceoryx2 fleet
 /// runs, pinned or not (the bench itself fails otherwise, so the test's
-/// success is that check), and reports its step times and slice sizes.
+/// success is that check), and reports its step times and slice sizes,
+/// each transport's step against its own floor, measured in the same run.
 #[test]
 fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
     let _alone = crate::harness::exclusive();
     let r = crate::harness::fleet(
-        &["bench", "--only", "sockets", "--lockstep-robots", "1,3", "--lockstep-steps", "150", "--json"],
+        &[
+            "bench",
+            "--only",
+            "sockets",
+            "--lockstep-robots",
+            "1,3",
+            "--lockstep-steps",
+            "150",
+            "--floor-count",
+            "300",
+            "--json",
+        ],
         std::time::Duration::from_secs(240),
     );
     let v = r.json();
+    let floor = v["floor"].as_array().unwrap();
+    let modes: Vec<&str> = floor.iter().map(|f| f["mode"].as_str().unwrap()).collect();
+    assert_eq!(modes, ["busy", "event", "socket-busy", "socket"]);
+    for f in floor {
+        assert_eq!(f["round_trip"]["count"], 300, "{f}");
+        assert!(f["round_trip"]["p50_us"].as_f64().unwrap() > 0.0, "{f}");
+    }
     let figures = v["sockets"].as_array().unwrap();
     assert_eq!(figures.len(), 4, "each size unpinned, then pinned");
     for (f, (robots, pinned)) in figures.iter().zip([(1, false), (1, true), (3, false), (3, true)]) {
@@ -94,5 +113,8 @@ fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
         assert_eq!(f["iceoryx2"]["pinned"], pinned, "{f}");
         assert!(f["sockets"]["step"]["count"].as_u64().unwrap() > 0, "{f}");
         assert!(f["sockets"]["slice_bytes"].as_f64().unwrap() > 50.0, "{f}");
+        for over in ["iceoryx2_vs_floor", "sockets_vs_floor"] {
+            assert!(f[over].as_f64().unwrap() > 0.0, "{over}: {f}");
+        }
     }
 }
