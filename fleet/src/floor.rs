@@ -7,9 +7,10 @@
 //! and the measuring process takes the time from its send to the pong's
 //! receipt. `busy`: both sides poll their subscriber in a loop. `event`:
 //! each send is followed by an iceoryx2 event, and each side blocks on its
-//! listener, as the fleet's processes do. `socket`: the same ping over a
-//! Unix stream socket, each side blocking in `read`: the floor of the
-//! transport the socket benchmark compares with ([`crate::uds`]).
+//! listener, as the fleet's processes do. `socket` and `socket-busy`: the
+//! same ping over a Unix stream socket, each side blocking in `read` or
+//! polling non-blocking reads: the floor of the transport the socket
+//! benchmark compares with ([`crate::uds`]).
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
@@ -132,8 +133,8 @@ impl Ends {
             }
             match mode {
                 FloorMode::Busy => std::hint::spin_loop(),
-                // (The socket modes do not come here.)
-                _ => {
+                // (The socket modes never come here.)
+                FloorMode::Event | FloorMode::Socket | FloorMode::SocketBusy => {
                     let left = limit.saturating_sub(start.elapsed());
                     // Drain every notification: one per message, or one stale.
                     channels::wait_on(&self.listen, left, |_| {})?;
