@@ -37,9 +37,9 @@ pub enum Section {
     Recording,
     /// Wall time of a whole sweep preset on one core and on all of them.
     Sweep,
-    /// The floor: a raw round trip between two processes over iceoryx2
-    /// (polling, and with event wake-ups) and over a Unix stream socket
-    /// (polling, and blocking).
+    /// The floor: a raw round trip between two processes on two CPUs over
+    /// iceoryx2 (polling, and with event wake-ups), over a Unix stream
+    /// socket (polling, and blocking), and through a futex.
     Floor,
     /// The fleet's lockstep step time (p50, p99) for several sizes, in
     /// event and in spin-then-block mode, against the floor.
@@ -435,7 +435,7 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     let mut floor = Vec::new();
     if wants(Section::Floor) || wants(Section::Lockstep) || wants(Section::Sockets) {
         use crate::floor::FloorMode;
-        for mode in [FloorMode::Busy, FloorMode::Event, FloorMode::SocketBusy, FloorMode::Socket] {
+        for mode in [FloorMode::Busy, FloorMode::Event, FloorMode::SocketBusy, FloorMode::Socket, FloorMode::Futex] {
             floor.push(FloorFigure { mode, round_trip: crate::floor::round_trip(mode, args.floor_count)? });
         }
     }
@@ -526,7 +526,7 @@ pub fn run(args: BenchArgs) -> Result<ExitCode> {
     }
     if !floor.is_empty() {
         text += &format!(
-            "\nfloor: a raw round trip between two processes (iceoryx2 polling and with events; a Unix stream socket polling and blocking), {} round trips (us):\n",
+            "\nfloor: a raw round trip between two processes on two CPUs (iceoryx2 polling and with events; a Unix stream socket polling and blocking; a futex), {} round trips (us):\n",
             args.floor_count
         );
         text += &format!("{:>11} {:>9} {:>9} {:>9} {:>9}\n", "mode", "p50", "p90", "p99", "max");

@@ -10,16 +10,25 @@
 //! listener, as the fleet's processes do. `socket` and `socket-busy`: the
 //! same ping over a Unix stream socket, each side blocking in `read` or
 //! polling non-blocking reads: the floor of the transport the socket
-//! benchmark compares with ([`crate::uds`]).
+//! benchmark compares with ([`crate::uds`]). `futex`: a counter in shared
+//! memory, each side blocking on a futex, the least a blocking wake-up can
+//! cost.
+//!
+//! The two processes are placed as `fleet run --pin` places a one-robot
+//! fleet: this thread on the first CPU it may use, the peer on the next,
+//! so every wake-up crosses from one core to another.
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use fleet_services::channels;
 use fleet_services::latency::{Quantiles, now_ns};
+use fleet_services::process;
 use iceoryx2::prelude::*;
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
-use std::process::{Command, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 /// How each side waits for the other.
@@ -34,6 +43,8 @@ pub enum FloorMode {
     Socket,
     /// A Unix stream socket, each side polling non-blocking reads.
     SocketBusy,
+    /// No socket: a counter in shared memory, each side blocking on a futex.
+    Futex,
 }
 
 impl FloorMode {
@@ -44,15 +55,7 @@ impl FloorMode {
             FloorMode::Event => "event",
             FloorMode::Socket => "socket",
             FloorMode::SocketBusy => "socket-busy",
-        }
-    }
-
-    /// For the socket modes, whether they poll.
-    fn socket_polls(self) -> Option<bool> {
-        match self {
-            FloorMode::Socket => Some(false),
-            FloorMode::SocketBusy => Some(true),
-            FloorMode::Busy | FloorMode::Event => None,
+            FloorMode::Futex => "futex",
         }
     }
 }
@@ -64,9 +67,9 @@ pub struct PeerArgs {
     pub id: String,
     #[arg(long, value_enum)]
     pub mode: FloorMode,
-    /// `socket` mode: the socket to connect to.
+    /// The socket modes: the socket to connect to; `futex`: the shared file.
     #[arg(long)]
-    pub socket: Option<std::path::PathBuf>,
+    pub path: Option<PathBuf>,
 }
 
 /// The value that tells the peer to stop.
@@ -133,8 +136,8 @@ impl Ends {
             }
             match mode {
                 FloorMode::Busy => std::hint::spin_loop(),
-                // (The socket modes never come here.)
-                FloorMode::Event | FloorMode::Socket | FloorMode::SocketBusy => {
+                // (The other modes never come here.)
+                FloorMode::Event | FloorMode::Socket | FloorMode::SocketBusy | FloorMode::Futex => {
                     let left = limit.saturating_sub(start.elapsed());
                     // Drain every notification: one per message, or one stale.
                     channels::wait_on(&self.listen, left, |_| {})?;
@@ -146,9 +149,11 @@ impl Ends {
 
 /// The peer: send every ping back until told to stop (or 30 s of silence).
 pub fn peer(args: PeerArgs) -> Result<()> {
-    if let Some(polls) = args.mode.socket_polls() {
-        let path = args.socket.ok_or_else(|| anyhow!("the socket modes need --socket PATH"))?;
-        return socket_peer(&path, polls);
+    let path = || args.path.clone().ok_or_else(|| anyhow!("mode {} needs --path PATH", args.mode.name()));
+    match args.mode {
+        FloorMode::Socket | FloorMode::SocketBusy => return socket_peer(&path()?, args.mode == FloorMode::SocketBusy),
+        FloorMode::Futex => return futex_peer(&path()?),
+        FloorMode::Busy | FloorMode::Event => {}
     }
     let e = ends(&args.id, "b", "pong", "ping")?;
     loop {
@@ -160,20 +165,42 @@ pub fn peer(args: PeerArgs) -> Result<()> {
 }
 
 /// The round trip in `mode`: `count` round trips after a warm-up of a
-/// tenth as many, with a peer process of this executable.
+/// tenth as many, with a peer process of this executable, this thread and
+/// the peer each on a CPU (the thread's CPUs are given back afterwards).
 pub fn round_trip(mode: FloorMode, count: u32) -> Result<Quantiles> {
-    if mode.socket_polls().is_some() {
-        return socket_round_trip(mode, count);
-    }
-    let id = format!("floor{}", std::process::id());
+    let cpus = process::allowed_cpus()?;
+    process::pin(0, &[process::placement(&cpus, 0)?])?;
+    let peer_cpu = process::placement(&cpus, 1)?;
+    let result = match mode {
+        FloorMode::Busy | FloorMode::Event => iceoryx2_round_trip(mode, count, peer_cpu),
+        FloorMode::Socket | FloorMode::SocketBusy => socket_round_trip(mode, count, peer_cpu),
+        FloorMode::Futex => futex_round_trip(count, peer_cpu),
+    };
+    process::pin(0, &cpus)?;
+    result
+}
+
+/// Start the peer for `mode` on `cpu`.
+fn spawn_peer(mode: FloorMode, id: &str, path: Option<&Path>, cpu: usize) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot find the fleet executable")?;
+    let mut cmd = Command::new(exe);
+    cmd.args(["floor-peer", "--id", id, "--mode", mode.name()]);
+    if let Some(p) = path {
+        cmd.arg("--path").arg(p);
+    }
+    let mut child = cmd.stdin(Stdio::null()).stdout(Stdio::null()).spawn().context("cannot start the floor peer")?;
+    if let Err(e) = process::pin(child.id(), &[cpu]) {
+        let _ = child.kill();
+        let _ = child.wait();
+        return Err(e).context("cannot place the floor peer");
+    }
+    Ok(child)
+}
+
+fn iceoryx2_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Quantiles> {
+    let id = format!("floor{}", std::process::id());
     let e = ends(&id, "a", "ping", "pong")?;
-    let child = Command::new(exe)
-        .args(["floor-peer", "--id", &id, "--mode", mode.name()])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .spawn()
-        .context("cannot start the floor peer")?;
+    let child = spawn_peer(mode, &id, None, peer_cpu)?;
     let result = (|| -> Result<Quantiles> {
         // Until the peer has subscribed, pings are lost: send until one comes back.
         let started = Instant::now();
@@ -210,7 +237,7 @@ pub fn round_trip(mode: FloorMode, count: u32) -> Result<Quantiles> {
 
 /// The socket peer: write every ping back until told to stop, the socket
 /// closes, or 30 s of silence.
-fn socket_peer(path: &std::path::Path, polls: bool) -> Result<()> {
+fn socket_peer(path: &Path, polls: bool) -> Result<()> {
     let mut s = UnixStream::connect(path).with_context(|| format!("cannot connect to {}", path.display()))?;
     s.set_nonblocking(polls)?;
     s.set_read_timeout(Some(Duration::from_secs(30)))?;
@@ -249,10 +276,19 @@ fn read_ping(s: &mut UnixStream, v: &mut [u8; 8], polls: bool, limit: Duration) 
     Ok(())
 }
 
-/// The socket's file, removed when the measurement ends.
-struct SocketFile(std::path::PathBuf);
+/// A file of the measurement (the socket, the shared memory), removed when
+/// it ends.
+struct TempFile(PathBuf);
 
-impl Drop for SocketFile {
+impl TempFile {
+    fn new(suffix: &str) -> TempFile {
+        let f = TempFile(std::env::temp_dir().join(format!("fleet-floor-{}.{suffix}", std::process::id())));
+        let _ = std::fs::remove_file(&f.0);
+        f
+    }
+}
+
+impl Drop for TempFile {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.0);
     }
@@ -261,19 +297,11 @@ impl Drop for SocketFile {
 /// The round trip over a Unix stream socket (`mode`: blocking or polling),
 /// measured as the iceoryx2 modes are: `count` after a warm-up of a tenth
 /// as many.
-fn socket_round_trip(mode: FloorMode, count: u32) -> Result<Quantiles> {
-    let polls = mode.socket_polls() == Some(true);
-    let file = SocketFile(std::env::temp_dir().join(format!("fleet-floor-{}.sock", std::process::id())));
-    let _ = std::fs::remove_file(&file.0);
+fn socket_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Quantiles> {
+    let polls = mode == FloorMode::SocketBusy;
+    let file = TempFile::new("sock");
     let listener = UnixListener::bind(&file.0).with_context(|| format!("cannot listen on {}", file.0.display()))?;
-    let exe = std::env::current_exe().context("cannot find the fleet executable")?;
-    let child = Command::new(exe)
-        .args(["floor-peer", "--id", "socket", "--mode", mode.name(), "--socket"])
-        .arg(&file.0)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .spawn()
-        .context("cannot start the floor peer")?;
+    let child = spawn_peer(mode, "socket", Some(&file.0), peer_cpu)?;
     let result = (|| -> Result<Quantiles> {
         listener.set_nonblocking(true)?;
         let started = Instant::now();
@@ -325,4 +353,135 @@ fn reap(mut child: std::process::Child) -> Result<()> {
         std::thread::sleep(Duration::from_millis(2));
     }
     Ok(())
+}
+
+/// Two counters in a shared file, each on a cache line of its own: the
+/// ping (word 0) and the pong (word 1).
+struct Shared {
+    base: *mut libc::c_void,
+    _file: std::fs::File,
+}
+
+/// The mapping's size: two cache lines.
+const SHARED_BYTES: usize = 128;
+
+impl Shared {
+    fn map(path: &Path, create: bool) -> Result<Shared> {
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(create)
+            .truncate(create)
+            .open(path)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        if create {
+            file.set_len(SHARED_BYTES as u64)?;
+        }
+        use std::os::fd::AsRawFd;
+        // SAFETY: a fresh shared mapping of the file's first bytes, which exist.
+        let base = unsafe {
+            libc::mmap(
+                std::ptr::null_mut(),
+                SHARED_BYTES,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_SHARED,
+                file.as_raw_fd(),
+                0,
+            )
+        };
+        if base == libc::MAP_FAILED {
+            return Err(std::io::Error::last_os_error()).context("cannot map the shared file");
+        }
+        Ok(Shared { base, _file: file })
+    }
+
+    fn word(&self, k: usize) -> &AtomicU32 {
+        // SAFETY: the mapping is page-aligned and SHARED_BYTES long, so word
+        // k < 2 (at k * 64 bytes) is aligned and inside it; it lives as long
+        // as `self`, and the other process only touches it atomically.
+        unsafe { &*(self.base.cast::<u8>().add(k * 64).cast::<AtomicU32>()) }
+    }
+}
+
+impl Drop for Shared {
+    fn drop(&mut self) {
+        // SAFETY: the mapping made in `map`, no longer borrowed.
+        unsafe { libc::munmap(self.base, SHARED_BYTES) };
+    }
+}
+
+/// Block until `w` satisfies `done`, for at most `limit`; false on timeout.
+fn futex_wait(w: &AtomicU32, done: impl Fn(u32) -> bool, limit: Duration) -> bool {
+    let start = Instant::now();
+    loop {
+        let v = w.load(Ordering::Acquire);
+        if done(v) {
+            return true;
+        }
+        let left = limit.saturating_sub(start.elapsed());
+        if left.is_zero() {
+            return false;
+        }
+        let ts =
+            libc::timespec { tv_sec: left.as_secs() as libc::time_t, tv_nsec: left.subsec_nanos() as libc::c_long };
+        // SAFETY: a valid word and timespec; the kernel sleeps only while the
+        // word still holds `v` (a change or a signal wakes it, and the loop
+        // looks again).
+        unsafe { libc::syscall(libc::SYS_futex, w.as_ptr(), libc::FUTEX_WAIT, v, &ts as *const libc::timespec) };
+    }
+}
+
+fn futex_wake(w: &AtomicU32) {
+    // SAFETY: a valid word; wakes at most one waiter.
+    unsafe { libc::syscall(libc::SYS_futex, w.as_ptr(), libc::FUTEX_WAKE, 1) };
+}
+
+/// The futex peer: copy every new ping into the pong until told to stop
+/// (`u32::MAX`) or 30 s of silence.
+fn futex_peer(path: &Path) -> Result<()> {
+    let m = Shared::map(path, false)?;
+    let (ping, pong) = (m.word(0), m.word(1));
+    let mut last = 0;
+    loop {
+        if !futex_wait(ping, |v| v != last, Duration::from_secs(30)) {
+            return Ok(());
+        }
+        last = ping.load(Ordering::Acquire);
+        if last == u32::MAX {
+            return Ok(());
+        }
+        pong.store(last, Ordering::Release);
+        futex_wake(pong);
+    }
+}
+
+/// The round trip through a futex: ping k written and woken, then a wait
+/// until the pong is k.
+fn futex_round_trip(count: u32, peer_cpu: usize) -> Result<Quantiles> {
+    let file = TempFile::new("futex");
+    let m = Shared::map(&file.0, true)?;
+    let child = spawn_peer(FloorMode::Futex, "futex", Some(&file.0), peer_cpu)?;
+    let (ping, pong) = (m.word(0), m.word(1));
+    let result = (|| -> Result<Quantiles> {
+        let mut h = fleet_services::latency::histogram();
+        for k in 1..=count + count / 10 {
+            let t0 = now_ns();
+            ping.store(k, Ordering::Release);
+            futex_wake(ping);
+            // The first ping also waits for the peer to start.
+            let limit = Duration::from_secs(if k == 1 { 30 } else { 10 });
+            if !futex_wait(pong, |v| v == k, limit) {
+                bail!("the floor peer went silent");
+            }
+            let t1 = now_ns();
+            if k > count / 10 {
+                h.saturating_record(t1 - t0);
+            }
+        }
+        Ok(Quantiles::of(&h))
+    })();
+    ping.store(u32::MAX, Ordering::Release);
+    futex_wake(ping);
+    reap(child)?;
+    result
 }

@@ -101,7 +101,7 @@ fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
     let v = r.json();
     let floor = v["floor"].as_array().unwrap();
     let modes: Vec<&str> = floor.iter().map(|f| f["mode"].as_str().unwrap()).collect();
-    assert_eq!(modes, ["busy", "event", "socket-busy", "socket"]);
+    assert_eq!(modes, ["busy", "event", "socket-busy", "socket", "futex"]);
     for f in floor {
         assert_eq!(f["round_trip"]["count"], 300, "{f}");
         assert!(f["round_trip"]["p50_us"].as_f64().unwrap() > 0.0, "{f}");
