@@ -33,7 +33,7 @@ use anyhow::{Context, Result, anyhow};
 use clap::Args;
 use fleet_services::channels::{
     self, Liveness, MONITOR_WAIT_EVENT, MONITOR_WINDOW, RECORD_EVENT, Role, SHUTDOWN_EVENT, TICK_EVENT, WaitMode,
-    event_id, node_name, spin_until,
+    event_id, spin_until,
 };
 use fleet_services::config::Setup;
 use fleet_services::latency::{LatencyReport, Profiler, now_ns};
@@ -141,6 +141,10 @@ struct Inputs {
 
 /// Run the arena until the run completes, times out or is stopped.
 pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
+    // First: SIGINT and SIGTERM stop the run instead of the process.
+    channels::handle_termination();
+    let arena_start = Instant::now();
+    let startup_end = arena_start + Duration::from_secs(args.startup_timeout);
     let setup = Setup::from_file(&args.setup)?;
     let fleet = args.fleet_id.as_str();
     let c = setup.config.clone();
@@ -149,8 +153,6 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let mut world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
 
     let node = channels::node(fleet, Role::Arena)?;
-    // From here SIGINT and SIGTERM stop the run instead of the process.
-    let _ = channels::termination_requested();
     let slice_pubs = (0..n)
         .map(|i| iox!(channels::perception(&node, fleet, i)?.publisher_builder().create(), "slice publisher"))
         .collect::<Result<Vec<_>>>()?;
@@ -279,10 +281,13 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
 
     // Wait until the monitor is ready (`need` None) or has recorded step
     // `need`; let it go if it dies or stops making progress.
-    let monitor_name = node_name(fleet, Role::Monitor);
     let sync = |link: &mut MonitorLink, inputs: &mut Inputs, need: Option<u32>, t: u32, world: &World| -> Result<()> {
         let Some(status_in) = &status_in else { return Ok(()) };
-        let mut last_progress = Instant::now();
+        // Start-up, agents and monitor together, takes at most --startup-timeout.
+        let mut last_progress = match need {
+            None => arena_start,
+            Some(_) => Instant::now(),
+        };
         let mut last_check = Instant::now();
         let patience = if need.is_none() { Duration::from_secs(args.startup_timeout) } else { MONITOR_HANG };
         loop {
@@ -309,14 +314,15 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
                 Some("exited".to_string())
             } else if last_check.elapsed() >= MONITOR_CHECK {
                 last_check = Instant::now();
-                match channels::liveness(&monitor_name)? {
+                match channels::liveness(fleet, Role::Monitor)? {
                     Liveness::Dead => Some("died".to_string()),
                     // Before it is ready, an absent monitor may not have started yet.
                     Liveness::Absent if need.is_none() && last_progress.elapsed() < patience => None,
                     Liveness::Absent => Some("is gone".to_string()),
-                    Liveness::Alive { .. } if last_progress.elapsed() >= patience => {
-                        Some(format!("recorded nothing for {} s", patience.as_secs()))
-                    }
+                    Liveness::Alive { .. } if last_progress.elapsed() >= patience => Some(match need {
+                        None => format!("was not ready within {} s", patience.as_secs()),
+                        Some(_) => format!("recorded nothing for {} s", patience.as_secs()),
+                    }),
                     Liveness::Alive { .. } => None,
                 }
             } else {
@@ -352,7 +358,6 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     // Start-up: every agent announces itself (those planned to die during
     // start-up are not waited for).
     let doomed = |i: usize| c.faults.kills.iter().any(|k| k.robot == i && k.step == 0);
-    let startup_end = Instant::now() + Duration::from_secs(args.startup_timeout);
     let mut stopped = false;
     loop {
         pump(&mut inputs, 0, &world)?;
@@ -368,7 +373,8 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             break;
         }
     }
-    for i in 0..n {
+    // A fleet stopped during start-up has no robot that failed to start.
+    for i in (0..n).filter(|_| !stopped) {
         if !doomed(i) && inputs.announced[i].is_none() {
             eprintln!("arena: robot {i}'s agent did not announce itself within {} s", args.startup_timeout);
             fail(&mut world, &mut faults, i, 0, FailReason::NeverStarted)?;
@@ -516,7 +522,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
                     if world.robots()[i].failed || inputs.fresh[i] {
                         continue;
                     }
-                    match channels::liveness(&node_name(fleet, Role::Agent(i)))? {
+                    match channels::liveness(fleet, Role::Agent(i))? {
                         Liveness::Alive { .. } => {
                             missed[i] += 1;
                             missed_total += 1;

@@ -88,7 +88,7 @@ fn ends(id: &str, side: &str, out_name: &str, inp_name: &str) -> Result<Ends> {
     let name = format!("fleet-{id}-floor-{side}");
     let node = NodeBuilder::new()
         .name(&NodeName::new(&name).map_err(|e| anyhow!("{e:?}"))?)
-        .config(&channels::config())
+        .config(&channels::config(id)?)
         .create::<channels::Ipc>()
         .map_err(|e| anyhow!("cannot create node {name}: {e:?}"))?;
     let service = |s: &str| -> Result<ServiceName> {
@@ -199,6 +199,8 @@ fn spawn_peer(mode: FloorMode, id: &str, path: Option<&Path>, cpu: usize) -> Res
 
 fn iceoryx2_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Quantiles> {
     let id = format!("floor{}", std::process::id());
+    // Its iceoryx2 files are a fleet's of their own, removed afterwards.
+    let claim = fleet_services::isolation::Claim::take(&id, Duration::ZERO)?;
     let e = ends(&id, "a", "ping", "pong")?;
     let child = spawn_peer(mode, &id, None, peer_cpu)?;
     let result = (|| -> Result<Quantiles> {
@@ -231,7 +233,10 @@ fn iceoryx2_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Q
         Ok(Quantiles::of(&h))
     })();
     let _ = e.send(STOP, mode);
-    reap(child)?;
+    let reaped = reap(child);
+    drop(e);
+    claim.wipe();
+    reaped?;
     result
 }
 

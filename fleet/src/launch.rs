@@ -18,8 +18,9 @@ use fleet_agent::node::Misbehave;
 use fleet_arena::node::ArenaReport;
 use fleet_monitor::node::MonitorReport;
 use fleet_monitor::recorder::Compression;
-use fleet_services::channels::{self, CONTROL_EVENT, ChannelError, Role, WaitMode, event_id};
+use fleet_services::channels::{self, CONTROL_EVENT, Role, WaitMode, event_id};
 use fleet_services::config::Setup;
+use fleet_services::isolation;
 use fleet_services::result::RunResult;
 use fleet_services::wire::{Control, ControlKind, EventKind, FailReason};
 use iceoryx2::prelude::*;
@@ -33,6 +34,19 @@ use std::time::{Duration, Instant};
 const AGENT_EXIT_GRACE_SECS: u64 = 3;
 /// Seconds the monitor gets to close its file after the run before it is killed.
 const MONITOR_EXIT_GRACE_SECS: u64 = 30;
+/// The longest a launcher waits for the claim of a fleet id held by
+/// someone else: long enough for a killed fleet's monitor to close its
+/// file and for another launcher's sweep to look at the claim, short enough
+/// that a fleet id in use is refused at once.
+const CLAIM_PATIENCE: Duration = Duration::from_secs(3);
+/// The longest one iceoryx2 clean-up of dead nodes may take before the
+/// launcher carries on without it.
+const CLEANUP_PATIENCE: Duration = Duration::from_secs(2);
+/// How long past `--startup-timeout` the launcher waits for an arena that
+/// has not started, after the arena's own start-up limits.
+const STARTUP_GRACE: Duration = Duration::from_secs(5);
+/// How often an interrupted launcher asks the arena again to stop.
+const STOP_REPEAT: Duration = Duration::from_millis(100);
 
 /// Options of `fleet run` beyond those of the run itself.
 #[derive(Args, Debug, Clone)]
@@ -40,11 +54,12 @@ pub struct LaunchArgs {
     /// Fleet id: names every service and node of this fleet [default: f<pid>].
     #[arg(long)]
     pub fleet_id: Option<String>,
-    /// Lockstep per-step deadline, in ms.
-    #[arg(long, default_value_t = 1000)]
+    /// Lockstep per-step deadline, in ms (at least 1).
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
     pub deadline_ms: u64,
-    /// Missed deadlines after which a live but silent agent counts as hung.
-    #[arg(long, default_value_t = 10)]
+    /// Missed deadlines after which a live but silent agent counts as hung
+    /// (at least 1).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
     pub hang_limit: u32,
     /// Real-time mode: steps per second (e.g. 10, as on the robots); late
     /// commands are counted.
@@ -61,8 +76,10 @@ pub struct LaunchArgs {
     /// monitor and the launcher are not pinned.
     #[arg(long)]
     pub pin: bool,
-    /// Seconds to wait for the agents to start.
-    #[arg(long, default_value_t = 60)]
+    /// Seconds the start-up may take, every step of it (claiming the fleet
+    /// id, the processes starting, the agents announcing themselves, the
+    /// monitor getting ready); at least 1.
+    #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(u64).range(1..))]
     pub startup_timeout: u64,
     /// Record the run to this MCAP file [default:
     /// runs/TASK-COMM-Nr-wWORK-seedSEED-runRUN-HASH.mcap].
@@ -212,7 +229,16 @@ pub fn launch_with_args(args: &[String]) -> Result<LaunchReport> {
 }
 
 /// Run one fleet to its end.
+///
+/// Start-up, in order: what dead fleets left is removed ([`isolation::sweep_dead`]),
+/// the fleet id is claimed ([`isolation::Claim`], refused if a fleet of that
+/// id runs), the setup is written to a private folder, and the processes
+/// start, each bound to the launcher ([`fleet_services::process::supervised`]).
+/// Every wait of it is bounded by `--startup-timeout`. After the run, when
+/// every process is gone, every file of the fleet is removed.
 pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
+    // First: a Ctrl-C from here on stops the fleet, and is never lost.
+    channels::handle_termination();
     let setup = run.setup()?;
     let fleet = args.fleet_id.clone().unwrap_or_else(|| format!("f{}", std::process::id()));
     channels::validate_fleet_id(&fleet)?;
@@ -229,56 +255,34 @@ pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
         (Some(p), false) => Some(p.clone()),
         (None, false) => Some(fleet_monitor::default_path(&setup)),
     };
-    // What killed fleets left behind goes first, through iceoryx2's own clean-up.
-    let cleaned = channels::cleanup_dead_nodes(None)?;
-    if !cleaned.is_empty() {
-        eprintln!("fleet: cleaned up {} dead iceoryx2 node(s) of earlier runs", cleaned.len());
-    }
-    if let Some(node) = channels::fleet_alive(&fleet)? {
-        return Err(ChannelError::InUse(fleet.clone())).with_context(|| format!("node {node} is running"));
-    }
     if let Some(path) = &record {
         // Fail before anything starts if the file cannot be written.
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        }
-        std::fs::OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(path)
-            .with_context(|| format!("cannot write the recording {}", path.display()))?;
+        fleet_monitor::check_target(path, &fleet)?;
     }
-
+    let swept = isolation::sweep_dead();
+    if !swept.is_empty() {
+        eprintln!("fleet: removed what {} dead fleet(s) left in iceoryx2: {}", swept.len(), swept.join(", "));
+    }
+    let patience = CLAIM_PATIENCE.min(Duration::from_secs(args.startup_timeout));
+    let claim = isolation::Claim::take(&fleet, patience)?;
+    // An earlier fleet of this id may have died between the sweep and the claim.
+    claim.wipe();
     let report = {
         let node = channels::node(&fleet, Role::Launcher)?;
-        // Claim the id atomically: only one launcher can create the claim service.
-        let _claim = claim(&node, &fleet)?;
-        let dir = RunDir::new(&fleet, &setup)?;
-        supervise(&node, &fleet, &setup, &dir.setup, args, record.as_deref())
+        let dir = RunDir::new(&claim, &setup)?;
+        supervise(&node, &claim, &setup, &dir.setup, args, record.as_deref())
     };
-    // Everything of the fleet is gone once its processes and ports are.
-    let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
-    let left = channels::fleet_resources(&fleet)?;
-    if !left.is_empty() {
-        eprintln!("fleet: warning: fleet {fleet} left iceoryx2 resources behind: {left:?}");
-    }
+    // Every process is gone: what their nodes left goes through iceoryx2's
+    // own clean-up first (bounded), then every file of the fleet by name.
+    let _ = channels::cleanup_dead_nodes(&fleet, CLEANUP_PATIENCE);
+    claim.wipe();
     report
 }
 
-/// Create the fleet's claim service; it exists while the launcher holds the
-/// returned factory, and a second launcher with the same id cannot create it.
-fn claim(node: &Node<channels::Ipc>, fleet: &str) -> Result<channels::Event> {
-    let name: ServiceName = format!("fleet/{fleet}/claim").as_str().try_into().map_err(|e| anyhow!("{e:?}"))?;
-    node.service_builder(&name)
-        .event()
-        .max_nodes(4)
-        .create()
-        .map_err(|_| ChannelError::InUse(fleet.to_string()))
-        .map_err(anyhow::Error::from)
-}
-
-/// The run's temporary folder, holding the setup for the processes; removed
+/// The run's private folder, holding the setup for the processes: made
+/// fresh by `mkdtemp` (mode 0700, never an existing folder or a link),
+/// named after the fleet (`fleet.ID.XXXXXX` in the temporary folder) so
+/// that the next launcher removes it if this one is killed, and removed
 /// when the run is over.
 pub(crate) struct RunDir {
     pub(crate) dir: PathBuf,
@@ -287,12 +291,31 @@ pub(crate) struct RunDir {
 }
 
 impl RunDir {
-    /// A fresh folder for run `name` (a fleet id) of this process.
-    pub(crate) fn new(name: &str, setup: &Setup) -> Result<RunDir> {
-        let dir = std::env::temp_dir().join(format!("fleet-{name}-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    /// A fresh folder for the run of the fleet `claim` holds.
+    pub(crate) fn new(claim: &isolation::Claim, setup: &Setup) -> Result<RunDir> {
+        use std::io::Write;
+        use std::os::unix::ffi::OsStrExt;
+        use std::os::unix::fs::OpenOptionsExt;
+        let template = std::env::temp_dir().join(format!("{}XXXXXX", isolation::prefix(claim.fleet())));
+        let mut bytes = template.as_os_str().as_bytes().to_vec();
+        bytes.push(0);
+        // SAFETY: a NUL-terminated template that mkdtemp fills in place.
+        let made = unsafe { libc::mkdtemp(bytes.as_mut_ptr().cast()) };
+        if made.is_null() {
+            let e = std::io::Error::last_os_error();
+            return Err(e).with_context(|| format!("cannot create a run folder {}", template.display()));
+        }
+        bytes.pop();
+        let dir = PathBuf::from(std::ffi::OsStr::from_bytes(&bytes));
         let d = RunDir { setup: dir.join("setup.json"), dir };
-        std::fs::write(&d.setup, setup.to_json()).context("cannot write the run setup")?;
+        let mut file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .custom_flags(libc::O_NOFOLLOW)
+            .open(&d.setup)
+            .with_context(|| format!("cannot write the run setup {}", d.setup.display()))?;
+        file.write_all(setup.to_json().as_bytes()).context("cannot write the run setup")?;
         Ok(d)
     }
 }
@@ -306,19 +329,19 @@ impl Drop for RunDir {
 impl Agent {
     /// SIGKILL the agent's process (if it runs), reap it, and remove what
     /// its node left in iceoryx2.
-    fn kill(&mut self, fleet: &str) {
+    fn kill(&mut self, fleet: &Fleet) {
         self.killed = true;
         if let Some(mut child) = self.child.take() {
             let _ = child.kill();
             let _ = child.wait();
         }
-        let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
+        fleet.clean();
     }
 
     /// Start the robot's next incarnation.
-    fn restart(&mut self, fleet: &str, setup_path: &Path, robot: usize, args: &LaunchArgs) -> Result<()> {
+    fn restart(&mut self, fleet: &Fleet, robot: usize) -> Result<()> {
         self.incarnation += 1;
-        self.child = Some(spawn_agent(fleet, setup_path, robot, self.incarnation, args)?);
+        self.child = Some(fleet.spawn_agent(robot, self.incarnation)?);
         self.killed = false;
         Ok(())
     }
@@ -335,34 +358,118 @@ fn collect_stdout(child: &mut Child) -> std::thread::JoinHandle<String> {
     })
 }
 
-fn spawn_agent(fleet: &str, setup_path: &Path, robot: usize, incarnation: u32, args: &LaunchArgs) -> Result<Child> {
-    let exe = std::env::current_exe().context("cannot find the fleet executable")?;
-    let mut cmd = Command::new(exe);
-    cmd.arg("robot-agent")
-        .args(["--fleet-id", fleet, "--robot", &robot.to_string(), "--incarnation", &incarnation.to_string()])
-        .arg("--setup")
-        .arg(setup_path)
-        .args(["--wait", &args.wait.to_string(), "--startup-timeout", &args.startup_timeout.to_string()])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null());
-    if args.latency {
-        cmd.arg("--latency");
+/// What every process the launcher starts is started with.
+struct Fleet<'a> {
+    id: &'a str,
+    claim: &'a isolation::Claim,
+    setup_path: &'a Path,
+    args: &'a LaunchArgs,
+    exe: PathBuf,
+}
+
+impl Fleet<'_> {
+    /// `fleet ROLE --fleet-id ID --setup FILE --startup-timeout S`.
+    fn command(&self, role: &str) -> Command {
+        let mut cmd = Command::new(&self.exe);
+        cmd.arg(role)
+            .args(["--fleet-id", self.id])
+            .arg("--setup")
+            .arg(self.setup_path)
+            .args(["--startup-timeout", &self.args.startup_timeout.to_string()])
+            .stdin(Stdio::null());
+        cmd
     }
-    if let Some((_, m)) = args.misbehave.iter().find(|(r, _)| *r == robot)
-        && incarnation == 0
-    {
-        let text = match m {
-            Misbehave::CrashAt(s) => format!("crash@{s}"),
-            Misbehave::HangAt(s) => format!("hang@{s}"),
-            Misbehave::Stubborn => "stubborn".to_string(),
-        };
-        cmd.args(["--misbehave", &text]);
+
+    /// Start `cmd` bound to this launcher: it holds the fleet's claim and
+    /// gets `on_launcher_death` if the launcher dies.
+    fn spawn(&self, cmd: &mut Command, on_launcher_death: libc::c_int, what: &str) -> Result<Child> {
+        fleet_services::process::supervised(cmd, self.claim.fd(), on_launcher_death);
+        cmd.spawn().with_context(|| format!("cannot start {what}"))
     }
-    let child = cmd.spawn().with_context(|| format!("cannot start the agent of robot {robot}"))?;
-    if args.pin {
-        pin(child.id(), 1 + robot);
+
+    fn spawn_agent(&self, robot: usize, incarnation: u32) -> Result<Child> {
+        let args = self.args;
+        let mut cmd = self.command("robot-agent");
+        cmd.args(["--robot", &robot.to_string(), "--incarnation", &incarnation.to_string()])
+            .args(["--wait", &args.wait.to_string()])
+            .stdout(Stdio::null());
+        if args.latency {
+            cmd.arg("--latency");
+        }
+        if let Some((_, m)) = args.misbehave.iter().find(|(r, _)| *r == robot)
+            && incarnation == 0
+        {
+            let text = match m {
+                Misbehave::CrashAt(s) => format!("crash@{s}"),
+                Misbehave::HangAt(s) => format!("hang@{s}"),
+                Misbehave::Stubborn => "stubborn".to_string(),
+            };
+            cmd.args(["--misbehave", &text]);
+        }
+        // An agent has nothing to save, and one that hangs or ignores
+        // SIGTERM must not outlive its launcher either.
+        let child = self.spawn(&mut cmd, libc::SIGKILL, &format!("the agent of robot {robot}"))?;
+        if args.pin {
+            pin(child.id(), 1 + robot);
+        }
+        Ok(child)
     }
-    Ok(child)
+
+    fn spawn_monitor(&self, path: &Path) -> Result<Child> {
+        let args = self.args;
+        let mut cmd = self.command("monitor");
+        cmd.arg("--out")
+            .arg(path)
+            .args(["--compression", &args.compression.to_string()])
+            .args(["--poll-ms", &args.monitor_poll_ms.to_string()])
+            .stdout(Stdio::piped());
+        if args.rate.is_some() {
+            cmd.arg("--realtime");
+        }
+        if args.latency {
+            cmd.arg("--latency");
+        }
+        // SIGTERM: the monitor closes its file before it exits.
+        self.spawn(&mut cmd, libc::SIGTERM, "the monitor")
+    }
+
+    fn spawn_arena(&self, monitor: bool) -> Result<Child> {
+        let args = self.args;
+        let mut cmd = self.command("arena");
+        cmd.args(["--deadline-ms", &args.deadline_ms.to_string(), "--hang-limit", &args.hang_limit.to_string()])
+            .args(["--wait", &args.wait.to_string()])
+            .stdout(Stdio::piped());
+        if let Some(hz) = args.rate {
+            cmd.args(["--rate", &hz.to_string()]);
+        }
+        if monitor {
+            cmd.arg("--monitor");
+        }
+        if args.latency {
+            cmd.arg("--latency");
+        }
+        // Its report would have no reader: the run ends with its launcher.
+        let child = self.spawn(&mut cmd, libc::SIGKILL, "the arena")?;
+        if args.pin {
+            pin(child.id(), 0);
+        }
+        Ok(child)
+    }
+
+    /// Remove what the fleet's dead nodes left, through iceoryx2's own
+    /// clean-up, for at most [`CLEANUP_PATIENCE`]; one that does not end in
+    /// time is said and let be (the files go by name after the run).
+    fn clean(&self) {
+        match channels::cleanup_dead_nodes(self.id, CLEANUP_PATIENCE) {
+            Ok(Some(_)) => {}
+            Ok(None) => eprintln!(
+                "fleet: iceoryx2's clean-up of fleet {}'s dead nodes did not end within {} s; the run goes on, and the fleet's files are removed after it",
+                self.id,
+                CLEANUP_PATIENCE.as_secs()
+            ),
+            Err(e) => eprintln!("fleet: cannot clean up fleet {}'s dead nodes: {e}", self.id),
+        }
+    }
 }
 
 /// With `--pin`: pin process `pid` to the `k`-th CPU (modulo their number)
@@ -376,9 +483,62 @@ fn pin(pid: u32, k: usize) {
     }
 }
 
+/// The processes of a running fleet. Whatever is still running when this
+/// is dropped (a start-up that failed, an error of the launcher) is killed
+/// and reaped, and an unfinished recording removed: an error never leaves
+/// a process behind.
+struct Processes {
+    monitor: Option<Child>,
+    /// Where the monitor writes until it closes the file.
+    partial: Option<PathBuf>,
+    arena: Option<Child>,
+    agents: Vec<Agent>,
+}
+
+impl Drop for Processes {
+    fn drop(&mut self) {
+        let agents = self.agents.iter_mut().filter_map(|a| a.child.take());
+        for mut child in self.arena.take().into_iter().chain(agents).chain(self.monitor.take()) {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        if let Some(partial) = self.partial.take() {
+            let _ = std::fs::remove_file(partial);
+        }
+    }
+}
+
+/// The report of a fleet stopped (Ctrl-C, SIGTERM) before its arena started:
+/// the world as it was generated, no step run.
+fn stopped_before_start(setup: &Setup, fleet: &str, args: &LaunchArgs, agents_started: usize) -> Result<LaunchReport> {
+    let sim = crate::sim::Sim::new(setup.clone())?;
+    Ok(LaunchReport {
+        result: sim.result(),
+        fleet_id: fleet.to_string(),
+        transport: "ipc",
+        mode: mode(args),
+        stopped: true,
+        missed_deadlines: 0,
+        late_commands: 0,
+        wall_seconds: 0.0,
+        steps_per_second: 0.0,
+        agents_started,
+        recording: None,
+        latency: None,
+    })
+}
+
+fn mode(args: &LaunchArgs) -> String {
+    let clock = match args.rate {
+        Some(hz) => format!("real time at {hz} Hz"),
+        None => format!("lockstep, {} wait", args.wait),
+    };
+    clock + if args.pin { ", pinned" } else { "" }
+}
+
 fn supervise(
     node: &Node<channels::Ipc>,
-    fleet: &str,
+    claim: &isolation::Claim,
     setup: &Setup,
     setup_path: &Path,
     args: &LaunchArgs,
@@ -386,11 +546,14 @@ fn supervise(
 ) -> Result<LaunchReport> {
     let c = &setup.config;
     let n = c.robots;
-    let events_in = channels::fleet_events(node, fleet)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let control_out = channels::control(node, fleet)?.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let to_arena = channels::to_arena(node, fleet)?.notifier_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let woken = channels::to_launcher(node, fleet)?.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let hellos = channels::hello(node, fleet)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let id = claim.fleet();
+    let exe = std::env::current_exe().context("cannot find the fleet executable")?;
+    let fleet = Fleet { id, claim, setup_path, args, exe };
+    let events_in = channels::fleet_events(node, id)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let control_out = channels::control(node, id)?.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let to_arena = channels::to_arena(node, id)?.notifier_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let woken = channels::to_launcher(node, id)?.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let hellos = channels::hello(node, id)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
     let tell_arena = |kind: ControlKind, robot: usize| -> Result<()> {
         control_out
             .send_copy(Control { robot: robot as u32, step: 0, kind: kind as u8, _pad: [0; 3] })
@@ -398,66 +561,38 @@ fn supervise(
         to_arena.notify_with_custom_event_id(event_id(CONTROL_EVENT)).map_err(|e| anyhow!("{e:?}"))?;
         Ok(())
     };
+    // The arena's own start-up limits (the agents' announcements, the
+    // monitor's readiness) come first, each with its message; this one is
+    // for an arena that cannot even say what it waits for.
+    let startup_limit = Duration::from_secs(args.startup_timeout) + STARTUP_GRACE;
+    let launched = Instant::now();
 
-    let exe = std::env::current_exe().context("cannot find the fleet executable")?;
+    if channels::termination_requested() {
+        return stopped_before_start(setup, id, args, 0);
+    }
+    let mut procs = Processes { monitor: None, partial: None, arena: None, agents: Vec::with_capacity(n) };
     // The monitor first: the arena waits until it has subscribed to everything.
-    let mut monitor = match record {
-        Some(path) => {
-            let mut cmd = Command::new(&exe);
-            cmd.arg("monitor")
-                .args(["--fleet-id", fleet])
-                .arg("--setup")
-                .arg(setup_path)
-                .arg("--out")
-                .arg(path)
-                .args(["--compression", &args.compression.to_string()])
-                .args(["--startup-timeout", &args.startup_timeout.to_string()])
-                .args(["--poll-ms", &args.monitor_poll_ms.to_string()])
-                .stdin(Stdio::null())
-                .stdout(Stdio::piped());
-            if args.rate.is_some() {
-                cmd.arg("--realtime");
-            }
-            if args.latency {
-                cmd.arg("--latency");
-            }
-            let mut child = cmd.spawn().context("cannot start the monitor")?;
-            let reader = collect_stdout(&mut child);
-            Some((child, reader, path.to_path_buf()))
-        }
-        None => None,
-    };
+    let mut monitor_out = None;
+    if let Some(path) = record {
+        let mut child = fleet.spawn_monitor(path)?;
+        monitor_out = Some(collect_stdout(&mut child));
+        procs.monitor = Some(child);
+        procs.partial = Some(fleet_monitor::partial_path(path, id));
+    }
     let mut monitor_problem: Option<String> = None;
     let mut monitor_gone = false;
-    let mut arena_cmd = Command::new(exe);
-    arena_cmd
-        .arg("arena")
-        .args(["--fleet-id", fleet])
-        .arg("--setup")
-        .arg(setup_path)
-        .args(["--deadline-ms", &args.deadline_ms.to_string(), "--hang-limit", &args.hang_limit.to_string()])
-        .args(["--wait", &args.wait.to_string(), "--startup-timeout", &args.startup_timeout.to_string()])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped());
-    if let Some(hz) = args.rate {
-        arena_cmd.args(["--rate", &hz.to_string()]);
-    }
-    if monitor.is_some() {
-        arena_cmd.arg("--monitor");
-    }
-    if args.latency {
-        arena_cmd.arg("--latency");
-    }
-    let mut arena = arena_cmd.spawn().context("cannot start the arena")?;
-    if args.pin {
-        pin(arena.id(), 0);
-    }
-    let reader = collect_stdout(&mut arena);
+    let mut arena = fleet.spawn_arena(record.is_some())?;
+    let arena_out = collect_stdout(&mut arena);
+    procs.arena = Some(arena);
 
-    let mut agents: Vec<Agent> = Vec::with_capacity(n);
     let mut started = 0usize;
     for i in 0..n {
-        let mut child = spawn_agent(fleet, setup_path, i, 0, args)?;
+        if channels::termination_requested() {
+            // Interrupted: start no more; the arena is told to stop below.
+            procs.agents.push(Agent { child: None, incarnation: 0, killed: true });
+            continue;
+        }
+        let mut child = fleet.spawn_agent(i, 0)?;
         started += 1;
         let doomed = c.faults.kills.iter().any(|k| k.robot == i && k.step == 0);
         if doomed {
@@ -466,8 +601,11 @@ fn supervise(
             // killed in the middle of opening its services leaves records
             // that iceoryx2 0.10 cannot remove, so the kill waits for the
             // announcement; the agent is still starting up.)
-            let until = Instant::now() + Duration::from_secs(args.startup_timeout);
+            let until = launched + Duration::from_secs(args.startup_timeout);
             'announced: while Instant::now() < until && child.try_wait()?.is_none() {
+                if channels::termination_requested() {
+                    break;
+                }
                 while let Some(h) = hellos.receive().map_err(|e| anyhow!("{e:?}"))? {
                     if h.payload().robot as usize == i {
                         break 'announced;
@@ -477,40 +615,47 @@ fn supervise(
             }
             let _ = child.kill();
             let _ = child.wait();
-            let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
+            fleet.clean();
         }
-        agents.push(Agent { child: if doomed { None } else { Some(child) }, incarnation: 0, killed: doomed });
+        procs.agents.push(Agent { child: if doomed { None } else { Some(child) }, incarnation: 0, killed: doomed });
     }
 
     let mut interrupted = false;
-    // Set once the arena reports the end: agents exiting now are shutting down.
+    let mut last_stop: Option<Instant> = None;
+    // Set once the arena reports its first step, and once it reports the end.
+    let mut running = false;
     let mut finishing = false;
     let arena_status;
     loop {
         channels::wait_on(&woken, Duration::from_millis(50), |_| {})?;
-        if channels::termination_requested() && !interrupted {
-            // Ctrl-C or SIGTERM: ask the arena to stop where it is.
+        if channels::termination_requested() {
+            // Ctrl-C or SIGTERM: ask the arena to stop where it is, again
+            // until it ends (one asked before it listened would be lost).
             interrupted = true;
-            let _ = tell_arena(ControlKind::Stop, 0);
+            if !finishing && last_stop.is_none_or(|t| t.elapsed() >= STOP_REPEAT) {
+                let _ = tell_arena(ControlKind::Stop, 0);
+                last_stop = Some(Instant::now());
+            }
         }
         while let Some(sample) = events_in.receive().map_err(|e| anyhow!("{e:?}"))? {
             let ev = *sample.payload();
             let i = ev.robot as usize;
             match EventKind::from_u8(ev.kind) {
+                Some(EventKind::Started) => running = true,
                 Some(EventKind::KillRequest) if i < n => {
-                    agents[i].kill(fleet);
+                    procs.agents[i].kill(&fleet);
                     tell_arena(ControlKind::Killed, i)?;
                     if c.faults.restart {
-                        agents[i].restart(fleet, setup_path, i, args)?;
+                        procs.agents[i].restart(&fleet, i)?;
                         started += 1;
                     }
                 }
                 Some(EventKind::Finished | EventKind::Stopped) => finishing = true,
                 Some(EventKind::RobotFailed) if i < n && ev.reason == FailReason::Hung as u8 => {
                     // Alive but silent: it will not come back by itself.
-                    agents[i].kill(fleet);
+                    procs.agents[i].kill(&fleet);
                     if c.faults.restart {
-                        agents[i].restart(fleet, setup_path, i, args)?;
+                        procs.agents[i].restart(&fleet, i)?;
                         started += 1;
                     }
                 }
@@ -518,7 +663,8 @@ fn supervise(
             }
         }
         // Agents that exited on their own: a crash, unless the run is ending.
-        for (i, a) in agents.iter_mut().enumerate() {
+        for i in 0..n {
+            let a = &mut procs.agents[i];
             let status = match a.child.as_mut() {
                 Some(child) => child.try_wait().ok().flatten(),
                 None => None,
@@ -526,10 +672,10 @@ fn supervise(
             let Some(status) = status else { continue };
             a.child = None;
             if !a.killed && !finishing && !status.success() {
-                let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
+                fleet.clean();
                 let _ = tell_arena(ControlKind::AgentExited, i);
                 if c.faults.restart && !interrupted {
-                    a.restart(fleet, setup_path, i, args)?;
+                    procs.agents[i].restart(&fleet, i)?;
                     started += 1;
                 }
             }
@@ -537,29 +683,46 @@ fn supervise(
         // The monitor exits once it has recorded the end; earlier, the run
         // goes on unrecorded.
         if !monitor_gone
-            && let Some((child, _, _)) = monitor.as_mut()
+            && let Some(child) = procs.monitor.as_mut()
             && let Some(status) = child.try_wait()?
         {
             monitor_gone = true;
             if !status.success() {
+                if !running && !interrupted {
+                    // It could not even start (its message is above): a run
+                    // asked to be recorded does not start unrecorded.
+                    bail!("the monitor of fleet {id} failed before the run started ({status})");
+                }
                 let problem =
                     format!("the monitor died during the run ({status}); the file ends at its last complete chunk");
                 eprintln!("fleet: {problem}");
                 monitor_problem = Some(problem);
-                let _ = channels::cleanup_dead_nodes(Some(&format!("fleet-{fleet}-")));
+                // What it wrote is the recording, up to its last complete chunk.
+                if let (Some(partial), Some(path)) = (procs.partial.take(), record) {
+                    let _ = fleet_monitor::publish(&partial, path);
+                }
+                fleet.clean();
             }
             tell_arena(ControlKind::MonitorExited, 0)?;
         }
-        if let Some(status) = arena.try_wait()? {
+        if let Some(status) = procs.arena.as_mut().map(|a| a.try_wait()).transpose()?.flatten() {
             arena_status = status;
+            procs.arena = None;
             break;
+        }
+        if !running && !finishing && !interrupted && launched.elapsed() > startup_limit {
+            bail!(
+                "the arena of fleet {id} did not start within {} s (it waits for every agent to announce itself{}); the fleet is stopped",
+                startup_limit.as_secs(),
+                if record.is_some() { " and for the monitor to be ready" } else { "" }
+            );
         }
     }
 
     // The arena has told the agents to exit; give them a moment, then make
     // sure (an agent that ignores the shutdown gets a SIGKILL).
     let grace = Instant::now() + Duration::from_secs(AGENT_EXIT_GRACE_SECS);
-    for a in agents.iter_mut() {
+    for a in procs.agents.iter_mut() {
         if let Some(mut child) = a.child.take() {
             loop {
                 if child.try_wait().ok().flatten().is_some() {
@@ -575,37 +738,45 @@ fn supervise(
         }
     }
     // The monitor closes its file once it has recorded the end (or seen the arena go).
-    let recording = monitor.map(|(mut child, reader, path)| {
-        let until = Instant::now() + Duration::from_secs(MONITOR_EXIT_GRACE_SECS);
-        while child.try_wait().ok().flatten().is_none() && Instant::now() < until {
-            std::thread::sleep(Duration::from_millis(10));
+    let recording = match (procs.monitor.take(), monitor_out, record) {
+        (Some(mut child), Some(reader), Some(path)) => {
+            let until = Instant::now() + Duration::from_secs(MONITOR_EXIT_GRACE_SECS);
+            while child.try_wait().ok().flatten().is_none() && Instant::now() < until {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            if child.try_wait().ok().flatten().is_none() {
+                let _ = child.kill();
+                monitor_problem.get_or_insert_with(|| {
+                    format!("the monitor did not finish within {MONITOR_EXIT_GRACE_SECS} s and was killed")
+                });
+            }
+            let status = child.wait().ok();
+            if status.is_some_and(|s| !s.success())
+                && let Some(partial) = procs.partial.take()
+            {
+                // Killed or failed: what it wrote is the recording so far.
+                let _ = fleet_monitor::publish(&partial, path);
+            }
+            // A monitor that closed its file has put it in place itself.
+            procs.partial = None;
+            let out = reader.join().unwrap_or_default();
+            let report = out.lines().last().and_then(|l| serde_json::from_str::<MonitorReport>(l).ok());
+            Some(RecordingInfo::from_monitor(path, report, monitor_problem.take()))
         }
-        if child.try_wait().ok().flatten().is_none() {
-            let _ = child.kill();
-            monitor_problem.get_or_insert_with(|| {
-                format!("the monitor did not finish within {MONITOR_EXIT_GRACE_SECS} s and was killed")
-            });
-        }
-        let _ = child.wait();
-        let out = reader.join().unwrap_or_default();
-        let report = out.lines().last().and_then(|l| serde_json::from_str::<MonitorReport>(l).ok());
-        RecordingInfo::from_monitor(&path, report, monitor_problem.take())
-    });
-    let out = reader.join().unwrap_or_default();
+        _ => None,
+    };
+    let out = arena_out.join().unwrap_or_default();
     if !arena_status.success() {
-        bail!("the arena of fleet {fleet} failed ({arena_status}); see its message above");
+        bail!("the arena of fleet {id} failed ({arena_status}); see its message above");
     }
-    let line = out.lines().last().ok_or_else(|| anyhow!("the arena of fleet {fleet} reported nothing"))?;
+    let line = out.lines().last().ok_or_else(|| anyhow!("the arena of fleet {id} reported nothing"))?;
     let report: ArenaReport =
         serde_json::from_str(line).with_context(|| format!("the arena's report is not valid: {line}"))?;
     Ok(LaunchReport {
         result: report.result,
-        fleet_id: fleet.to_string(),
+        fleet_id: id.to_string(),
         transport: "ipc",
-        mode: match args.rate {
-            Some(hz) => format!("real time at {hz} Hz"),
-            None => format!("lockstep, {} wait", args.wait),
-        } + if args.pin { ", pinned" } else { "" },
+        mode: mode(args),
         stopped: report.stopped || interrupted,
         missed_deadlines: report.missed_deadlines,
         late_commands: report.late_commands,

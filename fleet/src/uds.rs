@@ -168,7 +168,9 @@ impl Drop for Agents {
 /// arena) on the first CPU it may use, agent i on the next ones in turn;
 /// the thread's CPUs are given back afterwards.
 pub fn lockstep(setup: &Setup, pinned: bool) -> Result<UdsFigure> {
-    let dir = crate::launch::RunDir::new(&format!("uds-{}", setup.config.robots), setup)?;
+    // Claimed as a fleet is, so that no launcher's sweep takes its folder for a dead fleet's.
+    let claim = fleet_services::isolation::Claim::take(&format!("uds{}", std::process::id()), Duration::ZERO)?;
+    let dir = crate::launch::RunDir::new(&claim, setup)?;
     let cpus = fleet_services::process::allowed_cpus()?;
     let result = run_in(&dir, setup, pinned.then_some(cpus.as_slice()));
     if pinned {

@@ -26,13 +26,13 @@ use anyhow::{Context, Result, anyhow};
 use clap::Args;
 use fleet_arena::report::scenario_spec;
 use fleet_arena::scenario::Scenario;
-use fleet_services::channels::{self, Liveness, MONITOR_EVENT, MONITOR_WAIT_EVENT, Role, event_id, node_name};
+use fleet_services::channels::{self, Liveness, MONITOR_EVENT, MONITOR_WAIT_EVENT, Role, event_id};
 use fleet_services::config::Setup;
 use fleet_services::wire::{MonitorStatus, WorldState};
 use serde::{Deserialize, Serialize};
-use std::fs::File;
 use std::io::BufWriter;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::{Duration, Instant};
 
 /// How long the monitor goes on after SIGINT/SIGTERM, for the run's end.
@@ -120,6 +120,63 @@ macro_rules! iox {
 
 /// Record fleet `--fleet-id` until its run is over.
 pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
+    let partial = crate::partial_path(&args.out, &args.fleet_id);
+    let state = std::sync::Arc::new(AtomicU8::new(STARTING));
+    watch_launcher(fleet_services::process::parent(), partial.clone(), args.out.clone(), state.clone());
+    let result = record(args, &partial, &state);
+    if result.is_err() && state.load(Ordering::SeqCst) == STARTING {
+        // Nothing was recorded: no half-made file is left beside the target.
+        let _ = std::fs::remove_file(&partial);
+    }
+    state.store(DONE, Ordering::SeqCst);
+    result
+}
+
+/// The monitor's progress, for [`watch_launcher`].
+const STARTING: u8 = 0;
+const RECORDING: u8 = 1;
+const DONE: u8 = 2;
+/// How long a monitor whose launcher died may take to close its file
+/// before its watch ends the process.
+const ORPHAN_GRACE: Duration = Duration::from_millis(500);
+/// How often the watch looks at the launcher.
+const ORPHAN_CHECK: Duration = Duration::from_millis(100);
+
+/// A thread that ends this process if its launcher (`parent`) dies and the
+/// monitor does not end by itself soon after. The recording loop notices a
+/// dead launcher itself and closes the file; this is for a monitor stuck in
+/// iceoryx2 (opening a segment a killed arena left half made waits for
+/// ever): what it has recorded is put in place (readable up to its last
+/// complete chunk), a file with nothing in it is removed, and it exits.
+fn watch_launcher(parent: u32, partial: PathBuf, target: PathBuf, state: std::sync::Arc<AtomicU8>) {
+    let watch = move || {
+        while !fleet_services::process::orphaned(parent) {
+            if state.load(Ordering::SeqCst) == DONE {
+                return;
+            }
+            std::thread::sleep(ORPHAN_CHECK);
+        }
+        std::thread::sleep(ORPHAN_GRACE);
+        match state.load(Ordering::SeqCst) {
+            DONE => return,
+            RECORDING => {
+                let _ = crate::publish(&partial, &target);
+            }
+            _ => {
+                let _ = std::fs::remove_file(&partial);
+            }
+        }
+        eprintln!("monitor: its launcher died and it did not finish within {} ms; exits", ORPHAN_GRACE.as_millis());
+        // SAFETY: ends the process at once, as a signal would; the main
+        // thread may be stuck and must not run destructors beside this.
+        unsafe { libc::_exit(1) };
+    };
+    let _ = std::thread::Builder::new().name("launcher-watch".into()).spawn(watch);
+}
+
+fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<MonitorReport> {
+    // First: from here SIGINT and SIGTERM close the recording instead of ending the process.
+    channels::handle_termination();
     if args.priority == Priority::Low {
         lower_priority();
     }
@@ -127,7 +184,9 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
     let fleet = args.fleet_id.as_str();
     let n = setup.config.robots;
     let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
-    let file = File::create(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    // The launcher that started this monitor; a new parent means it died.
+    let launcher = fleet_services::process::parent();
+    let file = crate::open_partial(partial).with_context(|| format!("cannot create {}", partial.display()))?;
     let mut rec =
         Recording::create(BufWriter::new(file), args.compression, &setup, &scenario, !args.realtime, "monitor")?;
 
@@ -150,8 +209,6 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
     let to_arena = iox!(channels::to_arena(&node, fleet)?.notifier_builder().create(), "arena notifier")?;
     let woken = iox!(channels::to_monitor(&node, fleet)?.listener_builder().create(), "monitor listener")?;
     let poll = Duration::from_millis(args.poll_ms.max(1));
-    // From here SIGINT and SIGTERM close the recording instead of ending the process.
-    let _ = channels::termination_requested();
 
     let publish = |rec: &Recording<_>, ready: bool| -> Result<()> {
         let status = MonitorStatus {
@@ -165,7 +222,6 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
     };
     publish(&rec, true)?;
 
-    let arena_name = node_name(fleet, Role::Arena);
     let started = Instant::now();
     let mut seen_arena = false;
     let mut last_input = Instant::now();
@@ -174,6 +230,7 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
     let mut stop_by: Option<Instant> = None;
     let mut worlds: Vec<WorldState> = Vec::with_capacity(channels::MONITOR_WINDOW as usize * 2);
     let mut reported = (rec.closed(), rec.gaps());
+    state.store(RECORDING, Ordering::SeqCst);
     let cut_short = loop {
         let mut arena_waits = false;
         iox!(
@@ -182,6 +239,10 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
         )?;
         if channels::termination_requested() {
             stop_by.get_or_insert(Instant::now() + TERMINATION_GRACE);
+        }
+        if fleet_services::process::orphaned(launcher) {
+            // The launcher was killed, and the fleet with it: close the file now.
+            break Some("the launcher died".to_string());
         }
 
         // The world states first: everything else they follow is then there too.
@@ -246,7 +307,7 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
         }
         if last_input.elapsed() >= IDLE_CHECK && last_check.elapsed() >= IDLE_CHECK {
             last_check = Instant::now();
-            match channels::liveness(&arena_name)? {
+            match channels::liveness(fleet, Role::Arena)? {
                 Liveness::Alive { .. } => seen_arena = true,
                 Liveness::Dead => break Some("the arena died".to_string()),
                 Liveness::Absent if seen_arena => break Some("the arena is gone".to_string()),
@@ -262,6 +323,7 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
         rec.note(step, &format!("the monitor stopped before the run's end: {why}"))?;
     }
     let summary = rec.finish()?;
+    crate::publish(partial, &args.out)?;
     let bytes = std::fs::metadata(&args.out).map_or(0, |m| m.len());
     Ok(MonitorReport { path: args.out, bytes, summary, cut_short })
 }

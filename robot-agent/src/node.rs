@@ -14,7 +14,7 @@ use crate::controller::Controller;
 use crate::radio::{RadioRing, Receiver, receive};
 use anyhow::{Result, bail};
 use clap::Args;
-use fleet_services::channels::{self, Liveness, Role, SHUTDOWN_EVENT, WaitMode, event_id, node_name, spin_until};
+use fleet_services::channels::{self, Liveness, Role, SHUTDOWN_EVENT, WaitMode, event_id, spin_until};
 use fleet_services::config::Setup;
 use fleet_services::latency::now_ns;
 use fleet_services::seed::robot_noise;
@@ -90,6 +90,8 @@ pub struct AgentArgs {
 /// Run one agent until the arena says the run is over (Ok), the arena dies
 /// (an error naming it), or the process is interrupted (Ok).
 pub fn run(args: AgentArgs) -> Result<()> {
+    // First: SIGINT and SIGTERM end the loop, not the process.
+    channels::handle_termination();
     let setup = Setup::from_file(&args.setup)?;
     let c = &setup.config;
     let robot = args.robot;
@@ -137,7 +139,6 @@ pub fn run(args: AgentArgs) -> Result<()> {
     let idle = Duration::from_millis(args.liveness_ms.max(10));
     let mut next_check = Instant::now() + idle;
     let mut next_announce = Some(Instant::now() + ANNOUNCE_INTERVAL);
-    let arena_name = node_name(fleet, Role::Arena);
     let started = Instant::now();
     let mut seen_arena = false;
     let mut last_step = 0u32;
@@ -228,7 +229,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
         // Only an idle agent asks after the arena: listing nodes is not free,
         // and a fleet that steps is alive.
         if check && last_slice.elapsed() >= idle && !stubborn {
-            match channels::liveness(&arena_name)? {
+            match channels::liveness(fleet, Role::Arena)? {
                 Liveness::Alive { .. } => seen_arena = true,
                 Liveness::Dead => bail!("the arena of fleet '{fleet}' died; robot-agent {robot} exits"),
                 Liveness::Absent if seen_arena => {

@@ -30,6 +30,7 @@
 //! the arena never runs more than that ahead of the monitor, so no sample
 //! can be pushed out of the monitor's buffers while it lives.
 
+use crate::isolation;
 use crate::wire::{
     Command, Control, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus, PROTOCOL_VERSION, Perception, RadioMsg,
     StepLatency, WorldState,
@@ -110,27 +111,34 @@ pub fn validate_fleet_id(id: &str) -> Result<(), ChannelError> {
     if ok { Ok(()) } else { Err(ChannelError::FleetId(id.to_string())) }
 }
 
-/// The iceoryx2 configuration of every fleet process: iceoryx2's defaults
-/// (one shared prefix; fleets are told apart by their names), given
-/// explicitly so that no process looks for a config file, except that no
-/// process cleans up dead nodes on its own when it creates or drops a node
-/// or opens a service: the launcher does, once, after each death it sees.
-/// (Many agents starting at once after a kill would otherwise clean the same
-/// dead node concurrently, and iceoryx2 0.10 can then leave a half-removed
-/// node behind that no later clean-up removes.)
+/// The iceoryx2 configuration of fleet `fleet`'s processes: iceoryx2's
+/// defaults, given explicitly so that no process looks for a config file,
+/// with two changes.
+///
+/// - The fleet's own prefix ([`isolation::prefix`], `fleet.ID.`) for every
+///   file: a fleet sees, opens and cleans up nothing of another fleet's.
+/// - No process cleans up dead nodes on its own when it creates or drops a
+///   node or opens a service: the launcher does, after each death it sees
+///   ([`cleanup_dead_nodes`]), and removes every file of the fleet by name
+///   once its processes are gone. (Many agents starting at once after a
+///   kill would otherwise clean the same dead node concurrently, and
+///   iceoryx2 0.10 can then leave a half-removed node behind.)
 ///
 /// The first call also sets iceoryx2's log level: `IOX2_LOG_LEVEL` if set,
 /// else errors only. (Cleaning up a dead node whose details are unreadable
 /// falls back to iceoryx2's global config and warns that no config file was
 /// found; that is expected here, not worth a line on every run.)
-pub fn config() -> Config {
+pub fn config(fleet: &str) -> Result<Config, ChannelError> {
     static LOG: std::sync::Once = std::sync::Once::new();
     LOG.call_once(|| set_log_level_from_env_or(LogLevel::Error));
+    validate_fleet_id(fleet)?;
     let mut c = Config::default();
+    let prefix = isolation::prefix(fleet);
+    c.global.prefix = FileName::new(prefix.as_bytes()).map_err(iox(format!("use the prefix '{prefix}'")))?;
     c.global.node.cleanup_dead_nodes_on_creation = false;
     c.global.node.cleanup_dead_nodes_on_destruction = false;
     c.global.service.cleanup_dead_nodes_on_open = false;
-    c
+    Ok(c)
 }
 
 /// What runs in a node.
@@ -175,7 +183,13 @@ pub fn node(fleet: &str, role: Role) -> Result<Node<Ipc>, ChannelError> {
     }
     let name = node_name(fleet, role);
     let node_name = NodeName::new(&name).map_err(iox(format!("name a node '{name}'")))?;
-    NodeBuilder::new().name(&node_name).config(&config()).create::<Ipc>().map_err(iox(format!("create node {name}")))
+    // Signals are fleet's own ([`termination_requested`]), not the node's.
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&config(fleet)?)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(iox(format!("create node {name}")))
 }
 
 fn service_name(fleet: &str, suffix: &str) -> Result<ServiceName, ChannelError> {
@@ -372,20 +386,49 @@ pub fn spin_until(budget: std::time::Duration, mut ready: impl FnMut() -> bool) 
     }
 }
 
-/// Whether SIGINT or SIGTERM asked this process to end. The first call
-/// installs iceoryx2's handlers for them (which only note the signal); once
-/// a request is seen it stays seen (iceoryx2 reports each signal once).
+/// SIGINT or SIGTERM seen by [`on_termination`].
+static TERMINATION: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_termination(_: libc::c_int) {
+    // Only an atomic store: all a signal handler may do.
+    TERMINATION.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Make SIGINT and SIGTERM ask this process to end ([`termination_requested`])
+/// instead of ending it. Call it first thing in every fleet process: a
+/// signal that comes before is the default's (the process ends), and one
+/// that comes after is never lost.
+///
+/// iceoryx2 0.10 has handlers of its own, installed the first time it is
+/// used, and it forgets a signal it has caught whenever it creates a
+/// zeroed segment (it resets its last-signal slot around the memset): a
+/// Ctrl-C during start-up went unseen. So its handlers are installed first
+/// (that happens once per process), and ours then replace them for these
+/// two signals; its others (SIGBUS while zeroing a segment) stay.
+pub fn handle_termination() {
+    static INSTALL: std::sync::Once = std::sync::Once::new();
+    INSTALL.call_once(|| {
+        let _ = iceoryx2_bb_posix::signal::SignalHandler::last_signal();
+        for signal in [libc::SIGINT, libc::SIGTERM] {
+            // SAFETY: a zeroed sigaction with a handler that only stores an
+            // atomic, no SA_RESTART (a blocking wait returns at once), an
+            // empty mask.
+            unsafe {
+                let mut action: libc::sigaction = std::mem::zeroed();
+                action.sa_sigaction = on_termination as *const () as libc::sighandler_t;
+                libc::sigemptyset(&mut action.sa_mask);
+                libc::sigaction(signal, &action, std::ptr::null_mut());
+            }
+        }
+    });
+}
+
+/// Whether SIGINT or SIGTERM asked this process to end since
+/// [`handle_termination`] (which the first call makes sure of); once seen,
+/// a request stays seen.
 pub fn termination_requested() -> bool {
-    use std::sync::atomic::{AtomicBool, Ordering};
-    static REQUESTED: AtomicBool = AtomicBool::new(false);
-    if REQUESTED.load(Ordering::Relaxed) {
-        return true;
-    }
-    let now = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
-    if now {
-        REQUESTED.store(true, Ordering::Relaxed);
-    }
-    now
+    handle_termination();
+    TERMINATION.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 /// Block on `listener` for up to `timeout`, and hand every event id that
@@ -488,10 +531,12 @@ pub enum Liveness {
     Absent,
 }
 
-/// Look a node up by name.
-pub fn liveness(name: &str) -> Result<Liveness, ChannelError> {
+/// Look up the node of `role` in fleet `fleet`.
+pub fn liveness(fleet: &str, role: Role) -> Result<Liveness, ChannelError> {
+    let name = node_name(fleet, role);
+    let name = name.as_str();
     let mut found = Liveness::Absent;
-    Node::<Ipc>::list(&config(), |state| {
+    Node::<Ipc>::list(&config(fleet)?, |state| {
         match &state {
             NodeState::Alive(view) => {
                 if let Some(d) = view.details().as_ref().filter(|d| d.name().as_str() == name) {
@@ -514,17 +559,40 @@ pub fn liveness(name: &str) -> Result<Liveness, ChannelError> {
     Ok(found)
 }
 
-/// Remove what dead nodes left behind (all of them, or only those whose name
-/// starts with `prefix`), through iceoryx2's own clean-up. Returns the names
-/// of the nodes cleaned.
-pub fn cleanup_dead_nodes(prefix: Option<&str>) -> Result<Vec<String>, ChannelError> {
+/// Remove what fleet `fleet`'s dead nodes left behind, through iceoryx2's
+/// own clean-up, for up to `patience`; returns the names of the nodes
+/// cleaned, or `None` if the clean-up did not end in time.
+///
+/// iceoryx2 0.10 waits without end on a segment a process was killed in
+/// the middle of making (it opens it until its permissions say it is
+/// done), so the clean-up runs on a thread of its own: a launcher that has
+/// waited long enough carries on (the fleet's services have room for the
+/// uncleaned ports of a robot's replacements), and the thread ends when the
+/// launcher removes the fleet's files by name after the run.
+pub fn cleanup_dead_nodes(fleet: &str, patience: std::time::Duration) -> Result<Option<Vec<String>>, ChannelError> {
+    let config = config(fleet)?;
+    let (done, cleaned) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .name("iceoryx2-cleanup".into())
+        .spawn(move || {
+            let _ = done.send(remove_dead_nodes(&config));
+        })
+        .map_err(|e| ChannelError::Iceoryx {
+            what: "start the clean-up of dead nodes".into(),
+            detail: e.to_string(),
+        })?;
+    match cleaned.recv_timeout(patience) {
+        Ok(result) => result.map(Some),
+        Err(_) => Ok(None),
+    }
+}
+
+fn remove_dead_nodes(config: &Config) -> Result<Vec<String>, ChannelError> {
     let mut dead = Vec::new();
-    Node::<Ipc>::list(&config(), |state| {
+    Node::<Ipc>::list(config, |state| {
         if let NodeState::Dead(view) = state {
             let name = view.details().as_ref().map(|d| d.name().as_str().to_string()).unwrap_or_default();
-            if prefix.is_none_or(|p| name.starts_with(p)) {
-                dead.push((name, view));
-            }
+            dead.push((name, view));
         }
         CallbackProgression::Continue
     })
@@ -558,7 +626,8 @@ pub fn fleet_resources(fleet: &str) -> Result<FleetResources, ChannelError> {
     let node_prefix = format!("fleet-{fleet}-");
     let service_prefix = format!("fleet/{fleet}/");
     let mut r = FleetResources::default();
-    Node::<Ipc>::list(&config(), |state| {
+    let config = config(fleet)?;
+    Node::<Ipc>::list(&config, |state| {
         let (view_name, dead) = match &state {
             NodeState::Alive(v) => (v.details().as_ref().map(|d| d.name().as_str().to_string()), false),
             NodeState::Dead(v) => (v.details().as_ref().map(|d| d.name().as_str().to_string()), true),
@@ -570,7 +639,7 @@ pub fn fleet_resources(fleet: &str) -> Result<FleetResources, ChannelError> {
         CallbackProgression::Continue
     })
     .map_err(iox("list nodes"))?;
-    Ipc::list(&config(), |s| {
+    Ipc::list(&config, |s| {
         let name = s.static_details.name().as_str().to_string();
         if name.starts_with(&service_prefix) {
             r.services.push(name);
@@ -635,6 +704,7 @@ mod tests {
     #[test]
     fn services_open_for_a_full_fleet_and_clean_up() {
         let fleet = format!("unit{}", std::process::id());
+        let claim = isolation::Claim::take(&fleet, std::time::Duration::ZERO).unwrap();
         {
             let node = node(&fleet, Role::Arena).unwrap();
             let radio = radio(&node, &fleet).unwrap();
@@ -650,9 +720,13 @@ mod tests {
             let r = fleet_resources(&fleet).unwrap();
             assert_eq!(r.nodes, vec![format!("fleet-{fleet}-arena")]);
             assert!(r.services.contains(&format!("fleet/{fleet}/radio")), "{r:?}");
-            assert_eq!(liveness(&format!("fleet-{fleet}-arena")).unwrap(), Liveness::Alive { pid: std::process::id() });
+            assert_eq!(liveness(&fleet, Role::Arena).unwrap(), Liveness::Alive { pid: std::process::id() });
         }
         assert!(fleet_resources(&fleet).unwrap().is_empty());
-        assert_eq!(liveness(&format!("fleet-{fleet}-arena")).unwrap(), Liveness::Absent);
+        assert_eq!(liveness(&fleet, Role::Arena).unwrap(), Liveness::Absent);
+        // What iceoryx2 keeps of a prefix for good (its global management
+        // segment) goes with the fleet's files.
+        claim.wipe();
+        assert_eq!(isolation::files(&fleet), Vec::<std::path::PathBuf>::new());
     }
 }

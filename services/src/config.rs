@@ -340,6 +340,8 @@ pub enum SetupError {
     Profile(#[from] ProfileError),
     #[error("cannot read run setup {path}: {message}")]
     Read { path: String, message: String },
+    #[error("refusing the run setup {path}: {why}")]
+    Unsafe { path: String, why: String },
 }
 
 /// A validated run: configuration, parameter set and one device profile per
@@ -385,9 +387,44 @@ impl Setup {
     }
 
     /// Read a setup written by [`Setup::to_json`], validating it again.
+    ///
+    /// The file must be this user's own, as the launcher makes it: a regular
+    /// file, not a link, in a folder that is not a link, that this user
+    /// owns and nobody else may write. (A setup in a folder another user
+    /// made first could point a process anywhere.)
     pub fn from_file(path: &Path) -> Result<Setup, SetupError> {
+        use std::io::Read;
+        use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
         let read = |message: String| SetupError::Read { path: path.display().to_string(), message };
-        let text = std::fs::read_to_string(path).map_err(|e| read(e.to_string()))?;
+        let unsafe_ = |why: String| SetupError::Unsafe { path: path.display().to_string(), why };
+        // SAFETY: a plain system call.
+        let me = unsafe { libc::geteuid() };
+        let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let d = std::fs::symlink_metadata(dir).map_err(|e| read(e.to_string()))?;
+        if !d.is_dir() {
+            return Err(unsafe_(format!("its folder {} is a link, not a folder", dir.display())));
+        }
+        if d.uid() != me {
+            return Err(unsafe_(format!("its folder {} belongs to user {}, not to user {me}", dir.display(), d.uid())));
+        }
+        if d.mode() & 0o022 != 0 {
+            return Err(unsafe_(format!(
+                "others may write its folder {} (mode {:o})",
+                dir.display(),
+                d.mode() & 0o777
+            )));
+        }
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .custom_flags(libc::O_NOFOLLOW)
+            .open(path)
+            .map_err(|e| read(e.to_string()))?;
+        let m = file.metadata().map_err(|e| read(e.to_string()))?;
+        if !m.is_file() || m.uid() != me {
+            return Err(unsafe_(format!("it is not a regular file of user {me}")));
+        }
+        let mut text = String::new();
+        file.read_to_string(&mut text).map_err(|e| read(e.to_string()))?;
         let mut setup: Setup = serde_json::from_str(&text).map_err(|e| read(e.to_string()))?;
         setup.config.validate()?;
         if setup.profiles.len() != setup.config.robots {

@@ -284,9 +284,13 @@ mod tests {
 
     #[test]
     fn the_fleet_variant_carries_samples() {
-        let node =
-            iceoryx2::prelude::NodeBuilder::new().config(&crate::channels::config()).create::<Service>().unwrap();
-        let name = format!("fleet/pooled-unit-{}", std::process::id());
+        let fleet = format!("pooled-unit-{}", std::process::id());
+        let claim = crate::isolation::Claim::take(&fleet, std::time::Duration::ZERO).unwrap();
+        let node = iceoryx2::prelude::NodeBuilder::new()
+            .config(&crate::channels::config(&fleet).unwrap())
+            .create::<Service>()
+            .unwrap();
+        let name = format!("fleet/{fleet}/pooled");
         let service = node
             .service_builder(&name.as_str().try_into().unwrap())
             .publish_subscribe::<u64>()
@@ -298,5 +302,7 @@ mod tests {
             publisher.send_copy(k).unwrap();
             assert_eq!(*subscriber.receive().unwrap().unwrap().payload(), k);
         }
+        drop((publisher, subscriber, service, node));
+        claim.wipe();
     }
 }

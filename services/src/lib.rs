@@ -19,6 +19,7 @@ pub mod alloc;
 pub mod channels;
 pub mod config;
 pub mod ipc;
+pub mod isolation;
 pub mod latency;
 pub mod num;
 pub mod params;

@@ -1,8 +1,54 @@
-//! The end of a fleet process (`arena`, `robot-agent`, `monitor`), shared
-//! by their binaries and their `fleet` roles.
+//! The life of a fleet process: how the launcher starts one bound to
+//! itself ([`supervised`]), how a process names itself, where it may run,
+//! and how it ends ([`exit_with`]), shared by the roles of `fleet`.
 
 use serde::Serialize;
+use std::io::Write;
+use std::os::fd::RawFd;
+use std::os::unix::process::CommandExt;
 use std::process::ExitCode;
+
+/// Start `cmd` as a process of the launcher's fleet: it inherits the
+/// fleet's claim (`claim_fd`, [`crate::isolation::Claim::fd`]), so the
+/// fleet counts as running while it lives, and the kernel sends it
+/// `on_launcher_death` the moment the launcher dies (Linux
+/// `PR_SET_PDEATHSIG`), so that no process of a killed launcher lives on.
+/// A launcher that is already gone when the child starts makes it exit at
+/// once. (The signal follows the thread that started the child: start
+/// them from the thread that supervises them.)
+pub fn supervised(cmd: &mut std::process::Command, claim_fd: RawFd, on_launcher_death: libc::c_int) {
+    let launcher = std::process::id() as libc::pid_t;
+    // SAFETY: between fork and exec the closure makes only async-signal-safe
+    // system calls (prctl, getppid, fcntl, _exit) and allocates nothing.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, on_launcher_death as libc::c_ulong, 0, 0, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() != launcher {
+                libc::_exit(1);
+            }
+            // Keep the claim's descriptor across exec (it was opened close-on-exec).
+            if libc::fcntl(claim_fd, libc::F_SETFD, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
+/// Whether the process that started this one is gone (this one has been
+/// handed to another parent). `parent` is what `getppid` said at start.
+pub fn orphaned(parent: u32) -> bool {
+    // SAFETY: a plain system call.
+    unsafe { libc::getppid() as u32 != parent }
+}
+
+/// This process's parent now.
+pub fn parent() -> u32 {
+    // SAFETY: a plain system call.
+    unsafe { libc::getppid() as u32 }
+}
 
 /// Print the process's report, if it has one, as one JSON line on stdout
 /// (the launcher reads the last line), or the error with its causes on
@@ -11,7 +57,12 @@ pub fn exit_with<R: Serialize>(role: &str, result: anyhow::Result<Option<R>>) ->
     match result {
         Ok(report) => {
             if let Some(r) = report {
-                println!("{}", serde_json::to_string(&r).expect("a report serializes"));
+                // A launcher that died leaves no reader: say so, do not panic.
+                let line = serde_json::to_string(&r).expect("a report serializes");
+                if let Err(e) = writeln!(std::io::stdout().lock(), "{line}") {
+                    eprintln!("{role}: cannot hand its report to the launcher ({e}); exits");
+                    return ExitCode::FAILURE;
+                }
             }
             ExitCode::SUCCESS
         }

@@ -4,7 +4,7 @@
 use crate::harness::{
     alive, assert_clean, assert_refused, eventually, fleet, fleet_id, run_json, signal, sim_json, start,
 };
-use fleet_services::channels::{Liveness, Role, liveness, node_name};
+use fleet_services::channels::{Liveness, Role, liveness};
 use std::time::{Duration, Instant};
 
 fn same_run(sim: &serde_json::Value, run: &serde_json::Value, what: &str) {
@@ -130,19 +130,19 @@ fn when_the_arena_dies_every_agent_exits_within_two_seconds() {
     let id = fleet_id("arena");
     let running =
         start(&["run", "--fleet-id", &id, "--robots", "3", "--work", "7", "--rate", "20"], Duration::from_secs(120));
-    let names: Vec<String> = (0..3).map(|i| node_name(&id, Role::Agent(i))).collect();
-    let pid_of = |name: &str| match liveness(name).unwrap() {
+    let names: Vec<Role> = (0..3).map(Role::Agent).collect();
+    let pid_of = |role: &Role| match liveness(&id, *role).unwrap() {
         Liveness::Alive { pid } => Some(pid),
         _ => None,
     };
     let up = eventually(Duration::from_secs(60), || {
-        pid_of(&node_name(&id, Role::Arena)).is_some() && names.iter().all(|n| pid_of(n).is_some())
+        pid_of(&Role::Arena).is_some() && names.iter().all(|n| pid_of(n).is_some())
     });
     assert!(up, "the fleet did not come up");
     // Let it step for a while: the arena dies in the middle of a run.
     std::thread::sleep(Duration::from_millis(500));
     let agents: Vec<u32> = names.iter().map(|n| pid_of(n).unwrap()).collect();
-    let arena = pid_of(&node_name(&id, Role::Arena)).unwrap();
+    let arena = pid_of(&Role::Arena).unwrap();
     // Each process carries its role's name, as top and perf show it.
     let comm = |pid: u32| std::fs::read_to_string(format!("/proc/{pid}/comm")).unwrap().trim_end().to_string();
     assert_eq!(comm(arena), "fleet-arena");
@@ -194,7 +194,7 @@ fn a_fleet_id_in_use_is_refused_and_ctrl_c_stops_cleanly() {
         Duration::from_secs(120),
     );
     assert!(eventually(Duration::from_secs(60), || matches!(
-        liveness(&node_name(&id, Role::Arena)).unwrap(),
+        liveness(&id, Role::Arena).unwrap(),
         Liveness::Alive { .. }
     )));
     let second = fleet(&["run", "--fleet-id", &id, "--robots", "2"], Duration::from_secs(60));
@@ -203,7 +203,7 @@ fn a_fleet_id_in_use_is_refused_and_ctrl_c_stops_cleanly() {
     // Let it step a while (on a loaded machine the agents can take seconds to start).
     for robot in 0..2 {
         assert!(eventually(Duration::from_secs(60), || matches!(
-            liveness(&node_name(&id, Role::Agent(robot))).unwrap(),
+            liveness(&id, Role::Agent(robot)).unwrap(),
             Liveness::Alive { .. }
         )));
     }

@@ -229,20 +229,16 @@ pub fn run_recorded(id: &str, args: &[&str]) -> (serde_json::Value, Vec<u8>) {
     (v, bytes)
 }
 
-/// Nothing of fleet `id` is left: no node, no service, and no node record
-/// in iceoryx2's folder that names one of its nodes.
+/// Nothing of fleet `id` is left: no node or service in iceoryx2, and no
+/// file of its prefix in `/dev/shm` or iceoryx2's folders, no claim, no
+/// setup folder.
 pub fn assert_clean(id: &str) {
     let left = fleet_services::channels::fleet_resources(id).expect("list iceoryx2 resources");
     assert!(left.is_empty(), "fleet {id} left {left:?}");
-    let nodes = std::path::Path::new("/tmp/iceoryx2/nodes");
-    let needle = format!("fleet-{id}-");
-    for dir in std::fs::read_dir(nodes).into_iter().flatten().flatten() {
-        for file in std::fs::read_dir(dir.path()).into_iter().flatten().flatten() {
-            let bytes = std::fs::read(file.path()).unwrap_or_default();
-            let text = String::from_utf8_lossy(&bytes);
-            assert!(!text.contains(&needle), "fleet {id} left a node record in {}", dir.path().display());
-        }
-    }
+    let files = fleet_services::isolation::files(id);
+    assert!(files.is_empty(), "fleet {id} left files: {files:?}");
+    let claim = fleet_services::isolation::iceoryx2_root().join("fleets").join(format!("{id}.lock"));
+    assert!(!claim.exists(), "fleet {id} left its claim {}", claim.display());
 }
 
 /// Send a signal with the system's `kill`.

@@ -4,7 +4,7 @@
 //! truncated and corrupt files.
 
 use crate::harness::{assert_clean, eventually, fleet, fleet_id, run_recorded, signal, start};
-use fleet_services::channels::{Liveness, Role, liveness, node_name};
+use fleet_services::channels::{Liveness, Role, liveness};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -298,8 +298,7 @@ fn a_killed_monitor_leaves_a_readable_file_and_the_fleet_carries_on() {
     // About 3100 steps at 500 Hz: six seconds.
     let args = ["run", "--json", "--fleet-id", &id, "--robots", "1", "--work", "7", "--rate", "500", "--record", p];
     let running = start(&args, Duration::from_secs(120));
-    let monitor = node_name(&id, Role::Monitor);
-    let pid = || match liveness(&monitor).unwrap() {
+    let pid = || match liveness(&id, Role::Monitor).unwrap() {
         Liveness::Alive { pid } => Some(pid),
         _ => None,
     };
