@@ -101,7 +101,7 @@ pub struct LaunchArgs {
     #[arg(long, hide = true, default_value_t = 5)]
     pub monitor_poll_ms: u64,
     /// Test hook: make robot R's agent misbehave (`R=crash@STEP`,
-    /// `R=hang@STEP`, `R=stubborn`).
+    /// `R=hang@STEP`, `R=stubborn`, `R=silent`).
     #[arg(long, hide = true, value_parser = parse_misbehave)]
     pub misbehave: Vec<(usize, Misbehave)>,
 }
@@ -403,6 +403,7 @@ impl Fleet<'_> {
                 Misbehave::CrashAt(s) => format!("crash@{s}"),
                 Misbehave::HangAt(s) => format!("hang@{s}"),
                 Misbehave::Stubborn => "stubborn".to_string(),
+                Misbehave::Silent => "silent".to_string(),
             };
             cmd.args(["--misbehave", &text]);
         }

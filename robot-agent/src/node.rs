@@ -35,14 +35,19 @@ pub enum Misbehave {
     /// Work normally, but ignore the shutdown, SIGTERM and SIGINT, and the
     /// arena's death: only SIGKILL ends it.
     Stubborn,
+    /// Open everything, then never announce itself: a start-up that does
+    /// not end (only SIGKILL ends it).
+    Silent,
 }
 
 impl std::str::FromStr for Misbehave {
     type Err = String;
-    /// `crash@STEP`, `hang@STEP` or `stubborn`.
+    /// `crash@STEP`, `hang@STEP`, `stubborn` or `silent`.
     fn from_str(s: &str) -> Result<Misbehave, String> {
-        if s == "stubborn" {
-            return Ok(Misbehave::Stubborn);
+        match s {
+            "stubborn" => return Ok(Misbehave::Stubborn),
+            "silent" => return Ok(Misbehave::Silent),
+            _ => {}
         }
         let (what, step) = s.split_once('@').ok_or_else(|| format!("'{s}' is not crash@STEP or hang@STEP"))?;
         let step = step.parse().map_err(|_| format!("'{step}' in '{s}' is not a step"))?;
@@ -132,6 +137,11 @@ pub fn run(args: AgentArgs) -> Result<()> {
         to_arena.notify_with_custom_event_id(event_id(robot)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
         Ok(())
     };
+    if args.misbehave == Some(Misbehave::Silent) {
+        loop {
+            std::thread::sleep(Duration::from_secs(3600));
+        }
+    }
     announce()?;
 
     // The only wait: the tick listener, with a timeout for whichever comes

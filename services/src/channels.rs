@@ -420,6 +420,11 @@ pub fn handle_termination() {
                 libc::sigaction(signal, &action, std::ptr::null_mut());
             }
         }
+        // One that came while iceoryx2's handlers were the only ones is
+        // in iceoryx2's slot.
+        if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+            TERMINATION.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
     });
 }
 

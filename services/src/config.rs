@@ -414,11 +414,13 @@ impl Setup {
                 d.mode() & 0o777
             )));
         }
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .custom_flags(libc::O_NOFOLLOW)
-            .open(path)
-            .map_err(|e| read(e.to_string()))?;
+        let mut file =
+            std::fs::OpenOptions::new().read(true).custom_flags(libc::O_NOFOLLOW).open(path).map_err(|e| {
+                match e.raw_os_error() {
+                    Some(libc::ELOOP) => unsafe_("it is a link".into()),
+                    _ => read(e.to_string()),
+                }
+            })?;
         let m = file.metadata().map_err(|e| read(e.to_string()))?;
         if !m.is_file() || m.uid() != me {
             return Err(unsafe_(format!("it is not a regular file of user {me}")));

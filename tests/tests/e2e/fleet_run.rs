@@ -278,6 +278,10 @@ fn bad_run_input_is_named_and_fails() {
         (&["--record", "/proc/fleet-cannot/run.mcap"], "/proc/fleet-cannot"),
         (&["--record", "x.mcap", "--no-record"], "--no-record"),
         (&["--compression", "bz2"], "bz2"),
+        (&["--deadline-ms", "0"], "--deadline-ms"),
+        (&["--hang-limit", "0"], "--hang-limit"),
+        (&["--startup-timeout", "0"], "--startup-timeout"),
+        (&["--record", "/dev/full"], "/dev/full: it is not a regular file"),
     ];
     assert_refused("run", cases);
 }

@@ -133,18 +133,46 @@ pub fn start(args: &[&str], watchdog: Duration) -> Running {
 /// [`start`], with these environment variables set for `fleet` (and so for
 /// the processes it starts).
 pub fn start_with_env(args: &[&str], env: &[(&str, &str)], watchdog: Duration) -> Running {
+    start_with(args, &Opts { env, ..Opts::default() }, watchdog)
+}
+
+/// How [`start_with`] starts `fleet`.
+#[derive(Default)]
+pub struct Opts<'a> {
+    /// Environment variables for `fleet` (and so for the processes it starts).
+    pub env: &'a [(&'a str, &'a str)],
+    /// Its working folder (default: the test's).
+    pub cwd: Option<&'a std::path::Path>,
+    /// A process group of its own, led by it, as a shell starts a command:
+    /// [`signal_group`] then signals it and its children as Ctrl-C does.
+    pub own_group: bool,
+    /// Record where `fleet run` records by default (no `--record` added).
+    pub default_recording: bool,
+}
+
+/// [`start`], as `opts` says.
+pub fn start_with(args: &[&str], opts: &Opts, watchdog: Duration) -> Running {
+    use std::os::unix::process::CommandExt;
     let mut args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
     let mut recording = None;
-    if args.first().is_some_and(|a| a == "run") && !args.iter().any(|a| a == "--record" || a == "--no-record") {
+    let named = args.iter().any(|a| a == "--record" || a == "--no-record");
+    if args.first().is_some_and(|a| a == "run") && !named && !opts.default_recording {
         static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
         let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let path = std::env::temp_dir().join(format!("fleet-e2e-{}-{k}.mcap", std::process::id()));
         args.extend(["--record".to_string(), path.to_string_lossy().into_owned()]);
         recording = Some(path);
     }
-    let mut child = Command::new(fleet_bin())
+    let mut cmd = Command::new(fleet_bin());
+    if let Some(dir) = opts.cwd {
+        cmd.current_dir(dir);
+    }
+    if opts.own_group {
+        cmd.process_group(0);
+    }
+    let mut child = cmd
         .args(&args)
-        .envs(env.iter().copied())
+        .envs(opts.env.iter().copied())
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -239,6 +267,33 @@ pub fn assert_clean(id: &str) {
     assert!(files.is_empty(), "fleet {id} left files: {files:?}");
     let claim = fleet_services::isolation::iceoryx2_root().join("fleets").join(format!("{id}.lock"));
     assert!(!claim.exists(), "fleet {id} left its claim {}", claim.display());
+}
+
+/// Send a signal to the process group `pid` leads (see [`Opts::own_group`]),
+/// as Ctrl-C in a shell does.
+pub fn signal_group(pid: u32, sig: &str) {
+    let status = Command::new("kill").args([&format!("-{sig}"), "--", &format!("-{pid}")]).status().expect("run kill");
+    assert!(status.success(), "kill -{sig} -{pid} failed");
+}
+
+/// The processes of fleet `id` that are still running (not zombies): every
+/// process whose command line has `--fleet-id ID`.
+pub fn fleet_processes(id: &str) -> Vec<u32> {
+    let needle = format!("\0--fleet-id\0{id}\0");
+    let mut pids: Vec<u32> = std::fs::read_dir("/proc")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|&pid| {
+            let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            let mut line = vec![0u8];
+            line.extend(cmdline);
+            String::from_utf8_lossy(&line).contains(&needle) && alive(pid)
+        })
+        .collect();
+    pids.sort();
+    pids
 }
 
 /// Send a signal with the system's `kill`.

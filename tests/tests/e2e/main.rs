@@ -8,6 +8,7 @@ mod alloc;
 mod docs;
 mod fleet_run;
 mod harness;
+mod isolation;
 mod latency;
 mod recording;
 mod sim_cli;
