@@ -38,7 +38,8 @@ pub enum Command {
     /// recording's cost, the machine's floor, lockstep step times, and
     /// iceoryx2 against Unix sockets; a table, or one JSON object.
     Bench(crate::bench::BenchArgs),
-    /// Check a recording: magic, summary, indexes, CRCs, schemas, counts.
+    /// Check a recording: magic, records, the CRCs of every chunk, the summary and
+    /// the data section, chunk sizes and indexes, schemas, counts.
     Verify(FileArgs),
     /// Show a recording's channels, counts, duration, configuration and result.
     Inspect(FileArgs),

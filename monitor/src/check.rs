@@ -1,11 +1,35 @@
-//! Reading a recording back: `fleet verify` (structure, CRCs, schemas,
-//! per-channel counts) and `fleet inspect` (channels, counts, duration, the
-//! run's configuration and result).
+//! Reading a recording back: `fleet verify` (structure, the CRCs of every
+//! chunk, of the data section and of the summary, every chunk's decompressed
+//! size, the chunk indexes, schemas, per-channel counts) and `fleet inspect`
+//! (channels, counts, duration, the run's configuration and result).
+//!
+//! The file is read record by record with the `mcap` crate's
+//! [`LinearReader`]: each chunk's CRC is checked over its decompressed
+//! records before any of them is decoded, and the summary's CRC at the
+//! footer; then the summary's chunk indexes are held against the chunks'
+//! headers, and a second pass checks the data section's CRC. In that order,
+//! what is wrong in a chunk is named by chunk, though the data section's CRC
+//! covers the chunks too.
 
+use crate::recorder::CHUNK_SIZE;
+use mcap::McapError;
+use mcap::records::{ChunkHeader, Record, op};
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::Path;
+
+/// An MCAP record's opcode (1 byte) and body length (8 bytes), before its body.
+const RECORD_PREFIX: usize = 1 + 8;
+/// The most a chunk may hold decompressed, and so the longest record in one:
+/// far more than the recorder's chunks (closed once past `CHUNK_SIZE`, by at
+/// most one message), and a bound on what a flipped bit in a chunk's sizes
+/// makes the verifier allocate.
+const MAX_CHUNK_BYTES: u64 = 64 * CHUNK_SIZE;
+/// The offset of the summary CRC in the footer's body (after the summary's
+/// start and the summary offsets' start).
+const FOOTER_CRC_AT: usize = 8 + 8;
 
 /// Why a recording failed verification.
 #[derive(Debug, thiserror::Error)]
@@ -29,6 +53,18 @@ pub struct ChannelReport {
     pub messages: u64,
 }
 
+/// The CRCs that held in a verified recording.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Crcs {
+    /// Chunks checked, each over its decompressed records (a chunk without
+    /// a CRC is refused).
+    pub chunks: u32,
+    /// The data section's and the summary's: false where the file carries
+    /// none (a CRC of 0).
+    pub data_section: bool,
+    pub summary: bool,
+}
+
 /// What `fleet verify` found in a good recording.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Report {
@@ -36,6 +72,7 @@ pub struct Report {
     pub bytes: u64,
     pub messages: u64,
     pub chunks: u32,
+    pub crcs: Crcs,
     /// Simulation time of the first and last message, in seconds.
     pub start_s: f64,
     pub end_s: f64,
@@ -45,10 +82,153 @@ pub struct Report {
     pub result: Option<Value>,
 }
 
-/// Check a recording's structure end to end: magic at both ends, the
-/// summary, every chunk (decompressed, CRC checked), every message decoding
-/// as JSON against a declared schema, and the per-channel counts of the
-/// statistics equal to the messages actually there.
+/// Why a [`drive`] stopped early: the reader's error, with the offset of the
+/// record it was reading, or what the caller found wrong.
+enum Halt {
+    Mcap { error: McapError, at: usize },
+    Found(String),
+}
+
+/// Run `reader` over `bytes`, fed as it asks, and hand every record it
+/// yields to `on_record` with its opcode, its offset and its body; the
+/// records lie one after the other from offset `first`. Returns where the
+/// last one ends.
+fn drive(
+    reader: &mut LinearReader,
+    bytes: &[u8],
+    first: usize,
+    mut on_record: impl FnMut(u8, usize, &[u8]) -> Result<(), String>,
+) -> Result<usize, Halt> {
+    let mut fed = 0;
+    let mut at = first;
+    while let Some(event) = reader.next_event() {
+        match event {
+            Err(error) => return Err(Halt::Mcap { error, at }),
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                // Never more than is there: a corrupt length may ask for anything.
+                let n = need.min(bytes.len() - fed);
+                reader.insert(n)[..n].copy_from_slice(&bytes[fed..fed + n]);
+                reader.notify_read(n);
+                fed += n;
+            }
+            Ok(LinearReadEvent::Record { opcode, data }) => {
+                on_record(opcode, at, data).map_err(Halt::Found)?;
+                at += RECORD_PREFIX + data.len();
+            }
+        }
+    }
+    Ok(at)
+}
+
+/// The little-endian `u32` at `at` in `body`, 0 if `body` is too short.
+fn le_u32(body: &[u8], at: usize) -> u32 {
+    body.get(at..at + 4).map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+}
+
+/// What the records of the data section say, gathered as they are read.
+#[derive(Default)]
+struct Contents {
+    /// The topic of every channel declared so far.
+    topics: BTreeMap<u16, String>,
+    /// Messages per channel.
+    counts: BTreeMap<u16, u64>,
+    setup: Option<Value>,
+    result: Option<Value>,
+}
+
+impl Contents {
+    /// Take in one record of the data section, in a chunk or not: a channel
+    /// or a message (each decoding as JSON); other records say nothing here.
+    fn take(&mut self, opcode: u8, body: &[u8]) -> Result<(), String> {
+        if opcode != op::CHANNEL && opcode != op::MESSAGE {
+            return Ok(());
+        }
+        match mcap::parse_record(opcode, body).map_err(|e| format!("a record cannot be read: {e}"))? {
+            Record::Channel(c) => {
+                self.topics.insert(c.id, c.topic);
+            }
+            Record::Message { header, data } => {
+                let id = header.channel_id;
+                let topic = self.topics.get(&id).ok_or_else(|| {
+                    format!("a message is on channel {id}, which no channel record before it declares")
+                })?;
+                *self.counts.entry(id).or_default() += 1;
+                let value: Value =
+                    serde_json::from_slice(&data).map_err(|e| format!("a message on {topic} is not JSON: {e}"))?;
+                if topic == "/run" {
+                    match value.get("kind").and_then(Value::as_str) {
+                        Some("setup") => self.setup = value.get("setup").cloned(),
+                        Some("result") => self.result = value.get("result").cloned(),
+                        _ => {}
+                    }
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// Check chunk `k` (counted from 1), the record `record` at byte `at` of
+/// the file: that it has a CRC and a sane size, that its decompressed
+/// records match the CRC (checked before any of them is decoded) and fill
+/// exactly the size its header gives; then take in its records. Returns its
+/// header.
+fn check_chunk(k: usize, at: usize, record: &[u8], contents: &mut Contents) -> Result<ChunkHeader, String> {
+    let header = match mcap::parse_record(op::CHUNK, &record[RECORD_PREFIX..]) {
+        Ok(Record::Chunk { header, .. }) => header,
+        Ok(other) => {
+            return Err(format!("chunk {k} (at byte {at}) reads as a record of opcode {:#04x}", other.opcode()));
+        }
+        Err(e) => return Err(format!("chunk {k} (at byte {at}) has a header that cannot be read: {e}")),
+    };
+    let stored = if header.compression.is_empty() { "uncompressed" } else { header.compression.as_str() };
+    let size = header.uncompressed_size;
+    let place = format!("chunk {k} (at byte {at}, {stored}, {size} bytes of records)");
+    if header.uncompressed_crc == 0 {
+        return Err(format!("{place} carries no CRC (0), so its records cannot be checked"));
+    }
+    if size > MAX_CHUNK_BYTES {
+        return Err(format!("{place} is larger than a chunk may be ({MAX_CHUNK_BYTES} bytes)"));
+    }
+    if header.compression.is_empty() && size != header.compressed_size {
+        return Err(format!(
+            "{place} is stored uncompressed, yet its header gives {} bytes stored",
+            header.compressed_size
+        ));
+    }
+    let options = LinearReaderOptions::default()
+        .with_skip_start_magic(true)
+        .with_skip_end_magic(true)
+        .with_validate_chunk_crcs(true)
+        .with_prevalidate_chunk_crcs(true)
+        .with_record_length_limit(MAX_CHUNK_BYTES as usize);
+    let mut reader = LinearReader::new_with_options(options);
+    let end = drive(&mut reader, record, 0, |opcode, inner, body| {
+        contents.take(opcode, body).map_err(|what| format!("{place}, at byte {inner} of its records: {what}"))
+    })
+    .map_err(|halt| match halt {
+        Halt::Found(what) => what,
+        Halt::Mcap { error: McapError::BadChunkCrc { saved, calculated }, .. } => {
+            format!("{place} fails its CRC: saved {saved:#010x}, computed {calculated:#010x}")
+        }
+        Halt::Mcap { error, .. } => format!("{place} cannot be read: {error}"),
+    })?;
+    // The reader decompresses exactly `size` bytes (failing if the stream
+    // holds fewer) and checks the CRC over them; the records must fill them.
+    // A stream that goes on past them goes unnoticed: its records are not read.
+    if end as u64 != size {
+        return Err(format!("{place} holds records of {end} bytes"));
+    }
+    Ok(header)
+}
+
+/// Check a recording end to end: magic at both ends; every record in
+/// order; every chunk's CRC over its decompressed records, and its
+/// decompressed size; the summary's CRC and the data section's (where the
+/// file has them); the summary's chunk indexes against the chunks' headers;
+/// every message decoding as JSON, on a channel with a schema; and the
+/// per-channel counts of the statistics equal to the messages there.
 pub fn verify(path: &Path) -> Result<Report, VerifyError> {
     let p = path.display().to_string();
     let buf = std::fs::read(path).map_err(|error| VerifyError::Io { path: p.clone(), error })?;
@@ -58,48 +238,129 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
     if &buf[buf.len() - mcap::MAGIC.len()..] != mcap::MAGIC {
         return Err(VerifyError::Truncated { path: p, what: "the closing MCAP magic is missing".into() });
     }
+    let corrupt = |what: String| VerifyError::Corrupt { path: p.clone(), what };
+
+    let mut contents = Contents::default();
+    // Each chunk by offset: its number, its record's length and its header.
+    let mut chunks: BTreeMap<u64, (usize, u64, ChunkHeader)> = BTreeMap::new();
+    let mut summary_start: Option<usize> = None;
+    let mut summary_crc = 0;
+    // First every record and chunk, and the summary's CRC: what is wrong in
+    // a chunk is found there, by chunk, before the data section's CRC (which
+    // covers the chunks too) is checked.
+    let options = LinearReaderOptions::default()
+        .with_emit_chunks(true)
+        .with_validate_summary_section_crc(true)
+        .with_check_finishes_after_end_magic(true)
+        .with_record_length_limit(buf.len());
+    let walked = drive(&mut LinearReader::new_with_options(options), &buf, mcap::MAGIC.len(), |opcode, at, body| {
+        let len = RECORD_PREFIX + body.len();
+        match opcode {
+            _ if summary_start.is_some() => {
+                if opcode == op::FOOTER {
+                    summary_crc = le_u32(body, FOOTER_CRC_AT);
+                }
+                Ok(())
+            }
+            op::CHUNK => {
+                let k = chunks.len() + 1;
+                let header = check_chunk(k, at, &buf[at..at + len], &mut contents)?;
+                chunks.insert(at as u64, (k, len as u64, header));
+                Ok(())
+            }
+            op::DATA_END => {
+                summary_start = Some(at + len);
+                Ok(())
+            }
+            _ => contents
+                .take(opcode, body)
+                .map_err(|what| format!("the record at byte {at} (in the data section): {what}")),
+        }
+    });
+    let section = |at: usize| match summary_start {
+        Some(start) if at >= start => "in the summary",
+        _ => "in the data section",
+    };
+    let describe = |halt: Halt| match halt {
+        Halt::Found(what) => what,
+        Halt::Mcap { error: McapError::BadDataCrc { saved, calculated }, at } => {
+            format!("its data section (bytes 0-{at}) fails its CRC: saved {saved:#010x}, computed {calculated:#010x}")
+        }
+        Halt::Mcap { error: McapError::BadSummaryCrc { saved, calculated }, at } => {
+            let from = summary_start.unwrap_or(0);
+            format!("its summary (bytes {from}-{at}) fails its CRC: saved {saved:#010x}, computed {calculated:#010x}")
+        }
+        Halt::Mcap { error: McapError::UnexpectedEof, at } => {
+            format!("the record at byte {at} ({}) runs past the end of the file", section(at))
+        }
+        Halt::Mcap { error: McapError::RecordTooLarge { opcode, len }, at } => format!(
+            "the record at byte {at} ({}, opcode {opcode:#04x}) claims {len} bytes, more than the file holds",
+            section(at)
+        ),
+        Halt::Mcap { error, at } => format!("the record at byte {at} ({}) cannot be read: {error}", section(at)),
+    };
+    walked.map_err(|halt| corrupt(describe(halt)))?;
+
     let summary = mcap::Summary::read(&buf)
-        .map_err(|e| VerifyError::Corrupt { path: p.clone(), what: format!("its summary cannot be read: {e}") })?
+        .map_err(|e| corrupt(format!("its summary cannot be read: {e}")))?
         .ok_or_else(|| VerifyError::Truncated { path: p.clone(), what: "it has no summary section".into() })?;
-    let stats = summary
-        .stats
-        .clone()
-        .ok_or_else(|| VerifyError::Corrupt { path: p.clone(), what: "its summary has no statistics".into() })?;
+    let stats = summary.stats.clone().ok_or_else(|| corrupt("its summary has no statistics".into()))?;
     for ch in summary.channels.values() {
         let ok = ch.schema.as_ref().is_some_and(|s| !s.name.is_empty() && !s.data.is_empty());
         if !ok {
-            return Err(VerifyError::Corrupt { path: p.clone(), what: format!("channel {} has no schema", ch.topic) });
+            return Err(corrupt(format!("channel {} has no schema", ch.topic)));
         }
     }
-    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
-    let mut setup = None;
-    let mut result = None;
-    for m in
-        mcap::MessageStream::new(&buf).map_err(|e| VerifyError::Corrupt { path: p.clone(), what: format!("{e}") })?
-    {
-        let m =
-            m.map_err(|e| VerifyError::Corrupt { path: p.clone(), what: format!("a record cannot be read: {e}") })?;
-        *counts.entry(m.channel.id).or_default() += 1;
-        let value: Value = serde_json::from_slice(&m.data).map_err(|e| VerifyError::Corrupt {
-            path: p.clone(),
-            what: format!("a message on {} is not JSON: {e}", m.channel.topic),
-        })?;
-        if m.channel.topic == "/run" {
-            match value.get("kind").and_then(Value::as_str) {
-                Some("setup") => setup = value.get("setup").cloned(),
-                Some("result") => result = value.get("result").cloned(),
-                _ => {}
-            }
+    // The summary holds (its CRC, if any): its chunk indexes say what each
+    // chunk's header must, down to the fields no chunk CRC covers.
+    for ix in &summary.chunk_indexes {
+        let at = ix.chunk_start_offset;
+        let Some((k, len, h)) = chunks.get(&at) else {
+            return Err(corrupt(format!("its summary indexes a chunk at byte {at}, where there is none")));
+        };
+        let fields = [
+            ("record length", len.to_string(), ix.chunk_length.to_string()),
+            ("compression", h.compression.clone(), ix.compression.clone()),
+            ("stored size", h.compressed_size.to_string(), ix.compressed_size.to_string()),
+            ("decompressed size", h.uncompressed_size.to_string(), ix.uncompressed_size.to_string()),
+            ("first message time", h.message_start_time.to_string(), ix.message_start_time.to_string()),
+            ("last message time", h.message_end_time.to_string(), ix.message_end_time.to_string()),
+        ];
+        if let Some((field, header, index)) = fields.iter().find(|(_, header, index)| header != index) {
+            return Err(corrupt(format!(
+                "chunk {k} (at byte {at}): its header and its index in the summary disagree on its {field}: {header} and {index}"
+            )));
         }
     }
+    if summary.chunk_indexes.len() != chunks.len() || stats.chunk_count as usize != chunks.len() {
+        return Err(corrupt(format!(
+            "it holds {} chunks, its summary indexes {} and counts {}",
+            chunks.len(),
+            summary.chunk_indexes.len(),
+            stats.chunk_count
+        )));
+    }
+    // Then the data section's CRC, over everything before the data end: what
+    // it finds lies outside the chunks' records and headers (a message
+    // index, the header, metadata).
+    let mut data_crc = 0;
+    let options = LinearReaderOptions::default()
+        .with_emit_chunks(true)
+        .with_validate_data_section_crc(true)
+        .with_record_length_limit(buf.len());
+    drive(&mut LinearReader::new_with_options(options), &buf, mcap::MAGIC.len(), |opcode, _, body| {
+        if opcode == op::DATA_END {
+            data_crc = le_u32(body, 0);
+        }
+        Ok(())
+    })
+    .map_err(|halt| corrupt(describe(halt)))?;
+
     for (id, &n) in &stats.channel_message_counts {
-        let found = counts.get(id).copied().unwrap_or(0);
+        let found = contents.counts.get(id).copied().unwrap_or(0);
         if found != n {
             let topic = summary.channels.get(id).map_or("?".to_string(), |c| c.topic.clone());
-            return Err(VerifyError::Corrupt {
-                path: p,
-                what: format!("channel {topic}: the statistics count {n} messages, the file holds {found}"),
-            });
+            return Err(corrupt(format!("channel {topic}: the statistics count {n} messages, the file holds {found}")));
         }
     }
     let mut channels: Vec<ChannelReport> = summary
@@ -109,7 +370,7 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
             topic: c.topic.clone(),
             schema: c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
             encoding: c.message_encoding.clone(),
-            messages: counts.get(&c.id).copied().unwrap_or(0),
+            messages: contents.counts.get(&c.id).copied().unwrap_or(0),
         })
         .collect();
     channels.sort_by(|a, b| a.topic.cmp(&b.topic));
@@ -118,24 +379,31 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
         bytes: buf.len() as u64,
         messages: stats.message_count,
         chunks: stats.chunk_count,
+        crcs: Crcs { chunks: chunks.len() as u32, data_section: data_crc != 0, summary: summary_crc != 0 },
         start_s: stats.message_start_time as f64 / 1e9,
         end_s: stats.message_end_time as f64 / 1e9,
         channels,
-        setup,
-        result,
+        setup: contents.setup,
+        result: contents.result,
     })
 }
 
 impl Report {
-    /// What `fleet verify` prints.
+    /// What `fleet verify` prints: the counts, and what was checked.
     pub fn verdict(&self) -> String {
+        let crc = |checked: bool, what: &str| match checked {
+            true => format!("the {what}'s CRC"),
+            false => format!("no {what} CRC (the file has none)"),
+        };
         format!(
-            "{}: ok: {} messages on {} channels in {} chunks, {} bytes; every channel has a schema, every chunk its CRC, every count matches",
+            "{}: ok: {} messages on {} channels in {} chunks, {} bytes; checked: every chunk's CRC and decompressed size, {}, {}, the chunk indexes, a schema for every channel, every message decoding as JSON, every channel's count against the statistics",
             self.path,
             self.messages,
             self.channels.len(),
             self.chunks,
-            self.bytes
+            self.bytes,
+            crc(self.crcs.data_section, "data section"),
+            crc(self.crcs.summary, "summary"),
         )
     }
 

@@ -111,7 +111,7 @@ const COMPRESSION_THREADS: u32 = 0;
 /// zstd level: 1, the fastest; recordings are JSON and compress well anyway.
 const ZSTD_LEVEL: u32 = 1;
 /// Chunk size before compression.
-const CHUNK_SIZE: u64 = 1 << 20;
+pub(crate) const CHUNK_SIZE: u64 = 1 << 20;
 
 // The message shapes: well-known Foxglove types (a subset of their fields)
 // and fleet's own.
