@@ -4,8 +4,11 @@
 //! truncated and corrupt files.
 
 use crate::harness::{assert_clean, eventually, fleet, fleet_id, run_recorded, signal, start};
+use fleet_monitor::check::VerifyError;
+use fleet_monitor::plot::PlotError;
 use fleet_services::channels::{Liveness, Role, liveness, node_name};
 use std::collections::BTreeMap;
+use std::ops::Range;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -329,4 +332,168 @@ fn a_killed_monitor_leaves_a_readable_file_and_the_fleet_carries_on() {
     assert_eq!(r.code, Some(1));
     assert!(r.stderr.contains("truncated"), "{}", r.stderr);
     assert_clean(&id);
+}
+
+/// Where a recording's bytes lie, from its chunk indexes and its footer:
+/// the chunk records, the message indexes after each (the data section
+/// outside the chunks), and the summary with the footer.
+struct Layout {
+    chunks: Vec<Range<usize>>,
+    message_indexes: Vec<Range<usize>>,
+    summary: Range<usize>,
+}
+
+fn layout(bytes: &[u8]) -> Layout {
+    let summary = mcap::Summary::read(bytes).unwrap().expect("a summary");
+    let footer = mcap::read::footer(bytes).unwrap();
+    let (mut chunks, mut message_indexes) = (Vec::new(), Vec::new());
+    for ix in &summary.chunk_indexes {
+        let start = ix.chunk_start_offset as usize;
+        let end = start + ix.chunk_length as usize;
+        chunks.push(start..end);
+        message_indexes.push(end..end + ix.message_index_length as usize);
+    }
+    Layout { chunks, message_indexes, summary: footer.summary_start as usize..bytes.len() - mcap::MAGIC.len() }
+}
+
+/// `n` byte positions spread evenly over `ranges`, each in the middle of its share.
+fn spread(ranges: &[Range<usize>], n: usize) -> Vec<usize> {
+    let total: usize = ranges.iter().map(|r| r.len()).sum();
+    (0..n)
+        .map(|i| {
+            let mut k = (2 * i + 1) * total / (2 * n);
+            for r in ranges {
+                if k < r.len() {
+                    return r.start + k;
+                }
+                k -= r.len();
+            }
+            panic!("position {k} past {ranges:?}")
+        })
+        .collect()
+}
+
+/// One bit flipped, and where.
+struct Flip {
+    /// The byte and the bit in it.
+    at: usize,
+    bit: u32,
+    /// The part of the file it is in, and what the refusal must name.
+    part: &'static str,
+    named: String,
+}
+
+/// Bit flips spread over the chunk records (each refusal names the chunk),
+/// over the message indexes and the summary; and in the fields of the first
+/// chunk's header: its decompressed size (by one, and far out), its CRC,
+/// its stored size and its start time (which no chunk CRC covers).
+fn flips(bytes: &[u8]) -> Vec<Flip> {
+    const IN_CHUNKS: usize = 20;
+    const OUTSIDE: usize = 5;
+    // Offsets in a chunk's body: start and end time, decompressed size, CRC,
+    // then the compression's name (length first) and the stored size.
+    const UNCOMPRESSED_SIZE_AT: usize = 16;
+    const CRC_AT: usize = 24;
+    const COMPRESSION_AT: usize = 28;
+    let l = layout(bytes);
+    let chunk_of = |at: usize| l.chunks.iter().position(|c| c.contains(&at)).unwrap();
+    let mut out: Vec<Flip> = spread(&l.chunks, IN_CHUNKS)
+        .into_iter()
+        .enumerate()
+        .map(|(i, at)| {
+            let k = chunk_of(at);
+            Flip {
+                at,
+                bit: i as u32 % 8,
+                part: "chunk",
+                named: format!("chunk {} (at byte {}", k + 1, l.chunks[k].start),
+            }
+        })
+        .collect();
+    let body = l.chunks[0].start + 1 + 8;
+    let name_len = u32::from_le_bytes(bytes[body + COMPRESSION_AT..][..4].try_into().unwrap()) as usize;
+    let first = format!("chunk 1 (at byte {}", l.chunks[0].start);
+    for (at, bit, part) in [
+        (body + UNCOMPRESSED_SIZE_AT, 0, "chunk header: decompressed size"),
+        (body + UNCOMPRESSED_SIZE_AT + 5, 0, "chunk header: decompressed size"),
+        (body + CRC_AT, 3, "chunk header: CRC"),
+        (body + COMPRESSION_AT + 4 + name_len, 0, "chunk header: stored size"),
+        (body, 5, "chunk header: start time"),
+    ] {
+        out.push(Flip { at, bit, part, named: first.clone() });
+    }
+    for (i, at) in spread(&l.message_indexes, OUTSIDE).into_iter().enumerate() {
+        out.push(Flip { at, bit: i as u32 % 8, part: "message index", named: "data section".into() });
+    }
+    for (i, at) in spread(std::slice::from_ref(&l.summary), OUTSIDE).into_iter().enumerate() {
+        out.push(Flip { at, bit: i as u32 % 8, part: "summary", named: "summary".into() });
+    }
+    out
+}
+
+/// A single flipped bit anywhere in a chunk, a message index or the
+/// summary is refused by `verify` (so by `fleet inspect` and `fleet plot`,
+/// which go through it: checked for a few), with an error naming the
+/// problem and where it is; for every compression.
+#[test]
+fn verify_inspect_and_plot_refuse_a_single_flipped_bit() {
+    let dir = Temp::new("flip");
+    let picture = dir.file("never.svg");
+    let mut passed = Vec::new();
+    let mut flipped_files = 0;
+    for compression in ["zstd", "lz4", "none"] {
+        let (_, bytes, good) = record(
+            &dir,
+            &format!("{compression}.mcap"),
+            &["--robots", "3", "--work", "3", "--compression", compression],
+        );
+        fleet_monitor::check::verify(&good).unwrap_or_else(|e| panic!("{compression}: the good file: {e}"));
+        let file = dir.file(&format!("{compression}-flipped.mcap"));
+        let f = file.to_str().unwrap();
+        let all = flips(&bytes);
+        // The flips checked through the processes too: one in a chunk, one in
+        // the first chunk's header, one in a message index, one in the summary.
+        let by_process = ["chunk", "chunk header: decompressed size", "message index", "summary"]
+            .map(|part| all.iter().position(|x| x.part == part).unwrap());
+        for (i, flip) in all.iter().enumerate() {
+            let mut b = bytes.clone();
+            b[flip.at] ^= 1 << flip.bit;
+            std::fs::write(&file, &b).unwrap();
+            flipped_files += 1;
+            let what = format!("{compression}: bit {} of byte {} ({})", flip.bit, flip.at, flip.part);
+            let error = match fleet_monitor::check::verify(&file) {
+                Ok(_) => {
+                    passed.push(what);
+                    continue;
+                }
+                Err(e) => e,
+            };
+            assert!(matches!(error, VerifyError::Corrupt { .. } | VerifyError::Truncated { .. }), "{what}: {error:?}");
+            let message = error.to_string();
+            assert!(message.contains(&flip.named), "{what}: the refusal does not name {:?}: {message}", flip.named);
+            match fleet_monitor::plot::plot(&file, &picture, 100) {
+                Err(PlotError::Recording(e)) => assert_eq!(e.to_string(), message, "{what}: plot"),
+                other => panic!("{what}: plot did not refuse it as verify does: {other:?}"),
+            }
+            if by_process.contains(&i) {
+                for cmd in ["verify", "inspect", "plot"] {
+                    let mut args = vec![cmd, f];
+                    if cmd == "plot" {
+                        args.extend(["-o", picture.to_str().unwrap()]);
+                    }
+                    let r = fleet(&args, Duration::from_secs(60));
+                    assert_eq!(r.code, Some(1), "{what}: {cmd}: {}", r.stderr);
+                    assert!(r.stderr.contains(&message), "{what}: {cmd} does not say {message:?}: {}", r.stderr);
+                    assert!(!r.stderr.contains("panicked"), "{what}: {cmd}: {}", r.stderr);
+                }
+            }
+            assert!(!picture.exists(), "{what}: plot drew a refused file");
+        }
+    }
+    assert!(
+        passed.is_empty(),
+        "{} of {flipped_files} flipped files passed verify:\n{}",
+        passed.len(),
+        passed.join("\n")
+    );
 }
