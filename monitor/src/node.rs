@@ -242,7 +242,7 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
             break None;
         }
         if stop_by.is_some_and(|t| Instant::now() >= t) {
-            break Some("interrupted".to_string());
+            break Some("the monitor was interrupted".to_string());
         }
         if last_input.elapsed() >= IDLE_CHECK && last_check.elapsed() >= IDLE_CHECK {
             last_check = Instant::now();
@@ -258,8 +258,7 @@ pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
         }
     };
     if let Some(why) = &cut_short {
-        let step = rec.closed().unwrap_or(0);
-        rec.note(step, &format!("the monitor stopped before the run's end: {why}"))?;
+        rec.cut_short(why)?;
     }
     let summary = rec.finish()?;
     let bytes = std::fs::metadata(&args.out).map_or(0, |m| m.len());

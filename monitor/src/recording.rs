@@ -8,7 +8,9 @@
 //! message read in `t` at every robot that perceived in `t` (the same pure
 //! function the agents apply), checks that nothing of the step is missing,
 //! and records the world and the scene. At the end the result is rebuilt
-//! from what was recorded: the last world state and the fault events.
+//! from what was recorded: the last world state and the fault events; a
+//! runner that stopped before the run's end says why
+//! ([`Recording::cut_short`]), in a note and in the `/run` result.
 //!
 //! A gap is a message that should be there and is not: a world state out of
 //! sequence; in a step, a slice or (in lockstep) a command of a robot the
@@ -84,6 +86,8 @@ pub struct Recording<W: Write + Seek> {
     closed: Option<u32>,
     last: Box<WorldState>,
     ended: bool,
+    /// Why the recorder stopped before the run's end, if it did.
+    cut_short: Option<String>,
     gaps: u64,
     gap_notes: Vec<String>,
     fates: [Vec<u32>; 3],
@@ -122,6 +126,7 @@ impl<W: Write + Seek> Recording<W> {
             closed: None,
             last: Box::new(WorldState::EMPTY),
             ended: false,
+            cut_short: None,
             gaps: 0,
             gap_notes: Vec::new(),
             fates: Default::default(),
@@ -181,6 +186,16 @@ impl<W: Write + Seek> Recording<W> {
     /// A note of the recorder's own (a log line at warning level).
     pub fn note(&mut self, step: u32, text: &str) -> Result<(), RecordError> {
         self.rec.log(step, 3, self.source, text)
+    }
+
+    /// The recorder stops before the run's end, for reason `why` (a clause:
+    /// "the arena died"): a note after the last step recorded, and the
+    /// reason in the `/run` result that [`Recording::finish`] writes.
+    pub fn cut_short(&mut self, why: &str) -> Result<(), RecordError> {
+        let step = self.closed.unwrap_or(0);
+        self.note(step, &format!("the {} stopped before the run's end: {why}", self.source))?;
+        self.cut_short = Some(why.to_string());
+        Ok(())
     }
 
     /// One robot's perception slice.
@@ -361,13 +376,12 @@ impl<W: Write + Seek> Recording<W> {
             gaps: u64,
             complete: bool,
             recorder: &'static str,
+            cut_short: &'a Option<String>,
         }
         let step = self.closed.unwrap_or(0);
-        self.rec.run_record(
-            step,
-            "result",
-            &Body { result: &result, gaps: self.gaps, complete, recorder: self.source },
-        )?;
+        let body =
+            Body { result: &result, gaps: self.gaps, complete, recorder: self.source, cut_short: &self.cut_short };
+        self.rec.run_record(step, "result", &body)?;
         let counts = self.rec.finish()?;
         Ok(RecordingSummary {
             messages: counts.into_iter().map(|(t, n)| (t.to_string(), n)).collect(),

@@ -186,7 +186,8 @@ pub const RUN: SchemaDef = SchemaDef {
     "result": {"type": "object"},
     "gaps": {"type": "integer", "description": "messages the recorder found missing"},
     "complete": {"type": "boolean", "description": "the run's end was recorded"},
-    "recorder": {"type": "string", "description": "monitor (multi-process) or sim (in-process)"}
+    "recorder": {"type": "string", "description": "monitor (multi-process) or sim (in-process)"},
+    "cut_short": {"type": ["string", "null"], "description": "why the recorder stopped before the run's end"}
   }
 }"##,
 };
