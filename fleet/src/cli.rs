@@ -41,7 +41,8 @@ pub enum Command {
     /// Check a recording: magic, records, the CRCs of every chunk, the summary and
     /// the data section, chunk sizes and indexes, schemas, counts.
     Verify(FileArgs),
-    /// Show a recording's channels, counts, duration, configuration and result.
+    /// Show a recording's channels, counts, duration, configuration, how the
+    /// run ended and its result.
     Inspect(FileArgs),
     /// Draw a recording's run from above: obstacles, attractors, home base,
     /// each robot's path (dashed while wandering), as SVG or PNG.

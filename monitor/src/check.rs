@@ -1,7 +1,8 @@
 //! Reading a recording back: `fleet verify` (structure, the CRCs of every
 //! chunk, of the data section and of the summary, every chunk's decompressed
 //! size, the chunk indexes, schemas, per-channel counts) and `fleet inspect`
-//! (channels, counts, duration, the run's configuration and result).
+//! (channels, counts, duration, the run's configuration, how it ended and
+//! its result).
 //!
 //! The file is read record by record with the `mcap` crate's
 //! [`LinearReader`]: each chunk's CRC is checked over its decompressed
@@ -80,6 +81,69 @@ pub struct Report {
     /// The run's setup and result, from the `/run` channel.
     pub setup: Option<Value>,
     pub result: Option<Value>,
+    /// How the run ended, from the `/run` channel's result record (none if
+    /// it has none).
+    pub ended: Option<Ending>,
+}
+
+/// How a recorded run ended.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "how", rename_all = "snake_case")]
+pub enum Ending {
+    /// The run's end is recorded: it completed its task, ran out of steps,
+    /// or was stopped (Ctrl-C, SIGTERM) after `steps` steps.
+    Completed {
+        steps: u64,
+    },
+    TimedOut {
+        steps: u64,
+    },
+    Stopped {
+        steps: u64,
+    },
+    /// The recorder stopped before the run's end, for the reason it gives
+    /// (a clause: "the arena died"), after the last step it recorded (none
+    /// if it recorded no world state).
+    CutShort {
+        why: Option<String>,
+        step: Option<u64>,
+    },
+}
+
+impl Ending {
+    /// Read from the `/run` channel's result record: `complete` says the
+    /// run's end is recorded, `result` holds the outcome and the steps,
+    /// `cut_short` the recorder's reason.
+    fn of(record: &Value) -> Ending {
+        let result = record.get("result").filter(|r| !r.is_null());
+        let flag = |key: &str| result.and_then(|r| r.get(key)).and_then(Value::as_bool) == Some(true);
+        let steps = result.and_then(|r| r.get("steps")).and_then(Value::as_u64);
+        match (record.get("complete").and_then(Value::as_bool) == Some(true), steps) {
+            (true, Some(steps)) if flag("completed") => Ending::Completed { steps },
+            (true, Some(steps)) if flag("timed_out") => Ending::TimedOut { steps },
+            (true, Some(steps)) => Ending::Stopped { steps },
+            _ => Ending::CutShort {
+                why: record.get("cut_short").and_then(Value::as_str).map(str::to_string),
+                step: steps,
+            },
+        }
+    }
+
+    /// One line: how the run ended.
+    pub fn describe(&self) -> String {
+        match self {
+            Ending::Completed { steps } => format!("completed after {steps} steps"),
+            Ending::TimedOut { steps } => format!("timed out after {steps} steps"),
+            Ending::Stopped { steps } => format!("stopped at step {steps} (Ctrl-C or SIGTERM), before its end"),
+            Ending::CutShort { why, step } => {
+                let why = why.as_deref().unwrap_or("the recorder stopped before the run's end (it gives no reason)");
+                match step {
+                    Some(step) => format!("{why} after step {step} (the recording stops there)"),
+                    None => format!("{why}, before the first step (the recording holds none)"),
+                }
+            }
+        }
+    }
 }
 
 /// Why a [`drive`] stopped early: the reader's error, with the offset of the
@@ -133,7 +197,8 @@ struct Contents {
     /// Messages per channel.
     counts: BTreeMap<u16, u64>,
     setup: Option<Value>,
-    result: Option<Value>,
+    /// The `/run` channel's result record.
+    run_result: Option<Value>,
 }
 
 impl Contents {
@@ -158,7 +223,7 @@ impl Contents {
                 if topic == "/run" {
                     match value.get("kind").and_then(Value::as_str) {
                         Some("setup") => self.setup = value.get("setup").cloned(),
-                        Some("result") => self.result = value.get("result").cloned(),
+                        Some("result") => self.run_result = Some(value),
                         _ => {}
                     }
                 }
@@ -384,7 +449,8 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
         end_s: stats.message_end_time as f64 / 1e9,
         channels,
         setup: contents.setup,
-        result: contents.result,
+        result: contents.run_result.as_ref().and_then(|r| r.get("result")).cloned(),
+        ended: contents.run_result.as_ref().map(Ending::of),
     })
 }
 
@@ -418,6 +484,10 @@ impl Report {
         }
         if let Some(cfg) = self.setup.as_ref().and_then(|v| v.get("config")) {
             s += &format!("\nconfiguration: {cfg}\n");
+        }
+        match &self.ended {
+            Some(e) => s += &format!("ended: {}\n", e.describe()),
+            None => s += "ended: not recorded\n",
         }
         match &self.result {
             Some(r) => s += &format!("result: {r}"),

@@ -1,7 +1,7 @@
 //! Recordings read back with the `mcap` crate: of `fleet sim --record` and
 //! of real fleets (`fleet run`, whose monitor process records), with faults
-//! and a killed monitor; and `fleet verify` / `fleet inspect` on good,
-//! truncated and corrupt files.
+//! and a killed monitor or arena; and `fleet verify` / `fleet inspect` /
+//! `fleet plot` on good, truncated, corrupt and bit-flipped files.
 
 use crate::harness::{assert_clean, eventually, fleet, fleet_id, run_recorded, signal, start};
 use fleet_monitor::check::VerifyError;
@@ -129,6 +129,10 @@ fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
     let v = fleet(&["verify", path.to_str().unwrap()], Duration::from_secs(60));
     v.ok();
     assert!(v.stdout.contains(": ok:"), "{}", v.stdout);
+    let i = fleet(&["inspect", path.to_str().unwrap()], Duration::from_secs(60));
+    i.ok();
+    let ended = format!("ended: completed after {steps} steps");
+    assert!(i.stdout.lines().any(|l| l == ended), "inspect does not say {ended:?}: {}", i.stdout);
 }
 
 #[test]
@@ -332,6 +336,42 @@ fn a_killed_monitor_leaves_a_readable_file_and_the_fleet_carries_on() {
     assert_eq!(r.code, Some(1));
     assert!(r.stderr.contains("truncated"), "{}", r.stderr);
     assert_clean(&id);
+}
+
+/// SIGKILL the arena of a recorded fleet in the middle of its run: the
+/// monitor closes the file with what it has, and `fleet inspect` says that
+/// the arena died, and after which step (the last one recorded).
+#[test]
+fn inspect_says_when_the_arena_died() {
+    let id = fleet_id("arenadied");
+    let dir = Temp::new("arenadied");
+    let path = dir.file("died.mcap");
+    let p = path.to_str().unwrap();
+    // Real time at 50 Hz with work 7: minutes of steps, far more than it runs.
+    let args = ["run", "--fleet-id", &id, "--robots", "2", "--work", "7", "--rate", "50", "--record", p];
+    let running = start(&args, Duration::from_secs(120));
+    let arena = node_name(&id, Role::Arena);
+    let pid = || match liveness(&arena).unwrap() {
+        Liveness::Alive { pid } => Some(pid),
+        _ => None,
+    };
+    assert!(eventually(Duration::from_secs(60), || pid().is_some()), "no arena");
+    // Let it step for a while: the arena dies in the middle of the run.
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(pid().unwrap(), "KILL");
+    let run = running.wait();
+    assert_ne!(run.code, Some(0), "the launcher reports the arena's death");
+    assert_clean(&id);
+
+    let m = messages(&std::fs::read(&path).unwrap());
+    let last = m["/world"].last().unwrap()["step"].as_u64().unwrap();
+    assert!(last > 0, "no step recorded before the arena died");
+    let i = fleet(&["inspect", p], Duration::from_secs(60));
+    i.ok();
+    let ended = format!("ended: the arena died after step {last} (the recording stops there)");
+    assert!(i.stdout.lines().any(|l| l == ended), "inspect does not say {ended:?}: {}", i.stdout);
+    let v = fleet(&["inspect", "--json", p], Duration::from_secs(60)).json();
+    assert_eq!(v["ended"], serde_json::json!({"how": "cut_short", "why": "the arena died", "step": last}), "{v}");
 }
 
 /// Where a recording's bytes lie, from its chunk indexes and its footer:
