@@ -38,9 +38,11 @@ pub enum Command {
     /// recording's cost, the machine's floor, lockstep step times, and
     /// iceoryx2 against Unix sockets; a table, or one JSON object.
     Bench(crate::bench::BenchArgs),
-    /// Check a recording: magic, summary, indexes, CRCs, schemas, counts.
+    /// Check a recording: magic, records, the CRCs of every chunk, the summary and
+    /// the data section, chunk sizes and indexes, schemas, counts.
     Verify(FileArgs),
-    /// Show a recording's channels, counts, duration, configuration and result.
+    /// Show a recording's channels, counts, duration, configuration, how the
+    /// run ended and its result.
     Inspect(FileArgs),
     /// Draw a recording's run from above: obstacles, attractors, home base,
     /// each robot's path (dashed while wandering), as SVG or PNG.

@@ -303,7 +303,7 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
             break None;
         }
         if stop_by.is_some_and(|t| Instant::now() >= t) {
-            break Some("interrupted".to_string());
+            break Some("the monitor was interrupted".to_string());
         }
         if last_input.elapsed() >= IDLE_CHECK && last_check.elapsed() >= IDLE_CHECK {
             last_check = Instant::now();
@@ -319,8 +319,7 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
         }
     };
     if let Some(why) = &cut_short {
-        let step = rec.closed().unwrap_or(0);
-        rec.note(step, &format!("the monitor stopped before the run's end: {why}"))?;
+        rec.cut_short(why)?;
     }
     let summary = rec.finish()?;
     crate::publish(partial, &args.out)?;
