@@ -4,8 +4,10 @@
 //! Every process opens every service through the one function here that
 //! names it, so all of them ask for the same settings (iceoryx2 treats the
 //! settings given on open as minimums, and the first process to open a
-//! service creates it with its settings). Every name carries the fleet id, so
-//! fleets on one machine never see each other; every service carries the
+//! service creates it with its settings). Every name carries the fleet id,
+//! and every iceoryx2 file the fleet's own prefix ([`config`],
+//! [`crate::isolation`]), so fleets on one machine never see, open or clean
+//! up each other's; every service carries the
 //! protocol version as an attribute, so processes of different versions
 //! refuse each other with a clear error.
 //!
@@ -92,8 +94,6 @@ pub const MONITOR_WAIT_EVENT: usize = 2;
 pub enum ChannelError {
     #[error("fleet id '{0}' is invalid: use 1-32 letters, digits, '-' or '_'")]
     FleetId(String),
-    #[error("fleet id '{0}' is already in use by a running fleet")]
-    InUse(String),
     #[error("iceoryx2: cannot {what}: {detail}")]
     Iceoryx { what: String, detail: String },
 }
@@ -655,11 +655,6 @@ pub fn fleet_resources(fleet: &str) -> Result<FleetResources, ChannelError> {
     r.nodes.sort();
     r.services.sort();
     Ok(r)
-}
-
-/// Is any node of fleet `fleet` alive?
-pub fn fleet_alive(fleet: &str) -> Result<Option<String>, ChannelError> {
-    Ok(fleet_resources(fleet)?.nodes.into_iter().find(|n| !n.ends_with("(dead)")))
 }
 
 #[cfg(test)]

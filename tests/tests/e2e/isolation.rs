@@ -171,9 +171,13 @@ fn planted_debris_neither_hangs_nor_fails_the_next_fleet() {
     let planted_default: Vec<PathBuf> = with_prefix("iox2_").difference(&before_default).cloned().collect();
     assert!(planted_default.len() > 5, "the debris maker left too little: {planted_default:?}");
 
+    // Held while planting, so that no other test's launcher sweeps the
+    // debris first; let go just before the fleet starts, as a dead fleet's is.
+    let planting = Claim::take(&id, Duration::ZERO).unwrap();
     plant_dead_node(&id);
     let own_segment = plant_half_made_segment(&isolation::prefix(&id));
     assert!(isolation::files(&id).len() > 5, "{:?}", isolation::files(&id));
+    drop(planting);
 
     let started = Instant::now();
     let run = fleet(
@@ -244,7 +248,9 @@ fn a_killed_launcher_leaves_no_process_and_a_closed_recording() {
     assert!(up, "the fleet did not come up");
     std::thread::sleep(Duration::from_millis(1500));
     signal(running.pid(), "KILL");
-    let _ = running.wait();
+    // Its stderr is the monitor's too: it must close the file, not panic on the broken pipe.
+    let run = running.wait();
+    assert!(!run.stderr.contains("panicked"), "{}", run.stderr);
     assert_no_orphans(&id, "SIGKILL of the launcher mid-run");
     let report = fleet_monitor::check::verify(&out).unwrap_or_else(|e| panic!("{e}"));
     assert!(report.messages > 0);
