@@ -292,11 +292,23 @@ impl Grid {
         }
     }
 
+    /// A grid from its TOML text, checked; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Grid> {
         let grid: Grid = toml::from_str(text).with_context(|| format!("{origin} is not a valid grid"))?;
-        ensure!(grid.runs >= 1, "{origin}: runs {} must be at least 1", grid.runs);
-        ensure!(!grid.studies.is_empty(), "{origin}: a grid needs at least one [[study]]");
-        for s in &grid.studies {
+        grid.check(origin)?;
+        Ok(grid)
+    }
+
+    /// Refuse a grid that cannot be run: no runs, no studies, an empty
+    /// factor list, or a grid or study name that is not a plain name (the
+    /// grid's name is the default sweep folder, `results/NAME`, and a
+    /// study's names the report's figures).
+    pub fn check(&self, origin: &str) -> Result<()> {
+        check_plain_name("grid", &self.name).with_context(|| origin.to_string())?;
+        ensure!(self.runs >= 1, "{origin}: runs {} must be at least 1", self.runs);
+        ensure!(!self.studies.is_empty(), "{origin}: a grid needs at least one [[study]]");
+        for s in &self.studies {
+            check_plain_name("study", &s.name).with_context(|| origin.to_string())?;
             for (what, empty) in [
                 ("task", s.task.is_empty()),
                 ("comm", s.comm.is_empty()),
@@ -311,7 +323,7 @@ impl Grid {
                 ensure!(!empty, "{origin}: study '{}' has an empty {what} list", s.name);
             }
         }
-        Ok(grid)
+        Ok(())
     }
 
     /// Every run of the grid, once, in the grid's order; each checked.
@@ -359,6 +371,26 @@ impl Grid {
         product(&mut out, &runs, |r, v| r.run = v);
         out
     }
+}
+
+/// The characters a grid or study name may have besides ASCII letters and
+/// digits: names become file and folder names.
+const NAME_PUNCTUATION: &[char] = &['-', '_', '.'];
+
+/// Refuse a `what` name (grid, study) that is not a plain name: one path
+/// component of ASCII letters, digits, `-`, `_` and `.`, but not `.` or
+/// `..` alone.
+fn check_plain_name(what: &str, name: &str) -> Result<()> {
+    let allowed = "a name is made of letters, digits, '-', '_' and '.'";
+    ensure!(!name.is_empty(), "the {what} name is empty: {allowed}");
+    ensure!(
+        !(name == "." || name == ".." || name.contains(['/', '\\'])),
+        "{what} name '{name}' leaves the output folder: {allowed}, and is not '.' or '..'"
+    );
+    if let Some(c) = name.chars().find(|c| !(c.is_ascii_alphanumeric() || NAME_PUNCTUATION.contains(c))) {
+        bail!("{what} name '{name}' has {c:?}, which a name may not have: {allowed}");
+    }
+    Ok(())
 }
 
 /// Replace every run by one per value of a factor, set by `set`.
@@ -438,7 +470,10 @@ impl Manifest {
         let path = dir.join(MANIFEST);
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("{} is not a sweep folder: cannot read {}", dir.display(), path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("{} is corrupt", path.display()))
+        let manifest: Manifest =
+            serde_json::from_str(&text).with_context(|| format!("{} is corrupt", path.display()))?;
+        manifest.grid.check(&path.display().to_string())?;
+        Ok(manifest)
     }
 }
 
@@ -730,4 +765,57 @@ fn progress_bar(len: u64, show: bool) -> indicatif::ProgressBar {
         .progress_chars("=> "),
     );
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GRID: &str = r#"
+name = "plain"
+seed = 1
+runs = 1
+[[study]]
+name = "cells"
+task = ["forage"]
+comm = ["none"]
+robots = [1]
+work = [1]
+"#;
+
+    fn error(text: &str) -> String {
+        format!("{:#}", Grid::parse(text, "g.toml").unwrap_err())
+    }
+
+    #[test]
+    fn grid_and_study_names_are_plain_names() {
+        assert_eq!(Grid::parse(GRID, "g.toml").unwrap().name, "plain");
+        for name in ["paper-2.v1_b", "..x", "a..b"] {
+            Grid::parse(&GRID.replace("\"plain\"", &format!("{name:?}")), "g.toml").unwrap();
+        }
+        for name in ["g/../../x", "..", ".", "/tmp/x", "a\\b"] {
+            let e = error(&GRID.replace("\"plain\"", &format!("{name:?}")));
+            assert!(e.contains(&format!("grid name '{name}' leaves the output folder")), "{e}");
+            assert!(e.starts_with("g.toml: "), "{e}");
+        }
+        let e = error(&GRID.replace("\"plain\"", "\"a b\""));
+        assert!(e.contains("grid name 'a b' has ' '"), "{e}");
+        let e = error(&GRID.replace("\"plain\"", "\"\""));
+        assert!(e.contains("the grid name is empty"), "{e}");
+        let e = error(&GRID.replace("\"cells\"", "\"../cells\""));
+        assert!(e.contains("study name '../cells' leaves the output folder"), "{e}");
+    }
+
+    #[test]
+    fn a_sweep_folder_with_a_bad_name_in_its_manifest_is_refused() {
+        let dir = std::env::temp_dir().join(format!("fleet-sweep-manifest-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut grid = Grid::parse(GRID, "g.toml").unwrap();
+        grid.studies[0].name = "../../figures".into();
+        let manifest = Manifest { fleet_version: "test".into(), grid, params: Params::builtin() };
+        std::fs::write(dir.join(MANIFEST), serde_json::to_string(&manifest).unwrap()).unwrap();
+        let e = format!("{:#}", Manifest::read(&dir).unwrap_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(e.contains("sweep.json") && e.contains("study name '../../figures' leaves"), "{e}");
+    }
 }

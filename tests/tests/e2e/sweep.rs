@@ -306,6 +306,24 @@ fn bad_sweeps_are_refused_and_lose_nothing() {
     assert!(!dir.path("out/REPORT.md").exists(), "a refused report wrote something");
 }
 
+#[test]
+fn a_grid_or_study_name_that_leaves_the_folder_is_refused_before_anything_runs() {
+    let dir = Dir::new("names");
+    let one = CELLS.replace("runs = 12", "runs = 1");
+    let grid_name = grid_named(&dir, "grid-name.toml", &one.replace("\"resume\"", "\"g/../../x\""));
+    let study_name = grid_named(&dir, "study-name.toml", &one.replace("\"cells\"", "\"../cells\""));
+    let out = dir.path("deep/out");
+    let out = out.to_str().unwrap();
+    assert_refused(
+        "sweep",
+        &[
+            (&["--grid", &grid_name, "--out", out], "grid name 'g/../../x' leaves the output folder"),
+            (&["--grid", &study_name, "--out", out], "study name '../cells' leaves the output folder"),
+        ],
+    );
+    assert!(!dir.path("deep").exists(), "a refused sweep made its folder");
+}
+
 fn repo(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(rel)
 }
