@@ -11,7 +11,9 @@
 //! or sharded sweep must match it) and the records as JSON Lines, one file
 //! per shard (`runs.jsonl`, or `runs-K-of-N.jsonl`). A sweep started again
 //! skips every run already recorded in any of them; a record cut short by
-//! an interruption is dropped and run again.
+//! an interruption is dropped and run again. A folder of another sweep
+//! (another `sweep.json`, records without one, or a record that is not a
+//! run of the grid) is refused before anything in it is touched.
 
 use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result, bail, ensure};
@@ -622,6 +624,53 @@ pub fn run_ipc(spec: &RunSpec, params_file: Option<&Path>, fleet_id: &str) -> Re
     Ok(Record::of(spec, r))
 }
 
+/// The records files of sweep folder `dir` (as [`read_records_files`]; none
+/// if it does not exist yet), once it is known to hold a sweep of
+/// `manifest`'s grid and parameter set, or nothing: its `sweep.json` is
+/// that sweep's, and every record in it is a run of `runs`. Reads only.
+fn check_folder(dir: &Path, manifest: &Manifest, runs: &[RunSpec]) -> Result<Vec<(PathBuf, Vec<Record>, u64)>> {
+    if !dir.exists() {
+        return Ok(Vec::new());
+    }
+    let given = &manifest.grid.name;
+    let files = read_records_files(dir)?;
+    if dir.join(MANIFEST).exists() {
+        let found = Manifest::read(dir)?;
+        if found.grid != manifest.grid {
+            let same_name = if found.grid.name == *given { " (another grid of that name)" } else { "" };
+            bail!(
+                "{} holds a sweep of another grid: grid '{}' in its {MANIFEST}, grid '{given}' given{same_name}; give another --out, or the same grid and parameters to resume it",
+                dir.display(),
+                found.grid.name
+            );
+        }
+        ensure!(
+            found.params == manifest.params,
+            "{} holds a sweep of grid '{given}' with another parameter set; give another --out, or the same parameters to resume it",
+            dir.display()
+        );
+    } else if let Some((path, _, _)) = files.first() {
+        bail!(
+            "{} holds records ({}) but no {MANIFEST}: they are of no known grid, and grid '{given}' is not run over them; give another --out",
+            dir.display(),
+            path.display()
+        );
+    }
+    let keys: BTreeSet<String> = runs.iter().map(RunSpec::key).collect();
+    for (path, records, _) in &files {
+        if let Some((line, r)) = records.iter().enumerate().find(|(_, r)| !keys.contains(&r.spec.key())) {
+            bail!(
+                "{} holds a record of another grid: {} line {} is not a run of grid '{given}' (the grid given, and the one in its {MANIFEST}): {}; give another --out",
+                dir.display(),
+                path.display(),
+                line + 1,
+                r.spec.key()
+            );
+        }
+    }
+    Ok(files)
+}
+
 /// Run a sweep (or what is left of it) into its folder.
 pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     use rayon::prelude::*;
@@ -631,22 +680,16 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         fleet_services::channels::validate_fleet_id(&last).context("--fleet-id cannot name the sweep's fleets")?;
     }
     let mine: Vec<(usize, &RunSpec)> = all.iter().enumerate().filter(|(i, _)| opts.shard.takes(*i)).collect();
-    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create sweep folder {}", opts.out.display()))?;
     let manifest = Manifest {
         fleet_version: env!("CARGO_PKG_VERSION").into(),
         grid: opts.grid.clone(),
         params: opts.params.clone(),
     };
+    // Nothing is written before the folder is known to hold this sweep, or nothing.
+    let found = check_folder(&opts.out, &manifest, &all)?;
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create sweep folder {}", opts.out.display()))?;
     let manifest_path = opts.out.join(MANIFEST);
-    if manifest_path.exists() {
-        let found = Manifest::read(&opts.out)?;
-        ensure!(
-            found.grid == manifest.grid && found.params == manifest.params,
-            "{} holds a sweep of another grid or parameter set ('{}'); give another --out, or the same grid and parameters to resume it",
-            opts.out.display(),
-            found.grid.name
-        );
-    } else {
+    if !manifest_path.exists() {
         let text = serde_json::to_string_pretty(&manifest)?;
         std::fs::write(&manifest_path, text + "\n")
             .with_context(|| format!("cannot write {}", manifest_path.display()))?;
@@ -655,7 +698,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     // shard's own file is cut back to its intact part before appending.
     let records_path = opts.out.join(opts.shard.file_name());
     let mut done = BTreeSet::new();
-    for (path, records, intact) in read_records_files(&opts.out)? {
+    for (path, records, intact) in found {
         if path == records_path {
             let f = std::fs::OpenOptions::new().write(true).open(&path)?;
             f.set_len(intact).with_context(|| format!("cannot repair {}", path.display()))?;
@@ -804,6 +847,63 @@ work = [1]
         assert!(e.contains("the grid name is empty"), "{e}");
         let e = error(&GRID.replace("\"cells\"", "\"../cells\""));
         assert!(e.contains("study name '../cells' leaves the output folder"), "{e}");
+    }
+
+    fn options(grid: &Grid, out: &Path) -> SweepOptions {
+        SweepOptions {
+            grid: grid.clone(),
+            params: Params::builtin(),
+            out: out.to_path_buf(),
+            shard: Shard::WHOLE,
+            transport: Transport::InProcess,
+            jobs: 1,
+            fleet_id: "unused".into(),
+            progress: false,
+        }
+    }
+
+    /// Every file of `dir` with its bytes, by name.
+    fn contents(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+        let mut out: Vec<_> =
+            std::fs::read_dir(dir).unwrap().flatten().map(|e| (e.path(), std::fs::read(e.path()).unwrap())).collect();
+        out.sort();
+        out
+    }
+
+    #[test]
+    fn a_folder_of_another_grid_is_refused_and_left_as_it_was() {
+        let root = std::env::temp_dir().join(format!("fleet-sweep-conflict-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let a = Grid::parse(&GRID.replace("[\"none\"]", "[\"none\", \"goal\"]"), "a.toml").unwrap();
+        let b = Grid::parse(&GRID.replace("\"plain\"", "\"other\""), "b.toml").unwrap();
+        let (of_a, no_manifest, foreign) = (root.join("a"), root.join("no-manifest"), root.join("foreign"));
+        assert_eq!(sweep(&options(&a, &of_a)).unwrap().ran, 2);
+        // The same grid again: nothing to run, nothing refused.
+        assert_eq!(sweep(&options(&a, &of_a)).unwrap().skipped, 2);
+        let refused = |grid: &Grid, dir: &Path| {
+            let before = contents(dir);
+            let e = format!("{:#}", sweep(&options(grid, dir)).unwrap_err());
+            assert_eq!(contents(dir), before, "a refused sweep touched {}", dir.display());
+            e
+        };
+        let e = refused(&b, &of_a);
+        assert!(e.contains(&format!("{} holds a sweep of another grid", of_a.display())), "{e}");
+        assert!(e.contains("grid 'plain' in its sweep.json, grid 'other' given"), "{e}");
+        let mut changed = a.clone();
+        changed.studies[0].robots = vec![2];
+        assert!(refused(&changed, &of_a).contains("(another grid of that name)"));
+        // Records without a sweep.json.
+        std::fs::create_dir_all(&no_manifest).unwrap();
+        std::fs::copy(of_a.join("runs.jsonl"), no_manifest.join("runs.jsonl")).unwrap();
+        let e = refused(&b, &no_manifest);
+        assert!(e.contains("holds records") && e.contains("but no sweep.json") && e.contains("'other'"), "{e}");
+        // Grid b's folder with a record of grid a in a shard's file.
+        sweep(&options(&b, &foreign)).unwrap();
+        std::fs::copy(of_a.join("runs.jsonl"), foreign.join("runs-2-of-2.jsonl")).unwrap();
+        let e = refused(&b, &foreign);
+        assert!(e.contains("holds a record of another grid") && e.contains("runs-2-of-2.jsonl line "), "{e}");
+        assert!(e.contains("is not a run of grid 'other'") && e.contains(r#""comm":"goal""#), "{e}");
+        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]

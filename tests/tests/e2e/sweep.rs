@@ -324,6 +324,46 @@ fn a_grid_or_study_name_that_leaves_the_folder_is_refused_before_anything_runs()
     assert!(!dir.path("deep").exists(), "a refused sweep made its folder");
 }
 
+/// Every file under `dir` with its bytes.
+fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    files(dir).into_iter().map(|f| (f.clone(), std::fs::read(dir.join(&f)).unwrap())).collect()
+}
+
+#[test]
+fn a_sweep_over_records_of_another_grid_is_refused_and_touches_nothing() {
+    let dir = Dir::new("conflict");
+    let one = CELLS.replace("runs = 12", "runs = 1");
+    let a = grid_named(&dir, "a.toml", &one);
+    let other = one.replace("\"resume\"", "\"other\"").replace(r#"comm = ["none", "goal"]"#, r#"comm = ["none"]"#);
+    let b = grid_named(&dir, "b.toml", &other);
+    let (of_a, of_b, bare) = (dir.path("a"), dir.path("b"), dir.path("bare"));
+    sweep(&["--grid", &a, "--out", of_a.to_str().unwrap()]);
+    sweep(&["--grid", &b, "--out", of_b.to_str().unwrap()]);
+    // Grid a's records without their sweep.json, and among grid b's.
+    std::fs::create_dir_all(&bare).unwrap();
+    std::fs::copy(of_a.join("runs.jsonl"), bare.join("runs.jsonl")).unwrap();
+    std::fs::copy(of_a.join("runs.jsonl"), of_b.join("runs-2-of-2.jsonl")).unwrap();
+    let before: Vec<_> = [&of_a, &of_b, &bare].iter().map(|d| snapshot(d)).collect();
+    let (of_a, of_b, bare) = (of_a.to_str().unwrap(), of_b.to_str().unwrap(), bare.to_str().unwrap());
+    let no_manifest = format!("{bare} holds records ({bare}/runs.jsonl) but no sweep.json");
+    assert_refused(
+        "sweep",
+        &[
+            (&["--grid", &b, "--out", of_a], &format!("{of_a} holds a sweep of another grid")),
+            (&["--grid", &b, "--out", of_a], "grid 'resume' in its sweep.json, grid 'other' given"),
+            (&["--grid", &b, "--out", bare], &no_manifest),
+            (&["--grid", &b, "--out", of_b], &format!("{of_b} holds a record of another grid")),
+            (&["--grid", &b, "--out", of_b], "runs-2-of-2.jsonl line "),
+            (&["--grid", &b, "--out", of_b], "is not a run of grid 'other'"),
+        ],
+    );
+    let after: Vec<_> = [of_a, of_b, bare].iter().map(|d| snapshot(Path::new(d))).collect();
+    assert!(before == after, "a refused sweep touched a folder");
+    // The sweep of the folder's own grid still resumes: nothing left to run.
+    let s = sweep(&["--grid", &a, "--out", of_a]);
+    assert_eq!((s["ran"].as_u64(), s["skipped"].as_u64()), (Some(0), Some(16)));
+}
+
 fn repo(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(rel)
 }
