@@ -9,7 +9,9 @@
 //! dead, it is marked failed and the fleet carries on; alive, the arena waits
 //! another deadline, and after `--hang-limit` of them marks it failed as
 //! hung. Then it applies all commands at once and publishes the world state.
-//! The run's result is a pure function of its setup, as in-process.
+//! The run ends when it completes, times out, or every robot has failed with
+//! none to come back (`fleet_arena::report::over`, as in-process). The run's
+//! result is a pure function of its setup, as in-process.
 //!
 //! With a monitor (`--monitor`), the arena waits for it to be ready before
 //! the first step and never runs more than `MONITOR_WINDOW` steps ahead of
@@ -26,7 +28,7 @@
 // index loops read better here than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
-use crate::report::{run_result, scenario_spec};
+use crate::report::{over, run_result, scenario_spec};
 use crate::scenario::Scenario;
 use crate::world::World;
 use anyhow::{Context, Result, anyhow};
@@ -139,7 +141,8 @@ struct Inputs {
     late: u64,
 }
 
-/// Run the arena until the run completes, times out or is stopped.
+/// Run the arena until the run completes, times out, loses every robot for
+/// good or is stopped.
 pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let setup = Setup::from_file(&args.setup)?;
     let fleet = args.fleet_id.as_str();
@@ -387,7 +390,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let mut missed = vec![0u32; n];
     let mut allocations = fleet_services::alloc::LoopCount::from_env();
 
-    while !stopped && !world.completed() && world.step_count() < c.max_steps {
+    while !stopped && !over(&world, &c) {
         let t = world.step_count() + 1;
         pump(&mut inputs, t, &world)?;
         if inputs.stop {

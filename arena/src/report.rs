@@ -1,9 +1,10 @@
-//! Turning a world into a run's result; shared by the in-process runner and
-//! the arena process so that both report a run identically.
+//! Turning a world into a run's result, and when a run is over; shared by
+//! the in-process runner and the arena process so that both end and report
+//! a run identically.
 
 use crate::scenario::{Scenario, ScenarioSpec};
 use crate::world::World;
-use fleet_services::config::{Setup, Task};
+use fleet_services::config::{RunConfig, Setup, Task};
 use fleet_services::result::{FaultRecord, RunResult};
 use fleet_services::wire::WorldState;
 
@@ -18,6 +19,8 @@ pub struct Outcome {
     pub removed: u32,
     /// Graze coverage (the other tasks: whatever the world says; ignored).
     pub coverage: f32,
+    /// Every robot is down.
+    pub all_failed: bool,
 }
 
 impl Outcome {
@@ -28,6 +31,7 @@ impl Outcome {
             digest: world.digest(),
             removed: world.removed(),
             coverage: world.coverage(),
+            all_failed: world.all_failed(),
         }
     }
 
@@ -38,8 +42,30 @@ impl Outcome {
             digest: s.digest,
             removed: s.removed,
             coverage: crate::grid::coverage(s.grazed, s.grazable),
+            all_failed: s.n_robots > 0 && s.robots[..s.n_robots as usize].iter().all(|r| r.failed == 1),
         }
     }
+
+    /// The step at which the run ended because every robot had failed and
+    /// none can come back (see [`for_good`]).
+    pub fn all_failed_at(&self, c: &RunConfig) -> Option<u32> {
+        (!self.completed && for_good(self.all_failed, c)).then_some(self.steps)
+    }
+}
+
+/// Is a fleet whose robots have all failed (`all_failed`) down for good, so
+/// that nothing more can happen in the run? Yes unless agents are
+/// restarted: with `--restart` a killed robot rejoins `restart_delay` steps
+/// after its kill (and in `fleet run` the launcher restarts a crashed or
+/// hung agent too, which rejoins once it announces itself).
+pub fn for_good(all_failed: bool, c: &RunConfig) -> bool {
+    all_failed && !c.faults.restart
+}
+
+/// Is the run over: completed, out of steps, or every robot failed for good?
+/// Both runners step the world until it is.
+pub fn over(world: &World, c: &RunConfig) -> bool {
+    world.completed() || world.step_count() >= c.max_steps || for_good(world.all_failed(), c)
 }
 
 /// The scenario specification of a setup's world.
@@ -64,6 +90,7 @@ pub fn run_result(setup: &Setup, scenario: &Scenario, world: &World, faults: &[F
 pub fn result_of(setup: &Setup, scenario: &Scenario, o: Outcome, faults: &[FaultRecord]) -> RunResult {
     let c = &setup.config;
     let completed = o.completed;
+    let all_failed_at = o.all_failed_at(c);
     RunResult {
         task: c.task.to_string(),
         comm: c.comm.to_string(),
@@ -74,7 +101,9 @@ pub fn result_of(setup: &Setup, scenario: &Scenario, o: Outcome, faults: &[Fault
         // A timed-out run has applied exactly max_steps steps.
         steps: o.steps,
         completed,
-        timed_out: !completed && o.steps >= c.max_steps,
+        // A run whose last robot fails at its last step ends as all failed.
+        timed_out: !completed && all_failed_at.is_none() && o.steps >= c.max_steps,
+        all_failed_at,
         digest: format!("{:016x}", o.digest),
         world: format!("{:016x}", scenario.digest()),
         profiles: setup.profiles.iter().map(|p| p.name.clone()).collect(),
@@ -90,5 +119,60 @@ pub fn result_of(setup: &Setup, scenario: &Scenario, o: Outcome, faults: &[Fault
         graze_coverage: if c.task == Task::Graze { o.coverage } else { 0.0 },
         graze_target: scenario.graze_target,
         faults: faults.to_vec(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::node::fill_world_state;
+    use fleet_services::config::{CommLevel, Kill, RunConfig};
+    use fleet_services::params::Params;
+
+    fn setup(restart: bool) -> Setup {
+        let mut c = RunConfig::new(Task::Forage, CommLevel::None, 2, 1, 1, 0);
+        c.faults.kills = vec![Kill { robot: 0, step: 5 }, Kill { robot: 1, step: 9 }];
+        c.faults.restart = restart;
+        c.max_steps = 100;
+        Setup::new(c, Params::builtin(), &[]).unwrap()
+    }
+
+    #[test]
+    fn a_fleet_whose_robots_all_failed_is_over_unless_agents_restart() {
+        let (plain, restarting) = (setup(false), setup(true));
+        let scenario = Scenario::generate(scenario_spec(&plain), &plain.params).unwrap();
+        let mut world = World::new(&scenario, plain.profiles.clone(), &plain.params).unwrap();
+        let idle = vec![fleet_services::wire::Command::IDLE; 2];
+        for _ in 0..9 {
+            world.step(&idle);
+        }
+        world.fail_robot(0);
+        assert!(!over(&world, &plain.config), "one robot is still up");
+        world.fail_robot(1);
+        assert!(over(&world, &plain.config));
+        // Restarted agents come back: robot 0 rejoins at step 15.
+        assert!(restarting.config.faults.awaiting_rejoin(0, 9));
+        assert!(!over(&world, &restarting.config), "a restart is pending");
+
+        // The world and the state it publishes say the same.
+        let mut state = Box::new(WorldState::EMPTY);
+        fill_world_state(&world, &mut state);
+        assert!(Outcome::of_world(&world).all_failed && Outcome::of_state(&state).all_failed);
+        world.restore_robot(1);
+        fill_world_state(&world, &mut state);
+        assert!(!Outcome::of_world(&world).all_failed && !Outcome::of_state(&state).all_failed);
+        world.fail_robot(1);
+        assert!(!Outcome::of_state(&WorldState::EMPTY).all_failed, "no robots is not all failed");
+
+        let r = run_result(&plain, &scenario, &world, &[]);
+        assert_eq!((r.steps, r.all_failed_at, r.completed, r.timed_out), (9, Some(9), false, false));
+        let r = run_result(&restarting, &scenario, &world, &[]);
+        assert_eq!(r.all_failed_at, None);
+        // At the timeout with every robot down: all failed, not timed out.
+        let at_end = Outcome { steps: 100, ..Outcome::of_world(&world) };
+        let r = result_of(&plain, &scenario, at_end, &[]);
+        assert_eq!((r.all_failed_at, r.timed_out), (Some(100), false));
+        let r = result_of(&restarting, &scenario, at_end, &[]);
+        assert_eq!((r.all_failed_at, r.timed_out), (None, true));
     }
 }

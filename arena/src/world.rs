@@ -206,6 +206,11 @@ impl World {
         self.digest.value()
     }
 
+    /// Has every robot failed (for now: an agent may be restarted)?
+    pub fn all_failed(&self) -> bool {
+        self.robots.iter().all(|r| r.failed)
+    }
+
     /// Mark robot `i` failed: it stops where it is, lets go of what it
     /// carried, and stays in the world (others still perceive it).
     pub fn fail_robot(&mut self, i: usize) {
@@ -612,6 +617,18 @@ mod tests {
         assert!(s.robots().iter().any(|r| r.id == 0));
         w.restore_robot(0);
         assert_eq!(w.robots()[0].state, RobotState::Wander);
+    }
+
+    #[test]
+    fn all_failed_means_every_robot() {
+        let mut w = world(Task::Graze, 2, vec![]);
+        assert!(!w.all_failed());
+        w.fail_robot(1);
+        assert!(!w.all_failed());
+        w.fail_robot(0);
+        assert!(w.all_failed());
+        w.restore_robot(1);
+        assert!(!w.all_failed());
     }
 
     #[test]

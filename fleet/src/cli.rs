@@ -21,12 +21,28 @@ pub struct Cli {
     pub command: Command,
 }
 
+/// The exit status of `fleet sim` and `fleet run` for a run that ended
+/// because every robot had failed with none to come back: nothing more
+/// could happen in it.
+pub const EXIT_ALL_FAILED: u8 = 3;
+/// The exit status of a `fleet run` stopped by Ctrl-C or SIGTERM (the
+/// convention for a process ended by SIGINT).
+pub const EXIT_STOPPED: u8 = 130;
+
+const SIM_EXIT: &str = "Exit status: 0 when the run completed or timed out; 3 when every robot had failed \
+(killed, with no --restart) and the run ended at that step, as nothing more could happen; 1 on an error.";
+const RUN_EXIT: &str = "Exit status: 0 when the run completed or timed out; 3 when every robot had failed \
+(killed, crashed, hung or never started, with no --restart) and the run ended at that step, as nothing more \
+could happen; 130 when stopped by Ctrl-C or SIGTERM; 1 on an error.";
+
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Run a fleet: the arena and one robot-agent per robot as processes
     /// over iceoryx2 shared memory, supervised, with fault injection.
+    #[command(after_help = RUN_EXIT)]
     Run(RunCmd),
     /// Run one simulation in-process and print its result.
+    #[command(after_help = SIM_EXIT)]
     Sim(SimArgs),
     /// Run a grid of runs (a preset such as the paper's whole study, or a
     /// grid file) in-process on all cores, one record per run, resumable.
@@ -358,8 +374,12 @@ fn run(args: RunCmd) -> Result<ExitCode> {
     } else {
         emit(&report.summary())?;
     }
-    // 130: the conventional exit of a run stopped by Ctrl-C.
-    Ok(if report.stopped { ExitCode::from(130) } else { ExitCode::SUCCESS })
+    Ok(if report.stopped { ExitCode::from(EXIT_STOPPED) } else { exit_code(&report.result) })
+}
+
+/// The exit status of a run that was not stopped: see [`EXIT_ALL_FAILED`].
+fn exit_code(result: &fleet_services::result::RunResult) -> ExitCode {
+    if result.all_failed_at.is_some() { ExitCode::from(EXIT_ALL_FAILED) } else { ExitCode::SUCCESS }
 }
 
 fn sim(args: SimArgs) -> Result<ExitCode> {
@@ -383,7 +403,7 @@ fn sim(args: SimArgs) -> Result<ExitCode> {
     } else {
         emit(&result.summary())?;
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(exit_code(&result))
 }
 
 /// `1 table`, `4 tables`.

@@ -11,7 +11,7 @@
 use anyhow::{Context, Result};
 use fleet_agent::controller::Controller;
 use fleet_agent::radio::{RadioRing, Receiver, receive};
-use fleet_arena::report::{run_result, scenario_spec};
+use fleet_arena::report::{over, run_result, scenario_spec};
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::{StepOutcome, World};
 pub use fleet_services::config::Setup;
@@ -127,9 +127,10 @@ impl Sim {
         &self.scenario
     }
 
-    /// Is the run over (completed, or out of steps)?
+    /// Is the run over (completed, out of steps, or every robot failed with
+    /// none to come back)?
     pub fn finished(&self) -> bool {
-        self.world.completed() || self.world.step_count() >= self.setup.config.max_steps
+        over(&self.world, &self.setup.config)
     }
 
     /// One perceive-decide-act cycle of every live robot, then the world step.
@@ -170,7 +171,7 @@ impl Sim {
         self.world.step(&self.commands)
     }
 
-    /// Run to completion or timeout and report.
+    /// Run to its end (completion, timeout, or every robot failed) and report.
     pub fn run(mut self) -> RunResult {
         while !self.finished() {
             self.step();
@@ -181,5 +182,39 @@ impl Sim {
     /// The result so far.
     pub fn result(&self) -> RunResult {
         run_result(&self.setup, &self.scenario, &self.world, &self.faults)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fleet_services::config::{CommLevel, Kill, RunConfig, Task};
+    use fleet_services::params::Params;
+
+    fn run(robots: usize, kills: &[(usize, u32)], restart: bool) -> RunResult {
+        let mut c = RunConfig::new(Task::Forage, CommLevel::Goal, robots, 3, 1, 0);
+        c.faults.kills = kills.iter().map(|&(robot, step)| Kill { robot, step }).collect();
+        c.faults.restart = restart;
+        Sim::new(Setup::new(c, Params::builtin(), &[]).unwrap()).unwrap().run()
+    }
+
+    #[test]
+    fn a_run_ends_at_the_step_its_last_robot_fails() {
+        let r = run(2, &[(0, 10), (1, 20)], false);
+        assert_eq!((r.steps, r.all_failed_at, r.completed, r.timed_out), (20, Some(20), false, false));
+        // Start-up kills take effect at step 1.
+        assert_eq!(run(2, &[(0, 0), (1, 0)], false).all_failed_at, Some(1));
+    }
+
+    #[test]
+    fn a_run_with_a_robot_left_or_a_restart_pending_goes_on() {
+        let one_left = run(3, &[(0, 10), (1, 20)], false);
+        assert_eq!(one_left.all_failed_at, None);
+        assert!(one_left.steps > 20);
+        // Both down at step 20, robot 0 back at 30 (after the restart delay).
+        let restarted = run(2, &[(0, 20), (1, 20)], true);
+        assert_eq!(restarted.all_failed_at, None);
+        assert!(restarted.faults.iter().any(|f| f.event == REJOINED && f.step == 30), "{:?}", restarted.faults);
+        assert!(restarted.steps > 30);
     }
 }

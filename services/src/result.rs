@@ -30,6 +30,11 @@ pub struct RunResult {
     pub steps: u32,
     pub completed: bool,
     pub timed_out: bool,
+    /// The step at which every robot had failed, none to come back (no
+    /// `--restart`): the run ended there. Absent otherwise, so that other
+    /// runs' JSON is what it was before the key existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub all_failed_at: Option<u32>,
     /// The trajectory digest as 16 hex digits.
     pub digest: String,
     /// A hash of the world (obstacles, attractors) as 16 hex digits: runs on
@@ -59,6 +64,8 @@ impl RunResult {
     pub fn summary(&self) -> String {
         let outcome = if self.completed {
             format!("completed in {} steps", self.steps)
+        } else if let Some(step) = self.all_failed_at {
+            format!("every robot has failed at step {step}")
         } else if self.timed_out {
             format!("timed out after {} steps", self.steps)
         } else {
@@ -96,5 +103,62 @@ impl RunResult {
             faults,
             self.digest
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result() -> RunResult {
+        RunResult {
+            task: "forage".into(),
+            comm: "none".into(),
+            robots: 2,
+            work: 1,
+            seed: 1,
+            run: 0,
+            steps: 8000,
+            completed: false,
+            timed_out: true,
+            all_failed_at: None,
+            digest: "0123456789abcdef".into(),
+            world: "fedcba9876543210".into(),
+            profiles: vec!["baseline".into(); 2],
+            obstacle_coverage_pct: 15.0,
+            obstacles: 30,
+            mass: "baseline".into(),
+            drop_rate: 0.0,
+            comm_range: 100.0,
+            comm_delay: 0,
+            max_steps: 8000,
+            attractors: 1,
+            attractors_removed: 0,
+            graze_coverage: 0.0,
+            graze_target: 0.0,
+            faults: vec![
+                FaultRecord { robot: 0, step: 10, event: "killed".into() },
+                FaultRecord { robot: 1, step: 20, event: "killed".into() },
+            ],
+        }
+    }
+
+    #[test]
+    fn a_run_whose_robots_all_failed_says_so_and_others_keep_their_json() {
+        let timed_out = result();
+        assert!(timed_out.summary().contains("\ntimed out after 8000 steps: 0/1 attractors delivered"));
+        let json = serde_json::to_string(&timed_out).unwrap();
+        assert!(!json.contains("all_failed_at"), "{json}");
+        assert_eq!(serde_json::from_str::<RunResult>(&json).unwrap(), timed_out);
+
+        let lost = RunResult { steps: 20, timed_out: false, all_failed_at: Some(20), ..result() };
+        let text = lost.summary();
+        assert!(
+            text.contains("\nevery robot has failed at step 20: 0/1 attractors delivered\nrobot 0 killed"),
+            "{text}"
+        );
+        let json = serde_json::to_string(&lost).unwrap();
+        assert!(json.contains(r#""timed_out":false,"all_failed_at":20,"digest""#), "{json}");
+        assert_eq!(serde_json::from_str::<RunResult>(&json).unwrap(), lost);
     }
 }

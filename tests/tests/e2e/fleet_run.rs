@@ -2,14 +2,15 @@
 //! iceoryx2, compared with the in-process runner, killed for real.
 
 use crate::harness::{
-    alive, assert_clean, assert_refused, eventually, fleet, fleet_id, run_json, signal, sim_json, start,
+    alive, assert_clean, assert_refused, eventually, fleet, fleet_id, run_json, run_json_exit, signal, sim_json,
+    sim_json_exit, start,
 };
 use fleet_services::channels::{Liveness, Role, liveness, node_name};
 use std::time::{Duration, Instant};
 
 fn same_run(sim: &serde_json::Value, run: &serde_json::Value, what: &str) {
     assert_eq!(run["transport"], "ipc", "{what}");
-    for key in ["steps", "digest", "completed", "timed_out", "world", "faults"] {
+    for key in ["steps", "digest", "completed", "timed_out", "all_failed_at", "world", "faults"] {
         assert_eq!(run[key], sim[key], "{what}: {key} differs\nsim: {sim}\nrun: {run}");
     }
 }
@@ -66,6 +67,26 @@ fn a_restarted_agent_rejoins_and_the_task_completes() {
     assert!(events.contains(&(0, "rejoined".into())) && events.contains(&(2, "rejoined".into())), "{events:?}");
     assert_eq!(run["completed"], true);
     assert_eq!(run["agents_started"], 5, "three agents and two restarts");
+}
+
+/// The exit status of a run that ended because every robot had failed.
+const ALL_FAILED: i32 = 3;
+
+#[test]
+fn a_fleet_whose_robots_all_fail_ends_at_that_step_as_in_process() {
+    let id = fleet_id("all-failed");
+    let args = ["--comm", "goal", "--robots", "2", "--work", "2", "--kill", "0@10", "--kill", "1@20"];
+    let run = run_json_exit(&id, &args, ALL_FAILED);
+    same_run(&sim_json_exit(&args, ALL_FAILED), &run, "every robot killed");
+    assert_eq!((&run["steps"], &run["all_failed_at"], &run["timed_out"]), (&20.into(), &20.into(), &false.into()));
+    // The last robot's agent crashing on its own ends the run too, at the
+    // step the arena marks it dead.
+    let args = ["--robots", "2", "--work", "2", "--kill", "0@10", "--misbehave", "1=crash@25", "--deadline-ms", "200"];
+    let run = run_json_exit(&id, &args, ALL_FAILED);
+    let faults = run["faults"].as_array().unwrap();
+    assert_eq!((&faults[1]["robot"], &faults[1]["event"]), (&1.into(), &"died".into()), "{run}");
+    assert!(faults[1]["step"].as_u64().unwrap() >= 25, "{run}");
+    assert_eq!((&run["steps"], &run["all_failed_at"]), (&faults[1]["step"], &faults[1]["step"]), "{run}");
 }
 
 #[test]

@@ -97,7 +97,12 @@ impl Run {
     }
 
     pub fn json(&self) -> serde_json::Value {
-        self.ok();
+        self.json_exit(0)
+    }
+
+    /// The JSON printed by a run that exited with `code`.
+    pub fn json_exit(&self, code: i32) -> serde_json::Value {
+        assert_eq!(self.code, Some(code), "fleet exited otherwise:\nstdout: {}\nstderr: {}", self.stdout, self.stderr);
         serde_json::from_str(self.stdout.trim()).unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.stdout))
     }
 }
@@ -190,9 +195,14 @@ pub fn fleet(args: &[&str], watchdog: Duration) -> Run {
 
 /// `fleet sim ARGS --json` with a watchdog sized for a debug build.
 pub fn sim_json(args: &[&str]) -> serde_json::Value {
+    sim_json_exit(args, 0)
+}
+
+/// [`sim_json`] of a run that exits with `code`.
+pub fn sim_json_exit(args: &[&str], code: i32) -> serde_json::Value {
     let mut all = vec!["sim", "--json"];
     all.extend_from_slice(args);
-    fleet(&all, Duration::from_secs(120)).json()
+    fleet(&all, Duration::from_secs(120)).json_exit(code)
 }
 
 /// A fleet id of this test process, unique per test name.
@@ -208,12 +218,22 @@ pub fn run_json(id: &str, args: &[&str]) -> serde_json::Value {
     run_recorded(id, args).0
 }
 
+/// [`run_json`] of a run that exits with `code`.
+pub fn run_json_exit(id: &str, args: &[&str], code: i32) -> serde_json::Value {
+    run_recorded_exit(id, args, code).0
+}
+
 /// [`run_json`], and the bytes of the run's recording (empty if none).
 pub fn run_recorded(id: &str, args: &[&str]) -> (serde_json::Value, Vec<u8>) {
+    run_recorded_exit(id, args, 0)
+}
+
+/// [`run_recorded`] of a run that exits with `code`.
+pub fn run_recorded_exit(id: &str, args: &[&str], code: i32) -> (serde_json::Value, Vec<u8>) {
     let mut all = vec!["run", "--json", "--fleet-id", id];
     all.extend_from_slice(args);
     let run = fleet(&all, Duration::from_secs(240));
-    let v = run.json();
+    let v = run.json_exit(code);
     assert_clean(id);
     if let Some(path) = &run.recording {
         let rec = &v["recording"];
@@ -221,7 +241,7 @@ pub fn run_recorded(id: &str, args: &[&str]) -> (serde_json::Value, Vec<u8>) {
         assert_eq!(rec["complete"], true, "{id}: {rec}");
         let report = fleet_monitor::check::verify(path).unwrap_or_else(|e| panic!("{id}: {e}"));
         let recorded = report.result.expect("a recorded result");
-        for key in ["steps", "completed", "digest", "world", "faults", "attractors_removed"] {
+        for key in ["steps", "completed", "all_failed_at", "digest", "world", "faults", "attractors_removed"] {
             assert_eq!(recorded[key], v[key], "{id}: recorded {key}");
         }
     }

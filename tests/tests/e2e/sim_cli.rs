@@ -1,6 +1,6 @@
 //! `fleet sim` as a user runs it: output, determinism, pairing, bad input.
 
-use crate::harness::{assert_refused, fleet, sim_json};
+use crate::harness::{assert_refused, fleet, sim_json, sim_json_exit};
 use std::time::Duration;
 
 #[test]
@@ -101,6 +101,25 @@ fn timeout_is_reported_as_max_steps() {
     assert_eq!(v["completed"], false);
     assert_eq!(v["timed_out"], true);
     assert_eq!(v["steps"], 50);
+}
+
+#[test]
+fn a_run_whose_robots_all_fail_ends_there_with_exit_3() {
+    let kills = ["--robots", "2", "--kill", "0@10", "--kill", "1@20"];
+    let v = sim_json_exit(&kills, 3);
+    assert_eq!((&v["steps"], &v["all_failed_at"]), (&20.into(), &20.into()), "{v}");
+    assert_eq!((&v["completed"], &v["timed_out"]), (&false.into(), &false.into()), "{v}");
+    let r = fleet(&["sim", "--robots", "2", "--kill", "0@10", "--kill", "1@20"], Duration::from_secs(120));
+    assert_eq!(r.code, Some(3), "{}", r.stderr);
+    assert!(r.stdout.contains("\nevery robot has failed at step 20: 0/3 attractors delivered\n"), "{}", r.stdout);
+    // Both down at step 20 but restarted: they come back at 30 and the run goes on.
+    let v = sim_json(&["--robots", "2", "--kill", "0@20", "--kill", "1@20", "--restart"]);
+    assert!(v.get("all_failed_at").is_none(), "{v}");
+    assert!(v["steps"].as_u64().unwrap() > 30, "{v}");
+    // Other runs have no such key.
+    assert!(sim_json(&["--robots", "2", "--kill", "0@10"]).get("all_failed_at").is_none());
+    let help = fleet(&["sim", "--help"], Duration::from_secs(60));
+    assert!(help.stdout.contains("3 when every robot had failed"), "{}", help.stdout);
 }
 
 #[test]
