@@ -37,7 +37,8 @@ type Values = Vec<Vec<Option<f64>>>;
 /// A fault study's cells, by level and index of the factor's value.
 type PointCells = BTreeMap<(CommLevel, usize), Vec<CellStat>>;
 
-/// The runs of one cell, summed up.
+/// The runs of one cell, summed up. A run in which every robot failed
+/// counts as one that timed out: it could only have run to the timeout.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct CellStat {
     /// Performance `P`: the mean of the runs' steps (the timeout for a run
@@ -49,8 +50,8 @@ pub struct CellStat {
 
 impl CellStat {
     pub fn of(records: &[&Record]) -> CellStat {
-        let steps: Vec<f64> = records.iter().map(|r| r.steps as f64).collect();
-        let timeouts = records.iter().filter(|r| r.timed_out).count() as f64 / records.len() as f64;
+        let steps: Vec<f64> = records.iter().map(|r| r.performance_steps() as f64).collect();
+        let timeouts = records.iter().filter(|r| r.failed()).count() as f64 / records.len() as f64;
         CellStat { p: Estimate::of(&steps), timeouts }
     }
 }
@@ -871,7 +872,8 @@ work = [1]
         for spec in grid.expand(&params).unwrap() {
             let (_, _, runs) = steps.iter().find(|(c, r, _)| *c == spec.comm && *r == spec.robots).unwrap();
             let steps = runs[spec.run as usize];
-            let r = Record { spec, steps, completed: steps < 8000, timed_out: steps >= 8000, digest: "0".into() };
+            let (completed, timed_out) = (steps < 8000, steps >= 8000);
+            let r = Record { spec, steps, completed, timed_out, all_failed_at: None, digest: "0".into() };
             lines += &(serde_json::to_string(&r).unwrap() + "\n");
         }
         std::fs::write(dir.join("runs.jsonl"), lines).unwrap();
@@ -939,6 +941,30 @@ work = [1]
         // Two equal values: no spread.
         assert_eq!(p.cells[&(Goal, 1, 1)].p.ci95, 0.0);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_run_whose_robots_all_failed_counts_as_a_timeout() {
+        let spec = RunSpec::baseline(Task::Forage, CommLevel::None, 2, 1, 1, 0, &Params::builtin());
+        let done = Record {
+            spec: spec.clone(),
+            steps: 1000,
+            completed: true,
+            timed_out: false,
+            all_failed_at: None,
+            digest: "0".into(),
+        };
+        let lost = Record { steps: 20, completed: false, all_failed_at: Some(20), ..done.clone() };
+        assert!(lost.failed() && !done.failed());
+        assert_eq!((lost.performance_steps(), done.performance_steps()), (spec.max_steps, 1000));
+        let cell = CellStat::of(&[&done, &lost]);
+        assert_eq!(cell.p.mean, (1000 + spec.max_steps) as f64 / 2.0);
+        assert_eq!(cell.timeouts, 0.5);
+        // Its record has the key; the others do not.
+        let json = |r: &Record| serde_json::to_string(r).unwrap();
+        assert!(json(&lost).contains(r#""timed_out":false,"all_failed_at":20,"digest""#), "{}", json(&lost));
+        assert!(!json(&done).contains("all_failed_at"));
+        assert_eq!(serde_json::from_str::<Record>(&json(&lost)).unwrap(), lost);
     }
 
     #[test]

@@ -168,13 +168,38 @@ pub struct Record {
     pub steps: u32,
     pub completed: bool,
     pub timed_out: bool,
+    /// The run ended at this step because every robot had failed (see
+    /// `RunResult::all_failed_at`); absent otherwise, so that every other
+    /// record is what it was before the key existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub all_failed_at: Option<u32>,
     pub digest: String,
 }
 
 impl Record {
     /// The record of run `spec` that ended in `r`.
     pub fn of(spec: &RunSpec, r: fleet_services::result::RunResult) -> Record {
-        Record { spec: spec.clone(), steps: r.steps, completed: r.completed, timed_out: r.timed_out, digest: r.digest }
+        Record {
+            spec: spec.clone(),
+            steps: r.steps,
+            completed: r.completed,
+            timed_out: r.timed_out,
+            all_failed_at: r.all_failed_at,
+            digest: r.digest,
+        }
+    }
+
+    /// Did the run fail its task: timed out, or lost every robot? A run
+    /// whose robots all failed could only have timed out had it gone on.
+    pub fn failed(&self) -> bool {
+        self.timed_out || self.all_failed_at.is_some()
+    }
+
+    /// The steps the run counts for in the report's performance: the steps
+    /// it took (the timeout for a run that timed out), and the timeout for
+    /// one whose robots all failed, which would have run to it.
+    pub fn performance_steps(&self) -> u32 {
+        if self.all_failed_at.is_some() { self.spec.max_steps } else { self.steps }
     }
 }
 
@@ -567,6 +592,8 @@ pub struct SweepSummary {
     pub skipped: usize,
     pub ran: usize,
     pub timeouts: usize,
+    /// Runs that ended because every robot had failed.
+    pub all_failed: usize,
     pub robot_steps: u64,
     pub seconds: f64,
     pub robot_steps_per_second: f64,
@@ -576,8 +603,12 @@ impl SweepSummary {
     pub fn text(&self) -> String {
         let skipped = if self.skipped > 0 { format!(" ({} already recorded)", self.skipped) } else { String::new() };
         let shard = if self.shard == Shard::WHOLE { String::new() } else { format!(", shard {}", self.shard) };
+        let all_failed = match self.all_failed {
+            0 => String::new(),
+            n => format!(", {n} in which every robot failed"),
+        };
         format!(
-            "sweep {}{shard}: ran {} of {} runs{skipped} in {:.1} s, {} at a time ({}): {} robot-steps/s, {} timeouts\nrecords in {}; tables and figures: fleet report {}",
+            "sweep {}{shard}: ran {} of {} runs{skipped} in {:.1} s, {} at a time ({}): {} robot-steps/s, {} timeouts{all_failed}\nrecords in {}; tables and figures: fleet report {}",
             self.grid,
             self.ran,
             self.shard_runs,
@@ -727,7 +758,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.jobs).build()?;
     let start = Instant::now();
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Record>>(1024);
-    let (mut ran, mut timeouts, mut robot_steps) = (0usize, 0usize, 0u64);
+    let (mut ran, mut timeouts, mut all_failed, mut robot_steps) = (0usize, 0usize, 0usize, 0u64);
     let failed = std::sync::atomic::AtomicBool::new(false);
     let result: Result<()> = std::thread::scope(|scope| {
         let failed = &failed;
@@ -757,6 +788,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
                         .with_context(|| format!("cannot write {}", records_path.display()))?;
                     ran += 1;
                     timeouts += record.timed_out as usize;
+                    all_failed += record.all_failed_at.is_some() as usize;
                     robot_steps += record.steps as u64 * record.spec.robots as u64;
                     bar.inc(1);
                 }
@@ -789,6 +821,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         skipped,
         ran,
         timeouts,
+        all_failed,
         robot_steps,
         seconds,
         robot_steps_per_second: if seconds > 0.0 { robot_steps as f64 / seconds } else { 0.0 },
