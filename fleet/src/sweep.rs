@@ -11,7 +11,9 @@
 //! or sharded sweep must match it) and the records as JSON Lines, one file
 //! per shard (`runs.jsonl`, or `runs-K-of-N.jsonl`). A sweep started again
 //! skips every run already recorded in any of them; a record cut short by
-//! an interruption is dropped and run again.
+//! an interruption is dropped and run again. A folder of another sweep
+//! (another `sweep.json`, records without one, or a record that is not a
+//! run of the grid) is refused before anything in it is touched.
 
 use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result, bail, ensure};
@@ -166,13 +168,38 @@ pub struct Record {
     pub steps: u32,
     pub completed: bool,
     pub timed_out: bool,
+    /// The run ended at this step because every robot had failed (see
+    /// `RunResult::all_failed_at`); absent otherwise, so that every other
+    /// record is what it was before the key existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub all_failed_at: Option<u32>,
     pub digest: String,
 }
 
 impl Record {
     /// The record of run `spec` that ended in `r`.
     pub fn of(spec: &RunSpec, r: fleet_services::result::RunResult) -> Record {
-        Record { spec: spec.clone(), steps: r.steps, completed: r.completed, timed_out: r.timed_out, digest: r.digest }
+        Record {
+            spec: spec.clone(),
+            steps: r.steps,
+            completed: r.completed,
+            timed_out: r.timed_out,
+            all_failed_at: r.all_failed_at,
+            digest: r.digest,
+        }
+    }
+
+    /// Did the run fail its task: timed out, or lost every robot? A run
+    /// whose robots all failed could only have timed out had it gone on.
+    pub fn failed(&self) -> bool {
+        self.timed_out || self.all_failed_at.is_some()
+    }
+
+    /// The steps the run counts for in the report's performance: the steps
+    /// it took (the timeout for a run that timed out), and the timeout for
+    /// one whose robots all failed, which would have run to it.
+    pub fn performance_steps(&self) -> u32 {
+        if self.all_failed_at.is_some() { self.spec.max_steps } else { self.steps }
     }
 }
 
@@ -292,11 +319,23 @@ impl Grid {
         }
     }
 
+    /// A grid from its TOML text, checked; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Grid> {
         let grid: Grid = toml::from_str(text).with_context(|| format!("{origin} is not a valid grid"))?;
-        ensure!(grid.runs >= 1, "{origin}: runs {} must be at least 1", grid.runs);
-        ensure!(!grid.studies.is_empty(), "{origin}: a grid needs at least one [[study]]");
-        for s in &grid.studies {
+        grid.check(origin)?;
+        Ok(grid)
+    }
+
+    /// Refuse a grid that cannot be run: no runs, no studies, an empty
+    /// factor list, or a grid or study name that is not a plain name (the
+    /// grid's name is the default sweep folder, `results/NAME`, and a
+    /// study's names the report's figures).
+    pub fn check(&self, origin: &str) -> Result<()> {
+        check_plain_name("grid", &self.name).with_context(|| origin.to_string())?;
+        ensure!(self.runs >= 1, "{origin}: runs {} must be at least 1", self.runs);
+        ensure!(!self.studies.is_empty(), "{origin}: a grid needs at least one [[study]]");
+        for s in &self.studies {
+            check_plain_name("study", &s.name).with_context(|| origin.to_string())?;
             for (what, empty) in [
                 ("task", s.task.is_empty()),
                 ("comm", s.comm.is_empty()),
@@ -311,7 +350,7 @@ impl Grid {
                 ensure!(!empty, "{origin}: study '{}' has an empty {what} list", s.name);
             }
         }
-        Ok(grid)
+        Ok(())
     }
 
     /// Every run of the grid, once, in the grid's order; each checked.
@@ -359,6 +398,26 @@ impl Grid {
         product(&mut out, &runs, |r, v| r.run = v);
         out
     }
+}
+
+/// The characters a grid or study name may have besides ASCII letters and
+/// digits: names become file and folder names.
+const NAME_PUNCTUATION: &[char] = &['-', '_', '.'];
+
+/// Refuse a `what` name (grid, study) that is not a plain name: one path
+/// component of ASCII letters, digits, `-`, `_` and `.`, but not `.` or
+/// `..` alone.
+fn check_plain_name(what: &str, name: &str) -> Result<()> {
+    let allowed = "a name is made of letters, digits, '-', '_' and '.'";
+    ensure!(!name.is_empty(), "the {what} name is empty: {allowed}");
+    ensure!(
+        !(name == "." || name == ".." || name.contains(['/', '\\'])),
+        "{what} name '{name}' leaves the output folder: {allowed}, and is not '.' or '..'"
+    );
+    if let Some(c) = name.chars().find(|c| !(c.is_ascii_alphanumeric() || NAME_PUNCTUATION.contains(c))) {
+        bail!("{what} name '{name}' has {c:?}, which a name may not have: {allowed}");
+    }
+    Ok(())
 }
 
 /// Replace every run by one per value of a factor, set by `set`.
@@ -438,7 +497,10 @@ impl Manifest {
         let path = dir.join(MANIFEST);
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("{} is not a sweep folder: cannot read {}", dir.display(), path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("{} is corrupt", path.display()))
+        let manifest: Manifest =
+            serde_json::from_str(&text).with_context(|| format!("{} is corrupt", path.display()))?;
+        manifest.grid.check(&path.display().to_string())?;
+        Ok(manifest)
     }
 }
 
@@ -530,6 +592,8 @@ pub struct SweepSummary {
     pub skipped: usize,
     pub ran: usize,
     pub timeouts: usize,
+    /// Runs that ended because every robot had failed.
+    pub all_failed: usize,
     pub robot_steps: u64,
     pub seconds: f64,
     pub robot_steps_per_second: f64,
@@ -539,8 +603,12 @@ impl SweepSummary {
     pub fn text(&self) -> String {
         let skipped = if self.skipped > 0 { format!(" ({} already recorded)", self.skipped) } else { String::new() };
         let shard = if self.shard == Shard::WHOLE { String::new() } else { format!(", shard {}", self.shard) };
+        let all_failed = match self.all_failed {
+            0 => String::new(),
+            n => format!(", {n} in which every robot failed"),
+        };
         format!(
-            "sweep {}{shard}: ran {} of {} runs{skipped} in {:.1} s, {} at a time ({}): {} robot-steps/s, {} timeouts\nrecords in {}; tables and figures: fleet report {}",
+            "sweep {}{shard}: ran {} of {} runs{skipped} in {:.1} s, {} at a time ({}): {} robot-steps/s, {} timeouts{all_failed}\nrecords in {}; tables and figures: fleet report {}",
             self.grid,
             self.ran,
             self.shard_runs,
@@ -587,6 +655,53 @@ pub fn run_ipc(spec: &RunSpec, params_file: Option<&Path>, fleet_id: &str) -> Re
     Ok(Record::of(spec, r))
 }
 
+/// The records files of sweep folder `dir` (as [`read_records_files`]; none
+/// if it does not exist yet), once it is known to hold a sweep of
+/// `manifest`'s grid and parameter set, or nothing: its `sweep.json` is
+/// that sweep's, and every record in it is a run of `runs`. Reads only.
+fn check_folder(dir: &Path, manifest: &Manifest, runs: &[RunSpec]) -> Result<Vec<(PathBuf, Vec<Record>, u64)>> {
+    if !dir.exists() {
+        return Ok(Vec::new());
+    }
+    let given = &manifest.grid.name;
+    let files = read_records_files(dir)?;
+    if dir.join(MANIFEST).exists() {
+        let found = Manifest::read(dir)?;
+        if found.grid != manifest.grid {
+            let same_name = if found.grid.name == *given { " (another grid of that name)" } else { "" };
+            bail!(
+                "{} holds a sweep of another grid: grid '{}' in its {MANIFEST}, grid '{given}' given{same_name}; give another --out, or the same grid and parameters to resume it",
+                dir.display(),
+                found.grid.name
+            );
+        }
+        ensure!(
+            found.params == manifest.params,
+            "{} holds a sweep of grid '{given}' with another parameter set; give another --out, or the same parameters to resume it",
+            dir.display()
+        );
+    } else if let Some((path, _, _)) = files.first() {
+        bail!(
+            "{} holds records ({}) but no {MANIFEST}: they are of no known grid, and grid '{given}' is not run over them; give another --out",
+            dir.display(),
+            path.display()
+        );
+    }
+    let keys: BTreeSet<String> = runs.iter().map(RunSpec::key).collect();
+    for (path, records, _) in &files {
+        if let Some((line, r)) = records.iter().enumerate().find(|(_, r)| !keys.contains(&r.spec.key())) {
+            bail!(
+                "{} holds a record of another grid: {} line {} is not a run of grid '{given}' (the grid given, and the one in its {MANIFEST}): {}; give another --out",
+                dir.display(),
+                path.display(),
+                line + 1,
+                r.spec.key()
+            );
+        }
+    }
+    Ok(files)
+}
+
 /// Run a sweep (or what is left of it) into its folder.
 pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     use rayon::prelude::*;
@@ -596,22 +711,16 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         fleet_services::channels::validate_fleet_id(&last).context("--fleet-id cannot name the sweep's fleets")?;
     }
     let mine: Vec<(usize, &RunSpec)> = all.iter().enumerate().filter(|(i, _)| opts.shard.takes(*i)).collect();
-    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create sweep folder {}", opts.out.display()))?;
     let manifest = Manifest {
         fleet_version: env!("CARGO_PKG_VERSION").into(),
         grid: opts.grid.clone(),
         params: opts.params.clone(),
     };
+    // Nothing is written before the folder is known to hold this sweep, or nothing.
+    let found = check_folder(&opts.out, &manifest, &all)?;
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create sweep folder {}", opts.out.display()))?;
     let manifest_path = opts.out.join(MANIFEST);
-    if manifest_path.exists() {
-        let found = Manifest::read(&opts.out)?;
-        ensure!(
-            found.grid == manifest.grid && found.params == manifest.params,
-            "{} holds a sweep of another grid or parameter set ('{}'); give another --out, or the same grid and parameters to resume it",
-            opts.out.display(),
-            found.grid.name
-        );
-    } else {
+    if !manifest_path.exists() {
         let text = serde_json::to_string_pretty(&manifest)?;
         std::fs::write(&manifest_path, text + "\n")
             .with_context(|| format!("cannot write {}", manifest_path.display()))?;
@@ -620,7 +729,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     // shard's own file is cut back to its intact part before appending.
     let records_path = opts.out.join(opts.shard.file_name());
     let mut done = BTreeSet::new();
-    for (path, records, intact) in read_records_files(&opts.out)? {
+    for (path, records, intact) in found {
         if path == records_path {
             let f = std::fs::OpenOptions::new().write(true).open(&path)?;
             f.set_len(intact).with_context(|| format!("cannot repair {}", path.display()))?;
@@ -649,7 +758,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.jobs).build()?;
     let start = Instant::now();
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Record>>(1024);
-    let (mut ran, mut timeouts, mut robot_steps) = (0usize, 0usize, 0u64);
+    let (mut ran, mut timeouts, mut all_failed, mut robot_steps) = (0usize, 0usize, 0usize, 0u64);
     let failed = std::sync::atomic::AtomicBool::new(false);
     let result: Result<()> = std::thread::scope(|scope| {
         let failed = &failed;
@@ -679,6 +788,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
                         .with_context(|| format!("cannot write {}", records_path.display()))?;
                     ran += 1;
                     timeouts += record.timed_out as usize;
+                    all_failed += record.all_failed_at.is_some() as usize;
                     robot_steps += record.steps as u64 * record.spec.robots as u64;
                     bar.inc(1);
                 }
@@ -711,6 +821,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         skipped,
         ran,
         timeouts,
+        all_failed,
         robot_steps,
         seconds,
         robot_steps_per_second: if seconds > 0.0 { robot_steps as f64 / seconds } else { 0.0 },
@@ -730,4 +841,114 @@ fn progress_bar(len: u64, show: bool) -> indicatif::ProgressBar {
         .progress_chars("=> "),
     );
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GRID: &str = r#"
+name = "plain"
+seed = 1
+runs = 1
+[[study]]
+name = "cells"
+task = ["forage"]
+comm = ["none"]
+robots = [1]
+work = [1]
+"#;
+
+    fn error(text: &str) -> String {
+        format!("{:#}", Grid::parse(text, "g.toml").unwrap_err())
+    }
+
+    #[test]
+    fn grid_and_study_names_are_plain_names() {
+        assert_eq!(Grid::parse(GRID, "g.toml").unwrap().name, "plain");
+        for name in ["paper-2.v1_b", "..x", "a..b"] {
+            Grid::parse(&GRID.replace("\"plain\"", &format!("{name:?}")), "g.toml").unwrap();
+        }
+        for name in ["g/../../x", "..", ".", "/tmp/x", "a\\b"] {
+            let e = error(&GRID.replace("\"plain\"", &format!("{name:?}")));
+            assert!(e.contains(&format!("grid name '{name}' leaves the output folder")), "{e}");
+            assert!(e.starts_with("g.toml: "), "{e}");
+        }
+        let e = error(&GRID.replace("\"plain\"", "\"a b\""));
+        assert!(e.contains("grid name 'a b' has ' '"), "{e}");
+        let e = error(&GRID.replace("\"plain\"", "\"\""));
+        assert!(e.contains("the grid name is empty"), "{e}");
+        let e = error(&GRID.replace("\"cells\"", "\"../cells\""));
+        assert!(e.contains("study name '../cells' leaves the output folder"), "{e}");
+    }
+
+    fn options(grid: &Grid, out: &Path) -> SweepOptions {
+        SweepOptions {
+            grid: grid.clone(),
+            params: Params::builtin(),
+            out: out.to_path_buf(),
+            shard: Shard::WHOLE,
+            transport: Transport::InProcess,
+            jobs: 1,
+            fleet_id: "unused".into(),
+            progress: false,
+        }
+    }
+
+    /// Every file of `dir` with its bytes, by name.
+    fn contents(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+        let mut out: Vec<_> =
+            std::fs::read_dir(dir).unwrap().flatten().map(|e| (e.path(), std::fs::read(e.path()).unwrap())).collect();
+        out.sort();
+        out
+    }
+
+    #[test]
+    fn a_folder_of_another_grid_is_refused_and_left_as_it_was() {
+        let root = std::env::temp_dir().join(format!("fleet-sweep-conflict-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let a = Grid::parse(&GRID.replace("[\"none\"]", "[\"none\", \"goal\"]"), "a.toml").unwrap();
+        let b = Grid::parse(&GRID.replace("\"plain\"", "\"other\""), "b.toml").unwrap();
+        let (of_a, no_manifest, foreign) = (root.join("a"), root.join("no-manifest"), root.join("foreign"));
+        assert_eq!(sweep(&options(&a, &of_a)).unwrap().ran, 2);
+        // The same grid again: nothing to run, nothing refused.
+        assert_eq!(sweep(&options(&a, &of_a)).unwrap().skipped, 2);
+        let refused = |grid: &Grid, dir: &Path| {
+            let before = contents(dir);
+            let e = format!("{:#}", sweep(&options(grid, dir)).unwrap_err());
+            assert_eq!(contents(dir), before, "a refused sweep touched {}", dir.display());
+            e
+        };
+        let e = refused(&b, &of_a);
+        assert!(e.contains(&format!("{} holds a sweep of another grid", of_a.display())), "{e}");
+        assert!(e.contains("grid 'plain' in its sweep.json, grid 'other' given"), "{e}");
+        let mut changed = a.clone();
+        changed.studies[0].robots = vec![2];
+        assert!(refused(&changed, &of_a).contains("(another grid of that name)"));
+        // Records without a sweep.json.
+        std::fs::create_dir_all(&no_manifest).unwrap();
+        std::fs::copy(of_a.join("runs.jsonl"), no_manifest.join("runs.jsonl")).unwrap();
+        let e = refused(&b, &no_manifest);
+        assert!(e.contains("holds records") && e.contains("but no sweep.json") && e.contains("'other'"), "{e}");
+        // Grid b's folder with a record of grid a in a shard's file.
+        sweep(&options(&b, &foreign)).unwrap();
+        std::fs::copy(of_a.join("runs.jsonl"), foreign.join("runs-2-of-2.jsonl")).unwrap();
+        let e = refused(&b, &foreign);
+        assert!(e.contains("holds a record of another grid") && e.contains("runs-2-of-2.jsonl line "), "{e}");
+        assert!(e.contains("is not a run of grid 'other'") && e.contains(r#""comm":"goal""#), "{e}");
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn a_sweep_folder_with_a_bad_name_in_its_manifest_is_refused() {
+        let dir = std::env::temp_dir().join(format!("fleet-sweep-manifest-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut grid = Grid::parse(GRID, "g.toml").unwrap();
+        grid.studies[0].name = "../../figures".into();
+        let manifest = Manifest { fleet_version: "test".into(), grid, params: Params::builtin() };
+        std::fs::write(dir.join(MANIFEST), serde_json::to_string(&manifest).unwrap()).unwrap();
+        let e = format!("{:#}", Manifest::read(&dir).unwrap_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(e.contains("sweep.json") && e.contains("study name '../../figures' leaves"), "{e}");
+    }
 }
