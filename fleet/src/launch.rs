@@ -767,6 +767,11 @@ fn supervise(
         _ => None,
     };
     let out = arena_out.join().unwrap_or_default();
+    if !arena_status.success() && interrupted && !running {
+        // Interrupted before its first step, it may fail in the middle of
+        // making its services: the fleet was stopped during start-up.
+        return Ok(LaunchReport { recording, ..stopped_before_start(setup, id, args, started)? });
+    }
     if !arena_status.success() {
         bail!("the arena of fleet {id} failed ({arena_status}); see its message above");
     }

@@ -411,11 +411,14 @@ pub fn handle_termination() {
         let _ = iceoryx2_bb_posix::signal::SignalHandler::last_signal();
         for signal in [libc::SIGINT, libc::SIGTERM] {
             // SAFETY: a zeroed sigaction with a handler that only stores an
-            // atomic, no SA_RESTART (a blocking wait returns at once), an
-            // empty mask.
+            // atomic, and an empty mask. SA_RESTART: a system call the signal
+            // interrupts is carried on, so that iceoryx2 does not fail a
+            // segment it is making with `Interrupt` (ppoll, where fleet
+            // waits, returns at once all the same: it is never restarted).
             unsafe {
                 let mut action: libc::sigaction = std::mem::zeroed();
                 action.sa_sigaction = on_termination as *const () as libc::sighandler_t;
+                action.sa_flags = libc::SA_RESTART;
                 libc::sigemptyset(&mut action.sa_mask);
                 libc::sigaction(signal, &action, std::ptr::null_mut());
             }
