@@ -9,7 +9,7 @@ use crate::harness::{
 };
 use fleet_services::isolation::{self, Claim, SHM_DIR};
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// How long the processes of a fleet whose launcher died may live on.
@@ -55,16 +55,18 @@ fn normal_fleet(id: &str) {
 }
 
 /// Interrupted at any moment of its start-up, by Ctrl-C (SIGINT to its
-/// process group) or a SIGKILL of the launcher, at 8 and 64 robots, a fleet
+/// process group), SIGTERM or SIGKILL of the launcher, at 8 and 64 robots, a fleet
 /// leaves nothing that stops the next one: that one completes, and nothing
-/// of any of them is left on the machine. Ctrl-C exits 130 with the
-/// summary line, never by the signal.
+/// of any of them is left on the machine. Ctrl-C and SIGTERM exit 130 with
+/// the summary line, never by the signal.
 #[test]
 fn fleets_interrupted_during_start_up_do_not_stop_the_next() {
     let _heavy = exclusive();
     let delays_ms = [0u64, 30, 150, 500];
     for robots in ["8", "64"] {
-        for sig in ["INT", "KILL"] {
+        // INT to the process group, as a terminal's Ctrl-C; TERM and KILL
+        // to the launcher alone.
+        for sig in ["INT", "TERM", "KILL"] {
             let mut ids = Vec::new();
             // The delays, and last: once every agent runs (the first steps).
             for k in 0..=delays_ms.len() {
@@ -93,10 +95,10 @@ fn fleets_interrupted_during_start_up_do_not_stop_the_next() {
                 let launcher = running.pid();
                 match sig {
                     "INT" => signal_group(launcher, "INT"),
-                    _ => signal(launcher, "KILL"),
+                    other => signal(launcher, other),
                 }
                 let run = running.wait();
-                if sig == "INT" {
+                if sig != "KILL" {
                     assert_eq!(run.code, Some(130), "{what}: {}\n{}", run.stdout, run.stderr);
                     assert!(run.stdout.contains("(stopped)"), "{what}: no summary line: {}", run.stdout);
                     assert!(!run.stderr.contains("panicked"), "{what}: {}", run.stderr);
@@ -144,20 +146,22 @@ fn plant_dead_node(which: &str) {
     child.wait().unwrap();
 }
 
-/// A 0-byte segment of mode 0200, as a process killed while creating it
-/// leaves it: iceoryx2's own clean-up waits for ever to open it.
-fn plant_half_made_segment(prefix: &str) -> PathBuf {
-    let path = Path::new(SHM_DIR).join(format!(
-        "{prefix}b9fc73e5c1f646968758453273c6c65cb372831b_{}_475369090066002358371021226255.connection",
-        std::process::id()
-    ));
+/// Make one of the dead node's connection segments (those of `planted`) as
+/// a process killed while creating it leaves it: 0 bytes, mode 0200.
+/// iceoryx2's own clean-up of that dead node waits for ever to open it.
+fn half_make_a_connection(planted: &BTreeSet<PathBuf>) -> PathBuf {
+    let path = planted
+        .iter()
+        .find(|p| p.starts_with(SHM_DIR) && p.extension().is_some_and(|e| e == "connection"))
+        .unwrap_or_else(|| panic!("no connection among {planted:?}"))
+        .clone();
     std::fs::write(&path, b"").unwrap();
     std::fs::set_permissions(&path, std::os::unix::fs::PermissionsExt::from_mode(0o200)).unwrap();
     path
 }
 
-/// The debris that hung every fleet on the machine (a dead node's files
-/// and a half-made 0-byte, mode 0200 `.connection`), planted under
+/// The debris that hung every fleet on the machine (a dead node whose
+/// `.connection` segment is half made: 0 bytes, mode 0200), planted under
 /// iceoryx2's default prefix and under a fleet's own: the next fleet of that
 /// id neither hangs nor fails, removes its own prefix's debris and leaves
 /// the default prefix's alone.
@@ -167,15 +171,16 @@ fn planted_debris_neither_hangs_nor_fails_the_next_fleet() {
     let id = fleet_id("debris");
     let before_default = with_prefix("iox2_");
     plant_dead_node("default");
-    let default_segment = plant_half_made_segment("iox2_");
-    let planted_default: Vec<PathBuf> = with_prefix("iox2_").difference(&before_default).cloned().collect();
+    let planted: BTreeSet<PathBuf> = with_prefix("iox2_").difference(&before_default).cloned().collect();
+    let default_segment = half_make_a_connection(&planted);
+    let planted_default: Vec<PathBuf> = planted.into_iter().collect();
     assert!(planted_default.len() > 5, "the debris maker left too little: {planted_default:?}");
 
     // Held while planting, so that no other test's launcher sweeps the
     // debris first; let go just before the fleet starts, as a dead fleet's is.
     let planting = Claim::take(&id, Duration::ZERO).unwrap();
     plant_dead_node(&id);
-    let own_segment = plant_half_made_segment(&isolation::prefix(&id));
+    let own_segment = half_make_a_connection(&isolation::files(&id).into_iter().collect());
     assert!(isolation::files(&id).len() > 5, "{:?}", isolation::files(&id));
     drop(planting);
 
