@@ -16,6 +16,7 @@ pub mod cli;
 pub mod figures;
 pub mod floor;
 pub mod launch;
+pub mod published;
 pub mod record;
 pub mod report;
 pub mod sim;

@@ -13,6 +13,7 @@
 //! runs that timed out.
 
 use crate::figures::{Chart, Heatmap, Scale, Series, curves, heatmap};
+use crate::published::Published;
 use crate::stats::{Estimate, Summary, cost_aware, ratio, speedup};
 use crate::sweep::{Factor, Manifest, Record, RunSpec, read_records};
 use anyhow::{Context, Result, bail};
@@ -100,18 +101,20 @@ impl Panel {
         self.robots.iter().flat_map(|&i| self.work.iter().map(move |&j| (i, j)))
     }
 
-    /// The speedup over every level's cells with two robots or more.
-    pub fn speedup_summary(&self) -> Option<Summary> {
-        Summary::of(
-            self.comms
-                .iter()
-                .flat_map(|&c| self.grid().filter(|&(i, _)| i >= 2).filter_map(move |(i, j)| self.speedup(c, i, j))),
-        )
+    /// The speedup over level `comm`'s cells with two robots or more (the
+    /// paper's Table 2 is this at no communication; the levels are never
+    /// pooled).
+    pub fn speedup_summary(&self, comm: CommLevel) -> Option<Summary> {
+        Summary::of(self.grid().filter(|&(i, _)| i >= 2).filter_map(|(i, j)| self.speedup(comm, i, j)))
     }
 
-    /// The improvement (ratio - 1) of `a` vs `b` over the cells.
-    pub fn improvement_summary(&self, a: CommLevel, b: CommLevel) -> Option<Summary> {
-        Summary::of(self.grid().filter_map(|(i, j)| self.ratio(a, b, i, j)).map(|r| r - 1.0))
+    /// The improvement (ratio - 1) of `a` vs `b` over the cells with at
+    /// least `min_robots` robots: 1 for every cell (the paper's "all cases
+    /// tested"), 2 for those where communication can act (with one robot
+    /// every ratio is exactly 1).
+    pub fn improvement_summary(&self, a: CommLevel, b: CommLevel, min_robots: usize) -> Option<Summary> {
+        let cells = self.grid().filter(|&(i, _)| i >= min_robots);
+        Summary::of(cells.filter_map(|(i, j)| self.ratio(a, b, i, j)).map(|r| r - 1.0))
     }
 }
 
@@ -346,19 +349,41 @@ impl Report {
         })
     }
 
-    /// The summaries, as `fleet report --json` prints them.
+    /// The summaries, as `fleet report --json` prints them: per panel,
+    /// `speedup` (no communication, with `paper` and the other levels under
+    /// `levels`) and per pair `ratios` (`avg`, `best`, `worst` over every
+    /// cell, the same `_i2` over the cells with two robots or more, and
+    /// `paper`); a published value the paper does not have is null.
     pub fn json(&self) -> serde_json::Value {
+        let published = Published::builtin();
         let mut speedups = serde_json::Map::new();
         let mut ratios = serde_json::Map::new();
         for p in &self.panels {
-            if let Some(s) = p.speedup_summary() {
-                speedups.insert(p.label.clone(), serde_json::to_value(s).expect("a summary serializes"));
+            if let Some(s) = p.speedup_summary(CommLevel::None) {
+                let levels: serde_json::Map<String, serde_json::Value> = p
+                    .comms
+                    .iter()
+                    .filter_map(|&c| Some((c.to_string(), serde_json::to_value(p.speedup_summary(c)?).ok()?)))
+                    .collect();
+                let value = serde_json::json!({
+                    "avg": s.avg, "best": s.best, "worst": s.worst,
+                    "paper": published.speedup(&p.label),
+                    "levels": levels,
+                });
+                speedups.insert(p.label.clone(), value);
             }
             let mut pairs = serde_json::Map::new();
             for (a, b) in p.pairs() {
-                if let Some(s) = p.improvement_summary(a, b) {
-                    pairs.insert(pair_name(a, b), serde_json::to_value(s).expect("a summary serializes"));
-                }
+                let (Some(all), Some(i2)) = (p.improvement_summary(a, b, 1), p.improvement_summary(a, b, 2)) else {
+                    continue;
+                };
+                let name = pair_name(a, b);
+                let value = serde_json::json!({
+                    "avg": all.avg, "best": all.best, "worst": all.worst,
+                    "avg_i2": i2.avg, "best_i2": i2.best, "worst_i2": i2.worst,
+                    "paper": published.improvement(&p.label, &name),
+                });
+                pairs.insert(name, value);
             }
             if !pairs.is_empty() {
                 ratios.insert(p.label.clone(), pairs.into());
@@ -367,30 +392,54 @@ impl Report {
         serde_json::json!({ "speedup": speedups, "ratios": ratios })
     }
 
-    /// The summary tables, in Markdown.
+    /// The summary tables, in Markdown: ours beside the paper's.
     pub fn summary_markdown(&self) -> String {
+        let published = Published::builtin();
         let mut s = String::new();
         if self.panels.is_empty() {
             return s;
         }
-        s += "| task | speedup S, average | best | worst |\n| --- | ---: | ---: | ---: |\n";
+        let levels = |p: &Panel, c: CommLevel| p.speedup_summary(c).map_or("-".into(), |x| format!("{:.2}", x.avg));
+        s += "Speedup S over the cells with two robots or more, no communication (the paper's Table 2), and the average at the other levels beside it:\n\n";
+        s += "| task | average | best | worst | paper: average / best / worst | state: average | goal: average |\n";
+        s += "| --- | ---: | ---: | ---: | ---: | ---: | ---: |\n";
         for p in &self.panels {
-            if let Some(x) = p.speedup_summary() {
-                let _ = writeln!(s, "| {} | {:.2} | {:.2} | {:.2} |", p.label, x.avg, x.best, x.worst);
+            if let Some(x) = p.speedup_summary(CommLevel::None) {
+                let paper = published
+                    .speedup(&p.label)
+                    .map_or("-".into(), |y| format!("{:.2} / {:.2} / {:.2}", y.avg, y.best, y.worst));
+                let _ = writeln!(
+                    s,
+                    "| {} | {:.2} | {:.2} | {:.2} | {paper} | {} | {} |",
+                    p.label,
+                    x.avg,
+                    x.best,
+                    x.worst,
+                    levels(p, CommLevel::State),
+                    levels(p, CommLevel::Goal)
+                );
             }
         }
-        s += "\nPerformance ratio A vs B, as the improvement of A over B (average; best, worst over the cells):\n\n";
-        s += "| task | state vs none | goal vs none | goal vs state |\n| --- | ---: | ---: | ---: |\n";
+        s += "\nImprovement of A over B (the performance ratio minus one) over all 35 cells (the paper's Table 3, \"all cases tested\"), and the average over the 28 cells with two robots or more (with one robot communication cannot act):\n\n";
+        s += "| task | A vs B | average | best | worst | paper: average / best / worst | average, 2-5 robots |\n";
+        s += "| --- | --- | ---: | ---: | ---: | ---: | ---: |\n";
         for p in &self.panels {
-            let cols: Vec<String> = PAIRS
-                .iter()
-                .map(|&(a, b)| match p.improvement_summary(a, b) {
-                    Some(x) => format!("{} ({}, {})", pct(x.avg), pct(x.best), pct(x.worst)),
-                    None => "-".into(),
-                })
-                .collect();
-            if cols.iter().any(|c| c != "-") {
-                let _ = writeln!(s, "| {} | {} |", p.label, cols.join(" | "));
+            for (a, b) in p.pairs() {
+                let (Some(x), Some(y)) = (p.improvement_summary(a, b, 1), p.improvement_summary(a, b, 2)) else {
+                    continue;
+                };
+                let paper = published.improvement(&p.label, &pair_name(a, b)).map_or("-".into(), |z| {
+                    format!("{} / {} / {}", pct_whole(z.avg), pct_whole(z.best), pct_whole(z.worst))
+                });
+                let _ = writeln!(
+                    s,
+                    "| {} | {a} vs {b} | {} | {} | {} | {paper} | {} |",
+                    p.label,
+                    pct(x.avg),
+                    pct(x.best),
+                    pct(x.worst),
+                    pct(y.avg)
+                );
             }
         }
         s
@@ -474,15 +523,26 @@ impl Report {
     }
 
     fn summary_csv(&self) -> String {
-        let mut s = String::from("label,figure,avg,best,worst\n");
+        let published = Published::builtin();
+        let mut s = String::from("label,figure,cells,avg,best,worst,paper_avg,paper_best,paper_worst\n");
         for p in &self.panels {
-            let mut rows: Vec<(String, Summary)> =
-                p.speedup_summary().map(|x| ("speedup".into(), x)).into_iter().collect();
-            rows.extend(
-                p.pairs().into_iter().filter_map(|(a, b)| Some((pair_name(a, b), p.improvement_summary(a, b)?))),
-            );
-            for (fig, x) in rows {
-                let _ = writeln!(s, "{},{fig},{:.4},{:.4},{:.4}", p.label, x.avg, x.best, x.worst);
+            let mut rows: Vec<(String, &str, Summary, Option<Summary>)> = p
+                .comms
+                .iter()
+                .filter_map(|&c| {
+                    let paper = if c == CommLevel::None { published.speedup(&p.label) } else { None };
+                    Some((format!("speedup_{c}"), "i>=2", p.speedup_summary(c)?, paper))
+                })
+                .collect();
+            for (a, b) in p.pairs() {
+                let name = pair_name(a, b);
+                let paper = published.improvement(&p.label, &name);
+                rows.extend(p.improvement_summary(a, b, 1).map(|x| (name.clone(), "all", x, paper)));
+                rows.extend(p.improvement_summary(a, b, 2).map(|x| (name.clone(), "i>=2", x, None)));
+            }
+            for (fig, cells, x, paper) in rows {
+                let paper = paper.map_or(",,".into(), |y| format!("{:.4},{:.4},{:.4}", y.avg, y.best, y.worst));
+                let _ = writeln!(s, "{},{fig},{cells},{:.4},{:.4},{:.4},{paper}", p.label, x.avg, x.best, x.worst);
             }
         }
         s
@@ -661,7 +721,7 @@ impl Report {
             crate::stats::COST_PER_ROBOT
         );
         if !self.panels.is_empty() {
-            s += "## Summary\n\nSpeedup over the cells with two robots or more, all communication levels:\n\n";
+            s += "## Summary\n\nThe reproduction's summaries beside those Balch and Arkin (1994) published (`params/published.toml`; shown for comparison only: no parameter is chosen from them).\n\n";
             s += summary;
             s += "\n";
         }
@@ -818,6 +878,12 @@ fn pct(v: f64) -> String {
     if x == 0.0 { "0.0 %".into() } else { format!("{x:+.1} %") }
 }
 
+/// A published improvement, printed in whole percent as the paper does.
+fn pct_whole(v: f64) -> String {
+    let x = (v * 100.0).round();
+    if x == 0.0 { "0 %".into() } else { format!("{x:+.0} %") }
+}
+
 /// A share as a percentage: one decimal below 10 % (so that one timeout
 /// in a thousand runs does not print as 0 %), whole percent above.
 fn pct0(v: f64) -> String {
@@ -907,20 +973,32 @@ work = [1]
         // Goal vs none: 1100 / 1100 with one robot, 600 / 440 with two.
         assert!(close(p.ratio(Goal, None, 2, 1).unwrap(), 600.0 / 440.0));
         let json = report.json();
+        // The speedup is no communication's alone (the paper's Table 2):
+        // the goal level's 1.25 is beside it, never pooled into it.
         let s = &json["speedup"]["forage"];
-        assert!(close(s["avg"].as_f64().unwrap(), (1100.0 / 1200.0 + 1.25) / 2.0), "{s}");
-        assert!(close(s["best"].as_f64().unwrap(), 1.25));
+        assert!(close(s["avg"].as_f64().unwrap(), 1100.0 / 1200.0), "{s}");
+        assert!(close(s["best"].as_f64().unwrap(), 1100.0 / 1200.0));
         assert!(close(s["worst"].as_f64().unwrap(), 1100.0 / 1200.0));
+        assert!(close(s["levels"]["goal"]["avg"].as_f64().unwrap(), 1.25), "{s}");
+        assert_eq!(s["paper"]["avg"], 0.93, "{s}");
+        // Over every cell, the one-robot cells' 0 dilutes the average; over
+        // the cells with two robots or more it does not.
         let r = &json["ratios"]["forage"]["goal_vs_none"];
         assert!(close(r["avg"].as_f64().unwrap(), (600.0 / 440.0 - 1.0) / 2.0), "{r}");
         assert!(close(r["best"].as_f64().unwrap(), 600.0 / 440.0 - 1.0));
         assert!(close(r["worst"].as_f64().unwrap(), 0.0));
+        assert!(close(r["avg_i2"].as_f64().unwrap(), 600.0 / 440.0 - 1.0), "{r}");
+        assert!(close(r["worst_i2"].as_f64().unwrap(), 600.0 / 440.0 - 1.0), "{r}");
+        assert!(close(r["paper"]["avg"].as_f64().unwrap(), 0.19), "{r}");
         // Only the pairs whose levels were run.
         assert_eq!(json["ratios"]["forage"].as_object().unwrap().len(), 1);
         let written = report.write(false).unwrap();
         let md = std::fs::read_to_string(&written.report).unwrap();
-        assert!(md.contains("| forage | 1.08 | 1.25 | 0.92 |"), "{md}");
-        assert!(md.contains("| forage | - | +18.2 % (+36.4 %, 0.0 %) | - |"), "{md}");
+        assert!(md.contains("| forage | 0.92 | 0.92 | 0.92 | 0.93 / 1.15 / 0.64 | - | 1.25 |"), "{md}");
+        assert!(
+            md.contains("| forage | goal vs none | +18.2 % | +36.4 % | 0.0 % | +19 % / +59 % / -7 % | +36.4 % |"),
+            "{md}"
+        );
         let csv = std::fs::read_to_string(dir.join("tables/cells.csv")).unwrap();
         assert!(csv.contains("forage,forage,goal,2,1,2,440.00,"), "{csv}");
         std::fs::remove_dir_all(&dir).unwrap();
