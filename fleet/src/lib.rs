@@ -13,6 +13,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod conclusions;
 pub mod figures;
 pub mod floor;
 pub mod launch;

@@ -389,7 +389,8 @@ impl Report {
                 ratios.insert(p.label.clone(), pairs.into());
             }
         }
-        serde_json::json!({ "speedup": speedups, "ratios": ratios })
+        let conclusions = crate::conclusions::check(self);
+        serde_json::json!({ "speedup": speedups, "ratios": ratios, "conclusions": conclusions })
     }
 
     /// The summary tables, in Markdown: ours beside the paper's.
@@ -442,6 +443,8 @@ impl Report {
                 );
             }
         }
+        s += "\nThe paper's conclusions, each read as a rule on these figures (docs/experiments.md):\n\n";
+        s += &crate::conclusions::markdown(&crate::conclusions::check(self));
         s
     }
 
@@ -1001,6 +1004,31 @@ work = [1]
         );
         let csv = std::fs::read_to_string(dir.join("tables/cells.csv")).unwrap();
         assert!(csv.contains("forage,forage,goal,2,1,2,440.00,"), "{csv}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn conclusions_are_read_from_the_figures_and_untested_without_their_panels() {
+        use CommLevel::{Goal, None};
+        let dir = folder(
+            "conclusions",
+            &[(None, 1, [1000, 1200]), (None, 2, [500, 700]), (Goal, 1, [1000, 1200]), (Goal, 2, [400, 480])],
+        );
+        let report = Report::build(&dir).unwrap();
+        let c = crate::conclusions::check(&report);
+        let ids: String = c.iter().map(|c| c.id).collect();
+        assert_eq!(ids, "abcdefghij");
+        // (a): from one robot to two, P falls at both levels.
+        assert_eq!(c[0].holds, Some(true), "{:?}", c[0]);
+        assert!(c[0].figure.contains("100 % of 2 steps"), "{:?}", c[0]);
+        // One work level: (b) has nothing to compare; and this sweep has
+        // no consume, graze, low-mass panel nor the state level.
+        for untested in &c[1..] {
+            assert_eq!(untested.holds, Option::None, "{untested:?}");
+        }
+        let json = report.json();
+        assert_eq!(json["conclusions"][0]["holds"], true);
+        assert_eq!(json["conclusions"][9]["id"], "j");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
