@@ -243,9 +243,12 @@ pub struct SweepArgs {
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub jobs: Option<u32>,
     /// Run only the K-th of N disjoint shares of the grid (K/N, e.g. 2/3);
-    /// the report merges the shards found in the folder.
-    #[arg(long, value_name = "K/N", default_value = "1/1")]
-    pub shard: crate::sweep::Shard,
+    /// the report merges the shards found in the folder. `auto`: the share
+    /// of this task of a batch scheduler's array job (Slurm:
+    /// SLURM_ARRAY_TASK_ID, _MIN and _COUNT; a Kubernetes Indexed Job:
+    /// JOB_COMPLETION_INDEX and FLEET_SHARDS).
+    #[arg(long, value_name = "K/N|auto", default_value = "1/1")]
+    pub shard: crate::sweep::ShardArg,
     /// in-process, or ipc: every run as a real fleet of processes (slow;
     /// for spot checks).
     #[arg(long, value_enum, default_value = "in-process")]
@@ -434,7 +437,7 @@ fn sweep(args: SweepArgs) -> Result<ExitCode> {
         grid,
         params,
         out,
-        shard: args.shard,
+        shard: args.shard.resolve().map_err(anyhow::Error::msg)?,
         transport: args.transport,
         jobs,
         fleet_id: args.fleet_id.unwrap_or_else(|| format!("s{}", std::process::id())),

@@ -472,6 +472,88 @@ impl fmt::Display for Shard {
     }
 }
 
+/// `--shard`: a share given as `K/N`, or `auto`: the share a batch
+/// scheduler's array job gives this task ([`Shard::from_scheduler`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShardArg {
+    Given(Shard),
+    Auto,
+}
+
+impl FromStr for ShardArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<ShardArg, String> {
+        match s {
+            "auto" => Ok(ShardArg::Auto),
+            _ => s.parse().map(ShardArg::Given),
+        }
+    }
+}
+
+impl ShardArg {
+    /// The share, with `auto` read from this process's environment.
+    pub fn resolve(self) -> Result<Shard, String> {
+        match self {
+            ShardArg::Given(s) => Ok(s),
+            ShardArg::Auto => Shard::from_scheduler(|name| std::env::var(name).ok()),
+        }
+    }
+}
+
+/// The variable a Kubernetes Indexed Job is told its number of shards in
+/// (Kubernetes gives each pod its index, `JOB_COMPLETION_INDEX`, but not the
+/// job's `completions`; the job's manifest sets this to the same number).
+pub const K8S_SHARDS_VAR: &str = "FLEET_SHARDS";
+
+impl Shard {
+    /// The share of this task of an array job, from the scheduler's
+    /// variables (`env` looks one up):
+    ///
+    /// - Slurm (`sbatch --array=A-B`): `SLURM_ARRAY_TASK_ID` is the task,
+    ///   `SLURM_ARRAY_TASK_MIN` the first (0 if unset), `SLURM_ARRAY_TASK_COUNT`
+    ///   the number of tasks: K = ID - MIN + 1, N = COUNT. An array with a
+    ///   step (`--array=0-15:2`) or gaps cannot be mapped onto shards and is
+    ///   refused.
+    /// - A Kubernetes Indexed Job: `JOB_COMPLETION_INDEX` (0-based) and
+    ///   [`K8S_SHARDS_VAR`]: K = INDEX + 1, N = FLEET_SHARDS.
+    pub fn from_scheduler(env: impl Fn(&str) -> Option<String>) -> Result<Shard, String> {
+        let number = |name: &str| -> Result<Option<usize>, String> {
+            env(name).map(|v| v.trim().parse::<usize>().map_err(|_| format!("{name}={v} is not a number"))).transpose()
+        };
+        let shard = |k: usize, n: usize, from: &str| -> Result<Shard, String> {
+            if n == 0 || k == 0 || k > n {
+                return Err(format!("--shard auto: {from} gives shard {k} of {n}, outside 1..={n}"));
+            }
+            Ok(Shard { k, n })
+        };
+        if let Some(id) = number("SLURM_ARRAY_TASK_ID")? {
+            let count = number("SLURM_ARRAY_TASK_COUNT")?
+                .ok_or("--shard auto: SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not")?;
+            if let Some(step) = number("SLURM_ARRAY_TASK_STEP")?.filter(|&s| s != 1) {
+                return Err(format!(
+                    "--shard auto: a Slurm array with step {step} cannot be mapped onto shards; use --array=0-{}",
+                    count - 1
+                ));
+            }
+            let min = number("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let k = id
+                .checked_sub(min)
+                .ok_or(format!("--shard auto: SLURM_ARRAY_TASK_ID={id} is below SLURM_ARRAY_TASK_MIN={min}"))?
+                + 1;
+            return shard(k, count, &format!("Slurm (task {id}, first {min}, {count} tasks)"));
+        }
+        if let Some(index) = number("JOB_COMPLETION_INDEX")? {
+            let n = number(K8S_SHARDS_VAR)?.ok_or(format!(
+                "--shard auto: JOB_COMPLETION_INDEX is set but {K8S_SHARDS_VAR} (the job's completions) is not"
+            ))?;
+            return shard(index + 1, n, &format!("Kubernetes (index {index}, {n} completions)"));
+        }
+        Err(format!(
+            "--shard auto: no batch scheduler's array variables are set (Slurm: SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT; a Kubernetes Indexed Job: JOB_COMPLETION_INDEX and {K8S_SHARDS_VAR}); give --shard K/N"
+        ))
+    }
+}
+
 /// How the runs of a sweep are carried out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -846,6 +928,53 @@ fn progress_bar(len: u64, show: bool) -> indicatif::ProgressBar {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_schedulers_array_gives_disjoint_shards_that_cover_the_grid() {
+        let env = |vars: Vec<(&'static str, String)>| {
+            move |name: &str| vars.iter().find(|(k, _)| *k == name).map(|(_, v)| v.clone())
+        };
+        // Slurm --array=1-4 and a Kubernetes Indexed Job of 4 completions.
+        let slurm: Vec<Shard> = (1..=4)
+            .map(|id| {
+                let vars = vec![
+                    ("SLURM_ARRAY_TASK_ID", id.to_string()),
+                    ("SLURM_ARRAY_TASK_MIN", "1".into()),
+                    ("SLURM_ARRAY_TASK_COUNT", "4".into()),
+                ];
+                Shard::from_scheduler(env(vars)).unwrap()
+            })
+            .collect();
+        let k8s: Vec<Shard> = (0..4)
+            .map(|i| {
+                Shard::from_scheduler(env(vec![("JOB_COMPLETION_INDEX", i.to_string()), (K8S_SHARDS_VAR, "4".into())]))
+                    .unwrap()
+            })
+            .collect();
+        assert_eq!(slurm, k8s);
+        for run in 0..1000 {
+            assert_eq!(slurm.iter().filter(|s| s.takes(run)).count(), 1, "run {run}");
+        }
+        let refused = |vars: Vec<(&'static str, String)>, needle: &str| {
+            let e = Shard::from_scheduler(env(vars)).unwrap_err();
+            assert!(e.contains(needle), "{e}");
+        };
+        refused(vec![], "no batch scheduler");
+        refused(vec![("SLURM_ARRAY_TASK_ID", "3".into())], "SLURM_ARRAY_TASK_COUNT");
+        refused(vec![("SLURM_ARRAY_TASK_ID", "4".into()), ("SLURM_ARRAY_TASK_COUNT", "4".into())], "shard 5 of 4");
+        refused(
+            vec![
+                ("SLURM_ARRAY_TASK_ID", "2".into()),
+                ("SLURM_ARRAY_TASK_COUNT", "4".into()),
+                ("SLURM_ARRAY_TASK_STEP", "2".into()),
+            ],
+            "step 2",
+        );
+        refused(vec![("JOB_COMPLETION_INDEX", "x".into())], "JOB_COMPLETION_INDEX=x");
+        refused(vec![("JOB_COMPLETION_INDEX", "0".into())], K8S_SHARDS_VAR);
+        assert_eq!("auto".parse::<ShardArg>(), Ok(ShardArg::Auto));
+        assert_eq!("2/3".parse::<ShardArg>(), Ok(ShardArg::Given(Shard { k: 2, n: 3 })));
+    }
 
     const GRID: &str = r#"
 name = "plain"

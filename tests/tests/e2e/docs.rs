@@ -52,3 +52,20 @@ fn readme_sim_example_is_real_output() {
     run.ok();
     assert_eq!(run.stdout, shown, "README's example output is stale");
 }
+
+/// The scheduler examples run what `--shard auto` reads: a Slurm array
+/// without a step, and an Indexed Job whose FLEET_SHARDS is its completions.
+#[test]
+fn the_batch_examples_give_fleet_its_shard() {
+    let slurm = repo_file("examples/slurm/sweep.sbatch");
+    assert!(slurm.contains("--shard auto"), "{slurm}");
+    let array = slurm.lines().find_map(|l| l.strip_prefix("#SBATCH --array=")).expect("an array");
+    assert!(!array.contains(':'), "an array with a step cannot be mapped onto shards: {array}");
+    let k8s = repo_file("examples/k8s/sweep-job.yaml");
+    assert!(k8s.contains("completionMode: Indexed") && k8s.contains("\"--shard\", \"auto\""), "{k8s}");
+    let completions = k8s.lines().find_map(|l| l.trim().strip_prefix("completions:")).expect("completions").trim();
+    let after = k8s.split("name: FLEET_SHARDS").nth(1).expect("FLEET_SHARDS is set");
+    let shards =
+        after.lines().find_map(|l| l.trim().strip_prefix("value:")).expect("its value").trim().trim_matches('"');
+    assert_eq!(shards, completions, "FLEET_SHARDS must equal the job's completions");
+}

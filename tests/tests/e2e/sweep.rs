@@ -130,8 +130,19 @@ fn shards_merged_give_the_report_of_the_whole() {
     let file = grid(&whole, CELLS);
     sweep(&["--grid", &file, "--out", whole.s()]);
     let mut counts = Vec::new();
+    // Shard 1 as given; shard 2 as task 7 of a Slurm array 6-8; shard 3 as
+    // index 2 of a Kubernetes Indexed Job of 3 completions.
+    let envs: [&[(&str, &str)]; 3] = [
+        &[],
+        &[("SLURM_ARRAY_TASK_ID", "7"), ("SLURM_ARRAY_TASK_MIN", "6"), ("SLURM_ARRAY_TASK_COUNT", "3")],
+        &[("JOB_COMPLETION_INDEX", "2"), ("FLEET_SHARDS", "3")],
+    ];
     for k in 1..=3 {
-        let s = sweep(&["--grid", &file, "--out", shards.s(), "--shard", &format!("{k}/3")]);
+        let given = format!("{k}/3");
+        let shard = if k == 1 { given.as_str() } else { "auto" };
+        let args = ["sweep", "--json", "--grid", &file, "--out", shards.s(), "--shard", shard];
+        let s = crate::harness::start_with_env(&args, envs[k - 1], WATCHDOG).wait().json();
+        assert_eq!(s["shard"], given, "{s}");
         counts.push(s["ran"].as_u64().unwrap());
         assert_eq!(s["shard_runs"], s["ran"]);
         assert!(shards.path(&format!("runs-{k}-of-3.jsonl")).exists());
@@ -276,6 +287,7 @@ fn bad_sweeps_are_refused_and_lose_nothing() {
             (&["--preset", "nope"], "unknown preset 'nope'"),
             (&["--preset", "paper", "--shard", "4/3"], "shard 4/3"),
             (&["--preset", "paper", "--shard", "x"], "'x' is not K/N"),
+            (&["--preset", "paper", "--shard", "auto"], "no batch scheduler's array variables are set"),
             (&["--preset", "paper", "--jobs", "0"], "0 is not in 1..=1024"),
             (&["--grid", "/nonexistent/grid.toml"], "/nonexistent/grid.toml"),
             (&["--grid", &unknown_field, "--out", out], "speed"),
