@@ -117,28 +117,16 @@ pub fn check(report: &Report) -> Vec<Conclusion> {
         out.push(Conclusion { id, claim, holds, figure });
     };
 
+    let trend = |more_robots: bool, moves: &str, needs: &str| match steps(&all, more_robots) {
+        Some((s, n)) => (Some(s >= NEARLY_EVERYWHERE), format!("P {moves} in {:.0} % of {n} steps", s * 100.0)),
+        None => missing(needs),
+    };
     put(
         'a',
         "more robots finish a given amount of work faster",
-        match steps(&all, true) {
-            Some((s, n)) => (
-                Some(s >= NEARLY_EVERYWHERE),
-                format!("P falls with one robot more in {:.0} % of {n} steps", s * 100.0),
-            ),
-            None => missing("two team sizes"),
-        },
+        trend(true, "falls with one robot more", "two team sizes"),
     );
-    put(
-        'b',
-        "more work takes longer",
-        match steps(&all, false) {
-            Some((s, n)) => (
-                Some(s >= NEARLY_EVERYWHERE),
-                format!("P rises with one work level more in {:.0} % of {n} steps", s * 100.0),
-            ),
-            None => missing("two work levels"),
-        },
-    );
+    put('b', "more work takes longer", trend(false, "rises with one work level more", "two work levels"));
     let speedup_share = |p: Option<&Panel>, sub: bool| {
         let p = p?;
         let (s, n) = share(speedups(p).into_iter().map(|x| if sub { x < 1.0 } else { x > 1.0 }))?;

@@ -22,7 +22,7 @@ use fleet_services::channels::{self, CONTROL_EVENT, Role, WaitMode, event_id};
 use fleet_services::config::Setup;
 use fleet_services::isolation;
 use fleet_services::result::RunResult;
-use fleet_services::wire::{Control, ControlKind, EventKind, FailReason};
+use fleet_services::wire::{Control, ControlKind, EventKind, FailReason, FleetEvent, Hello};
 use iceoryx2::prelude::*;
 use serde::Serialize;
 use std::io::Read;
@@ -537,6 +537,70 @@ fn mode(args: &LaunchArgs) -> String {
     clock + if args.pin { ", pinned" } else { "" }
 }
 
+/// The launcher's ports on its fleet, opened with one error path.
+struct Ports {
+    events_in: iceoryx2::port::subscriber::Subscriber<channels::Ipc, FleetEvent, ()>,
+    control_out: iceoryx2::port::publisher::Publisher<channels::Ipc, Control, ()>,
+    to_arena: iceoryx2::port::notifier::Notifier<channels::Ipc>,
+    woken: iceoryx2::port::listener::Listener<channels::Ipc>,
+    hellos: iceoryx2::port::subscriber::Subscriber<channels::Ipc, Hello, ()>,
+}
+
+impl Ports {
+    fn open(node: &Node<channels::Ipc>, id: &str) -> Result<Ports> {
+        fn port<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> anyhow::Error {
+            move |e| anyhow!("cannot open the launcher's {what}: {e:?}")
+        }
+        Ok(Ports {
+            events_in: channels::fleet_events(node, id)?.subscriber_builder().create().map_err(port("events"))?,
+            control_out: channels::control(node, id)?.publisher_builder().create().map_err(port("control"))?,
+            to_arena: channels::to_arena(node, id)?.notifier_builder().create().map_err(port("notifier"))?,
+            woken: channels::to_launcher(node, id)?.listener_builder().create().map_err(port("listener"))?,
+            hellos: channels::hello(node, id)?.subscriber_builder().create().map_err(port("hellos"))?,
+        })
+    }
+
+    fn tell_arena(&self, kind: ControlKind, robot: usize) -> Result<()> {
+        self.control_out
+            .send_copy(Control { robot: robot as u32, step: 0, kind: kind as u8, _pad: [0; 3] })
+            .map_err(|e| anyhow!("{e:?}"))?;
+        self.to_arena.notify_with_custom_event_id(event_id(CONTROL_EVENT)).map_err(|e| anyhow!("{e:?}"))?;
+        Ok(())
+    }
+
+    /// Whether robot `robot`'s agent has announced itself.
+    fn announced(&self, robot: usize) -> Result<bool> {
+        while let Some(h) = self.hellos.receive().map_err(|e| anyhow!("{e:?}"))? {
+            if h.payload().robot as usize == robot {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+}
+
+/// One fleet under supervision: its processes and what has been seen of
+/// them. One method per phase: start, a round of the watch, the end.
+struct Supervisor<'a> {
+    fleet: Fleet<'a>,
+    ports: Ports,
+    setup: &'a Setup,
+    record: Option<&'a Path>,
+    procs: Processes,
+    monitor_out: Option<std::thread::JoinHandle<String>>,
+    arena_out: Option<std::thread::JoinHandle<String>>,
+    launched: Instant,
+    /// Agent processes started, restarts included.
+    started: usize,
+    interrupted: bool,
+    last_stop: Option<Instant>,
+    /// The arena has reported its first step.
+    running: bool,
+    /// The arena has reported the end.
+    finishing: bool,
+    monitor_problem: Option<String>,
+}
+
 fn supervise(
     node: &Node<channels::Ipc>,
     claim: &isolation::Claim,
@@ -545,251 +609,282 @@ fn supervise(
     args: &LaunchArgs,
     record: Option<&Path>,
 ) -> Result<LaunchReport> {
-    let c = &setup.config;
-    let n = c.robots;
     let id = claim.fleet();
     let exe = std::env::current_exe().context("cannot find the fleet executable")?;
     let fleet = Fleet { id, claim, setup_path, args, exe };
-    let events_in = channels::fleet_events(node, id)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let control_out = channels::control(node, id)?.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let to_arena = channels::to_arena(node, id)?.notifier_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let woken = channels::to_launcher(node, id)?.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let hellos = channels::hello(node, id)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let tell_arena = |kind: ControlKind, robot: usize| -> Result<()> {
-        control_out
-            .send_copy(Control { robot: robot as u32, step: 0, kind: kind as u8, _pad: [0; 3] })
-            .map_err(|e| anyhow!("{e:?}"))?;
-        to_arena.notify_with_custom_event_id(event_id(CONTROL_EVENT)).map_err(|e| anyhow!("{e:?}"))?;
-        Ok(())
-    };
-    // The arena's own start-up limits (the agents' announcements, the
-    // monitor's readiness) come first, each with its message; this one is
-    // for an arena that cannot even say what it waits for.
-    let startup_limit = Duration::from_secs(args.startup_timeout) + STARTUP_GRACE;
-    let launched = Instant::now();
-
+    let ports = Ports::open(node, id)?;
     if channels::termination_requested() {
         return stopped_before_start(setup, id, args, 0);
     }
-    let mut procs = Processes { monitor: None, partial: None, arena: None, agents: Vec::with_capacity(n) };
-    // The monitor first: the arena waits until it has subscribed to everything.
-    let mut monitor_out = None;
-    if let Some(path) = record {
-        let mut child = fleet.spawn_monitor(path)?;
-        monitor_out = Some(collect_stdout(&mut child));
-        procs.monitor = Some(child);
-        procs.partial = Some(fleet_monitor::partial_path(path, id));
-    }
-    let mut monitor_problem: Option<String> = None;
-    let mut monitor_gone = false;
-    let mut arena = fleet.spawn_arena(record.is_some())?;
-    let arena_out = collect_stdout(&mut arena);
-    procs.arena = Some(arena);
-
-    let mut started = 0usize;
-    for i in 0..n {
-        if channels::termination_requested() {
-            // Interrupted: start no more; the arena is told to stop below.
-            procs.agents.push(Agent { child: None, incarnation: 0, killed: true });
-            continue;
+    let n = setup.config.robots;
+    let mut s = Supervisor {
+        fleet,
+        ports,
+        setup,
+        record,
+        procs: Processes { monitor: None, partial: None, arena: None, agents: Vec::with_capacity(n) },
+        monitor_out: None,
+        arena_out: None,
+        launched: Instant::now(),
+        started: 0,
+        interrupted: false,
+        last_stop: None,
+        running: false,
+        finishing: false,
+        monitor_problem: None,
+    };
+    s.start()?;
+    let arena_status = loop {
+        if let Some(status) = s.round()? {
+            break status;
         }
-        let mut child = fleet.spawn_agent(i, 0)?;
-        started += 1;
-        let doomed = c.faults.kills.iter().any(|k| k.robot == i && k.step == 0);
-        if doomed {
-            // Killed during start-up, as planned: a real SIGKILL once the
-            // agent has announced itself, before the first step. (A process
-            // killed in the middle of opening its services leaves records
-            // that iceoryx2 0.10 cannot remove, so the kill waits for the
-            // announcement; the agent is still starting up.)
-            let until = launched + Duration::from_secs(args.startup_timeout);
-            'announced: while Instant::now() < until && child.try_wait()?.is_none() {
-                if channels::termination_requested() {
-                    break;
-                }
-                while let Some(h) = hellos.receive().map_err(|e| anyhow!("{e:?}"))? {
-                    if h.payload().robot as usize == i {
-                        break 'announced;
-                    }
-                }
-                std::thread::sleep(Duration::from_millis(2));
+    };
+    s.end(arena_status)
+}
+
+impl Supervisor<'_> {
+    /// Start the monitor (first: the arena waits until it has subscribed to
+    /// everything), the arena, and one agent per robot.
+    fn start(&mut self) -> Result<()> {
+        if let Some(path) = self.record {
+            let mut child = self.fleet.spawn_monitor(path)?;
+            self.monitor_out = Some(collect_stdout(&mut child));
+            self.procs.monitor = Some(child);
+            self.procs.partial = Some(fleet_monitor::partial_path(path, self.fleet.id));
+        }
+        let mut arena = self.fleet.spawn_arena(self.record.is_some())?;
+        self.arena_out = Some(collect_stdout(&mut arena));
+        self.procs.arena = Some(arena);
+        for i in 0..self.setup.config.robots {
+            let agent = match channels::termination_requested() {
+                // Interrupted: start no more; the arena is told to stop.
+                true => Agent { child: None, incarnation: 0, killed: true },
+                false => self.start_agent(i)?,
+            };
+            self.procs.agents.push(agent);
+        }
+        Ok(())
+    }
+
+    /// Start robot `i`'s first agent; one planned to die during start-up
+    /// (a kill at step 0) is killed, for real, once it has announced itself,
+    /// before the first step. (A process killed in the middle of opening its
+    /// services leaves records that iceoryx2 0.10 cannot remove, so the kill
+    /// waits for the announcement; the agent is still starting up.)
+    fn start_agent(&mut self, i: usize) -> Result<Agent> {
+        let mut child = self.fleet.spawn_agent(i, 0)?;
+        self.started += 1;
+        if !self.setup.config.faults.kills.iter().any(|k| k.robot == i && k.step == 0) {
+            return Ok(Agent { child: Some(child), incarnation: 0, killed: false });
+        }
+        let until = self.launched + Duration::from_secs(self.fleet.args.startup_timeout);
+        while Instant::now() < until && child.try_wait()?.is_none() && !channels::termination_requested() {
+            if self.ports.announced(i)? {
+                break;
             }
-            let _ = child.kill();
-            let _ = child.wait();
-            fleet.clean();
+            std::thread::sleep(Duration::from_millis(2));
         }
-        procs.agents.push(Agent { child: if doomed { None } else { Some(child) }, incarnation: 0, killed: doomed });
+        let _ = child.kill();
+        let _ = child.wait();
+        self.fleet.clean();
+        Ok(Agent { child: None, incarnation: 0, killed: true })
     }
 
-    let mut interrupted = false;
-    let mut last_stop: Option<Instant> = None;
-    // Set once the arena reports its first step, and once it reports the end.
-    let mut running = false;
-    let mut finishing = false;
-    let arena_status;
-    loop {
-        channels::wait_on(&woken, Duration::from_millis(50), |_| {})?;
+    /// One round of the watch: wait for news (at most 50 ms), then act on
+    /// a signal, the arena's events, agents and a monitor that exited.
+    /// `Some` once the arena has exited.
+    fn round(&mut self) -> Result<Option<std::process::ExitStatus>> {
+        channels::wait_on(&self.ports.woken, Duration::from_millis(50), |_| {})?;
         if channels::termination_requested() {
             // Ctrl-C or SIGTERM: ask the arena to stop where it is, again
             // until it ends (one asked before it listened would be lost).
-            interrupted = true;
-            if !finishing && last_stop.is_none_or(|t| t.elapsed() >= STOP_REPEAT) {
-                let _ = tell_arena(ControlKind::Stop, 0);
-                last_stop = Some(Instant::now());
+            self.interrupted = true;
+            if !self.finishing && self.last_stop.is_none_or(|t| t.elapsed() >= STOP_REPEAT) {
+                let _ = self.ports.tell_arena(ControlKind::Stop, 0);
+                self.last_stop = Some(Instant::now());
             }
         }
-        while let Some(sample) = events_in.receive().map_err(|e| anyhow!("{e:?}"))? {
+        self.on_events()?;
+        self.on_agent_exits()?;
+        self.on_monitor_exit()?;
+        if let Some(status) = self.procs.arena.as_mut().map(|a| a.try_wait()).transpose()?.flatten() {
+            self.procs.arena = None;
+            return Ok(Some(status));
+        }
+        // The arena's own start-up limits (the agents' announcements, the
+        // monitor's readiness) come first, each with its message; this one
+        // is for an arena that cannot even say what it waits for.
+        let limit = Duration::from_secs(self.fleet.args.startup_timeout) + STARTUP_GRACE;
+        if !self.running && !self.finishing && !self.interrupted && self.launched.elapsed() > limit {
+            bail!(
+                "the arena of fleet {} did not start within {} s (it waits for every agent to announce itself{}); the fleet is stopped",
+                self.fleet.id,
+                limit.as_secs(),
+                if self.record.is_some() { " and for the monitor to be ready" } else { "" }
+            );
+        }
+        Ok(None)
+    }
+
+    /// Carry out what the arena asks and notes: planned kills, hung agents
+    /// (killed, and restarted with `--restart`), its start and its end.
+    fn on_events(&mut self) -> Result<()> {
+        let n = self.setup.config.robots;
+        while let Some(sample) = self.ports.events_in.receive().map_err(|e| anyhow!("{e:?}"))? {
             let ev = *sample.payload();
             let i = ev.robot as usize;
             match EventKind::from_u8(ev.kind) {
-                Some(EventKind::Started) => running = true,
+                Some(EventKind::Started) => self.running = true,
+                Some(EventKind::Finished | EventKind::Stopped) => self.finishing = true,
                 Some(EventKind::KillRequest) if i < n => {
-                    procs.agents[i].kill(&fleet);
-                    tell_arena(ControlKind::Killed, i)?;
-                    if c.faults.restart {
-                        procs.agents[i].restart(&fleet, i)?;
-                        started += 1;
-                    }
+                    self.procs.agents[i].kill(&self.fleet);
+                    self.ports.tell_arena(ControlKind::Killed, i)?;
+                    self.restart_if_asked(i)?;
                 }
-                Some(EventKind::Finished | EventKind::Stopped) => finishing = true,
                 Some(EventKind::RobotFailed) if i < n && ev.reason == FailReason::Hung as u8 => {
                     // Alive but silent: it will not come back by itself.
-                    procs.agents[i].kill(&fleet);
-                    if c.faults.restart {
-                        procs.agents[i].restart(&fleet, i)?;
-                        started += 1;
-                    }
+                    self.procs.agents[i].kill(&self.fleet);
+                    self.restart_if_asked(i)?;
                 }
                 _ => {}
             }
         }
-        // Agents that exited on their own: a crash, unless the run is ending.
-        for i in 0..n {
-            let a = &mut procs.agents[i];
-            let status = match a.child.as_mut() {
-                Some(child) => child.try_wait().ok().flatten(),
-                None => None,
-            };
-            let Some(status) = status else { continue };
+        Ok(())
+    }
+
+    fn restart_if_asked(&mut self, i: usize) -> Result<()> {
+        if self.setup.config.faults.restart {
+            self.procs.agents[i].restart(&self.fleet, i)?;
+            self.started += 1;
+        }
+        Ok(())
+    }
+
+    /// Agents that exited on their own: a crash, unless the run is ending;
+    /// the arena is told at once, and with `--restart` a new agent starts.
+    fn on_agent_exits(&mut self) -> Result<()> {
+        for i in 0..self.procs.agents.len() {
+            let a = &mut self.procs.agents[i];
+            let Some(status) = a.child.as_mut().and_then(|c| c.try_wait().ok().flatten()) else { continue };
             a.child = None;
-            if !a.killed && !finishing && !status.success() {
-                fleet.clean();
-                let _ = tell_arena(ControlKind::AgentExited, i);
-                if c.faults.restart && !interrupted {
-                    procs.agents[i].restart(&fleet, i)?;
-                    started += 1;
+            if !a.killed && !self.finishing && !status.success() {
+                self.fleet.clean();
+                let _ = self.ports.tell_arena(ControlKind::AgentExited, i);
+                if !self.interrupted {
+                    self.restart_if_asked(i)?;
                 }
             }
         }
-        // The monitor exits once it has recorded the end; earlier, the run
-        // goes on unrecorded.
-        if !monitor_gone
-            && let Some(child) = procs.monitor.as_mut()
-            && let Some(status) = child.try_wait()?
-        {
-            monitor_gone = true;
-            if !status.success() {
-                if !running && !interrupted {
-                    // It could not even start (its message is above): a run
-                    // asked to be recorded does not start unrecorded.
-                    bail!("the monitor of fleet {id} failed before the run started ({status})");
-                }
-                let problem =
-                    format!("the monitor died during the run ({status}); the file ends at its last complete chunk");
-                eprintln!("fleet: {problem}");
-                monitor_problem = Some(problem);
-                // What it wrote is the recording, up to its last complete chunk.
-                if let (Some(partial), Some(path)) = (procs.partial.take(), record) {
-                    let _ = fleet_monitor::publish(&partial, path);
-                }
-                fleet.clean();
+        Ok(())
+    }
+
+    /// The monitor exits once it has recorded the end; one that dies earlier
+    /// costs the recording (what it wrote is put in place), not the run,
+    /// unless it could not even start.
+    fn on_monitor_exit(&mut self) -> Result<()> {
+        let Some(status) = self.procs.monitor.as_mut().map(|c| c.try_wait()).transpose()?.flatten() else {
+            return Ok(());
+        };
+        self.procs.monitor = None;
+        if !status.success() {
+            if !self.running && !self.interrupted {
+                // Its message is above: a run asked to be recorded does not start unrecorded.
+                bail!("the monitor of fleet {} failed before the run started ({status})", self.fleet.id);
             }
-            tell_arena(ControlKind::MonitorExited, 0)?;
+            let problem =
+                format!("the monitor died during the run ({status}); the file ends at its last complete chunk");
+            eprintln!("fleet: {problem}");
+            self.monitor_problem = Some(problem);
+            self.publish_partial();
+            self.fleet.clean();
         }
-        if let Some(status) = procs.arena.as_mut().map(|a| a.try_wait()).transpose()?.flatten() {
-            arena_status = status;
-            procs.arena = None;
-            break;
-        }
-        if !running && !finishing && !interrupted && launched.elapsed() > startup_limit {
-            bail!(
-                "the arena of fleet {id} did not start within {} s (it waits for every agent to announce itself{}); the fleet is stopped",
-                startup_limit.as_secs(),
-                if record.is_some() { " and for the monitor to be ready" } else { "" }
-            );
+        self.ports.tell_arena(ControlKind::MonitorExited, 0)
+    }
+
+    /// What a monitor that did not close its file wrote is the recording,
+    /// up to its last complete chunk.
+    fn publish_partial(&mut self) {
+        if let (Some(partial), Some(path)) = (self.procs.partial.take(), self.record) {
+            let _ = fleet_monitor::publish(&partial, path);
         }
     }
 
-    // The arena has told the agents to exit; give them a moment, then make
-    // sure (an agent that ignores the shutdown gets a SIGKILL).
-    let grace = Instant::now() + Duration::from_secs(AGENT_EXIT_GRACE_SECS);
-    for a in procs.agents.iter_mut() {
-        if let Some(mut child) = a.child.take() {
-            loop {
-                if child.try_wait().ok().flatten().is_some() {
-                    break;
-                }
-                if Instant::now() > grace {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
+    /// After the arena: the agents get a moment to exit (one that ignores
+    /// the shutdown gets a SIGKILL), the monitor to close its file; then
+    /// the arena's report.
+    fn end(mut self, arena_status: std::process::ExitStatus) -> Result<LaunchReport> {
+        let grace = Instant::now() + Duration::from_secs(AGENT_EXIT_GRACE_SECS);
+        for child in self.procs.agents.iter_mut().filter_map(|a| a.child.take()) {
+            exit_within(child, grace);
         }
+        let recording = self.close_monitor();
+        let out = self.arena_out.take().map(|r| r.join().unwrap_or_default()).unwrap_or_default();
+        let (id, args) = (self.fleet.id, self.fleet.args);
+        if !arena_status.success() && self.interrupted && !self.running {
+            // Interrupted before its first step, it may fail in the middle of
+            // making its services: the fleet was stopped during start-up.
+            return Ok(LaunchReport { recording, ..stopped_before_start(self.setup, id, args, self.started)? });
+        }
+        if !arena_status.success() {
+            bail!("the arena of fleet {id} failed ({arena_status}); see its message above");
+        }
+        let line = out.lines().last().ok_or_else(|| anyhow!("the arena of fleet {id} reported nothing"))?;
+        let report: ArenaReport =
+            serde_json::from_str(line).with_context(|| format!("the arena's report is not valid: {line}"))?;
+        Ok(LaunchReport {
+            result: report.result,
+            fleet_id: id.to_string(),
+            transport: "ipc",
+            mode: mode(args),
+            stopped: report.stopped || self.interrupted,
+            missed_deadlines: report.missed_deadlines,
+            late_commands: report.late_commands,
+            wall_seconds: report.wall_seconds,
+            steps_per_second: report.steps_per_second,
+            agents_started: self.started,
+            recording,
+            latency: report.latency,
+        })
     }
-    // The monitor closes its file once it has recorded the end (or seen the arena go).
-    let recording = match (procs.monitor.take(), monitor_out, record) {
-        (Some(mut child), Some(reader), Some(path)) => {
+
+    /// The monitor closes its file once it has recorded the end (or seen the
+    /// arena go); one that does not within its grace is killed. What became
+    /// of the recording, unless there was none.
+    fn close_monitor(&mut self) -> Option<RecordingInfo> {
+        let path = self.record?;
+        let reader = self.monitor_out.take()?;
+        if let Some(mut child) = self.procs.monitor.take() {
             let until = Instant::now() + Duration::from_secs(MONITOR_EXIT_GRACE_SECS);
             while child.try_wait().ok().flatten().is_none() && Instant::now() < until {
                 std::thread::sleep(Duration::from_millis(10));
             }
             if child.try_wait().ok().flatten().is_none() {
                 let _ = child.kill();
-                monitor_problem.get_or_insert_with(|| {
+                self.monitor_problem.get_or_insert_with(|| {
                     format!("the monitor did not finish within {MONITOR_EXIT_GRACE_SECS} s and was killed")
                 });
             }
-            let status = child.wait().ok();
-            if status.is_some_and(|s| !s.success())
-                && let Some(partial) = procs.partial.take()
-            {
+            if child.wait().is_ok_and(|s| !s.success()) {
                 // Killed or failed: what it wrote is the recording so far.
-                let _ = fleet_monitor::publish(&partial, path);
+                self.publish_partial();
             }
-            // A monitor that closed its file has put it in place itself.
-            procs.partial = None;
-            let out = reader.join().unwrap_or_default();
-            let report = out.lines().last().and_then(|l| serde_json::from_str::<MonitorReport>(l).ok());
-            Some(RecordingInfo::from_monitor(path, report, monitor_problem.take()))
         }
-        _ => None,
-    };
-    let out = arena_out.join().unwrap_or_default();
-    if !arena_status.success() && interrupted && !running {
-        // Interrupted before its first step, it may fail in the middle of
-        // making its services: the fleet was stopped during start-up.
-        return Ok(LaunchReport { recording, ..stopped_before_start(setup, id, args, started)? });
+        // A monitor that closed its file has put it in place itself.
+        self.procs.partial = None;
+        let out = reader.join().unwrap_or_default();
+        let report = out.lines().last().and_then(|l| serde_json::from_str::<MonitorReport>(l).ok());
+        Some(RecordingInfo::from_monitor(path, report, self.monitor_problem.take()))
     }
-    if !arena_status.success() {
-        bail!("the arena of fleet {id} failed ({arena_status}); see its message above");
+}
+
+/// Wait for `child` to exit until `grace`, then SIGKILL it; reap it either way.
+fn exit_within(mut child: Child, grace: Instant) {
+    while child.try_wait().ok().flatten().is_none() {
+        if Instant::now() > grace {
+            let _ = child.kill();
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
     }
-    let line = out.lines().last().ok_or_else(|| anyhow!("the arena of fleet {id} reported nothing"))?;
-    let report: ArenaReport =
-        serde_json::from_str(line).with_context(|| format!("the arena's report is not valid: {line}"))?;
-    Ok(LaunchReport {
-        result: report.result,
-        fleet_id: id.to_string(),
-        transport: "ipc",
-        mode: mode(args),
-        stopped: report.stopped || interrupted,
-        missed_deadlines: report.missed_deadlines,
-        late_commands: report.late_commands,
-        wall_seconds: report.wall_seconds,
-        steps_per_second: report.steps_per_second,
-        agents_started: started,
-        recording,
-        latency: report.latency,
-    })
+    let _ = child.wait();
 }

@@ -304,130 +304,22 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
         return Err(VerifyError::Truncated { path: p, what: "the closing MCAP magic is missing".into() });
     }
     let corrupt = |what: String| VerifyError::Corrupt { path: p.clone(), what };
-
-    let mut contents = Contents::default();
-    // Each chunk by offset: its number, its record's length and its header.
-    let mut chunks: BTreeMap<u64, (usize, u64, ChunkHeader)> = BTreeMap::new();
-    let mut summary_start: Option<usize> = None;
-    let mut summary_crc = 0;
     // First every record and chunk, and the summary's CRC: what is wrong in
     // a chunk is found there, by chunk, before the data section's CRC (which
     // covers the chunks too) is checked.
-    let options = LinearReaderOptions::default()
-        .with_emit_chunks(true)
-        .with_validate_summary_section_crc(true)
-        .with_check_finishes_after_end_magic(true)
-        .with_record_length_limit(buf.len());
-    let walked = drive(&mut LinearReader::new_with_options(options), &buf, mcap::MAGIC.len(), |opcode, at, body| {
-        let len = RECORD_PREFIX + body.len();
-        match opcode {
-            _ if summary_start.is_some() => {
-                if opcode == op::FOOTER {
-                    summary_crc = le_u32(body, FOOTER_CRC_AT);
-                }
-                Ok(())
-            }
-            op::CHUNK => {
-                let k = chunks.len() + 1;
-                let header = check_chunk(k, at, &buf[at..at + len], &mut contents)?;
-                chunks.insert(at as u64, (k, len as u64, header));
-                Ok(())
-            }
-            op::DATA_END => {
-                summary_start = Some(at + len);
-                Ok(())
-            }
-            _ => contents
-                .take(opcode, body)
-                .map_err(|what| format!("the record at byte {at} (in the data section): {what}")),
-        }
-    });
-    let section = |at: usize| match summary_start {
-        Some(start) if at >= start => "in the summary",
-        _ => "in the data section",
-    };
-    let describe = |halt: Halt| match halt {
-        Halt::Found(what) => what,
-        Halt::Mcap { error: McapError::BadDataCrc { saved, calculated }, at } => {
-            format!("its data section (bytes 0-{at}) fails its CRC: saved {saved:#010x}, computed {calculated:#010x}")
-        }
-        Halt::Mcap { error: McapError::BadSummaryCrc { saved, calculated }, at } => {
-            let from = summary_start.unwrap_or(0);
-            format!("its summary (bytes {from}-{at}) fails its CRC: saved {saved:#010x}, computed {calculated:#010x}")
-        }
-        Halt::Mcap { error: McapError::UnexpectedEof, at } => {
-            format!("the record at byte {at} ({}) runs past the end of the file", section(at))
-        }
-        Halt::Mcap { error: McapError::RecordTooLarge { opcode, len }, at } => format!(
-            "the record at byte {at} ({}, opcode {opcode:#04x}) claims {len} bytes, more than the file holds",
-            section(at)
-        ),
-        Halt::Mcap { error, at } => format!("the record at byte {at} ({}) cannot be read: {error}", section(at)),
-    };
-    walked.map_err(|halt| corrupt(describe(halt)))?;
-
+    let mut walk = Walk::default();
+    walk.records(&buf).map_err(|halt| corrupt(walk.describe(halt)))?;
     let summary = mcap::Summary::read(&buf)
         .map_err(|e| corrupt(format!("its summary cannot be read: {e}")))?
         .ok_or_else(|| VerifyError::Truncated { path: p.clone(), what: "it has no summary section".into() })?;
     let stats = summary.stats.clone().ok_or_else(|| corrupt("its summary has no statistics".into()))?;
-    for ch in summary.channels.values() {
-        let ok = ch.schema.as_ref().is_some_and(|s| !s.name.is_empty() && !s.data.is_empty());
-        if !ok {
-            return Err(corrupt(format!("channel {} has no schema", ch.topic)));
-        }
-    }
-    // The summary holds (its CRC, if any): its chunk indexes say what each
-    // chunk's header must, down to the fields no chunk CRC covers.
-    for ix in &summary.chunk_indexes {
-        let at = ix.chunk_start_offset;
-        let Some((k, len, h)) = chunks.get(&at) else {
-            return Err(corrupt(format!("its summary indexes a chunk at byte {at}, where there is none")));
-        };
-        let fields = [
-            ("record length", len.to_string(), ix.chunk_length.to_string()),
-            ("compression", h.compression.clone(), ix.compression.clone()),
-            ("stored size", h.compressed_size.to_string(), ix.compressed_size.to_string()),
-            ("decompressed size", h.uncompressed_size.to_string(), ix.uncompressed_size.to_string()),
-            ("first message time", h.message_start_time.to_string(), ix.message_start_time.to_string()),
-            ("last message time", h.message_end_time.to_string(), ix.message_end_time.to_string()),
-        ];
-        if let Some((field, header, index)) = fields.iter().find(|(_, header, index)| header != index) {
-            return Err(corrupt(format!(
-                "chunk {k} (at byte {at}): its header and its index in the summary disagree on its {field}: {header} and {index}"
-            )));
-        }
-    }
-    if summary.chunk_indexes.len() != chunks.len() || stats.chunk_count as usize != chunks.len() {
-        return Err(corrupt(format!(
-            "it holds {} chunks, its summary indexes {} and counts {}",
-            chunks.len(),
-            summary.chunk_indexes.len(),
-            stats.chunk_count
-        )));
-    }
+    walk.against(&summary, &stats).map_err(corrupt)?;
     // Then the data section's CRC, over everything before the data end: what
     // it finds lies outside the chunks' records and headers (a message
     // index, the header, metadata).
-    let mut data_crc = 0;
-    let options = LinearReaderOptions::default()
-        .with_emit_chunks(true)
-        .with_validate_data_section_crc(true)
-        .with_record_length_limit(buf.len());
-    drive(&mut LinearReader::new_with_options(options), &buf, mcap::MAGIC.len(), |opcode, _, body| {
-        if opcode == op::DATA_END {
-            data_crc = le_u32(body, 0);
-        }
-        Ok(())
-    })
-    .map_err(|halt| corrupt(describe(halt)))?;
+    let data_crc = data_section_crc(&buf).map_err(|halt| corrupt(walk.describe(halt)))?;
+    walk.counts(&summary, &stats).map_err(corrupt)?;
 
-    for (id, &n) in &stats.channel_message_counts {
-        let found = contents.counts.get(id).copied().unwrap_or(0);
-        if found != n {
-            let topic = summary.channels.get(id).map_or("?".to_string(), |c| c.topic.clone());
-            return Err(corrupt(format!("channel {topic}: the statistics count {n} messages, the file holds {found}")));
-        }
-    }
     let mut channels: Vec<ChannelReport> = summary
         .channels
         .values()
@@ -435,16 +327,17 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
             topic: c.topic.clone(),
             schema: c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
             encoding: c.message_encoding.clone(),
-            messages: contents.counts.get(&c.id).copied().unwrap_or(0),
+            messages: walk.contents.counts.get(&c.id).copied().unwrap_or(0),
         })
         .collect();
     channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    let contents = walk.contents;
     Ok(Report {
         path: p,
         bytes: buf.len() as u64,
         messages: stats.message_count,
         chunks: stats.chunk_count,
-        crcs: Crcs { chunks: chunks.len() as u32, data_section: data_crc != 0, summary: summary_crc != 0 },
+        crcs: Crcs { chunks: walk.chunks.len() as u32, data_section: data_crc != 0, summary: walk.summary_crc != 0 },
         start_s: stats.message_start_time as f64 / 1e9,
         end_s: stats.message_end_time as f64 / 1e9,
         channels,
@@ -452,6 +345,158 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
         result: contents.run_result.as_ref().and_then(|r| r.get("result")).cloned(),
         ended: contents.run_result.as_ref().map(Ending::of),
     })
+}
+
+/// What the first pass over a file's records found.
+#[derive(Default)]
+struct Walk {
+    contents: Contents,
+    /// Each chunk by offset: its number, its record's length and its header.
+    chunks: BTreeMap<u64, (usize, u64, ChunkHeader)>,
+    /// Where the summary section begins (after the data end).
+    summary_start: Option<usize>,
+    /// The footer's summary CRC (0: none).
+    summary_crc: u32,
+}
+
+impl Walk {
+    /// Read every record of `buf`, each chunk checked ([`check_chunk`]),
+    /// the summary's CRC validated.
+    fn records(&mut self, buf: &[u8]) -> Result<usize, Halt> {
+        let options = LinearReaderOptions::default()
+            .with_emit_chunks(true)
+            .with_validate_summary_section_crc(true)
+            .with_check_finishes_after_end_magic(true)
+            .with_record_length_limit(buf.len());
+        drive(&mut LinearReader::new_with_options(options), buf, mcap::MAGIC.len(), |opcode, at, body| {
+            let len = RECORD_PREFIX + body.len();
+            match opcode {
+                _ if self.summary_start.is_some() => {
+                    if opcode == op::FOOTER {
+                        self.summary_crc = le_u32(body, FOOTER_CRC_AT);
+                    }
+                    Ok(())
+                }
+                op::CHUNK => {
+                    let k = self.chunks.len() + 1;
+                    let header = check_chunk(k, at, &buf[at..at + len], &mut self.contents)?;
+                    self.chunks.insert(at as u64, (k, len as u64, header));
+                    Ok(())
+                }
+                op::DATA_END => {
+                    self.summary_start = Some(at + len);
+                    Ok(())
+                }
+                _ => self
+                    .contents
+                    .take(opcode, body)
+                    .map_err(|what| format!("the record at byte {at} (in the data section): {what}")),
+            }
+        })
+    }
+
+    fn section(&self, at: usize) -> &'static str {
+        match self.summary_start {
+            Some(start) if at >= start => "in the summary",
+            _ => "in the data section",
+        }
+    }
+
+    /// What a reading that stopped says, naming the section and the bytes.
+    fn describe(&self, halt: Halt) -> String {
+        match halt {
+            Halt::Found(what) => what,
+            Halt::Mcap { error: McapError::BadDataCrc { saved, calculated }, at } => {
+                format!(
+                    "its data section (bytes 0-{at}) fails its CRC: saved {saved:#010x}, computed {calculated:#010x}"
+                )
+            }
+            Halt::Mcap { error: McapError::BadSummaryCrc { saved, calculated }, at } => {
+                let from = self.summary_start.unwrap_or(0);
+                format!(
+                    "its summary (bytes {from}-{at}) fails its CRC: saved {saved:#010x}, computed {calculated:#010x}"
+                )
+            }
+            Halt::Mcap { error: McapError::UnexpectedEof, at } => {
+                format!("the record at byte {at} ({}) runs past the end of the file", self.section(at))
+            }
+            Halt::Mcap { error: McapError::RecordTooLarge { opcode, len }, at } => format!(
+                "the record at byte {at} ({}, opcode {opcode:#04x}) claims {len} bytes, more than the file holds",
+                self.section(at)
+            ),
+            Halt::Mcap { error, at } => {
+                format!("the record at byte {at} ({}) cannot be read: {error}", self.section(at))
+            }
+        }
+    }
+
+    /// The summary (whose CRC holds, if it has one) against what was read:
+    /// a schema for every channel; its chunk indexes say what each chunk's
+    /// header must, down to the fields no chunk CRC covers; its count of
+    /// chunks is what the file holds.
+    fn against(&self, summary: &mcap::Summary, stats: &mcap::records::Statistics) -> Result<(), String> {
+        for ch in summary.channels.values() {
+            if !ch.schema.as_ref().is_some_and(|s| !s.name.is_empty() && !s.data.is_empty()) {
+                return Err(format!("channel {} has no schema", ch.topic));
+            }
+        }
+        for ix in &summary.chunk_indexes {
+            let at = ix.chunk_start_offset;
+            let Some((k, len, h)) = self.chunks.get(&at) else {
+                return Err(format!("its summary indexes a chunk at byte {at}, where there is none"));
+            };
+            let fields = [
+                ("record length", len.to_string(), ix.chunk_length.to_string()),
+                ("compression", h.compression.clone(), ix.compression.clone()),
+                ("stored size", h.compressed_size.to_string(), ix.compressed_size.to_string()),
+                ("decompressed size", h.uncompressed_size.to_string(), ix.uncompressed_size.to_string()),
+                ("first message time", h.message_start_time.to_string(), ix.message_start_time.to_string()),
+                ("last message time", h.message_end_time.to_string(), ix.message_end_time.to_string()),
+            ];
+            if let Some((field, header, index)) = fields.iter().find(|(_, header, index)| header != index) {
+                return Err(format!(
+                    "chunk {k} (at byte {at}): its header and its index in the summary disagree on its {field}: {header} and {index}"
+                ));
+            }
+        }
+        if summary.chunk_indexes.len() != self.chunks.len() || stats.chunk_count as usize != self.chunks.len() {
+            return Err(format!(
+                "it holds {} chunks, its summary indexes {} and counts {}",
+                self.chunks.len(),
+                summary.chunk_indexes.len(),
+                stats.chunk_count
+            ));
+        }
+        Ok(())
+    }
+
+    /// The statistics' count of each channel's messages is what the file holds.
+    fn counts(&self, summary: &mcap::Summary, stats: &mcap::records::Statistics) -> Result<(), String> {
+        for (id, &n) in &stats.channel_message_counts {
+            let found = self.contents.counts.get(id).copied().unwrap_or(0);
+            if found != n {
+                let topic = summary.channels.get(id).map_or("?".to_string(), |c| c.topic.clone());
+                return Err(format!("channel {topic}: the statistics count {n} messages, the file holds {found}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Validate the data section's CRC; returns the saved CRC (0: none).
+fn data_section_crc(buf: &[u8]) -> Result<u32, Halt> {
+    let mut data_crc = 0;
+    let options = LinearReaderOptions::default()
+        .with_emit_chunks(true)
+        .with_validate_data_section_crc(true)
+        .with_record_length_limit(buf.len());
+    drive(&mut LinearReader::new_with_options(options), buf, mcap::MAGIC.len(), |opcode, _, body| {
+        if opcode == op::DATA_END {
+            data_crc = le_u32(body, 0);
+        }
+        Ok(())
+    })?;
+    Ok(data_crc)
 }
 
 impl Report {

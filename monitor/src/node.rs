@@ -174,6 +174,113 @@ fn watch_launcher(parent: u32, partial: PathBuf, target: PathBuf, state: std::sy
     let _ = std::thread::Builder::new().name("launcher-watch".into()).spawn(watch);
 }
 
+type Sub<T> = iceoryx2::port::subscriber::Subscriber<channels::Ipc, T, ()>;
+type Rec = Recording<BufWriter<std::fs::File>>;
+
+/// The monitor's ports on its fleet, opened with one error path.
+struct Ports {
+    world_in: Sub<WorldState>,
+    events_in: Sub<fleet_services::wire::FleetEvent>,
+    commands_in: Sub<fleet_services::wire::Command>,
+    radio_in: Sub<fleet_services::wire::RadioMsg>,
+    latency_in: Option<Sub<fleet_services::wire::StepLatency>>,
+    slices_in: Vec<Sub<fleet_services::wire::Perception>>,
+    status_out: iceoryx2::port::publisher::Publisher<channels::Ipc, MonitorStatus, ()>,
+    to_arena: iceoryx2::port::notifier::Notifier<channels::Ipc>,
+    woken: iceoryx2::port::listener::Listener<channels::Ipc>,
+}
+
+impl Ports {
+    fn open(node: &iceoryx2::prelude::Node<channels::Ipc>, fleet: &str, robots: usize, latency: bool) -> Result<Ports> {
+        let latency_in = match latency {
+            true => Some(iox!(channels::latency(node, fleet)?.subscriber_builder().create(), "latency subscriber")?),
+            false => None,
+        };
+        Ok(Ports {
+            world_in: iox!(channels::world(node, fleet)?.subscriber_builder().create(), "world subscriber")?,
+            events_in: iox!(channels::fleet_events(node, fleet)?.subscriber_builder().create(), "event subscriber")?,
+            commands_in: iox!(channels::commands(node, fleet)?.subscriber_builder().create(), "command subscriber")?,
+            radio_in: iox!(channels::radio(node, fleet)?.subscriber_builder().create(), "radio subscriber")?,
+            latency_in,
+            slices_in: (0..robots)
+                .map(|i| iox!(channels::perception(node, fleet, i)?.subscriber_builder().create(), "slice subscriber"))
+                .collect::<Result<Vec<_>>>()?,
+            status_out: iox!(channels::monitor_status(node, fleet)?.publisher_builder().create(), "status publisher")?,
+            to_arena: iox!(channels::to_arena(node, fleet)?.notifier_builder().create(), "arena notifier")?,
+            woken: iox!(channels::to_monitor(node, fleet)?.listener_builder().create(), "monitor listener")?,
+        })
+    }
+
+    /// Tell the arena how far the recording has come.
+    fn publish(&self, rec: &Rec) -> Result<()> {
+        let status = MonitorStatus {
+            recorded: rec.closed().unwrap_or(MonitorStatus::NOTHING),
+            gaps: rec.gaps().min(u32::MAX as u64) as u32,
+            ready: 1,
+            _pad: [0; 3],
+        };
+        iox!(self.status_out.send_copy(status), "publish the monitor's status")?;
+        Ok(())
+    }
+
+    /// Take everything that has arrived and feed it in step order: the
+    /// world states first (into `worlds`), then everything else, which then
+    /// holds every message published before those world states, then the
+    /// world states. Returns how many messages came.
+    fn take(&self, rec: &mut Rec, worlds: &mut Vec<WorldState>) -> Result<usize> {
+        worlds.clear();
+        while let Some(s) = iox!(self.world_in.receive(), "receive a world state")? {
+            worlds.push(*s.payload());
+        }
+        let mut got = worlds.len();
+        while let Some(s) = iox!(self.events_in.receive(), "receive an event")? {
+            rec.event(s.payload())?;
+            got += 1;
+        }
+        for sub in &self.slices_in {
+            while let Some(s) = iox!(sub.receive(), "receive a slice")? {
+                rec.perception(s.payload())?;
+                got += 1;
+            }
+        }
+        while let Some(s) = iox!(self.radio_in.receive(), "receive a radio message")? {
+            rec.radio(s.payload())?;
+            got += 1;
+        }
+        while let Some(s) = iox!(self.commands_in.receive(), "receive a command")? {
+            rec.command(s.payload())?;
+            got += 1;
+        }
+        if let Some(sub) = &self.latency_in {
+            while let Some(s) = iox!(sub.receive(), "receive latency samples")? {
+                rec.latency(s.payload())?;
+                got += 1;
+            }
+        }
+        for s in worlds.iter() {
+            rec.world(s)?;
+        }
+        Ok(got)
+    }
+}
+
+/// Why the arena can no longer be recorded, if it cannot: dead, gone after
+/// it was seen, or never there within `--startup-timeout`.
+fn arena_lost(fleet: &str, seen: &mut bool, started: Instant, startup_timeout: u64) -> Result<Option<String>> {
+    Ok(match channels::liveness(fleet, Role::Arena)? {
+        Liveness::Alive { .. } => {
+            *seen = true;
+            None
+        }
+        Liveness::Dead => Some("the arena died".to_string()),
+        Liveness::Absent if *seen => Some("the arena is gone".to_string()),
+        Liveness::Absent if started.elapsed() > Duration::from_secs(startup_timeout) => {
+            Some(format!("no arena after {startup_timeout} s"))
+        }
+        Liveness::Absent => None,
+    })
+}
+
 fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<MonitorReport> {
     // First: from here SIGINT and SIGTERM close the recording instead of ending the process.
     channels::handle_termination();
@@ -182,45 +289,19 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
     }
     let setup = Setup::from_file(&args.setup)?;
     let fleet = args.fleet_id.as_str();
-    let n = setup.config.robots;
     let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
     // The launcher that started this monitor; a new parent means it died.
     let launcher = fleet_services::process::parent();
     let file = crate::open_partial(partial).with_context(|| format!("cannot create {}", partial.display()))?;
     let mut rec =
         Recording::create(BufWriter::new(file), args.compression, &setup, &scenario, !args.realtime, "monitor")?;
-
+    if args.latency {
+        rec.expect_latency();
+    }
     let node = channels::node(fleet, Role::Monitor)?;
-    let world_in = iox!(channels::world(&node, fleet)?.subscriber_builder().create(), "world subscriber")?;
-    let events_in = iox!(channels::fleet_events(&node, fleet)?.subscriber_builder().create(), "event subscriber")?;
-    let commands_in = iox!(channels::commands(&node, fleet)?.subscriber_builder().create(), "command subscriber")?;
-    let radio_in = iox!(channels::radio(&node, fleet)?.subscriber_builder().create(), "radio subscriber")?;
-    let latency_in = match args.latency {
-        true => {
-            rec.expect_latency();
-            Some(iox!(channels::latency(&node, fleet)?.subscriber_builder().create(), "latency subscriber")?)
-        }
-        false => None,
-    };
-    let slices_in = (0..n)
-        .map(|i| iox!(channels::perception(&node, fleet, i)?.subscriber_builder().create(), "slice subscriber"))
-        .collect::<Result<Vec<_>>>()?;
-    let status_out = iox!(channels::monitor_status(&node, fleet)?.publisher_builder().create(), "status publisher")?;
-    let to_arena = iox!(channels::to_arena(&node, fleet)?.notifier_builder().create(), "arena notifier")?;
-    let woken = iox!(channels::to_monitor(&node, fleet)?.listener_builder().create(), "monitor listener")?;
+    let ports = Ports::open(&node, fleet, setup.config.robots, args.latency)?;
     let poll = Duration::from_millis(args.poll_ms.max(1));
-
-    let publish = |rec: &Recording<_>, ready: bool| -> Result<()> {
-        let status = MonitorStatus {
-            recorded: rec.closed().unwrap_or(MonitorStatus::NOTHING),
-            gaps: rec.gaps().min(u32::MAX as u64) as u32,
-            ready: ready as u8,
-            _pad: [0; 3],
-        };
-        iox!(status_out.send_copy(status), "publish the monitor's status")?;
-        Ok(())
-    };
-    publish(&rec, true)?;
+    ports.publish(&rec)?;
 
     let started = Instant::now();
     let mut seen_arena = false;
@@ -234,7 +315,7 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
     let cut_short = loop {
         let mut arena_waits = false;
         iox!(
-            channels::wait_on(&woken, poll, |id| arena_waits |= id == event_id(MONITOR_WAIT_EVENT)),
+            channels::wait_on(&ports.woken, poll, |id| arena_waits |= id == event_id(MONITOR_WAIT_EVENT)),
             "wait for the fleet"
         )?;
         if channels::termination_requested() {
@@ -244,51 +325,17 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
             // The launcher was killed, and the fleet with it: close the file now.
             break Some("the launcher died".to_string());
         }
-
-        // The world states first: everything else they follow is then there too.
-        worlds.clear();
-        while let Some(s) = iox!(world_in.receive(), "receive a world state")? {
-            worlds.push(*s.payload());
-        }
-        let mut got = worlds.len();
-        while let Some(s) = iox!(events_in.receive(), "receive an event")? {
-            rec.event(s.payload())?;
-            got += 1;
-        }
-        for sub in &slices_in {
-            while let Some(s) = iox!(sub.receive(), "receive a slice")? {
-                rec.perception(s.payload())?;
-                got += 1;
-            }
-        }
-        while let Some(s) = iox!(radio_in.receive(), "receive a radio message")? {
-            rec.radio(s.payload())?;
-            got += 1;
-        }
-        while let Some(s) = iox!(commands_in.receive(), "receive a command")? {
-            rec.command(s.payload())?;
-            got += 1;
-        }
-        if let Some(sub) = &latency_in {
-            while let Some(s) = iox!(sub.receive(), "receive latency samples")? {
-                rec.latency(s.payload())?;
-                got += 1;
-            }
-        }
-        for s in &worlds {
-            rec.world(s)?;
-        }
-
+        let got = ports.take(&mut rec, &mut worlds)?;
         // Published when it changes, and whenever the arena waits: iceoryx2
         // hands a late subscriber the history only with the next sample.
         if (rec.closed(), rec.gaps()) != reported || arena_waits {
             reported = (rec.closed(), rec.gaps());
-            publish(&rec, true)?;
+            ports.publish(&rec)?;
         }
         // Wake the arena only when it waits for us: a wake-up it did not ask
         // for would cost the control loop.
         if arena_waits {
-            iox!(to_arena.notify_with_custom_event_id(event_id(MONITOR_EVENT)), "notify the arena")?;
+            iox!(ports.to_arena.notify_with_custom_event_id(event_id(MONITOR_EVENT)), "notify the arena")?;
         }
         if last_flush.elapsed() >= Duration::from_millis(args.flush_ms) {
             rec.flush()?;
@@ -307,14 +354,8 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
         }
         if last_input.elapsed() >= IDLE_CHECK && last_check.elapsed() >= IDLE_CHECK {
             last_check = Instant::now();
-            match channels::liveness(fleet, Role::Arena)? {
-                Liveness::Alive { .. } => seen_arena = true,
-                Liveness::Dead => break Some("the arena died".to_string()),
-                Liveness::Absent if seen_arena => break Some("the arena is gone".to_string()),
-                Liveness::Absent if started.elapsed() > Duration::from_secs(args.startup_timeout) => {
-                    break Some(format!("no arena after {} s", args.startup_timeout));
-                }
-                Liveness::Absent => {}
+            if let Some(why) = arena_lost(fleet, &mut seen_arena, started, args.startup_timeout)? {
+                break Some(why);
             }
         }
     };

@@ -85,17 +85,25 @@ fn folders() -> [PathBuf; 4] {
 /// files (in the folders above and in the nodes' own folders) and its
 /// launchers' setup folders. Sorted; empty once the fleet is gone.
 pub fn files(fleet: &str) -> Vec<PathBuf> {
-    let prefix = prefix(fleet);
+    let mut found = iceoryx2_files(&prefix(fleet));
+    found.extend(setup_dirs(fleet));
+    found.sort();
+    found
+}
+
+/// The iceoryx2 files whose names start with `prefix` (a fleet's, or any
+/// other, as iceoryx2's default `iox2_`), in `/dev/shm`, iceoryx2's root
+/// folder and the nodes' own folders. Sorted.
+pub fn iceoryx2_files(prefix: &str) -> Vec<PathBuf> {
     let mut found = Vec::new();
     for dir in folders() {
-        found.extend(entries(&dir).into_iter().filter(|p| has_prefix(p, &prefix)));
+        found.extend(entries(&dir).into_iter().filter(|p| has_prefix(p, prefix)));
     }
     // Each node has a folder of its own, named by its id, holding files
     // named with its fleet's prefix.
     for node_dir in entries(&iceoryx2_root().join("nodes")).into_iter().filter(|p| is_real_dir(p)) {
-        found.extend(entries(&node_dir).into_iter().filter(|p| has_prefix(p, &prefix)));
+        found.extend(entries(&node_dir).into_iter().filter(|p| has_prefix(p, prefix)));
     }
-    found.extend(setup_dirs(fleet));
     found.sort();
     found
 }

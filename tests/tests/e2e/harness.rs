@@ -73,6 +73,33 @@ fn newest_source(root: &std::path::Path) -> Option<std::time::SystemTime> {
     newest
 }
 
+/// A folder of this test process, empty, removed on drop.
+pub struct Dir(pub PathBuf);
+
+impl Dir {
+    /// `fleet-e2e-PID-NAME` in the system's temporary folder, made empty.
+    pub fn new(name: &str) -> Dir {
+        let p = std::env::temp_dir().join(format!("fleet-e2e-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Dir(p)
+    }
+
+    pub fn path(&self, rel: &str) -> PathBuf {
+        self.0.join(rel)
+    }
+
+    pub fn s(&self) -> &str {
+        self.0.to_str().unwrap()
+    }
+}
+
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 /// The outcome of one process.
 pub struct Run {
     pub code: Option<i32>,

@@ -4,8 +4,8 @@
 //! soak of many short fleets with kills.
 
 use crate::harness::{
-    Opts, assert_clean, eventually, exclusive, fleet, fleet_id, fleet_processes, run_json, signal, signal_group, start,
-    start_with,
+    Dir, Opts, assert_clean, eventually, exclusive, fleet, fleet_id, fleet_processes, run_json, signal, signal_group,
+    start, start_with,
 };
 use fleet_services::isolation::{self, Claim, SHM_DIR};
 use std::collections::BTreeSet;
@@ -14,24 +14,6 @@ use std::time::{Duration, Instant};
 
 /// How long the processes of a fleet whose launcher died may live on.
 const ORPHAN_LIMIT: Duration = Duration::from_secs(1);
-
-/// A temporary folder of this test process, removed with it.
-struct Temp(PathBuf);
-
-impl Temp {
-    fn new(name: &str) -> Temp {
-        let dir = std::env::temp_dir().join(format!("fleet-iso-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        Temp(dir)
-    }
-}
-
-impl Drop for Temp {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 /// Every process of fleet `id` is gone within [`ORPHAN_LIMIT`] (plus the
 /// time the test takes to look).
@@ -118,15 +100,7 @@ fn fleets_interrupted_during_start_up_do_not_stop_the_next() {
 
 /// The files of iceoryx2's folders and `/dev/shm` whose names start with `prefix`.
 fn with_prefix(prefix: &str) -> BTreeSet<PathBuf> {
-    let root = isolation::iceoryx2_root();
-    let mut dirs = vec![PathBuf::from(SHM_DIR), root.clone(), root.join("services"), root.join("nodes")];
-    dirs.extend(std::fs::read_dir(root.join("nodes")).into_iter().flatten().flatten().map(|e| e.path()));
-    dirs.iter()
-        .flat_map(|d| std::fs::read_dir(d).into_iter().flatten().flatten())
-        .map(|e| e.path())
-        .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with(prefix)))
-        .filter(|p| !p.is_dir())
-        .collect()
+    isolation::iceoryx2_files(prefix).into_iter().collect()
 }
 
 /// Start the debris maker under `which` (`default` or a fleet id), wait
@@ -237,7 +211,7 @@ fn start_up_waits_are_bounded_and_named() {
 /// left beside it, and the next fleet of that id runs.
 #[test]
 fn a_killed_launcher_leaves_no_process_and_a_closed_recording() {
-    let dir = Temp::new("killed-launcher");
+    let dir = Dir::new("killed-launcher");
     let out = dir.0.join("cut.mcap");
     let id = fleet_id("orphans");
     let args = ["run", "--fleet-id", &id, "--robots", "3", "--work", "7", "--rate", "50", "--record"];
@@ -271,7 +245,7 @@ fn a_killed_launcher_leaves_no_process_and_a_closed_recording() {
 #[test]
 fn two_fleets_bound_for_one_recording_both_leave_a_valid_one() {
     let _heavy = exclusive();
-    let dir = Temp::new("collide");
+    let dir = Dir::new("collide");
     let ids = [fleet_id("collide-a"), fleet_id("collide-b")];
     let opts = Opts { cwd: Some(&dir.0), default_recording: true, ..Opts::default() };
     let runs: Vec<_> = ids
@@ -310,7 +284,7 @@ fn two_fleets_bound_for_one_recording_both_leave_a_valid_one() {
 /// own folder is fresh, private and gone after the run.
 #[test]
 fn a_setup_folder_not_the_users_own_is_refused() {
-    let dir = Temp::new("setup");
+    let dir = Dir::new("setup");
     // A real setup, written by a real launcher's code path (fleet sim prints none): make one.
     let setup = fleet_services::config::Setup::new(
         fleet_services::config::RunConfig::new(

@@ -1,37 +1,11 @@
 //! `fleet sweep` and `fleet report` as a user runs them: resuming, shards,
 //! both transports, the drop-rate check, bad input.
 
-use crate::harness::{alive, assert_clean, assert_refused, eventually, fleet, fleet_id, signal, start};
+use crate::harness::{Dir, alive, assert_clean, assert_refused, eventually, fleet, fleet_id, signal, start};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(240);
-
-/// A folder of this test process, empty, removed on drop.
-struct Dir(PathBuf);
-
-impl Dir {
-    fn new(name: &str) -> Dir {
-        let p = std::env::temp_dir().join(format!("fleet-sweep-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Dir(p)
-    }
-
-    fn path(&self, rel: &str) -> PathBuf {
-        self.0.join(rel)
-    }
-
-    fn s(&self) -> &str {
-        self.0.to_str().unwrap()
-    }
-}
-
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 /// Write a grid file into `dir`.
 fn grid(dir: &Dir, text: &str) -> String {
