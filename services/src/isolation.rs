@@ -134,11 +134,17 @@ fn is_real_dir(path: &Path) -> bool {
     std::fs::symlink_metadata(path).is_ok_and(|m| m.is_dir())
 }
 
-/// Remove every file of fleet `fleet` (see [`files`]) and the node folders
-/// that are empty afterwards; returns how many entries were removed. Only
-/// for a fleet nobody runs: hence private, reached through a [`Claim`].
+/// Remove every file of fleet `fleet` (see [`files`]) and the folders of
+/// its nodes once they are empty; returns how many entries were removed.
+/// Only for a fleet nobody runs: hence private, reached through a [`Claim`].
+///
+/// Only the folders that held this fleet's node files are removed, never
+/// an empty folder as such: another fleet's process may have just made its
+/// node's folder and not yet written into it.
 fn remove_files(fleet: &str) -> usize {
+    let nodes = iceoryx2_root().join("nodes");
     let mut removed = 0;
+    let mut node_dirs = BTreeSet::new();
     for path in files(fleet) {
         let gone = match is_real_dir(&path) {
             true => std::fs::remove_dir_all(&path),
@@ -148,10 +154,13 @@ fn remove_files(fleet: &str) -> usize {
         if gone.is_ok() {
             removed += 1;
         }
+        if let Some(dir) = path.parent().filter(|d| d.parent() == Some(nodes.as_path())) {
+            node_dirs.insert(dir.to_path_buf());
+        }
     }
-    for node_dir in entries(&iceoryx2_root().join("nodes")).into_iter().filter(|p| is_real_dir(p)) {
+    for dir in node_dirs {
         // Fails, as it should, unless the folder is empty.
-        let _ = std::fs::remove_dir(&node_dir);
+        let _ = std::fs::remove_dir(&dir);
     }
     removed
 }

@@ -174,9 +174,11 @@ fn planted_debris_neither_hangs_nor_fails_the_next_fleet() {
     for p in &planted_default {
         let _ = std::fs::remove_file(p);
     }
+    // Only the planted node's own folder: an empty one may be another
+    // fleet's node, just made and not yet written into.
     let nodes = isolation::iceoryx2_root().join("nodes");
-    for dir in std::fs::read_dir(&nodes).into_iter().flatten().flatten() {
-        let _ = std::fs::remove_dir(dir.path());
+    for dir in planted_default.iter().filter_map(|p| p.parent()).filter(|d| d.parent() == Some(nodes.as_path())) {
+        let _ = std::fs::remove_dir(dir);
     }
 }
 
