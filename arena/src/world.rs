@@ -93,6 +93,10 @@ pub enum WorldError {
     TooManyRobots { robots: usize },
     #[error("a fleet needs at least one robot")]
     NoRobots,
+    #[error("{starts} start positions given for {robots} robots")]
+    StartCount { starts: usize, robots: usize },
+    #[error("robot {robot} starts at ({x}, {y}), which is {why}")]
+    BadStart { robot: usize, x: f32, y: f32, why: &'static str },
     #[error("{0} obstacles exceed the maximum of {MAX_OBSTACLES} a perception slice can carry")]
     TooManyObstacles(usize),
     #[error("{0} attractors exceed the maximum of {MAX_ATTRACTORS} a perception slice can carry")]
@@ -100,8 +104,59 @@ pub enum WorldError {
 }
 
 impl World {
-    /// A world with one robot per profile, every robot at home base.
+    /// A world with one robot per profile, every robot at home base: robot
+    /// `i` of `n` at `world.start_radius` from home at angle `2 pi i / n`,
+    /// heading away from home.
     pub fn new(scenario: &Scenario, profiles: Vec<DeviceProfile>, params: &Params) -> Result<World, WorldError> {
+        let n = profiles.len();
+        let w = &params.world;
+        let home = Vec2::from(w.home.value);
+        let starts = (0..n).map(|i| {
+            let out = Vec2::from_angle(TAU * i as f32 / n as f32);
+            (home + out * w.start_radius.value, out)
+        });
+        World::build(scenario, profiles, params, starts.collect())
+    }
+
+    /// A world with one robot per profile at the given positions (a
+    /// hand-made scene), each heading away from home base (along +x for one
+    /// that starts at home). A start outside the arena, not finite, or
+    /// inside an obstacle is refused.
+    pub fn with_starts(
+        scenario: &Scenario,
+        profiles: Vec<DeviceProfile>,
+        params: &Params,
+        starts: &[Vec2],
+    ) -> Result<World, WorldError> {
+        if starts.len() != profiles.len() {
+            return Err(WorldError::StartCount { starts: starts.len(), robots: profiles.len() });
+        }
+        let size = params.world.arena_size.value;
+        let home = Vec2::from(params.world.home.value);
+        for (robot, p) in starts.iter().enumerate() {
+            let bad = |why| Err(WorldError::BadStart { robot, x: p.x, y: p.y, why });
+            if !p.is_finite() {
+                return bad("not a finite position");
+            }
+            if p.x < 0.0 || p.y < 0.0 || p.x > size || p.y > size {
+                return bad("outside the arena");
+            }
+            if scenario.obstacles.iter().any(|o| o.centre.distance(*p) < o.radius) {
+                return bad("inside an obstacle");
+            }
+        }
+        let starts = starts.iter().map(|&p| (p, (p - home).try_normalize().unwrap_or(Vec2::X))).collect();
+        World::build(scenario, profiles, params, starts)
+    }
+
+    /// The world of `scenario` with robot `i` at `starts[i]` (position,
+    /// heading).
+    fn build(
+        scenario: &Scenario,
+        profiles: Vec<DeviceProfile>,
+        params: &Params,
+        starts: Vec<(Vec2, Vec2)>,
+    ) -> Result<World, WorldError> {
         let n = profiles.len();
         if n == 0 {
             return Err(WorldError::NoRobots);
@@ -126,17 +181,14 @@ impl World {
             swath_half: params.task.graze_swath.value / 2.0,
         };
         let obstacles = Obstacles::new(scenario.obstacles.iter().map(|o| (o.centre, o.radius)));
-        let robots = (0..n)
-            .map(|i| {
-                let angle = TAU * i as f32 / n as f32;
-                let out = Vec2::from_angle(angle);
-                Robot {
-                    position: rules.home + out * w.start_radius.value,
-                    heading: out,
-                    attached: NONE,
-                    state: RobotState::Wander,
-                    failed: false,
-                }
+        let robots = starts
+            .into_iter()
+            .map(|(position, heading)| Robot {
+                position,
+                heading,
+                attached: NONE,
+                state: RobotState::Wander,
+                failed: false,
             })
             .collect();
         let attractors: Vec<Attractor> = scenario
@@ -490,6 +542,24 @@ mod tests {
     fn world(task: Task, n: usize, attractors: Vec<AttractorSpec>) -> World {
         let p = Params::builtin();
         World::new(&scenario(task, vec![], attractors), vec![DeviceProfile::baseline(&p); n], &p).unwrap()
+    }
+
+    #[test]
+    fn a_hand_made_scene_places_its_robots_and_refuses_impossible_starts() {
+        let p = Params::builtin();
+        let rock = Obstacle { centre: Vec2::new(10.0, 10.0), radius: 2.0 };
+        let s = scenario(Task::Forage, vec![rock], vec![]);
+        let profiles = || vec![DeviceProfile::baseline(&p); 2];
+        let w = World::with_starts(&s, profiles(), &p, &[Vec2::new(5.0, 32.0), Vec2::new(32.0, 32.0)]).unwrap();
+        assert_eq!(w.robots()[0].position, Vec2::new(5.0, 32.0));
+        assert_eq!(w.robots()[0].heading, Vec2::NEG_X, "heads away from home");
+        assert_eq!(w.robots()[1].heading, Vec2::X, "at home: along +x");
+        let refused = |starts: &[Vec2]| World::with_starts(&s, profiles(), &p, starts).unwrap_err().to_string();
+        assert_eq!(refused(&[Vec2::ZERO]), "1 start positions given for 2 robots");
+        let inside = refused(&[Vec2::new(5.0, 5.0), Vec2::new(10.5, 10.0)]);
+        assert_eq!(inside, "robot 1 starts at (10.5, 10), which is inside an obstacle");
+        assert!(refused(&[Vec2::new(-1.0, 5.0), Vec2::ONE]).contains("outside the arena"));
+        assert!(refused(&[Vec2::new(f32::NAN, 5.0), Vec2::ONE]).contains("not a finite position"));
     }
 
     fn cmd(state: RobotState, v: Vec2, target: i32) -> Command {

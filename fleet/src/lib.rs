@@ -23,4 +23,5 @@ pub mod report;
 pub mod sim;
 pub mod stats;
 pub mod sweep;
+pub mod trap;
 pub mod uds;

@@ -53,6 +53,19 @@ impl Sim {
     pub fn new(setup: Setup) -> Result<Sim> {
         let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
         let world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
+        Ok(Sim::of(setup, scenario, world))
+    }
+
+    /// A run of a hand-made scene: `scenario`'s obstacles and attractors
+    /// (instead of the generated world of `setup`), robot `i` starting at
+    /// `starts[i]`. Everything else (controllers, noise seeds, radio,
+    /// faults) is `setup`'s.
+    pub fn with_scene(setup: Setup, scenario: Scenario, starts: &[glam::Vec2]) -> Result<Sim> {
+        let world = World::with_starts(&scenario, setup.profiles.clone(), &setup.params, starts)?;
+        Ok(Sim::of(setup, scenario, world))
+    }
+
+    fn of(setup: Setup, scenario: Scenario, world: World) -> Sim {
         let c = &setup.config;
         let controllers = setup
             .profiles
@@ -61,7 +74,7 @@ impl Sim {
             .map(|(i, prof)| Controller::new(i as u32, c.task, c.comm, c.seed, c.run, prof, &setup.params))
             .collect();
         let (robots, kills) = (c.robots, c.faults.kills.len());
-        Ok(Sim {
+        Sim {
             commands: vec![Command::IDLE; robots],
             controllers,
             world,
@@ -73,7 +86,7 @@ impl Sim {
             since: vec![0; robots],
             incarnation: vec![0; robots],
             faults: Vec::with_capacity(2 * kills),
-        })
+        }
     }
 
     pub fn setup(&self) -> &Setup {
