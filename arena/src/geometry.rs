@@ -9,10 +9,7 @@
 
 use glam::Vec2;
 
-/// How far outside a surface a stopped body is placed. A numerical guard,
-/// not a model value: it keeps `f32` rounding from putting a body a hair
-/// inside the surface it slid along.
-pub const CONTACT_GAP: f32 = 1e-4;
+pub use fleet_services::num::CONTACT_GAP;
 
 /// Most surface contacts resolved in one move; a 2 ft move meets at most two
 /// or three obstacles, the rest of the motion is dropped.

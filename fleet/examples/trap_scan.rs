@@ -8,7 +8,7 @@ use fleet::trap::{self, SCENES};
 use fleet_services::params::Params;
 
 const RADII: [f32; 7] = [1.0, 1.5, 1.75, 2.0, 2.25, 2.5, 3.0];
-const GAINS: [u32; 11] = [0, 1, 2, 3, 4, 5, 6, 8, 10, 14, 20];
+const GAINS: [u32; 12] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 10, 14, 20];
 
 fn main() -> anyhow::Result<()> {
     let base = Params::builtin();

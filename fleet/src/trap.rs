@@ -1,8 +1,8 @@
-//! The trap test that is to choose the busy noise gain
+//! The trap test that chooses the busy noise gain
 //! (`schema.noise_gain_busy`, docs/model.md "The busy noise gain").
 //!
 //! The paper gives the low-gain noise of acquire, deliver and graze one job,
-//! "to deal with local minima", so the gain is to be the smallest multiple of
+//! "to deal with local minima", so the gain is the smallest multiple of
 //! [`GAIN_STEP`] with which robots leave the classic local minimum of summed
 //! fields, never a value read off the result tables.
 //!

@@ -25,16 +25,9 @@ fn at_gain_0_1_the_pocket_holds_robots() {
 #[test]
 fn the_busy_gain_is_the_one_the_trap_test_gives() {
     let params = Params::builtin();
-    let kept = 0.1;
     // Noise at the goal's gain or above would no longer be the paper's
     // "low gain": the search stops there.
     let found = trap::smallest_passing_gain(&params, params.schema.goal_gain.value).unwrap();
     let busy = params.schema.noise_gain_busy.value;
-    match found {
-        Some(g) => assert_eq!(busy, g, "the trap test now chooses {g}: set schema.noise_gain_busy to it"),
-        None => assert_eq!(
-            busy, kept,
-            "no multiple of 0.05 up to the goal gain passes, so the criterion chooses nothing and the gain keeps {kept}"
-        ),
-    }
+    assert_eq!(Some(busy), found, "schema.noise_gain_busy is not the smallest multiple of 0.05 that passes");
 }

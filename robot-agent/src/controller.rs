@@ -11,6 +11,7 @@
 use crate::graze::GrazeView;
 use crate::schemas::{Noise, avoid_static_obstacle, effective_sphere, move_to_goal, probe};
 use fleet_services::config::{CommLevel, Task};
+use fleet_services::num::CONTACT;
 use fleet_services::params::Params;
 use fleet_services::profile::{DeviceProfile, PerceptionKind};
 use fleet_services::seed::robot_noise;
@@ -342,7 +343,7 @@ impl Controller {
         }
         sum += self.obstacle_repulsion(p, pos);
         for r in p.robots() {
-            sum += avoid_static_obstacle(pos, r.position.into(), 0.0, g.robot_sphere, robot_gain, g.inside);
+            sum += avoid_static_obstacle(pos, r.position.into(), 0.0, g.robot_sphere, robot_gain, g.inside, 0.0);
         }
         if sum.length_squared() > 1.0 {
             sum = sum.normalize();
@@ -360,14 +361,22 @@ impl Controller {
             for (k, &range) in p.sonar().iter().enumerate() {
                 if range < p.sonar_max_range {
                     let dir = Vec2::from_angle(TAU * k as f32 / p.n_sonar as f32);
-                    sum += avoid_static_obstacle(pos, pos + dir * range, radius, sphere, g.obstacle_gain, g.inside);
+                    sum += avoid_static_obstacle(
+                        pos,
+                        pos + dir * range,
+                        radius,
+                        sphere,
+                        g.obstacle_gain,
+                        g.inside,
+                        CONTACT,
+                    );
                 }
             }
         } else {
             for o in p.obstacles() {
                 let radius = o.radius + g.clearance;
                 let sphere = effective_sphere(radius, g.obstacle_sphere, g.obstacle_margin);
-                sum += avoid_static_obstacle(pos, o.centre.into(), radius, sphere, g.obstacle_gain, g.inside);
+                sum += avoid_static_obstacle(pos, o.centre.into(), radius, sphere, g.obstacle_gain, g.inside, CONTACT);
             }
         }
         sum

@@ -32,17 +32,20 @@ pub fn effective_sphere(radius: f32, sphere: f32, margin: f32) -> f32 {
 /// avoid-static-obstacle, exactly the paper's appendix. With `d = |p - c|`:
 /// zero for `d > sphere`; `gain * (sphere - d) / (sphere - radius)` for
 /// `radius < d <= sphere`; `inside` for `d <= radius`; always along
-/// `unit(p - c)`. The caller passes `sphere > radius` (see
-/// [`effective_sphere`]).
+/// `unit(p - c)`. A body within `contact` of the surface touches it and
+/// counts as `d = radius` (obstacles pass
+/// [`CONTACT`](fleet_services::num::CONTACT), the distance at which
+/// the arena leaves a body it stopped; robots, which never collide, pass 0).
+/// The caller passes `sphere > radius` (see [`effective_sphere`]).
 #[inline]
-pub fn avoid_static_obstacle(p: Vec2, c: Vec2, radius: f32, sphere: f32, gain: f32, inside: f32) -> Vec2 {
+pub fn avoid_static_obstacle(p: Vec2, c: Vec2, radius: f32, sphere: f32, gain: f32, inside: f32, contact: f32) -> Vec2 {
     let away = p - c;
     let d2 = away.length_squared();
     if d2 > sphere * sphere {
         return Vec2::ZERO;
     }
     let d = d2.sqrt();
-    let magnitude = if d > radius { gain * (sphere - d) / (sphere - radius) } else { inside };
+    let magnitude = if d > radius + contact { gain * (sphere - d) / (sphere - radius) } else { inside };
     if d > 0.0 { away * (magnitude / d) } else { Vec2::ZERO }
 }
 
@@ -97,37 +100,50 @@ mod tests {
 
     #[test]
     fn avoid_is_zero_outside_the_sphere() {
-        let v = avoid_static_obstacle(Vec2::new(10.0, 0.0), Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0);
+        let v = avoid_static_obstacle(Vec2::new(10.0, 0.0), Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0, 0.0);
         assert_eq!(v, Vec2::ZERO);
         // On the sphere itself the linear ramp reaches zero.
-        let v = avoid_static_obstacle(Vec2::new(5.0, 0.0), Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0);
+        let v = avoid_static_obstacle(Vec2::new(5.0, 0.0), Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0, 0.0);
         assert!(v.length() < 1e-6);
     }
 
     #[test]
     fn avoid_ramps_linearly_between_surface_and_sphere() {
         // d = 3.5, R = 2, S = 5: G (S - d) / (S - R) = 0.5, pointing away.
-        let v = avoid_static_obstacle(Vec2::new(0.0, 3.5), Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0);
+        let v = avoid_static_obstacle(Vec2::new(0.0, 3.5), Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0, 0.0);
         assert!(close(v, Vec2::new(0.0, 0.5)), "{v}");
-        let v = avoid_static_obstacle(Vec2::new(2.0 + 1e-4, 0.0), Vec2::ZERO, 2.0, 5.0, 0.5, 1000.0);
+        let v = avoid_static_obstacle(Vec2::new(2.0 + 1e-4, 0.0), Vec2::ZERO, 2.0, 5.0, 0.5, 1000.0, 0.0);
         assert!((v.length() - 0.5).abs() < 1e-3, "near the surface: the full gain");
     }
 
     #[test]
     fn avoid_inside_dominates_and_centre_is_zero() {
-        let v = avoid_static_obstacle(Vec2::new(-1.0, 0.0), Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0);
+        let v = avoid_static_obstacle(Vec2::new(-1.0, 0.0), Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0, 0.0);
         assert!(close(v, Vec2::new(-1000.0, 0.0)), "{v}");
-        let v = avoid_static_obstacle(Vec2::new(2.0, 0.0), Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0);
+        let v = avoid_static_obstacle(Vec2::new(2.0, 0.0), Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0, 0.0);
         assert!(close(v, Vec2::new(1000.0, 0.0)), "on the surface counts as inside");
-        assert_eq!(avoid_static_obstacle(Vec2::ZERO, Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0), Vec2::ZERO);
+        assert_eq!(avoid_static_obstacle(Vec2::ZERO, Vec2::ZERO, 2.0, 5.0, 1.0, 1000.0, 0.0), Vec2::ZERO);
+    }
+
+    #[test]
+    fn a_body_the_arena_stopped_at_the_surface_touches_it() {
+        use fleet_services::num::{CONTACT, CONTACT_GAP};
+        // Where a move stops: the surface plus the arena's guard, in f32.
+        let at = Vec2::new(20.0, 30.0);
+        let stopped = at + Vec2::new(-0.6, 0.8) * (2.0 + CONTACT_GAP);
+        let v = avoid_static_obstacle(stopped, at, 2.0, 5.0, 1.0, 1000.0, CONTACT);
+        assert!((v.length() - 1000.0).abs() < 1e-2, "in contact: the inside magnitude, {v}");
+        let clear = at + Vec2::new(-0.6, 0.8) * (2.0 + 3.0 * CONTACT);
+        let v = avoid_static_obstacle(clear, at, 2.0, 5.0, 1.0, 1000.0, CONTACT);
+        assert!((v.length() - 1.0).abs() < 1e-3, "off the surface: the ramp, {v}");
     }
 
     #[test]
     fn robot_as_obstacle_has_radius_zero() {
         // Another robot 5 ft away, R = 0, S = 20, gain 0.5: 0.5 * 15 / 20.
-        let v = avoid_static_obstacle(Vec2::ZERO, Vec2::new(5.0, 0.0), 0.0, 20.0, 0.5, 1000.0);
+        let v = avoid_static_obstacle(Vec2::ZERO, Vec2::new(5.0, 0.0), 0.0, 20.0, 0.5, 1000.0, 0.0);
         assert!(close(v, Vec2::new(-0.375, 0.0)), "{v}");
-        assert_eq!(avoid_static_obstacle(Vec2::ONE, Vec2::ONE, 0.0, 20.0, 0.5, 1000.0), Vec2::ZERO);
+        assert_eq!(avoid_static_obstacle(Vec2::ONE, Vec2::ONE, 0.0, 20.0, 0.5, 1000.0, 0.0), Vec2::ZERO);
     }
 
     #[test]

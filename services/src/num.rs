@@ -5,6 +5,18 @@
 //! step, so these integer versions keep that off the profile. Exact for
 //! `|x| < 2^31`, which every arena coordinate in cells is.
 
+/// How far outside a surface the arena places a body that a move stopped
+/// at it. A numerical guard, not a model value: it keeps `f32` rounding from
+/// putting a body a hair inside the surface it slid along.
+pub const CONTACT_GAP: f32 = 1e-4;
+
+/// A body this close to a surface touches it: avoid-static-obstacle counts
+/// it as at the surface, `d = R`, where the model's "d <= R" magnitude
+/// applies (model section 3), so that the guard above never decides which
+/// branch of the schema acts. Twice the gap, so that rounding in the
+/// distance never takes a stopped body out of contact.
+pub const CONTACT: f32 = 2.0 * CONTACT_GAP;
+
 /// `x.floor() as i32`.
 #[inline]
 pub fn floor_i32(x: f32) -> i32 {
