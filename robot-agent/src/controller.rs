@@ -487,6 +487,18 @@ mod tests {
         RadioMsg { step: 4, sender, position: at.into(), busy: 1, has_goal: 1, goal: g.into(), ..RadioMsg::default() }
     }
 
+    /// Does a commanded velocity head along `towards`, as a unit pull along
+    /// it does with the busy noise (gain below 1) added in any direction?
+    fn heads(v: [f32; 2], towards: Vec2) -> bool {
+        let busy = Params::builtin().schema.noise_gain_busy.value;
+        let (v, along) = (Vec2::from(v) / 2.0, towards.normalize());
+        v.dot(along) >= 1.0 - busy - 1e-6 && v.perp_dot(along).abs() <= busy + 1e-6
+    }
+
+    fn along_x(v: [f32; 2]) -> bool {
+        heads(v, Vec2::X)
+    }
+
     #[test]
     fn forage_wander_acquire_deliver_wander() {
         let mut c = controller(Task::Forage, CommLevel::None);
@@ -499,14 +511,13 @@ mod tests {
         let out = c.tick(&s, &[]);
         assert_eq!(c.mode(), Mode::AcquireAttractor(5));
         assert_eq!((out.command.state(), out.command.target), (RobotState::Acquire, 5));
-        assert!(out.command.velocity[0] > 1.5, "heads for it: {:?}", out.command.velocity);
+        assert!(along_x(out.command.velocity), "heads for it: {:?}", out.command.velocity);
         // Attached: deliver, heading home.
         let mut s = with_attractor(slice(Vec2::new(24.0, 20.0)), 5, Vec2::new(24.0, 20.0));
         s.attached = 5;
         let out = c.tick(&s, &[]);
         assert_eq!(out.command.state(), RobotState::Deliver);
-        let v = Vec2::from(out.command.velocity);
-        assert!(v.dot(Vec2::new(8.0, 12.0).normalize()) > 1.5, "towards home: {v}");
+        assert!(heads(out.command.velocity, Vec2::new(8.0, 12.0)), "towards home: {:?}", out.command.velocity);
         // Delivered (no longer attached): wander.
         let out = c.tick(&slice(Vec2::new(32.0, 31.0)), &[]);
         assert_eq!(out.command.state(), RobotState::Wander);
@@ -560,7 +571,7 @@ mod tests {
         s.heading = [1.0, 0.0];
         let out = c.tick(&s, &[]);
         assert_eq!(out.command.state(), RobotState::Graze);
-        assert!(out.command.velocity[0] > 1.5, "probe drives it on: {:?}", out.command.velocity);
+        assert!(along_x(out.command.velocity), "probe drives it on: {:?}", out.command.velocity);
         // Ungrazed ground only behind, but within 2 ft: keep grazing.
         let mut s = graze_slice(near, &[Vec2::new(23.3, 20.2)]);
         s.heading = [1.0, 0.0];
@@ -602,7 +613,7 @@ mod tests {
         assert_eq!(c.mode(), Mode::Follow { leader: 2, at: Vec2::new(20.0, 10.0) });
         assert_eq!(out.command.state(), RobotState::Follow);
         assert_eq!(out.message.unwrap().busy, 0, "a follower has found no work yet");
-        assert!(out.command.velocity[0] > 1.5);
+        assert!(along_x(out.command.velocity), "follows: {:?}", out.command.velocity);
         // The leader moves: the follower tracks its latest position.
         c.tick(&slice(pos), &[busy(2, Vec2::new(22.0, 12.0)), busy(1, Vec2::new(50.0, 50.0))]);
         assert_eq!(c.mode(), Mode::Follow { leader: 2, at: Vec2::new(22.0, 12.0) });
