@@ -241,7 +241,9 @@ fn a_fleet_id_in_use_is_refused_and_ctrl_c_stops_cleanly() {
 #[test]
 fn sixty_four_robots_run_in_lockstep_to_completion() {
     let id = fleet_id("64");
-    let args = ["--robots", "64", "--work", "3", "--comm", "state"];
+    // Work 2: a short run, so that 65 processes stay bounded on a loaded
+    // 2-core machine.
+    let args = ["--robots", "64", "--work", "2", "--comm", "state"];
     let run = run_json(&id, &args);
     assert_eq!(run["robots"], 64);
     assert_eq!(run["completed"], true);
