@@ -134,6 +134,11 @@ pub struct RunArgs {
     /// A parameter file (a full, edited copy of params/model.toml).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
+    /// Change one value of the parameter set (after --params), NAME as
+    /// --print-params lists it: `--set schema.noise_gain_busy=0.05`;
+    /// repeatable. The value is checked as the parameter file's would be.
+    #[arg(long = "set", value_name = "NAME=VALUE", value_parser = fleet_services::params::parse_override)]
+    pub set: Vec<(String, toml::Value)>,
     /// Cut the radio from this step on (drop rate 1.0).
     #[arg(long, value_name = "STEP")]
     pub radio_off_at: Option<u32>,
@@ -202,10 +207,11 @@ impl RunArgs {
     }
 
     pub fn load_params(&self) -> Result<Params> {
-        match &self.params {
-            Some(path) => Ok(Params::from_file(path)?),
-            None => Ok(Params::builtin()),
-        }
+        let params = match &self.params {
+            Some(path) => Params::from_file(path)?,
+            None => Params::builtin(),
+        };
+        Ok(params.with_overrides(&self.set.iter().cloned().collect())?)
     }
 }
 

@@ -7,6 +7,7 @@
 //! profile may override per robot, see [`crate::profile`].
 
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
 
@@ -135,6 +136,28 @@ pub enum ParamsError {
     Parse { path: String, message: String },
     #[error("parameter {name} = {value} is invalid: {reason}")]
     Invalid { name: &'static str, value: String, reason: &'static str },
+    #[error("cannot set parameter {name} = {value}: {reason}")]
+    Override { name: String, value: String, reason: String },
+}
+
+/// Values to change in a parameter set, by name (`SECTION.NAME`, as
+/// `--print-params` lists them), each as its parameter file writes it.
+/// A sorted map, so that equal changes compare and print the same.
+pub type Overrides = BTreeMap<String, toml::Value>;
+
+/// `NAME=VALUE` (the `--set` option): the value is read as TOML (`0.05`,
+/// `3`, `"surface"`, `[30.0, 30.0]`), and a bare word that is not TOML
+/// (`surface`) as a string.
+pub fn parse_override(s: &str) -> Result<(String, toml::Value), String> {
+    let (name, value) = s
+        .split_once('=')
+        .ok_or_else(|| format!("'{s}' is not NAME=VALUE (for example schema.noise_gain_busy=0.05)"))?;
+    let (name, value) = (name.trim(), value.trim());
+    if name.is_empty() || value.is_empty() {
+        return Err(format!("'{s}' is not NAME=VALUE (for example schema.noise_gain_busy=0.05)"));
+    }
+    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}")).ok().and_then(|mut t| t.remove("v"));
+    Ok((name.to_string(), parsed.unwrap_or_else(|| toml::Value::String(value.to_string()))))
 }
 
 /// One printable line of the parameter set.
@@ -170,6 +193,43 @@ impl Params {
     /// The set as a parameter file that [`Params::from_toml`] reads back.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a parameter set serializes as TOML")
+    }
+
+    /// This set with the values of `set` changed, checked as a parameter
+    /// file is: a name that is not a parameter, a value of another type
+    /// (an integer is taken for a decimal number) or out of its range is
+    /// refused, named with its value.
+    pub fn with_overrides(&self, set: &Overrides) -> Result<Params, ParamsError> {
+        if set.is_empty() {
+            return Ok(self.clone());
+        }
+        let mut doc = toml::Value::try_from(self).expect("parameters serialize");
+        let mut params = self.clone();
+        for (name, value) in set {
+            let refused =
+                |reason: String| ParamsError::Override { name: name.clone(), value: value.to_string(), reason };
+            let entry = name
+                .split_once('.')
+                .and_then(|(section, key)| doc.get_mut(section)?.get_mut(key)?.as_table_mut())
+                .ok_or_else(|| refused("there is no such parameter (fleet sim --print-params lists them)".into()))?;
+            let old = entry.get("value").expect("every entry has a value");
+            let same_kind = old.type_str() == value.type_str() || old.is_float() && value.is_integer();
+            if !same_kind {
+                let (kind, old) = (article(old.type_str()), show(old));
+                return Err(refused(format!("expected {kind} like {old}, not {}", value.type_str())));
+            }
+            entry.insert("value".into(), value.clone());
+            params = doc.clone().try_into().map_err(|e: toml::de::Error| refused(e.message().to_string()))?;
+        }
+        params.validate()?;
+        Ok(params)
+    }
+
+    /// The value of parameter `name` (`SECTION.NAME`), as its file writes it.
+    pub fn value(&self, name: &str) -> Option<toml::Value> {
+        let doc = toml::Value::try_from(self).expect("parameters serialize");
+        let (section, key) = name.split_once('.')?;
+        doc.get(section)?.get(key)?.get("value").cloned()
     }
 
     /// Parse and validate parameter-file text; `origin` names it in errors.
@@ -366,9 +426,15 @@ impl Params {
     }
 }
 
+/// A TOML type's name with its article: "a float", "an integer".
+fn article(kind: &str) -> String {
+    let an = kind.starts_with(['a', 'e', 'i', 'o', 'u']);
+    format!("{} {kind}", if an { "an" } else { "a" })
+}
+
 /// A parameter value as written in the file. Every float of the set is an
 /// `f32`, shown by its shortest form (0.15, not the f64 0.15000000596...).
-fn show(v: &toml::Value) -> String {
+pub fn show(v: &toml::Value) -> String {
     match v {
         toml::Value::Float(f) => {
             let s = format!("{}", *f as f32);
@@ -422,6 +488,40 @@ mod tests {
         let text = BUILTIN_TOML.replacen("value = 0.15", "value = 1.5", 1);
         let err = Params::from_toml(&text, "test").unwrap_err().to_string();
         assert!(err.contains("world.obstacle_coverage") && err.contains("1.5"), "{err}");
+    }
+
+    #[test]
+    fn overrides_change_one_value_and_are_checked_like_the_file() {
+        let p = Params::builtin();
+        let set = |pairs: &[&str]| -> Overrides { pairs.iter().map(|s| parse_override(s).unwrap()).collect() };
+        let moved =
+            p.with_overrides(&set(&["schema.noise_gain_busy=0.05", "schema.noise_persistence_busy=3"])).unwrap();
+        assert_eq!((moved.schema.noise_gain_busy.value, moved.schema.noise_persistence_busy.value), (0.05, 3));
+        assert_eq!(moved.schema.noise_gain_busy.doc, p.schema.noise_gain_busy.doc);
+        assert_eq!(Params { schema: p.schema.clone(), ..moved.clone() }, p, "nothing else moved");
+        // An integer is a decimal number; a bare word is a string; arrays too.
+        assert_eq!(p.with_overrides(&set(&["device.clearance=1"])).unwrap().device.clearance.value, 1.0);
+        assert_eq!(p.with_overrides(&set(&["device.perception=sonar24"])).unwrap().device.perception.value, "sonar24");
+        assert_eq!(p.with_overrides(&set(&["world.home=[30, 31.5]"])).unwrap().world.home.value, [30.0, 31.5]);
+        assert_eq!(p.with_overrides(&Overrides::new()).unwrap(), p);
+        assert_eq!(p.value("schema.noise_persistence_busy"), Some(toml::Value::Integer(5)));
+        assert_eq!(p.value("schema.nothing"), None);
+        let refused = |s: &str| p.with_overrides(&set(&[s])).unwrap_err().to_string();
+        let e = refused("schema.noise_gain_bussy=0.05");
+        assert!(e.contains("schema.noise_gain_bussy = 0.05") && e.contains("no such parameter"), "{e}");
+        assert!(refused("noise_gain_busy=0.05").contains("no such parameter"));
+        let e = refused("schema.noise_persistence_busy=2.5");
+        assert!(e.contains("schema.noise_persistence_busy = 2.5") && e.contains("expected an integer"), "{e}");
+        let e = refused("schema.noise_gain_busy=fast");
+        assert!(e.contains("\"fast\"") && e.contains("expected a float"), "{e}");
+        let e = refused("schema.noise_persistence_busy=-1");
+        assert!(e.contains("schema.noise_persistence_busy = -1"), "{e}");
+        let e = refused("schema.noise_gain_busy=-0.1");
+        assert!(e.contains("schema.noise_gain_busy = -0.1") && e.contains("non-negative gain"), "{e}");
+        let e = refused("device.perception=laser");
+        assert!(e.contains("device.perception") && e.contains("laser"), "{e}");
+        assert!(parse_override("schema.noise_gain_busy").unwrap_err().contains("NAME=VALUE"));
+        assert!(parse_override("=3").is_err());
     }
 
     #[test]
