@@ -171,6 +171,14 @@ fn parse_schedule_entry(s: &str) -> Result<(u32, f32), String> {
     Ok((step, rate))
 }
 
+fn parse_replicates(s: &str) -> Result<u32, String> {
+    let n: u32 = s.parse().map_err(|_| format!("'{s}' is not a number of replicates"))?;
+    if n == 0 {
+        return Err("0 replicates would run nothing: give 1 (the protocol once) or more".into());
+    }
+    Ok(n)
+}
+
 fn parse_kill_random(s: &str) -> Result<(usize, Option<u32>), String> {
     let (k, at) = match s.split_once('@') {
         Some((k, at)) => (k, Some(at.parse().map_err(|_| format!("'{at}' in '{s}' is not a step number"))?)),
@@ -235,13 +243,20 @@ pub struct SimArgs {
 
 #[derive(Args, Debug)]
 pub struct SweepArgs {
-    /// A built-in grid: paper (the paper's 9,450 runs and low-mass Consume)
-    /// or faults (drop rates, ranges, killed agents).
+    /// A built-in grid: paper (the paper's 9,450 runs and low-mass Consume,
+    /// base seed 1), paper-x8 (the same over base seeds 1-8), faults (drop
+    /// rates, ranges, killed agents) or sensitivity (the paper's protocol
+    /// with each chosen value moved alone).
     #[arg(long, conflicts_with = "grid")]
     pub preset: Option<String>,
     /// A grid file (TOML, as the presets in grids/).
     #[arg(long, value_name = "FILE")]
     pub grid: Option<PathBuf>,
+    /// Run the grid's whole protocol R times, replicate r with base seed
+    /// SEED + r - 1 [default: the grid's, 1 for most]. A folder swept
+    /// with fewer replicates grows, keeping its records.
+    #[arg(long, value_name = "R", value_parser = parse_replicates)]
+    pub replicates: Option<u32>,
     /// The sweep folder: records, then the report [default: results/NAME].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -335,9 +350,12 @@ pub fn main() -> Result<ExitCode> {
                 let missing = report.missing();
                 let note =
                     if missing > 0 { format!(" ({missing} runs of the grid are missing)") } else { String::new() };
+                let sensitivity =
+                    report.sensitivity.as_ref().map(|s| format!("\n{}", s.markdown())).unwrap_or_default();
                 emit(&format!(
-                    "{}\nwrote {} with {} and {}, from {} runs{note}",
+                    "{}{}\nwrote {} with {} and {}, from {} runs{note}",
                     written.summary.trim_end(),
+                    sensitivity.trim_end(),
                     written.report.display(),
                     count(written.tables, "table"),
                     count(written.figures, "figure"),
@@ -425,7 +443,11 @@ fn count(n: usize, what: &str) -> String {
 fn sweep(args: SweepArgs) -> Result<ExitCode> {
     use crate::sweep::{Grid, SweepOptions, Transport};
     use std::io::IsTerminal;
-    let grid = Grid::load(args.preset.as_deref(), args.grid.as_deref())?;
+    let mut grid = Grid::load(args.preset.as_deref(), args.grid.as_deref())?;
+    if let Some(r) = args.replicates {
+        grid.replicates = r;
+        grid.check(&format!("grid '{}' with --replicates {r}", grid.name))?;
+    }
     let params = match &args.params {
         Some(path) => Params::from_file(path)?,
         None => Params::builtin(),

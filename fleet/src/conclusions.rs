@@ -7,7 +7,7 @@
 //! "significantly", "barely"); each word is read once, here, as a named
 //! threshold with its reason, and docs/experiments.md lists the rules.
 
-use crate::report::{Panel, Report};
+use crate::report::Panel;
 use crate::stats::Estimate;
 use fleet_services::config::CommLevel;
 use serde::Serialize;
@@ -105,12 +105,12 @@ fn steps(panels: &[&Panel], more_robots: bool) -> Option<(f64, usize)> {
     share(flags)
 }
 
-/// Check every conclusion against `report`.
-pub fn check(report: &Report) -> Vec<Conclusion> {
-    let by = |label: &str| report.panels.iter().find(|p| p.label == label);
+/// Check every conclusion against a report's heat-map panels.
+pub fn check(panels: &[Panel]) -> Vec<Conclusion> {
+    let by = |label: &str| panels.iter().find(|p| p.label == label);
     let ps =
         Panels { forage: by("forage"), consume: by("consume"), low_mass: by("consume_low_mass"), graze: by("graze") };
-    let all: Vec<&Panel> = report.panels.iter().collect();
+    let all: Vec<&Panel> = panels.iter().collect();
     let missing = |what: &str| (None, format!("no {what} in this report"));
     let mut out = Vec::new();
     let mut put = |id: char, claim: &'static str, (holds, figure): (Option<bool>, String)| {
@@ -199,17 +199,30 @@ pub fn check(report: &Report) -> Vec<Conclusion> {
     out
 }
 
-/// The conclusions as a Markdown table.
-pub fn markdown(conclusions: &[Conclusion]) -> String {
-    let mut s =
-        String::from("| | the paper's conclusion | here | the figure that decides it |\n| --- | --- | --- | --- |\n");
-    for c in conclusions {
+/// The conclusions as a Markdown table; with `replicates` (per
+/// conclusion: the replicates it holds in, and those that test it), a
+/// column of those counts.
+pub fn markdown(conclusions: &[Conclusion], replicates: Option<&[(usize, usize)]>) -> String {
+    let mut s = match replicates {
+        None => String::from(
+            "| | the paper's conclusion | here | the figure that decides it |\n| --- | --- | --- | --- |\n",
+        ),
+        Some(_) => String::from(
+            "| | the paper's conclusion | here | holds in replicates | the figure that decides it |\n| --- | --- | --- | ---: | --- |\n",
+        ),
+    };
+    for (k, c) in conclusions.iter().enumerate() {
         let verdict = match c.holds {
             Some(true) => "holds",
             Some(false) => "**does not hold**",
             None => "not tested",
         };
-        s += &format!("| ({}) | {} | {verdict} | {} |\n", c.id, c.claim, c.figure);
+        let count = match replicates.and_then(|r| r.get(k)) {
+            Some(&(_, 0)) => " - |".to_string(),
+            Some((holds, tested)) => format!(" {holds} of {tested} |"),
+            None => String::new(),
+        };
+        s += &format!("| ({}) | {} | {verdict} |{count} {} |\n", c.id, c.claim, c.figure);
     }
     s
 }

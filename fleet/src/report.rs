@@ -13,9 +13,10 @@
 //! runs that timed out.
 
 use crate::figures::{Chart, Heatmap, Scale, Series, curves, heatmap};
-use crate::published::Published;
+use crate::sensitivity::Sensitivity;
 use crate::stats::{Estimate, Summary, cost_aware, ratio, speedup};
-use crate::sweep::{Factor, Manifest, Record, RunSpec, read_records};
+use crate::summary::Headline;
+use crate::sweep::{Factor, Grid, Manifest, Record, RunSpec, Study, read_records};
 use anyhow::{Context, Result, bail};
 use fleet_services::config::{CommLevel, Task};
 use fleet_services::params::Params;
@@ -172,9 +173,17 @@ pub struct Report {
     pub description: String,
     pub expected: usize,
     pub recorded: usize,
+    /// The base seed of the protocol (replicate 0).
+    pub base_seed: u64,
     pub panels: Vec<Panel>,
     pub curves: Vec<Curves>,
     pub drop_check: Option<DropCheck>,
+    /// The headline figures of `panels`.
+    pub headline: Headline,
+    /// Each replicate's headline, with more than one (else none).
+    pub replicates: Vec<Headline>,
+    /// The variants' headlines, for a grid whose studies change parameters.
+    pub sensitivity: Option<Sensitivity>,
 }
 
 /// Where `x` is in `v`, pushed at the end if it was not there yet.
@@ -234,218 +243,187 @@ pub fn label(spec: &RunSpec, params: &Params) -> String {
     s
 }
 
+/// The figures of every recorded cell, by the cell's key.
+type CellStats = BTreeMap<String, CellStat>;
+
+/// The records of sweep folder `dir`, once each, by run key: every one a
+/// run of `expected`, and two records of one run the same.
+fn read_runs(dir: &Path, grid: &Grid, expected: &[RunSpec]) -> Result<BTreeMap<String, Record>> {
+    let expected_keys: BTreeSet<String> = expected.iter().map(RunSpec::key).collect();
+    let mut runs: BTreeMap<String, Record> = BTreeMap::new();
+    for r in read_records(dir)? {
+        let key = r.spec.key();
+        if !expected_keys.contains(&key) {
+            bail!("{}: a record is not a run of grid '{}': {key}", dir.display(), grid.name);
+        }
+        match runs.get(&key) {
+            Some(prev) if prev != &r => bail!(
+                "{}: two records of run {key} disagree ({} steps, digest {} and {} steps, digest {})",
+                dir.display(),
+                prev.steps,
+                prev.digest,
+                r.steps,
+                r.digest
+            ),
+            Some(_) => {}
+            None => {
+                runs.insert(key, r);
+            }
+        }
+    }
+    Ok(runs)
+}
+
+/// Each cell's figures, from its runs in key order.
+fn cell_stats(runs: &BTreeMap<String, Record>) -> CellStats {
+    let mut by_cell: BTreeMap<String, Vec<&Record>> = BTreeMap::new();
+    for r in runs.values() {
+        by_cell.entry(r.spec.cell().key()).or_default().push(r);
+    }
+    by_cell.into_iter().map(|(k, rs)| (k, CellStat::of(&rs))).collect()
+}
+
+/// The heat-map panels and the fault studies' curves of `studies` in
+/// replicate `replicate`, from the cells recorded.
+pub fn figures(
+    grid: &Grid,
+    studies: &[&Study],
+    params: &Params,
+    replicate: u32,
+    cells: &CellStats,
+) -> Result<(Vec<Panel>, Vec<Curves>)> {
+    let mut panels: Vec<Panel> = Vec::new();
+    let mut curves: Vec<Curves> = Vec::new();
+    for study in studies {
+        let study_params = grid.study_params(study, params)?;
+        let specs = grid.study_runs(study, params, replicate)?.into_iter().filter(|s| s.run == 0);
+        match study.factor {
+            None => specs.for_each(|spec| add_to_panels(&mut panels, spec, &study_params, cells)),
+            Some(factor) => curves.extend(study_curves(study, factor, specs, cells)),
+        }
+    }
+    panels.sort_by(|a, b| (a.task, &a.label).cmp(&(b.task, &b.label)));
+    Ok((panels, curves))
+}
+
+/// Put the cell of `spec` (a run 0) into the panel of its label.
+fn add_to_panels(panels: &mut Vec<Panel>, spec: RunSpec, params: &Params, cells: &CellStats) {
+    let label = label(&spec, params);
+    let at = match panels.iter().position(|p| p.label == label) {
+        Some(at) => at,
+        None => {
+            let task = spec.task;
+            let (comms, robots, work) = (Vec::new(), Vec::new(), Vec::new());
+            let (cells, specs) = (BTreeMap::new(), BTreeMap::new());
+            panels.push(Panel { label, task, comms, robots, work, cells, specs });
+            panels.len() - 1
+        }
+    };
+    let p = &mut panels[at];
+    push_unique(&mut p.comms, spec.comm);
+    push_unique(&mut p.robots, spec.robots);
+    push_unique(&mut p.work, spec.work);
+    if let Some(s) = cells.get(&spec.cell().key()) {
+        p.cells.insert((spec.comm, spec.robots, spec.work), *s);
+    }
+    p.specs.insert((spec.comm, spec.robots, spec.work), spec);
+}
+
+/// The curves of a fault study, one per task, from its cells (runs 0).
+fn study_curves(study: &Study, factor: Factor, specs: impl Iterator<Item = RunSpec>, cells: &CellStats) -> Vec<Curves> {
+    let mut per_task: BTreeMap<Task, (Curves, PointCells)> = BTreeMap::new();
+    for spec in specs {
+        let (c, stats) = per_task.entry(spec.task).or_insert_with(|| {
+            let c = Curves {
+                study: study.name.clone(),
+                factor,
+                task: spec.task,
+                values: Vec::new(),
+                comms: Vec::new(),
+                points: BTreeMap::new(),
+                robots: Vec::new(),
+                work: Vec::new(),
+                restart: study.restart,
+            };
+            (c, BTreeMap::new())
+        });
+        let v = factor.of(&spec);
+        let vi = index_of(&mut c.values, v);
+        push_unique(&mut c.comms, spec.comm);
+        push_unique(&mut c.robots, spec.robots);
+        push_unique(&mut c.work, spec.work);
+        if let Some(s) = cells.get(&spec.cell().key()) {
+            stats.entry((spec.comm, vi)).or_default().push(*s);
+        }
+    }
+    let mut out = Vec::new();
+    for (_, (mut c, stats)) in per_task {
+        for (k, cells) in stats {
+            let est: Vec<Estimate> = cells.iter().map(|s| s.p).collect();
+            let timeouts = cells.iter().map(|s| s.timeouts * s.p.n as f64).sum::<f64>()
+                / cells.iter().map(|s| s.p.n as f64).sum::<f64>();
+            c.points.insert(k, Point { p: Estimate::pooled(&est), timeouts, cells: cells.len() });
+        }
+        out.push(c);
+    }
+    out
+}
+
 impl Report {
-    /// Read a sweep folder and work out every figure.
+    /// Read a sweep folder and work out every figure: the panels and curves
+    /// of the protocol (replicate 0) of the studies that change no
+    /// parameter, their headline, each replicate's headline (with more than
+    /// one), and each variant's (with studies that change parameters).
     pub fn build(dir: &Path) -> Result<Report> {
         let manifest = Manifest::read(dir)?;
         let (grid, params) = (&manifest.grid, &manifest.params);
         let expected = grid.expand(params)?;
-        let expected_keys: BTreeSet<String> = expected.iter().map(RunSpec::key).collect();
-        let mut runs: BTreeMap<String, Record> = BTreeMap::new();
-        for r in read_records(dir)? {
-            let key = r.spec.key();
-            if !expected_keys.contains(&key) {
-                bail!("{}: a record is not a run of grid '{}': {key}", dir.display(), grid.name);
-            }
-            match runs.get(&key) {
-                Some(prev) if prev != &r => bail!(
-                    "{}: two records of run {key} disagree ({} steps, digest {} and {} steps, digest {})",
-                    dir.display(),
-                    prev.steps,
-                    prev.digest,
-                    r.steps,
-                    r.digest
-                ),
-                Some(_) => {}
-                None => {
-                    runs.insert(key, r);
-                }
-            }
-        }
-        let mut by_cell: BTreeMap<String, Vec<&Record>> = BTreeMap::new();
-        for r in runs.values() {
-            by_cell.entry(r.spec.cell().key()).or_default().push(r);
-        }
-        let stat = |spec: &RunSpec| by_cell.get(&spec.cell().key()).map(|rs| CellStat::of(rs));
-
-        let mut panels: Vec<Panel> = Vec::new();
-        let mut curves: Vec<Curves> = Vec::new();
-        for study in &grid.studies {
-            let cells = grid.study_runs(study, params).into_iter().filter(|s| s.run == 0);
-            match study.factor {
-                None => {
-                    for spec in cells {
-                        let label = label(&spec, params);
-                        let at = match panels.iter().position(|p| p.label == label) {
-                            Some(at) => at,
-                            None => {
-                                let task = spec.task;
-                                let (comms, robots, work) = (Vec::new(), Vec::new(), Vec::new());
-                                let (cells, specs) = (BTreeMap::new(), BTreeMap::new());
-                                panels.push(Panel { label, task, comms, robots, work, cells, specs });
-                                panels.len() - 1
-                            }
-                        };
-                        let p = &mut panels[at];
-                        push_unique(&mut p.comms, spec.comm);
-                        push_unique(&mut p.robots, spec.robots);
-                        push_unique(&mut p.work, spec.work);
-                        if let Some(s) = stat(&spec) {
-                            p.cells.insert((spec.comm, spec.robots, spec.work), s);
-                        }
-                        p.specs.insert((spec.comm, spec.robots, spec.work), spec);
-                    }
-                }
-                Some(factor) => {
-                    let mut per_task: BTreeMap<Task, (Curves, PointCells)> = BTreeMap::new();
-                    for spec in cells {
-                        let (c, stats) = per_task.entry(spec.task).or_insert_with(|| {
-                            let c = Curves {
-                                study: study.name.clone(),
-                                factor,
-                                task: spec.task,
-                                values: Vec::new(),
-                                comms: Vec::new(),
-                                points: BTreeMap::new(),
-                                robots: Vec::new(),
-                                work: Vec::new(),
-                                restart: study.restart,
-                            };
-                            (c, BTreeMap::new())
-                        });
-                        let v = factor.of(&spec);
-                        let vi = index_of(&mut c.values, v);
-                        push_unique(&mut c.comms, spec.comm);
-                        push_unique(&mut c.robots, spec.robots);
-                        push_unique(&mut c.work, spec.work);
-                        if let Some(s) = stat(&spec) {
-                            stats.entry((spec.comm, vi)).or_default().push(s);
-                        }
-                    }
-                    for (_, (mut c, stats)) in per_task {
-                        for (k, cells) in stats {
-                            let est: Vec<Estimate> = cells.iter().map(|s| s.p).collect();
-                            let timeouts = cells.iter().map(|s| s.timeouts * s.p.n as f64).sum::<f64>()
-                                / cells.iter().map(|s| s.p.n as f64).sum::<f64>();
-                            c.points.insert(k, Point { p: Estimate::pooled(&est), timeouts, cells: cells.len() });
-                        }
-                        curves.push(c);
-                    }
-                }
-            }
-        }
-        panels.sort_by(|a, b| (a.task, &a.label).cmp(&(b.task, &b.label)));
+        let runs = read_runs(dir, grid, &expected)?;
+        let cells = cell_stats(&runs);
+        let baseline: Vec<&Study> = grid.studies.iter().filter(|s| !s.is_variant()).collect();
+        let (panels, curves) = figures(grid, &baseline, params, 0, &cells)?;
+        let headline = Headline::of(&panels);
+        let replicates = match grid.replicates {
+            1 => Vec::new(),
+            n => (0..n)
+                .map(|r| Ok(Headline::of(&figures(grid, &baseline, params, r, &cells)?.0)))
+                .collect::<Result<Vec<_>>>()?,
+        };
+        let sensitivity = Sensitivity::build(grid, params, &headline, |studies| {
+            Ok(Headline::of(&figures(grid, studies, params, 0, &cells)?.0))
+        })?;
         let drop_check = drop_check(&runs);
         Ok(Report {
             dir: dir.to_path_buf(),
             params: params.clone(),
             grid: grid.name.clone(),
             description: grid.description.clone(),
+            base_seed: grid.seed,
             expected: expected.len(),
             recorded: runs.len(),
             panels,
             curves,
             drop_check,
+            headline,
+            replicates,
+            sensitivity,
         })
     }
 
-    /// The summaries, as `fleet report --json` prints them: per panel,
-    /// `speedup` (no communication, with `paper` and the other levels under
-    /// `levels`) and per pair `ratios` (`avg`, `best`, `worst` over every
-    /// cell, the same `_i2` over the cells with two robots or more, and
-    /// `paper`); a published value the paper does not have is null.
+    /// The summaries, as `fleet report --json` prints them: the headline
+    /// ([`crate::summary::json`]) and, for a grid with variants,
+    /// `sensitivity` ([`Sensitivity::json`]).
     pub fn json(&self) -> serde_json::Value {
-        let published = Published::builtin();
-        let mut speedups = serde_json::Map::new();
-        let mut ratios = serde_json::Map::new();
-        for p in &self.panels {
-            if let Some(s) = p.speedup_summary(CommLevel::None) {
-                let levels: serde_json::Map<String, serde_json::Value> = p
-                    .comms
-                    .iter()
-                    .filter_map(|&c| Some((c.to_string(), serde_json::to_value(p.speedup_summary(c)?).ok()?)))
-                    .collect();
-                let value = serde_json::json!({
-                    "avg": s.avg, "best": s.best, "worst": s.worst,
-                    "paper": published.speedup(&p.label),
-                    "levels": levels,
-                });
-                speedups.insert(p.label.clone(), value);
-            }
-            let mut pairs = serde_json::Map::new();
-            for (a, b) in p.pairs() {
-                let (Some(all), Some(i2)) = (p.improvement_summary(a, b, 1), p.improvement_summary(a, b, 2)) else {
-                    continue;
-                };
-                let name = pair_name(a, b);
-                let value = serde_json::json!({
-                    "avg": all.avg, "best": all.best, "worst": all.worst,
-                    "avg_i2": i2.avg, "best_i2": i2.best, "worst_i2": i2.worst,
-                    "paper": published.improvement(&p.label, &name),
-                });
-                pairs.insert(name, value);
-            }
-            if !pairs.is_empty() {
-                ratios.insert(p.label.clone(), pairs.into());
-            }
+        let mut out = crate::summary::json(&self.headline, &self.replicates);
+        if let Some(s) = &self.sensitivity {
+            out.insert("sensitivity".into(), s.json());
         }
-        let conclusions = crate::conclusions::check(self);
-        serde_json::json!({ "speedup": speedups, "ratios": ratios, "conclusions": conclusions })
+        out.into()
     }
 
     /// The summary tables, in Markdown: ours beside the paper's.
     pub fn summary_markdown(&self) -> String {
-        let published = Published::builtin();
-        let mut s = String::new();
-        if self.panels.is_empty() {
-            return s;
-        }
-        let levels = |p: &Panel, c: CommLevel| p.speedup_summary(c).map_or("-".into(), |x| format!("{:.2}", x.avg));
-        s += "Speedup S over the cells with two robots or more, no communication (the paper's Table 2), and the average at the other levels beside it:\n\n";
-        s += "| task | average | best | worst | paper: average / best / worst | state: average | goal: average |\n";
-        s += "| --- | ---: | ---: | ---: | ---: | ---: | ---: |\n";
-        for p in &self.panels {
-            if let Some(x) = p.speedup_summary(CommLevel::None) {
-                let paper = published
-                    .speedup(&p.label)
-                    .map_or("-".into(), |y| format!("{:.2} / {:.2} / {:.2}", y.avg, y.best, y.worst));
-                let _ = writeln!(
-                    s,
-                    "| {} | {:.2} | {:.2} | {:.2} | {paper} | {} | {} |",
-                    p.label,
-                    x.avg,
-                    x.best,
-                    x.worst,
-                    levels(p, CommLevel::State),
-                    levels(p, CommLevel::Goal)
-                );
-            }
-        }
-        s += "\nImprovement of A over B (the performance ratio minus one) over all 35 cells (the paper's Table 3, \"all cases tested\"), and the average over the 28 cells with two robots or more (with one robot communication cannot act):\n\n";
-        s += "| task | A vs B | average | best | worst | paper: average / best / worst | average, 2-5 robots |\n";
-        s += "| --- | --- | ---: | ---: | ---: | ---: | ---: |\n";
-        for p in &self.panels {
-            for (a, b) in p.pairs() {
-                let (Some(x), Some(y)) = (p.improvement_summary(a, b, 1), p.improvement_summary(a, b, 2)) else {
-                    continue;
-                };
-                let paper = published.improvement(&p.label, &pair_name(a, b)).map_or("-".into(), |z| {
-                    format!("{} / {} / {}", pct_whole(z.avg), pct_whole(z.best), pct_whole(z.worst))
-                });
-                let _ = writeln!(
-                    s,
-                    "| {} | {a} vs {b} | {} | {} | {} | {paper} | {} |",
-                    p.label,
-                    pct(x.avg),
-                    pct(x.best),
-                    pct(x.worst),
-                    pct(y.avg)
-                );
-            }
-        }
-        s += "\nThe paper's conclusions, each read as a rule on these figures (docs/experiments.md):\n\n";
-        s += &crate::conclusions::markdown(&crate::conclusions::check(self));
-        s
+        crate::summary::markdown(&self.headline, &self.replicates, self.base_seed)
     }
 
     /// Write REPORT.md, the tables and the figures into the folder (with
@@ -466,11 +444,15 @@ impl Report {
         if !self.panels.is_empty() {
             put(tables.join("cells.csv"), self.cells_csv(), &mut written)?;
             put(tables.join("ratios.csv"), self.ratios_csv(), &mut written)?;
-            put(tables.join("summary.csv"), self.summary_csv(), &mut written)?;
+            put(tables.join("summary.csv"), crate::summary::csv(&self.headline, &self.replicates), &mut written)?;
             put(tables.join("summary.md"), written.summary.clone(), &mut written)?;
         }
         if !self.curves.is_empty() {
             put(tables.join("faults.csv"), self.faults_csv(), &mut written)?;
+        }
+        if let Some(sens) = &self.sensitivity {
+            put(tables.join("sensitivity.md"), sens.markdown(), &mut written)?;
+            put(tables.join("sensitivity.csv"), sens.csv(), &mut written)?;
         }
         let figs = self.draw(&figures)?;
         written.figures = figs.len();
@@ -520,32 +502,6 @@ impl Report {
                         let _ = writeln!(s, "{},{},{i},{j},{r:.4},{:.4}", p.label, pair_name(a, b), r - 1.0);
                     }
                 }
-            }
-        }
-        s
-    }
-
-    fn summary_csv(&self) -> String {
-        let published = Published::builtin();
-        let mut s = String::from("label,figure,cells,avg,best,worst,paper_avg,paper_best,paper_worst\n");
-        for p in &self.panels {
-            let mut rows: Vec<(String, &str, Summary, Option<Summary>)> = p
-                .comms
-                .iter()
-                .filter_map(|&c| {
-                    let paper = if c == CommLevel::None { published.speedup(&p.label) } else { None };
-                    Some((format!("speedup_{c}"), "i>=2", p.speedup_summary(c)?, paper))
-                })
-                .collect();
-            for (a, b) in p.pairs() {
-                let name = pair_name(a, b);
-                let paper = published.improvement(&p.label, &name);
-                rows.extend(p.improvement_summary(a, b, 1).map(|x| (name.clone(), "all", x, paper)));
-                rows.extend(p.improvement_summary(a, b, 2).map(|x| (name.clone(), "i>=2", x, None)));
-            }
-            for (fig, cells, x, paper) in rows {
-                let paper = paper.map_or(",,".into(), |y| format!("{:.4},{:.4},{:.4}", y.avg, y.best, y.worst));
-                let _ = writeln!(s, "{},{fig},{cells},{:.4},{:.4},{:.4},{paper}", p.label, x.avg, x.best, x.worst);
             }
         }
         s
@@ -699,6 +655,26 @@ impl Report {
 
     /// REPORT.md, with the figures drawn and the summary tables.
     fn markdown(&self, figs: &BTreeMap<String, String>, summary: &str) -> String {
+        let mut s = self.intro();
+        if !self.panels.is_empty() {
+            s += "## Summary\n\nThe reproduction's summaries beside those Balch and Arkin (1994) published (`params/published.toml`; shown for comparison only: no parameter is chosen from them).\n\n";
+            s += summary;
+            s += "\n";
+        }
+        if let Some(sens) = &self.sensitivity {
+            s += "## Sensitivity of the chosen values\n\n";
+            s += &sens.markdown();
+            s += "\n";
+        }
+        for p in &self.panels {
+            s += &self.panel_markdown(p, figs);
+        }
+        s += &self.curves_markdown(figs);
+        s
+    }
+
+    /// The title, what the folder holds, and the definitions.
+    fn intro(&self) -> String {
         let mut s = String::new();
         let _ = writeln!(s, "# Report: sweep `{}`\n", self.grid);
         if !self.description.is_empty() {
@@ -715,7 +691,13 @@ impl Report {
             } else {
                 String::new()
             },
-            if self.panels.is_empty() { "" } else { "; the summaries also as Markdown, `summary.md`" }
+            match (self.panels.is_empty(), self.sensitivity.is_some()) {
+                (true, false) => "",
+                (false, false) => "; the summaries also as Markdown, `summary.md`",
+                (true, true) => "; the sensitivity table also as Markdown, `sensitivity.md`",
+                (false, true) =>
+                    "; the summaries and the sensitivity table also as Markdown, `summary.md` and `sensitivity.md`",
+            }
         );
         let _ = writeln!(
             s,
@@ -723,12 +705,13 @@ impl Report {
             self.params.world.max_steps.value,
             crate::stats::COST_PER_ROBOT
         );
-        if !self.panels.is_empty() {
-            s += "## Summary\n\nThe reproduction's summaries beside those Balch and Arkin (1994) published (`params/published.toml`; shown for comparison only: no parameter is chosen from them).\n\n";
-            s += summary;
-            s += "\n";
-        }
-        for p in &self.panels {
+        s
+    }
+
+    /// One panel's tables and figures.
+    fn panel_markdown(&self, p: &Panel, figs: &BTreeMap<String, String>) -> String {
+        let mut s = String::new();
+        {
             let _ = writeln!(s, "## {}\n", p.label);
             for &c in &p.comms {
                 let _ = writeln!(s, "### {}, communication {c}\n", p.label);
@@ -767,6 +750,12 @@ impl Report {
                 s += "\n";
             }
         }
+        s
+    }
+
+    /// The fault studies' tables and figures.
+    fn curves_markdown(&self, figs: &BTreeMap<String, String>) -> String {
+        let mut s = String::new();
         if !self.curves.is_empty() {
             s += "## Fault studies\n\n";
             s += "Each point: the mean `P` over the study's cells (each cell weighing the same) ± its 95 % interval, and the share of all its runs that timed out.\n\n";
@@ -844,7 +833,7 @@ pub struct Written {
 /// from above.
 fn trajectory(spec: &RunSpec, params: &Params, out: &Path) -> Result<()> {
     let scratch = out.with_extension("mcap.part");
-    let setup = crate::sim::Setup::new(spec.config()?, params.clone(), &[])?;
+    let setup = crate::sim::Setup::new(spec.config()?, spec.params(params)?, &[])?;
     let drawn =
         crate::record::run_recorded(crate::sim::Sim::new(setup)?, &scratch, fleet_monitor::recorder::Compression::Zstd)
             .and_then(|_| Ok(fleet_monitor::plot::plot(&scratch, out, 640)?));
@@ -871,18 +860,18 @@ fn drop_check(runs: &BTreeMap<String, Record>) -> Option<DropCheck> {
     (check.compared > 0).then_some(check)
 }
 
-fn finite(v: f64, digits: usize) -> String {
+pub(crate) fn finite(v: f64, digits: usize) -> String {
     if v.is_finite() { format!("{v:.digits$}") } else { "inf".into() }
 }
 
 /// An improvement as a signed percentage (no sign where it rounds to 0).
-fn pct(v: f64) -> String {
+pub(crate) fn pct(v: f64) -> String {
     let x = (v * 1000.0).round() / 10.0;
     if x == 0.0 { "0.0 %".into() } else { format!("{x:+.1} %") }
 }
 
 /// A published improvement, printed in whole percent as the paper does.
-fn pct_whole(v: f64) -> String {
+pub(crate) fn pct_whole(v: f64) -> String {
     let x = (v * 100.0).round();
     if x == 0.0 { "0 %".into() } else { format!("{x:+.0} %") }
 }
@@ -930,17 +919,24 @@ work = [1]
     /// A sweep folder holding hand-made records of `GRID`: steps by
     /// (comm, robots), two runs each.
     fn folder(name: &str, steps: &[(CommLevel, usize, [u32; 2])]) -> PathBuf {
+        folder_of(name, GRID, |spec| {
+            let (_, _, runs) = steps.iter().find(|(c, r, _)| *c == spec.comm && *r == spec.robots).unwrap();
+            runs[spec.run as usize]
+        })
+    }
+
+    /// A sweep folder of grid `text` whose every run took `steps(run)`.
+    fn folder_of(name: &str, text: &str, steps: impl Fn(&RunSpec) -> u32) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("fleet-report-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
-        let grid = Grid::parse(GRID, "test").unwrap();
+        let grid = Grid::parse(text, "test").unwrap();
         let params = Params::builtin();
         let manifest = Manifest { fleet_version: "test".into(), grid: grid.clone(), params: params.clone() };
         std::fs::write(dir.join(MANIFEST), serde_json::to_string(&manifest).unwrap()).unwrap();
         let mut lines = String::new();
         for spec in grid.expand(&params).unwrap() {
-            let (_, _, runs) = steps.iter().find(|(c, r, _)| *c == spec.comm && *r == spec.robots).unwrap();
-            let steps = runs[spec.run as usize];
+            let steps = steps(&spec);
             let (completed, timed_out) = (steps < 8000, steps >= 8000);
             let r = Record { spec, steps, completed, timed_out, all_failed_at: None, digest: "0".into() };
             lines += &(serde_json::to_string(&r).unwrap() + "\n");
@@ -1008,6 +1004,96 @@ work = [1]
     }
 
     #[test]
+    fn each_replicate_is_summed_up_from_its_own_records_and_the_first_is_the_protocol() {
+        // No communication: one robot 1100 steps; two robots 600, 700, 800
+        // in replicates 1-3 (seeds 1-3); goal always 10 % faster with two.
+        let text = GRID.replace("runs = 2", "runs = 2\nreplicates = 3");
+        let dir = folder_of("replicates", &text, |spec| match (spec.robots, spec.comm) {
+            (1, _) => [1000, 1200][spec.run as usize],
+            (_, CommLevel::None) => 500 + 100 * spec.seed as u32,
+            _ => ((500 + 100 * spec.seed as u32) as f64 / 1.1).round() as u32,
+        });
+        let report = Report::build(&dir).unwrap();
+        assert_eq!((report.expected, report.recorded, report.replicates.len()), (24, 24, 3));
+        let speedups: Vec<f64> = [600.0, 700.0, 800.0].iter().map(|p| 1100.0 / (2.0 * p)).collect();
+        let e = Estimate::of(&speedups);
+        let json = report.json();
+        let s = &json["speedup"]["forage"];
+        assert!(close(s["avg"].as_f64().unwrap(), speedups[0]), "the first column is the protocol's: {s}");
+        let avg = &s["replicates"]["avg"];
+        assert_eq!(avg["n"], 3);
+        assert!(close(avg["mean"].as_f64().unwrap(), e.mean), "{avg}");
+        assert!(close(avg["ci95"][0].as_f64().unwrap(), e.mean - e.ci95), "{avg}");
+        assert!(close(avg["ci95"][1].as_f64().unwrap(), e.mean + e.ci95), "{avg}");
+        assert!(close(s["levels"]["none"]["replicates"]["best"]["mean"].as_f64().unwrap(), e.mean));
+        let g = &json["ratios"]["forage"]["goal_vs_none"]["replicates"];
+        assert!((g["avg_i2"]["mean"].as_f64().unwrap() - 0.1).abs() < 1e-3, "{g}");
+        assert_eq!(
+            (&json["conclusions"][0]["replicates_holding"], &json["conclusions"][0]["replicates"]),
+            (&3.into(), &3.into())
+        );
+        let written = report.write(false).unwrap();
+        let md = std::fs::read_to_string(&written.report).unwrap();
+        assert!(
+            md.contains("base seeds 1-3") && md.contains("mean of 3 replicates (95 % CI): average / best / worst"),
+            "{md}"
+        );
+        assert!(md.contains(&format!("| forage | 0.92 | 0.92 | 0.92 | {:.2} ± {:.2} /", e.mean, e.ci95)), "{md}");
+        assert!(md.contains("| holds | 3 of 3 |"), "{md}");
+        let csv = std::fs::read_to_string(dir.join("tables/summary.csv")).unwrap();
+        assert!(
+            csv.contains(&format!(
+                "forage,speedup_none,i>=2,0.9167,0.9167,0.9167,0.9300,1.1500,0.6400,3,{:.4},",
+                e.mean
+            )),
+            "{csv}"
+        );
+        // The per-cell tables are the protocol's: seed 1's 600 steps.
+        let cells = std::fs::read_to_string(dir.join("tables/cells.csv")).unwrap();
+        assert!(cells.contains("forage,forage,none,2,1,2,600.00,") && !cells.contains(",700.00,"), "{cells}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_variant_gets_its_own_headline_and_no_figures() {
+        // Baseline: two robots twice as fast as one; the variant: slower.
+        let text = format!(
+            "{GRID}[[study]]\nname = \"gain-double\"\nset = {{ \"schema.noise_gain_busy\" = 0.2 }}\ntask = [\"forage\"]\ncomm = [\"none\", \"goal\"]\nrobots = [1, 2]\nwork = [1]\n"
+        );
+        let dir = folder_of("variant", &text, |spec| match (spec.robots, spec.set.is_empty()) {
+            (1, _) => 1000,
+            (_, true) => 500,
+            (_, false) => 1500,
+        });
+        let report = Report::build(&dir).unwrap();
+        assert_eq!((report.expected, report.panels.len()), (16, 1));
+        let json = report.json();
+        assert!(close(json["speedup"]["forage"]["avg"].as_f64().unwrap(), 1.0), "the baseline's: {json}");
+        let sens = &json["sensitivity"];
+        assert_eq!(sens["rows"][0]["study"], "baseline");
+        assert_eq!(sens["rows"][1]["study"], "gain-double");
+        assert!(close(sens["rows"][1]["speedup"]["forage"].as_f64().unwrap(), 1000.0 / 3000.0), "{sens}");
+        assert_eq!(sens["conclusions"][0]["robust"], false);
+        assert_eq!(sens["conclusions"][0]["flipped_by"][0], "gain-double");
+        let written = report.write(false).unwrap();
+        let md = std::fs::read_to_string(&written.report).unwrap();
+        assert!(md.contains("## Sensitivity of the chosen values"), "{md}");
+        assert!(
+            md.contains("holds at baseline, does not hold under gain-double (schema.noise_gain_busy = 0.2)"),
+            "{md}"
+        );
+        assert!(dir.join("tables/sensitivity.md").exists() && dir.join("tables/sensitivity.csv").exists());
+        // The figures are the baseline panel's alone.
+        let svgs = std::fs::read_dir(dir.join("figures")).unwrap().count();
+        assert_eq!(
+            (svgs, written.figures),
+            (2 * 5 + 1, 2 * 5 + 1),
+            "none, goal: 4 maps and a trajectory each; one ratio"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn conclusions_are_read_from_the_figures_and_untested_without_their_panels() {
         use CommLevel::{Goal, None};
         let dir = folder(
@@ -1015,7 +1101,7 @@ work = [1]
             &[(None, 1, [1000, 1200]), (None, 2, [500, 700]), (Goal, 1, [1000, 1200]), (Goal, 2, [400, 480])],
         );
         let report = Report::build(&dir).unwrap();
-        let c = crate::conclusions::check(&report);
+        let c = crate::conclusions::check(&report.panels);
         let ids: String = c.iter().map(|c| c.id).collect();
         assert_eq!(ids, "abcdefghij");
         // (a): from one robot to two, P falls at both levels.

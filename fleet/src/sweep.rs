@@ -18,7 +18,7 @@
 use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result, bail, ensure};
 use fleet_services::config::{CommLevel, Degradation, FaultPlan, MassVariant, RunConfig, Task};
-use fleet_services::params::Params;
+use fleet_services::params::{Overrides, Params};
 use fleet_services::result::REJOINED;
 use fleet_services::wire::FailReason;
 use serde::{Deserialize, Serialize};
@@ -123,10 +123,30 @@ pub struct Study {
     /// Timeout in steps [default: the parameter set's].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_steps: Option<u32>,
+    /// Values of the parameter set changed for this study's runs, by name
+    /// (`SECTION.NAME`): a variant of the model. Every run of the study
+    /// carries them, so a run is shared with another study only when both
+    /// change the same values alike.
+    #[serde(default, skip_serializing_if = "Overrides::is_empty")]
+    pub set: Overrides,
+}
+
+impl Study {
+    /// Is this study a variant of the model (does it change a parameter)?
+    pub fn is_variant(&self) -> bool {
+        !self.set.is_empty()
+    }
+}
+
+fn one() -> u32 {
+    1
+}
+fn is_one(n: &u32) -> bool {
+    *n == 1
 }
 
 /// A sweep: studies over `runs` scenarios each (run index `0..runs`, base
-/// seed `seed`).
+/// seed `seed`), the whole of it `replicates` times over.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Grid {
@@ -135,6 +155,14 @@ pub struct Grid {
     pub description: String,
     pub seed: u64,
     pub runs: u32,
+    /// The protocol is run this many times, replicate `r` (from 0) with
+    /// base seed `seed + r`: replicate 0 is the protocol itself.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub replicates: u32,
+    /// Parameters a sensitivity study leaves at their value on purpose,
+    /// each with the reason (the report lists them).
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub not_run: std::collections::BTreeMap<String, String>,
     #[serde(rename = "study")]
     pub studies: Vec<Study>,
 }
@@ -158,6 +186,11 @@ pub struct RunSpec {
     pub kill_step: Option<u32>,
     pub restart: bool,
     pub max_steps: u32,
+    /// Values of the parameter set changed for this run (its study's
+    /// `set`); absent when none is, so that every other run's key is what
+    /// it was before the field existed.
+    #[serde(default, skip_serializing_if = "Overrides::is_empty")]
+    pub set: Overrides,
 }
 
 /// What a sweep keeps of one run.
@@ -232,7 +265,13 @@ impl RunSpec {
             kill_step: None,
             restart: false,
             max_steps: params.world.max_steps.value,
+            set: Overrides::new(),
         }
+    }
+
+    /// The parameter set of this run: `params` with its `set` changed.
+    pub fn params(&self, params: &Params) -> Result<Params> {
+        Ok(params.with_overrides(&self.set)?)
     }
 
     /// The run's identity in a sweep folder: its JSON (fixed field order).
@@ -294,6 +333,9 @@ impl RunSpec {
                 a.push("--restart".into());
             }
         }
+        for (name, value) in &self.set {
+            a.extend(["--set".into(), format!("{name}={value}")]);
+        }
         a
     }
 }
@@ -315,13 +357,19 @@ impl Grid {
                 Grid::parse(&text, &path.display().to_string())
             }
             (Some(_), Some(_)) => bail!("give --preset or --grid, not both"),
-            (None, None) => bail!("give a grid: --preset paper, --preset faults or --grid FILE"),
+            (None, None) => {
+                let names: Vec<String> = PRESETS.iter().map(|(n, _)| format!("--preset {n}")).collect();
+                bail!("give a grid: {} or --grid FILE", names.join(", "))
+            }
         }
     }
 
     /// A grid from its TOML text, checked; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Grid> {
-        let grid: Grid = toml::from_str(text).with_context(|| format!("{origin} is not a valid grid"))?;
+        let mut grid: Grid = toml::from_str(text).with_context(|| format!("{origin} is not a valid grid"))?;
+        for s in &mut grid.studies {
+            s.set = dotted(std::mem::take(&mut s.set), "");
+        }
         grid.check(origin)?;
         Ok(grid)
     }
@@ -333,6 +381,18 @@ impl Grid {
     pub fn check(&self, origin: &str) -> Result<()> {
         check_plain_name("grid", &self.name).with_context(|| origin.to_string())?;
         ensure!(self.runs >= 1, "{origin}: runs {} must be at least 1", self.runs);
+        ensure!(
+            self.replicates >= 1,
+            "{origin}: replicates {} must be at least 1 (1: the protocol once, with base seed {})",
+            self.replicates,
+            self.seed
+        );
+        ensure!(
+            self.seed.checked_add(self.replicates as u64 - 1).is_some(),
+            "{origin}: base seed {} and {} replicates run past the largest seed",
+            self.seed,
+            self.replicates
+        );
         ensure!(!self.studies.is_empty(), "{origin}: a grid needs at least one [[study]]");
         for s in &self.studies {
             check_plain_name("study", &s.name).with_context(|| origin.to_string())?;
@@ -353,27 +413,52 @@ impl Grid {
         Ok(())
     }
 
-    /// Every run of the grid, once, in the grid's order; each checked.
+    /// Every run of the grid, once, in the grid's order (replicate
+    /// outermost, so the protocol's own runs come first and more
+    /// replicates only add runs at the end); each checked.
     pub fn expand(&self, params: &Params) -> Result<Vec<RunSpec>> {
+        for name in self.not_run.keys() {
+            ensure!(
+                params.value(name).is_some(),
+                "grid '{}': not_run names {name}, which is not a parameter",
+                self.name
+            );
+        }
         let mut seen = BTreeSet::new();
         let mut out = Vec::new();
-        for s in &self.studies {
-            for spec in self.study_runs(s, params) {
-                spec.config().with_context(|| format!("study '{}': impossible run {}", s.name, spec.key()))?;
-                if seen.insert(spec.key()) {
-                    out.push(spec);
+        for r in 0..self.replicates {
+            for s in &self.studies {
+                for spec in self.study_runs(s, params, r)? {
+                    spec.config().with_context(|| format!("study '{}': impossible run {}", s.name, spec.key()))?;
+                    if seen.insert(spec.key()) {
+                        out.push(spec);
+                    }
                 }
             }
         }
         Ok(out)
     }
 
-    /// The runs of one study (unchecked, possibly shared with other studies),
-    /// in the order task, comm, mass, obstacles, drop rate, range, delay,
-    /// kills, robots, work, run (the first outermost).
-    pub fn study_runs(&self, s: &Study, params: &Params) -> Vec<RunSpec> {
+    /// The parameter set of a study's runs: `params` with its `set`.
+    pub fn study_params(&self, s: &Study, params: &Params) -> Result<Params> {
+        params.with_overrides(&s.set).with_context(|| format!("grid '{}', study '{}'", self.name, s.name))
+    }
+
+    /// The base seed of replicate `r` (from 0).
+    pub fn replicate_seed(&self, r: u32) -> u64 {
+        self.seed + r as u64
+    }
+
+    /// The runs of one study in replicate `r` (unchecked, possibly shared
+    /// with other studies), in the order task, comm, mass, obstacles, drop
+    /// rate, range, delay, kills, robots, work, run (the first outermost).
+    /// Refused if the study's `set` cannot change `params`.
+    pub fn study_runs(&self, s: &Study, params: &Params, replicate: u32) -> Result<Vec<RunSpec>> {
+        let params = &self.study_params(s, params)?;
         let default_obstacles = [params.obstacle_coverage_pct()];
-        let mut first = RunSpec::baseline(Task::Forage, CommLevel::None, 1, 1, self.seed, 0, params);
+        let seed = self.replicate_seed(replicate);
+        let mut first = RunSpec::baseline(Task::Forage, CommLevel::None, 1, 1, seed, 0, params);
+        first.set = s.set.clone();
         if let Some(m) = s.max_steps {
             first.max_steps = m;
         }
@@ -396,8 +481,25 @@ impl Grid {
         out.retain(|r| r.kills == 0 || r.kills < r.robots);
         product(&mut out, &s.work, |r, v| r.work = v);
         product(&mut out, &runs, |r, v| r.run = v);
-        out
+        Ok(out)
     }
+}
+
+/// A `set` table with nested tables (`{ schema = { noise_gain_busy = 0.05 } }`,
+/// as TOML reads `schema.noise_gain_busy = 0.05` unquoted) flattened into
+/// dotted names. No parameter's value is a table, so nothing is lost.
+fn dotted(set: Overrides, prefix: &str) -> Overrides {
+    let mut out = Overrides::new();
+    for (k, v) in set {
+        let name = if prefix.is_empty() { k } else { format!("{prefix}.{k}") };
+        match v {
+            toml::Value::Table(t) => out.extend(dotted(t.into_iter().collect(), &name)),
+            v => {
+                out.insert(name, v);
+            }
+        }
+    }
+    out
 }
 
 /// The characters a grid or study name may have besides ASCII letters and
@@ -667,6 +769,12 @@ pub struct SweepSummary {
     pub shard: Shard,
     pub transport: Transport,
     pub jobs: usize,
+    /// Replicates of the protocol in the grid.
+    pub replicates: u32,
+    /// The replicates the folder held before this sweep grew it (absent
+    /// unless it did).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grown_from: Option<u32>,
     /// Runs of the whole grid, and of this shard.
     pub grid_runs: usize,
     pub shard_runs: usize,
@@ -689,12 +797,17 @@ impl SweepSummary {
             0 => String::new(),
             n => format!(", {n} in which every robot failed"),
         };
+        let replicates = match (self.replicates, self.grown_from) {
+            (1, _) => String::new(),
+            (n, None) => format!(" ({n} replicates)"),
+            (n, Some(had)) => format!(" (grown from {had} to {n} replicates)"),
+        };
         format!(
-            "sweep {}{shard}: ran {} of {} runs{skipped} in {:.1} s, {} at a time ({}): {} robot-steps/s, {} timeouts{all_failed}\nrecords in {}; tables and figures: fleet report {}",
+            "sweep {}{replicates}{shard}: ran {} of {} runs{skipped} in {}, {} at a time ({}): {} robot-steps/s, {} timeouts{all_failed}\nrecords in {}; tables and figures: fleet report {}",
             self.grid,
             self.ran,
             self.shard_runs,
-            self.seconds,
+            wall_time(self.seconds),
             self.jobs,
             match self.transport {
                 Transport::InProcess => "in-process",
@@ -708,16 +821,53 @@ impl SweepSummary {
     }
 }
 
+/// A wall time: `4.1 s`, and from a minute on also in minutes
+/// (`312.4 s (5 min 12 s)`).
+fn wall_time(seconds: f64) -> String {
+    if seconds < 60.0 {
+        return format!("{seconds:.1} s");
+    }
+    let whole = seconds.round() as u64;
+    let (h, m, s) = (whole / 3600, whole / 60 % 60, whole % 60);
+    let long = if h > 0 { format!("{h} h {m} min {s} s") } else { format!("{m} min {s} s") };
+    format!("{seconds:.1} s ({long})")
+}
+
 /// A rate with a unit prefix: 5.28 M, 730 k.
 fn rate(per_second: f64) -> String {
     if per_second >= 1e6 { format!("{:.2} M", per_second / 1e6) } else { format!("{:.0} k", per_second / 1e3) }
 }
 
-/// Run one run on this thread.
+/// Run one run on this thread, with `params` changed by the run's `set`.
 pub fn run_in_process(spec: &RunSpec, params: &Params) -> Result<Record> {
-    let setup = Setup::new(spec.config()?, params.clone(), &[])?;
+    run_with(spec, spec.params(params)?)
+}
+
+/// Run one run on this thread with its parameter set, `set` applied.
+fn run_with(spec: &RunSpec, params: Params) -> Result<Record> {
+    let setup = Setup::new(spec.config()?, params, &[])?;
     let r = Sim::new(setup)?.run();
     Ok(Record::of(spec, r))
+}
+
+/// The parameter set of every variant of a sweep (each distinct `set` of
+/// its runs), worked out once rather than once per run.
+struct Variants(Vec<(Overrides, Params)>);
+
+impl Variants {
+    fn of(runs: &[&RunSpec], params: &Params) -> Result<Variants> {
+        let mut out: Vec<(Overrides, Params)> = Vec::new();
+        for spec in runs {
+            if !out.iter().any(|(set, _)| *set == spec.set) {
+                out.push((spec.set.clone(), spec.params(params)?));
+            }
+        }
+        Ok(Variants(out))
+    }
+
+    fn params(&self, spec: &RunSpec) -> &Params {
+        &self.0.iter().find(|(set, _)| *set == spec.set).expect("every run's variant is known").1
+    }
 }
 
 /// Run one run as a real fleet of processes (no recording).
@@ -737,19 +887,41 @@ pub fn run_ipc(spec: &RunSpec, params_file: Option<&Path>, fleet_id: &str) -> Re
     Ok(Record::of(spec, r))
 }
 
-/// The records files of sweep folder `dir` (as [`read_records_files`]; none
-/// if it does not exist yet), once it is known to hold a sweep of
-/// `manifest`'s grid and parameter set, or nothing: its `sweep.json` is
-/// that sweep's, and every record in it is a run of `runs`. Reads only.
-fn check_folder(dir: &Path, manifest: &Manifest, runs: &[RunSpec]) -> Result<Vec<(PathBuf, Vec<Record>, u64)>> {
+/// What a sweep folder already holds.
+struct Found {
+    /// Its records files, as [`read_records_files`].
+    files: Vec<(PathBuf, Vec<Record>, u64)>,
+    /// The replicates of its `sweep.json`, where the grid given is that
+    /// grid with more of them.
+    grown_from: Option<u32>,
+}
+
+/// What sweep folder `dir` holds (nothing if it does not exist yet), once
+/// it is known to hold a sweep of `manifest`'s grid and parameter set, or
+/// nothing: its `sweep.json` is that sweep's, or the same with fewer
+/// replicates (a sweep grown), and every record in it is a run of `runs`.
+/// Reads only.
+fn check_folder(dir: &Path, manifest: &Manifest, runs: &[RunSpec]) -> Result<Found> {
+    let mut grown_from = None;
     if !dir.exists() {
-        return Ok(Vec::new());
+        return Ok(Found { files: Vec::new(), grown_from });
     }
     let given = &manifest.grid.name;
     let files = read_records_files(dir)?;
     if dir.join(MANIFEST).exists() {
         let found = Manifest::read(dir)?;
-        if found.grid != manifest.grid {
+        let (had, wants) = (found.grid.replicates, manifest.grid.replicates);
+        let but_replicates = Grid { replicates: wants, ..found.grid.clone() } == manifest.grid;
+        if but_replicates && wants < had {
+            bail!(
+                "{} holds a sweep of grid '{given}' with {had} replicates, and {wants} given would leave out its replicates {} to {had} (a sweep folder can grow, not shrink); give --replicates {had} or more, or another --out",
+                dir.display(),
+                wants + 1
+            );
+        }
+        if but_replicates && wants > had {
+            grown_from = Some(had);
+        } else if found.grid != manifest.grid {
             let same_name = if found.grid.name == *given { " (another grid of that name)" } else { "" };
             bail!(
                 "{} holds a sweep of another grid: grid '{}' in its {MANIFEST}, grid '{given}' given{same_name}; give another --out, or the same grid and parameters to resume it",
@@ -781,7 +953,7 @@ fn check_folder(dir: &Path, manifest: &Manifest, runs: &[RunSpec]) -> Result<Vec
             );
         }
     }
-    Ok(files)
+    Ok(Found { files, grown_from })
 }
 
 /// Run a sweep (or what is left of it) into its folder.
@@ -800,18 +972,17 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     };
     // Nothing is written before the folder is known to hold this sweep, or nothing.
     let found = check_folder(&opts.out, &manifest, &all)?;
+    let variants = Variants::of(&mine.iter().map(|(_, s)| *s).collect::<Vec<_>>(), &opts.params)?;
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create sweep folder {}", opts.out.display()))?;
     let manifest_path = opts.out.join(MANIFEST);
-    if !manifest_path.exists() {
-        let text = serde_json::to_string_pretty(&manifest)?;
-        std::fs::write(&manifest_path, text + "\n")
-            .with_context(|| format!("cannot write {}", manifest_path.display()))?;
+    if !manifest_path.exists() || found.grown_from.is_some() {
+        write_manifest(&manifest_path, &manifest)?;
     }
     // What is already done, in any records file of the folder; this
     // shard's own file is cut back to its intact part before appending.
     let records_path = opts.out.join(opts.shard.file_name());
     let mut done = BTreeSet::new();
-    for (path, records, intact) in found {
+    for (path, records, intact) in found.files {
         if path == records_path {
             let f = std::fs::OpenOptions::new().write(true).open(&path)?;
             f.set_len(intact).with_context(|| format!("cannot repair {}", path.display()))?;
@@ -838,6 +1009,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         _ => None,
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.jobs).build()?;
+    let variants = &variants;
     let start = Instant::now();
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Record>>(1024);
     let (mut ran, mut timeouts, mut all_failed, mut robot_steps) = (0usize, 0usize, 0usize, 0u64);
@@ -853,7 +1025,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
                         return;
                     }
                     let r = match opts.transport {
-                        Transport::InProcess => run_in_process(spec, &opts.params),
+                        Transport::InProcess => run_with(spec, variants.params(spec).clone()),
                         Transport::Ipc => run_ipc(spec, params_file, &format!("{}-{i}", opts.fleet_id)),
                     };
                     let _ = tx.send(r.with_context(|| format!("run {} failed", spec.key())));
@@ -898,6 +1070,8 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         shard: opts.shard,
         transport: opts.transport,
         jobs: opts.jobs,
+        replicates: opts.grid.replicates,
+        grown_from: found.grown_from,
         grid_runs: all.len(),
         shard_runs: mine.len(),
         skipped,
@@ -908,6 +1082,16 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         seconds,
         robot_steps_per_second: if seconds > 0.0 { robot_steps as f64 / seconds } else { 0.0 },
     })
+}
+
+/// Write a folder's `sweep.json` whole or not at all (a sweep grown
+/// rewrites it): to a scratch file, then renamed over it.
+fn write_manifest(path: &Path, manifest: &Manifest) -> Result<()> {
+    let scratch = path.with_extension("json.part");
+    let text = serde_json::to_string_pretty(manifest)? + "\n";
+    std::fs::write(&scratch, text)
+        .and_then(|_| std::fs::rename(&scratch, path))
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn progress_bar(len: u64, show: bool) -> indicatif::ProgressBar {
@@ -1066,6 +1250,150 @@ work = [1]
         assert!(e.contains("holds a record of another grid") && e.contains("runs-2-of-2.jsonl line "), "{e}");
         assert!(e.contains("is not a run of grid 'other'") && e.contains(r#""comm":"goal""#), "{e}");
         std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn replicates_repeat_the_protocol_with_the_next_seeds_replicate_outermost() {
+        let params = Params::builtin();
+        let one = Grid::parse(&GRID.replace("runs = 1", "runs = 2"), "g.toml").unwrap();
+        assert_eq!(one.replicates, 1);
+        let three = Grid { replicates: 3, ..one.clone() };
+        let runs = three.expand(&params).unwrap();
+        let seeds: Vec<(u64, u32)> = runs.iter().map(|r| (r.seed, r.run)).collect();
+        assert_eq!(seeds, [(1, 0), (1, 1), (2, 0), (2, 1), (3, 0), (3, 1)]);
+        // The protocol's own runs come first, exactly as without replicates.
+        assert_eq!(runs[..2], one.expand(&params).unwrap()[..]);
+        // One replicate is not written, so old sweep.json files compare equal.
+        let json = |g: &Grid| serde_json::to_string(g).unwrap();
+        assert!(!json(&one).contains("replicates") && json(&three).contains(r#""replicates":3"#));
+        assert_eq!(serde_json::from_str::<Grid>(&json(&one)).unwrap(), one);
+        let e = error(&GRID.replace("runs = 1", "runs = 1\nreplicates = 0"));
+        assert!(e.contains("replicates 0 must be at least 1"), "{e}");
+        let e = format!("{:#}", Grid { seed: u64::MAX, replicates: 2, ..one }.check("g.toml").unwrap_err());
+        assert!(e.contains("base seed 18446744073709551615 and 2 replicates run past the largest seed"), "{e}");
+    }
+
+    #[test]
+    fn a_sweep_grown_to_more_replicates_keeps_every_record() {
+        let dir = std::env::temp_dir().join(format!("fleet-sweep-grow-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let one = Grid::parse(&GRID.replace("[\"none\"]", "[\"none\", \"goal\"]"), "g.toml").unwrap();
+        assert_eq!(sweep(&options(&one, &dir)).unwrap().ran, 2);
+        let before = std::fs::read_to_string(dir.join("runs.jsonl")).unwrap();
+        let three = Grid { replicates: 3, ..one.clone() };
+        let s = sweep(&options(&three, &dir)).unwrap();
+        assert_eq!((s.skipped, s.ran, s.grown_from, s.replicates), (2, 4, Some(1), 3));
+        assert!(s.text().contains("(grown from 1 to 3 replicates)"), "{}", s.text());
+        let after = std::fs::read_to_string(dir.join("runs.jsonl")).unwrap();
+        assert!(after.starts_with(&before) && after.lines().count() == 6, "{after}");
+        assert_eq!(Manifest::read(&dir).unwrap().grid, three, "sweep.json holds the grown grid");
+        // Fewer replicates, or another grid as well, are refused untouched.
+        let files = contents(&dir);
+        let e = format!("{:#}", sweep(&options(&Grid { replicates: 2, ..one.clone() }, &dir)).unwrap_err());
+        assert!(e.contains("with 3 replicates, and 2 given would leave out its replicates 3 to 3"), "{e}");
+        assert!(e.contains("give --replicates 3 or more"), "{e}");
+        let mut other = Grid { replicates: 4, ..one.clone() };
+        other.studies[0].robots = vec![2];
+        let e = format!("{:#}", sweep(&options(&other, &dir)).unwrap_err());
+        assert!(e.contains("holds a sweep of another grid"), "{e}");
+        let e = format!("{:#}", sweep(&SweepOptions { params: moved("0.05"), ..options(&three, &dir) }).unwrap_err());
+        assert!(e.contains("another parameter set"), "{e}");
+        let e = format!(
+            "{:#}",
+            sweep(&SweepOptions { params: moved("0.05"), ..options(&Grid { replicates: 4, ..one }, &dir) })
+                .unwrap_err()
+        );
+        assert!(e.contains("another parameter set"), "{e}");
+        assert_eq!(contents(&dir), files);
+        // The same grid again has nothing to do.
+        assert_eq!(sweep(&options(&three, &dir)).unwrap().skipped, 6);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The builtin parameter set with schema.noise_gain_busy = `gain`.
+    fn moved(gain: &str) -> Params {
+        let set = [fleet_services::params::parse_override(&format!("schema.noise_gain_busy={gain}")).unwrap()];
+        Params::builtin().with_overrides(&set.into_iter().collect()).unwrap()
+    }
+
+    const VARIANTS: &str = r#"
+name = "variants"
+seed = 4
+runs = 2
+[[study]]
+name = "plain"
+task = ["forage"]
+comm = ["goal"]
+robots = [2]
+work = [1]
+[[study]]
+name = "gain-half"
+set = { "schema.noise_gain_busy" = 0.05 }
+task = ["forage"]
+comm = ["goal"]
+robots = [2]
+work = [1]
+[[study]]
+name = "gain-half-again"
+set = { schema.noise_gain_busy = 0.05 }
+task = ["forage"]
+comm = ["goal"]
+robots = [2]
+work = [1]
+"#;
+
+    #[test]
+    fn a_study_that_changes_parameters_runs_with_them_and_apart() {
+        let params = Params::builtin();
+        let grid = Grid::parse(VARIANTS, "v.toml").unwrap();
+        let runs = grid.expand(&params).unwrap();
+        // The two studies with equal sets share their runs; the plain one does not.
+        assert_eq!(runs.len(), 4);
+        assert!(!runs[0].key().contains("set"), "{}", runs[0].key());
+        assert!(runs[2].key().ends_with(r#","set":{"schema.noise_gain_busy":0.05}}"#), "{}", runs[2].key());
+        assert_eq!(RunSpec { set: Overrides::new(), ..runs[2].clone() }, runs[0]);
+        let args = runs[2].cli_args();
+        assert!(args.windows(2).any(|w| w == ["--set", "schema.noise_gain_busy=0.05"]), "{args:?}");
+        // In-process, the run is the run of the changed parameter set.
+        let r = run_in_process(&runs[2], &params).unwrap();
+        let mut by_hand = runs[0].clone();
+        by_hand.set = Overrides::new();
+        let setup = Setup::new(by_hand.config().unwrap(), moved("0.05"), &[]).unwrap();
+        let direct = Sim::new(setup).unwrap().run();
+        assert_eq!((r.steps, &r.digest), (direct.steps, &direct.digest));
+        // A sweep records both, and the report reads them apart.
+        let dir = std::env::temp_dir().join(format!("fleet-sweep-variants-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(sweep(&options(&grid, &dir)).unwrap().ran, 4);
+        let recorded = read_records(&dir).unwrap();
+        assert_eq!(recorded.iter().filter(|r| r.spec.set.is_empty()).count(), 2);
+        assert!(recorded.contains(&r));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_set_that_cannot_apply_is_refused_before_anything_runs() {
+        let dir = std::env::temp_dir().join(format!("fleet-sweep-bad-set-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        for (set, needles) in [
+            (r#""schema.noise_gain_bussy" = 0.05"#, &["schema.noise_gain_bussy = 0.05", "no such parameter"][..]),
+            (r#""schema.noise_persistence_busy" = 2.5"#, &["schema.noise_persistence_busy = 2.5", "integer"]),
+            (r#""schema.noise_gain_busy" = -1.0"#, &["schema.noise_gain_busy = -1.0", "non-negative"]),
+            (r#""device.perception" = "laser""#, &["device.perception", "laser"]),
+        ] {
+            let text = VARIANTS.replace(r#""schema.noise_gain_busy" = 0.05"#, set);
+            let grid = Grid::parse(&text, "v.toml").unwrap();
+            let e = format!("{:#}", sweep(&options(&grid, &dir)).unwrap_err());
+            assert!(e.contains("study 'gain-half'"), "{e}");
+            for n in needles {
+                assert!(e.contains(n), "{e}");
+            }
+            assert!(!dir.exists(), "a refused sweep made its folder");
+        }
+        let grid =
+            Grid::parse(&GRID.replace("runs = 1", "runs = 1\n[not_run]\n\"world.nothing\" = \"why\""), "g").unwrap();
+        let e = format!("{:#}", grid.expand(&Params::builtin()).unwrap_err());
+        assert!(e.contains("not_run names world.nothing, which is not a parameter"), "{e}");
     }
 
     #[test]
