@@ -30,8 +30,12 @@ use std::str::FromStr;
 use std::time::Instant;
 
 /// The built-in grids, by name.
-pub const PRESETS: &[(&str, &str)] =
-    &[("paper", include_str!("../../grids/paper.toml")), ("faults", include_str!("../../grids/faults.toml"))];
+pub const PRESETS: &[(&str, &str)] = &[
+    ("paper", include_str!("../../grids/paper.toml")),
+    ("paper-x8", include_str!("../../grids/paper-x8.toml")),
+    ("faults", include_str!("../../grids/faults.toml")),
+    ("sensitivity", include_str!("../../grids/sensitivity.toml")),
+];
 
 /// The factor a study varies, for the report's curves.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -1394,6 +1398,68 @@ work = [1]
             Grid::parse(&GRID.replace("runs = 1", "runs = 1\n[not_run]\n\"world.nothing\" = \"why\""), "g").unwrap();
         let e = format!("{:#}", grid.expand(&Params::builtin()).unwrap_err());
         assert!(e.contains("not_run names world.nothing, which is not a parameter"), "{e}");
+    }
+
+    #[test]
+    fn the_replicated_paper_preset_is_the_paper_preset_eight_times() {
+        let (paper, x8) = (Grid::load(Some("paper"), None).unwrap(), Grid::load(Some("paper-x8"), None).unwrap());
+        assert_eq!((x8.name.as_str(), x8.replicates), ("paper-x8", 8));
+        assert_eq!(
+            Grid { name: paper.name.clone(), description: paper.description.clone(), replicates: 1, ..x8 },
+            paper
+        );
+    }
+
+    /// The readings of the specification that the sensitivity preset moves
+    /// and that are parameters only once the branch adding them is merged:
+    /// until then their studies are left out of the expansion checked here.
+    const READINGS: [&str; 3] = ["task.graze_area_cells", "task.follower_state_bit", "schema.obstacle_sphere_from"];
+
+    #[test]
+    fn every_chosen_value_has_sensitivity_studies_or_a_reason_not_to_run() {
+        let grid = Grid::load(Some("sensitivity"), None).unwrap();
+        let moved: BTreeSet<&str> = grid.studies.iter().flat_map(|s| s.set.keys().map(String::as_str)).collect();
+        for line in Params::builtin().lines().iter().filter(|l| l.source == fleet_services::params::Source::Chosen) {
+            let name = line.name.as_str();
+            assert!(
+                moved.contains(name) || grid.not_run.contains_key(name),
+                "the chosen value {name} has no study in grids/sensitivity.toml and no reason under [not_run]"
+            );
+        }
+        for r in READINGS {
+            assert!(moved.contains(r), "the reading {r} is not moved");
+        }
+    }
+
+    #[test]
+    fn the_sensitivity_preset_is_the_paper_protocol_with_one_value_moved_per_variant() {
+        let (paper, grid) = (Grid::load(Some("paper"), None).unwrap(), Grid::load(Some("sensitivity"), None).unwrap());
+        let params = Params::builtin();
+        assert_eq!((grid.seed, grid.runs, grid.replicates), (paper.seed, paper.runs, 1));
+        assert_eq!(grid.studies[..2], paper.studies[..], "the baseline is the paper's protocol");
+        let variants = crate::sensitivity::variants(&grid);
+        for (set, studies) in &variants[1..] {
+            assert_eq!(set.len(), 1, "{} moves more than one value", studies[0].name);
+            let (name, value) = set.iter().next().unwrap();
+            assert_eq!(studies.len(), 2, "{name}: the paper study and its low-mass one");
+            for (s, p) in studies.iter().zip(&paper.studies) {
+                assert_eq!(Study { name: p.name.clone(), set: Overrides::new(), ..(*s).clone() }, *p, "{}", s.name);
+                let short = name.split_once('.').unwrap().1;
+                assert!(s.name.starts_with(&format!("{short}-")), "{} is not named after {name}", s.name);
+            }
+            if let Some(base) = params.value(name) {
+                assert_ne!(&base, value, "{name} is moved to its own value");
+            } else {
+                assert!(READINGS.contains(&name.as_str()), "{name} is not a parameter");
+            }
+        }
+        // Every variant that this branch's parameter set has expands into
+        // the paper's 12,600 runs of its own.
+        let pending = |s: &Study| s.set.keys().any(|n| params.value(n).is_none());
+        let here = Grid { studies: grid.studies.iter().filter(|s| !pending(s)).cloned().collect(), ..grid.clone() };
+        let rows = crate::sensitivity::variants(&here).len();
+        assert_eq!(here.expand(&params).unwrap().len(), rows * 12_600);
+        assert!(rows >= 35, "{rows} rows");
     }
 
     #[test]
