@@ -168,18 +168,141 @@ work = [1]
 kills = [1]
 kill_step = 20
 restart = true
+[[study]]
+name = "gain-half"
+set = { "schema.noise_gain_busy" = 0.05 }
+task = ["forage"]
+comm = ["goal"]
+robots = [2]
+work = [1]
 "#,
     );
     sweep(&["--grid", &file, "--out", inproc.s()]);
     let id = fleet_id("sweep-ipc");
     let s = sweep(&["--grid", &file, "--out", ipc.s(), "--transport", "ipc", "--fleet-id", &id]);
-    assert_eq!((s["ran"].as_u64(), s["transport"].as_str(), s["jobs"].as_u64()), (Some(18), Some("ipc"), Some(1)));
-    for k in 0..18 {
+    assert_eq!((s["ran"].as_u64(), s["transport"].as_str(), s["jobs"].as_u64()), (Some(20), Some("ipc"), Some(1)));
+    for k in 0..20 {
         assert_clean(&format!("{id}-{k}"));
     }
     let (a, b) = (records(&inproc.0), records(&ipc.0));
-    assert_eq!(a.len(), 18);
+    assert_eq!(a.len(), 20);
     assert_eq!(a, b, "the transports disagree");
+    // The study that halves the busy noise gain ran with it, apart from
+    // the same cell at baseline.
+    let varied: Vec<&String> = a.iter().filter(|r| r.contains(r#""set":{"schema.noise_gain_busy":0.05}"#)).collect();
+    assert_eq!(varied.len(), 2);
+    let digest = |r: &str| serde_json::from_str::<serde_json::Value>(r).unwrap()["digest"].clone();
+    let baseline: Vec<serde_json::Value> = a
+        .iter()
+        .filter(|r| !r.contains("\"set\"") && r.contains(r#""comm":"goal""#) && r.contains(r#""drop_rate":0.0,"#))
+        .filter(|r| r.contains(r#""task":"forage""#) && r.contains(r#""robots":2,"#))
+        .map(|r| digest(r))
+        .collect();
+    assert_eq!(baseline.len(), 2);
+    assert!(varied.iter().any(|r| !baseline.contains(&digest(r))), "halving the busy noise changed nothing");
+}
+
+const REPLICATED: &str = r#"
+name = "replicated"
+seed = 3
+runs = 2
+[[study]]
+name = "cells"
+task = ["forage"]
+comm = ["none", "goal"]
+robots = [1, 2]
+work = [1]
+"#;
+
+#[test]
+fn a_sweep_grows_to_more_replicates_and_the_report_gives_their_means() {
+    let (one, grown) = (Dir::new("replicates-one"), Dir::new("replicates-grown"));
+    let file = grid(&one, REPLICATED);
+    let s = sweep(&["--grid", &file, "--out", one.s()]);
+    assert_eq!((s["replicates"].as_u64(), s["grid_runs"].as_u64()), (Some(1), Some(8)));
+    let s = sweep(&["--grid", &file, "--out", grown.s(), "--replicates", "2"]);
+    assert_eq!((s["ran"].as_u64(), s["grown_from"].as_u64()), (Some(16), None));
+    let before = records(&grown.0);
+    let s = sweep(&["--grid", &file, "--out", grown.s(), "--replicates", "3"]);
+    assert_eq!((s["skipped"].as_u64(), s["ran"].as_u64(), s["grown_from"].as_u64()), (Some(16), Some(8), Some(2)));
+    let after = records(&grown.0);
+    assert!(before.iter().all(|r| after.contains(r)), "growing lost a record");
+    // The first replicate is the one-replicate sweep, run for run.
+    assert!(records(&one.0).iter().all(|r| after.contains(r)));
+    let seeds: std::collections::BTreeSet<u64> =
+        after.iter().map(|r| serde_json::from_str::<serde_json::Value>(r).unwrap()["seed"].as_u64().unwrap()).collect();
+    assert_eq!(seeds.into_iter().collect::<Vec<_>>(), [3, 4, 5]);
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(grown.path("sweep.json")).unwrap()).unwrap();
+    assert_eq!(manifest["grid"]["replicates"], 3);
+    let text = fleet(&["sweep", "--grid", &file, "--out", grown.s(), "--replicates", "3"], WATCHDOG);
+    assert!(
+        text.ok().stdout.contains("sweep replicated (3 replicates): ran 0 of 24 runs (24 already recorded)"),
+        "{}",
+        text.stdout
+    );
+    let shrink = format!("{} holds a sweep of grid 'replicated' with 3 replicates, and 1 given", grown.s());
+    assert_refused(
+        "sweep",
+        &[
+            (&["--grid", &file, "--out", grown.s()], &shrink),
+            (&["--grid", &file, "--out", grown.s(), "--replicates", "0"], "0 replicates would run nothing"),
+            (&["--grid", &file, "--out", grown.s(), "--replicates", "x"], "'x' is not a number of replicates"),
+        ],
+    );
+    assert_eq!(records(&grown.0), after, "a refused sweep touched the records");
+    // The report: the protocol's figures, and beside them the replicates'.
+    let report = fleet(&["report", grown.s(), "--json"], WATCHDOG).json();
+    let protocol = fleet(&["report", one.s(), "--json"], WATCHDOG).json();
+    assert_eq!(report["speedup"]["forage"]["avg"], protocol["speedup"]["forage"]["avg"]);
+    assert_eq!(report["speedup"]["forage"]["replicates"]["avg"]["n"], 3, "{report}");
+    assert_eq!(report["ratios"]["forage"]["goal_vs_none"]["replicates"]["avg_i2"]["n"], 3, "{report}");
+    assert_eq!(report["conclusions"][0]["replicates"], 3, "{report}");
+    assert!(!protocol.to_string().contains("replicates"), "{protocol}");
+    let md = std::fs::read_to_string(grown.path("REPORT.md")).unwrap();
+    assert!(md.contains("mean of 3 replicates (95 % CI)") && md.contains("base seeds 3-5"), "{md}");
+}
+
+#[test]
+fn a_study_that_changes_parameters_is_fleet_sim_with_set() {
+    let dir = Dir::new("set");
+    let text = REPLICATED.replace("name = \"cells\"", "name = \"gain-double\"\nset = { schema.noise_gain_busy = 0.2 }");
+    let file = grid(&dir, &text);
+    let out = dir.path("out");
+    let out = out.to_str().unwrap();
+    sweep(&["--grid", &file, "--out", out]);
+    for line in records(&dir.path("out")) {
+        let r: serde_json::Value = serde_json::from_str(&line).unwrap();
+        assert_eq!(r["set"]["schema.noise_gain_busy"], 0.2, "{r}");
+        let (seed, run, robots) = (r["seed"].to_string(), r["run"].to_string(), r["robots"].to_string());
+        let comm = r["comm"].as_str().unwrap();
+        let args =
+            ["--task", "forage", "--comm", comm, "--robots", &robots, "--work", "1", "--seed", &seed, "--run", &run];
+        let set = [&args[..], &["--set", "schema.noise_gain_busy=0.2"]].concat();
+        let sim = crate::harness::sim_json(&set);
+        assert_eq!((&sim["steps"], &sim["digest"]), (&r["steps"], &r["digest"]), "{r}");
+    }
+    let report = fleet(&["report", out, "--json"], WATCHDOG).json();
+    assert_eq!(report["sensitivity"]["rows"][0]["study"], "gain-double", "{report}");
+    assert!(dir.path("out/tables/sensitivity.md").exists());
+    let bad = grid_named(&dir, "bad.toml", &text.replace("noise_gain_busy = 0.2", "noise_gain_busy = \"high\""));
+    let fresh = dir.path("fresh");
+    assert_refused(
+        "sweep",
+        &[(
+            &["--grid", &bad, "--out", fresh.to_str().unwrap()],
+            "cannot set parameter schema.noise_gain_busy = \"high\"",
+        )],
+    );
+    assert!(!fresh.exists(), "a refused sweep made its folder");
+    assert_refused(
+        "sim",
+        &[
+            (&["--set", "schema.noise_gain_bussy=0.2"], "schema.noise_gain_bussy = 0.2: there is no such parameter"),
+            (&["--set", "schema.noise_persistence_busy=2.5"], "expected an integer"),
+            (&["--set", "schema.noise_gain_busy"], "is not NAME=VALUE"),
+        ],
+    );
 }
 
 #[test]
