@@ -293,7 +293,8 @@ pub struct ReportArgs {
     /// A sweep folder (`fleet sweep --out DIR`).
     pub dir: PathBuf,
     /// Print the summaries as one JSON object: speedup and performance
-    /// ratios per task, as fractions.
+    /// ratios per task, as fractions, and the conclusions; with replicates
+    /// each figure's mean over them, with variants the sensitivity table.
     #[arg(long)]
     pub json: bool,
     /// Also draw every figure as PNG (twice the SVG's size; needs a system
