@@ -134,6 +134,11 @@ pub struct RunArgs {
     /// A parameter file (a full, edited copy of params/model.toml).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
+    /// Change one value of the parameter set (after --params), NAME as
+    /// --print-params lists it: `--set schema.noise_gain_busy=0.05`;
+    /// repeatable. The value is checked as the parameter file's would be.
+    #[arg(long = "set", value_name = "NAME=VALUE", value_parser = fleet_services::params::parse_override)]
+    pub set: Vec<(String, toml::Value)>,
     /// Cut the radio from this step on (drop rate 1.0).
     #[arg(long, value_name = "STEP")]
     pub radio_off_at: Option<u32>,
@@ -164,6 +169,14 @@ fn parse_schedule_entry(s: &str) -> Result<(u32, f32), String> {
         return Err(format!("drop rate {rate} in '{s}' is outside 0..=1"));
     }
     Ok((step, rate))
+}
+
+fn parse_replicates(s: &str) -> Result<u32, String> {
+    let n: u32 = s.parse().map_err(|_| format!("'{s}' is not a number of replicates"))?;
+    if n == 0 {
+        return Err("0 replicates would run nothing: give 1 (the protocol once) or more".into());
+    }
+    Ok(n)
 }
 
 fn parse_kill_random(s: &str) -> Result<(usize, Option<u32>), String> {
@@ -202,10 +215,11 @@ impl RunArgs {
     }
 
     pub fn load_params(&self) -> Result<Params> {
-        match &self.params {
-            Some(path) => Ok(Params::from_file(path)?),
-            None => Ok(Params::builtin()),
-        }
+        let params = match &self.params {
+            Some(path) => Params::from_file(path)?,
+            None => Params::builtin(),
+        };
+        Ok(params.with_overrides(&self.set.iter().cloned().collect())?)
     }
 }
 
@@ -229,13 +243,20 @@ pub struct SimArgs {
 
 #[derive(Args, Debug)]
 pub struct SweepArgs {
-    /// A built-in grid: paper (the paper's 9,450 runs and low-mass Consume)
-    /// or faults (drop rates, ranges, killed agents).
+    /// A built-in grid: paper (the paper's 9,450 runs and low-mass Consume,
+    /// base seed 1), paper-x8 (the same over base seeds 1-8), faults (drop
+    /// rates, ranges, killed agents) or sensitivity (the paper's protocol
+    /// with each chosen value moved alone).
     #[arg(long, conflicts_with = "grid")]
     pub preset: Option<String>,
     /// A grid file (TOML, as the presets in grids/).
     #[arg(long, value_name = "FILE")]
     pub grid: Option<PathBuf>,
+    /// Run the grid's whole protocol R times, replicate r with base seed
+    /// SEED + r - 1 [default: the grid's, 1 for most]. A folder swept
+    /// with fewer replicates grows, keeping its records.
+    #[arg(long, value_name = "R", value_parser = parse_replicates)]
+    pub replicates: Option<u32>,
     /// The sweep folder: records, then the report [default: results/NAME].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -272,7 +293,8 @@ pub struct ReportArgs {
     /// A sweep folder (`fleet sweep --out DIR`).
     pub dir: PathBuf,
     /// Print the summaries as one JSON object: speedup and performance
-    /// ratios per task, as fractions.
+    /// ratios per task, as fractions, and the conclusions; with replicates
+    /// each figure's mean over them, with variants the sensitivity table.
     #[arg(long)]
     pub json: bool,
     /// Also draw every figure as PNG (twice the SVG's size; needs a system
@@ -329,9 +351,12 @@ pub fn main() -> Result<ExitCode> {
                 let missing = report.missing();
                 let note =
                     if missing > 0 { format!(" ({missing} runs of the grid are missing)") } else { String::new() };
+                let sensitivity =
+                    report.sensitivity.as_ref().map(|s| format!("\n{}", s.markdown())).unwrap_or_default();
                 emit(&format!(
-                    "{}\nwrote {} with {} and {}, from {} runs{note}",
+                    "{}{}\nwrote {} with {} and {}, from {} runs{note}",
                     written.summary.trim_end(),
+                    sensitivity.trim_end(),
                     written.report.display(),
                     count(written.tables, "table"),
                     count(written.figures, "figure"),
@@ -419,7 +444,11 @@ fn count(n: usize, what: &str) -> String {
 fn sweep(args: SweepArgs) -> Result<ExitCode> {
     use crate::sweep::{Grid, SweepOptions, Transport};
     use std::io::IsTerminal;
-    let grid = Grid::load(args.preset.as_deref(), args.grid.as_deref())?;
+    let mut grid = Grid::load(args.preset.as_deref(), args.grid.as_deref())?;
+    if let Some(r) = args.replicates {
+        grid.replicates = r;
+        grid.check(&format!("grid '{}' with --replicates {r}", grid.name))?;
+    }
     let params = match &args.params {
         Some(path) => Params::from_file(path)?,
         None => Params::builtin(),
