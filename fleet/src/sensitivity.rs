@@ -402,7 +402,7 @@ work = [1]
         assert_eq!((v[1].robust, v[1].holds), (Some(true), Some(false)));
         let md = s.markdown();
         assert!(md.contains("| study | value | baseline | alternative | S forage | forage goal vs none |"), "{md}");
-        assert!(md.contains("| gain-half | `schema.noise_gain_busy` | 0.1 | 0.05 | 0.70 | +70.0 % |"), "{md}");
+        assert!(md.contains("| gain-half | `schema.noise_gain_busy` | 0.4 | 0.05 | 0.70 | +70.0 % |"), "{md}");
         assert!(md.contains("| persistence-double | `schema.noise_persistence_busy` | 5 | 10 | 0.90 |"), "{md}");
         assert!(md.contains("| baseline | ✓ | – |") && md.contains("| persistence-double | ✗ | – |"), "{md}");
         assert!(md.contains("- (a) claim: the value's, not the model's: holds at baseline, does not hold under persistence-double (schema.noise_persistence_busy = 10)."), "{md}");
@@ -410,7 +410,7 @@ work = [1]
         assert!(md.contains("- `world.step_period`: no effect in the baseline protocol: time stamps only"), "{md}");
         let csv = s.csv();
         assert!(csv.starts_with("study,value,baseline,alternative,speedup_forage,forage_goal_vs_none,a,b\n"), "{csv}");
-        assert!(csv.contains("\ngain-half,schema.noise_gain_busy,0.1,0.05,0.7000,0.7000,1,0\n"), "{csv}");
+        assert!(csv.contains("\ngain-half,schema.noise_gain_busy,0.4,0.05,0.7000,0.7000,1,0\n"), "{csv}");
         let json = s.json();
         assert_eq!(json["rows"][1]["set"]["schema.noise_gain_busy"], 0.05);
         assert_eq!(json["rows"][2]["speedup"]["forage"], 0.9);

@@ -1431,6 +1431,27 @@ work = [1]
         }
     }
 
+    /// A variant named `NAME-half` or `NAME-double` moves a number to half
+    /// or double the parameter set's value (a whole number of steps rounds
+    /// its half up), so that a changed baseline cannot leave it behind.
+    fn check_half_or_double(study: &str, base: &toml::Value, value: &toml::Value) {
+        let factor = if study.ends_with("-half") {
+            0.5
+        } else if study.ends_with("-double") {
+            2.0
+        } else {
+            return;
+        };
+        let expected = match base {
+            toml::Value::Integer(b) => toml::Value::Integer((*b as f64 * factor).round() as i64),
+            toml::Value::Float(b) => toml::Value::Float(b * factor),
+            other => panic!("{study} halves or doubles {other}, which is not a number"),
+        };
+        let as_float = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+        let (want, got) = (as_float(&expected).unwrap(), as_float(value).unwrap());
+        assert!((want - got).abs() <= 1e-6 * want.abs(), "{study} sets {value}, not {expected} (base {base})");
+    }
+
     #[test]
     fn the_sensitivity_preset_is_the_paper_protocol_with_one_value_moved_per_variant() {
         let (paper, grid) = (Grid::load(Some("paper"), None).unwrap(), Grid::load(Some("sensitivity"), None).unwrap());
@@ -1449,6 +1470,7 @@ work = [1]
             }
             if let Some(base) = params.value(name) {
                 assert_ne!(&base, value, "{name} is moved to its own value");
+                check_half_or_double(&studies[0].name, &base, value);
             } else {
                 assert!(READINGS.contains(&name.as_str()), "{name} is not a parameter");
             }
