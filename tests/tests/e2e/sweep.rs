@@ -501,12 +501,13 @@ fn the_committed_paper_report_is_what_the_code_makes() {
     let _alone = crate::harness::exclusive();
     let committed = repo("docs/results/paper");
     let manifest = fleet::sweep::Manifest::read(&committed).unwrap();
-    assert_eq!(manifest.grid, fleet::sweep::Grid::load(Some("paper"), None).unwrap(), "the paper preset changed");
+    // The paper's protocol over base seeds 1-8: seed 1 is the paper preset.
+    assert_eq!(manifest.grid, fleet::sweep::Grid::load(Some("paper-x8"), None).unwrap(), "the paper-x8 preset changed");
     assert_eq!(manifest.params, fleet_services::params::Params::builtin(), "the parameter set changed");
     // The records are all the grid's, and the code's: a sample runs again.
     let records = fleet::sweep::read_records(&committed).unwrap();
-    assert_eq!(records.len(), 12_600);
-    for r in records.iter().step_by(97) {
+    assert_eq!(records.len(), 8 * 12_600);
+    for r in records.iter().step_by(389) {
         let again = fleet::sweep::run_in_process(&r.spec, &manifest.params).unwrap();
         assert_eq!(&again, r, "a committed record is not what the code gives now");
     }
@@ -526,6 +527,39 @@ fn the_committed_paper_report_is_what_the_code_makes() {
     let summary = std::fs::read_to_string(committed.join("tables/summary.md")).unwrap();
     let readme = std::fs::read_to_string(repo("README.md")).unwrap();
     assert!(readme.contains(summary.trim()), "README.md does not show docs/results/paper/tables/summary.md");
+}
+
+#[test]
+fn the_committed_sensitivity_report_is_the_sensitivity_preset() {
+    let committed = repo("docs/results/sensitivity");
+    let manifest = fleet::sweep::Manifest::read(&committed).unwrap();
+    let grid = fleet::sweep::Grid::load(Some("sensitivity"), None).unwrap();
+    assert_eq!(manifest.grid, grid, "the sensitivity preset changed");
+    assert_eq!(manifest.params, fleet_services::params::Params::builtin(), "the parameter set changed");
+    let runs = grid.expand(&manifest.params).unwrap().len();
+    let md = std::fs::read_to_string(committed.join("REPORT.md")).unwrap();
+    let all = format!("{} of the grid's {} runs are recorded", thousands(runs), thousands(runs));
+    assert!(md.contains(&all), "{all}: {}", &md[..400]);
+    let table = std::fs::read_to_string(committed.join("tables/sensitivity.md")).unwrap();
+    assert!(md.contains(table.trim()), "REPORT.md does not hold tables/sensitivity.md");
+    for (set, studies) in fleet::sensitivity::variants(&grid) {
+        if !set.is_empty() {
+            assert!(table.contains(&format!("| {} |", studies[0].name)), "no row for {}", studies[0].name);
+        }
+    }
+}
+
+/// `n` with a comma every three digits, as the report writes counts.
+fn thousands(n: usize) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
 }
 
 #[test]
