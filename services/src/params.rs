@@ -180,22 +180,53 @@ impl Params {
         Ok(params)
     }
 
+    /// Check every value; the first that is out of range is named.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        self.world.validate()?;
+        self.device.validate()?;
+        self.schema.validate()?;
+        self.task.validate()
+    }
+
+    /// Every entry in file order, for `--print-params`.
+    pub fn lines(&self) -> Vec<ParamLine> {
+        let value = toml::Value::try_from(self).expect("parameters serialize");
+        let mut out = Vec::new();
+        let Some(sections) = value.as_table() else { return out };
+        for (section, entries) in sections {
+            let Some(entries) = entries.as_table() else { continue };
+            for (name, entry) in entries {
+                let field = |k: &str| entry.get(k).cloned().unwrap_or(toml::Value::String(String::new()));
+                let text = |k: &str| field(k).as_str().unwrap_or_default().to_string();
+                out.push(ParamLine {
+                    name: format!("{section}.{name}"),
+                    value: show(&field("value")),
+                    unit: text("unit"),
+                    source: if text("source") == "paper" { Source::Paper } else { Source::Chosen },
+                    doc: text("doc"),
+                });
+            }
+        }
+        out
+    }
+}
+
+/// `Ok` if `ok`, else the value named with the reason it is refused.
+fn check(ok: bool, name: &'static str, value: impl fmt::Debug, reason: &'static str) -> Result<(), ParamsError> {
+    if ok { Ok(()) } else { Err(ParamsError::Invalid { name, value: format!("{value:?}"), reason }) }
+}
+
+fn positive(v: f32) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+fn non_negative(v: f32) -> bool {
+    v.is_finite() && v >= 0.0
+}
+
+impl WorldParams {
     fn validate(&self) -> Result<(), ParamsError> {
-        fn check(
-            ok: bool,
-            name: &'static str,
-            value: impl fmt::Debug,
-            reason: &'static str,
-        ) -> Result<(), ParamsError> {
-            if ok { Ok(()) } else { Err(ParamsError::Invalid { name, value: format!("{value:?}"), reason }) }
-        }
-        fn positive(v: f32) -> bool {
-            v.is_finite() && v > 0.0
-        }
-        fn non_negative(v: f32) -> bool {
-            v.is_finite() && v >= 0.0
-        }
-        let w = &self.world;
+        let w = self;
         check(positive(w.arena_size.value), "world.arena_size", w.arena_size.value, "must be a positive length")?;
         let inside = |p: [f32; 2]| p.iter().all(|c| c.is_finite() && *c > 0.0 && *c < w.arena_size.value);
         check(inside(w.home.value), "world.home", w.home.value, "must lie inside the arena")?;
@@ -265,8 +296,13 @@ impl Params {
             w.graze_cell.value,
             "gives a graze grid wider than GRAZE_GRID_MAX cells",
         )?;
+        Ok(())
+    }
+}
 
-        let d = &self.device;
+impl DeviceParams {
+    fn validate(&self) -> Result<(), ParamsError> {
+        let d = self;
         check(positive(d.max_velocity.value), "device.max_velocity", d.max_velocity.value, "must be a positive speed")?;
         check(non_negative(d.clearance.value), "device.clearance", d.clearance.value, "must be a non-negative length")?;
         check(
@@ -281,8 +317,13 @@ impl Params {
             &d.perception.value,
             "must be 'ideal' or 'sonar24'",
         )?;
+        Ok(())
+    }
+}
 
-        let s = &self.schema;
+impl SchemaParams {
+    fn validate(&self) -> Result<(), ParamsError> {
+        let s = self;
         check(
             positive(s.obstacle_sphere.value),
             "schema.obstacle_sphere",
@@ -327,8 +368,13 @@ impl Params {
         ] {
             check(non_negative(v), name, v, "must be a non-negative gain")?;
         }
+        Ok(())
+    }
+}
 
-        let t = &self.task;
+impl TaskParams {
+    fn validate(&self) -> Result<(), ParamsError> {
+        let t = self;
         for (name, v) in [
             ("task.attach_distance", t.attach_distance.value),
             ("task.carry_mass_factor", t.carry_mass_factor.value),
@@ -341,28 +387,6 @@ impl Params {
             check(positive(v), name, v, "must be positive")?;
         }
         Ok(())
-    }
-
-    /// Every entry in file order, for `--print-params`.
-    pub fn lines(&self) -> Vec<ParamLine> {
-        let value = toml::Value::try_from(self).expect("parameters serialize");
-        let mut out = Vec::new();
-        let Some(sections) = value.as_table() else { return out };
-        for (section, entries) in sections {
-            let Some(entries) = entries.as_table() else { continue };
-            for (name, entry) in entries {
-                let field = |k: &str| entry.get(k).cloned().unwrap_or(toml::Value::String(String::new()));
-                let text = |k: &str| field(k).as_str().unwrap_or_default().to_string();
-                out.push(ParamLine {
-                    name: format!("{section}.{name}"),
-                    value: show(&field("value")),
-                    unit: text("unit"),
-                    source: if text("source") == "paper" { Source::Paper } else { Source::Chosen },
-                    doc: text("doc"),
-                });
-            }
-        }
-        out
     }
 }
 
