@@ -338,6 +338,8 @@ pub enum SetupError {
     Config(#[from] ConfigError),
     #[error(transparent)]
     Profile(#[from] ProfileError),
+    #[error(transparent)]
+    Params(#[from] crate::params::ParamsError),
     #[error("cannot read run setup {path}: {message}")]
     Read { path: String, message: String },
     #[error("refusing the run setup {path}: {why}")]
@@ -429,6 +431,7 @@ impl Setup {
         file.read_to_string(&mut text).map_err(|e| read(e.to_string()))?;
         let mut setup: Setup = serde_json::from_str(&text).map_err(|e| read(e.to_string()))?;
         setup.config.validate()?;
+        setup.params.validate()?;
         if setup.profiles.len() != setup.config.robots {
             return Err(ConfigError::ProfileCount { given: setup.profiles.len(), robots: setup.config.robots }.into());
         }
@@ -524,6 +527,24 @@ mod tests {
         assert!(a.iter().all(|k| (1..=KILL_RANDOM_WINDOW).contains(&k.step)));
         assert!(FaultPlan::random_kills(2, Some(40), 5, 7, 0).unwrap().iter().all(|k| k.step == 40));
         assert!(FaultPlan::random_kills(6, None, 5, 7, 0).is_err());
+    }
+
+    #[test]
+    fn a_setup_read_back_has_its_parameter_set_checked_again() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("fleet-setup-params-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).unwrap();
+        let config = RunConfig::new(Task::Forage, CommLevel::None, 2, 1, 1, 0);
+        let mut setup = Setup::new(config, Params::builtin(), &[]).unwrap();
+        let path = dir.join("setup.json");
+        std::fs::write(&path, setup.to_json()).unwrap();
+        assert_eq!(Setup::from_file(&path).unwrap(), setup);
+        setup.params.task.consume_rate.value = -1.0;
+        std::fs::write(&path, setup.to_json()).unwrap();
+        let e = Setup::from_file(&path).unwrap_err().to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(e.contains("task.consume_rate") && e.contains("-1"), "{e}");
     }
 
     #[test]
