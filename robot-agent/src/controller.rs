@@ -82,6 +82,8 @@ struct Gains {
     graze_enter: f32,
     graze_exit: f32,
     arrival: f32,
+    /// The state bit published while following (`task.follower_state_bit`).
+    follower_bit: u8,
 }
 
 /// This step's output: the command for the arena, and the radio message
@@ -167,6 +169,7 @@ impl Controller {
             graze_enter: t.graze_enter_distance.value,
             graze_exit: t.graze_exit_radius.value,
             arrival: t.goal_arrival_distance.value,
+            follower_bit: t.follower_state_bit.value as u8,
         };
         Controller {
             id,
@@ -378,7 +381,13 @@ impl Controller {
         let base = RadioMsg { step: p.step, sender: self.id, position: pos.into(), ..RadioMsg::default() };
         match self.comm {
             CommLevel::None => None,
-            CommLevel::State => Some(RadioMsg { busy: state.is_busy() as u8, ..base }),
+            CommLevel::State => {
+                let busy = match self.mode {
+                    Mode::Follow { .. } => self.gains.follower_bit,
+                    _ => state.is_busy() as u8,
+                };
+                Some(RadioMsg { busy, ..base })
+            }
             CommLevel::Goal => {
                 let goal = match self.mode {
                     Mode::AcquireAttractor(k) => attractor_position(p, k),
@@ -432,8 +441,11 @@ mod tests {
     }
 
     fn controller(task: Task, comm: CommLevel) -> Controller {
-        let p = params();
-        Controller::new(0, task, comm, 11, 0, &DeviceProfile::baseline(&p), &p)
+        controller_with(task, comm, &params())
+    }
+
+    fn controller_with(task: Task, comm: CommLevel, p: &Params) -> Controller {
+        Controller::new(0, task, comm, 11, 0, &DeviceProfile::baseline(p), p)
     }
 
     fn slice(pos: Vec2) -> Box<Perception> {
@@ -608,6 +620,23 @@ mod tests {
         let out = c.tick(&with_attractor(slice(pos), 6, Vec2::new(12.0, 10.0)), &[busy(1, Vec2::new(50.0, 50.0))]);
         assert_eq!(c.mode(), Mode::AcquireAttractor(6));
         assert_eq!(out.message.unwrap().busy, 1);
+    }
+
+    #[test]
+    fn with_follower_bit_1_a_follower_reports_busy() {
+        let mut p = params();
+        p.task.follower_state_bit.value = 1;
+        let mut c = controller_with(Task::Forage, CommLevel::State, &p);
+        let pos = Vec2::new(10.0, 10.0);
+        assert_eq!(c.tick(&slice(pos), &[]).message.unwrap().busy, 0, "wander is still 0");
+        let out = c.tick(&slice(pos), &[busy(2, Vec2::new(20.0, 10.0))]);
+        assert_eq!(c.mode(), Mode::Follow { leader: 2, at: Vec2::new(20.0, 10.0) });
+        assert_eq!(out.message.unwrap().busy, 1, "the paper's bit: 1 in every state but wander");
+        // Two followers that report busy can follow each other for ever.
+        let mut other = Controller::new(1, Task::Forage, CommLevel::State, 11, 0, &DeviceProfile::baseline(&p), &p);
+        let me = out.message.unwrap();
+        other.tick(&slice(Vec2::new(30.0, 10.0)), &[me]);
+        assert_eq!(other.mode(), Mode::Follow { leader: 0, at: pos });
     }
 
     #[test]

@@ -113,6 +113,27 @@ pub struct TaskParams {
     pub graze_enter_distance: Entry<f32>,
     pub graze_exit_radius: Entry<f32>,
     pub goal_arrival_distance: Entry<f32>,
+    #[serde(default = "added::follower_state_bit")]
+    pub follower_state_bit: Entry<u32>,
+}
+
+/// Entries that came after parameter sets were first written down (a sweep
+/// folder's `sweep.json` keeps the set it ran with, a user keeps an edited
+/// copy of the file). A set without one of them reads it as the shipped
+/// entry: its baseline, which is what every run did before the entry
+/// existed, so that such a folder still reads as the sweep it is.
+mod added {
+    use super::{BUILTIN_TOML, Entry};
+    use serde::de::DeserializeOwned;
+
+    fn shipped<T: DeserializeOwned>(section: &str, name: &str) -> Entry<T> {
+        let file: toml::Table = toml::from_str(BUILTIN_TOML).expect("the embedded params/model.toml is TOML");
+        file[section][name].clone().try_into().expect("the embedded entry has its type")
+    }
+
+    pub fn follower_state_bit() -> Entry<u32> {
+        shipped("task", "follower_state_bit")
+    }
 }
 
 /// The whole parameter set. Load with [`Params::builtin`] or
@@ -386,6 +407,12 @@ impl TaskParams {
         ] {
             check(positive(v), name, v, "must be positive")?;
         }
+        check(
+            t.follower_state_bit.value <= 1,
+            "task.follower_state_bit",
+            t.follower_state_bit.value,
+            "must be 0 or 1",
+        )?;
         Ok(())
     }
 }
@@ -446,6 +473,31 @@ mod tests {
         let text = BUILTIN_TOML.replacen("value = 0.15", "value = 1.5", 1);
         let err = Params::from_toml(&text, "test").unwrap_err().to_string();
         assert!(err.contains("world.obstacle_coverage") && err.contains("1.5"), "{err}");
+    }
+
+    #[test]
+    fn a_follower_bit_other_than_0_or_1_is_refused() {
+        let text = BUILTIN_TOML.replace("[task.follower_state_bit]\nvalue = 0", "[task.follower_state_bit]\nvalue = 2");
+        let err = Params::from_toml(&text, "test").unwrap_err();
+        assert!(matches!(err, ParamsError::Invalid { name: "task.follower_state_bit", .. }), "{err}");
+        assert!(err.to_string().contains("= 2"), "{err}");
+        let text = BUILTIN_TOML.replace("[task.follower_state_bit]\nvalue = 0", "[task.follower_state_bit]\nvalue = 1");
+        assert_eq!(Params::from_toml(&text, "test").unwrap().task.follower_state_bit.value, 1);
+    }
+
+    /// A set written before the later entries existed (the committed
+    /// sweep folders' manifests) reads them at their baseline.
+    #[test]
+    fn a_set_without_the_later_entries_reads_them_as_shipped() {
+        let mut old = BUILTIN_TOML.to_string();
+        let later: &[&str] = &["[task.follower_state_bit]"];
+        for name in later {
+            let start = old.find(name).unwrap();
+            let end = old[start + 1..].find("\n[").map_or(old.len(), |e| start + 1 + e + 1);
+            old.replace_range(start..end, "");
+            assert!(!old.contains(name));
+        }
+        assert_eq!(Params::from_toml(&old, "old").unwrap(), Params::builtin());
     }
 
     #[test]
