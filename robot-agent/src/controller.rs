@@ -11,7 +11,7 @@
 use crate::graze::GrazeView;
 use crate::schemas::{Noise, avoid_static_obstacle, effective_sphere, move_to_goal, probe};
 use fleet_services::config::{CommLevel, Task};
-use fleet_services::params::Params;
+use fleet_services::params::{Params, SphereFrom};
 use fleet_services::profile::{DeviceProfile, PerceptionKind};
 use fleet_services::seed::robot_noise;
 use fleet_services::wire::{Command, NONE, Perception, RadioMsg, RobotState};
@@ -65,6 +65,7 @@ struct Gains {
     attractor_range: f32,
     obstacle_gain: f32,
     obstacle_sphere: f32,
+    sphere_from: SphereFrom,
     obstacle_margin: f32,
     inside: f32,
     robot_sphere: f32,
@@ -152,6 +153,7 @@ impl Controller {
             attractor_range: profile.attractor_range,
             obstacle_gain: s.obstacle_gain.value,
             obstacle_sphere: s.obstacle_sphere.value,
+            sphere_from: params.obstacle_sphere_from(),
             obstacle_margin: s.obstacle_min_margin.value,
             inside: s.inside_magnitude.value,
             robot_sphere: s.robot_sphere.value,
@@ -359,7 +361,7 @@ impl Controller {
         if self.sonar {
             // Each return is a point obstacle (a robot or an obstacle surface).
             let radius = g.clearance;
-            let sphere = effective_sphere(radius, g.obstacle_sphere, g.obstacle_margin);
+            let sphere = effective_sphere(radius, g.obstacle_sphere, g.obstacle_margin, g.sphere_from);
             for (k, &range) in p.sonar().iter().enumerate() {
                 if range < p.sonar_max_range {
                     let dir = Vec2::from_angle(TAU * k as f32 / p.n_sonar as f32);
@@ -369,7 +371,7 @@ impl Controller {
         } else {
             for o in p.obstacles() {
                 let radius = o.radius + g.clearance;
-                let sphere = effective_sphere(radius, g.obstacle_sphere, g.obstacle_margin);
+                let sphere = effective_sphere(radius, g.obstacle_sphere, g.obstacle_margin, g.sphere_from);
                 sum += avoid_static_obstacle(pos, o.centre.into(), radius, sphere, g.obstacle_gain, g.inside);
             }
         }
@@ -694,6 +696,23 @@ mod tests {
     }
 
     #[test]
+    fn a_sphere_from_the_surface_reaches_r_plus_s() {
+        // R = 2.5, S = 5: at R + 3 = 5.5 from the centre the robot is outside
+        // the sphere measured from the centre, inside the one from the surface.
+        let mut s = slice(Vec2::new(10.0, 10.0));
+        s.obstacles[0] = ObstacleSeen { centre: [15.5, 10.0], radius: 2.5 };
+        s.n_obstacles = 1;
+        let centre = controller(Task::Forage, CommLevel::None);
+        assert_eq!(centre.obstacle_repulsion(&s, Vec2::new(10.0, 10.0)), Vec2::ZERO);
+        let mut p = params();
+        p.schema.obstacle_sphere_from.value = "surface".into();
+        let surface = controller_with(Task::Forage, CommLevel::None, &p);
+        // G (S' - d) / (S' - R) with S' = 7.5: 2 / 5, away from the obstacle.
+        let v = surface.obstacle_repulsion(&s, Vec2::new(10.0, 10.0));
+        assert!((v - Vec2::new(-0.4, 0.0)).length() < 1e-5, "{v}");
+    }
+
+    #[test]
     fn sonar_returns_repel_as_point_obstacles() {
         let p = params();
         let drv1 = DeviceProfile::load("drv1", &p).unwrap();
@@ -705,5 +724,13 @@ mod tests {
         s.sonar[0] = 1.5; // a surface 1.5 ft away along +x, inside the 2 ft clearance
         let v = Vec2::from(c.tick(&s, &[]).command.velocity);
         assert!(v.x < -1.9, "{v}");
+        // A return 6 ft away: R is the 2 ft clearance, so the sphere is 5 ft
+        // from the return's point, or 2 + 5 = 7 ft measured from its surface.
+        s.sonar[0] = 6.0;
+        assert_eq!(c.obstacle_repulsion(&s, Vec2::new(10.0, 10.0)), Vec2::ZERO);
+        let mut surface = p.clone();
+        surface.schema.obstacle_sphere_from.value = "surface".into();
+        let c = Controller::new(0, Task::Forage, CommLevel::None, 11, 0, &drv1, &surface);
+        assert!(c.obstacle_repulsion(&s, Vec2::new(10.0, 10.0)).x < -0.1);
     }
 }

@@ -4,6 +4,7 @@
 //! directions give a zero vector, never NaN: a robot exactly at its goal, or
 //! exactly on top of another robot, gets no push from that schema.
 
+use fleet_services::params::SphereFrom;
 use glam::Vec2;
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
@@ -22,11 +23,15 @@ pub fn move_to_goal(p: Vec2, goal: Vec2, gain: f32) -> Vec2 {
 }
 
 /// The sphere of influence actually used for an obstacle of (grown) radius
-/// `radius`: the nominal `sphere`, or `radius + margin` where that is larger,
-/// so that every obstacle repels over at least `margin`.
+/// `radius`, from its centre: the nominal `sphere` measured from the centre
+/// or from the surface, and never less than `radius + margin`, so that every
+/// obstacle repels over at least `margin` beyond its surface.
 #[inline]
-pub fn effective_sphere(radius: f32, sphere: f32, margin: f32) -> f32 {
-    sphere.max(radius + margin)
+pub fn effective_sphere(radius: f32, sphere: f32, margin: f32, from: SphereFrom) -> f32 {
+    match from {
+        SphereFrom::Centre => sphere.max(radius + margin),
+        SphereFrom::Surface => radius + sphere.max(margin),
+    }
 }
 
 /// avoid-static-obstacle, exactly the paper's appendix. With `d = |p - c|`:
@@ -132,9 +137,20 @@ mod tests {
 
     #[test]
     fn sphere_grows_for_large_obstacles() {
-        assert_eq!(effective_sphere(3.0, 5.0, 1.0), 5.0);
-        assert_eq!(effective_sphere(4.5, 5.0, 1.0), 5.5);
-        assert_eq!(effective_sphere(6.0, 5.0, 1.0), 7.0);
+        let centre = SphereFrom::Centre;
+        assert_eq!(effective_sphere(3.0, 5.0, 1.0, centre), 5.0);
+        assert_eq!(effective_sphere(4.5, 5.0, 1.0, centre), 5.5);
+        assert_eq!(effective_sphere(6.0, 5.0, 1.0, centre), 7.0);
+    }
+
+    #[test]
+    fn sphere_from_the_surface_adds_the_radius() {
+        let surface = SphereFrom::Surface;
+        assert_eq!(effective_sphere(3.0, 5.0, 1.0, surface), 8.0);
+        assert_eq!(effective_sphere(6.0, 5.0, 1.0, surface), 11.0);
+        assert_eq!(effective_sphere(3.0, 0.5, 1.0, surface), 4.0, "the margin still holds");
+        // A point obstacle (a sonar return without clearance): the same sphere.
+        assert_eq!(effective_sphere(0.0, 5.0, 1.0, surface), effective_sphere(0.0, 5.0, 1.0, SphereFrom::Centre));
     }
 
     #[test]

@@ -87,6 +87,9 @@ pub struct DeviceParams {
 pub struct SchemaParams {
     pub obstacle_gain: Entry<f32>,
     pub obstacle_sphere: Entry<f32>,
+    /// `centre` or `surface`, see [`SphereFrom`].
+    #[serde(default = "added::obstacle_sphere_from")]
+    pub obstacle_sphere_from: Entry<String>,
     pub obstacle_min_margin: Entry<f32>,
     pub inside_magnitude: Entry<f32>,
     pub robot_sphere: Entry<f32>,
@@ -131,8 +134,35 @@ mod added {
         file[section][name].clone().try_into().expect("the embedded entry has its type")
     }
 
+    pub fn obstacle_sphere_from() -> Entry<String> {
+        shipped("schema", "obstacle_sphere_from")
+    }
+
     pub fn follower_state_bit() -> Entry<u32> {
         shipped("task", "follower_state_bit")
+    }
+}
+
+/// Where the sphere of influence S of a static obstacle is measured from
+/// (`schema.obstacle_sphere_from`). With R the obstacle's radius grown by
+/// the robot's clearance and `margin` the least distance over which every
+/// obstacle repels (`schema.obstacle_min_margin`), the sphere used is, from
+/// the obstacle's centre:
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SphereFrom {
+    /// `max(S, R + margin)`: the paper's appendix, S from the centre.
+    Centre,
+    /// `R + max(S, margin)`: S beyond the surface the robot keeps off.
+    Surface,
+}
+
+impl SphereFrom {
+    pub fn parse(s: &str) -> Option<SphereFrom> {
+        match s {
+            "centre" => Some(SphereFrom::Centre),
+            "surface" => Some(SphereFrom::Surface),
+            _ => None,
+        }
     }
 }
 
@@ -186,6 +216,16 @@ impl Params {
     /// is 15, not its f32 neighbour): the default of every run.
     pub fn obstacle_coverage_pct(&self) -> f32 {
         (self.world.obstacle_coverage.value * 1e4).round() / 100.0
+    }
+
+    /// `schema.obstacle_sphere_from`, typed.
+    ///
+    /// # Panics
+    /// On a set that [`Params::validate`] refuses (every loaded set is
+    /// validated).
+    pub fn obstacle_sphere_from(&self) -> SphereFrom {
+        let text = &self.schema.obstacle_sphere_from.value;
+        SphereFrom::parse(text).unwrap_or_else(|| panic!("schema.obstacle_sphere_from {text:?} was not validated"))
     }
 
     /// The set as a parameter file that [`Params::from_toml`] reads back.
@@ -352,6 +392,12 @@ impl SchemaParams {
             "must be a positive length",
         )?;
         check(
+            SphereFrom::parse(&s.obstacle_sphere_from.value).is_some(),
+            "schema.obstacle_sphere_from",
+            &s.obstacle_sphere_from.value,
+            "must be 'centre' or 'surface'",
+        )?;
+        check(
             positive(s.obstacle_min_margin.value),
             "schema.obstacle_min_margin",
             s.obstacle_min_margin.value,
@@ -485,12 +531,23 @@ mod tests {
         assert_eq!(Params::from_toml(&text, "test").unwrap().task.follower_state_bit.value, 1);
     }
 
+    #[test]
+    fn the_sphere_is_measured_from_the_centre_or_the_surface() {
+        let p = Params::builtin();
+        assert_eq!(p.obstacle_sphere_from(), SphereFrom::Centre);
+        let at = |v: &str| BUILTIN_TOML.replace("value = \"centre\"", &format!("value = \"{v}\""));
+        assert_eq!(Params::from_toml(&at("surface"), "test").unwrap().obstacle_sphere_from(), SphereFrom::Surface);
+        let err = Params::from_toml(&at("edge"), "test").unwrap_err();
+        assert!(matches!(err, ParamsError::Invalid { name: "schema.obstacle_sphere_from", .. }), "{err}");
+        assert!(err.to_string().contains("\"edge\""), "{err}");
+    }
+
     /// A set written before the later entries existed (the committed
     /// sweep folders' manifests) reads them at their baseline.
     #[test]
     fn a_set_without_the_later_entries_reads_them_as_shipped() {
         let mut old = BUILTIN_TOML.to_string();
-        let later: &[&str] = &["[task.follower_state_bit]"];
+        let later: &[&str] = &["[task.follower_state_bit]", "[schema.obstacle_sphere_from]"];
         for name in later {
             let start = old.find(name).unwrap();
             let end = old[start + 1..].find("\n[").map_or(old.len(), |e| start + 1 + e + 1);
