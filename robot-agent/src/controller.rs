@@ -8,7 +8,7 @@
 //! no clock and no environment; its only randomness is the noise generator it
 //! owns, seeded from the run's seed, the run index and the robot's id.
 
-use crate::graze::GrazeView;
+use crate::graze::{GrazeView, Patches};
 use crate::schemas::{Noise, avoid_static_obstacle, effective_sphere, move_to_goal, probe};
 use fleet_services::config::{CommLevel, Task};
 use fleet_services::params::{Params, SphereFrom};
@@ -16,7 +16,7 @@ use fleet_services::profile::{DeviceProfile, PerceptionKind};
 use fleet_services::seed::robot_noise;
 use fleet_services::wire::{Command, NONE, Perception, RadioMsg, RobotState};
 use glam::Vec2;
-use std::cell::Cell;
+use std::cell::{Cell, OnceCell};
 use std::f32::consts::TAU;
 
 /// What the robot is doing, with what it needs to remember.
@@ -25,8 +25,9 @@ pub enum Mode {
     Wander,
     /// Heading for an attractor it perceives (by id).
     AcquireAttractor(i32),
-    /// Heading for an ungrazed cell it perceives (its centre).
-    AcquireCell(Vec2),
+    /// Heading for an ungrazed area it perceives (its centre): a cell, or a
+    /// square of `task.graze_area_cells` cells a side.
+    AcquireArea(Vec2),
     /// State communication: following a busy robot, last heard at `at`.
     Follow {
         leader: u32,
@@ -46,7 +47,7 @@ impl Mode {
     pub fn state(self) -> RobotState {
         match self {
             Mode::Wander => RobotState::Wander,
-            Mode::AcquireAttractor(_) | Mode::AcquireCell(_) => RobotState::Acquire,
+            Mode::AcquireAttractor(_) | Mode::AcquireArea(_) => RobotState::Acquire,
             Mode::Follow { .. } => RobotState::Follow,
             Mode::SeekGoal { .. } => RobotState::SeekGoal,
             Mode::Deliver => RobotState::Deliver,
@@ -80,6 +81,8 @@ struct Gains {
     noise_busy: f32,
     persist_busy: u32,
     graze_half_swath: f32,
+    /// Side of an ungrazed area, in cells (`task.graze_area_cells`).
+    graze_area: usize,
     graze_enter: f32,
     graze_exit: f32,
     arrival: f32,
@@ -112,7 +115,16 @@ pub struct Controller {
 /// rules and the schemas so that nothing is computed twice.
 struct Senses<'a> {
     graze: Option<&'a GrazeView<'a>>,
+    /// The window's squares of ungrazed cells (areas wider than one cell),
+    /// worked out when first asked for.
+    patches: &'a OnceCell<Patches>,
     ahead: &'a Cell<Option<bool>>,
+}
+
+impl Senses<'_> {
+    fn patches(&self, view: &GrazeView, side: usize) -> &Patches {
+        self.patches.get_or_init(|| Patches::new(view, side))
+    }
 }
 
 /// A wander-state safety net: passes of the transition rules per tick, so
@@ -168,6 +180,7 @@ impl Controller {
             noise_busy: s.noise_gain_busy.value,
             persist_busy: s.noise_persistence_busy.value,
             graze_half_swath: t.graze_swath.value / 2.0,
+            graze_area: t.graze_area_cells.value as usize,
             graze_enter: t.graze_enter_distance.value,
             graze_exit: t.graze_exit_radius.value,
             arrival: t.goal_arrival_distance.value,
@@ -197,7 +210,8 @@ impl Controller {
         let pos = Vec2::from(p.position);
         let graze = GrazeView::new(p);
         let ahead = Cell::new(None);
-        let senses = Senses { graze: graze.as_ref(), ahead: &ahead };
+        let patches = OnceCell::new();
+        let senses = Senses { graze: graze.as_ref(), patches: &patches, ahead: &ahead };
         for _ in 0..MAX_TRANSITIONS {
             let next = self.next_mode(p, pos, &senses, inbox);
             if next == self.mode {
@@ -225,10 +239,10 @@ impl Controller {
     }
 
     /// The work this robot perceives itself, nearest first: an attractor
-    /// (Forage, Consume) or an ungrazed cell (Graze).
+    /// (Forage, Consume) or an ungrazed area (Graze).
     fn perceived_work(&self, p: &Perception, pos: Vec2, senses: &Senses) -> Option<Mode> {
         match self.task {
-            Task::Graze => senses.graze.and_then(|g| g.nearest(pos)).map(Mode::AcquireCell),
+            Task::Graze => senses.graze.and_then(|view| self.nearest_area(view, pos, senses)).map(Mode::AcquireArea),
             Task::Forage | Task::Consume => nearest_attractor(p, pos).map(Mode::AcquireAttractor),
         }
     }
@@ -267,12 +281,16 @@ impl Controller {
                     nearest_attractor(p, pos).map_or(Mode::Wander, Mode::AcquireAttractor)
                 }
             }
-            Mode::AcquireCell(cell) => {
+            Mode::AcquireArea(area) => {
                 let Some(view) = graze else { return Mode::Wander };
-                let target = if view.ungrazed_at(cell) { Some(cell) } else { view.nearest(pos) };
+                let target = if self.area_intact(view, area, senses) {
+                    Some(area)
+                } else {
+                    self.nearest_area(view, pos, senses)
+                };
                 match target {
                     Some(c) if pos.distance(c) <= g.graze_enter => Mode::Graze,
-                    Some(c) => Mode::AcquireCell(c),
+                    Some(c) => Mode::AcquireArea(c),
                     None => Mode::Wander,
                 }
             }
@@ -284,6 +302,23 @@ impl Controller {
                     Mode::Wander
                 }
             }
+        }
+    }
+
+    /// Centre of the nearest ungrazed area: the nearest ungrazed cell, or
+    /// the nearest square of `graze_area` cells a side all ungrazed.
+    fn nearest_area(&self, view: &GrazeView, pos: Vec2, senses: &Senses) -> Option<Vec2> {
+        match self.gains.graze_area {
+            1 => view.nearest(pos),
+            side => senses.patches(view, side).nearest(pos),
+        }
+    }
+
+    /// Is the area centred at `centre` still all ungrazed (and seen)?
+    fn area_intact(&self, view: &GrazeView, centre: Vec2, senses: &Senses) -> bool {
+        match self.gains.graze_area {
+            1 => view.ungrazed_at(centre),
+            side => senses.patches(view, side).whole_at(centre),
         }
     }
 
@@ -332,7 +367,7 @@ impl Controller {
                 let at = p.attractors().iter().find(|a| a.id == k).map(|a| Vec2::from(a.position));
                 (at, g.robot_acquire, g.noise_busy, g.persist_busy, false)
             }
-            Mode::AcquireCell(c) => (Some(c), g.robot_acquire, g.noise_busy, g.persist_busy, false),
+            Mode::AcquireArea(c) => (Some(c), g.robot_acquire, g.noise_busy, g.persist_busy, false),
             Mode::Follow { at, .. } => (Some(at), g.robot_acquire, g.noise_busy, g.persist_busy, false),
             Mode::SeekGoal { goal, .. } => (Some(goal), g.robot_acquire, g.noise_busy, g.persist_busy, false),
             Mode::Deliver => (Some(Vec2::from(p.home)), g.robot_deliver, g.noise_busy, g.persist_busy, false),
@@ -394,7 +429,7 @@ impl Controller {
                 let goal = match self.mode {
                     Mode::AcquireAttractor(k) => attractor_position(p, k),
                     Mode::Deliver | Mode::Consume => attractor_position(p, p.attached),
-                    Mode::AcquireCell(c) => Some(c),
+                    Mode::AcquireArea(c) => Some(c),
                     Mode::Graze => Some(pos),
                     Mode::Wander | Mode::Follow { .. } | Mode::SeekGoal { .. } => None,
                 }?;
@@ -558,7 +593,7 @@ mod tests {
         let cell = Vec2::new(25.1, 20.1);
         let out = c.tick(&graze_slice(pos, &[cell, Vec2::new(5.1, 5.1)]), &[]);
         assert_eq!(out.command.state(), RobotState::Acquire);
-        assert_eq!(c.mode(), Mode::AcquireCell(Vec2::new(25.25, 20.25)));
+        assert_eq!(c.mode(), Mode::AcquireArea(Vec2::new(25.25, 20.25)));
         // Within the enter distance: graze, probing along the heading.
         let near = Vec2::new(24.6, 20.2);
         let mut s = graze_slice(near, &[cell, Vec2::new(28.1, 20.1)]);
@@ -580,6 +615,42 @@ mod tests {
         s.heading = [1.0, 0.0];
         c.tick(&s, &[]);
         assert_eq!(c.mode(), Mode::Wander);
+    }
+
+    #[test]
+    fn an_area_of_k_cells_is_a_k_by_k_square_of_ungrazed_cells() {
+        // One ungrazed cell 3 ft away; a 2 x 2 square of them 12 ft away.
+        let pos = Vec2::new(20.0, 20.0);
+        let near = Vec2::new(23.1, 20.1);
+        let square = [Vec2::new(32.1, 20.1), Vec2::new(32.6, 20.1), Vec2::new(32.1, 20.6), Vec2::new(32.6, 20.6)];
+        let cells: Vec<Vec2> = std::iter::once(near).chain(square).collect();
+        let mut one = controller(Task::Graze, CommLevel::None);
+        one.tick(&graze_slice(pos, &cells), &[]);
+        assert_eq!(one.mode(), Mode::AcquireArea(Vec2::new(23.25, 20.25)), "the near cell's centre");
+        let mut p = params();
+        p.task.graze_area_cells.value = 2;
+        let mut two = controller_with(Task::Graze, CommLevel::None, &p);
+        two.tick(&graze_slice(pos, &cells), &[]);
+        let centre = Vec2::new(32.5, 20.5);
+        assert_eq!(two.mode(), Mode::AcquireArea(centre), "the square's centre, a corner of its cells");
+        // A square of 4: none in sight, so it wanders.
+        p.task.graze_area_cells.value = 4;
+        let mut four = controller_with(Task::Graze, CommLevel::None, &p);
+        four.tick(&graze_slice(pos, &cells), &[]);
+        assert_eq!(four.mode(), Mode::Wander);
+        // One cell of the square grazed (by anyone): no square left, wander.
+        two.tick(&graze_slice(Vec2::new(25.0, 20.0), &cells[..4]), &[]);
+        assert_eq!(two.mode(), Mode::Wander);
+        // Within the enter distance of the centre: graze, which then
+        // goes on per cell (one ungrazed cell ahead keeps it grazing).
+        two.tick(&graze_slice(Vec2::new(30.0, 20.0), &cells), &[]);
+        assert_eq!(two.mode(), Mode::AcquireArea(centre));
+        let mut s = graze_slice(Vec2::new(31.8, 20.4), &cells);
+        s.heading = [1.0, 0.0];
+        assert_eq!(two.tick(&s, &[]).command.state(), RobotState::Graze);
+        let mut s = graze_slice(Vec2::new(31.8, 20.4), &square[1..2]);
+        s.heading = [1.0, 0.0];
+        assert_eq!(two.tick(&s, &[]).command.state(), RobotState::Graze);
     }
 
     #[test]

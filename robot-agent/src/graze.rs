@@ -1,8 +1,9 @@
 //! What a grazing robot reads from the graze window of its perception slice:
-//! the nearest ungrazed cell, whether ungrazed ground lies ahead within the
-//! swath, and whether any lies close around it. Queries work on whole rows of
-//! bits; a cell outside the window (beyond the sensor range) reads as grazed,
-//! since nothing beyond range is revealed.
+//! the nearest ungrazed cell (or, with [`Patches`], the nearest square of
+//! ungrazed cells), whether ungrazed ground lies ahead within the swath, and
+//! whether any lies close around it. Queries work on whole rows of bits; a
+//! cell outside the window (beyond the sensor range) reads as grazed, since
+//! nothing beyond range is revealed.
 
 use fleet_services::num::{bit_span, ceil_i32, floor_i32};
 use fleet_services::wire::{GRAZE_WINDOW, Perception};
@@ -36,11 +37,6 @@ impl<'a> GrazeView<'a> {
         (self.origin[1] as f32 + r as f32 + 0.5) * self.cell
     }
 
-    #[inline]
-    fn col_centre_x(&self, c: i32) -> f32 {
-        (self.origin[0] as f32 + c as f32 + 0.5) * self.cell
-    }
-
     /// Window columns whose centre x lies in `[x0, x1]`, as a bit mask.
     #[inline]
     fn span_mask(&self, x0: f32, x1: f32) -> u128 {
@@ -66,44 +62,7 @@ impl<'a> GrazeView<'a> {
 
     /// Centre of the nearest ungrazed cell to `from`.
     pub fn nearest(&self, from: Vec2) -> Option<Vec2> {
-        let col_f = from.x / self.cell - 0.5 - self.origin[0] as f32;
-        let k = floor_i32(col_f).clamp(-1, GRAZE_WINDOW as i32 - 1);
-        let mut best: Option<(f32, Vec2)> = None;
-        for r in 0..GRAZE_WINDOW {
-            let bits = row_bits(self.p, r);
-            if bits == 0 {
-                continue;
-            }
-            let dy = self.row_centre_y(r) - from.y;
-            if best.is_some_and(|(d2, _)| dy * dy >= d2) {
-                continue;
-            }
-            // Nearest set bit at or left of column k, and right of it.
-            let left_mask = if k < 0 {
-                0
-            } else if k >= 127 {
-                u128::MAX
-            } else {
-                (1u128 << (k + 1)) - 1
-            };
-            let mut candidates = [None, None];
-            let left = bits & left_mask;
-            if left != 0 {
-                candidates[0] = Some(127 - left.leading_zeros() as i32);
-            }
-            let right = bits & !left_mask;
-            if right != 0 {
-                candidates[1] = Some(right.trailing_zeros() as i32);
-            }
-            for c in candidates.into_iter().flatten() {
-                let q = Vec2::new(self.col_centre_x(c), self.row_centre_y(r));
-                let d2 = q.distance_squared(from);
-                if best.is_none_or(|(b, _)| d2 < b) {
-                    best = Some((d2, q));
-                }
-            }
-        }
-        best.map(|(_, q)| q)
+        nearest_bit(|r| row_bits(self.p, r), self.origin, self.cell, 0.5, from)
     }
 
     /// Is any ungrazed cell centre within `radius` of `from`?
@@ -141,6 +100,114 @@ impl<'a> GrazeView<'a> {
             u0 <= u1 && bits & self.span_mask(from.x + u0, from.x + u1) != 0
         })
     }
+}
+
+/// The `k x k` squares of cells of one window that are all ungrazed (and
+/// seen): bit `c` of row `r` is the square whose lowest cell is window cell
+/// `(c, r)`. Any square counts, not only blocks aligned to the grid. A
+/// square is seen only where all its cells are, so its centre lies within
+/// the sensor range too.
+///
+/// Built from whole rows: a row ANDed with itself shifted gives the runs of
+/// `k` cells along it, and `k` consecutive rows of runs ANDed give the
+/// squares; doubling the run each time takes `log2 k` passes.
+pub struct Patches {
+    k: usize,
+    rows: [u128; GRAZE_WINDOW],
+    origin: [i32; 2],
+    cell: f32,
+}
+
+impl Patches {
+    /// The squares of side `k` cells (`1..=GRAZE_WINDOW`) in `view`.
+    pub fn new(view: &GrazeView, k: usize) -> Patches {
+        let mut rows = [0u128; GRAZE_WINDOW];
+        for (r, row) in rows.iter_mut().enumerate() {
+            let mut run = row_bits(view.p, r);
+            let mut len = 1;
+            while len < k && run != 0 {
+                let m = len.min(k - len);
+                run &= run >> m;
+                len += m;
+            }
+            *row = if len >= k { run } else { 0 };
+        }
+        let mut len = 1;
+        while len < k {
+            let m = len.min(k - len);
+            // In place, lowest row first: row r + m is still the last pass's.
+            for r in 0..GRAZE_WINDOW {
+                rows[r] &= if r + m < GRAZE_WINDOW { rows[r + m] } else { 0 };
+            }
+            len += m;
+        }
+        Patches { k, rows, origin: view.origin, cell: view.cell }
+    }
+
+    /// A square's centre is its lowest cell's corner plus half its side.
+    #[inline]
+    fn half(&self) -> f32 {
+        self.k as f32 / 2.0
+    }
+
+    /// Centre of the nearest square to `from`.
+    pub fn nearest(&self, from: Vec2) -> Option<Vec2> {
+        nearest_bit(|r| self.rows[r], self.origin, self.cell, self.half(), from)
+    }
+
+    /// Is the square centred at `centre` (a centre that [`Patches::nearest`]
+    /// gave, in this window or an earlier one) all ungrazed and seen?
+    pub fn whole_at(&self, centre: Vec2) -> bool {
+        let lowest = |x: f32, origin: i32| floor_i32(x / self.cell - self.half() + 0.5) - origin;
+        let (c, r) = (lowest(centre.x, self.origin[0]), lowest(centre.y, self.origin[1]));
+        let inside = |i: i32| (0..GRAZE_WINDOW as i32).contains(&i);
+        inside(c) && inside(r) && (self.rows[r as usize] >> c) & 1 == 1
+    }
+}
+
+/// The point of the set bit of `rows` nearest to `from` (ties: the lower
+/// row, then the lower column), where bit `c` of row `r` stands for the
+/// point `(origin + (c, r) + (centre, centre)) * cell`: a cell's centre for
+/// `centre = 0.5`. Per row, the nearest bit is the last one at or left of
+/// `from`'s column or the first one right of it; rows farther away in y
+/// than the best so far are skipped.
+#[inline]
+fn nearest_bit(rows: impl Fn(usize) -> u128, origin: [i32; 2], cell: f32, centre: f32, from: Vec2) -> Option<Vec2> {
+    let col_f = from.x / cell - centre - origin[0] as f32;
+    let k = floor_i32(col_f).clamp(-1, GRAZE_WINDOW as i32 - 1);
+    let left_mask = if k < 0 {
+        0
+    } else if k >= 127 {
+        u128::MAX
+    } else {
+        (1u128 << (k + 1)) - 1
+    };
+    let mut best: Option<(f32, Vec2)> = None;
+    for r in 0..GRAZE_WINDOW {
+        let bits = rows(r);
+        if bits == 0 {
+            continue;
+        }
+        let y = (origin[1] as f32 + r as f32 + centre) * cell;
+        let dy = y - from.y;
+        if best.is_some_and(|(d2, _)| dy * dy >= d2) {
+            continue;
+        }
+        let left = bits & left_mask;
+        let right = bits & !left_mask;
+        let candidates = [
+            (left != 0).then(|| 127 - left.leading_zeros() as i32),
+            (right != 0).then(|| right.trailing_zeros() as i32),
+        ];
+        for c in candidates.into_iter().flatten() {
+            let q = Vec2::new((origin[0] as f32 + c as f32 + centre) * cell, y);
+            let d2 = q.distance_squared(from);
+            if best.is_none_or(|(b, _)| d2 < b) {
+                best = Some((d2, q));
+            }
+        }
+    }
+    best.map(|(_, q)| q)
 }
 
 /// The `u` with `lo <= a u + b <= hi`, as an interval (possibly unbounded),
@@ -200,6 +267,84 @@ mod tests {
         assert!(!v.any_within(Vec2::new(17.0, 10.25), 2.0));
         assert!(v.ungrazed_at(Vec2::new(20.3, 10.4)));
         assert!(!v.ungrazed_at(Vec2::new(20.6, 10.4)));
+    }
+
+    /// A window with about `density` of its cells ungrazed, from `seed`.
+    fn random_slice(seed: u64, density: f64) -> Box<Perception> {
+        let mut p = slice(&[]);
+        let mut x = seed;
+        for r in 0..GRAZE_WINDOW {
+            for c in 0..GRAZE_WINDOW {
+                // splitmix64
+                x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+                let mut z = x;
+                z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+                z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+                z ^= z >> 31;
+                if (z >> 11) as f64 / (1u64 << 53) as f64 <= density {
+                    p.graze[r][c / 64] |= 1 << (c % 64);
+                }
+            }
+        }
+        p
+    }
+
+    /// Every `k x k` square of set bits, by brute force: (lowest cell, centre).
+    fn squares(p: &Perception, k: usize) -> Vec<((usize, usize), Vec2)> {
+        let mut out = Vec::new();
+        for r in 0..=GRAZE_WINDOW - k {
+            for c in 0..=GRAZE_WINDOW - k {
+                if (0..k).all(|i| (0..k).all(|j| p.graze_bit(c + i, r + j))) {
+                    let centre = Vec2::new(c as f32 + k as f32 / 2.0, r as f32 + k as f32 / 2.0) * 0.5;
+                    out.push(((c, r), centre));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_square_is_found_anywhere_not_only_on_blocks() {
+        // Cells 3..5 x 7..9: the 2 x 2 squares with lowest cell (3, 7), (4, 7),
+        // (3, 8), (4, 8), none aligned to even cells but (4, 8).
+        let cells: Vec<_> = (3..6).flat_map(|c| (7..10).map(move |r| (c, r))).collect();
+        let p = slice(&cells);
+        let v = GrazeView::new(&p).unwrap();
+        let two = Patches::new(&v, 2);
+        assert_eq!(two.nearest(Vec2::new(1.0, 3.0)), Some(Vec2::new(2.0, 4.0)), "lowest cell (3, 7)");
+        assert!(two.whole_at(Vec2::new(2.5, 4.5)) && two.whole_at(Vec2::new(2.0, 4.0)));
+        assert!(!two.whole_at(Vec2::new(3.0, 4.0)), "lowest cell (5, 7) has grazed cells");
+        let three = Patches::new(&v, 3);
+        assert_eq!(three.nearest(Vec2::ZERO), Some(Vec2::new(2.25, 4.25)), "centred on cell (4, 8)");
+        assert_eq!(Patches::new(&v, 4).nearest(Vec2::ZERO), None);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        #[test]
+        fn squares_are_exactly_the_all_ungrazed_ones(seed: u64, density in 0.3f64..1.0, k in 1usize..6,
+                                                    fx in -2.0f32..44.0, fy in -2.0f32..44.0) {
+            let p = random_slice(seed, density);
+            let v = GrazeView::new(&p).unwrap();
+            let patches = Patches::new(&v, k);
+            let all = squares(&p, k);
+            for r in 0..GRAZE_WINDOW {
+                for c in 0..GRAZE_WINDOW {
+                    let expect = all.iter().any(|(at, _)| *at == (c, r));
+                    proptest::prop_assert_eq!((patches.rows[r] >> c) & 1 == 1, expect, "square at ({}, {})", c, r);
+                }
+            }
+            let from = Vec2::new(fx, fy);
+            let best = all.iter().map(|(_, q)| q.distance_squared(from)).min_by(f32::total_cmp);
+            let found = patches.nearest(from);
+            proptest::prop_assert_eq!(found.map(|q| q.distance_squared(from)), best);
+            if let Some(q) = found {
+                proptest::prop_assert!(patches.whole_at(q));
+            }
+            if k == 1 {
+                proptest::prop_assert_eq!(found, v.nearest(from), "one cell is a square of one");
+            }
+        }
     }
 
     #[test]

@@ -113,6 +113,8 @@ pub struct TaskParams {
     pub carry_mass_factor: Entry<f32>,
     pub consume_rate: Entry<f32>,
     pub graze_swath: Entry<f32>,
+    #[serde(default = "added::graze_area_cells")]
+    pub graze_area_cells: Entry<u32>,
     pub graze_enter_distance: Entry<f32>,
     pub graze_exit_radius: Entry<f32>,
     pub goal_arrival_distance: Entry<f32>,
@@ -136,6 +138,10 @@ mod added {
 
     pub fn obstacle_sphere_from() -> Entry<String> {
         shipped("schema", "obstacle_sphere_from")
+    }
+
+    pub fn graze_area_cells() -> Entry<u32> {
+        shipped("task", "graze_area_cells")
     }
 
     pub fn follower_state_bit() -> Entry<u32> {
@@ -454,6 +460,12 @@ impl TaskParams {
             check(positive(v), name, v, "must be positive")?;
         }
         check(
+            (1..=crate::wire::GRAZE_WINDOW as u32).contains(&t.graze_area_cells.value),
+            "task.graze_area_cells",
+            t.graze_area_cells.value,
+            "must be at least 1 cell and no wider than the graze window (GRAZE_WINDOW cells)",
+        )?;
+        check(
             t.follower_state_bit.value <= 1,
             "task.follower_state_bit",
             t.follower_state_bit.value,
@@ -532,6 +544,21 @@ mod tests {
     }
 
     #[test]
+    fn an_area_of_no_cells_or_wider_than_the_window_is_refused() {
+        let at = |k: u32| {
+            BUILTIN_TOML.replace("[task.graze_area_cells]\nvalue = 1", &format!("[task.graze_area_cells]\nvalue = {k}"))
+        };
+        for k in [0, crate::wire::GRAZE_WINDOW as u32 + 1] {
+            let err = Params::from_toml(&at(k), "test").unwrap_err();
+            assert!(matches!(err, ParamsError::Invalid { name: "task.graze_area_cells", .. }), "{err}");
+            assert!(err.to_string().contains(&format!("= {k} ")), "{err}");
+        }
+        for k in [2, 4] {
+            assert_eq!(Params::from_toml(&at(k), "test").unwrap().task.graze_area_cells.value, k);
+        }
+    }
+
+    #[test]
     fn the_sphere_is_measured_from_the_centre_or_the_surface() {
         let p = Params::builtin();
         assert_eq!(p.obstacle_sphere_from(), SphereFrom::Centre);
@@ -547,7 +574,7 @@ mod tests {
     #[test]
     fn a_set_without_the_later_entries_reads_them_as_shipped() {
         let mut old = BUILTIN_TOML.to_string();
-        let later: &[&str] = &["[task.follower_state_bit]", "[schema.obstacle_sphere_from]"];
+        let later: &[&str] = &["[task.follower_state_bit]", "[schema.obstacle_sphere_from]", "[task.graze_area_cells]"];
         for name in later {
             let start = old.find(name).unwrap();
             let end = old[start + 1..].find("\n[").map_or(old.len(), |e| start + 1 + e + 1);
