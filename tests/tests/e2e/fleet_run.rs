@@ -2,8 +2,8 @@
 //! iceoryx2, compared with the in-process runner, killed for real.
 
 use crate::harness::{
-    alive, assert_clean, assert_refused, eventually, fleet, fleet_id, run_json, run_json_exit, signal, sim_json,
-    sim_json_exit, start,
+    Dir, FOLLOWER_BIT_1, GRAZE_AREA_2, SPHERE_FROM_SURFACE, alive, assert_clean, assert_refused, eventually, fleet,
+    fleet_id, params_file, run_json, run_json_exit, signal, sim_json, sim_json_exit, start,
 };
 use fleet_services::channels::{Liveness, Role, liveness};
 use std::time::{Duration, Instant};
@@ -29,6 +29,24 @@ fn lockstep_runs_equal_in_process_runs_for_every_task_and_level() {
                 same_run(&sim_json(&args), &run_json(&id, &args), &what);
             }
         }
+    }
+}
+
+/// `--params` reaches the agents: with the readings of the specification
+/// moved, the processes run what the in-process runner runs, and that is
+/// not the baseline's run.
+#[test]
+fn a_parameter_file_reaches_every_agent() {
+    let id = fleet_id("params");
+    let dir = Dir::new("run-params");
+    let path = params_file(&dir, "moved.toml", &[GRAZE_AREA_2, FOLLOWER_BIT_1, SPHERE_FROM_SURFACE]);
+    for task in ["graze", "forage"] {
+        let args =
+            ["--task", task, "--comm", "state", "--robots", "3", "--work", "2", "--seed", "4", "--max-steps", "600"];
+        let moved = [&args[..], &["--params", &path]].concat();
+        let sim = sim_json(&moved);
+        same_run(&sim, &run_json(&id, &moved), &format!("{task} with the readings moved"));
+        assert_ne!(sim["digest"], sim_json(&args)["digest"], "{task}: the readings changed nothing");
     }
 }
 

@@ -100,6 +100,26 @@ impl Drop for Dir {
     }
 }
 
+/// The readings of the specification moved off their baseline, each as the
+/// text of its entry in params/model.toml before and after.
+pub const GRAZE_AREA_2: (&str, &str) = ("[task.graze_area_cells]\nvalue = 1\n", "[task.graze_area_cells]\nvalue = 2\n");
+pub const FOLLOWER_BIT_1: (&str, &str) =
+    ("[task.follower_state_bit]\nvalue = 0\n", "[task.follower_state_bit]\nvalue = 1\n");
+pub const SPHERE_FROM_SURFACE: (&str, &str) =
+    ("[schema.obstacle_sphere_from]\nvalue = \"centre\"\n", "[schema.obstacle_sphere_from]\nvalue = \"surface\"\n");
+
+/// A parameter file in `dir`: the shipped one with `edits` made.
+pub fn params_file(dir: &Dir, name: &str, edits: &[(&str, &str)]) -> String {
+    let mut text = fleet_services::params::BUILTIN_TOML.to_string();
+    for (from, to) in edits {
+        assert!(text.contains(from), "params/model.toml has no {from:?}");
+        text = text.replace(from, to);
+    }
+    let path = dir.path(name);
+    std::fs::write(&path, text).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
 /// The outcome of one process.
 pub struct Run {
     pub code: Option<i32>,

@@ -1,6 +1,8 @@
 //! `fleet sim` as a user runs it: output, determinism, pairing, bad input.
 
-use crate::harness::{assert_refused, fleet, sim_json, sim_json_exit};
+use crate::harness::{
+    Dir, FOLLOWER_BIT_1, GRAZE_AREA_2, SPHERE_FROM_SURFACE, assert_refused, fleet, params_file, sim_json, sim_json_exit,
+};
 use std::time::Duration;
 
 #[test]
@@ -171,6 +173,56 @@ fn bad_input_is_named_and_fails() {
         (&["--params", "/nonexistent/params.toml"], "/nonexistent/params.toml"),
     ];
     assert_refused("sim", cases);
+}
+
+/// Each reading of the specification that the sensitivity study moves is
+/// wired through: moved in a parameter file, it runs, in the same world,
+/// and the run is another.
+#[test]
+fn each_reading_moved_in_a_parameter_file_changes_the_run() {
+    let dir = Dir::new("readings");
+    let cases: [(_, &[&str]); 3] = [
+        // At level 1 the robots graze from the start to the end; at 3 they
+        // wander and look for areas.
+        (GRAZE_AREA_2, &["--task", "graze", "--comm", "state", "--robots", "3", "--work", "3"]),
+        // With bit 1 this run never ends: followers follow each other.
+        (
+            FOLLOWER_BIT_1,
+            &["--task", "forage", "--comm", "state", "--robots", "4", "--work", "3", "--max-steps", "1000"],
+        ),
+        (SPHERE_FROM_SURFACE, &["--task", "forage", "--obstacles", "25", "--robots", "2", "--work", "2"]),
+    ];
+    for (i, (edit, args)) in cases.into_iter().enumerate() {
+        let path = params_file(&dir, &format!("moved-{i}.toml"), &[edit]);
+        let base = sim_json(args);
+        let moved = sim_json(&[args, &["--params", &path]].concat());
+        assert_eq!(moved["world"], base["world"], "{edit:?}");
+        assert_ne!(moved["digest"], base["digest"], "{edit:?} did not change the run {args:?}");
+    }
+}
+
+#[test]
+fn a_reading_out_of_range_is_named() {
+    let dir = Dir::new("readings-refused");
+    for (edit, name) in [
+        (("[task.graze_area_cells]\nvalue = 1\n", "[task.graze_area_cells]\nvalue = 0\n"), "task.graze_area_cells = 0"),
+        (
+            ("[task.follower_state_bit]\nvalue = 0\n", "[task.follower_state_bit]\nvalue = 2\n"),
+            "task.follower_state_bit = 2",
+        ),
+        (
+            (
+                "[schema.obstacle_sphere_from]\nvalue = \"centre\"\n",
+                "[schema.obstacle_sphere_from]\nvalue = \"edge\"\n",
+            ),
+            "schema.obstacle_sphere_from = \"edge\"",
+        ),
+    ] {
+        let path = params_file(&dir, "refused.toml", &[edit]);
+        let r = fleet(&["sim", "--params", &path], Duration::from_secs(60));
+        assert_ne!(r.code, Some(0), "{name} was accepted");
+        assert!(r.stderr.contains(name), "{name} not named: {}", r.stderr);
+    }
 }
 
 #[test]
