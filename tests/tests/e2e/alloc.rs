@@ -33,6 +33,33 @@ fn steps_do_not_allocate() {
     }
 }
 
+/// The readings of the specification moved off their baseline (squares of
+/// 4 x 4 cells, the follower's bit 1, spheres from the surface) allocate
+/// nothing either: a window's squares are worked out on the stack.
+#[test]
+fn steps_with_the_readings_moved_do_not_allocate() {
+    let mut params = Params::builtin();
+    params.task.graze_area_cells.value = 4;
+    params.task.follower_state_bit.value = 1;
+    params.schema.obstacle_sphere_from.value = "surface".into();
+    for task in [Task::Forage, Task::Graze] {
+        for profile in ["baseline", "drv1"] {
+            let config = RunConfig::new(task, CommLevel::State, 5, 7, 3, 1);
+            let mut sim = Sim::new(Setup::new(config, params.clone(), &[profile.to_string()]).unwrap()).unwrap();
+            sim.step();
+            let before = allocations();
+            let mut steps = 0;
+            while !sim.finished() && steps < 2000 {
+                sim.step();
+                steps += 1;
+            }
+            let during = allocations() - before;
+            assert!(steps > 10, "{task}/{profile}: only {steps} steps");
+            assert_eq!(during, 0, "{task}/{profile}: {during} allocations in {steps} steps");
+        }
+    }
+}
+
 #[test]
 fn the_counter_counts() {
     let before = allocations();
