@@ -88,6 +88,9 @@ pub struct DeviceParams {
 pub struct SchemaParams {
     pub obstacle_gain: Entry<f32>,
     pub obstacle_sphere: Entry<f32>,
+    /// `centre` or `surface`, see [`SphereFrom`].
+    #[serde(default = "added::obstacle_sphere_from")]
+    pub obstacle_sphere_from: Entry<String>,
     pub obstacle_min_margin: Entry<f32>,
     pub inside_magnitude: Entry<f32>,
     pub robot_sphere: Entry<f32>,
@@ -111,9 +114,63 @@ pub struct TaskParams {
     pub carry_mass_factor: Entry<f32>,
     pub consume_rate: Entry<f32>,
     pub graze_swath: Entry<f32>,
+    #[serde(default = "added::graze_area_cells")]
+    pub graze_area_cells: Entry<u32>,
     pub graze_enter_distance: Entry<f32>,
     pub graze_exit_radius: Entry<f32>,
     pub goal_arrival_distance: Entry<f32>,
+    #[serde(default = "added::follower_state_bit")]
+    pub follower_state_bit: Entry<u32>,
+}
+
+/// Entries that came after parameter sets were first written down (a sweep
+/// folder's `sweep.json` keeps the set it ran with, a user keeps an edited
+/// copy of the file). A set without one of them reads it as the shipped
+/// entry: its baseline, which is what every run did before the entry
+/// existed, so that such a folder still reads as the sweep it is.
+mod added {
+    use super::{BUILTIN_TOML, Entry};
+    use serde::de::DeserializeOwned;
+
+    fn shipped<T: DeserializeOwned>(section: &str, name: &str) -> Entry<T> {
+        let file: toml::Table = toml::from_str(BUILTIN_TOML).expect("the embedded params/model.toml is TOML");
+        file[section][name].clone().try_into().expect("the embedded entry has its type")
+    }
+
+    pub fn obstacle_sphere_from() -> Entry<String> {
+        shipped("schema", "obstacle_sphere_from")
+    }
+
+    pub fn graze_area_cells() -> Entry<u32> {
+        shipped("task", "graze_area_cells")
+    }
+
+    pub fn follower_state_bit() -> Entry<u32> {
+        shipped("task", "follower_state_bit")
+    }
+}
+
+/// Where the sphere of influence S of a static obstacle is measured from
+/// (`schema.obstacle_sphere_from`). With R the obstacle's radius grown by
+/// the robot's clearance and `margin` the least distance over which every
+/// obstacle repels (`schema.obstacle_min_margin`), the sphere used is, from
+/// the obstacle's centre:
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SphereFrom {
+    /// `max(S, R + margin)`: the paper's appendix, S from the centre.
+    Centre,
+    /// `R + max(S, margin)`: S beyond the surface the robot keeps off.
+    Surface,
+}
+
+impl SphereFrom {
+    pub fn parse(s: &str) -> Option<SphereFrom> {
+        match s {
+            "centre" => Some(SphereFrom::Centre),
+            "surface" => Some(SphereFrom::Surface),
+            _ => None,
+        }
+    }
 }
 
 /// The whole parameter set. Load with [`Params::builtin`] or
@@ -190,6 +247,16 @@ impl Params {
         (self.world.obstacle_coverage.value * 1e4).round() / 100.0
     }
 
+    /// `schema.obstacle_sphere_from`, typed.
+    ///
+    /// # Panics
+    /// On a set that [`Params::validate`] refuses (every loaded set is
+    /// validated).
+    pub fn obstacle_sphere_from(&self) -> SphereFrom {
+        let text = &self.schema.obstacle_sphere_from.value;
+        SphereFrom::parse(text).unwrap_or_else(|| panic!("schema.obstacle_sphere_from {text:?} was not validated"))
+    }
+
     /// The set as a parameter file that [`Params::from_toml`] reads back.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a parameter set serializes as TOML")
@@ -240,22 +307,53 @@ impl Params {
         Ok(params)
     }
 
+    /// Check every value; the first that is out of range is named.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        self.world.validate()?;
+        self.device.validate()?;
+        self.schema.validate()?;
+        self.task.validate()
+    }
+
+    /// Every entry in file order, for `--print-params`.
+    pub fn lines(&self) -> Vec<ParamLine> {
+        let value = toml::Value::try_from(self).expect("parameters serialize");
+        let mut out = Vec::new();
+        let Some(sections) = value.as_table() else { return out };
+        for (section, entries) in sections {
+            let Some(entries) = entries.as_table() else { continue };
+            for (name, entry) in entries {
+                let field = |k: &str| entry.get(k).cloned().unwrap_or(toml::Value::String(String::new()));
+                let text = |k: &str| field(k).as_str().unwrap_or_default().to_string();
+                out.push(ParamLine {
+                    name: format!("{section}.{name}"),
+                    value: show(&field("value")),
+                    unit: text("unit"),
+                    source: if text("source") == "paper" { Source::Paper } else { Source::Chosen },
+                    doc: text("doc"),
+                });
+            }
+        }
+        out
+    }
+}
+
+/// `Ok` if `ok`, else the value named with the reason it is refused.
+fn check(ok: bool, name: &'static str, value: impl fmt::Debug, reason: &'static str) -> Result<(), ParamsError> {
+    if ok { Ok(()) } else { Err(ParamsError::Invalid { name, value: format!("{value:?}"), reason }) }
+}
+
+fn positive(v: f32) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+fn non_negative(v: f32) -> bool {
+    v.is_finite() && v >= 0.0
+}
+
+impl WorldParams {
     fn validate(&self) -> Result<(), ParamsError> {
-        fn check(
-            ok: bool,
-            name: &'static str,
-            value: impl fmt::Debug,
-            reason: &'static str,
-        ) -> Result<(), ParamsError> {
-            if ok { Ok(()) } else { Err(ParamsError::Invalid { name, value: format!("{value:?}"), reason }) }
-        }
-        fn positive(v: f32) -> bool {
-            v.is_finite() && v > 0.0
-        }
-        fn non_negative(v: f32) -> bool {
-            v.is_finite() && v >= 0.0
-        }
-        let w = &self.world;
+        let w = self;
         check(positive(w.arena_size.value), "world.arena_size", w.arena_size.value, "must be a positive length")?;
         let inside = |p: [f32; 2]| p.iter().all(|c| c.is_finite() && *c > 0.0 && *c < w.arena_size.value);
         check(inside(w.home.value), "world.home", w.home.value, "must lie inside the arena")?;
@@ -325,8 +423,13 @@ impl Params {
             w.graze_cell.value,
             "gives a graze grid wider than GRAZE_GRID_MAX cells",
         )?;
+        Ok(())
+    }
+}
 
-        let d = &self.device;
+impl DeviceParams {
+    fn validate(&self) -> Result<(), ParamsError> {
+        let d = self;
         check(positive(d.max_velocity.value), "device.max_velocity", d.max_velocity.value, "must be a positive speed")?;
         check(non_negative(d.clearance.value), "device.clearance", d.clearance.value, "must be a non-negative length")?;
         check(
@@ -341,13 +444,24 @@ impl Params {
             &d.perception.value,
             "must be 'ideal' or 'sonar24'",
         )?;
+        Ok(())
+    }
+}
 
-        let s = &self.schema;
+impl SchemaParams {
+    fn validate(&self) -> Result<(), ParamsError> {
+        let s = self;
         check(
             positive(s.obstacle_sphere.value),
             "schema.obstacle_sphere",
             s.obstacle_sphere.value,
             "must be a positive length",
+        )?;
+        check(
+            SphereFrom::parse(&s.obstacle_sphere_from.value).is_some(),
+            "schema.obstacle_sphere_from",
+            &s.obstacle_sphere_from.value,
+            "must be 'centre' or 'surface'",
         )?;
         check(
             positive(s.obstacle_min_margin.value),
@@ -387,8 +501,13 @@ impl Params {
         ] {
             check(non_negative(v), name, v, "must be a non-negative gain")?;
         }
+        Ok(())
+    }
+}
 
-        let t = &self.task;
+impl TaskParams {
+    fn validate(&self) -> Result<(), ParamsError> {
+        let t = self;
         for (name, v) in [
             ("task.attach_distance", t.attach_distance.value),
             ("task.carry_mass_factor", t.carry_mass_factor.value),
@@ -400,29 +519,19 @@ impl Params {
         ] {
             check(positive(v), name, v, "must be positive")?;
         }
+        check(
+            (1..=crate::wire::GRAZE_WINDOW as u32).contains(&t.graze_area_cells.value),
+            "task.graze_area_cells",
+            t.graze_area_cells.value,
+            "must be at least 1 cell and no wider than the graze window (GRAZE_WINDOW cells)",
+        )?;
+        check(
+            t.follower_state_bit.value <= 1,
+            "task.follower_state_bit",
+            t.follower_state_bit.value,
+            "must be 0 or 1",
+        )?;
         Ok(())
-    }
-
-    /// Every entry in file order, for `--print-params`.
-    pub fn lines(&self) -> Vec<ParamLine> {
-        let value = toml::Value::try_from(self).expect("parameters serialize");
-        let mut out = Vec::new();
-        let Some(sections) = value.as_table() else { return out };
-        for (section, entries) in sections {
-            let Some(entries) = entries.as_table() else { continue };
-            for (name, entry) in entries {
-                let field = |k: &str| entry.get(k).cloned().unwrap_or(toml::Value::String(String::new()));
-                let text = |k: &str| field(k).as_str().unwrap_or_default().to_string();
-                out.push(ParamLine {
-                    name: format!("{section}.{name}"),
-                    value: show(&field("value")),
-                    unit: text("unit"),
-                    source: if text("source") == "paper" { Source::Paper } else { Source::Chosen },
-                    doc: text("doc"),
-                });
-            }
-        }
-        out
     }
 }
 
@@ -522,6 +631,57 @@ mod tests {
         assert!(e.contains("device.perception") && e.contains("laser"), "{e}");
         assert!(parse_override("schema.noise_gain_busy").unwrap_err().contains("NAME=VALUE"));
         assert!(parse_override("=3").is_err());
+    }
+
+    #[test]
+    fn a_follower_bit_other_than_0_or_1_is_refused() {
+        let text = BUILTIN_TOML.replace("[task.follower_state_bit]\nvalue = 0", "[task.follower_state_bit]\nvalue = 2");
+        let err = Params::from_toml(&text, "test").unwrap_err();
+        assert!(matches!(err, ParamsError::Invalid { name: "task.follower_state_bit", .. }), "{err}");
+        assert!(err.to_string().contains("= 2"), "{err}");
+        let text = BUILTIN_TOML.replace("[task.follower_state_bit]\nvalue = 0", "[task.follower_state_bit]\nvalue = 1");
+        assert_eq!(Params::from_toml(&text, "test").unwrap().task.follower_state_bit.value, 1);
+    }
+
+    #[test]
+    fn an_area_of_no_cells_or_wider_than_the_window_is_refused() {
+        let at = |k: u32| {
+            BUILTIN_TOML.replace("[task.graze_area_cells]\nvalue = 1", &format!("[task.graze_area_cells]\nvalue = {k}"))
+        };
+        for k in [0, crate::wire::GRAZE_WINDOW as u32 + 1] {
+            let err = Params::from_toml(&at(k), "test").unwrap_err();
+            assert!(matches!(err, ParamsError::Invalid { name: "task.graze_area_cells", .. }), "{err}");
+            assert!(err.to_string().contains(&format!("= {k} ")), "{err}");
+        }
+        for k in [2, 4] {
+            assert_eq!(Params::from_toml(&at(k), "test").unwrap().task.graze_area_cells.value, k);
+        }
+    }
+
+    #[test]
+    fn the_sphere_is_measured_from_the_centre_or_the_surface() {
+        let p = Params::builtin();
+        assert_eq!(p.obstacle_sphere_from(), SphereFrom::Centre);
+        let at = |v: &str| BUILTIN_TOML.replace("value = \"centre\"", &format!("value = \"{v}\""));
+        assert_eq!(Params::from_toml(&at("surface"), "test").unwrap().obstacle_sphere_from(), SphereFrom::Surface);
+        let err = Params::from_toml(&at("edge"), "test").unwrap_err();
+        assert!(matches!(err, ParamsError::Invalid { name: "schema.obstacle_sphere_from", .. }), "{err}");
+        assert!(err.to_string().contains("\"edge\""), "{err}");
+    }
+
+    /// A set written before the later entries existed (the committed
+    /// sweep folders' manifests) reads them at their baseline.
+    #[test]
+    fn a_set_without_the_later_entries_reads_them_as_shipped() {
+        let mut old = BUILTIN_TOML.to_string();
+        let later: &[&str] = &["[task.follower_state_bit]", "[schema.obstacle_sphere_from]", "[task.graze_area_cells]"];
+        for name in later {
+            let start = old.find(name).unwrap();
+            let end = old[start + 1..].find("\n[").map_or(old.len(), |e| start + 1 + e + 1);
+            old.replace_range(start..end, "");
+            assert!(!old.contains(name));
+        }
+        assert_eq!(Params::from_toml(&old, "old").unwrap(), Params::builtin());
     }
 
     #[test]
