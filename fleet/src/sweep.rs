@@ -977,22 +977,8 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     // Nothing is written before the folder is known to hold this sweep, or nothing.
     let found = check_folder(&opts.out, &manifest, &all)?;
     let variants = Variants::of(&mine.iter().map(|(_, s)| *s).collect::<Vec<_>>(), &opts.params)?;
-    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create sweep folder {}", opts.out.display()))?;
-    let manifest_path = opts.out.join(MANIFEST);
-    if !manifest_path.exists() || found.grown_from.is_some() {
-        write_manifest(&manifest_path, &manifest)?;
-    }
-    // What is already done, in any records file of the folder; this
-    // shard's own file is cut back to its intact part before appending.
-    let records_path = opts.out.join(opts.shard.file_name());
-    let mut done = BTreeSet::new();
-    for (path, records, intact) in found.files {
-        if path == records_path {
-            let f = std::fs::OpenOptions::new().write(true).open(&path)?;
-            f.set_len(intact).with_context(|| format!("cannot repair {}", path.display()))?;
-        }
-        done.extend(records.iter().map(|r| r.spec.key()));
-    }
+    let grown_from = found.grown_from;
+    let (records_path, done) = open_folder(opts, &manifest, found)?;
     let pending: Vec<(usize, &RunSpec)> = mine.iter().copied().filter(|(_, s)| !done.contains(&s.key())).collect();
     let skipped = mine.len() - pending.len();
 
@@ -1075,7 +1061,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         transport: opts.transport,
         jobs: opts.jobs,
         replicates: opts.grid.replicates,
-        grown_from: found.grown_from,
+        grown_from,
         grid_runs: all.len(),
         shard_runs: mine.len(),
         skipped,
@@ -1086,6 +1072,28 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         seconds,
         robot_steps_per_second: if seconds > 0.0 { robot_steps as f64 / seconds } else { 0.0 },
     })
+}
+
+/// Make the checked folder ready for this sweep's records: its `sweep.json`
+/// written (new, or grown to more replicates), this shard's records file
+/// cut back to its intact part. Returns that file and the keys of every
+/// run already recorded in any records file of the folder.
+fn open_folder(opts: &SweepOptions, manifest: &Manifest, found: Found) -> Result<(PathBuf, BTreeSet<String>)> {
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create sweep folder {}", opts.out.display()))?;
+    let manifest_path = opts.out.join(MANIFEST);
+    if !manifest_path.exists() || found.grown_from.is_some() {
+        write_manifest(&manifest_path, manifest)?;
+    }
+    let records_path = opts.out.join(opts.shard.file_name());
+    let mut done = BTreeSet::new();
+    for (path, records, intact) in found.files {
+        if path == records_path {
+            let f = std::fs::OpenOptions::new().write(true).open(&path)?;
+            f.set_len(intact).with_context(|| format!("cannot repair {}", path.display()))?;
+        }
+        done.extend(records.iter().map(|r| r.spec.key()));
+    }
+    Ok((records_path, done))
 }
 
 /// Write a folder's `sweep.json` whole or not at all (a sweep grown
