@@ -4,7 +4,7 @@
 //! It folds the raw `f32` bits, so it tells apart runs that differ in the
 //! last bit of one coordinate at one step. It is not cryptographic.
 
-use fleet_services::seed::mix64;
+use fleet_core::seed::mix64;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Digest(u64);

@@ -9,7 +9,7 @@
 
 use glam::Vec2;
 
-pub use fleet_services::num::CONTACT_GAP;
+pub use fleet_core::num::CONTACT_GAP;
 
 /// Most surface contacts resolved in one move; a 2 ft move meets at most two
 /// or three obstacles, the rest of the motion is dropped.

@@ -5,8 +5,8 @@
 //! bit means grazable and not yet grazed.
 
 use crate::geometry::Obstacles;
-use fleet_services::num::{bit_span, ceil_i32, floor_i32};
-use fleet_services::wire::{GRAZE_GRID_MAX, GRAZE_WINDOW, GRAZE_WINDOW_RADIUS};
+use fleet_core::num::{bit_span, ceil_i32, floor_i32};
+use fleet_core::wire::{GRAZE_GRID_MAX, GRAZE_WINDOW, GRAZE_WINDOW_RADIUS};
 use glam::Vec2;
 
 #[derive(Clone, Debug)]

@@ -9,10 +9,10 @@
 //! ```
 //! use fleet_arena::scenario::{Scenario, ScenarioSpec};
 //! use fleet_arena::world::World;
-//! use fleet_services::config::{MassVariant, Task};
-//! use fleet_services::params::Params;
-//! use fleet_services::profile::DeviceProfile;
-//! use fleet_services::wire::{Command, Perception};
+//! use fleet_core::config::{MassVariant, Task};
+//! use fleet_core::params::Params;
+//! use fleet_core::profile::DeviceProfile;
+//! use fleet_core::wire::{Command, Perception};
 //!
 //! let params = Params::builtin();
 //! let spec = ScenarioSpec { seed: 1, run: 0, task: Task::Forage, work: 3, coverage: 0.15, mass: MassVariant::Baseline };

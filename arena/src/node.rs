@@ -33,14 +33,14 @@ use crate::scenario::Scenario;
 use crate::world::World;
 use anyhow::{Context, Result, anyhow};
 use clap::Args;
-use fleet_services::channels::{
+use fleet_core::channels::{
     self, Liveness, MONITOR_WAIT_EVENT, MONITOR_WINDOW, RECORD_EVENT, Role, SHUTDOWN_EVENT, TICK_EVENT, WaitMode,
     event_id, spin_until,
 };
-use fleet_services::config::Setup;
-use fleet_services::latency::{LatencyReport, Profiler, now_ns};
-use fleet_services::result::{FaultRecord, REJOINED, RunResult};
-use fleet_services::wire::{
+use fleet_core::config::Setup;
+use fleet_core::latency::{LatencyReport, Profiler, now_ns};
+use fleet_core::result::{FaultRecord, REJOINED, RunResult};
+use fleet_core::wire::{
     AttractorTruth, Command, ControlKind, EventKind, FailReason, FleetEvent, MAX_ROBOTS, MonitorStatus,
     PROTOCOL_VERSION, Perception, RobotStamps, RobotTruth, StepLatency, WorldState,
 };
@@ -394,7 +394,7 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     let mut next_tick = Instant::now();
     let deadline = Duration::from_millis(args.deadline_ms.max(1));
     let mut missed = vec![0u32; n];
-    let mut allocations = fleet_services::alloc::LoopCount::from_env();
+    let mut allocations = fleet_core::alloc::LoopCount::from_env();
 
     while !stopped && !over(&world, &c) {
         let t = world.step_count() + 1;
@@ -657,5 +657,5 @@ pub fn fill_world_state(world: &World, out: &mut WorldState) {
 /// The thin `main` of the `arena` binary and of `fleet arena`: run, print
 /// the report as one JSON line, map errors to a message and exit code 1.
 pub fn main_with(args: ArenaArgs) -> std::process::ExitCode {
-    fleet_services::process::exit_with("arena", run(args).map(Some))
+    fleet_core::process::exit_with("arena", run(args).map(Some))
 }

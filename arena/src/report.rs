@@ -4,9 +4,9 @@
 
 use crate::scenario::{Scenario, ScenarioSpec};
 use crate::world::World;
-use fleet_services::config::{RunConfig, Setup, Task};
-use fleet_services::result::{FaultRecord, RunResult};
-use fleet_services::wire::WorldState;
+use fleet_core::config::{RunConfig, Setup, Task};
+use fleet_core::result::{FaultRecord, RunResult};
+use fleet_core::wire::WorldState;
 
 /// What a result takes from the world: the same from a [`World`] and from
 /// the [`WorldState`] it publishes, so a recorder rebuilds the run's result
@@ -126,8 +126,8 @@ pub fn result_of(setup: &Setup, scenario: &Scenario, o: Outcome, faults: &[Fault
 mod tests {
     use super::*;
     use crate::node::fill_world_state;
-    use fleet_services::config::{CommLevel, Kill, RunConfig};
-    use fleet_services::params::Params;
+    use fleet_core::config::{CommLevel, Kill, RunConfig};
+    use fleet_core::params::Params;
 
     fn setup(restart: bool) -> Setup {
         let mut c = RunConfig::new(Task::Forage, CommLevel::None, 2, 1, 1, 0);
@@ -142,7 +142,7 @@ mod tests {
         let (plain, restarting) = (setup(false), setup(true));
         let scenario = Scenario::generate(scenario_spec(&plain), &plain.params).unwrap();
         let mut world = World::new(&scenario, plain.profiles.clone(), &plain.params).unwrap();
-        let idle = vec![fleet_services::wire::Command::IDLE; 2];
+        let idle = vec![fleet_core::wire::Command::IDLE; 2];
         for _ in 0..9 {
             world.step(&idle);
         }

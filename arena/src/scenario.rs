@@ -10,10 +10,10 @@
 //! low-mass variant has the same positions with masses drawn from the same
 //! uniform numbers.
 
-use fleet_services::config::{MassVariant, Task};
-use fleet_services::params::Params;
-use fleet_services::seed::{derive, stream};
-use fleet_services::wire::{MAX_ATTRACTORS, MAX_OBSTACLES};
+use fleet_core::config::{MassVariant, Task};
+use fleet_core::params::Params;
+use fleet_core::seed::{derive, stream};
+use fleet_core::wire::{MAX_ATTRACTORS, MAX_OBSTACLES};
 use glam::Vec2;
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};

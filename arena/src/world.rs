@@ -10,10 +10,10 @@ use crate::digest::Digest;
 use crate::geometry::{Obstacles, clamp_length, ray_circle, slide};
 use crate::grid::GrazeGrid;
 use crate::scenario::Scenario;
-use fleet_services::config::Task;
-use fleet_services::params::Params;
-use fleet_services::profile::{DeviceProfile, PerceptionKind};
-use fleet_services::wire::{
+use fleet_core::config::Task;
+use fleet_core::params::Params;
+use fleet_core::profile::{DeviceProfile, PerceptionKind};
+use fleet_core::wire::{
     AttractorSeen, Command, MAX_ATTRACTORS, MAX_OBSTACLES, MAX_ROBOTS, NONE, ObstacleSeen, Perception, RobotSeen,
     RobotState, SONAR_RAYS,
 };
@@ -518,7 +518,7 @@ impl World {
 mod tests {
     use super::*;
     use crate::scenario::{AttractorSpec, Obstacle, ScenarioSpec};
-    use fleet_services::config::MassVariant;
+    use fleet_core::config::MassVariant;
     use proptest::prelude::*;
 
     fn scenario(task: Task, obstacles: Vec<Obstacle>, attractors: Vec<AttractorSpec>) -> Scenario {

@@ -5,7 +5,7 @@
 //! `cargo run --release --example trap_scan`
 
 use fleet::trap::{self, SCENES};
-use fleet_services::params::Params;
+use fleet_core::params::Params;
 
 const RADII: [f32; 7] = [1.0, 1.5, 1.75, 2.0, 2.25, 2.5, 3.0];
 const GAINS: [u32; 12] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 10, 14, 20];

@@ -22,8 +22,8 @@ use crate::cli::emit;
 use crate::sim::{Setup, Sim};
 use anyhow::Result;
 use clap::Args;
-use fleet_services::config::{CommLevel, RunConfig, Task};
-use fleet_services::params::Params;
+use fleet_core::config::{CommLevel, RunConfig, Task};
+use fleet_core::params::Params;
 use serde::Serialize;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -111,7 +111,7 @@ pub struct BenchArgs {
 #[derive(Debug, Serialize)]
 pub struct FloorFigure {
     pub mode: crate::floor::FloorMode,
-    pub round_trip: fleet_services::latency::Quantiles,
+    pub round_trip: fleet_core::latency::Quantiles,
 }
 
 /// What one timed lockstep run gave, whatever carried it.
@@ -121,7 +121,7 @@ pub struct Stepping {
     pub steps: u32,
     pub steps_per_second: f64,
     /// From the first slice sent to the step applied.
-    pub step: fleet_services::latency::Quantiles,
+    pub step: fleet_core::latency::Quantiles,
     /// The trajectory digest: the same run gives the same one.
     pub digest: String,
 }
@@ -196,7 +196,7 @@ pub fn lockstep(spec: &crate::sweep::RunSpec, wait: &str, pinned: bool, floor: O
         },
         wait: wait.to_string(),
         pinned,
-        processes_per_core: (robots + 1) as f64 / fleet_services::process::cores() as f64,
+        processes_per_core: (robots + 1) as f64 / fleet_core::process::cores() as f64,
         vs_floor: floor.filter(|&b| b > 0.0).map(|b| latency.step.p50_us / b),
     })
 }
@@ -227,7 +227,7 @@ pub struct SweepBench {
 /// per core.
 pub fn sweep_bench(preset: &str) -> Result<SweepBench> {
     let grid = crate::sweep::Grid::load(Some(preset), None)?;
-    let cores = fleet_services::process::cores();
+    let cores = fleet_core::process::cores();
     let time = |jobs: usize| -> Result<SweepFigure> {
         let out = std::env::temp_dir().join(format!("fleet-bench-sweep-{}-{jobs}", std::process::id()));
         let _ = std::fs::remove_dir_all(&out);

@@ -3,10 +3,10 @@
 use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
-use fleet_services::config::{
+use fleet_core::config::{
     CommLevel, DEFAULT_RESTART_DELAY, Degradation, FaultPlan, Kill, MassVariant, RunConfig, Task,
 };
-use fleet_services::params::Params;
+use fleet_core::params::Params;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -137,7 +137,7 @@ pub struct RunArgs {
     /// Change one value of the parameter set (after --params), NAME as
     /// --print-params lists it: `--set schema.noise_gain_busy=0.05`;
     /// repeatable. The value is checked as the parameter file's would be.
-    #[arg(long = "set", value_name = "NAME=VALUE", value_parser = fleet_services::params::parse_override)]
+    #[arg(long = "set", value_name = "NAME=VALUE", value_parser = fleet_core::params::parse_override)]
     pub set: Vec<(String, toml::Value)>,
     /// Cut the radio from this step on (drop rate 1.0).
     #[arg(long, value_name = "STEP")]
@@ -408,7 +408,7 @@ fn run(args: RunCmd) -> Result<ExitCode> {
 }
 
 /// The exit status of a run that was not stopped: see [`EXIT_ALL_FAILED`].
-fn exit_code(result: &fleet_services::result::RunResult) -> ExitCode {
+fn exit_code(result: &fleet_core::result::RunResult) -> ExitCode {
     if result.all_failed_at.is_some() { ExitCode::from(EXIT_ALL_FAILED) } else { ExitCode::SUCCESS }
 }
 
@@ -453,7 +453,7 @@ fn sweep(args: SweepArgs) -> Result<ExitCode> {
         Some(path) => Params::from_file(path)?,
         None => Params::builtin(),
     };
-    let cores = fleet_services::process::cores();
+    let cores = fleet_core::process::cores();
     let jobs = args.jobs.map_or(
         match args.transport {
             Transport::InProcess => cores,

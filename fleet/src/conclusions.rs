@@ -9,7 +9,7 @@
 
 use crate::report::Panel;
 use crate::stats::Estimate;
-use fleet_services::config::CommLevel;
+use fleet_core::config::CommLevel;
 use serde::Serialize;
 
 /// "Nearly everywhere": in at least this share of the cells (or of the

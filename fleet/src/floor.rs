@@ -20,9 +20,9 @@
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
-use fleet_services::channels;
-use fleet_services::latency::{Quantiles, now_ns};
-use fleet_services::process;
+use fleet_core::channels;
+use fleet_core::latency::{Quantiles, now_ns};
+use fleet_core::process;
 use iceoryx2::prelude::*;
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
@@ -200,7 +200,7 @@ fn spawn_peer(mode: FloorMode, id: &str, path: Option<&Path>, cpu: usize) -> Res
 fn iceoryx2_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Quantiles> {
     let id = format!("floor{}", std::process::id());
     // Its iceoryx2 files are a fleet's of their own, removed afterwards.
-    let claim = fleet_services::isolation::Claim::take(&id, Duration::ZERO)?;
+    let claim = fleet_core::isolation::Claim::take(&id, Duration::ZERO)?;
     let e = ends(&id, "a", "ping", "pong")?;
     let child = spawn_peer(mode, &id, None, peer_cpu)?;
     let result = (|| -> Result<Quantiles> {
@@ -216,7 +216,7 @@ fn iceoryx2_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Q
             }
         }
         while e.receive(FloorMode::Busy, Duration::from_millis(20))?.is_some() {}
-        let mut h = fleet_services::latency::histogram();
+        let mut h = fleet_core::latency::histogram();
         for k in 0..count + count / 10 {
             let t0 = now_ns();
             e.send(t0, mode)?;
@@ -324,7 +324,7 @@ fn socket_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Qua
         };
         s.set_nonblocking(polls)?;
         s.set_read_timeout(Some(Duration::from_secs(10)))?;
-        let mut h = fleet_services::latency::histogram();
+        let mut h = fleet_core::latency::histogram();
         let mut back = [0u8; 8];
         for k in 0..count + count / 10 {
             let t0 = now_ns();
@@ -468,7 +468,7 @@ fn futex_round_trip(count: u32, peer_cpu: usize) -> Result<Quantiles> {
     let child = spawn_peer(FloorMode::Futex, "futex", Some(&file.0), peer_cpu)?;
     let (ping, pong) = (m.word(0), m.word(1));
     let result = (|| -> Result<Quantiles> {
-        let mut h = fleet_services::latency::histogram();
+        let mut h = fleet_core::latency::histogram();
         for k in 1..=count + count / 10 {
             let t0 = now_ns();
             ping.store(k, Ordering::Release);

@@ -18,11 +18,11 @@ use fleet_agent::node::Misbehave;
 use fleet_arena::node::ArenaReport;
 use fleet_monitor::node::MonitorReport;
 use fleet_monitor::recorder::Compression;
-use fleet_services::channels::{self, CONTROL_EVENT, Role, WaitMode, event_id};
-use fleet_services::config::Setup;
-use fleet_services::isolation;
-use fleet_services::result::RunResult;
-use fleet_services::wire::{Control, ControlKind, EventKind, FailReason, FleetEvent, Hello};
+use fleet_core::channels::{self, CONTROL_EVENT, Role, WaitMode, event_id};
+use fleet_core::config::Setup;
+use fleet_core::isolation;
+use fleet_core::result::RunResult;
+use fleet_core::wire::{Control, ControlKind, EventKind, FailReason, FleetEvent, Hello};
 use iceoryx2::prelude::*;
 use serde::Serialize;
 use std::io::Read;
@@ -130,7 +130,7 @@ pub struct LaunchReport {
     pub recording: Option<RecordingInfo>,
     /// With `--latency`: per stage and robot.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub latency: Option<fleet_services::latency::LatencyReport>,
+    pub latency: Option<fleet_core::latency::LatencyReport>,
 }
 
 /// What became of a run's recording.
@@ -233,7 +233,7 @@ pub fn launch_with_args(args: &[String]) -> Result<LaunchReport> {
 /// Start-up, in order: what dead fleets left is removed ([`isolation::sweep_dead`]),
 /// the fleet id is claimed ([`isolation::Claim`], refused if a fleet of that
 /// id runs), the setup is written to a private folder, and the processes
-/// start, each bound to the launcher ([`fleet_services::process::supervised`]).
+/// start, each bound to the launcher ([`fleet_core::process::supervised`]).
 /// Every wait of it is bounded by `--startup-timeout`. After the run, when
 /// every process is gone, every file of the fleet is removed.
 pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
@@ -383,7 +383,7 @@ impl Fleet<'_> {
     /// Start `cmd` bound to this launcher: it holds the fleet's claim and
     /// gets `on_launcher_death` if the launcher dies.
     fn spawn(&self, cmd: &mut Command, on_launcher_death: libc::c_int, what: &str) -> Result<Child> {
-        fleet_services::process::supervised(cmd, self.claim.fd(), on_launcher_death);
+        fleet_core::process::supervised(cmd, self.claim.fd(), on_launcher_death);
         cmd.spawn().with_context(|| format!("cannot start {what}"))
     }
 
@@ -477,8 +477,8 @@ impl Fleet<'_> {
 /// of those this command may use. A process that cannot be pinned runs
 /// unpinned, with a warning: the run itself is the same either way.
 fn pin(pid: u32, k: usize) {
-    use fleet_services::process::{allowed_cpus, placement};
-    let pinned = allowed_cpus().and_then(|cpus| fleet_services::process::pin(pid, &[placement(&cpus, k)?]));
+    use fleet_core::process::{allowed_cpus, placement};
+    let pinned = allowed_cpus().and_then(|cpus| fleet_core::process::pin(pid, &[placement(&cpus, k)?]));
     if let Err(e) = pinned {
         eprintln!("fleet: cannot pin process {pid} ({e}); it runs unpinned");
     }

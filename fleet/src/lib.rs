@@ -3,8 +3,8 @@
 //!
 //! ```
 //! use fleet::sim::{Setup, Sim};
-//! use fleet_services::config::{CommLevel, RunConfig, Task};
-//! use fleet_services::params::Params;
+//! use fleet_core::config::{CommLevel, RunConfig, Task};
+//! use fleet_core::params::Params;
 //!
 //! let config = RunConfig::new(Task::Forage, CommLevel::Goal, 3, 2, 7, 0);
 //! let result = Sim::new(Setup::new(config, Params::builtin(), &[]).unwrap()).unwrap().run();

@@ -1,9 +1,9 @@
 use std::process::ExitCode;
 
 /// Counts allocations per thread, for the test that the step loops of the
-/// arena and the agents allocate nothing (see `fleet_services::alloc`).
+/// arena and the agents allocate nothing (see `fleet_core::alloc`).
 #[global_allocator]
-static GLOBAL: fleet_services::alloc::Counting = fleet_services::alloc::Counting;
+static GLOBAL: fleet_core::alloc::Counting = fleet_core::alloc::Counting;
 
 fn main() -> ExitCode {
     match fleet::cli::main() {

@@ -13,8 +13,8 @@
 use crate::summary::Headline;
 use crate::sweep::{Grid, Study};
 use anyhow::Result;
-use fleet_services::config::CommLevel;
-use fleet_services::params::{Overrides, Params, show};
+use fleet_core::config::CommLevel;
+use fleet_core::params::{Overrides, Params, show};
 use serde::Serialize;
 use std::fmt::Write as _;
 

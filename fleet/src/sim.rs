@@ -14,10 +14,10 @@ use fleet_agent::radio::{RadioRing, Receiver, receive};
 use fleet_arena::report::{over, run_result, scenario_spec};
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::{StepOutcome, World};
-pub use fleet_services::config::Setup;
-pub use fleet_services::result::{FaultRecord, REJOINED, RunResult};
-use fleet_services::seed::robot_noise;
-use fleet_services::wire::{Command, FailReason, MAX_ROBOTS, Perception, RadioMsg};
+pub use fleet_core::config::Setup;
+pub use fleet_core::result::{FaultRecord, REJOINED, RunResult};
+use fleet_core::seed::robot_noise;
+use fleet_core::wire::{Command, FailReason, MAX_ROBOTS, Perception, RadioMsg};
 
 /// What a caller can watch inside a step (for recordings): every slice as
 /// a robot perceives it, every radio message as it is sent, every fault as
@@ -201,8 +201,8 @@ impl Sim {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fleet_services::config::{CommLevel, Kill, RunConfig, Task};
-    use fleet_services::params::Params;
+    use fleet_core::config::{CommLevel, Kill, RunConfig, Task};
+    use fleet_core::params::Params;
 
     fn run(robots: usize, kills: &[(usize, u32)], restart: bool) -> RunResult {
         let mut c = RunConfig::new(Task::Forage, CommLevel::Goal, robots, 3, 1, 0);

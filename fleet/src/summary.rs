@@ -15,7 +15,7 @@ use crate::conclusions::{self, Conclusion};
 use crate::published::Published;
 use crate::report::{Panel, finite, pair_name, pct, pct_whole};
 use crate::stats::{Estimate, Summary};
-use fleet_services::config::CommLevel;
+use fleet_core::config::CommLevel;
 use serde::Serialize;
 use std::fmt::Write as _;
 

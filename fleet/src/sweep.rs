@@ -17,10 +17,10 @@
 
 use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result, bail, ensure};
-use fleet_services::config::{CommLevel, Degradation, FaultPlan, MassVariant, RunConfig, Task};
-use fleet_services::params::{Overrides, Params};
-use fleet_services::result::REJOINED;
-use fleet_services::wire::FailReason;
+use fleet_core::config::{CommLevel, Degradation, FaultPlan, MassVariant, RunConfig, Task};
+use fleet_core::params::{Overrides, Params};
+use fleet_core::result::REJOINED;
+use fleet_core::wire::FailReason;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 use std::fmt;
@@ -215,7 +215,7 @@ pub struct Record {
 
 impl Record {
     /// The record of run `spec` that ended in `r`.
-    pub fn of(spec: &RunSpec, r: fleet_services::result::RunResult) -> Record {
+    pub fn of(spec: &RunSpec, r: fleet_core::result::RunResult) -> Record {
         Record {
             spec: spec.clone(),
             steps: r.steps,
@@ -966,7 +966,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     let all = opts.grid.expand(&opts.params)?;
     if opts.transport == Transport::Ipc {
         let last = format!("{}-{}", opts.fleet_id, all.len().saturating_sub(1));
-        fleet_services::channels::validate_fleet_id(&last).context("--fleet-id cannot name the sweep's fleets")?;
+        fleet_core::channels::validate_fleet_id(&last).context("--fleet-id cannot name the sweep's fleets")?;
     }
     let mine: Vec<(usize, &RunSpec)> = all.iter().enumerate().filter(|(i, _)| opts.shard.takes(*i)).collect();
     let manifest = Manifest {
@@ -1324,7 +1324,7 @@ work = [1]
 
     /// The builtin parameter set with schema.noise_gain_busy = `gain`.
     fn moved(gain: &str) -> Params {
-        let set = [fleet_services::params::parse_override(&format!("schema.noise_gain_busy={gain}")).unwrap()];
+        let set = [fleet_core::params::parse_override(&format!("schema.noise_gain_busy={gain}")).unwrap()];
         Params::builtin().with_overrides(&set.into_iter().collect()).unwrap()
     }
 
@@ -1427,7 +1427,7 @@ work = [1]
     fn every_chosen_value_has_sensitivity_studies_or_a_reason_not_to_run() {
         let grid = Grid::load(Some("sensitivity"), None).unwrap();
         let moved: BTreeSet<&str> = grid.studies.iter().flat_map(|s| s.set.keys().map(String::as_str)).collect();
-        for line in Params::builtin().lines().iter().filter(|l| l.source == fleet_services::params::Source::Chosen) {
+        for line in Params::builtin().lines().iter().filter(|l| l.source == fleet_core::params::Source::Chosen) {
             let name = line.name.as_str();
             assert!(
                 moved.contains(name) || grid.not_run.contains_key(name),

@@ -25,8 +25,8 @@
 use crate::sim::{Setup, Sim};
 use anyhow::Result;
 use fleet_arena::scenario::{AttractorSpec, Obstacle, Scenario, ScenarioSpec};
-use fleet_services::config::{CommLevel, MassVariant, RunConfig, Task};
-use fleet_services::params::Params;
+use fleet_core::config::{CommLevel, MassVariant, RunConfig, Task};
+use fleet_core::params::Params;
 use glam::Vec2;
 
 /// Noise seeds per scene: scenario indexes `0..SEEDS` of base seed 1, which

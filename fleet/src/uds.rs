@@ -19,8 +19,8 @@ use fleet_agent::controller::Controller;
 use fleet_arena::report::scenario_spec;
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::World;
-use fleet_services::latency::{Quantiles, now_ns};
-use fleet_services::wire::{AttractorSeen, Command, ObstacleSeen, Perception, RobotSeen};
+use fleet_core::latency::{Quantiles, now_ns};
+use fleet_core::wire::{AttractorSeen, Command, ObstacleSeen, Perception, RobotSeen};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::io::{Read, Write};
@@ -169,12 +169,12 @@ impl Drop for Agents {
 /// the thread's CPUs are given back afterwards.
 pub fn lockstep(setup: &Setup, pinned: bool) -> Result<UdsFigure> {
     // Claimed as a fleet is, so that no launcher's sweep takes its folder for a dead fleet's.
-    let claim = fleet_services::isolation::Claim::take(&format!("uds{}", std::process::id()), Duration::ZERO)?;
+    let claim = fleet_core::isolation::Claim::take(&format!("uds{}", std::process::id()), Duration::ZERO)?;
     let dir = crate::launch::RunDir::new(&claim, setup)?;
-    let cpus = fleet_services::process::allowed_cpus()?;
+    let cpus = fleet_core::process::allowed_cpus()?;
     let result = run_in(&dir, setup, pinned.then_some(cpus.as_slice()));
     if pinned {
-        fleet_services::process::pin(0, &cpus)?;
+        fleet_core::process::pin(0, &cpus)?;
     }
     result
 }
@@ -199,12 +199,12 @@ fn run_in(dir: &crate::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) 
             .spawn()
             .context("cannot start a socket agent")?;
         if let Some(cpus) = pin_to {
-            fleet_services::process::pin(child.id(), &[fleet_services::process::placement(cpus, 1 + i)?])?;
+            fleet_core::process::pin(child.id(), &[fleet_core::process::placement(cpus, 1 + i)?])?;
         }
         agents.0.push(child);
     }
     if let Some(cpus) = pin_to {
-        fleet_services::process::pin(0, &[fleet_services::process::placement(cpus, 0)?])?;
+        fleet_core::process::pin(0, &[fleet_core::process::placement(cpus, 0)?])?;
     }
     let mut streams: Vec<Option<UnixStream>> = (0..n).map(|_| None).collect();
     let mut id = Vec::new();
@@ -222,7 +222,7 @@ fn run_in(dir: &crate::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) 
     let mut p = Box::new(Perception::EMPTY);
     let (mut out, mut frame) = (Vec::new(), Vec::new());
     let mut commands = vec![Command::IDLE; n];
-    let mut h = fleet_services::latency::histogram();
+    let mut h = fleet_core::latency::histogram();
     let (mut bytes, mut slices) = (0u64, 0u64);
     let start = std::time::Instant::now();
     while !world.completed() && world.step_count() < setup.config.max_steps {

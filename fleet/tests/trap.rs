@@ -3,7 +3,7 @@
 //! parameter set's gain is what the criterion gives.
 
 use fleet::trap::{self, PASS, RADIUS, SCENES, SEEDS};
-use fleet_services::params::Params;
+use fleet_core::params::Params;
 
 #[test]
 fn every_scene_holds_its_team_without_noise_and_none_without_the_pocket() {

@@ -16,7 +16,7 @@ pub mod recorder;
 pub mod recording;
 pub mod schema;
 
-use fleet_services::config::Setup;
+use fleet_core::config::Setup;
 use std::path::{Path, PathBuf};
 
 /// Where `fleet run` records by default: under `runs/`, named after the
@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 pub fn default_path(setup: &Setup) -> PathBuf {
     let c = &setup.config;
     let words: Vec<u64> = setup.to_json().bytes().map(u64::from).collect();
-    let hash = fleet_services::seed::derive(&words) as u32;
+    let hash = fleet_core::seed::derive(&words) as u32;
     PathBuf::from("runs")
         .join(format!("{}-{}-{}r-w{}-seed{}-run{}-{hash:08x}.mcap", c.task, c.comm, c.robots, c.work, c.seed, c.run))
 }

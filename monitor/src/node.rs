@@ -26,9 +26,9 @@ use anyhow::{Context, Result, anyhow};
 use clap::Args;
 use fleet_arena::report::scenario_spec;
 use fleet_arena::scenario::Scenario;
-use fleet_services::channels::{self, Liveness, MONITOR_EVENT, MONITOR_WAIT_EVENT, Role, event_id};
-use fleet_services::config::Setup;
-use fleet_services::wire::{MonitorStatus, WorldState};
+use fleet_core::channels::{self, Liveness, MONITOR_EVENT, MONITOR_WAIT_EVENT, Role, event_id};
+use fleet_core::config::Setup;
+use fleet_core::wire::{MonitorStatus, WorldState};
 use serde::{Deserialize, Serialize};
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -122,7 +122,7 @@ macro_rules! iox {
 pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
     let partial = crate::partial_path(&args.out, &args.fleet_id);
     let state = std::sync::Arc::new(AtomicU8::new(STARTING));
-    watch_launcher(fleet_services::process::parent(), partial.clone(), args.out.clone(), state.clone());
+    watch_launcher(fleet_core::process::parent(), partial.clone(), args.out.clone(), state.clone());
     let result = record(args, &partial, &state);
     if result.is_err() && state.load(Ordering::SeqCst) == STARTING {
         // Nothing was recorded: no half-made file is left beside the target.
@@ -150,7 +150,7 @@ const ORPHAN_CHECK: Duration = Duration::from_millis(100);
 /// complete chunk), a file with nothing in it is removed, and it exits.
 fn watch_launcher(parent: u32, partial: PathBuf, target: PathBuf, state: std::sync::Arc<AtomicU8>) {
     let watch = move || {
-        while !fleet_services::process::orphaned(parent) {
+        while !fleet_core::process::orphaned(parent) {
             if state.load(Ordering::SeqCst) == DONE {
                 return;
             }
@@ -180,11 +180,11 @@ type Rec = Recording<BufWriter<std::fs::File>>;
 /// The monitor's ports on its fleet, opened with one error path.
 struct Ports {
     world_in: Sub<WorldState>,
-    events_in: Sub<fleet_services::wire::FleetEvent>,
-    commands_in: Sub<fleet_services::wire::Command>,
-    radio_in: Sub<fleet_services::wire::RadioMsg>,
-    latency_in: Option<Sub<fleet_services::wire::StepLatency>>,
-    slices_in: Vec<Sub<fleet_services::wire::Perception>>,
+    events_in: Sub<fleet_core::wire::FleetEvent>,
+    commands_in: Sub<fleet_core::wire::Command>,
+    radio_in: Sub<fleet_core::wire::RadioMsg>,
+    latency_in: Option<Sub<fleet_core::wire::StepLatency>>,
+    slices_in: Vec<Sub<fleet_core::wire::Perception>>,
     status_out: iceoryx2::port::publisher::Publisher<channels::Ipc, MonitorStatus, ()>,
     to_arena: iceoryx2::port::notifier::Notifier<channels::Ipc>,
     woken: iceoryx2::port::listener::Listener<channels::Ipc>,
@@ -291,7 +291,7 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
     let fleet = args.fleet_id.as_str();
     let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
     // The launcher that started this monitor; a new parent means it died.
-    let launcher = fleet_services::process::parent();
+    let launcher = fleet_core::process::parent();
     let file = crate::open_partial(partial).with_context(|| format!("cannot create {}", partial.display()))?;
     let mut rec =
         Recording::create(BufWriter::new(file), args.compression, &setup, &scenario, !args.realtime, "monitor")?;
@@ -321,7 +321,7 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
         if channels::termination_requested() {
             stop_by.get_or_insert(Instant::now() + TERMINATION_GRACE);
         }
-        if fleet_services::process::orphaned(launcher) {
+        if fleet_core::process::orphaned(launcher) {
             // The launcher was killed, and the fleet with it: close the file now.
             break Some("the launcher died".to_string());
         }
@@ -371,5 +371,5 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
 /// The thin `main` of the `monitor` binary and of `fleet monitor`: run,
 /// print the report as one JSON line, map errors to a message and exit code 1.
 pub fn main_with(args: MonitorArgs) -> std::process::ExitCode {
-    fleet_services::process::exit_with("monitor", run(args).map(Some))
+    fleet_core::process::exit_with("monitor", run(args).map(Some))
 }

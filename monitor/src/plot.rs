@@ -8,7 +8,7 @@
 
 use crate::check::{VerifyError, verify};
 use crate::recorder::state_rgb;
-use fleet_services::wire::RobotState;
+use fleet_core::wire::RobotState;
 use plotters::prelude::*;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};

@@ -11,8 +11,8 @@
 use crate::json::{self, json_object};
 use crate::schema::{COMMAND, LATENCY, LOG, PERCEPTION, RADIO, RUN, SCENE_UPDATE, SchemaDef, WORLD};
 use fleet_arena::scenario::Scenario;
-use fleet_services::config::Setup;
-use fleet_services::wire::{Command, FleetEvent, Perception, RadioMsg, RobotState, StepLatency, WorldState};
+use fleet_core::config::Setup;
+use fleet_core::wire::{Command, FleetEvent, Perception, RadioMsg, RobotState, StepLatency, WorldState};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -889,7 +889,7 @@ impl<W: Write + Seek> Recorder<W> {
 
 /// The log line of a fleet event: level and text.
 pub fn describe(ev: &FleetEvent) -> (u8, String) {
-    use fleet_services::wire::{EventKind, FailReason};
+    use fleet_core::wire::{EventKind, FailReason};
     let (r, s) = (ev.robot, ev.step);
     match EventKind::from_u8(ev.kind) {
         Some(EventKind::Started) => (2, format!("started with {} robots", ev.value)),

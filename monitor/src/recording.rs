@@ -20,10 +20,10 @@ use crate::recorder::{Compression, RecordError, Recorder, describe};
 use fleet_agent::radio::{Fate, RadioRing, Receiver, fate};
 use fleet_arena::report::{Outcome, result_of};
 use fleet_arena::scenario::Scenario;
-use fleet_services::channels::MONITOR_WINDOW;
-use fleet_services::config::Setup;
-use fleet_services::result::{FaultRecord, REJOINED, RunResult};
-use fleet_services::wire::{
+use fleet_core::channels::MONITOR_WINDOW;
+use fleet_core::config::Setup;
+use fleet_core::result::{FaultRecord, REJOINED, RunResult};
+use fleet_core::wire::{
     Command, EventKind, FailReason, FleetEvent, MAX_COMM_DELAY, Perception, RadioMsg, StepLatency, WorldState,
 };
 use glam::Vec2;

@@ -10,12 +10,12 @@
 
 use crate::graze::{GrazeView, Patches};
 use crate::schemas::{Noise, avoid_static_obstacle, effective_sphere, move_to_goal, probe};
-use fleet_services::config::{CommLevel, Task};
-use fleet_services::num::CONTACT;
-use fleet_services::params::{Params, SphereFrom};
-use fleet_services::profile::{DeviceProfile, PerceptionKind};
-use fleet_services::seed::robot_noise;
-use fleet_services::wire::{Command, NONE, Perception, RadioMsg, RobotState};
+use fleet_core::config::{CommLevel, Task};
+use fleet_core::num::CONTACT;
+use fleet_core::params::{Params, SphereFrom};
+use fleet_core::profile::{DeviceProfile, PerceptionKind};
+use fleet_core::seed::robot_noise;
+use fleet_core::wire::{Command, NONE, Perception, RadioMsg, RobotState};
 use glam::Vec2;
 use std::cell::{Cell, OnceCell};
 use std::f32::consts::TAU;
@@ -480,7 +480,7 @@ fn nearest_busy(inbox: &[RadioMsg], pos: Vec2) -> Option<Mode> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fleet_services::wire::{AttractorSeen, GRAZE_WINDOW, GRAZE_WINDOW_RADIUS, ObstacleSeen, RobotSeen};
+    use fleet_core::wire::{AttractorSeen, GRAZE_WINDOW, GRAZE_WINDOW_RADIUS, ObstacleSeen, RobotSeen};
 
     fn params() -> Params {
         Params::builtin()

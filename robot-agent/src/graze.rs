@@ -5,8 +5,8 @@
 //! cell outside the window (beyond the sensor range) reads as grazed, since
 //! nothing beyond range is revealed.
 
-use fleet_services::num::{bit_span, ceil_i32, floor_i32};
-use fleet_services::wire::{GRAZE_WINDOW, Perception};
+use fleet_core::num::{bit_span, ceil_i32, floor_i32};
+use fleet_core::wire::{GRAZE_WINDOW, Perception};
 use glam::Vec2;
 
 /// The window of one slice, in world coordinates.

@@ -9,10 +9,10 @@
 //!
 //! ```
 //! use fleet_agent::controller::Controller;
-//! use fleet_services::config::{CommLevel, Task};
-//! use fleet_services::params::Params;
-//! use fleet_services::profile::DeviceProfile;
-//! use fleet_services::wire::{Perception, RobotState};
+//! use fleet_core::config::{CommLevel, Task};
+//! use fleet_core::params::Params;
+//! use fleet_core::profile::DeviceProfile;
+//! use fleet_core::wire::{Perception, RobotState};
 //!
 //! let params = Params::builtin();
 //! let profile = DeviceProfile::baseline(&params);

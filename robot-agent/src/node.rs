@@ -14,11 +14,11 @@ use crate::controller::Controller;
 use crate::radio::{RadioRing, Receiver, receive};
 use anyhow::{Result, bail};
 use clap::Args;
-use fleet_services::channels::{self, Liveness, Role, SHUTDOWN_EVENT, WaitMode, event_id, spin_until};
-use fleet_services::config::Setup;
-use fleet_services::latency::now_ns;
-use fleet_services::seed::robot_noise;
-use fleet_services::wire::{Hello, MAX_ROBOTS, PROTOCOL_VERSION, RadioMsg};
+use fleet_core::channels::{self, Liveness, Role, SHUTDOWN_EVENT, WaitMode, event_id, spin_until};
+use fleet_core::config::Setup;
+use fleet_core::latency::now_ns;
+use fleet_core::seed::robot_noise;
+use fleet_core::wire::{Hello, MAX_ROBOTS, PROTOCOL_VERSION, RadioMsg};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -157,7 +157,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
     // SIGINT or SIGTERM ends the agent (this call also installs their handlers).
     let ending = || channels::termination_requested() && !stubborn;
     let _ = ending();
-    let mut allocations = fleet_services::alloc::LoopCount::from_env();
+    let mut allocations = fleet_core::alloc::LoopCount::from_env();
     let who = format!("robot-agent {robot}");
     // A restarted agent hears nothing published before the step it rejoins in.
     let mut since: Option<u32> = (args.incarnation == 0).then_some(0);
@@ -258,5 +258,5 @@ pub fn run(args: AgentArgs) -> Result<()> {
 
 /// The thin `main` of the `robot-agent` binary and of `fleet robot-agent`.
 pub fn main_with(args: AgentArgs) -> std::process::ExitCode {
-    fleet_services::process::exit_with::<()>("robot-agent", run(args).map(|()| None))
+    fleet_core::process::exit_with::<()>("robot-agent", run(args).map(|()| None))
 }

@@ -10,9 +10,9 @@
 //! the in-process runner; the multi-process channel applies the same
 //! [`receive`] on the receiving side.
 
-use fleet_services::config::Degradation;
-use fleet_services::seed::drop_draw;
-use fleet_services::wire::{MAX_COMM_DELAY, MAX_ROBOTS, RadioMsg};
+use fleet_core::config::Degradation;
+use fleet_core::seed::drop_draw;
+use fleet_core::wire::{MAX_COMM_DELAY, MAX_ROBOTS, RadioMsg};
 use glam::Vec2;
 
 /// Why a message did not reach a receiver.

@@ -4,7 +4,7 @@
 //! directions give a zero vector, never NaN: a robot exactly at its goal, or
 //! exactly on top of another robot, gets no push from that schema.
 
-use fleet_services::params::SphereFrom;
+use fleet_core::params::SphereFrom;
 use glam::Vec2;
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
@@ -39,7 +39,7 @@ pub fn effective_sphere(radius: f32, sphere: f32, margin: f32, from: SphereFrom)
 /// `radius < d <= sphere`; `inside` for `d <= radius`; always along
 /// `unit(p - c)`. A body within `contact` of the surface touches it and
 /// counts as `d = radius` (obstacles pass
-/// [`CONTACT`](fleet_services::num::CONTACT), the distance at which
+/// [`CONTACT`](fleet_core::num::CONTACT), the distance at which
 /// the arena leaves a body it stopped; robots, which never collide, pass 0).
 /// The caller passes `sphere > radius` (see [`effective_sphere`]).
 #[inline]
@@ -132,7 +132,7 @@ mod tests {
 
     #[test]
     fn a_body_the_arena_stopped_at_the_surface_touches_it() {
-        use fleet_services::num::{CONTACT, CONTACT_GAP};
+        use fleet_core::num::{CONTACT, CONTACT_GAP};
         // Where a move stops: the surface plus the arena's guard, in f32.
         let at = Vec2::new(20.0, 30.0);
         let stopped = at + Vec2::new(-0.6, 0.8) * (2.0 + CONTACT_GAP);

@@ -12,7 +12,7 @@ fn main() {
     let which = std::env::args().nth(1).expect("usage: debris default|FLEET_ID");
     let config = match which.as_str() {
         "default" => iceoryx2::config::Config::default(),
-        fleet => fleet_services::channels::config(fleet).expect("a valid fleet id"),
+        fleet => fleet_core::channels::config(fleet).expect("a valid fleet id"),
     };
     let node = NodeBuilder::new()
         .name(&"debris".try_into().expect("a node name"))

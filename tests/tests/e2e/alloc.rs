@@ -2,9 +2,9 @@
 //! while whole steps of the in-process runner execute.
 
 use fleet::sim::{Setup, Sim};
-use fleet_services::alloc::{Counting, ENV, TRACE_ENV, WARM_UP_STEPS, allocations};
-use fleet_services::config::{CommLevel, RunConfig, Task};
-use fleet_services::params::Params;
+use fleet_core::alloc::{Counting, ENV, TRACE_ENV, WARM_UP_STEPS, allocations};
+use fleet_core::config::{CommLevel, RunConfig, Task};
+use fleet_core::params::Params;
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -72,7 +72,7 @@ fn the_counter_counts() {
 /// arena's and the agents' step loops make no heap allocation at all, fleet's
 /// or iceoryx2's (whose per-sample bookkeeping the fleet's service variant
 /// recycles). The loops report their counts, and the stacks of any
-/// allocation, through `fleet_services::alloc`; a failure shows the stacks.
+/// allocation, through `fleet_core::alloc`; a failure shows the stacks.
 #[test]
 fn the_fleet_step_loops_do_not_allocate() {
     use crate::harness::{assert_clean, exclusive, fleet_id, start_with_env};

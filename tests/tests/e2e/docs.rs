@@ -1,6 +1,6 @@
 //! The docs stay true to the code.
 
-use fleet_services::params::Params;
+use fleet_core::params::Params;
 use std::path::PathBuf;
 
 fn repo_file(rel: &str) -> String {

@@ -5,7 +5,7 @@ use crate::harness::{
     Dir, FOLLOWER_BIT_1, GRAZE_AREA_2, SPHERE_FROM_SURFACE, alive, assert_clean, assert_refused, eventually, fleet,
     fleet_id, params_file, run_json, run_json_exit, signal, sim_json, sim_json_exit, start,
 };
-use fleet_services::channels::{Liveness, Role, liveness};
+use fleet_core::channels::{Liveness, Role, liveness};
 use std::time::{Duration, Instant};
 
 fn same_run(sim: &serde_json::Value, run: &serde_json::Value, what: &str) {

@@ -110,7 +110,7 @@ pub const SPHERE_FROM_SURFACE: (&str, &str) =
 
 /// A parameter file in `dir`: the shipped one with `edits` made.
 pub fn params_file(dir: &Dir, name: &str, edits: &[(&str, &str)]) -> String {
-    let mut text = fleet_services::params::BUILTIN_TOML.to_string();
+    let mut text = fleet_core::params::BUILTIN_TOML.to_string();
     for (from, to) in edits {
         assert!(text.contains(from), "params/model.toml has no {from:?}");
         text = text.replace(from, to);
@@ -328,11 +328,11 @@ pub fn run_recorded_exit(id: &str, args: &[&str], code: i32) -> (serde_json::Val
 /// file of its prefix in `/dev/shm` or iceoryx2's folders, no claim, no
 /// setup folder.
 pub fn assert_clean(id: &str) {
-    let left = fleet_services::channels::fleet_resources(id).expect("list iceoryx2 resources");
+    let left = fleet_core::channels::fleet_resources(id).expect("list iceoryx2 resources");
     assert!(left.is_empty(), "fleet {id} left {left:?}");
-    let files = fleet_services::isolation::files(id);
+    let files = fleet_core::isolation::files(id);
     assert!(files.is_empty(), "fleet {id} left files: {files:?}");
-    let claim = fleet_services::isolation::iceoryx2_root().join("fleets").join(format!("{id}.lock"));
+    let claim = fleet_core::isolation::iceoryx2_root().join("fleets").join(format!("{id}.lock"));
     assert!(!claim.exists(), "fleet {id} left its claim {}", claim.display());
 }
 

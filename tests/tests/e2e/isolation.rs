@@ -7,7 +7,7 @@ use crate::harness::{
     Dir, Opts, assert_clean, eventually, exclusive, fleet, fleet_id, fleet_processes, run_json, signal, signal_group,
     start, start_with,
 };
-use fleet_services::isolation::{self, Claim, SHM_DIR};
+use fleet_core::isolation::{self, Claim, SHM_DIR};
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -63,11 +63,11 @@ fn fleets_interrupted_during_start_up_do_not_stop_the_next() {
                         std::thread::sleep(Duration::from_millis(ms));
                     }
                     None => {
-                        let last = fleet_services::channels::Role::Agent(robots.parse::<usize>().unwrap() - 1);
+                        let last = fleet_core::channels::Role::Agent(robots.parse::<usize>().unwrap() - 1);
                         let up = eventually(Duration::from_secs(90), || {
                             matches!(
-                                fleet_services::channels::liveness(&id, last),
-                                Ok(fleet_services::channels::Liveness::Alive { .. })
+                                fleet_core::channels::liveness(&id, last),
+                                Ok(fleet_core::channels::Liveness::Alive { .. })
                             )
                         });
                         assert!(up, "{id}: the fleet did not come up");
@@ -222,8 +222,8 @@ fn a_killed_launcher_leaves_no_process_and_a_closed_recording() {
     let running = start(&all, Duration::from_secs(120));
     let up = eventually(Duration::from_secs(60), || {
         matches!(
-            fleet_services::channels::liveness(&id, fleet_services::channels::Role::Agent(2)),
-            Ok(fleet_services::channels::Liveness::Alive { .. })
+            fleet_core::channels::liveness(&id, fleet_core::channels::Role::Agent(2)),
+            Ok(fleet_core::channels::Liveness::Alive { .. })
         )
     });
     assert!(up, "the fleet did not come up");
@@ -288,16 +288,16 @@ fn two_fleets_bound_for_one_recording_both_leave_a_valid_one() {
 fn a_setup_folder_not_the_users_own_is_refused() {
     let dir = Dir::new("setup");
     // A real setup, written by a real launcher's code path (fleet sim prints none): make one.
-    let setup = fleet_services::config::Setup::new(
-        fleet_services::config::RunConfig::new(
-            fleet_services::config::Task::Forage,
-            fleet_services::config::CommLevel::None,
+    let setup = fleet_core::config::Setup::new(
+        fleet_core::config::RunConfig::new(
+            fleet_core::config::Task::Forage,
+            fleet_core::config::CommLevel::None,
             2,
             1,
             1,
             0,
         ),
-        fleet_services::params::Params::builtin(),
+        fleet_core::params::Params::builtin(),
         &[],
     )
     .unwrap();

@@ -1,8 +1,8 @@
 //! The in-process core through its library: invariants over many seeds.
 
 use fleet::sim::{Setup, Sim};
-use fleet_services::config::{CommLevel, RunConfig, Task};
-use fleet_services::params::Params;
+use fleet_core::config::{CommLevel, RunConfig, Task};
+use fleet_core::params::Params;
 use proptest::prelude::*;
 
 fn sim(task: Task, comm: CommLevel, robots: usize, work: u32, seed: u64, run: u32, profile: &str) -> Sim {

@@ -503,7 +503,7 @@ fn the_committed_paper_report_is_what_the_code_makes() {
     let manifest = fleet::sweep::Manifest::read(&committed).unwrap();
     // The paper's protocol over base seeds 1-8: seed 1 is the paper preset.
     assert_eq!(manifest.grid, fleet::sweep::Grid::load(Some("paper-x8"), None).unwrap(), "the paper-x8 preset changed");
-    assert_eq!(manifest.params, fleet_services::params::Params::builtin(), "the parameter set changed");
+    assert_eq!(manifest.params, fleet_core::params::Params::builtin(), "the parameter set changed");
     // The records are all the grid's, and the code's: a sample runs again.
     let records = fleet::sweep::read_records(&committed).unwrap();
     assert_eq!(records.len(), 8 * 12_600);
@@ -535,7 +535,7 @@ fn the_committed_sensitivity_report_is_the_sensitivity_preset() {
     let manifest = fleet::sweep::Manifest::read(&committed).unwrap();
     let grid = fleet::sweep::Grid::load(Some("sensitivity"), None).unwrap();
     assert_eq!(manifest.grid, grid, "the sensitivity preset changed");
-    assert_eq!(manifest.params, fleet_services::params::Params::builtin(), "the parameter set changed");
+    assert_eq!(manifest.params, fleet_core::params::Params::builtin(), "the parameter set changed");
     let runs = grid.expand(&manifest.params).unwrap().len();
     let md = std::fs::read_to_string(committed.join("REPORT.md")).unwrap();
     let all = format!("{} of the grid's {} runs are recorded", thousands(runs), thousands(runs));

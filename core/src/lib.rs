@@ -8,7 +8,7 @@
 //! in `fleet-arena`, the controller in `fleet-agent`.
 //!
 //! ```
-//! use fleet_services::{params::Params, profile::DeviceProfile};
+//! use fleet_core::{params::Params, profile::DeviceProfile};
 //! let params = Params::builtin();
 //! let drv1 = DeviceProfile::load("drv1", &params).unwrap();
 //! assert_eq!(drv1.attractor_range, 10.0);
