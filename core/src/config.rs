@@ -1,7 +1,7 @@
 //! The configuration of one run, validated once so that the world's `step`
 //! and the controller's `tick` cannot fail.
 
-use crate::params::Params;
+use crate::params::{Overrides, Params};
 use crate::profile::{DeviceProfile, ProfileError};
 use crate::seed::{derive, stream};
 use crate::wire::{MAX_COMM_DELAY, MAX_ROBOTS};
@@ -153,12 +153,25 @@ impl FromStr for Kill {
     }
 }
 
+/// Kills drawn from a run's seed (`--kill-random K[@STEP]`, a grid's
+/// `kills`): `count` distinct robots, at step `at` or at seeded steps in
+/// `1..=KILL_RANDOM_WINDOW`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RandomKills {
+    pub count: usize,
+    pub at: Option<u32>,
+}
+
 /// The faults of a run, known before it starts so that every transport
 /// applies them at the same steps.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct FaultPlan {
-    /// Sorted by step, then robot.
+    /// Sorted by step, then robot; the drawn kills of `random` included.
     pub kills: Vec<Kill>,
+    /// The kills among `kills` drawn from the seed, as they were asked for
+    /// (part of a sweep run's identity); absent when none were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub random: Option<RandomKills>,
     /// Killed agents are started again and rejoin in wander.
     pub restart: bool,
     /// Steps between a kill and the restarted agent's rejoining.
@@ -273,11 +286,26 @@ pub struct RunConfig {
     pub radio_schedule: Vec<(u32, f32)>,
     pub max_steps: u32,
     pub faults: FaultPlan,
+    /// Values of the parameter set changed for this run (`--set`, a grid
+    /// study's `set`), applied when the run is set up; absent when none is.
+    #[serde(default, skip_serializing_if = "Overrides::is_empty")]
+    pub set: Overrides,
 }
 
 impl RunConfig {
-    /// A run with the paper's baseline for everything not given.
-    pub fn new(task: Task, comm: CommLevel, robots: usize, work: u32, seed: u64, run: u32) -> RunConfig {
+    /// A run of `task` at `comm` with `robots` at work level `work`, and
+    /// for everything else the baseline: the parameter set's obstacle
+    /// coverage and timeout, baseline masses, a radio that hears
+    /// everything, no faults, no changed parameter.
+    pub fn new(
+        params: &Params,
+        task: Task,
+        comm: CommLevel,
+        robots: usize,
+        work: u32,
+        seed: u64,
+        run: u32,
+    ) -> RunConfig {
         RunConfig {
             task,
             comm,
@@ -285,13 +313,24 @@ impl RunConfig {
             work,
             seed,
             run,
-            obstacle_coverage_pct: 15.0,
+            obstacle_coverage_pct: params.obstacle_coverage_pct(),
             mass: MassVariant::Baseline,
             degradation: Degradation::default(),
             radio_schedule: Vec::new(),
-            max_steps: 8000,
-            faults: FaultPlan { kills: Vec::new(), restart: false, restart_delay: DEFAULT_RESTART_DELAY },
+            max_steps: params.world.max_steps.value,
+            faults: FaultPlan { kills: Vec::new(), random: None, restart: false, restart_delay: DEFAULT_RESTART_DELAY },
+            set: Overrides::new(),
         }
+    }
+
+    /// Add `count` kills drawn from the run's seed (see [`RandomKills`]),
+    /// at `at` or at seeded steps; refused when there are not that many
+    /// robots. The team size, seed and run index must be final.
+    pub fn kill_random(&mut self, count: usize, at: Option<u32>) -> Result<(), ConfigError> {
+        let drawn = FaultPlan::random_kills(count, at, self.robots, self.seed, self.run)?;
+        self.faults.kills.extend(drawn);
+        self.faults.random = (count > 0).then_some(RandomKills { count, at });
+        Ok(())
     }
 
     /// The radio degradation in force when messages are read at `step`.
@@ -357,9 +396,18 @@ pub struct Setup {
 }
 
 impl Setup {
-    /// Resolve `profile_names` (none: baseline; one: for every robot; or one
-    /// per robot) and validate everything.
-    pub fn new(mut config: RunConfig, params: Params, profile_names: &[String]) -> Result<Setup, SetupError> {
+    /// Apply the run's `set` to the parameter set `base`, resolve
+    /// `profile_names` (none: baseline; one: for every robot; or one per
+    /// robot) and validate everything.
+    pub fn new(config: RunConfig, base: Params, profile_names: &[String]) -> Result<Setup, SetupError> {
+        let params = if config.set.is_empty() { base } else { base.with_overrides(&config.set)? };
+        Setup::with_params(config, params, profile_names)
+    }
+
+    /// As [`Setup::new`] with `params` the run's own parameter set, its
+    /// `set` already applied (a sweep works out each variant's set once,
+    /// not once per run).
+    pub fn with_params(mut config: RunConfig, params: Params, profile_names: &[String]) -> Result<Setup, SetupError> {
         config.validate()?;
         let names: Vec<&str> = match profile_names.len() {
             0 => vec!["baseline"; config.robots],
@@ -453,7 +501,7 @@ mod tests {
 
     #[test]
     fn validation_names_bad_values() {
-        let ok = RunConfig::new(Task::Forage, CommLevel::None, 3, 3, 1, 0);
+        let ok = RunConfig::new(&Params::builtin(), Task::Forage, CommLevel::None, 3, 3, 1, 0);
         assert!(ok.clone().validate().is_ok());
         let mut c = ok.clone();
         c.robots = 0;
@@ -477,7 +525,7 @@ mod tests {
 
     #[test]
     fn kills_are_checked_and_sorted() {
-        let base = RunConfig::new(Task::Forage, CommLevel::None, 3, 3, 1, 0);
+        let base = RunConfig::new(&Params::builtin(), Task::Forage, CommLevel::None, 3, 3, 1, 0);
         let with = |kills: Vec<Kill>, restart: bool| {
             let mut c = base.clone();
             c.faults.kills = kills;
@@ -502,6 +550,7 @@ mod tests {
     fn the_plan_says_what_is_due_when() {
         let plan = FaultPlan {
             kills: vec![Kill { robot: 2, step: 0 }, Kill { robot: 1, step: 30 }],
+            random: None,
             restart: true,
             restart_delay: 10,
         };
@@ -535,7 +584,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("fleet-setup-params-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).unwrap();
-        let config = RunConfig::new(Task::Forage, CommLevel::None, 2, 1, 1, 0);
+        let config = RunConfig::new(&Params::builtin(), Task::Forage, CommLevel::None, 2, 1, 1, 0);
         let mut setup = Setup::new(config, Params::builtin(), &[]).unwrap();
         let path = dir.join("setup.json");
         std::fs::write(&path, setup.to_json()).unwrap();
@@ -549,7 +598,7 @@ mod tests {
 
     #[test]
     fn radio_schedule_changes_the_drop_rate() {
-        let mut c = RunConfig::new(Task::Forage, CommLevel::Goal, 3, 3, 1, 0);
+        let mut c = RunConfig::new(&Params::builtin(), Task::Forage, CommLevel::Goal, 3, 3, 1, 0);
         c.radio_schedule = vec![(200, 1.0), (100, 0.5)];
         c.validate().unwrap();
         assert_eq!(c.degradation_at(99).drop_rate, 0.0);

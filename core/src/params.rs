@@ -4,7 +4,7 @@
 //! The values live in `params/model.toml` (embedded at build time, so every
 //! binary carries the same set); this module only gives them types and checks
 //! them. Device-specific values (`[device]`) are defaults that a device
-//! profile may override per robot, see [`crate::profile`].
+//! profile may override per robot (the `profile` module).
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -67,7 +67,7 @@ pub struct WorldParams {
 }
 
 /// Device defaults; a profile overrides any of them (see
-/// [`crate::profile::DeviceProfile`]).
+/// `profile::DeviceProfile`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DeviceParams {
@@ -195,6 +195,27 @@ pub enum ParamsError {
     Invalid { name: &'static str, value: String, reason: &'static str },
     #[error("cannot set parameter {name} = {value}: {reason}")]
     Override { name: String, value: String, reason: String },
+}
+
+/// How a robot perceives obstacles (model.md section 6; the value of `device.perception`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PerceptionKind {
+    /// Centre and radius of every obstacle within range, robots as points.
+    Ideal,
+    /// A ring of [`crate::wire::SONAR_RAYS`] range sensors that return the
+    /// nearest obstacle or robot surface along each ray.
+    Sonar24,
+}
+
+impl PerceptionKind {
+    pub fn parse(s: &str) -> Option<PerceptionKind> {
+        match s {
+            "ideal" => Some(PerceptionKind::Ideal),
+            "sonar24" => Some(PerceptionKind::Sonar24),
+            _ => None,
+        }
+    }
 }
 
 /// Values to change in a parameter set, by name (`SECTION.NAME`, as
@@ -439,7 +460,7 @@ impl DeviceParams {
             "must be a non-negative length",
         )?;
         check(
-            crate::profile::PerceptionKind::parse(&d.perception.value).is_some(),
+            PerceptionKind::parse(&d.perception.value).is_some(),
             "device.perception",
             &d.perception.value,
             "must be 'ideal' or 'sonar24'",

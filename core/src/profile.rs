@@ -17,26 +17,7 @@ pub const BUILTIN: [(&str, &str); 3] = [
     ("mrv2", include_str!("../../profiles/mrv2.toml")),
 ];
 
-/// How a robot perceives obstacles (model.md section 6).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PerceptionKind {
-    /// Centre and radius of every obstacle within range, robots as points.
-    Ideal,
-    /// A ring of [`crate::wire::SONAR_RAYS`] range sensors that return the
-    /// nearest obstacle or robot surface along each ray.
-    Sonar24,
-}
-
-impl PerceptionKind {
-    pub fn parse(s: &str) -> Option<PerceptionKind> {
-        match s {
-            "ideal" => Some(PerceptionKind::Ideal),
-            "sonar24" => Some(PerceptionKind::Sonar24),
-            _ => None,
-        }
-    }
-}
+pub use crate::params::PerceptionKind;
 
 /// A resolved device: every value set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -11,18 +11,16 @@
 //! dies costs the recording, never the run. After the run nothing of the
 //! fleet is left in iceoryx2 (it checks).
 
-use crate::cli::RunArgs;
 use anyhow::{Context, Result, anyhow, bail};
-use clap::Args;
 use fleet_agent::node::Misbehave;
 use fleet_arena::node::ArenaReport;
-use fleet_monitor::node::MonitorReport;
-use fleet_monitor::recorder::Compression;
 use fleet_core::channels::{self, CONTROL_EVENT, Role, WaitMode, event_id};
 use fleet_core::config::Setup;
 use fleet_core::isolation;
 use fleet_core::result::RunResult;
 use fleet_core::wire::{Control, ControlKind, EventKind, FailReason, FleetEvent, Hello};
+use fleet_monitor::node::MonitorReport;
+use fleet_monitor::recorder::Compression;
 use iceoryx2::prelude::*;
 use serde::Serialize;
 use std::io::Read;
@@ -48,67 +46,71 @@ const STARTUP_GRACE: Duration = Duration::from_secs(5);
 /// How often an interrupted launcher asks the arena again to stop.
 const STOP_REPEAT: Duration = Duration::from_millis(100);
 
-/// Options of `fleet run` beyond those of the run itself.
-#[derive(Args, Debug, Clone)]
-pub struct LaunchArgs {
-    /// Fleet id: names every service and node of this fleet [default: f<pid>].
-    #[arg(long)]
+/// Where a fleet's recording goes.
+#[derive(Clone, Debug, PartialEq, Eq, Default)]
+pub enum Recording {
+    /// No monitor process, no file.
+    Off,
+    /// `runs/TASK-COMM-Nr-wWORK-seedSEED-runRUN-HASH.mcap`.
+    #[default]
+    Default,
+    /// This file.
+    To(PathBuf),
+}
+
+/// Default per-step deadline of lockstep, in ms.
+pub const DEFAULT_DEADLINE_MS: u64 = 1000;
+/// Default missed deadlines after which a live but silent agent counts as hung.
+pub const DEFAULT_HANG_LIMIT: u32 = 10;
+/// Default limit of every wait of the start-up, in seconds.
+pub const DEFAULT_STARTUP_TIMEOUT_SECS: u64 = 60;
+/// Default interval at which the monitor looks for new messages, in ms.
+pub const DEFAULT_MONITOR_POLL_MS: u64 = 5;
+
+/// How to run a fleet, beyond the run itself: what `fleet run`'s options
+/// give, and what a sweep or a benchmark sets in code.
+#[derive(Clone, Debug)]
+pub struct LaunchOptions {
+    /// Names every service and node of the fleet [default: f<pid>].
     pub fleet_id: Option<String>,
     /// Lockstep per-step deadline, in ms (at least 1).
-    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
     pub deadline_ms: u64,
-    /// Missed deadlines after which a live but silent agent counts as hung
-    /// (at least 1).
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Missed deadlines after which a live but silent agent counts as hung.
     pub hang_limit: u32,
-    /// Real-time mode: steps per second (e.g. 10, as on the robots); late
-    /// commands are counted.
-    #[arg(long, value_name = "HZ")]
+    /// Real-time mode at this many steps per second; lockstep without.
     pub rate: Option<f64>,
-    /// `event` (block on iceoryx2 events, the default) or `spin:MICROS`
-    /// (poll that long before blocking; for machines with spare cores).
-    #[arg(long, default_value = "event")]
     pub wait: WaitMode,
-    /// Pin the arena to the first CPU this command may use and robot i's
-    /// agent to the next ones in turn (i + 1, modulo the CPUs): every
-    /// process keeps its core, and a wake-up always crosses to another one
-    /// (the scheduler otherwise moves a woken process as it sees fit). The
-    /// monitor and the launcher are not pinned.
-    #[arg(long)]
+    /// The arena on the first allowed CPU, robot i's agent on the next ones.
     pub pin: bool,
-    /// Seconds the start-up may take, every step of it (claiming the fleet
-    /// id, the processes starting, the agents announcing themselves, the
-    /// monitor getting ready); at least 1.
-    #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(u64).range(1..))]
+    /// The limit of every wait of the start-up, in seconds.
     pub startup_timeout: u64,
-    /// Record the run to this MCAP file [default:
-    /// runs/TASK-COMM-Nr-wWORK-seedSEED-runRUN-HASH.mcap].
-    #[arg(long, value_name = "FILE", conflicts_with = "no_record")]
-    pub record: Option<PathBuf>,
-    /// Do not record the run (no monitor process).
-    #[arg(long)]
-    pub no_record: bool,
-    /// Latency profiling: every message stamped with the monotonic clock;
-    /// report per stage and robot p50, p90, p99, p99.9 and max, and record
-    /// the samples (`/latency`).
-    #[arg(long)]
+    pub record: Recording,
+    /// Latency profiling: every message stamped, quantiles reported.
     pub latency: bool,
-    /// Chunk compression of the recording: zstd, lz4 or none.
-    #[arg(long, default_value = "zstd")]
     pub compression: Compression,
-    /// Test hook: how often the monitor looks for new messages, in ms (a
-    /// slow monitor lets the fleet run a whole window ahead of it).
-    #[arg(long, hide = true, default_value_t = 5)]
+    /// How often the monitor looks for new messages, in ms.
     pub monitor_poll_ms: u64,
-    /// Test hook: make robot R's agent misbehave (`R=crash@STEP`,
-    /// `R=hang@STEP`, `R=stubborn`, `R=silent`).
-    #[arg(long, hide = true, value_parser = parse_misbehave)]
+    /// Test hook: agents that misbehave on purpose.
     pub misbehave: Vec<(usize, Misbehave)>,
 }
 
-fn parse_misbehave(s: &str) -> Result<(usize, Misbehave), String> {
-    let (r, m) = s.split_once('=').ok_or_else(|| format!("'{s}' is not ROBOT=crash@STEP or ROBOT=hang@STEP"))?;
-    Ok((r.parse().map_err(|_| format!("'{r}' is not a robot"))?, m.parse()?))
+impl Default for LaunchOptions {
+    fn default() -> Self {
+        LaunchOptions {
+            fleet_id: None,
+            deadline_ms: DEFAULT_DEADLINE_MS,
+            hang_limit: DEFAULT_HANG_LIMIT,
+            rate: None,
+            wait: WaitMode::Event,
+            pin: false,
+            startup_timeout: DEFAULT_STARTUP_TIMEOUT_SECS,
+            record: Recording::Default,
+            latency: false,
+            compression: Compression::Zstd,
+            monitor_poll_ms: DEFAULT_MONITOR_POLL_MS,
+            misbehave: Vec::new(),
+        }
+    }
 }
 
 /// The result of `fleet run`: the run's result plus what the runtime saw.
@@ -219,15 +221,6 @@ struct Agent {
     killed: bool,
 }
 
-/// Run a real fleet as `fleet run ARGS` would, from this process.
-pub fn launch_with_args(args: &[String]) -> Result<LaunchReport> {
-    use clap::Parser;
-    let all = ["fleet", "run"].into_iter().map(String::from).chain(args.iter().cloned());
-    let cli = crate::cli::Cli::try_parse_from(all)?;
-    let crate::cli::Command::Run(cmd) = cli.command else { unreachable!("parsed as run") };
-    launch(&cmd.run, &cmd.launch)
-}
-
 /// Run one fleet to its end.
 ///
 /// Start-up, in order: what dead fleets left is removed ([`isolation::sweep_dead`]),
@@ -236,10 +229,9 @@ pub fn launch_with_args(args: &[String]) -> Result<LaunchReport> {
 /// start, each bound to the launcher ([`fleet_core::process::supervised`]).
 /// Every wait of it is bounded by `--startup-timeout`. After the run, when
 /// every process is gone, every file of the fleet is removed.
-pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
+pub fn launch(setup: &Setup, args: &LaunchOptions) -> Result<LaunchReport> {
     // First: a Ctrl-C from here on stops the fleet, and is never lost.
     channels::handle_termination();
-    let setup = run.setup()?;
     let fleet = args.fleet_id.clone().unwrap_or_else(|| format!("f{}", std::process::id()));
     channels::validate_fleet_id(&fleet)?;
     if let Some((r, _)) = args.misbehave.iter().find(|(r, _)| *r >= setup.config.robots) {
@@ -250,10 +242,10 @@ pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
     {
         bail!("rate {hz} Hz is outside (0, 100000]");
     }
-    let record = match (&args.record, args.no_record) {
-        (_, true) => None,
-        (Some(p), false) => Some(p.clone()),
-        (None, false) => Some(fleet_monitor::default_path(&setup)),
+    let record = match &args.record {
+        Recording::Off => None,
+        Recording::To(p) => Some(p.clone()),
+        Recording::Default => Some(fleet_monitor::default_path(setup)),
     };
     if let Some(path) = &record {
         // Fail before anything starts if the file cannot be written.
@@ -269,8 +261,8 @@ pub fn launch(run: &RunArgs, args: &LaunchArgs) -> Result<LaunchReport> {
     claim.wipe();
     let report = {
         let node = channels::node(&fleet, Role::Launcher)?;
-        let dir = RunDir::new(&claim, &setup)?;
-        supervise(&node, &claim, &setup, &dir.setup, args, record.as_deref())
+        let dir = RunDir::new(&claim, setup)?;
+        supervise(&node, &claim, setup, &dir.setup, args, record.as_deref())
     };
     // Every process is gone: what their nodes left goes through iceoryx2's
     // own clean-up first (bounded), then every file of the fleet by name.
@@ -363,7 +355,7 @@ struct Fleet<'a> {
     id: &'a str,
     claim: &'a isolation::Claim,
     setup_path: &'a Path,
-    args: &'a LaunchArgs,
+    args: &'a LaunchOptions,
     exe: PathBuf,
 }
 
@@ -511,7 +503,12 @@ impl Drop for Processes {
 
 /// The report of a fleet stopped (Ctrl-C, SIGTERM) before its arena started:
 /// the world as it was generated, no step run.
-fn stopped_before_start(setup: &Setup, fleet: &str, args: &LaunchArgs, agents_started: usize) -> Result<LaunchReport> {
+fn stopped_before_start(
+    setup: &Setup,
+    fleet: &str,
+    args: &LaunchOptions,
+    agents_started: usize,
+) -> Result<LaunchReport> {
     let sim = crate::sim::Sim::new(setup.clone())?;
     Ok(LaunchReport {
         result: sim.result(),
@@ -529,7 +526,7 @@ fn stopped_before_start(setup: &Setup, fleet: &str, args: &LaunchArgs, agents_st
     })
 }
 
-fn mode(args: &LaunchArgs) -> String {
+fn mode(args: &LaunchOptions) -> String {
     let clock = match args.rate {
         Some(hz) => format!("real time at {hz} Hz"),
         None => format!("lockstep, {} wait", args.wait),
@@ -606,7 +603,7 @@ fn supervise(
     claim: &isolation::Claim,
     setup: &Setup,
     setup_path: &Path,
-    args: &LaunchArgs,
+    args: &LaunchOptions,
     record: Option<&Path>,
 ) -> Result<LaunchReport> {
     let id = claim.fleet();

@@ -4,10 +4,10 @@
 use crate::sim::{FaultRecord, REJOINED, Sim, StepObserver};
 use anyhow::{Context, Result};
 use fleet_arena::node::fill_world_state;
-use fleet_monitor::recorder::{Compression, RecordError};
-use fleet_monitor::recording::{Recording, RecordingSummary};
 use fleet_core::result::RunResult;
 use fleet_core::wire::{EventKind, FailReason, FleetEvent, Perception, RadioMsg, WorldState};
+use fleet_monitor::recorder::{Compression, RecordError};
+use fleet_monitor::recording::{Recording, RecordingSummary};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::Path;

@@ -15,9 +15,10 @@
 //! (another `sweep.json`, records without one, or a record that is not a
 //! run of the grid) is refused before anything in it is touched.
 
+use crate::launch::{LaunchOptions, Recording};
 use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result, bail, ensure};
-use fleet_core::config::{CommLevel, Degradation, FaultPlan, MassVariant, RunConfig, Task};
+use fleet_core::config::{CommLevel, DEFAULT_RESTART_DELAY, Degradation, FaultPlan, MassVariant, RunConfig, Task};
 use fleet_core::params::{Overrides, Params};
 use fleet_core::result::REJOINED;
 use fleet_core::wire::FailReason;
@@ -65,7 +66,7 @@ impl Factor {
     }
 
     /// This factor's value in a run.
-    pub fn of(self, spec: &RunSpec) -> f64 {
+    pub fn of(self, spec: &RunKey) -> f64 {
         match self {
             Factor::DropRate => spec.drop_rate as f64,
             Factor::CommRange => spec.comm_range as f64,
@@ -174,7 +175,7 @@ pub struct Grid {
 /// Everything that determines one run of a sweep.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RunSpec {
+pub struct RunKey {
     pub task: Task,
     pub comm: CommLevel,
     pub robots: usize,
@@ -201,7 +202,7 @@ pub struct RunSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Record {
     #[serde(flatten)]
-    pub spec: RunSpec,
+    pub key: RunKey,
     pub steps: u32,
     pub completed: bool,
     pub timed_out: bool,
@@ -215,9 +216,9 @@ pub struct Record {
 
 impl Record {
     /// The record of run `spec` that ended in `r`.
-    pub fn of(spec: &RunSpec, r: fleet_core::result::RunResult) -> Record {
+    pub fn of(spec: &RunKey, r: fleet_core::result::RunResult) -> Record {
         Record {
-            spec: spec.clone(),
+            key: spec.clone(),
             steps: r.steps,
             completed: r.completed,
             timed_out: r.timed_out,
@@ -236,111 +237,67 @@ impl Record {
     /// it took (the timeout for a run that timed out), and the timeout for
     /// one whose robots all failed, which would have run to it.
     pub fn performance_steps(&self) -> u32 {
-        if self.all_failed_at.is_some() { self.spec.max_steps } else { self.steps }
+        if self.all_failed_at.is_some() { self.key.max_steps } else { self.steps }
     }
 }
 
-impl RunSpec {
-    /// A run with the baseline (and the parameter set's obstacles and
-    /// timeout) for everything not given.
-    pub fn baseline(
-        task: Task,
-        comm: CommLevel,
-        robots: usize,
-        work: u32,
-        seed: u64,
-        run: u32,
-        params: &Params,
-    ) -> RunSpec {
-        let radio = Degradation::default();
-        RunSpec {
-            task,
-            comm,
-            robots,
-            work,
-            seed,
-            run,
-            mass: MassVariant::Baseline,
-            obstacles: params.obstacle_coverage_pct(),
-            drop_rate: radio.drop_rate,
-            comm_range: radio.range,
-            comm_delay: radio.delay,
-            kills: 0,
-            kill_step: None,
-            restart: false,
-            max_steps: params.world.max_steps.value,
-            set: Overrides::new(),
+impl RunKey {
+    /// The key of the run `config` describes. A sweep's runs have no kills
+    /// but those drawn from the seed, which the key holds as they were
+    /// asked for.
+    pub fn of(config: &RunConfig) -> RunKey {
+        let random = config.faults.random;
+        RunKey {
+            task: config.task,
+            comm: config.comm,
+            robots: config.robots,
+            work: config.work,
+            seed: config.seed,
+            run: config.run,
+            mass: config.mass,
+            obstacles: config.obstacle_coverage_pct,
+            drop_rate: config.degradation.drop_rate,
+            comm_range: config.degradation.range,
+            comm_delay: config.degradation.delay,
+            kills: random.map_or(0, |k| k.count),
+            kill_step: random.and_then(|k| k.at),
+            restart: config.faults.restart,
+            max_steps: config.max_steps,
+            set: config.set.clone(),
         }
-    }
-
-    /// The parameter set of this run: `params` with its `set` changed.
-    pub fn params(&self, params: &Params) -> Result<Params> {
-        Ok(params.with_overrides(&self.set)?)
     }
 
     /// The run's identity in a sweep folder: its JSON (fixed field order).
-    pub fn key(&self) -> String {
-        serde_json::to_string(self).expect("a run spec serializes")
+    pub fn id(&self) -> String {
+        serde_json::to_string(self).expect("a run key serializes")
     }
 
     /// The run's cell: everything but the scenario index.
-    pub fn cell(&self) -> RunSpec {
-        RunSpec { run: 0, ..self.clone() }
+    pub fn cell(&self) -> RunKey {
+        RunKey { run: 0, ..self.clone() }
     }
 
+    /// The run this key names, checked: the one way from a grid's row (or
+    /// a record) to a [`RunConfig`].
     pub fn config(&self) -> Result<RunConfig> {
-        let mut c = RunConfig::new(self.task, self.comm, self.robots, self.work, self.seed, self.run);
-        c.mass = self.mass;
-        c.obstacle_coverage_pct = self.obstacles;
-        c.degradation.drop_rate = self.drop_rate;
-        c.degradation.range = self.comm_range;
-        c.degradation.delay = self.comm_delay;
-        c.max_steps = self.max_steps;
-        c.faults.restart = self.restart;
-        c.faults.kills = FaultPlan::random_kills(self.kills, self.kill_step, self.robots, self.seed, self.run)?;
+        let mut c = RunConfig {
+            task: self.task,
+            comm: self.comm,
+            robots: self.robots,
+            work: self.work,
+            seed: self.seed,
+            run: self.run,
+            obstacle_coverage_pct: self.obstacles,
+            mass: self.mass,
+            degradation: Degradation { drop_rate: self.drop_rate, range: self.comm_range, delay: self.comm_delay },
+            radio_schedule: Vec::new(),
+            max_steps: self.max_steps,
+            faults: FaultPlan { restart: self.restart, restart_delay: DEFAULT_RESTART_DELAY, ..FaultPlan::default() },
+            set: self.set.clone(),
+        };
+        c.kill_random(self.kills, self.kill_step)?;
         c.validate()?;
         Ok(c)
-    }
-
-    /// The same run as `fleet run`/`fleet sim` options.
-    pub fn cli_args(&self) -> Vec<String> {
-        let mut a: Vec<String> = vec![
-            "--task".into(),
-            self.task.to_string(),
-            "--comm".into(),
-            self.comm.to_string(),
-            "--robots".into(),
-            self.robots.to_string(),
-            "--work".into(),
-            self.work.to_string(),
-            "--seed".into(),
-            self.seed.to_string(),
-            "--run".into(),
-            self.run.to_string(),
-            "--mass".into(),
-            self.mass.to_string(),
-            "--obstacles".into(),
-            self.obstacles.to_string(),
-            "--drop-rate".into(),
-            self.drop_rate.to_string(),
-            "--comm-range".into(),
-            self.comm_range.to_string(),
-            "--comm-delay".into(),
-            self.comm_delay.to_string(),
-            "--max-steps".into(),
-            self.max_steps.to_string(),
-        ];
-        if self.kills > 0 {
-            let at = self.kill_step.map(|s| format!("@{s}")).unwrap_or_default();
-            a.extend(["--kill-random".into(), format!("{}{at}", self.kills)]);
-            if self.restart {
-                a.push("--restart".into());
-            }
-        }
-        for (name, value) in &self.set {
-            a.extend(["--set".into(), format!("{name}={value}")]);
-        }
-        a
     }
 }
 
@@ -420,7 +377,7 @@ impl Grid {
     /// Every run of the grid, once, in the grid's order (replicate
     /// outermost, so the protocol's own runs come first and more
     /// replicates only add runs at the end); each checked.
-    pub fn expand(&self, params: &Params) -> Result<Vec<RunSpec>> {
+    pub fn expand(&self, params: &Params) -> Result<Vec<RunKey>> {
         for name in self.not_run.keys() {
             ensure!(
                 params.value(name).is_some(),
@@ -433,8 +390,8 @@ impl Grid {
         for r in 0..self.replicates {
             for s in &self.studies {
                 for spec in self.study_runs(s, params, r)? {
-                    spec.config().with_context(|| format!("study '{}': impossible run {}", s.name, spec.key()))?;
-                    if seen.insert(spec.key()) {
+                    spec.config().with_context(|| format!("study '{}': impossible run {}", s.name, spec.id()))?;
+                    if seen.insert(spec.id()) {
                         out.push(spec);
                     }
                 }
@@ -457,11 +414,11 @@ impl Grid {
     /// with other studies), in the order task, comm, mass, obstacles, drop
     /// rate, range, delay, kills, robots, work, run (the first outermost).
     /// Refused if the study's `set` cannot change `params`.
-    pub fn study_runs(&self, s: &Study, params: &Params, replicate: u32) -> Result<Vec<RunSpec>> {
+    pub fn study_runs(&self, s: &Study, params: &Params, replicate: u32) -> Result<Vec<RunKey>> {
         let params = &self.study_params(s, params)?;
         let default_obstacles = [params.obstacle_coverage_pct()];
         let seed = self.replicate_seed(replicate);
-        let mut first = RunSpec::baseline(Task::Forage, CommLevel::None, 1, 1, seed, 0, params);
+        let mut first = RunKey::of(&RunConfig::new(params, Task::Forage, CommLevel::None, 1, 1, seed, 0));
         first.set = s.set.clone();
         if let Some(m) = s.max_steps {
             first.max_steps = m;
@@ -527,7 +484,7 @@ fn check_plain_name(what: &str, name: &str) -> Result<()> {
 }
 
 /// Replace every run by one per value of a factor, set by `set`.
-fn product<T: Copy>(runs: &mut Vec<RunSpec>, values: &[T], set: impl Fn(&mut RunSpec, T)) {
+fn product<T: Copy>(runs: &mut Vec<RunKey>, values: &[T], set: impl Fn(&mut RunKey, T)) {
     let mut out = Vec::with_capacity(runs.len() * values.len());
     for r in runs.iter() {
         for &v in values {
@@ -842,16 +799,16 @@ fn rate(per_second: f64) -> String {
     if per_second >= 1e6 { format!("{:.2} M", per_second / 1e6) } else { format!("{:.0} k", per_second / 1e3) }
 }
 
-/// Run one run on this thread, with `params` changed by the run's `set`.
-pub fn run_in_process(spec: &RunSpec, params: &Params) -> Result<Record> {
-    run_with(spec, spec.params(params)?)
+/// Run one run on this thread, on the base parameter set `params`.
+pub fn run_in_process(spec: &RunKey, params: &Params) -> Result<Record> {
+    let setup = Setup::new(spec.config()?, params.clone(), &[])?;
+    Ok(Record::of(spec, Sim::new(setup)?.run()))
 }
 
-/// Run one run on this thread with its parameter set, `set` applied.
-fn run_with(spec: &RunSpec, params: Params) -> Result<Record> {
-    let setup = Setup::new(spec.config()?, params, &[])?;
-    let r = Sim::new(setup)?.run();
-    Ok(Record::of(spec, r))
+/// Run one run on this thread with its own parameter set (`set` applied).
+fn run_with(spec: &RunKey, params: Params) -> Result<Record> {
+    let setup = Setup::with_params(spec.config()?, params, &[])?;
+    Ok(Record::of(spec, Sim::new(setup)?.run()))
 }
 
 /// The parameter set of every variant of a sweep (each distinct `set` of
@@ -859,33 +816,31 @@ fn run_with(spec: &RunSpec, params: Params) -> Result<Record> {
 struct Variants(Vec<(Overrides, Params)>);
 
 impl Variants {
-    fn of(runs: &[&RunSpec], params: &Params) -> Result<Variants> {
+    fn of(runs: &[&RunKey], params: &Params) -> Result<Variants> {
         let mut out: Vec<(Overrides, Params)> = Vec::new();
         for spec in runs {
             if !out.iter().any(|(set, _)| *set == spec.set) {
-                out.push((spec.set.clone(), spec.params(params)?));
+                out.push((spec.set.clone(), params.with_overrides(&spec.set)?));
             }
         }
         Ok(Variants(out))
     }
 
-    fn params(&self, spec: &RunSpec) -> &Params {
+    fn params(&self, spec: &RunKey) -> &Params {
         &self.0.iter().find(|(set, _)| *set == spec.set).expect("every run's variant is known").1
     }
 }
 
-/// Run one run as a real fleet of processes (no recording).
-pub fn run_ipc(spec: &RunSpec, params_file: Option<&Path>, fleet_id: &str) -> Result<Record> {
-    let mut args = spec.cli_args();
-    args.extend(["--fleet-id".into(), fleet_id.into(), "--no-record".into()]);
-    if let Some(p) = params_file {
-        args.extend(["--params".into(), p.to_string_lossy().into_owned()]);
-    }
-    let r = crate::launch::launch_with_args(&args)?.result;
+/// Run one run as a real fleet of processes (no recording), with its own
+/// parameter set `params` (`set` applied), as fleet `fleet_id`.
+pub fn run_ipc(spec: &RunKey, params: Params, fleet_id: &str) -> Result<Record> {
+    let setup = Setup::with_params(spec.config()?, params, &[])?;
+    let opts = LaunchOptions { fleet_id: Some(fleet_id.into()), record: Recording::Off, ..LaunchOptions::default() };
+    let r = crate::launch::launch(&setup, &opts)?.result;
     ensure!(
         !r.faults.iter().any(|f| f.event != FailReason::Killed.name() && f.event != REJOINED),
         "run {} had faults {:?} it did not plan",
-        spec.key(),
+        spec.id(),
         r.faults
     );
     Ok(Record::of(spec, r))
@@ -905,7 +860,7 @@ struct Found {
 /// nothing: its `sweep.json` is that sweep's, or the same with fewer
 /// replicates (a sweep grown), and every record in it is a run of `runs`.
 /// Reads only.
-fn check_folder(dir: &Path, manifest: &Manifest, runs: &[RunSpec]) -> Result<Found> {
+fn check_folder(dir: &Path, manifest: &Manifest, runs: &[RunKey]) -> Result<Found> {
     let mut grown_from = None;
     if !dir.exists() {
         return Ok(Found { files: Vec::new(), grown_from });
@@ -945,15 +900,15 @@ fn check_folder(dir: &Path, manifest: &Manifest, runs: &[RunSpec]) -> Result<Fou
             path.display()
         );
     }
-    let keys: BTreeSet<String> = runs.iter().map(RunSpec::key).collect();
+    let keys: BTreeSet<String> = runs.iter().map(RunKey::id).collect();
     for (path, records, _) in &files {
-        if let Some((line, r)) = records.iter().enumerate().find(|(_, r)| !keys.contains(&r.spec.key())) {
+        if let Some((line, r)) = records.iter().enumerate().find(|(_, r)| !keys.contains(&r.key.id())) {
             bail!(
                 "{} holds a record of another grid: {} line {} is not a run of grid '{given}' (the grid given, and the one in its {MANIFEST}): {}; give another --out",
                 dir.display(),
                 path.display(),
                 line + 1,
-                r.spec.key()
+                r.key.id()
             );
         }
     }
@@ -968,7 +923,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         let last = format!("{}-{}", opts.fleet_id, all.len().saturating_sub(1));
         fleet_core::channels::validate_fleet_id(&last).context("--fleet-id cannot name the sweep's fleets")?;
     }
-    let mine: Vec<(usize, &RunSpec)> = all.iter().enumerate().filter(|(i, _)| opts.shard.takes(*i)).collect();
+    let mine: Vec<(usize, &RunKey)> = all.iter().enumerate().filter(|(i, _)| opts.shard.takes(*i)).collect();
     let manifest = Manifest {
         fleet_version: env!("CARGO_PKG_VERSION").into(),
         grid: opts.grid.clone(),
@@ -979,7 +934,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     let variants = Variants::of(&mine.iter().map(|(_, s)| *s).collect::<Vec<_>>(), &opts.params)?;
     let grown_from = found.grown_from;
     let (records_path, done) = open_folder(opts, &manifest, found)?;
-    let pending: Vec<(usize, &RunSpec)> = mine.iter().copied().filter(|(_, s)| !done.contains(&s.key())).collect();
+    let pending: Vec<(usize, &RunKey)> = mine.iter().copied().filter(|(_, s)| !done.contains(&s.id())).collect();
     let skipped = mine.len() - pending.len();
 
     let mut file = std::io::BufWriter::new(
@@ -990,14 +945,6 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
             .with_context(|| format!("cannot write {}", records_path.display()))?,
     );
     let bar = progress_bar(pending.len() as u64, opts.progress);
-    let params_file = match opts.transport {
-        Transport::Ipc if opts.params != Params::builtin() => {
-            let p = opts.out.join("params.toml");
-            std::fs::write(&p, opts.params.to_toml()).with_context(|| format!("cannot write {}", p.display()))?;
-            Some(p)
-        }
-        _ => None,
-    };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.jobs).build()?;
     let variants = &variants;
     let start = Instant::now();
@@ -1007,18 +954,18 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     let result: Result<()> = std::thread::scope(|scope| {
         let failed = &failed;
         let pending = &pending;
-        let params_file = params_file.as_deref();
         let worker = scope.spawn(move || {
             pool.install(|| {
                 pending.par_iter().for_each_with(tx, |tx, &(i, spec)| {
                     if failed.load(std::sync::atomic::Ordering::Relaxed) {
                         return;
                     }
+                    let params = variants.params(spec).clone();
                     let r = match opts.transport {
-                        Transport::InProcess => run_with(spec, variants.params(spec).clone()),
-                        Transport::Ipc => run_ipc(spec, params_file, &format!("{}-{i}", opts.fleet_id)),
+                        Transport::InProcess => run_with(spec, params),
+                        Transport::Ipc => run_ipc(spec, params, &format!("{}-{i}", opts.fleet_id)),
                     };
-                    let _ = tx.send(r.with_context(|| format!("run {} failed", spec.key())));
+                    let _ = tx.send(r.with_context(|| format!("run {} failed", spec.id())));
                 })
             })
         });
@@ -1033,7 +980,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
                     ran += 1;
                     timeouts += record.timed_out as usize;
                     all_failed += record.all_failed_at.is_some() as usize;
-                    robot_steps += record.steps as u64 * record.spec.robots as u64;
+                    robot_steps += record.steps as u64 * record.key.robots as u64;
                     bar.inc(1);
                 }
                 Err(e) => {
@@ -1091,7 +1038,7 @@ fn open_folder(opts: &SweepOptions, manifest: &Manifest, found: Found) -> Result
             let f = std::fs::OpenOptions::new().write(true).open(&path)?;
             f.set_len(intact).with_context(|| format!("cannot repair {}", path.display()))?;
         }
-        done.extend(records.iter().map(|r| r.spec.key()));
+        done.extend(records.iter().map(|r| r.key.id()));
     }
     Ok((records_path, done))
 }
@@ -1355,17 +1302,29 @@ work = [1]
 "#;
 
     #[test]
+    fn a_key_is_a_thin_view_of_its_run_and_gives_it_back() {
+        let params = Params::builtin();
+        for preset in ["paper", "faults", "sensitivity"] {
+            let grid = Grid::load(Some(preset), None).unwrap();
+            for key in grid.expand(&params).unwrap().iter().step_by(97) {
+                let config = key.config().unwrap();
+                assert_eq!(&RunKey::of(&config), key, "{preset}");
+                assert_eq!(config.faults.kills.len(), key.kills, "{preset}: {}", key.id());
+            }
+        }
+    }
+
+    #[test]
     fn a_study_that_changes_parameters_runs_with_them_and_apart() {
         let params = Params::builtin();
         let grid = Grid::parse(VARIANTS, "v.toml").unwrap();
         let runs = grid.expand(&params).unwrap();
         // The two studies with equal sets share their runs; the plain one does not.
         assert_eq!(runs.len(), 4);
-        assert!(!runs[0].key().contains("set"), "{}", runs[0].key());
-        assert!(runs[2].key().ends_with(r#","set":{"schema.noise_gain_busy":0.05}}"#), "{}", runs[2].key());
-        assert_eq!(RunSpec { set: Overrides::new(), ..runs[2].clone() }, runs[0]);
-        let args = runs[2].cli_args();
-        assert!(args.windows(2).any(|w| w == ["--set", "schema.noise_gain_busy=0.05"]), "{args:?}");
+        assert!(!runs[0].id().contains("set"), "{}", runs[0].id());
+        assert!(runs[2].id().ends_with(r#","set":{"schema.noise_gain_busy":0.05}}"#), "{}", runs[2].id());
+        assert_eq!(RunKey { set: Overrides::new(), ..runs[2].clone() }, runs[0]);
+        assert_eq!(runs[2].config().unwrap().set, runs[2].set);
         // In-process, the run is the run of the changed parameter set.
         let r = run_in_process(&runs[2], &params).unwrap();
         let mut by_hand = runs[0].clone();
@@ -1378,7 +1337,7 @@ work = [1]
         let _ = std::fs::remove_dir_all(&dir);
         assert_eq!(sweep(&options(&grid, &dir)).unwrap().ran, 4);
         let recorded = read_records(&dir).unwrap();
-        assert_eq!(recorded.iter().filter(|r| r.spec.set.is_empty()).count(), 2);
+        assert_eq!(recorded.iter().filter(|r| r.key.set.is_empty()).count(), 2);
         assert!(recorded.contains(&r));
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -1466,7 +1425,7 @@ work = [1]
         let params = Params::builtin();
         assert_eq!((grid.seed, grid.runs, grid.replicates), (paper.seed, paper.runs, 1));
         assert_eq!(grid.studies[..2], paper.studies[..], "the baseline is the paper's protocol");
-        let variants = crate::sensitivity::variants(&grid);
+        let variants = crate::report::sensitivity::variants(&grid);
         for (set, studies) in &variants[1..] {
             assert_eq!(set.len(), 1, "{} moves more than one value", studies[0].name);
             let (name, value) = set.iter().next().unwrap();
@@ -1487,7 +1446,7 @@ work = [1]
         // the paper's 12,600 runs of its own.
         let pending = |s: &Study| s.set.keys().any(|n| params.value(n).is_none());
         let here = Grid { studies: grid.studies.iter().filter(|s| !pending(s)).cloned().collect(), ..grid.clone() };
-        let rows = crate::sensitivity::variants(&here).len();
+        let rows = crate::report::sensitivity::variants(&here).len();
         assert_eq!(here.expand(&params).unwrap().len(), rows * 12_600);
         assert!(rows >= 35, "{rows} rows");
     }

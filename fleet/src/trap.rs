@@ -109,7 +109,7 @@ impl Scene {
     /// of scenario index `run`?
     pub fn reaches(self, radius: Option<f32>, run: u32, params: &Params) -> Result<bool> {
         let (scenario, starts) = self.world(radius);
-        let config = RunConfig::new(Task::Forage, CommLevel::None, starts.len(), 1, 1, run);
+        let config = RunConfig::new(params, Task::Forage, CommLevel::None, starts.len(), 1, 1, run);
         let mut sim = Sim::with_scene(Setup::new(config, params.clone(), &[])?, scenario, &starts)?;
         for _ in 0..WITHIN {
             sim.step();

@@ -14,7 +14,7 @@ fn steps_do_not_allocate() {
     for task in [Task::Forage, Task::Consume, Task::Graze] {
         for comm in [CommLevel::None, CommLevel::State, CommLevel::Goal] {
             for profile in ["baseline", "drv1"] {
-                let mut config = RunConfig::new(task, comm, 5, 7, 3, 1);
+                let mut config = RunConfig::new(&fleet_core::params::Params::builtin(), task, comm, 5, 7, 3, 1);
                 config.degradation.drop_rate = 0.2;
                 config.degradation.delay = 2;
                 let mut sim = Sim::new(Setup::new(config, Params::builtin(), &[profile.to_string()]).unwrap()).unwrap();
@@ -44,7 +44,7 @@ fn steps_with_the_readings_moved_do_not_allocate() {
     params.schema.obstacle_sphere_from.value = "surface".into();
     for task in [Task::Forage, Task::Graze] {
         for profile in ["baseline", "drv1"] {
-            let config = RunConfig::new(task, CommLevel::State, 5, 7, 3, 1);
+            let config = RunConfig::new(&fleet_core::params::Params::builtin(), task, CommLevel::State, 5, 7, 3, 1);
             let mut sim = Sim::new(Setup::new(config, params.clone(), &[profile.to_string()]).unwrap()).unwrap();
             sim.step();
             let before = allocations();

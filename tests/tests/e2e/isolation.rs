@@ -290,6 +290,7 @@ fn a_setup_folder_not_the_users_own_is_refused() {
     // A real setup, written by a real launcher's code path (fleet sim prints none): make one.
     let setup = fleet_core::config::Setup::new(
         fleet_core::config::RunConfig::new(
+            &fleet_core::params::Params::builtin(),
             fleet_core::config::Task::Forage,
             fleet_core::config::CommLevel::None,
             2,

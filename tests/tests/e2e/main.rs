@@ -13,4 +13,5 @@ mod latency;
 mod recording;
 mod sim_cli;
 mod sim_core;
+mod structure;
 mod sweep;

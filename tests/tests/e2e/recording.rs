@@ -4,9 +4,9 @@
 //! `fleet plot` on good, truncated, corrupt and bit-flipped files.
 
 use crate::harness::{assert_clean, eventually, fleet, fleet_id, run_recorded, signal, start};
+use fleet_core::channels::{Liveness, Role, liveness};
 use fleet_monitor::check::VerifyError;
 use fleet_monitor::plot::PlotError;
-use fleet_core::channels::{Liveness, Role, liveness};
 use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::PathBuf;

@@ -508,7 +508,7 @@ fn the_committed_paper_report_is_what_the_code_makes() {
     let records = fleet::sweep::read_records(&committed).unwrap();
     assert_eq!(records.len(), 8 * 12_600);
     for r in records.iter().step_by(389) {
-        let again = fleet::sweep::run_in_process(&r.spec, &manifest.params).unwrap();
+        let again = fleet::sweep::run_in_process(&r.key, &manifest.params).unwrap();
         assert_eq!(&again, r, "a committed record is not what the code gives now");
     }
     // The report is the records': made again, it is the same, file by file.
@@ -542,7 +542,7 @@ fn the_committed_sensitivity_report_is_the_sensitivity_preset() {
     assert!(md.contains(&all), "{all}: {}", &md[..400]);
     let table = std::fs::read_to_string(committed.join("tables/sensitivity.md")).unwrap();
     assert!(md.contains(table.trim()), "REPORT.md does not hold tables/sensitivity.md");
-    for (set, studies) in fleet::sensitivity::variants(&grid) {
+    for (set, studies) in fleet::report::sensitivity::variants(&grid) {
         if !set.is_empty() {
             assert!(table.contains(&format!("| {} |", studies[0].name)), "no row for {}", studies[0].name);
         }

@@ -12,6 +12,7 @@
 //! and writes its command back. Without a radio (communication `none`):
 //! this compares the transport of slices and commands.
 
+use crate::bench::figures::{Stepping, UdsFigure};
 use crate::sim::Setup;
 use anyhow::{Context, Result, anyhow, bail, ensure};
 use clap::Args;
@@ -141,16 +142,6 @@ pub fn agent(args: AgentArgs) -> Result<()> {
     }
 }
 
-/// What one fleet over Unix sockets measured.
-#[derive(Debug, Serialize)]
-pub struct UdsFigure {
-    /// Its digest is the iceoryx2 fleet's for the same setup.
-    #[serde(flatten)]
-    pub run: crate::bench::Stepping,
-    /// Mean serialized size of a slice, in bytes.
-    pub slice_bytes: f64,
-}
-
 /// Kill and reap every agent when dropped.
 struct Agents(Vec<Child>);
 
@@ -254,7 +245,7 @@ fn run_in(dir: &crate::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) 
     agents.0.clear();
     let steps = world.step_count();
     Ok(UdsFigure {
-        run: crate::bench::Stepping {
+        run: Stepping {
             robots: n,
             steps,
             step: Quantiles::of(&h),

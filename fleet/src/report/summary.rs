@@ -11,10 +11,11 @@
 //! beside the protocol's figure. The cells' figures are the report's
 //! ([`crate::report::Panel`]); this module only sums them up.
 
-use crate::conclusions::{self, Conclusion};
-use crate::published::Published;
-use crate::report::{Panel, finite, pair_name, pct, pct_whole};
-use crate::stats::{Estimate, Summary};
+use super::conclusions::{self, Conclusion};
+use super::format::{finite, pct, pct_whole};
+use super::panel::{Panel, pair_name};
+use super::published::Published;
+use super::stats::{Estimate, Summary};
 use fleet_core::config::CommLevel;
 use serde::Serialize;
 use std::fmt::Write as _;

@@ -10,7 +10,7 @@
 //! The headlines are [`Headline`]s made from each variant's records alone,
 //! of its protocol (replicate 0); this module only lays them side by side.
 
-use crate::summary::Headline;
+use super::summary::Headline;
 use crate::sweep::{Grid, Study};
 use anyhow::Result;
 use fleet_core::config::CommLevel;
@@ -188,7 +188,7 @@ impl Sensitivity {
                 .map(|(k, v)| match v {
                     None => "-".into(),
                     Some(v) if k < labels.len() => format!("{v:.2}"),
-                    Some(v) => crate::report::pct(v),
+                    Some(v) => super::format::pct(v),
                 })
                 .collect();
             let _ = writeln!(s, "| {} | {names} | {base} | {alt} | {} |", r.study, cells.join(" | "));
@@ -327,9 +327,9 @@ fn csv_field(s: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::conclusions::Conclusion;
-    use crate::stats::Summary;
-    use crate::summary::{PairFigures, PanelFigures};
+    use crate::report::conclusions::Conclusion;
+    use crate::report::stats::Summary;
+    use crate::report::summary::{PairFigures, PanelFigures};
 
     /// A headline of one panel: forage speedup `s`, conclusions (a) and (b).
     fn headline(s: f64, a: Option<bool>, b: Option<bool>) -> Headline {

@@ -12,148 +12,36 @@
 //! over the study's cells (each cell weighing the same) and the share of
 //! runs that timed out.
 
-use crate::figures::{Chart, Heatmap, Scale, Series, curves, heatmap};
-use crate::sensitivity::Sensitivity;
-use crate::stats::{Estimate, Summary, cost_aware, ratio, speedup};
-use crate::summary::Headline;
-use crate::sweep::{Factor, Grid, Manifest, Record, RunSpec, Study, read_records};
+pub mod conclusions;
+mod csv;
+pub mod figures;
+pub mod format;
+mod markdown;
+pub mod panel;
+pub mod published;
+pub mod sensitivity;
+pub mod stats;
+pub mod summary;
+
+use self::figures::{Chart, Heatmap, Scale, Series, curves, heatmap};
+use self::format::pct0;
+use self::panel::{CellStat, Curves, Panel, Point, pair_name};
+use self::sensitivity::Sensitivity;
+use self::stats::{Estimate, cost_aware};
+use self::summary::Headline;
+use crate::sweep::{Factor, Grid, Manifest, Record, RunKey, Study, read_records};
 use anyhow::{Context, Result, bail};
-use fleet_core::config::{CommLevel, Task};
+use fleet_core::config::{CommLevel, RunConfig, Task};
 use fleet_core::params::Params;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-
-/// The pairs of communication levels compared, A vs B.
-pub const PAIRS: [(CommLevel, CommLevel); 3] =
-    [(CommLevel::State, CommLevel::None), (CommLevel::Goal, CommLevel::None), (CommLevel::Goal, CommLevel::State)];
-
-pub fn pair_name(a: CommLevel, b: CommLevel) -> String {
-    format!("{a}_vs_{b}")
-}
 
 /// A figure by robots (rows) and work levels (columns).
 type Values = Vec<Vec<Option<f64>>>;
 
 /// A fault study's cells, by level and index of the factor's value.
 type PointCells = BTreeMap<(CommLevel, usize), Vec<CellStat>>;
-
-/// The runs of one cell, summed up. A run in which every robot failed
-/// counts as one that timed out: it could only have run to the timeout.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct CellStat {
-    /// Performance `P`: the mean of the runs' steps (the timeout for a run
-    /// that timed out), with its interval.
-    pub p: Estimate,
-    /// Share of the runs that timed out.
-    pub timeouts: f64,
-}
-
-impl CellStat {
-    pub fn of(records: &[&Record]) -> CellStat {
-        let steps: Vec<f64> = records.iter().map(|r| r.performance_steps() as f64).collect();
-        let timeouts = records.iter().filter(|r| r.failed()).count() as f64 / records.len() as f64;
-        CellStat { p: Estimate::of(&steps), timeouts }
-    }
-}
-
-/// Heat-map panels: one label (task and fixed setting), cells by
-/// communication level, robots and work level.
-#[derive(Clone, Debug)]
-pub struct Panel {
-    pub label: String,
-    pub task: Task,
-    pub comms: Vec<CommLevel>,
-    pub robots: Vec<usize>,
-    pub work: Vec<u32>,
-    pub cells: BTreeMap<(CommLevel, usize, u32), CellStat>,
-    /// The configuration of each cell (its run 0).
-    pub specs: BTreeMap<(CommLevel, usize, u32), RunSpec>,
-}
-
-impl Panel {
-    pub fn p(&self, comm: CommLevel, robots: usize, work: u32) -> Option<f64> {
-        self.cells.get(&(comm, robots, work)).map(|c| c.p.mean)
-    }
-
-    /// `S[i,j]`, where the one-robot cell of the same work level exists.
-    pub fn speedup(&self, comm: CommLevel, robots: usize, work: u32) -> Option<f64> {
-        Some(speedup(self.p(comm, 1, work)?, self.p(comm, robots, work)?, robots))
-    }
-
-    /// The performance ratio of `a` vs `b` in one cell.
-    pub fn ratio(&self, a: CommLevel, b: CommLevel, robots: usize, work: u32) -> Option<f64> {
-        Some(ratio(self.p(a, robots, work)?, self.p(b, robots, work)?))
-    }
-
-    /// The cell whose run 0 the report draws from above: the largest team
-    /// at the middle work level.
-    pub fn example(&self) -> Option<(usize, u32)> {
-        Some((*self.robots.iter().max()?, self.work[self.work.len() / 2]))
-    }
-
-    /// The pairs both of whose levels this panel has.
-    pub fn pairs(&self) -> Vec<(CommLevel, CommLevel)> {
-        PAIRS.iter().copied().filter(|(a, b)| self.comms.contains(a) && self.comms.contains(b)).collect()
-    }
-
-    fn grid(&self) -> impl Iterator<Item = (usize, u32)> + '_ {
-        self.robots.iter().flat_map(|&i| self.work.iter().map(move |&j| (i, j)))
-    }
-
-    /// The speedup over level `comm`'s cells with two robots or more (the
-    /// paper's Table 2 is this at no communication; the levels are never
-    /// pooled).
-    pub fn speedup_summary(&self, comm: CommLevel) -> Option<Summary> {
-        Summary::of(self.grid().filter(|&(i, _)| i >= 2).filter_map(|(i, j)| self.speedup(comm, i, j)))
-    }
-
-    /// The improvement (ratio - 1) of `a` vs `b` over the cells with at
-    /// least `min_robots` robots: 1 for every cell (the paper's "all cases
-    /// tested"), 2 for those where communication can act (with one robot
-    /// every ratio is exactly 1).
-    pub fn improvement_summary(&self, a: CommLevel, b: CommLevel, min_robots: usize) -> Option<Summary> {
-        let cells = self.grid().filter(|&(i, _)| i >= min_robots);
-        Summary::of(cells.filter_map(|(i, j)| self.ratio(a, b, i, j)).map(|r| r - 1.0))
-    }
-}
-
-/// One point of a fault study's curve.
-#[derive(Clone, Copy, Debug, Serialize)]
-pub struct Point {
-    /// The mean `P` over the cells, with its interval.
-    pub p: Estimate,
-    /// Share of all the runs at this point that timed out.
-    pub timeouts: f64,
-    pub cells: usize,
-}
-
-/// A fault study of one task: curves per communication level.
-#[derive(Clone, Debug)]
-pub struct Curves {
-    pub study: String,
-    pub factor: Factor,
-    pub task: Task,
-    pub values: Vec<f64>,
-    pub comms: Vec<CommLevel>,
-    /// By level and index into `values`.
-    pub points: BTreeMap<(CommLevel, usize), Point>,
-    /// What the study's cells share: robots and work levels.
-    pub robots: Vec<usize>,
-    pub work: Vec<u32>,
-    pub restart: bool,
-}
-
-impl Curves {
-    pub fn title(&self) -> String {
-        if self.study == self.factor.name() {
-            format!("{}: {}", self.task, self.factor.label())
-        } else {
-            format!("{}: {} ({})", self.task, self.factor.label(), self.study.replace('_', " "))
-        }
-    }
-}
 
 /// Does a drop rate of 1.0 give exactly the runs without communication?
 #[derive(Clone, Debug, Default, Serialize)]
@@ -201,17 +89,10 @@ fn push_unique<T: PartialEq>(v: &mut Vec<T>, x: T) {
     index_of(v, x);
 }
 
-/// `P` as the tables give it: mean ± the 95 % interval, and the share of
-/// runs timed out if any.
-fn p_text(p: &Estimate, timeouts: f64) -> String {
-    let t = if timeouts > 0.0 { format!(" ({} t/o)", pct0(timeouts)) } else { String::new() };
-    format!("{:.0} ± {}{t}", p.mean, finite(p.ci95, 0))
-}
-
 /// The label of a heat-map cell: its task and what differs from the
 /// baseline.
-pub fn label(spec: &RunSpec, params: &Params) -> String {
-    let base = RunSpec::baseline(spec.task, spec.comm, spec.robots, spec.work, spec.seed, spec.run, params);
+pub fn label(spec: &RunKey, params: &Params) -> String {
+    let base = RunKey::of(&RunConfig::new(params, spec.task, spec.comm, spec.robots, spec.work, spec.seed, spec.run));
     let mut s = spec.task.to_string();
     if spec.mass != base.mass {
         s += "_low_mass";
@@ -248,11 +129,11 @@ type CellStats = BTreeMap<String, CellStat>;
 
 /// The records of sweep folder `dir`, once each, by run key: every one a
 /// run of `expected`, and two records of one run the same.
-fn read_runs(dir: &Path, grid: &Grid, expected: &[RunSpec]) -> Result<BTreeMap<String, Record>> {
-    let expected_keys: BTreeSet<String> = expected.iter().map(RunSpec::key).collect();
+fn read_runs(dir: &Path, grid: &Grid, expected: &[RunKey]) -> Result<BTreeMap<String, Record>> {
+    let expected_keys: BTreeSet<String> = expected.iter().map(RunKey::id).collect();
     let mut runs: BTreeMap<String, Record> = BTreeMap::new();
     for r in read_records(dir)? {
-        let key = r.spec.key();
+        let key = r.key.id();
         if !expected_keys.contains(&key) {
             bail!("{}: a record is not a run of grid '{}': {key}", dir.display(), grid.name);
         }
@@ -278,7 +159,7 @@ fn read_runs(dir: &Path, grid: &Grid, expected: &[RunSpec]) -> Result<BTreeMap<S
 fn cell_stats(runs: &BTreeMap<String, Record>) -> CellStats {
     let mut by_cell: BTreeMap<String, Vec<&Record>> = BTreeMap::new();
     for r in runs.values() {
-        by_cell.entry(r.spec.cell().key()).or_default().push(r);
+        by_cell.entry(r.key.cell().id()).or_default().push(r);
     }
     by_cell.into_iter().map(|(k, rs)| (k, CellStat::of(&rs))).collect()
 }
@@ -307,7 +188,7 @@ pub fn figures(
 }
 
 /// Put the cell of `spec` (a run 0) into the panel of its label.
-fn add_to_panels(panels: &mut Vec<Panel>, spec: RunSpec, params: &Params, cells: &CellStats) {
+fn add_to_panels(panels: &mut Vec<Panel>, spec: RunKey, params: &Params, cells: &CellStats) {
     let label = label(&spec, params);
     let at = match panels.iter().position(|p| p.label == label) {
         Some(at) => at,
@@ -323,14 +204,14 @@ fn add_to_panels(panels: &mut Vec<Panel>, spec: RunSpec, params: &Params, cells:
     push_unique(&mut p.comms, spec.comm);
     push_unique(&mut p.robots, spec.robots);
     push_unique(&mut p.work, spec.work);
-    if let Some(s) = cells.get(&spec.cell().key()) {
+    if let Some(s) = cells.get(&spec.cell().id()) {
         p.cells.insert((spec.comm, spec.robots, spec.work), *s);
     }
     p.specs.insert((spec.comm, spec.robots, spec.work), spec);
 }
 
 /// The curves of a fault study, one per task, from its cells (runs 0).
-fn study_curves(study: &Study, factor: Factor, specs: impl Iterator<Item = RunSpec>, cells: &CellStats) -> Vec<Curves> {
+fn study_curves(study: &Study, factor: Factor, specs: impl Iterator<Item = RunKey>, cells: &CellStats) -> Vec<Curves> {
     let mut per_task: BTreeMap<Task, (Curves, PointCells)> = BTreeMap::new();
     for spec in specs {
         let (c, stats) = per_task.entry(spec.task).or_insert_with(|| {
@@ -352,7 +233,7 @@ fn study_curves(study: &Study, factor: Factor, specs: impl Iterator<Item = RunSp
         push_unique(&mut c.comms, spec.comm);
         push_unique(&mut c.robots, spec.robots);
         push_unique(&mut c.work, spec.work);
-        if let Some(s) = cells.get(&spec.cell().key()) {
+        if let Some(s) = cells.get(&spec.cell().id()) {
             stats.entry((spec.comm, vi)).or_default().push(*s);
         }
     }
@@ -411,10 +292,10 @@ impl Report {
     }
 
     /// The summaries, as `fleet report --json` prints them: the headline
-    /// ([`crate::summary::json`]) and, for a grid with variants,
+    /// ([`crate::report::summary::json`]) and, for a grid with variants,
     /// `sensitivity` ([`Sensitivity::json`]).
     pub fn json(&self) -> serde_json::Value {
-        let mut out = crate::summary::json(&self.headline, &self.replicates);
+        let mut out = crate::report::summary::json(&self.headline, &self.replicates);
         if let Some(s) = &self.sensitivity {
             out.insert("sensitivity".into(), s.json());
         }
@@ -423,13 +304,13 @@ impl Report {
 
     /// The summary tables, in Markdown: ours beside the paper's.
     pub fn summary_markdown(&self) -> String {
-        crate::summary::markdown(&self.headline, &self.replicates, self.base_seed)
+        crate::report::summary::markdown(&self.headline, &self.replicates, self.base_seed)
     }
 
     /// Write REPORT.md, the tables and the figures into the folder (with
     /// `png`, each figure also as PNG).
     pub fn write(&self, png: bool) -> Result<Written> {
-        let fonts = if png { Some(crate::figures::Fonts::system()?) } else { None };
+        let fonts = if png { Some(crate::report::figures::Fonts::system()?) } else { None };
         let dir = &self.dir;
         let (tables, figures) = (dir.join("tables"), dir.join("figures"));
         for d in [&tables, &figures] {
@@ -444,7 +325,11 @@ impl Report {
         if !self.panels.is_empty() {
             put(tables.join("cells.csv"), self.cells_csv(), &mut written)?;
             put(tables.join("ratios.csv"), self.ratios_csv(), &mut written)?;
-            put(tables.join("summary.csv"), crate::summary::csv(&self.headline, &self.replicates), &mut written)?;
+            put(
+                tables.join("summary.csv"),
+                crate::report::summary::csv(&self.headline, &self.replicates),
+                &mut written,
+            )?;
             put(tables.join("summary.md"), written.summary.clone(), &mut written)?;
         }
         if !self.curves.is_empty() {
@@ -458,7 +343,7 @@ impl Report {
         written.figures = figs.len();
         if let Some(fonts) = &fonts {
             for name in figs.values() {
-                crate::figures::png(&figures.join(name), fonts)?;
+                crate::report::figures::png(&figures.join(name), fonts)?;
             }
         }
         let md = self.markdown(&figs, &written.summary);
@@ -466,70 +351,6 @@ impl Report {
         std::fs::write(&path, md).with_context(|| format!("cannot write {}", path.display()))?;
         written.report = path;
         Ok(written)
-    }
-
-    fn cells_csv(&self) -> String {
-        let mut s = String::from("label,task,comm,robots,work,runs,P,ci95,sd,timeouts,speedup,cost_aware\n");
-        for p in &self.panels {
-            for &c in &p.comms {
-                for (i, j) in p.grid() {
-                    let Some(cell) = p.cells.get(&(c, i, j)) else { continue };
-                    let sp = p.speedup(c, i, j).map(|v| format!("{v:.4}")).unwrap_or_default();
-                    let _ = writeln!(
-                        s,
-                        "{},{},{c},{i},{j},{},{:.2},{},{:.2},{:.4},{sp},{:.2}",
-                        p.label,
-                        p.task,
-                        cell.p.n,
-                        cell.p.mean,
-                        finite(cell.p.ci95, 2),
-                        cell.p.sd,
-                        cell.timeouts,
-                        cost_aware(i, cell.p.mean)
-                    );
-                }
-            }
-        }
-        s
-    }
-
-    fn ratios_csv(&self) -> String {
-        let mut s = String::from("label,pair,robots,work,ratio,improvement\n");
-        for p in &self.panels {
-            for (a, b) in p.pairs() {
-                for (i, j) in p.grid() {
-                    if let Some(r) = p.ratio(a, b, i, j) {
-                        let _ = writeln!(s, "{},{},{i},{j},{r:.4},{:.4}", p.label, pair_name(a, b), r - 1.0);
-                    }
-                }
-            }
-        }
-        s
-    }
-
-    fn faults_csv(&self) -> String {
-        let mut s = String::from("study,factor,task,comm,value,cells,runs,P,ci95,timeouts\n");
-        for c in &self.curves {
-            for &comm in &c.comms {
-                for (vi, v) in c.values.iter().enumerate() {
-                    let Some(pt) = c.points.get(&(comm, vi)) else { continue };
-                    let _ = writeln!(
-                        s,
-                        "{},{},{},{comm},{},{},{},{:.2},{},{:.4}",
-                        c.study,
-                        c.factor.name(),
-                        c.task,
-                        value(*v),
-                        pt.cells,
-                        pt.p.n,
-                        pt.p.mean,
-                        finite(pt.p.ci95, 2),
-                        pt.timeouts
-                    );
-                }
-            }
-        }
-        s
     }
 
     /// Draw every figure; returns their names, by what they show.
@@ -580,7 +401,7 @@ impl Report {
                     (
                         "cost",
                         map(
-                            format!("cost-aware performance {} N + P", crate::stats::COST_PER_ROBOT),
+                            format!("cost-aware performance {} N + P", crate::report::stats::COST_PER_ROBOT),
                             values(&|i, j| cell(i, j).map(|s| cost_aware(i, s.p.mean))),
                             Scale::Sequential,
                             |v| format!("{v:.0}"),
@@ -652,171 +473,6 @@ impl Report {
     pub fn missing(&self) -> usize {
         self.expected - self.recorded
     }
-
-    /// REPORT.md, with the figures drawn and the summary tables.
-    fn markdown(&self, figs: &BTreeMap<String, String>, summary: &str) -> String {
-        let mut s = self.intro();
-        if !self.panels.is_empty() {
-            s += "## Summary\n\nThe reproduction's summaries beside those Balch and Arkin (1994) published (`params/published.toml`; shown for comparison only: no parameter is chosen from them).\n\n";
-            s += summary;
-            s += "\n";
-        }
-        if let Some(sens) = &self.sensitivity {
-            s += "## Sensitivity of the chosen values\n\n";
-            s += &sens.markdown();
-            s += "\n";
-        }
-        for p in &self.panels {
-            s += &self.panel_markdown(p, figs);
-        }
-        s += &self.curves_markdown(figs);
-        s
-    }
-
-    /// The title, what the folder holds, and the definitions.
-    fn intro(&self) -> String {
-        let mut s = String::new();
-        let _ = writeln!(s, "# Report: sweep `{}`\n", self.grid);
-        if !self.description.is_empty() {
-            let _ = writeln!(s, "{}\n", self.description);
-        }
-        let missing = self.missing();
-        let _ = writeln!(
-            s,
-            "{} of the grid's {} runs are recorded{}. Made by `fleet report` from the records in this folder (`runs*.jsonl`); the grid and the parameter set are in `sweep.json`. Tables: `tables/` (CSV{}); figures: `figures/` (SVG).\n",
-            thousands(self.recorded),
-            thousands(self.expected),
-            if missing > 0 {
-                format!(" (**{} missing**: the figures below use what there is)", thousands(missing))
-            } else {
-                String::new()
-            },
-            match (self.panels.is_empty(), self.sensitivity.is_some()) {
-                (true, false) => "",
-                (false, false) => "; the summaries also as Markdown, `summary.md`",
-                (true, true) => "; the sensitivity table also as Markdown, `sensitivity.md`",
-                (false, true) =>
-                    "; the summaries and the sensitivity table also as Markdown, `summary.md` and `sensitivity.md`",
-            }
-        );
-        let _ = writeln!(
-            s,
-            "Definitions (experiments.md): `P` is the mean of a cell's steps ({} for a run that timed out), with the half-width of its 95 % confidence interval (Student's t); speedup `S[i,j] = P[1,j] / (i P[i,j])` (1: linear); cost-aware performance `{} N + P`; the performance ratio of A vs B is `P_B / P_A`, and the improvement is the ratio minus one. Lower `P` is better.\n",
-            self.params.world.max_steps.value,
-            crate::stats::COST_PER_ROBOT
-        );
-        s
-    }
-
-    /// One panel's tables and figures.
-    fn panel_markdown(&self, p: &Panel, figs: &BTreeMap<String, String>) -> String {
-        let mut s = String::new();
-        {
-            let _ = writeln!(s, "## {}\n", p.label);
-            for &c in &p.comms {
-                let _ = writeln!(s, "### {}, communication {c}\n", p.label);
-                s += "Performance `P` ± 95 % interval (runs timed out, if any):\n\n";
-                s += &self.table(p, |i, j| {
-                    let cell = p.cells.get(&(c, i, j))?;
-                    Some(p_text(&cell.p, cell.timeouts))
-                });
-                s += "\nSpeedup `S`:\n\n";
-                s += &self.table(p, |i, j| p.speedup(c, i, j).map(|v| format!("{v:.2}")));
-                s += "\n";
-                for what in ["performance", "speedup", "timeouts", "cost"] {
-                    if let Some(f) = figs.get(&format!("{}/{c}/{what}", p.label)) {
-                        let _ = write!(s, "![{what}](figures/{f}) ");
-                    }
-                }
-                s += "\n\n";
-                if let (Some(f), Some((i, j))) = (figs.get(&format!("{}/{c}/trajectory", p.label)), p.example()) {
-                    let _ = writeln!(
-                        s,
-                        "Run 0 of {i} robots at work level {j}, from above: obstacles, attractors where they started, home base, each robot's path, dashed while it wanders:\n\n![trajectory](figures/{f})\n"
-                    );
-                }
-            }
-            for (a, b) in p.pairs() {
-                let pair = pair_name(a, b);
-                let _ = writeln!(
-                    s,
-                    "### {}, {a} vs {b}\n\nPerformance ratio `P_{b} / P_{a}` (above 1: {a} is better):\n",
-                    p.label
-                );
-                s += &self.table(p, |i, j| p.ratio(a, b, i, j).map(|v| format!("{v:.2}")));
-                if let Some(f) = figs.get(&format!("{}/{pair}", p.label)) {
-                    let _ = writeln!(s, "\n![{pair}](figures/{f})");
-                }
-                s += "\n";
-            }
-        }
-        s
-    }
-
-    /// The fault studies' tables and figures.
-    fn curves_markdown(&self, figs: &BTreeMap<String, String>) -> String {
-        let mut s = String::new();
-        if !self.curves.is_empty() {
-            s += "## Fault studies\n\n";
-            s += "Each point: the mean `P` over the study's cells (each cell weighing the same) ± its 95 % interval, and the share of all its runs that timed out.\n\n";
-            if let Some(d) = &self.drop_check {
-                let _ = writeln!(
-                    s,
-                    "Drop rate 1.0 against no communication, run by run (steps and trajectory digest): **{} of {} identical**.{}\n",
-                    thousands(d.identical),
-                    thousands(d.compared),
-                    if d.differing.is_empty() {
-                        String::new()
-                    } else {
-                        format!(" Differing: {}", d.differing.join("; "))
-                    }
-                );
-            }
-        }
-        for c in &self.curves {
-            let robots: Vec<String> = c.robots.iter().map(|r| r.to_string()).collect();
-            let work: Vec<String> = c.work.iter().map(|r| r.to_string()).collect();
-            let _ = writeln!(
-                s,
-                "### {}\n\nCells: robots {}, work levels {}{}.\n",
-                c.title(),
-                robots.join(", "),
-                work.join(", "),
-                if c.factor == Factor::Kills {
-                    if c.restart { "; killed agents restart" } else { "; killed agents stay dead" }
-                } else {
-                    ""
-                }
-            );
-            let head: Vec<String> = c.values.iter().map(|&v| value(v)).collect();
-            let _ = writeln!(s, "| comm | {} |\n| --- |{}", head.join(" | "), " ---: |".repeat(head.len()));
-            for &comm in &c.comms {
-                let row: Vec<String> = (0..c.values.len())
-                    .map(|vi| match c.points.get(&(comm, vi)) {
-                        Some(pt) => p_text(&pt.p, pt.timeouts),
-                        None => "-".into(),
-                    })
-                    .collect();
-                let _ = writeln!(s, "| {comm} | {} |", row.join(" | "));
-            }
-            if let Some(f) = figs.get(&format!("{}/{}", c.study, c.task)) {
-                let _ = writeln!(s, "\n![{} {}](figures/{f})", c.study, c.task);
-            }
-            s += "\n";
-        }
-        s
-    }
-
-    /// A Markdown table robots x work levels.
-    fn table(&self, p: &Panel, cell: impl Fn(usize, u32) -> Option<String>) -> String {
-        let head: Vec<String> = p.work.iter().map(|j| format!("j={j}")).collect();
-        let mut s = format!("| robots | {} |\n| ---: |{}\n", head.join(" | "), " ---: |".repeat(head.len()));
-        for &i in &p.robots {
-            let row: Vec<String> = p.work.iter().map(|&j| cell(i, j).unwrap_or_else(|| "-".into())).collect();
-            let _ = writeln!(s, "| {i} | {} |", row.join(" | "));
-        }
-        s
-    }
 }
 
 /// What `Report::write` wrote.
@@ -831,14 +487,14 @@ pub struct Written {
 
 /// Run `spec` again, recorded to a scratch file beside `out`, and draw it
 /// from above.
-fn trajectory(spec: &RunSpec, params: &Params, out: &Path) -> Result<()> {
+fn trajectory(spec: &RunKey, params: &Params, out: &Path) -> Result<()> {
     let scratch = out.with_extension("mcap.part");
-    let setup = crate::sim::Setup::new(spec.config()?, spec.params(params)?, &[])?;
+    let setup = crate::sim::Setup::new(spec.config()?, params.clone(), &[])?;
     let drawn =
         crate::record::run_recorded(crate::sim::Sim::new(setup)?, &scratch, fleet_monitor::recorder::Compression::Zstd)
             .and_then(|_| Ok(fleet_monitor::plot::plot(&scratch, out, 640)?));
     let _ = std::fs::remove_file(&scratch);
-    drawn.map(|_| ()).with_context(|| format!("cannot draw run {}", spec.key()))
+    drawn.map(|_| ()).with_context(|| format!("cannot draw run {}", spec.id()))
 }
 
 /// Compare every run with drop rate 1.0 and communication with the same
@@ -846,57 +502,18 @@ fn trajectory(spec: &RunSpec, params: &Params, out: &Path) -> Result<()> {
 /// at 0).
 fn drop_check(runs: &BTreeMap<String, Record>) -> Option<DropCheck> {
     let mut check = DropCheck::default();
-    for r in runs.values().filter(|r| r.spec.drop_rate == 1.0 && r.spec.comm != CommLevel::None) {
-        let none = RunSpec { comm: CommLevel::None, ..r.spec.clone() };
-        let reference = runs.get(&none.key()).or_else(|| runs.get(&RunSpec { drop_rate: 0.0, ..none }.key()));
+    for r in runs.values().filter(|r| r.key.drop_rate == 1.0 && r.key.comm != CommLevel::None) {
+        let none = RunKey { comm: CommLevel::None, ..r.key.clone() };
+        let reference = runs.get(&none.id()).or_else(|| runs.get(&RunKey { drop_rate: 0.0, ..none }.id()));
         let Some(reference) = reference else { continue };
         check.compared += 1;
         if reference.steps == r.steps && reference.digest == r.digest {
             check.identical += 1;
         } else if check.differing.len() < 5 {
-            check.differing.push(format!("{} ({} vs {} steps)", r.spec.key(), r.steps, reference.steps));
+            check.differing.push(format!("{} ({} vs {} steps)", r.key.id(), r.steps, reference.steps));
         }
     }
     (check.compared > 0).then_some(check)
-}
-
-pub(crate) fn finite(v: f64, digits: usize) -> String {
-    if v.is_finite() { format!("{v:.digits$}") } else { "inf".into() }
-}
-
-/// An improvement as a signed percentage (no sign where it rounds to 0).
-pub(crate) fn pct(v: f64) -> String {
-    let x = (v * 1000.0).round() / 10.0;
-    if x == 0.0 { "0.0 %".into() } else { format!("{x:+.1} %") }
-}
-
-/// A published improvement, printed in whole percent as the paper does.
-pub(crate) fn pct_whole(v: f64) -> String {
-    let x = (v * 100.0).round();
-    if x == 0.0 { "0 %".into() } else { format!("{x:+.0} %") }
-}
-
-/// A share as a percentage: one decimal below 10 % (so that one timeout
-/// in a thousand runs does not print as 0 %), whole percent above.
-fn pct0(v: f64) -> String {
-    if v > 0.0 && v < 0.1 { format!("{:.1} %", v * 100.0) } else { format!("{:.0} %", v * 100.0) }
-}
-
-/// A factor's value as it was given (the grid's values are f32).
-fn value(v: f64) -> String {
-    (v as f32).to_string()
-}
-
-fn thousands(n: usize) -> String {
-    let s = n.to_string();
-    let mut out = String::new();
-    for (i, ch) in s.chars().enumerate() {
-        if i > 0 && (s.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(ch);
-    }
-    out
 }
 
 #[cfg(test)]
@@ -926,7 +543,7 @@ work = [1]
     }
 
     /// A sweep folder of grid `text` whose every run took `steps(run)`.
-    fn folder_of(name: &str, text: &str, steps: impl Fn(&RunSpec) -> u32) -> PathBuf {
+    fn folder_of(name: &str, text: &str, steps: impl Fn(&RunKey) -> u32) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("fleet-report-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
@@ -938,7 +555,7 @@ work = [1]
         for spec in grid.expand(&params).unwrap() {
             let steps = steps(&spec);
             let (completed, timed_out) = (steps < 8000, steps >= 8000);
-            let r = Record { spec, steps, completed, timed_out, all_failed_at: None, digest: "0".into() };
+            let r = Record { key: spec, steps, completed, timed_out, all_failed_at: None, digest: "0".into() };
             lines += &(serde_json::to_string(&r).unwrap() + "\n");
         }
         std::fs::write(dir.join("runs.jsonl"), lines).unwrap();
@@ -1101,7 +718,7 @@ work = [1]
             &[(None, 1, [1000, 1200]), (None, 2, [500, 700]), (Goal, 1, [1000, 1200]), (Goal, 2, [400, 480])],
         );
         let report = Report::build(&dir).unwrap();
-        let c = crate::conclusions::check(&report.panels);
+        let c = crate::report::conclusions::check(&report.panels);
         let ids: String = c.iter().map(|c| c.id).collect();
         assert_eq!(ids, "abcdefghij");
         // (a): from one robot to two, P falls at both levels.
@@ -1137,9 +754,9 @@ work = [1]
 
     #[test]
     fn a_run_whose_robots_all_failed_counts_as_a_timeout() {
-        let spec = RunSpec::baseline(Task::Forage, CommLevel::None, 2, 1, 1, 0, &Params::builtin());
+        let spec = RunKey::of(&RunConfig::new(&Params::builtin(), Task::Forage, CommLevel::None, 2, 1, 1, 0));
         let done = Record {
-            spec: spec.clone(),
+            key: spec.clone(),
             steps: 1000,
             completed: true,
             timed_out: false,

@@ -7,8 +7,8 @@
 //! "significantly", "barely"); each word is read once, here, as a named
 //! threshold with its reason, and docs/experiments.md lists the rules.
 
-use crate::report::Panel;
-use crate::stats::Estimate;
+use super::panel::Panel;
+use super::stats::Estimate;
 use fleet_core::config::CommLevel;
 use serde::Serialize;
 

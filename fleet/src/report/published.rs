@@ -3,12 +3,12 @@
 //! reproduction's. This module owns the reading of that file; it chooses
 //! nothing: no parameter of the model is derived from these values.
 
-use crate::stats::Summary;
+use crate::report::stats::Summary;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
 /// The file, built in.
-const TOML: &str = include_str!("../../params/published.toml");
+const TOML: &str = include_str!("../../../params/published.toml");
 
 /// `[average, best, worst]`, as the file writes them.
 type Triple = [f64; 3];

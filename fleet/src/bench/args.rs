@@ -1,0 +1,90 @@
+//! The options of `fleet bench`.
+
+use clap::Args;
+use fleet_core::config::{CommLevel, Task};
+
+/// A part of the benchmark suite.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Section {
+    /// Robot-steps per second of whole runs in-process, per task and level.
+    InProcess,
+    /// Lockstep step rate of real fleets with and without recording.
+    Recording,
+    /// Wall time of a whole sweep preset on one core and on all of them.
+    Sweep,
+    /// The floor: a raw round trip between two processes on two CPUs over
+    /// iceoryx2 (polling, and with event wake-ups), over a Unix stream
+    /// socket (polling, and blocking), and through a futex.
+    Floor,
+    /// The fleet's lockstep step time (p50, p99) for several sizes, in
+    /// event and in spin-then-block mode, against the floor.
+    Lockstep,
+    /// The same lockstep loop over Unix domain sockets with postcard,
+    /// against iceoryx2, for the same fleet sizes, each against its floor.
+    Sockets,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Only these parts (comma-separated) [default: all].
+    #[arg(long, value_delimiter = ',', value_enum)]
+    pub only: Vec<Section>,
+    /// Robots per run.
+    #[arg(long, default_value_t = 5)]
+    pub robots: usize,
+    /// Work level (attractors, or graze level).
+    #[arg(long, default_value_t = 7)]
+    pub work: u32,
+    /// Scenarios per task and communication level.
+    #[arg(long, default_value_t = 30)]
+    pub runs: u32,
+    /// Time each cell this many times and report the fastest (the least
+    /// disturbed by whatever else the machine does).
+    #[arg(long, default_value_t = 5)]
+    pub repeat: u32,
+    /// Only these tasks (comma-separated) [default: all].
+    #[arg(long, value_delimiter = ',')]
+    pub task: Vec<Task>,
+    /// Only these communication levels (comma-separated) [default: all].
+    #[arg(long, value_delimiter = ',')]
+    pub comm: Vec<CommLevel>,
+    /// Recording: fleet sizes to measure (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "1,5,16")]
+    pub fleet_robots: Vec<usize>,
+    /// Recording: steps per pair of measurements (forage, goal
+    /// communication, work 7; as many scenarios as it takes).
+    #[arg(long, default_value_t = 3000)]
+    pub fleet_steps: u32,
+    /// Recording: pairs of runs (off, then on) per fleet size and placement
+    /// (unpinned, pinned); the medians count.
+    #[arg(long, default_value_t = 5)]
+    pub fleet_pairs: u32,
+    /// Recording: chunk compression of the recordings (zstd, lz4, none).
+    #[arg(long, default_value = "zstd")]
+    pub fleet_compression: fleet_monitor::recorder::Compression,
+    /// Floor: round trips per mode.
+    #[arg(long, default_value_t = 20_000)]
+    pub floor_count: u32,
+    /// Lockstep: fleet sizes (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "1,5,16,64")]
+    pub lockstep_robots: Vec<usize>,
+    /// Lockstep: steps per fleet (forage, goal communication, work 7, seed 1).
+    #[arg(long, default_value_t = 2000)]
+    pub lockstep_steps: u32,
+    /// Lockstep: the spin budget of spin-then-block mode, in microseconds.
+    #[arg(long, default_value_t = 50)]
+    pub lockstep_spin: u32,
+    /// Sweep: the preset to time.
+    #[arg(long, default_value = "paper")]
+    pub sweep_preset: String,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl BenchArgs {
+    /// Is part `s` asked for (all are when none is named)?
+    pub fn wants(&self, s: Section) -> bool {
+        self.only.is_empty() || self.only.contains(&s)
+    }
+}

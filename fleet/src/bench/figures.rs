@@ -1,0 +1,142 @@
+//! What the benchmarks measure, as values: each part's figures, printed
+//! as tables by [`super::table`] or as one JSON object.
+
+use serde::Serialize;
+
+/// One floor measurement.
+#[derive(Debug, Serialize)]
+pub struct FloorFigure {
+    pub mode: super::floor::FloorMode,
+    pub round_trip: fleet_core::latency::Quantiles,
+}
+
+/// What one timed lockstep run gave, whatever carried it.
+#[derive(Debug, Serialize)]
+pub struct Stepping {
+    pub robots: usize,
+    pub steps: u32,
+    pub steps_per_second: f64,
+    /// From the first slice sent to the step applied.
+    pub step: fleet_core::latency::Quantiles,
+    /// The trajectory digest: the same run gives the same one.
+    pub digest: String,
+}
+
+impl Stepping {
+    /// Whether `other` ran the very run this did.
+    pub fn same_run(&self, other: &Stepping) -> bool {
+        self.digest == other.digest && self.steps == other.steps
+    }
+}
+
+/// One fleet's lockstep step time.
+#[derive(Debug, Serialize)]
+pub struct LockstepFigure {
+    #[serde(flatten)]
+    pub run: Stepping,
+    pub wait: String,
+    /// Run with `--pin`: the arena and each agent on a core of their own
+    /// (round robin), so that every wake-up crosses cores.
+    pub pinned: bool,
+    /// Processes per core (the arena and one agent per robot).
+    pub processes_per_core: f64,
+    /// p50 step over the p50 floor round trip of the matching mode (event
+    /// for event, busy for spin).
+    pub vs_floor: Option<f64>,
+}
+
+/// iceoryx2 against Unix sockets with postcard, one fleet size.
+#[derive(Debug, Serialize)]
+pub struct SocketsFigure {
+    pub iceoryx2: LockstepFigure,
+    pub sockets: UdsFigure,
+    /// Socket p50 step over iceoryx2's: above 1, iceoryx2 is faster.
+    pub ratio: f64,
+    /// iceoryx2's p50 step over the floor's event round trip.
+    pub iceoryx2_vs_floor: Option<f64>,
+    /// The sockets' p50 step over the floor's socket round trip.
+    pub sockets_vs_floor: Option<f64>,
+}
+
+/// What one fleet over Unix sockets measured.
+#[derive(Debug, Serialize)]
+pub struct UdsFigure {
+    /// Its digest is the iceoryx2 fleet's for the same setup.
+    #[serde(flatten)]
+    pub run: Stepping,
+    /// Mean serialized size of a slice, in bytes.
+    pub slice_bytes: f64,
+}
+
+/// The wall time of a whole sweep with some number of jobs.
+#[derive(Debug, Serialize)]
+pub struct SweepFigure {
+    pub preset: String,
+    pub jobs: usize,
+    pub runs: usize,
+    pub robot_steps: u64,
+    /// From the grid's expansion to the last record written.
+    pub seconds: f64,
+    pub robot_steps_per_second: f64,
+}
+
+/// A sweep preset timed on one core and on all cores.
+#[derive(Debug, Serialize)]
+pub struct SweepBench {
+    pub one: SweepFigure,
+    pub all: SweepFigure,
+    /// Time on one core over `cores` times the time on `cores` cores (1:
+    /// perfectly parallel).
+    pub parallel_efficiency: f64,
+}
+
+/// The cost of recording a lockstep fleet of one size.
+#[derive(Debug, Serialize)]
+pub struct RecordingFigure {
+    pub compression: String,
+    pub robots: usize,
+    /// Run with `--pin` (the arena and the agents each on a CPU of their own,
+    /// as far as there are CPUs; the monitor where the scheduler puts it).
+    pub pinned: bool,
+    pub steps: u32,
+    pub pairs: u32,
+    /// Median steps per second without and with the monitor.
+    pub off_steps_per_second: f64,
+    pub on_steps_per_second: f64,
+    /// 1 - on / off: the share of the step rate recording costs.
+    pub cost: f64,
+    /// Messages and bytes recorded per pair.
+    pub messages: u64,
+    pub bytes: u64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct InProcessFigure {
+    pub task: String,
+    pub comm: String,
+    pub robots: usize,
+    pub work: u32,
+    pub runs: u32,
+    pub robot_steps: u64,
+    pub seconds: f64,
+    pub robot_steps_per_second: f64,
+}
+
+/// Everything one `fleet bench` measured, part by part (a part not asked
+/// for is empty).
+#[derive(Debug, Default, Serialize)]
+pub struct Figures {
+    pub in_process: Vec<InProcessFigure>,
+    pub recording: Vec<RecordingFigure>,
+    pub sweep: Option<SweepBench>,
+    pub floor: Vec<FloorFigure>,
+    pub lockstep: Vec<LockstepFigure>,
+    pub sockets: Vec<SocketsFigure>,
+}
+
+impl Figures {
+    /// The p50 round trip of the floor in `mode`, if measured.
+    pub fn floor_p50(&self, mode: super::floor::FloorMode) -> Option<f64> {
+        self.floor.iter().find(|x| x.mode == mode).map(|x| x.round_trip.p50_us)
+    }
+}

@@ -1,0 +1,282 @@
+//! Measuring: each part of the suite run and timed, its figures returned
+//! as values ([`super::figures`]); nothing here prints.
+
+use super::args::{BenchArgs, Section};
+use super::figures::*;
+use super::floor::FloorMode;
+use crate::launch::{LaunchOptions, Recording};
+use crate::sim::{Setup, Sim};
+use crate::sweep::{Grid, Shard, SweepOptions, Transport};
+use anyhow::{Result, anyhow, ensure};
+use fleet_core::channels::WaitMode;
+use fleet_core::config::{CommLevel, RunConfig, Task};
+use fleet_core::params::Params;
+use std::time::Instant;
+
+/// Every part `args` asks for, measured in the suite's order.
+pub fn all(args: &BenchArgs) -> Result<Figures> {
+    let wants = |s: Section| args.wants(s);
+    let mut f = Figures::default();
+    if wants(Section::InProcess) {
+        let tasks = if args.task.is_empty() { Task::ALL.to_vec() } else { args.task.clone() };
+        let comms = if args.comm.is_empty() { CommLevel::ALL.to_vec() } else { args.comm.clone() };
+        for &task in &tasks {
+            for &comm in &comms {
+                f.in_process.push(in_process(task, comm, args.robots, args.work, args.runs, args.repeat)?);
+            }
+        }
+    }
+    if wants(Section::Recording) {
+        for &n in &args.fleet_robots {
+            for pinned in [false, true] {
+                f.recording.push(recording(n, args.fleet_steps, args.fleet_pairs, args.fleet_compression, pinned)?);
+            }
+        }
+    }
+    if wants(Section::Sweep) {
+        f.sweep = Some(sweep_bench(&args.sweep_preset)?);
+    }
+    if wants(Section::Floor) || wants(Section::Lockstep) || wants(Section::Sockets) {
+        for mode in [FloorMode::Busy, FloorMode::Event, FloorMode::SocketBusy, FloorMode::Socket, FloorMode::Futex] {
+            f.floor.push(FloorFigure { mode, round_trip: super::floor::round_trip(mode, args.floor_count)? });
+        }
+    }
+    if wants(Section::Lockstep) {
+        let spin = WaitMode::SpinThenBlock(std::time::Duration::from_micros(args.lockstep_spin as u64));
+        let waits = [(WaitMode::Event, f.floor_p50(FloorMode::Event)), (spin, f.floor_p50(FloorMode::Busy))];
+        for &n in &args.lockstep_robots {
+            let setup = bench_run(n, CommLevel::Goal, args.lockstep_steps)?;
+            for pinned in [false, true] {
+                for &(wait, floor) in &waits {
+                    f.lockstep.push(lockstep(&setup, wait, pinned, floor)?);
+                }
+            }
+        }
+    }
+    if wants(Section::Sockets) {
+        for &n in &args.lockstep_robots {
+            for pinned in [false, true] {
+                let figure = sockets(n, args.lockstep_steps, pinned, &f)?;
+                f.sockets.push(figure);
+            }
+        }
+    }
+    Ok(f)
+}
+
+/// The run the lockstep benchmarks time: Forage, work 7, seed 1, run 0,
+/// `steps` steps at most, the baseline for everything else.
+pub fn bench_run(robots: usize, comm: CommLevel, steps: u32) -> Result<Setup> {
+    let params = Params::builtin();
+    let mut config = RunConfig::new(&params, Task::Forage, comm, robots, 7, 1, 0);
+    config.max_steps = steps;
+    Ok(Setup::new(config, params, &[])?)
+}
+
+/// Run `spec` as one profiled, unrecorded lockstep fleet; `floor` is the
+/// p50 round trip to compare its step with.
+pub fn lockstep(setup: &Setup, wait: WaitMode, pinned: bool, floor: Option<f64>) -> Result<LockstepFigure> {
+    let robots = setup.config.robots;
+    let id = format!(
+        "bl{}-{robots}-{}-{}-{}",
+        std::process::id(),
+        wait.to_string().replace(':', ""),
+        setup.config.comm,
+        pinned as u8
+    );
+    let opts = LaunchOptions {
+        fleet_id: Some(id),
+        record: Recording::Off,
+        latency: true,
+        wait,
+        pin: pinned,
+        ..LaunchOptions::default()
+    };
+    let r = crate::launch::launch(setup, &opts)?;
+    let latency = r.latency.ok_or_else(|| anyhow!("a profiled fleet reported no latency"))?;
+    Ok(LockstepFigure {
+        run: Stepping {
+            robots,
+            steps: r.result.steps,
+            steps_per_second: r.steps_per_second,
+            step: latency.step,
+            digest: r.result.digest.clone(),
+        },
+        wait: wait.to_string(),
+        pinned,
+        processes_per_core: (robots + 1) as f64 / fleet_core::process::cores() as f64,
+        vs_floor: floor.filter(|&b| b > 0.0).map(|b| latency.step.p50_us / b),
+    })
+}
+
+/// One run of `robots` (no communication), over iceoryx2 and over Unix
+/// sockets, placed alike; each against its floor in `measured`.
+pub fn sockets(robots: usize, steps: u32, pinned: bool, measured: &Figures) -> Result<SocketsFigure> {
+    let setup = bench_run(robots, CommLevel::None, steps)?;
+    let iox = lockstep(&setup, WaitMode::Event, pinned, None)?;
+    let uds = super::uds::lockstep(&setup, pinned)?;
+    ensure!(
+        uds.run.same_run(&iox.run),
+        "the socket fleet of {robots} robots ran another run than the iceoryx2 fleet ({} vs {} steps)",
+        uds.run.steps,
+        iox.run.steps
+    );
+    let ratio = uds.run.step.p50_us / iox.run.step.p50_us;
+    let over = |mode, p50: f64| measured.floor_p50(mode).map(|f| p50 / f);
+    let iceoryx2_vs_floor = over(FloorMode::Event, iox.run.step.p50_us);
+    let sockets_vs_floor = over(FloorMode::Socket, uds.run.step.p50_us);
+    Ok(SocketsFigure { iceoryx2: iox, sockets: uds, ratio, iceoryx2_vs_floor, sockets_vs_floor })
+}
+
+/// Run the whole preset into fresh temporary folders, one job, then one
+/// per core.
+pub fn sweep_bench(preset: &str) -> Result<SweepBench> {
+    let grid = Grid::load(Some(preset), None)?;
+    let cores = fleet_core::process::cores();
+    let time = |jobs: usize| -> Result<SweepFigure> {
+        let out = std::env::temp_dir().join(format!("fleet-bench-sweep-{}-{jobs}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let opts = SweepOptions {
+            grid: grid.clone(),
+            params: Params::builtin(),
+            out: out.clone(),
+            shard: Shard::WHOLE,
+            transport: Transport::InProcess,
+            jobs,
+            fleet_id: String::new(),
+            progress: false,
+        };
+        let s = crate::sweep::sweep(&opts);
+        let _ = std::fs::remove_dir_all(&out);
+        let s = s?;
+        Ok(SweepFigure {
+            preset: preset.into(),
+            jobs,
+            runs: s.ran,
+            robot_steps: s.robot_steps,
+            seconds: s.seconds,
+            robot_steps_per_second: s.robot_steps_per_second,
+        })
+    };
+    let one = time(1)?;
+    let all = time(cores)?;
+    let parallel_efficiency = one.seconds / (cores as f64 * all.seconds);
+    Ok(SweepBench { one, all, parallel_efficiency })
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        0.0
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// Time `runs` whole runs of one cell on this thread, `repeat` times; the
+/// fastest repetition counts.
+pub fn in_process(
+    task: Task,
+    comm: CommLevel,
+    robots: usize,
+    work: u32,
+    runs: u32,
+    repeat: u32,
+) -> Result<InProcessFigure> {
+    let params = Params::builtin();
+    let mut seconds = f64::INFINITY;
+    let mut robot_steps = 0u64;
+    for _ in 0..repeat.max(1) {
+        let sims: Vec<Sim> = (0..runs)
+            .map(|run| {
+                let config = RunConfig::new(&params, task, comm, robots, work, 1, run);
+                Sim::new(Setup::new(config, params.clone(), &[])?)
+            })
+            .collect::<Result<_>>()?;
+        // World generation is not part of the loop being measured.
+        let start = Instant::now();
+        robot_steps = 0;
+        for sim in sims {
+            let r = sim.run();
+            robot_steps += r.steps as u64 * robots as u64;
+        }
+        seconds = seconds.min(start.elapsed().as_secs_f64());
+    }
+    Ok(InProcessFigure {
+        task: task.to_string(),
+        comm: comm.to_string(),
+        robots,
+        work,
+        runs,
+        robot_steps,
+        seconds,
+        robot_steps_per_second: robot_steps as f64 / seconds,
+    })
+}
+
+/// Alternate runs without and with recording of one fleet size: each pair
+/// runs the same scenarios (seeds 1, 2, ... until `steps` steps are done),
+/// first unrecorded, then recorded; a rate is the pair's steps over the
+/// wall time of their step loops (start-up excluded, the recording's final
+/// catch-up included).
+pub fn recording(
+    robots: usize,
+    steps: u32,
+    pairs: u32,
+    compression: fleet_monitor::recorder::Compression,
+    pinned: bool,
+) -> Result<RecordingFigure> {
+    let dir = std::env::temp_dir().join(format!("fleet-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let file = dir.join("bench.mcap");
+    let (mut off, mut on) = (Vec::new(), Vec::new());
+    let (mut messages, mut bytes, mut done) = (0, 0, 0);
+    for k in 0..pairs.max(1) {
+        let mut totals = [(0u64, 0f64); 2];
+        let mut seed = 1u64;
+        while totals[0].0 < steps as u64 {
+            let params = Params::builtin();
+            let config = RunConfig::new(&params, Task::Forage, CommLevel::Goal, robots, 7, seed, 0);
+            let setup = Setup::new(config, params, &[])?;
+            for record in [false, true] {
+                let opts = LaunchOptions {
+                    fleet_id: Some(format!("b{}-{k}-{seed}-{}", std::process::id(), record as u8)),
+                    pin: pinned,
+                    record: if record { Recording::To(file.clone()) } else { Recording::Off },
+                    compression,
+                    ..LaunchOptions::default()
+                };
+                let r = crate::launch::launch(&setup, &opts)?;
+                let t = &mut totals[record as usize];
+                t.0 += r.result.steps as u64;
+                t.1 += r.wall_seconds;
+                if let Some(rec) = &r.recording {
+                    messages += rec.messages.values().sum::<u64>();
+                    bytes += rec.bytes;
+                }
+            }
+            seed += 1;
+        }
+        done = totals[0].0;
+        off.push(totals[0].0 as f64 / totals[0].1);
+        on.push(totals[1].0 as f64 / totals[1].1);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let (off, on) = (median(off), median(on));
+    let n = pairs.max(1) as u64;
+    Ok(RecordingFigure {
+        compression: compression.to_string(),
+        robots,
+        pinned,
+        steps: done as u32,
+        pairs,
+        off_steps_per_second: off,
+        on_steps_per_second: on,
+        cost: if off > 0.0 { 1.0 - on / off } else { 0.0 },
+        messages: messages / n,
+        bytes: bytes / n,
+    })
+}

@@ -1,0 +1,124 @@
+//! `fleet run`: a fleet of processes, launched and supervised.
+
+use crate::args::RunArgs;
+use crate::launch::{
+    DEFAULT_DEADLINE_MS, DEFAULT_HANG_LIMIT, DEFAULT_MONITOR_POLL_MS, DEFAULT_STARTUP_TIMEOUT_SECS, LaunchOptions,
+    Recording,
+};
+use crate::output::{EXIT_STOPPED, emit, exit_code};
+use anyhow::{Context, Result};
+use clap::Args;
+use fleet_agent::node::Misbehave;
+use fleet_core::channels::WaitMode;
+use fleet_monitor::recorder::Compression;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Args, Debug)]
+pub struct RunCmd {
+    #[command(flatten)]
+    pub run: RunArgs,
+    #[command(flatten)]
+    pub launch: LaunchArgs,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Options of `fleet run` beyond those of the run itself.
+#[derive(Args, Debug, Clone)]
+pub struct LaunchArgs {
+    /// Fleet id: names every service and node of this fleet [default: f<pid>].
+    #[arg(long)]
+    pub fleet_id: Option<String>,
+    /// Lockstep per-step deadline, in ms (at least 1).
+    #[arg(long, default_value_t = DEFAULT_DEADLINE_MS, value_parser = clap::value_parser!(u64).range(1..))]
+    pub deadline_ms: u64,
+    /// Missed deadlines after which a live but silent agent counts as hung
+    /// (at least 1).
+    #[arg(long, default_value_t = DEFAULT_HANG_LIMIT, value_parser = clap::value_parser!(u32).range(1..))]
+    pub hang_limit: u32,
+    /// Real-time mode: steps per second (e.g. 10, as on the robots); late
+    /// commands are counted.
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
+    /// `event` (block on iceoryx2 events, the default) or `spin:MICROS`
+    /// (poll that long before blocking; for machines with spare cores).
+    #[arg(long, default_value = "event")]
+    pub wait: WaitMode,
+    /// Pin the arena to the first CPU this command may use and robot i's
+    /// agent to the next ones in turn (i + 1, modulo the CPUs): every
+    /// process keeps its core, and a wake-up always crosses to another one
+    /// (the scheduler otherwise moves a woken process as it sees fit). The
+    /// monitor and the launcher are not pinned.
+    #[arg(long)]
+    pub pin: bool,
+    /// Seconds the start-up may take, every step of it (claiming the fleet
+    /// id, the processes starting, the agents announcing themselves, the
+    /// monitor getting ready); at least 1.
+    #[arg(long, default_value_t = DEFAULT_STARTUP_TIMEOUT_SECS, value_parser = clap::value_parser!(u64).range(1..))]
+    pub startup_timeout: u64,
+    /// Record the run to this MCAP file [default:
+    /// runs/TASK-COMM-Nr-wWORK-seedSEED-runRUN-HASH.mcap].
+    #[arg(long, value_name = "FILE", conflicts_with = "no_record")]
+    pub record: Option<PathBuf>,
+    /// Do not record the run (no monitor process).
+    #[arg(long)]
+    pub no_record: bool,
+    /// Latency profiling: every message stamped with the monotonic clock;
+    /// report per stage and robot p50, p90, p99, p99.9 and max, and record
+    /// the samples (`/latency`).
+    #[arg(long)]
+    pub latency: bool,
+    /// Chunk compression of the recording: zstd, lz4 or none.
+    #[arg(long, default_value = "zstd")]
+    pub compression: Compression,
+    /// Test hook: how often the monitor looks for new messages, in ms (a
+    /// slow monitor lets the fleet run a whole window ahead of it).
+    #[arg(long, hide = true, default_value_t = DEFAULT_MONITOR_POLL_MS)]
+    pub monitor_poll_ms: u64,
+    /// Test hook: make robot R's agent misbehave (`R=crash@STEP`,
+    /// `R=hang@STEP`, `R=stubborn`, `R=silent`).
+    #[arg(long, hide = true, value_parser = parse_misbehave)]
+    pub misbehave: Vec<(usize, Misbehave)>,
+}
+
+fn parse_misbehave(s: &str) -> Result<(usize, Misbehave), String> {
+    let (r, m) = s.split_once('=').ok_or_else(|| format!("'{s}' is not ROBOT=crash@STEP or ROBOT=hang@STEP"))?;
+    Ok((r.parse().map_err(|_| format!("'{r}' is not a robot"))?, m.parse()?))
+}
+
+impl LaunchArgs {
+    /// The launch these options ask for.
+    pub fn options(&self) -> LaunchOptions {
+        LaunchOptions {
+            fleet_id: self.fleet_id.clone(),
+            deadline_ms: self.deadline_ms,
+            hang_limit: self.hang_limit,
+            rate: self.rate,
+            wait: self.wait,
+            pin: self.pin,
+            startup_timeout: self.startup_timeout,
+            record: match (&self.record, self.no_record) {
+                (_, true) => Recording::Off,
+                (Some(path), false) => Recording::To(path.clone()),
+                (None, false) => Recording::Default,
+            },
+            latency: self.latency,
+            compression: self.compression,
+            monitor_poll_ms: self.monitor_poll_ms,
+            misbehave: self.misbehave.clone(),
+        }
+    }
+}
+
+/// Set the run up, launch it, print its report.
+pub fn run(args: RunCmd) -> Result<ExitCode> {
+    let report = crate::launch::launch(&args.run.setup()?, &args.launch.options())?;
+    if args.json {
+        emit(&serde_json::to_string(&report).context("cannot encode the result")?)?;
+    } else {
+        emit(&report.summary())?;
+    }
+    Ok(if report.stopped { ExitCode::from(EXIT_STOPPED) } else { exit_code(&report.result) })
+}

@@ -1,0 +1,44 @@
+//! What the subcommands print and the exit statuses they end with.
+
+use anyhow::{Context, Result};
+use fleet_core::result::RunResult;
+use std::process::ExitCode;
+
+/// The exit status of `fleet sim` and `fleet run` for a run that ended
+/// because every robot had failed with none to come back: nothing more
+/// could happen in it.
+pub const EXIT_ALL_FAILED: u8 = 3;
+/// The exit status of a `fleet run` stopped by Ctrl-C or SIGTERM (the
+/// convention for a process ended by SIGINT).
+pub const EXIT_STOPPED: u8 = 130;
+
+/// Print `text` and a newline on stdout. A closed pipe (`fleet ... | head`)
+/// ends the output quietly instead of panicking.
+pub fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|_| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other.context("cannot write to stdout")?),
+    }
+}
+
+/// The exit status of a run that was not stopped: see [`EXIT_ALL_FAILED`].
+pub fn exit_code(result: &RunResult) -> ExitCode {
+    if result.all_failed_at.is_some() { ExitCode::from(EXIT_ALL_FAILED) } else { ExitCode::SUCCESS }
+}
+
+/// `1 table`, `4 tables`: a count in plain English.
+pub fn count(n: usize, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn counts_read_as_english() {
+        assert_eq!(super::count(1, "robot"), "1 robot");
+        assert_eq!(super::count(0, "robot"), "0 robots");
+        assert_eq!(super::count(3, "agent"), "3 agents");
+    }
+}
