@@ -582,3 +582,69 @@ fn the_batch_examples_give_fleet_its_shard() {
         after.lines().find_map(|l| l.trim().strip_prefix("value:")).expect("its value").trim().trim_matches('"');
     assert_eq!(shards, completions, "FLEET_SHARDS must equal the job's completions");
 }
+
+/// `n` as the docs write it: 109,620.
+fn thousands(n: usize) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// The run counts of the presets that README.md and docs/experiments.md
+/// give are the grids' own.
+#[test]
+fn docs_give_the_presets_run_counts() {
+    let params = Params::builtin();
+    let runs = |preset: &str| {
+        let grid = fleet::sweep::Grid::load(Some(preset), None).unwrap();
+        thousands(grid.expand(&params).unwrap().len())
+    };
+    let (paper, x8, faults, sensitivity) = (runs("paper"), runs("paper-x8"), runs("faults"), runs("sensitivity"));
+    for (doc, shown) in [
+        ("README.md", format!("({} runs", x8)),
+        ("README.md", format!("({} runs", faults)),
+        ("docs/experiments.md", format!("({} runs", paper)),
+        ("docs/experiments.md", format!("({} runs)", faults)),
+        ("docs/experiments.md", format!("runs ({})", x8)),
+        ("docs/experiments.md", format!("({} runs)", sensitivity)),
+    ] {
+        assert!(repo_file(doc).contains(&shown), "{doc} does not give `{shown}`, the preset's count");
+    }
+    // README splits the paper's protocol into its two studies.
+    let grid = fleet::sweep::Grid::load(Some("paper"), None).unwrap();
+    let specs = grid.expand(&params).unwrap();
+    let low = specs.iter().filter(|s| s.mass == fleet_core::config::MassVariant::Low).count();
+    let (main, low) = (format!("({} runs)", thousands(specs.len() - low)), format!("({} more)", thousands(low)));
+    let readme = repo_file("README.md");
+    assert!(readme.contains(&main) && readme.contains(&low), "README.md does not give {main} and {low}");
+}
+
+/// docs/model.md's table of the trap test (what `cargo run --release
+/// --example trap_scan` prints, row for row) is what `fleet::trap` gives.
+#[test]
+fn model_doc_trap_table_is_real() {
+    let doc = "docs/model.md";
+    let text = repo_file(doc);
+    let header = "| radius | gain | lone, centred | lone, offset 1 ft | carriers, centred | carriers, offset 1 ft |";
+    let at = text.find(header).unwrap_or_else(|| panic!("{doc} has no trap table `{header}`"));
+    let first = text[..at].lines().count() + 3;
+    let base = Params::builtin();
+    let rows: Vec<&str> = text[at..].lines().skip(2).take_while(|l| l.starts_with('|')).collect();
+    assert!(rows.len() >= 5, "{doc}: the trap table has {} rows", rows.len());
+    for (i, row) in rows.iter().enumerate() {
+        let cells: Vec<&str> = row.trim_matches('|').split('|').map(|c| c.trim().trim_matches('*')).collect();
+        let radius: f32 = cells[0].trim_end_matches(" ft").parse().unwrap();
+        let gain: f32 = cells[1].parse().unwrap();
+        let k = (gain / fleet::trap::GAIN_STEP).round() as u32;
+        let real =
+            fleet::trap::successes(radius, &fleet::trap::with_busy_gain(&base, fleet::trap::multiple(k))).unwrap();
+        let shown: Vec<u32> = cells[2..].iter().map(|c| c.parse().unwrap()).collect();
+        assert_eq!(shown, real, "{doc}:{} shows {row}; the trap test gives {real:?}", first + i);
+    }
+}
