@@ -648,3 +648,181 @@ fn model_doc_trap_table_is_real() {
         assert_eq!(shown, real, "{doc}:{} shows {row}; the trap test gives {real:?}", first + i);
     }
 }
+
+/// A JSON excerpt as the docs write it: JSON in which `...` stands for
+/// entries or elements left out (and `"..."` for a string left out).
+#[derive(Debug)]
+enum Excerpt {
+    Obj(Vec<(String, Excerpt)>),
+    Arr(Vec<Excerpt>),
+    /// A number as written, so it is compared to as many decimals.
+    Num(String),
+    Str(String),
+    Lit(String),
+    Elided,
+}
+
+fn parse_excerpt(s: &mut std::iter::Peekable<std::str::Chars>) -> Excerpt {
+    let skip_ws = |s: &mut std::iter::Peekable<std::str::Chars>| {
+        while s.peek().is_some_and(|c| c.is_whitespace() || *c == ',') {
+            s.next();
+        }
+    };
+    skip_ws(s);
+    let string = |s: &mut std::iter::Peekable<std::str::Chars>| {
+        s.next();
+        let mut out = String::new();
+        for c in s.by_ref() {
+            if c == '"' {
+                break;
+            }
+            out.push(c);
+        }
+        out
+    };
+    match *s.peek().expect("more of the excerpt") {
+        '{' | '[' => {
+            let close = if s.next() == Some('{') { '}' } else { ']' };
+            let (mut entries, mut elements) = (Vec::new(), Vec::new());
+            loop {
+                skip_ws(s);
+                if s.peek() == Some(&close) {
+                    s.next();
+                    break;
+                }
+                if close == '}' && s.peek() == Some(&'"') {
+                    let key = string(s);
+                    skip_ws(s);
+                    assert_eq!(s.next(), Some(':'), "a key without a value: {key}");
+                    entries.push((key, parse_excerpt(s)));
+                } else {
+                    let v = parse_excerpt(s);
+                    if close == ']' {
+                        elements.push(v);
+                    }
+                }
+            }
+            if close == '}' { Excerpt::Obj(entries) } else { Excerpt::Arr(elements) }
+        }
+        '"' => match string(s) {
+            dots if dots == "..." => Excerpt::Elided,
+            text => Excerpt::Str(text),
+        },
+        '.' => {
+            while s.peek() == Some(&'.') {
+                s.next();
+            }
+            Excerpt::Elided
+        }
+        _ => {
+            let mut word = String::new();
+            while let Some(c) = s.peek().copied().filter(|c| !",]} \n".contains(*c)) {
+                word.push(c);
+                s.next();
+            }
+            if word.parse::<f64>().is_ok() { Excerpt::Num(word) } else { Excerpt::Lit(word) }
+        }
+    }
+}
+
+/// Every value the excerpt shows, compared with `real` at the same place;
+/// an array of objects with an `id` is matched by id.
+fn compare_excerpt(path: &str, shown: &Excerpt, real: &serde_json::Value, wrong: &mut Vec<String>) {
+    match shown {
+        Excerpt::Elided => {}
+        Excerpt::Obj(entries) => {
+            for (k, v) in entries {
+                match real.get(k) {
+                    Some(r) => compare_excerpt(&format!("{path}.{k}"), v, r, wrong),
+                    None => wrong.push(format!("{path}.{k}: not in the real output")),
+                }
+            }
+        }
+        Excerpt::Arr(elements) => {
+            let real = real.as_array().map(Vec::as_slice).unwrap_or_default();
+            for (i, e) in elements.iter().enumerate() {
+                let id = match e {
+                    Excerpt::Obj(entries) => entries.iter().find(|(k, _)| k == "id").and_then(|(_, v)| match v {
+                        Excerpt::Str(s) => Some(s.clone()),
+                        _ => None,
+                    }),
+                    _ => None,
+                };
+                let r = match &id {
+                    Some(id) => real.iter().find(|r| r["id"] == id.as_str()),
+                    None => real.get(i),
+                };
+                match r {
+                    Some(r) => compare_excerpt(&format!("{path}[{}]", id.unwrap_or(i.to_string())), e, r, wrong),
+                    None if matches!(e, Excerpt::Elided) => {}
+                    None => wrong.push(format!("{path}[{i}]: not in the real output")),
+                }
+            }
+        }
+        Excerpt::Num(n) => {
+            let decimals = n.split_once('.').map_or(0, |(_, d)| d.len());
+            let got = real.as_f64().map(|r| format!("{r:.decimals$}"));
+            if got.as_deref() != Some(n.as_str()) {
+                wrong.push(format!("{path}: shows {n}, the report gives {real}"));
+            }
+        }
+        Excerpt::Str(s) => {
+            if real.as_str() != Some(s) {
+                wrong.push(format!("{path}: shows {s:?}, the report gives {real}"));
+            }
+        }
+        Excerpt::Lit(l) => {
+            if real.to_string() != *l {
+                wrong.push(format!("{path}: shows {l}, the report gives {real}"));
+            }
+        }
+    }
+}
+
+/// docs/experiments.md's `fleet report --json` excerpts show what the
+/// report of the committed paper-x8 records gives (all but `sensitivity`,
+/// which is the sensitivity report's: its records are not committed, and
+/// `sweep::the_committed_sensitivity_report_is_the_sensitivity_preset`
+/// checks that report).
+#[test]
+fn experiments_doc_report_json_is_real() {
+    let doc = "docs/experiments.md";
+    let committed = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../docs/results/paper");
+    let dir = Dir::new("docs-report");
+    for f in ["sweep.json", "runs.jsonl"] {
+        std::fs::copy(committed.join(f), dir.path(f)).unwrap();
+    }
+    let run = crate::harness::fleet(&["report", dir.s(), "--json"], WATCHDOG);
+    let real = run.json();
+    let all = blocks(&repo_file(doc));
+    let shown: Vec<&Block> = all.iter().filter(|b| b.info == "json").collect();
+    assert_eq!(shown.len(), 2, "{doc} shows two report excerpts");
+    let mut wrong = Vec::new();
+    for block in shown {
+        let text = block.lines.join("\n");
+        let mut excerpt = match parse_excerpt(&mut text.chars().peekable()) {
+            Excerpt::Obj(entries) => entries,
+            other => panic!("{doc}:{}: not an object: {other:?}", block.first),
+        };
+        excerpt.retain(|(k, _)| k != "sensitivity");
+        let before = wrong.len();
+        compare_excerpt("", &Excerpt::Obj(excerpt), &real, &mut wrong);
+        for w in &mut wrong[before..] {
+            *w = format!("{doc}:{} (the block): {w}", block.first);
+        }
+    }
+    assert!(wrong.is_empty(), "{doc}'s report excerpts are not the report's:\n{}", wrong.join("\n"));
+    // The Replicates section's example, in words.
+    let r = &real["ratios"]["forage"]["state_vs_none"];
+    let (avg, rep) = (r["avg"].as_f64().unwrap(), &r["replicates"]["avg"]);
+    let (lo, hi) = (rep["ci95"][0].as_f64().unwrap(), rep["ci95"][1].as_f64().unwrap());
+    let words = format!(
+        "+{:.1} % with base seed 1, and its mean over base seeds 1-8 is +{:.1} %, with a 95 % interval of ± {:.1} %",
+        100.0 * avg,
+        100.0 * rep["mean"].as_f64().unwrap(),
+        100.0 * (hi - lo) / 2.0
+    );
+    let text = repo_file(doc).split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(text.contains(&words), "{doc} does not say `{words}`");
+    assert!(avg < lo || avg > hi, "{doc} says the seed-1 figure lies outside the interval");
+}
