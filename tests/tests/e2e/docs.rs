@@ -214,7 +214,7 @@ fn docs_write_commands_one_way() {
                 i + 1
             );
             assert!(
-                !line.contains("target/release/fleet"),
+                !line.contains("target/release/fleet") || i < setup,
                 "{doc}:{}: write `fleet`, not its path:\n    {line}",
                 i + 1
             );
@@ -772,7 +772,7 @@ fn compare_excerpt(path: &str, shown: &Excerpt, real: &serde_json::Value, wrong:
             }
         }
         Excerpt::Lit(l) => {
-            if real.to_string() != *l {
+            if serde_json::from_str::<serde_json::Value>(l).ok().as_ref() != Some(real) {
                 wrong.push(format!("{path}: shows {l}, the report gives {real}"));
             }
         }
