@@ -1,0 +1,408 @@
+//! The JSON shapes of the recording's other channels, one record type per
+//! message: `/world`, `/perception`, `/commands`, `/latency`, `/radio`,
+//! `/events` (Foxglove's `Log`) and `/run`; their JSON Schemas are in
+//! [`crate::schema`].
+//!
+//! [`Records`] turns the fleet's wire messages into these records and
+//! encodes them, reusing its buffers from message to message so that
+//! recording a step does not allocate once they have grown. The scene's
+//! shapes are in [`super::scene`]; writing messages is [`super::writer`]'s
+//! business.
+
+use super::scene::Time;
+use crate::json::{self, json_object};
+use fleet_core::wire::{Command, FleetEvent, Perception, RadioMsg, RobotState, StepLatency, WorldState};
+use serde::Serialize;
+
+#[cfg_attr(test, derive(Serialize))]
+struct Log<'a> {
+    timestamp: Time,
+    level: u8,
+    message: &'a str,
+    name: &'a str,
+    file: &'static str,
+    line: u32,
+}
+json_object!(Log<'a> { timestamp, level, message, name, file, line });
+
+#[cfg_attr(test, derive(Serialize))]
+struct RobotRecord {
+    id: usize,
+    x: f32,
+    y: f32,
+    heading: f32,
+    state: &'static str,
+    failed: bool,
+    attached: i32,
+}
+json_object!(RobotRecord { id, x, y, heading, state, failed, attached });
+
+#[cfg_attr(test, derive(Serialize))]
+struct AttractorRecord {
+    id: usize,
+    x: f32,
+    y: f32,
+    mass: f32,
+    active: bool,
+    carriers: u32,
+}
+json_object!(AttractorRecord { id, x, y, mass, active, carriers });
+
+#[cfg_attr(test, derive(Serialize))]
+struct WorldRecord<'a> {
+    step: u32,
+    digest: &'a str,
+    completed: bool,
+    removed: u32,
+    grazed: u32,
+    grazable: u32,
+    robots: &'a [RobotRecord],
+    attractors: &'a [AttractorRecord],
+}
+json_object!(WorldRecord<'a> { step, digest, completed, removed, grazed, grazable, robots, attractors });
+
+#[cfg_attr(test, derive(Serialize))]
+struct Latency {
+    published: u64,
+    received: u64,
+    computed: u64,
+    sent: u64,
+}
+json_object!(Latency { published, received, computed, sent });
+
+#[cfg_attr(test, derive(Serialize))]
+struct CommandRecord {
+    step: u32,
+    robot: u32,
+    vx: f32,
+    vy: f32,
+    state: &'static str,
+    target: i32,
+    radio: bool,
+    /// Monotonic timestamps (ns) when latency profiling was on.
+    #[cfg_attr(test, serde(skip_serializing_if = "Option::is_none"))]
+    latency: Option<Latency>,
+}
+json_object!(CommandRecord { step, robot, vx, vy, state, target, radio } skip_none { latency });
+
+#[cfg_attr(test, derive(Serialize))]
+struct RobotLatencyRecord {
+    robot: usize,
+    perception_us: f64,
+    compute_us: f64,
+    command_us: f64,
+    round_trip_us: f64,
+}
+json_object!(RobotLatencyRecord { robot, perception_us, compute_us, command_us, round_trip_us });
+
+#[cfg_attr(test, derive(Serialize))]
+struct LatencyRecord<'a> {
+    step: u32,
+    step_us: f64,
+    /// The robots that answered in the step.
+    robots: &'a [RobotLatencyRecord],
+}
+json_object!(LatencyRecord<'a> { step, step_us, robots });
+
+#[cfg_attr(test, derive(Serialize))]
+struct Xy {
+    x: f32,
+    y: f32,
+}
+json_object!(Xy { x, y });
+
+#[cfg_attr(test, derive(Serialize))]
+struct PerceptionRecord<'a> {
+    step: u32,
+    robot: u32,
+    x: f32,
+    y: f32,
+    heading: f32,
+    attached: i32,
+    obstacles: u32,
+    /// Ids of the attractors and robots in view (their positions are in `/world`).
+    attractors: &'a [i32],
+    robots: &'a [u32],
+    sonar: &'a [f32],
+    /// Ungrazed cells in the graze window.
+    ungrazed: u32,
+}
+json_object!(PerceptionRecord<'a> { step, robot, x, y, heading, attached, obstacles, attractors, robots, sonar, ungrazed });
+
+#[cfg_attr(test, derive(Serialize))]
+struct RadioRecord<'a> {
+    step: u32,
+    /// The step its receivers read it in; null if the run ended first.
+    read_step: Option<u32>,
+    sender: u32,
+    x: f32,
+    y: f32,
+    busy: bool,
+    goal: Option<Xy>,
+    delivered: &'a [u32],
+    dropped: &'a [u32],
+    out_of_range: &'a [u32],
+}
+json_object!(RadioRecord<'a> { step, read_step, sender, x, y, busy, goal, delivered, dropped, out_of_range });
+
+#[derive(Serialize)]
+struct RunRecord<'a, T: Serialize> {
+    kind: &'static str,
+    #[serde(flatten)]
+    body: &'a T,
+}
+
+/// Buffers reused from message to message.
+#[derive(Default)]
+pub(super) struct Records {
+    latencies: Vec<RobotLatencyRecord>,
+    robots: Vec<RobotRecord>,
+    attractors: Vec<AttractorRecord>,
+    seen_attractors: Vec<i32>,
+    seen_robots: Vec<u32>,
+    /// The world state's digest, in hex.
+    digest: String,
+}
+
+impl Records {
+    /// Encode the world after a step (`/world`) into `o`.
+    pub(super) fn world(&mut self, o: &mut Vec<u8>, s: &WorldState) {
+        self.robots.clear();
+        for (i, r) in s.robots[..s.n_robots as usize].iter().enumerate() {
+            self.robots.push(RobotRecord {
+                id: i,
+                x: r.position[0],
+                y: r.position[1],
+                heading: r.heading[1].atan2(r.heading[0]),
+                state: RobotState::from_u8(r.state).unwrap_or(RobotState::Wander).name(),
+                failed: r.failed == 1,
+                attached: r.attached,
+            });
+        }
+        self.attractors.clear();
+        for (i, a) in s.attractors[..s.n_attractors as usize].iter().enumerate() {
+            self.attractors.push(AttractorRecord {
+                id: i,
+                x: a.position[0],
+                y: a.position[1],
+                mass: a.mass,
+                active: a.active == 1,
+                carriers: a.carriers,
+            });
+        }
+        self.digest.clear();
+        use std::fmt::Write as _;
+        let _ = write!(self.digest, "{:016x}", s.digest);
+        let world = WorldRecord {
+            step: s.step,
+            digest: &self.digest,
+            completed: s.completed == 1,
+            removed: s.removed,
+            grazed: s.grazed,
+            grazable: s.grazable,
+            robots: &self.robots,
+            attractors: &self.attractors,
+        };
+        json::encode(o, &world);
+    }
+
+    /// Encode what one robot perceived in a step (`/perception`) into `o`.
+    pub(super) fn perception(&mut self, o: &mut Vec<u8>, p: &Perception) {
+        self.seen_attractors.clear();
+        self.seen_attractors.extend(p.attractors().iter().map(|a| a.id));
+        self.seen_robots.clear();
+        self.seen_robots.extend(p.robots().iter().map(|r| r.id));
+        let rows = (p.n_graze_rows as usize).min(p.graze.len());
+        let ungrazed = p.graze[..rows].iter().map(|r| r[0].count_ones() + r[1].count_ones()).sum();
+        let rec = PerceptionRecord {
+            step: p.step,
+            robot: p.robot,
+            x: p.position[0],
+            y: p.position[1],
+            heading: p.heading[1].atan2(p.heading[0]),
+            attached: p.attached,
+            obstacles: p.n_obstacles,
+            attractors: &self.seen_attractors,
+            robots: &self.seen_robots,
+            sonar: p.sonar(),
+            ungrazed,
+        };
+        json::encode(o, &rec);
+    }
+
+    /// Encode one step's latency samples (`/latency`) into `o`.
+    pub(super) fn latency(&mut self, o: &mut Vec<u8>, l: &StepLatency) {
+        let us = |ns: u64| ns as f64 / 1000.0;
+        self.latencies.clear();
+        for (robot, stamps) in l.robots.iter().enumerate().take(l.n_robots as usize) {
+            if let Some([perception, compute, command, round_trip]) = stamps.stages() {
+                self.latencies.push(RobotLatencyRecord {
+                    robot,
+                    perception_us: us(perception),
+                    compute_us: us(compute),
+                    command_us: us(command),
+                    round_trip_us: us(round_trip),
+                });
+            }
+        }
+        let rec =
+            LatencyRecord { step: l.step, step_us: us(l.t_applied.saturating_sub(l.t_begin)), robots: &self.latencies };
+        json::encode(o, &rec);
+    }
+}
+
+/// Encode one motor command (`/commands`) into `o`.
+pub(super) fn command(o: &mut Vec<u8>, c: &Command) {
+    let latency = (c.t_published != 0).then_some(Latency {
+        published: c.t_published,
+        received: c.t_received,
+        computed: c.t_computed,
+        sent: c.t_sent,
+    });
+    let rec = CommandRecord {
+        step: c.step,
+        robot: c.robot,
+        vx: c.velocity[0],
+        vy: c.velocity[1],
+        state: c.state().name(),
+        target: c.target,
+        radio: c.radio == 1,
+        latency,
+    };
+    json::encode(o, &rec);
+}
+
+/// Encode one radio message and what became of it at every receiver
+/// (`/radio`) into `o`.
+pub(super) fn radio(
+    o: &mut Vec<u8>,
+    m: &RadioMsg,
+    read_step: Option<u32>,
+    delivered: &[u32],
+    dropped: &[u32],
+    out_of_range: &[u32],
+) {
+    let rec = RadioRecord {
+        step: m.step,
+        read_step,
+        sender: m.sender,
+        x: m.position[0],
+        y: m.position[1],
+        busy: m.busy == 1,
+        goal: (m.has_goal == 1).then_some(Xy { x: m.goal[0], y: m.goal[1] }),
+        delivered,
+        dropped,
+        out_of_range,
+    };
+    json::encode(o, &rec);
+}
+
+/// Encode a log line (`/events`) at `ns` into `o`.
+pub(super) fn log(o: &mut Vec<u8>, ns: u64, level: u8, source: &str, message: &str) {
+    let log = Log { timestamp: Time::ns(ns), level, message, name: source, file: "", line: 0 };
+    json::encode(o, &log);
+}
+
+/// The log line of a fleet event: level and text.
+pub fn describe(ev: &FleetEvent) -> (u8, String) {
+    use fleet_core::wire::{EventKind, FailReason};
+    let (r, s) = (ev.robot, ev.step);
+    match EventKind::from_u8(ev.kind) {
+        Some(EventKind::Started) => (2, format!("started with {} robots", ev.value)),
+        Some(EventKind::AgentReady) => (2, format!("robot {r}'s agent is ready (incarnation {})", ev.value)),
+        Some(EventKind::KillRequest) => (3, format!("robot {r} killed at step {s} (planned)")),
+        Some(EventKind::RobotFailed) => {
+            let why = FailReason::from_u8(ev.reason).map_or("failed", FailReason::name);
+            (if why == "killed" { 3 } else { 4 }, format!("robot {r} failed at step {s}: {why}"))
+        }
+        Some(EventKind::RobotRejoined) => (2, format!("robot {r} rejoined at step {s} (incarnation {})", ev.value)),
+        Some(EventKind::DeadlineMissed) => {
+            (3, format!("robot {r} missed the deadline of step {s} ({} so far)", ev.value))
+        }
+        Some(EventKind::LateCommand) => (3, format!("robot {r}'s command for step {s} came late")),
+        Some(EventKind::Finished) => {
+            let end = if ev.value == 1 { "completed" } else { "timed out" };
+            (2, format!("{end} after {s} steps"))
+        }
+        Some(EventKind::Stopped) => (3, format!("stopped at step {s}")),
+        Some(EventKind::MonitorLost) => (4, format!("the monitor was lost at step {s}")),
+        None => (3, format!("unknown event {} at step {s}", ev.kind)),
+    }
+}
+
+/// Encode a `/run` message, `{"kind": KIND, ...body}`, into `o` (through
+/// serde_json: it is written twice a run).
+pub(super) fn run<T: Serialize>(o: &mut Vec<u8>, kind: &'static str, body: &T) -> serde_json::Result<()> {
+    o.clear();
+    serde_json::to_writer(o, &RunRecord { kind, body })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::json::same;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn every_record_is_written_as_serde_json_writes_it(
+            f in proptest::array::uniform8(-100.0f32..100.0),
+            k in any::<u32>(),
+            id in -1i32..20,
+            flag in any::<bool>(),
+        ) {
+            let ts = Time::ns(k as u64 * 100_000_000 + 7);
+            same(&Log { timestamp: ts, level: 3, message: "robot 2 failed at step 9: \"killed\"", name: "monitor", file: "", line: 0 });
+
+            let robots = [RobotRecord { id: 3, x: f[0], y: f[1], heading: f[2], state: "acquire", failed: flag, attached: id }];
+            let attractors =
+                [AttractorRecord { id: 0, x: f[3], y: f[4], mass: f[5], active: !flag, carriers: k % 3 }];
+            same(&WorldRecord {
+                step: k,
+                digest: "00ff00ff00ff00ff",
+                completed: flag,
+                removed: k % 7,
+                grazed: k,
+                grazable: k / 2,
+                robots: &robots,
+                attractors: &attractors,
+            });
+            for latency in [None, Some(Latency { published: k as u64, received: 2, computed: u64::MAX, sent: 0 })] {
+                same(&CommandRecord {
+                    step: k, robot: 4, vx: f[6], vy: f[7], state: "deliver", target: id, radio: flag, latency,
+                });
+            }
+            let samples = [RobotLatencyRecord {
+                robot: 1, perception_us: f[0] as f64, compute_us: 0.125, command_us: 1e-7, round_trip_us: k as f64,
+            }];
+            same(&LatencyRecord { step: k, step_us: f[1] as f64 * 3.0, robots: &samples });
+            same(&PerceptionRecord {
+                step: k,
+                robot: 2,
+                x: f[0],
+                y: f[1],
+                heading: f[2],
+                attached: id,
+                obstacles: 17,
+                attractors: &[1, id, 4],
+                robots: &[0, k],
+                sonar: &f,
+                ungrazed: k % 100,
+            });
+            for (read_step, goal) in [(Some(k), Some(Xy { x: f[3], y: f[4] })), (None, None)] {
+                same(&RadioRecord {
+                    step: k,
+                    read_step,
+                    sender: 1,
+                    x: f[5],
+                    y: f[6],
+                    busy: flag,
+                    goal,
+                    delivered: &[0, 2],
+                    dropped: &[],
+                    out_of_range: &[k],
+                });
+            }
+        }
+    }
+}

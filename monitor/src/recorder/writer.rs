@@ -1,0 +1,255 @@
+//! The MCAP side of a recording: the file's options (chunking,
+//! compression, profile), its metadata, its channels and their schemas,
+//! message headers (log and publish time, sequence numbers, counts), the
+//! order messages are written in, and the summary written on close.
+//!
+//! [`Channels`] writes messages already encoded; what they hold is
+//! [`super::records`]' and [`super::scene`]'s business.
+
+use super::RecordError;
+use crate::schema::{COMMAND, LATENCY, LOG, PERCEPTION, RADIO, RUN, SCENE_UPDATE, SchemaDef, WORLD};
+use fleet_core::config::Setup;
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+
+/// Chunk compression of a recording.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Compression {
+    Zstd,
+    Lz4,
+    None,
+}
+
+impl std::str::FromStr for Compression {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Compression, String> {
+        match s {
+            "zstd" => Ok(Compression::Zstd),
+            "lz4" => Ok(Compression::Lz4),
+            "none" => Ok(Compression::None),
+            _ => Err(format!("compression '{s}' is not zstd, lz4 or none")),
+        }
+    }
+}
+
+impl std::fmt::Display for Compression {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Compression::Zstd => "zstd",
+            Compression::Lz4 => "lz4",
+            Compression::None => "none",
+        })
+    }
+}
+
+/// A recording's channels, in registration order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Topic {
+    Run = 0,
+    World = 1,
+    StaticScene = 2,
+    SceneAttractors = 3,
+    Scene = 4,
+    Events = 5,
+    Perception = 6,
+    Commands = 7,
+    Radio = 8,
+    Latency = 9,
+}
+
+const N_TOPICS: usize = 10;
+
+/// The channels of a recording, in registration order. The scene comes in
+/// three topics: its fixed part (obstacles, home base, border), written
+/// once; the attractors lying free, written when they change; and, written
+/// every step, the robots, the attractors being carried or consumed (they
+/// move or shrink every step) and the step's trail segments. A player that seeks shows the
+/// last message of each topic, so all three stay in view wherever one seeks.
+pub const TOPICS: [&str; N_TOPICS] = [
+    "/run",
+    "/world",
+    "/scene/static",
+    "/scene/attractors",
+    "/scene",
+    "/events",
+    "/perception",
+    "/commands",
+    "/radio",
+    "/latency",
+];
+const DEFS: [&SchemaDef; N_TOPICS] =
+    [&RUN, &WORLD, &SCENE_UPDATE, &SCENE_UPDATE, &SCENE_UPDATE, &LOG, &PERCEPTION, &COMMAND, &RADIO, &LATENCY];
+
+/// zstd worker threads: none; the recorder compresses on its own thread
+/// (the machine's cores belong to the fleet, and a worker would cost a copy
+/// and a hand-off per chunk segment).
+const COMPRESSION_THREADS: u32 = 0;
+/// zstd level: 1, the fastest; recordings are JSON and compress well anyway.
+const ZSTD_LEVEL: u32 = 1;
+/// Chunk size before compression.
+pub(crate) const CHUNK_SIZE: u64 = 1 << 20;
+
+/// A message held back until its step is closed.
+struct Held {
+    topic: Topic,
+    log_step: u32,
+    publish_step: u32,
+    data: Vec<u8>,
+}
+
+/// The channels of an MCAP file being written.
+///
+/// Messages are written in log-time order: one whose step is later than the
+/// last world state recorded waits until that step's world state comes
+/// (a monitor that lags takes messages of several steps at once).
+pub(super) struct Channels<W: Write + Seek> {
+    w: mcap::Writer<W>,
+    channel_ids: [u16; N_TOPICS],
+    sequence: [u32; N_TOPICS],
+    counts: [u64; N_TOPICS],
+    period_ns: u64,
+    /// The step of the last world state written.
+    closed: Option<u32>,
+    held: Vec<Held>,
+    /// Buffers of written held messages, for reuse.
+    spare: Vec<Vec<u8>>,
+}
+
+impl<W: Write + Seek> Channels<W> {
+    /// Start an MCAP file for a recording of `setup`: its options, the
+    /// setup as metadata, and every channel with its schema.
+    pub(super) fn create(out: W, compression: Compression, setup: &Setup) -> Result<Self, RecordError> {
+        let opts = mcap::WriteOptions::new()
+            .compression(match compression {
+                Compression::Zstd => Some(mcap::Compression::Zstd),
+                Compression::Lz4 => Some(mcap::Compression::Lz4),
+                Compression::None => None,
+            })
+            .compression_level(ZSTD_LEVEL)
+            .compression_threads(COMPRESSION_THREADS)
+            .chunk_size(Some(CHUNK_SIZE))
+            .profile("fleet")
+            .library(concat!("fleet ", env!("CARGO_PKG_VERSION")));
+        let mut w = opts.create(out)?;
+        // Metadata first: written later, it would close a chunk holding only
+        // the schema and channel records.
+        let mut meta = BTreeMap::new();
+        meta.insert("setup".to_string(), serde_json::to_string(setup)?);
+        w.write_metadata(&mcap::records::Metadata { name: "fleet.setup".into(), metadata: meta })?;
+        let mut channel_ids = [0u16; N_TOPICS];
+        for (k, def) in DEFS.iter().enumerate() {
+            let schema = w.add_schema(def.name, "jsonschema", def.text.as_bytes())?;
+            channel_ids[k] = w.add_channel(schema, TOPICS[k], "json", &BTreeMap::new())?;
+        }
+        // Through the value's shortest decimal form: 0.1 (an f32) is 0.1 s, not 0.100000001 s.
+        let period = setup.params.world.step_period.value;
+        let period_ns = (period.to_string().parse::<f64>().unwrap_or(period as f64) * 1e9).round() as u64;
+        Ok(Channels {
+            w,
+            channel_ids,
+            sequence: [0; N_TOPICS],
+            counts: [0; N_TOPICS],
+            period_ns,
+            closed: None,
+            held: Vec::new(),
+            spare: Vec::new(),
+        })
+    }
+
+    /// The step period, in ns.
+    pub(super) fn period_ns(&self) -> u64 {
+        self.period_ns
+    }
+
+    /// Simulation time of `step`, in ns.
+    pub(super) fn time_ns(&self, step: u32) -> u64 {
+        step as u64 * self.period_ns
+    }
+
+    /// The step of the last world state written.
+    pub(super) fn closed(&self) -> Option<u32> {
+        self.closed
+    }
+
+    /// Close `step`: write the messages held for it and before, and from
+    /// now on write those of steps up to it at once. Called as its world
+    /// state comes, before that is written.
+    pub(super) fn close(&mut self, step: u32) -> Result<(), RecordError> {
+        self.release(Some(step))?;
+        self.closed = Some(step);
+        Ok(())
+    }
+
+    /// Write the message `data` now, or hold it until its step is closed
+    /// (the world and scene topics are written at once: they close a step).
+    pub(super) fn put(
+        &mut self,
+        topic: Topic,
+        log_step: u32,
+        publish_step: u32,
+        data: &[u8],
+    ) -> Result<(), RecordError> {
+        if self.closed.is_none_or(|c| log_step > c)
+            && !matches!(topic, Topic::World | Topic::Scene | Topic::StaticScene | Topic::SceneAttractors)
+        {
+            let mut held = self.spare.pop().unwrap_or_default();
+            held.clear();
+            held.extend_from_slice(data);
+            self.held.push(Held { topic, log_step, publish_step, data: held });
+            return Ok(());
+        }
+        let header = self.header(topic, log_step, publish_step);
+        self.w.write_to_known_channel(&header, data)?;
+        Ok(())
+    }
+
+    fn header(&mut self, topic: Topic, log_step: u32, publish_step: u32) -> mcap::records::MessageHeader {
+        let ch = topic as usize;
+        self.sequence[ch] = self.sequence[ch].wrapping_add(1);
+        self.counts[ch] += 1;
+        mcap::records::MessageHeader {
+            channel_id: self.channel_ids[ch],
+            sequence: self.sequence[ch],
+            log_time: self.time_ns(log_step),
+            publish_time: self.time_ns(publish_step),
+        }
+    }
+
+    /// Write the held messages of steps up to `step` (all: `None`), in the
+    /// order they came.
+    pub(super) fn release(&mut self, step: Option<u32>) -> Result<(), RecordError> {
+        if self.held.is_empty() {
+            return Ok(());
+        }
+        let held = std::mem::take(&mut self.held);
+        for h in held {
+            if step.is_none_or(|s| h.log_step <= s) {
+                let header = self.header(h.topic, h.log_step, h.publish_step);
+                self.w.write_to_known_channel(&header, &h.data)?;
+                self.spare.push(h.data);
+            } else {
+                self.held.push(h);
+            }
+        }
+        Ok(())
+    }
+
+    /// Close the current chunk and write it out.
+    pub(super) fn flush(&mut self) -> Result<(), RecordError> {
+        self.w.flush()?;
+        Ok(())
+    }
+
+    /// Messages written so far, per topic (a held one counts once written).
+    pub(super) fn counts(&self) -> Vec<(&'static str, u64)> {
+        TOPICS.iter().copied().zip(self.counts).collect()
+    }
+
+    /// Write what is held, the summary (with statistics and indexes), and
+    /// close the file.
+    pub(super) fn finish(mut self) -> Result<Vec<(&'static str, u64)>, RecordError> {
+        self.release(None)?;
+        self.w.finish()?;
+        Ok(self.counts())
+    }
+}
