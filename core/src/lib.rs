@@ -27,4 +27,5 @@ pub mod process;
 pub mod profile;
 pub mod result;
 pub mod seed;
+pub mod text;
 pub mod wire;

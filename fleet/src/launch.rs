@@ -18,6 +18,7 @@ use fleet_core::channels::{self, CONTROL_EVENT, Role, WaitMode, event_id};
 use fleet_core::config::Setup;
 use fleet_core::isolation;
 use fleet_core::result::RunResult;
+use fleet_core::text::count;
 use fleet_core::wire::{Control, ControlKind, EventKind, FailReason, FleetEvent, Hello};
 use fleet_monitor::node::MonitorReport;
 use fleet_monitor::recorder::Compression;
@@ -179,10 +180,11 @@ impl RecordingInfo {
         let total: u64 = self.messages.values().sum();
         match &self.problem {
             None => format!(
-                "recorded {total} messages ({:.1} MB) to {}, {} gaps",
+                "recorded {} ({:.1} MB) to {}, {}",
+                count(total, "message"),
                 self.bytes as f64 / 1e6,
                 self.path.display(),
-                self.gaps
+                count(self.gaps, "gap")
             ),
             Some(p) => format!("recording {} is incomplete: {p}", self.path.display()),
         }
@@ -194,14 +196,14 @@ impl LaunchReport {
         let mut s = self.result.summary();
         let mode = if self.stopped { format!("{} (stopped)", self.mode) } else { self.mode.clone() };
         s += &format!(
-            "\nfleet {}: {} processes ({} agents started), {}, {:.0} steps/s, {} missed deadlines, {} late commands",
+            "\nfleet {}: {} ({} started), {}, {:.0} steps/s, {}, {}",
             self.fleet_id,
-            self.result.robots + 1 + self.recording.is_some() as usize,
-            self.agents_started,
+            count((self.result.robots + 1 + self.recording.is_some() as usize) as u64, "process"),
+            count(self.agents_started as u64, "agent"),
             mode,
             self.steps_per_second,
-            self.missed_deadlines,
-            self.late_commands
+            count(self.missed_deadlines, "missed deadline"),
+            count(self.late_commands, "late command")
         );
         if let Some(l) = &self.latency {
             s += &format!("\n{}", l.table());

@@ -29,16 +29,6 @@ pub fn exit_code(result: &RunResult) -> ExitCode {
 }
 
 /// `1 table`, `4 tables`: a count in plain English.
-pub fn count(n: usize, what: &str) -> String {
-    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn counts_read_as_english() {
-        assert_eq!(super::count(1, "robot"), "1 robot");
-        assert_eq!(super::count(0, "robot"), "0 robots");
-        assert_eq!(super::count(3, "agent"), "3 agents");
-    }
+pub fn count(n: usize, noun: &str) -> String {
+    fleet_core::text::count(n as u64, noun)
 }

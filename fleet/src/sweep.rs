@@ -21,6 +21,7 @@ use anyhow::{Context, Result, bail, ensure};
 use fleet_core::config::{CommLevel, DEFAULT_RESTART_DELAY, Degradation, FaultPlan, MassVariant, RunConfig, Task};
 use fleet_core::params::{Overrides, Params};
 use fleet_core::result::REJOINED;
+use fleet_core::text::count;
 use fleet_core::wire::FailReason;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
@@ -764,10 +765,10 @@ impl SweepSummary {
             (n, Some(had)) => format!(" (grown from {had} to {n} replicates)"),
         };
         format!(
-            "sweep {}{replicates}{shard}: ran {} of {} runs{skipped} in {}, {} at a time ({}): {} robot-steps/s, {} timeouts{all_failed}\nrecords in {}; tables and figures: fleet report {}",
+            "sweep {}{replicates}{shard}: ran {} of {}{skipped} in {}, {} at a time ({}): {} robot-steps/s, {}{all_failed}\nrecords in {}; tables and figures: fleet report {}",
             self.grid,
             self.ran,
-            self.shard_runs,
+            count(self.shard_runs as u64, "run"),
             wall_time(self.seconds),
             self.jobs,
             match self.transport {
@@ -775,7 +776,7 @@ impl SweepSummary {
                 Transport::Ipc => "through real fleets",
             },
             rate(self.robot_steps_per_second),
-            self.timeouts,
+            count(self.timeouts as u64, "timeout"),
             self.records.display(),
             self.out.display(),
         )

@@ -13,6 +13,7 @@
 //! covers the chunks too.
 
 use crate::recorder::CHUNK_SIZE;
+use fleet_core::text::count;
 use mcap::McapError;
 use mcap::records::{ChunkHeader, Record, op};
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -507,12 +508,12 @@ impl Report {
             false => format!("no {what} CRC (the file has none)"),
         };
         format!(
-            "{}: ok: {} messages on {} channels in {} chunks, {} bytes; checked: every chunk's CRC and decompressed size, {}, {}, the chunk indexes, a schema for every channel, every message decoding as JSON, every channel's count against the statistics",
+            "{}: ok: {} on {} in {}, {}; checked: every chunk's CRC and decompressed size, {}, {}, the chunk indexes, a schema for every channel, every message decoding as JSON, every channel's count against the statistics",
             self.path,
-            self.messages,
-            self.channels.len(),
-            self.chunks,
-            self.bytes,
+            count(self.messages, "message"),
+            count(self.channels.len() as u64, "channel"),
+            count(self.chunks as u64, "chunk"),
+            count(self.bytes, "byte"),
             crc(self.crcs.data_section, "data section"),
             crc(self.crcs.summary, "summary"),
         )
@@ -521,11 +522,17 @@ impl Report {
     /// What `fleet inspect` prints.
     pub fn inspection(&self) -> String {
         let mut s = format!(
-            "{}\n{} bytes, {} messages in {} chunks, simulation time {:.1}-{:.1} s\n\nchannels:\n",
-            self.path, self.bytes, self.messages, self.chunks, self.start_s, self.end_s
+            "{}\n{}, {} in {}, simulation time {:.1}-{:.1} s\n\nchannels:\n",
+            self.path,
+            count(self.bytes, "byte"),
+            count(self.messages, "message"),
+            count(self.chunks as u64, "chunk"),
+            self.start_s,
+            self.end_s
         );
         for c in &self.channels {
-            s += &format!("  {:18} {:22} {:>8} messages ({})\n", c.topic, c.schema, c.messages, c.encoding);
+            let word = if c.messages == 1 { "message " } else { "messages" };
+            s += &format!("  {:18} {:22} {:>8} {word} ({})\n", c.topic, c.schema, c.messages, c.encoding);
         }
         if let Some(cfg) = self.setup.as_ref().and_then(|v| v.get("config")) {
             s += &format!("\nconfiguration: {cfg}\n");

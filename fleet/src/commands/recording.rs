@@ -1,6 +1,6 @@
 //! `fleet verify`, `fleet inspect`, `fleet plot`: a recording read back.
 
-use crate::output::emit;
+use crate::output::{count, emit};
 use anyhow::{Context, Result};
 use clap::Args;
 use std::path::PathBuf;
@@ -46,6 +46,7 @@ pub fn inspect(args: FileArgs) -> Result<ExitCode> {
 pub fn plot(args: PlotArgs) -> Result<ExitCode> {
     let drawn = fleet_monitor::plot::plot(&args.file, &args.out, args.size)
         .with_context(|| format!("{} cannot be plotted", args.file.display()))?;
-    emit(&format!("wrote {} ({} robots, {} steps)", drawn.out.display(), drawn.robots, drawn.steps))?;
+    let (robots, steps) = (count(drawn.robots, "robot"), count(drawn.steps as usize, "step"));
+    emit(&format!("wrote {} ({robots}, {steps})", drawn.out.display()))?;
     Ok(ExitCode::SUCCESS)
 }

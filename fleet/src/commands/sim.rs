@@ -40,7 +40,7 @@ pub fn run(args: SimArgs) -> Result<ExitCode> {
     let result = match &args.record {
         Some(path) => {
             let (result, summary) = crate::record::run_recorded(sim, path, args.compression)?;
-            eprintln!("recorded {} messages to {}", summary.total(), path.display());
+            eprintln!("recorded {} to {}", fleet_core::text::count(summary.total(), "message"), path.display());
             result
         }
         None => sim.run(),

@@ -308,7 +308,7 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
     use fleet_core::wire::{EventKind, FailReason};
     let (r, s) = (ev.robot, ev.step);
     match EventKind::from_u8(ev.kind) {
-        Some(EventKind::Started) => (2, format!("started with {} robots", ev.value)),
+        Some(EventKind::Started) => (2, format!("started with {}", fleet_core::text::count(ev.value as u64, "robot"))),
         Some(EventKind::AgentReady) => (2, format!("robot {r}'s agent is ready (incarnation {})", ev.value)),
         Some(EventKind::KillRequest) => (3, format!("robot {r} killed at step {s} (planned)")),
         Some(EventKind::RobotFailed) => {
@@ -322,7 +322,7 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
         Some(EventKind::LateCommand) => (3, format!("robot {r}'s command for step {s} came late")),
         Some(EventKind::Finished) => {
             let end = if ev.value == 1 { "completed" } else { "timed out" };
-            (2, format!("{end} after {s} steps"))
+            (2, format!("{end} after {}", fleet_core::text::count(s as u64, "step")))
         }
         Some(EventKind::Stopped) => (3, format!("stopped at step {s}")),
         Some(EventKind::MonitorLost) => (4, format!("the monitor was lost at step {s}")),
