@@ -734,6 +734,8 @@ fn compare_excerpt(path: &str, shown: &Excerpt, real: &serde_json::Value, wrong:
             for (k, v) in entries {
                 match real.get(k) {
                     Some(r) => compare_excerpt(&format!("{path}.{k}"), v, r, wrong),
+                    // `"claim": "..."`: a value left out, of a key rebuilt without it.
+                    None if matches!(v, Excerpt::Elided) => {}
                     None => wrong.push(format!("{path}.{k}: not in the real output")),
                 }
             }
@@ -742,14 +744,16 @@ fn compare_excerpt(path: &str, shown: &Excerpt, real: &serde_json::Value, wrong:
             let real = real.as_array().map(Vec::as_slice).unwrap_or_default();
             for (i, e) in elements.iter().enumerate() {
                 let id = match e {
-                    Excerpt::Obj(entries) => entries.iter().find(|(k, _)| k == "id").and_then(|(_, v)| match v {
-                        Excerpt::Str(s) => Some(s.clone()),
-                        _ => None,
-                    }),
+                    Excerpt::Obj(entries) => {
+                        entries.iter().find(|(k, _)| k == "id" || k == "study").and_then(|(_, v)| match v {
+                            Excerpt::Str(s) => Some(s.clone()),
+                            _ => None,
+                        })
+                    }
                     _ => None,
                 };
                 let r = match &id {
-                    Some(id) => real.iter().find(|r| r["id"] == id.as_str()),
+                    Some(id) => real.iter().find(|r| r["id"] == id.as_str() || r["study"] == id.as_str()),
                     None => real.get(i),
                 };
                 match r {
@@ -767,7 +771,11 @@ fn compare_excerpt(path: &str, shown: &Excerpt, real: &serde_json::Value, wrong:
             }
         }
         Excerpt::Str(s) => {
-            if real.as_str() != Some(s) {
+            let same = match s.strip_suffix("...") {
+                Some(start) => real.as_str().is_some_and(|r| r.starts_with(start)),
+                None => real.as_str() == Some(s),
+            };
+            if !same {
                 wrong.push(format!("{path}: shows {s:?}, the report gives {real}"));
             }
         }
@@ -780,8 +788,9 @@ fn compare_excerpt(path: &str, shown: &Excerpt, real: &serde_json::Value, wrong:
 }
 
 /// docs/experiments.md's `fleet report --json` excerpts show what the
-/// report of the committed paper-x8 records gives (all but `sensitivity`,
-/// which is the sensitivity report's: its records are not committed, and
+/// report of the committed paper-x8 records gives, and under `sensitivity`
+/// what the committed sensitivity report says (its records are not
+/// committed: its table and grid stand for them, and
 /// `sweep::the_committed_sensitivity_report_is_the_sensitivity_preset`
 /// checks that report).
 #[test]
@@ -804,8 +813,11 @@ fn experiments_doc_report_json_is_real() {
             Excerpt::Obj(entries) => entries,
             other => panic!("{doc}:{}: not an object: {other:?}", block.first),
         };
-        excerpt.retain(|(k, _)| k != "sensitivity");
         let before = wrong.len();
+        if let Some(at) = excerpt.iter().position(|(k, _)| k == "sensitivity") {
+            let (_, sensitivity) = excerpt.remove(at);
+            compare_excerpt(".sensitivity", &sensitivity, &committed_sensitivity(), &mut wrong);
+        }
         compare_excerpt("", &Excerpt::Obj(excerpt), &real, &mut wrong);
         for w in &mut wrong[before..] {
             *w = format!("{doc}:{} (the block): {w}", block.first);
@@ -825,4 +837,54 @@ fn experiments_doc_report_json_is_real() {
     let text = repo_file(doc).split_whitespace().collect::<Vec<_>>().join(" ");
     assert!(text.contains(&words), "{doc} does not say `{words}`");
     assert!(avg < lo || avg > hi, "{doc} says the seed-1 figure lies outside the interval");
+}
+
+/// The `sensitivity` of the committed sensitivity report, as `fleet report
+/// --json` gives it, rebuilt from its committed table and grid (its
+/// records are not committed): the rows and `not_run`.
+fn committed_sensitivity() -> serde_json::Value {
+    use serde_json::{Map, Value, json};
+    let dir = "docs/results/sensitivity";
+    let csv = repo_file(&format!("{dir}/tables/sensitivity.csv"));
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let rows: Vec<Value> = lines
+        .map(|line| {
+            let cells: Vec<&str> = line.split(',').collect();
+            let cell = |name: &str| cells[header.iter().position(|h| *h == name).unwrap()];
+            let (mut speedup, mut improvement, mut conclusions) = (Map::new(), Map::new(), Map::new());
+            for (h, c) in header.iter().zip(&cells) {
+                let number = || Value::from(c.parse::<f64>().unwrap());
+                if let Some(task) = h.strip_prefix("speedup_") {
+                    speedup.insert(task.into(), number());
+                } else if let Some(pair) = ["state_vs_none", "goal_vs_none", "goal_vs_state"].iter().find(|p| h.ends_with(*p)) {
+                    let task = h[..h.len() - pair.len() - 1].to_string();
+                    let entry = improvement.entry(task).or_insert_with(|| json!({}));
+                    entry[*pair] = number();
+                } else if h.len() == 1 {
+                    conclusions.insert(h.to_string(), Value::from(*c == "1"));
+                }
+            }
+            let set = if cell("value") == "-" {
+                json!({})
+            } else {
+                let alternative: Value = serde_json::from_str(cell("alternative")).unwrap_or(Value::from(cell("alternative")));
+                json!({ cell("value"): alternative })
+            };
+            json!({"study": cell("study"), "set": set, "speedup": speedup, "improvement": improvement, "conclusions": conclusions})
+        })
+        .collect();
+    // Per conclusion: robust when no row that tests it (0 or 1) differs
+    // from the baseline's, which it holds as; the rows that differ flip it.
+    let verdicts: Vec<Value> = ('a'..='j')
+        .map(|id| {
+            let id = id.to_string();
+            let holds = &rows[0]["conclusions"][&id];
+            let flipped_by: Vec<&Value> =
+                rows.iter().filter(|r| r["conclusions"][&id] != *holds).map(|r| &r["study"]).collect();
+            json!({"id": id, "robust": flipped_by.is_empty(), "holds": holds, "flipped_by": flipped_by})
+        })
+        .collect();
+    let manifest: Value = serde_json::from_str(&repo_file(&format!("{dir}/sweep.json"))).unwrap();
+    json!({"rows": rows, "conclusions": verdicts, "not_run": manifest["grid"]["not_run"]})
 }
