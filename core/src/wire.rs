@@ -38,46 +38,80 @@ pub const MAX_COMM_DELAY: u32 = 32;
 /// Marks "no attractor" in `i32` attractor fields.
 pub const NONE: i32 = -1;
 
-/// A robot's behavioural state, as reported in its command. The paper's
-/// `acquire` covers [`RobotState::Acquire`], [`RobotState::Follow`] and
-/// [`RobotState::SeekGoal`]; fleet reports which of the three it is.
-#[repr(u8)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum RobotState {
-    /// Searching: high-gain noise, no goal.
-    Wander = 0,
-    /// Heading for work it perceives itself (an attractor or ungrazed cell).
-    Acquire = 1,
-    /// State communication: following a busy robot it heard.
-    Follow = 2,
-    /// Goal communication: heading for a goal it heard.
-    SeekGoal = 3,
-    /// Forage: attached, carrying home.
-    Deliver = 4,
-    /// Consume: attached, eating.
-    Consume = 5,
-    /// Graze: marking the cells it passes.
-    Graze = 6,
-    /// The robot's agent died: it stands still and is perceived as a robot.
-    Failed = 7,
+/// A byte on the wire that names no value of the enum it is read as (a
+/// payload from a peer of another version, or garbage).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{value} is not a {what}")]
+pub struct UnknownWireValue {
+    pub what: &'static str,
+    pub value: u8,
+}
+
+/// A `#[repr(u8)]` enum carried in a `u8` field of a payload: the enum,
+/// `ALL` (its values in wire order), and `TryFrom<u8>`, the one way a read
+/// byte becomes a value. The payloads keep their `u8` fields (the layout is
+/// the protocol); the conversion happens where a field is read.
+macro_rules! wire_enum {
+    (
+        $(#[$meta:meta])*
+        pub enum $name:ident {
+            $( $(#[$vmeta:meta])* $variant:ident = $value:literal, )+
+        }
+    ) => {
+        $(#[$meta])*
+        #[repr(u8)]
+        pub enum $name {
+            $( $(#[$vmeta])* $variant = $value, )+
+        }
+
+        impl $name {
+            /// Every value, in wire order.
+            pub const ALL: [$name; [$(stringify!($variant)),+].len()] = [$($name::$variant),+];
+
+            /// The value of a wire byte, if it names one.
+            pub fn from_u8(v: u8) -> Option<$name> {
+                $name::try_from(v).ok()
+            }
+        }
+
+        impl TryFrom<u8> for $name {
+            type Error = UnknownWireValue;
+            fn try_from(value: u8) -> Result<$name, UnknownWireValue> {
+                match value {
+                    $( $value => Ok($name::$variant), )+
+                    _ => Err(UnknownWireValue { what: stringify!($name), value }),
+                }
+            }
+        }
+    };
+}
+
+wire_enum! {
+    /// A robot's behavioural state, as reported in its command. The paper's
+    /// `acquire` covers [`RobotState::Acquire`], [`RobotState::Follow`] and
+    /// [`RobotState::SeekGoal`]; fleet reports which of the three it is.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+    pub enum RobotState {
+        /// Searching: high-gain noise, no goal.
+        Wander = 0,
+        /// Heading for work it perceives itself (an attractor or ungrazed cell).
+        Acquire = 1,
+        /// State communication: following a busy robot it heard.
+        Follow = 2,
+        /// Goal communication: heading for a goal it heard.
+        SeekGoal = 3,
+        /// Forage: attached, carrying home.
+        Deliver = 4,
+        /// Consume: attached, eating.
+        Consume = 5,
+        /// Graze: marking the cells it passes.
+        Graze = 6,
+        /// The robot's agent died: it stands still and is perceived as a robot.
+        Failed = 7,
+    }
 }
 
 impl RobotState {
-    pub const ALL: [RobotState; 8] = [
-        RobotState::Wander,
-        RobotState::Acquire,
-        RobotState::Follow,
-        RobotState::SeekGoal,
-        RobotState::Deliver,
-        RobotState::Consume,
-        RobotState::Graze,
-        RobotState::Failed,
-    ];
-
-    pub fn from_u8(v: u8) -> Option<RobotState> {
-        RobotState::ALL.get(v as usize).copied()
-    }
-
     pub fn name(self) -> &'static str {
         match self {
             RobotState::Wander => "wander",
@@ -355,71 +389,49 @@ impl WorldState {
     };
 }
 
-/// What a [`FleetEvent`] reports.
-#[repr(u8)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum EventKind {
-    /// The arena has every agent and starts stepping.
-    Started = 0,
-    /// An agent announced itself (`value`: its incarnation).
-    AgentReady = 1,
-    /// The arena asks the launcher to kill `robot`'s agent now (a planned fault).
-    KillRequest = 2,
-    /// `robot` is marked failed from `step` on (`reason`: a [`FailReason`]).
-    RobotFailed = 3,
-    /// `robot` rejoined in wander at `step` (`value`: the incarnation).
-    RobotRejoined = 4,
-    /// `robot` missed the step's deadline (`value`: missed deadlines so far).
-    DeadlineMissed = 5,
-    /// Real-time mode: `robot`'s command for `step` came after the step was applied.
-    LateCommand = 6,
-    /// The run is over (`value`: 1 completed, 0 timed out).
-    Finished = 7,
-    /// The run was stopped before its end (Ctrl-C).
-    Stopped = 8,
-    /// The monitor died or stopped answering; the run goes on unrecorded.
-    MonitorLost = 9,
-}
-
-impl EventKind {
-    pub fn from_u8(v: u8) -> Option<EventKind> {
-        use EventKind::*;
-        [
-            Started,
-            AgentReady,
-            KillRequest,
-            RobotFailed,
-            RobotRejoined,
-            DeadlineMissed,
-            LateCommand,
-            Finished,
-            Stopped,
-            MonitorLost,
-        ]
-        .get(v as usize)
-        .copied()
+wire_enum! {
+    /// What a [`FleetEvent`] reports.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum EventKind {
+        /// The arena has every agent and starts stepping.
+        Started = 0,
+        /// An agent announced itself (`value`: its incarnation).
+        AgentReady = 1,
+        /// The arena asks the launcher to kill `robot`'s agent now (a planned fault).
+        KillRequest = 2,
+        /// `robot` is marked failed from `step` on (`reason`: a [`FailReason`]).
+        RobotFailed = 3,
+        /// `robot` rejoined in wander at `step` (`value`: the incarnation).
+        RobotRejoined = 4,
+        /// `robot` missed the step's deadline (`value`: missed deadlines so far).
+        DeadlineMissed = 5,
+        /// Real-time mode: `robot`'s command for `step` came after the step was applied.
+        LateCommand = 6,
+        /// The run is over (`value`: 1 completed, 0 timed out).
+        Finished = 7,
+        /// The run was stopped before its end (Ctrl-C).
+        Stopped = 8,
+        /// The monitor died or stopped answering; the run goes on unrecorded.
+        MonitorLost = 9,
     }
 }
 
-/// Why a robot was marked failed.
-#[repr(u8)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FailReason {
-    /// Killed by the launcher as planned (`--kill`, `--kill-random`).
-    Killed = 0,
-    /// Its agent process died (iceoryx2 reports its node dead, or it exited).
-    Died = 1,
-    /// Its agent stayed alive but answered no step for the hang limit.
-    Hung = 2,
-    /// Its agent never announced itself during start-up.
-    NeverStarted = 3,
+wire_enum! {
+    /// Why a robot was marked failed.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum FailReason {
+        /// Killed by the launcher as planned (`--kill`, `--kill-random`).
+        Killed = 0,
+        /// Its agent process died (iceoryx2 reports its node dead, or it exited).
+        Died = 1,
+        /// Its agent stayed alive but answered no step for the hang limit.
+        Hung = 2,
+        /// Its agent never announced itself during start-up.
+        NeverStarted = 3,
+    }
 }
 
 impl FailReason {
-    pub fn from_u8(v: u8) -> Option<FailReason> {
-        use FailReason::*;
-        [Killed, Died, Hung, NeverStarted].get(v as usize).copied()
-    }
     pub fn name(self) -> &'static str {
         match self {
             FailReason::Killed => "killed",
@@ -454,18 +466,19 @@ impl FleetEvent {
     }
 }
 
-/// What the launcher tells the arena.
-#[repr(u8)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ControlKind {
-    /// The agent of `robot` was killed as the arena asked (its process is gone).
-    Killed = 0,
-    /// The agent process of `robot` exited on its own.
-    AgentExited = 1,
-    /// Stop the run now (Ctrl-C).
-    Stop = 2,
-    /// The monitor process exited: stop waiting for it.
-    MonitorExited = 3,
+wire_enum! {
+    /// What the launcher tells the arena.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum ControlKind {
+        /// The agent of `robot` was killed as the arena asked (its process is gone).
+        Killed = 0,
+        /// The agent process of `robot` exited on its own.
+        AgentExited = 1,
+        /// Stop the run now (Ctrl-C).
+        Stop = 2,
+        /// The monitor process exited: stop waiting for it.
+        MonitorExited = 3,
+    }
 }
 
 /// A message from the launcher to the arena.
@@ -561,8 +574,24 @@ mod tests {
             assert_eq!(RobotState::from_u8(s as u8), Some(s));
         }
         assert_eq!(RobotState::from_u8(200), None);
+        assert_eq!(RobotState::try_from(8), Err(UnknownWireValue { what: "RobotState", value: 8 }));
         assert!(!RobotState::Follow.is_busy() && !RobotState::SeekGoal.is_busy());
         assert!(RobotState::Acquire.is_busy() && RobotState::Graze.is_busy());
+    }
+
+    #[test]
+    fn wire_enums_round_trip() {
+        fn check<E: Copy + PartialEq + std::fmt::Debug + TryFrom<u8>>(all: &[E], byte: impl Fn(E) -> u8) {
+            for (i, &v) in all.iter().enumerate() {
+                assert_eq!(byte(v) as usize, i, "{v:?}: values are dense, in wire order");
+                assert!(E::try_from(byte(v)).is_ok_and(|w| w == v), "{v:?}");
+            }
+            assert!(E::try_from(all.len() as u8).is_err());
+        }
+        check(&EventKind::ALL, |v| v as u8);
+        check(&FailReason::ALL, |v| v as u8);
+        check(&ControlKind::ALL, |v| v as u8);
+        assert_eq!(ControlKind::try_from(9).unwrap_err().to_string(), "9 is not a ControlKind");
     }
 
     #[test]

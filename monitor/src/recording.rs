@@ -164,20 +164,21 @@ impl<W: Write + Seek> Recording<W> {
         let (level, text) = describe(ev);
         self.rec.log(ev.step, level, "fleet", &text)?;
         let i = ev.robot as usize;
-        match EventKind::from_u8(ev.kind) {
+        let reason = FailReason::try_from(ev.reason);
+        match EventKind::try_from(ev.kind) {
             // A planned kill counts as one even if the robot was down already.
-            Some(EventKind::KillRequest) if i < self.n => {
+            Ok(EventKind::KillRequest) if i < self.n => {
                 self.faults.push(FaultRecord { robot: i, step: ev.step, event: FailReason::Killed.name().into() })
             }
-            Some(EventKind::RobotFailed) if i < self.n && ev.reason != FailReason::Killed as u8 => {
-                let why = FailReason::from_u8(ev.reason).map_or("failed", FailReason::name);
+            Ok(EventKind::RobotFailed) if i < self.n && reason != Ok(FailReason::Killed) => {
+                let why = reason.map_or("failed", FailReason::name);
                 self.faults.push(FaultRecord { robot: i, step: ev.step, event: why.into() });
             }
-            Some(EventKind::RobotRejoined) if i < self.n => {
+            Ok(EventKind::RobotRejoined) if i < self.n => {
                 self.faults.push(FaultRecord { robot: i, step: ev.step, event: REJOINED.into() });
                 self.rejoins[i].push(ev.step);
             }
-            Some(EventKind::Finished | EventKind::Stopped) => self.ended = true,
+            Ok(EventKind::Finished | EventKind::Stopped) => self.ended = true,
             _ => {}
         }
         Ok(())
