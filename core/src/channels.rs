@@ -89,11 +89,17 @@ pub const RECORD_EVENT: usize = 1;
 /// Event id on `to-monitor` of an arena waiting for the monitor.
 pub const MONITOR_WAIT_EVENT: usize = 2;
 
-/// Why a fleet's services could not be used.
+/// Why a fleet's services could not be used: every iceoryx2 failure of a
+/// fleet process comes back as one of these (binaries add context with
+/// `anyhow`).
 #[derive(Debug, thiserror::Error)]
 pub enum ChannelError {
     #[error("fleet id '{0}' is invalid: use 1-32 letters, digits, '-' or '_'")]
     FleetId(String),
+    /// A port of an open service could not be made.
+    #[error("iceoryx2: cannot create a {port} on {service}: {detail}")]
+    Port { service: String, port: &'static str, detail: String },
+    /// Anything else: `what` names the operation and the service.
     #[error("iceoryx2: cannot {what}: {detail}")]
     Iceoryx { what: String, detail: String },
 }
@@ -101,6 +107,42 @@ pub enum ChannelError {
 fn iox<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> ChannelError {
     let what = what.into();
     move |e| ChannelError::Iceoryx { what, detail: format!("{e:?}") }
+}
+
+/// The error of a failed operation on a port (`what`: "publish on events",
+/// say), for `map_err`. Nothing is allocated unless it fails: ports are
+/// used every step.
+pub fn failed<E: Debug>(what: &'static str) -> impl FnOnce(E) -> ChannelError {
+    move |e| ChannelError::Iceoryx { what: what.into(), detail: format!("{e:?}") }
+}
+
+fn port_failed<E: Debug>(service: &ServiceName, port: &'static str) -> impl FnOnce(E) -> ChannelError {
+    move |e| ChannelError::Port { service: service.as_str().to_string(), port, detail: format!("{e:?}") }
+}
+
+pub type Publisher<T> = iceoryx2::port::publisher::Publisher<Ipc, T, ()>;
+pub type Subscriber<T> = iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>;
+pub type Notifier = iceoryx2::port::notifier::Notifier<Ipc>;
+pub type Listener = iceoryx2::port::listener::Listener<Ipc>;
+
+/// A publisher on `service`.
+pub fn publisher<T: Debug + ZeroCopySend>(service: &PubSub<T>) -> Result<Publisher<T>, ChannelError> {
+    service.publisher_builder().create().map_err(port_failed(service.name(), "publisher"))
+}
+
+/// A subscriber to `service`.
+pub fn subscriber<T: Debug + ZeroCopySend>(service: &PubSub<T>) -> Result<Subscriber<T>, ChannelError> {
+    service.subscriber_builder().create().map_err(port_failed(service.name(), "subscriber"))
+}
+
+/// A notifier on `service`.
+pub fn notifier(service: &Event) -> Result<Notifier, ChannelError> {
+    service.notifier_builder().create().map_err(port_failed(service.name(), "notifier"))
+}
+
+/// A listener on `service`.
+pub fn listener(service: &Event) -> Result<Listener, ChannelError> {
+    service.listener_builder().create().map_err(port_failed(service.name(), "listener"))
 }
 
 /// Check a fleet id: it becomes part of service and node names.
@@ -459,7 +501,7 @@ pub fn termination_requested() -> bool {
 /// on no notifier sends anything. Only iceoryx2's read clears it: a bare
 /// `ppoll` would sleep out every timeout.
 pub fn wait_on(
-    listener: &iceoryx2::port::listener::Listener<Ipc>,
+    listener: &Listener,
     timeout: std::time::Duration,
     mut on: impl FnMut(EventId),
 ) -> Result<(), ChannelError> {
@@ -500,7 +542,7 @@ pub fn wait_on(
 }
 
 /// Take the notifications `listener` has already received, without waiting.
-fn take(listener: &iceoryx2::port::listener::Listener<Ipc>, mut on: impl FnMut(EventId)) -> Result<(), ChannelError> {
+fn take(listener: &Listener, mut on: impl FnMut(EventId)) -> Result<(), ChannelError> {
     use iceoryx2::port::listener::ListenerWaitError;
     match listener.try_wait(|e| on(e.id)) {
         Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
@@ -515,10 +557,10 @@ fn take(listener: &iceoryx2::port::listener::Listener<Ipc>, mut on: impl FnMut(E
 /// All-zero bytes must be a valid `T` (true of the wire's payloads: plain
 /// numbers and arrays of them).
 pub unsafe fn loan_zeroed<T: Debug + ZeroCopySend>(
-    publisher: &iceoryx2::port::publisher::Publisher<Ipc, T, ()>,
+    publisher: &Publisher<T>,
 ) -> Result<iceoryx2::sample_mut::SampleMut<Ipc, T, ()>, ChannelError> {
     // The error is made only on failure: this runs every step.
-    let mut sample = publisher.loan_uninit().map_err(|e| iox("loan a sample")(e))?;
+    let mut sample = publisher.loan_uninit().map_err(failed("loan a sample"))?;
     // SAFETY: the caller vouches that zero bytes are a valid T.
     unsafe {
         sample.payload_mut().as_mut_ptr().write_bytes(0, 1);
@@ -563,7 +605,7 @@ pub fn liveness(fleet: &str, role: Role) -> Result<Liveness, ChannelError> {
         CallbackProgression::Continue
     })
     // The error is made only on failure: an idle agent asks this often.
-    .map_err(|e| iox("list nodes")(e))?;
+    .map_err(failed("list nodes"))?;
     Ok(found)
 }
 
