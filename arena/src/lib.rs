@@ -29,6 +29,6 @@ pub mod digest;
 pub mod geometry;
 pub mod grid;
 pub mod node;
-pub mod report;
+pub mod outcome;
 pub mod scenario;
 pub mod world;

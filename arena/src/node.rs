@@ -10,7 +10,7 @@
 //! another deadline, and after `--hang-limit` of them marks it failed as
 //! hung. Then it applies all commands at once and publishes the world state.
 //! The run ends when it completes, times out, or every robot has failed with
-//! none to come back (`fleet_arena::report::over`, as in-process). The run's
+//! none to come back (`fleet_arena::outcome::over`, as in-process). The run's
 //! result is a pure function of its setup, as in-process.
 //!
 //! With a monitor (`--monitor`), the arena waits for it to be ready before
@@ -28,7 +28,7 @@
 // index loops read better here than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
-use crate::report::{over, run_result, scenario_spec};
+use crate::outcome::{over, run_result, scenario_spec};
 use crate::scenario::Scenario;
 use crate::world::World;
 use anyhow::{Context, Result, anyhow};

@@ -1,6 +1,6 @@
 //! The result of a run: what `fleet sim` and `fleet run` print, and what the
 //! arena process hands the launcher. Both transports fill it the same way
-//! (`fleet_arena::report::run_result`), so their outputs compare key by key.
+//! (`fleet_arena::outcome::run_result`), so their outputs compare key by key.
 
 use serde::{Deserialize, Serialize};
 

@@ -11,7 +11,7 @@
 use anyhow::{Context, Result};
 use fleet_agent::controller::Controller;
 use fleet_agent::radio::{RadioRing, Receiver, receive};
-use fleet_arena::report::{over, run_result, scenario_spec};
+use fleet_arena::outcome::{over, run_result, scenario_spec};
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::{StepOutcome, World};
 pub use fleet_core::config::Setup;

@@ -16,7 +16,7 @@ use crate::sim::Setup;
 use anyhow::{Context, Result, anyhow, bail, ensure};
 use clap::Args;
 use fleet_agent::controller::Controller;
-use fleet_arena::report::scenario_spec;
+use fleet_arena::outcome::scenario_spec;
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::World;
 use fleet_core::latency::{Quantiles, now_ns};

@@ -24,7 +24,7 @@ use crate::recorder::Compression;
 use crate::recording::{Recording, RecordingSummary};
 use anyhow::{Context, Result, anyhow};
 use clap::Args;
-use fleet_arena::report::scenario_spec;
+use fleet_arena::outcome::scenario_spec;
 use fleet_arena::scenario::Scenario;
 use fleet_core::channels::{self, Liveness, MONITOR_EVENT, MONITOR_WAIT_EVENT, Role, event_id};
 use fleet_core::config::Setup;

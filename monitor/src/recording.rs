@@ -18,7 +18,7 @@
 
 use crate::recorder::{Compression, RecordError, Recorder, describe};
 use fleet_agent::radio::{Fate, RadioRing, Receiver, fate};
-use fleet_arena::report::{Outcome, result_of};
+use fleet_arena::outcome::{Outcome, result_of};
 use fleet_arena::scenario::Scenario;
 use fleet_core::channels::MONITOR_WINDOW;
 use fleet_core::config::Setup;
