@@ -2,8 +2,9 @@
 //!
 //! This crate owns the scenario ([`scenario`]), the physics of motion
 //! ([`geometry`]), the graze grid ([`grid`]), the world with its task rules
-//! and perception slices ([`world`]) and the trajectory digest ([`digest`]).
-//! It owns no controller (that is `fleet-agent`) and no transport: the arena
+//! and perception slices ([`world`]) and the trajectory digest ([`digest`]);
+//! and what both runners share of a run: its fault bookkeeping ([`faults`])
+//! and how it ends and is reported ([`outcome`]). It owns no controller (that is `fleet-agent`) and no transport: the arena
 //! process and the in-process runner both drive [`world::World`] directly.
 //!
 //! ```
@@ -26,6 +27,7 @@
 //! ```
 
 pub mod digest;
+pub mod faults;
 pub mod geometry;
 pub mod grid;
 pub mod node;

@@ -11,13 +11,14 @@
 use anyhow::{Context, Result};
 use fleet_agent::controller::Controller;
 use fleet_agent::radio::{RadioRing, Receiver, receive};
+use fleet_arena::faults::Faults;
 use fleet_arena::outcome::{over, run_result, scenario_spec};
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::{StepOutcome, World};
 pub use fleet_core::config::Setup;
 pub use fleet_core::result::{FaultRecord, REJOINED, RunResult};
 use fleet_core::seed::robot_noise;
-use fleet_core::wire::{Command, FailReason, MAX_ROBOTS, Perception, RadioMsg};
+use fleet_core::wire::{Command, MAX_ROBOTS, Perception, RadioMsg};
 
 /// What a caller can watch inside a step (for recordings): every slice as
 /// a robot perceives it, every radio message as it is sent, every fault as
@@ -43,9 +44,8 @@ pub struct Sim {
     inbox: Vec<RadioMsg>,
     /// Per robot: the first step whose messages its current agent can hear.
     since: Vec<u32>,
-    /// Per robot: its agent's incarnation (restarts so far).
-    incarnation: Vec<u32>,
-    faults: Vec<FaultRecord>,
+    /// Kills and rejoins due, incarnations, fault records.
+    faults: Faults,
 }
 
 impl Sim {
@@ -73,7 +73,8 @@ impl Sim {
             .enumerate()
             .map(|(i, prof)| Controller::new(i as u32, c.task, c.comm, c.seed, c.run, prof, &setup.params))
             .collect();
-        let (robots, kills) = (c.robots, c.faults.kills.len());
+        let robots = c.robots;
+        let faults = Faults::new(&c.faults, robots);
         Sim {
             commands: vec![Command::IDLE; robots],
             controllers,
@@ -84,8 +85,7 @@ impl Sim {
             ring: RadioRing::new(),
             inbox: Vec::with_capacity(MAX_ROBOTS),
             since: vec![0; robots],
-            incarnation: vec![0; robots],
-            faults: Vec::with_capacity(2 * kills),
+            faults,
         }
     }
 
@@ -100,22 +100,24 @@ impl Sim {
 
     /// Faults so far.
     pub fn faults(&self) -> &[FaultRecord] {
-        &self.faults
+        self.faults.records()
     }
 
     /// The planned faults due at the start of step `t`: kills (from step 0,
     /// start-up, on) and rejoins of restarted agents.
     fn apply_faults(&mut self, t: u32, obs: &mut impl StepObserver) {
         let c = &self.setup.config;
-        for k in c.faults.kills_at(t) {
-            self.world.fail_robot(k.robot);
-            let f = FaultRecord { robot: k.robot, step: k.step, event: FailReason::Killed.name().into() };
-            obs.fault(&f, t, self.incarnation[k.robot]);
-            self.faults.push(f);
+        let mut n = 0;
+        while let Some(k) = self.faults.kill_due(t, n) {
+            n += 1;
+            self.faults.kill(&mut self.world, &k);
+            obs.fault(self.faults.latest(), t, self.faults.incarnation(k.robot));
         }
-        for robot in c.faults.rejoins_at(t) {
-            self.incarnation[robot] += 1;
-            let noise = robot_noise(c.seed, c.run, robot as u32, self.incarnation[robot]);
+        let mut n = 0;
+        while let Some(robot) = self.faults.rejoin_due(t, n) {
+            n += 1;
+            let incarnation = self.faults.incarnation(robot) + 1;
+            let noise = robot_noise(c.seed, c.run, robot as u32, incarnation);
             self.controllers[robot] = Controller::with_noise_seed(
                 robot as u32,
                 c.task,
@@ -124,11 +126,9 @@ impl Sim {
                 &self.setup.profiles[robot],
                 &self.setup.params,
             );
-            self.world.restore_robot(robot);
             self.since[robot] = t;
-            let f = FaultRecord { robot, step: t, event: REJOINED.into() };
-            obs.fault(&f, t, self.incarnation[robot]);
-            self.faults.push(f);
+            self.faults.rejoin(&mut self.world, robot, t, incarnation);
+            obs.fault(self.faults.latest(), t, incarnation);
         }
     }
 
@@ -154,7 +154,7 @@ impl Sim {
     /// [`Sim::step`], showing `obs` what happens inside the step.
     pub fn step_observed(&mut self, obs: &mut impl StepObserver) -> StepOutcome {
         let t = self.world.step_count() + 1;
-        if !self.setup.config.faults.kills.is_empty() {
+        if self.faults.planned() {
             self.apply_faults(t, obs);
         }
         let c = &self.setup.config;
@@ -194,7 +194,7 @@ impl Sim {
 
     /// The result so far.
     pub fn result(&self) -> RunResult {
-        run_result(&self.setup, &self.scenario, &self.world, &self.faults)
+        run_result(&self.setup, &self.scenario, &self.world, self.faults.records())
     }
 }
 

@@ -1,0 +1,164 @@
+//! The fault bookkeeping of a run: which planned kills and rejoins are due,
+//! which incarnation of its agent each robot runs, and the fault records of
+//! the result. The in-process runner and the arena process both keep it
+//! here, so that both mark the same robots failed at the same steps and
+//! report the same faults. It owns no transport and no clock: how a kill is
+//! carried out (at once in-process; by the launcher, confirmed, across
+//! processes) and how a restarted agent is noticed is the runner's.
+
+use crate::world::World;
+use fleet_core::config::{FaultPlan, Kill};
+use fleet_core::result::{FaultRecord, REJOINED};
+use fleet_core::wire::FailReason;
+
+/// A run's faults so far, and its plan of faults to come.
+#[derive(Clone, Debug)]
+pub struct Faults {
+    plan: FaultPlan,
+    /// Per robot: its agent's incarnation (restarts so far, or the latest
+    /// a restarted agent announced).
+    incarnation: Vec<u32>,
+    records: Vec<FaultRecord>,
+}
+
+impl Faults {
+    /// No faults yet in a fleet of `robots`, `plan` to come.
+    pub fn new(plan: &FaultPlan, robots: usize) -> Faults {
+        Faults {
+            plan: plan.clone(),
+            incarnation: vec![0; robots],
+            // Every planned kill, and its rejoin: no allocation while stepping.
+            records: Vec::with_capacity(2 * plan.kills.len()),
+        }
+    }
+
+    /// Are any faults planned?
+    pub fn planned(&self) -> bool {
+        !self.plan.kills.is_empty()
+    }
+
+    /// The `n`th (from 0) planned kill carried out at the start of step `t`
+    /// ([`FaultPlan::kills_at`]). By index, so that a runner can act between
+    /// two kills (and mark them here) without holding a borrow of the plan.
+    pub fn kill_due(&self, t: u32, n: usize) -> Option<Kill> {
+        self.plan.kills_at(t).nth(n).copied()
+    }
+
+    /// The `n`th (from 0) robot whose restarted agent rejoins at the start
+    /// of step `t` ([`FaultPlan::rejoins_at`]).
+    pub fn rejoin_due(&self, t: u32, n: usize) -> Option<usize> {
+        self.plan.rejoins_at(t).nth(n)
+    }
+
+    /// The incarnation robot `robot`'s agent runs.
+    pub fn incarnation(&self, robot: usize) -> u32 {
+        self.incarnation[robot]
+    }
+
+    /// Every fault so far, in the order they happened.
+    pub fn records(&self) -> &[FaultRecord] {
+        &self.records
+    }
+
+    /// The last fault recorded.
+    ///
+    /// # Panics
+    /// If none is.
+    pub fn latest(&self) -> &FaultRecord {
+        self.records.last().expect("a fault was recorded")
+    }
+
+    /// Carry out planned kill `k` in `world`: it is recorded as killed at
+    /// its planned step even if the robot was down already (it died on its
+    /// own). Returns whether the robot was up, that is, fails now.
+    pub fn kill(&mut self, world: &mut World, k: &Kill) -> bool {
+        self.records.push(FaultRecord { robot: k.robot, step: k.step, event: FailReason::Killed.name().into() });
+        let up = !world.robots()[k.robot].failed;
+        world.fail_robot(k.robot);
+        up
+    }
+
+    /// Mark robot `robot` failed from `step` on for `reason`, unless it is
+    /// down already. Returns whether it fails now.
+    pub fn fail(&mut self, world: &mut World, robot: usize, step: u32, reason: FailReason) -> bool {
+        if world.robots()[robot].failed {
+            return false;
+        }
+        world.fail_robot(robot);
+        self.records.push(FaultRecord { robot, step, event: reason.name().into() });
+        true
+    }
+
+    /// Bring robot `robot` back at `step`, its agent running `incarnation`.
+    pub fn rejoin(&mut self, world: &mut World, robot: usize, step: u32, incarnation: u32) {
+        world.restore_robot(robot);
+        self.incarnation[robot] = incarnation;
+        self.records.push(FaultRecord { robot, step, event: REJOINED.into() });
+    }
+
+    /// The incarnation in which robot `robot`'s agent came back unplanned
+    /// (a crashed or hung agent the launcher restarted), if it did: the
+    /// robot is down, not waiting for a planned rejoin after step `t`, and
+    /// `announced` (the latest incarnation its agent announced) is newer
+    /// than the one it runs.
+    pub fn came_back(&self, world: &World, robot: usize, t: u32, announced: Option<u32>) -> Option<u32> {
+        announced.filter(|&k| {
+            k > self.incarnation[robot] && world.robots()[robot].failed && !self.plan.awaiting_rejoin(robot, t)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::outcome::scenario_spec;
+    use crate::scenario::Scenario;
+    use fleet_core::config::{CommLevel, RunConfig, Setup, Task};
+    use fleet_core::params::Params;
+
+    fn world_and_faults() -> (World, Faults) {
+        let mut c = RunConfig::new(Task::Forage, CommLevel::None, 2, 1, 1, 0);
+        c.faults.kills = vec![Kill { robot: 0, step: 0 }, Kill { robot: 1, step: 1 }, Kill { robot: 1, step: 20 }];
+        c.faults.restart = true;
+        c.faults.restart_delay = 10;
+        let setup = Setup::new(c, Params::builtin(), &[]).unwrap();
+        let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).unwrap();
+        let world = World::new(&scenario, setup.profiles.clone(), &setup.params).unwrap();
+        (world, Faults::new(&setup.config.faults, 2))
+    }
+
+    #[test]
+    fn kills_and_rejoins_come_due_in_order() {
+        let (_, faults) = world_and_faults();
+        // A start-up kill (step 0) takes effect at step 1, beside step 1's.
+        assert_eq!(
+            (faults.kill_due(1, 0), faults.kill_due(1, 1)),
+            (Some(Kill { robot: 0, step: 0 }), Some(Kill { robot: 1, step: 1 }))
+        );
+        assert_eq!(faults.kill_due(1, 2), None);
+        assert_eq!((faults.rejoin_due(11, 0), faults.rejoin_due(11, 1)), (Some(0), Some(1)));
+        assert_eq!((faults.rejoin_due(10, 0), faults.rejoin_due(11, 2)), (None, None));
+        assert!(faults.planned());
+    }
+
+    #[test]
+    fn a_kill_is_recorded_even_when_the_robot_is_down_and_a_failure_only_when_it_is_up() {
+        let (mut world, mut faults) = world_and_faults();
+        assert!(faults.fail(&mut world, 1, 1, FailReason::Died));
+        assert!(!faults.fail(&mut world, 1, 2, FailReason::Hung), "down already");
+        assert!(!faults.kill(&mut world, &Kill { robot: 1, step: 1 }), "down already, killed all the same");
+        assert!(faults.kill(&mut world, &Kill { robot: 0, step: 0 }));
+        let events: Vec<_> = faults.records().iter().map(|f| (f.robot, f.step, f.event.as_str())).collect();
+        assert_eq!(events, vec![(1, 1, "died"), (1, 1, "killed"), (0, 0, "killed")]);
+        assert!(world.all_failed());
+
+        // Robot 1 waits for its planned rejoin at step 11: an agent that
+        // announces itself earlier does not bring it back.
+        assert_eq!(faults.came_back(&world, 1, 5, Some(1)), None);
+        assert_eq!(faults.came_back(&world, 1, 11, Some(1)), Some(1));
+        faults.rejoin(&mut world, 1, 11, 1);
+        assert_eq!((faults.incarnation(1), faults.latest().event.as_str()), (1, REJOINED));
+        assert!(!world.robots()[1].failed);
+        assert_eq!(faults.came_back(&world, 1, 12, Some(2)), None, "it is up");
+    }
+}
