@@ -28,22 +28,24 @@
 // index loops read better here than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
+use crate::faults::Faults;
 use crate::outcome::{over, run_result, scenario_spec};
 use crate::scenario::Scenario;
 use crate::world::World;
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result};
 use clap::Args;
 use fleet_core::channels::{
-    self, Liveness, MONITOR_WAIT_EVENT, MONITOR_WINDOW, RECORD_EVENT, Role, SHUTDOWN_EVENT, TICK_EVENT, WaitMode,
-    event_id, spin_until,
+    self, ChannelError, Ipc, Listener, Liveness, MONITOR_WAIT_EVENT, MONITOR_WINDOW, Notifier, Publisher, RECORD_EVENT,
+    Role, SHUTDOWN_EVENT, Subscriber, TICK_EVENT, WaitMode, event_id, spin_until,
 };
 use fleet_core::config::Setup;
 use fleet_core::latency::{LatencyReport, Profiler, now_ns};
-use fleet_core::result::{FaultRecord, REJOINED, RunResult};
+use fleet_core::result::RunResult;
 use fleet_core::wire::{
-    AttractorTruth, Command, ControlKind, EventKind, FailReason, FleetEvent, MAX_ROBOTS, MonitorStatus,
+    AttractorTruth, Command, Control, ControlKind, EventKind, FailReason, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus,
     PROTOCOL_VERSION, Perception, RobotStamps, RobotTruth, StepLatency, WorldState,
 };
+use iceoryx2::prelude::Node;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime};
@@ -120,10 +122,154 @@ fn wall_ns() -> u64 {
     SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
 }
 
-macro_rules! iox {
-    ($e:expr, $what:expr) => {
-        $e.map_err(|e| anyhow!("{}: {:?}", $what, e))
-    };
+/// The arena's ports on its fleet, opened with one error path (as
+/// iceoryx2's examples bundle a publisher, a notifier and a listener).
+struct ArenaPorts {
+    /// Robot `i`'s perception slices.
+    slices: Vec<Publisher<Perception>>,
+    commands: Subscriber<Command>,
+    hello: Subscriber<Hello>,
+    control: Subscriber<Control>,
+    world: Publisher<WorldState>,
+    /// With `--latency`: each step's samples.
+    latency: Option<Publisher<StepLatency>>,
+    events: Publisher<FleetEvent>,
+    tick: Notifier,
+    launcher: Notifier,
+    /// With `--monitor`.
+    to_monitor: Option<Notifier>,
+    /// The one listener every input wakes.
+    wake: Listener,
+    /// With `--monitor`.
+    monitor_status: Option<Subscriber<MonitorStatus>>,
+    /// Last: the ports go before their node.
+    _node: Node<Ipc>,
+}
+
+impl ArenaPorts {
+    fn open(fleet: &str, robots: usize, latency: bool, monitor: bool) -> Result<ArenaPorts, ChannelError> {
+        let node = channels::node(fleet, Role::Arena)?;
+        let slices = (0..robots)
+            .map(|i| channels::publisher(&channels::perception(&node, fleet, i)?))
+            .collect::<Result<Vec<_>, ChannelError>>()?;
+        let commands = channels::subscriber(&channels::commands(&node, fleet)?)?;
+        let hello = channels::subscriber(&channels::hello(&node, fleet)?)?;
+        let control = channels::subscriber(&channels::control(&node, fleet)?)?;
+        let world = channels::publisher(&channels::world(&node, fleet)?)?;
+        let latency = latency.then(|| channels::publisher(&channels::latency(&node, fleet)?)).transpose()?;
+        let events = channels::publisher(&channels::fleet_events(&node, fleet)?)?;
+        let tick = channels::notifier(&channels::tick(&node, fleet)?)?;
+        let launcher = channels::notifier(&channels::to_launcher(&node, fleet)?)?;
+        let to_monitor = monitor.then(|| channels::notifier(&channels::to_monitor(&node, fleet)?)).transpose()?;
+        let wake = channels::listener(&channels::to_arena(&node, fleet)?)?;
+        let monitor_status =
+            monitor.then(|| channels::subscriber(&channels::monitor_status(&node, fleet)?)).transpose()?;
+        Ok(ArenaPorts {
+            slices,
+            commands,
+            hello,
+            control,
+            world,
+            latency,
+            events,
+            tick,
+            launcher,
+            to_monitor,
+            wake,
+            monitor_status,
+            _node: node,
+        })
+    }
+
+    /// Publish an event, and tell the launcher.
+    fn emit(&self, kind: EventKind, step: u32, robot: usize, value: u32, reason: u8) -> Result<(), ChannelError> {
+        let ev = FleetEvent { wall_ns: wall_ns(), ..FleetEvent::new(kind, step, robot, value, reason) };
+        self.events.send_copy(ev).map_err(channels::failed("publish an event"))?;
+        self.launcher.notify().map_err(channels::failed("notify the launcher"))?;
+        Ok(())
+    }
+
+    /// Wake the monitor, if there is one, with event `id`.
+    fn tell_monitor(&self, id: usize) -> Result<(), ChannelError> {
+        if let Some(n) = &self.to_monitor {
+            n.notify_with_custom_event_id(event_id(id)).map_err(channels::failed("wake the monitor"))?;
+        }
+        Ok(())
+    }
+
+    fn publish_world(&self, world: &World) -> Result<(), ChannelError> {
+        // SAFETY: WorldState is plain numbers; all-zero bytes are a valid value.
+        let mut state = unsafe { channels::loan_zeroed(&self.world) }?;
+        fill_world_state(world, state.payload_mut());
+        state.send().map_err(channels::failed("publish the world state"))?;
+        Ok(())
+    }
+
+    /// Take every command, announcement and control message that has come.
+    fn pump(&self, inputs: &mut Inputs, t: u32, world: &World, args: &ArenaArgs) -> Result<(), ChannelError> {
+        let n = inputs.fresh.len();
+        while let Some(s) = self.commands.receive().map_err(channels::failed("receive a command"))? {
+            let cmd = *s.payload();
+            let i = cmd.robot as usize;
+            if i < n && cmd.step == t && !world.robots()[i].failed && !inputs.fresh[i] {
+                inputs.commands[i] = cmd;
+                inputs.fresh[i] = true;
+                if args.latency {
+                    inputs.arrived[i] = now_ns();
+                }
+            } else if i < n && cmd.step < t && args.rate.is_some() {
+                inputs.late += 1;
+            }
+        }
+        while let Some(s) = self.hello.receive().map_err(channels::failed("receive a hello"))? {
+            let h = *s.payload();
+            let i = h.robot as usize;
+            if h.protocol != PROTOCOL_VERSION {
+                eprintln!(
+                    "arena: robot {i}'s agent speaks protocol {}, this arena {PROTOCOL_VERSION}; ignored",
+                    h.protocol
+                );
+                continue;
+            }
+            if i < n && inputs.announced[i].is_none_or(|k| h.incarnation > k) {
+                inputs.announced[i] = Some(h.incarnation);
+            }
+        }
+        while let Some(s) = self.control.receive().map_err(channels::failed("receive a control message"))? {
+            let m = *s.payload();
+            let i = m.robot as usize;
+            match ControlKind::try_from(m.kind) {
+                Ok(ControlKind::Killed) if i < n => inputs.killed[i] = true,
+                Ok(ControlKind::AgentExited) if i < n => inputs.exited[i] = true,
+                Ok(ControlKind::Stop) => inputs.stop = true,
+                Ok(ControlKind::MonitorExited) => inputs.monitor_exited = true,
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Wait for input up to `until` (on the one listener every input
+    /// wakes); false when SIGINT or SIGTERM has asked the run to stop (a
+    /// signal that ends a wait is seen by the next one). Any other signal
+    /// (a debugger attaching, say) only interrupts the wait.
+    fn wait(&self, until: Instant, mode: WaitMode) -> Result<bool, ChannelError> {
+        if channels::termination_requested() {
+            return Ok(false);
+        }
+        let timeout = until.saturating_duration_since(Instant::now());
+        if let WaitMode::SpinThenBlock(budget) = mode
+            && spin_until(budget.min(timeout), || self.commands.has_samples().unwrap_or(false))
+        {
+            // The notification is left unread: while it is, the agents'
+            // next notifications cost no system call (iceoryx2 sends one
+            // only to a listener that has read the last), and the one
+            // blocking wait it shortens, once spinning fails, is harmless.
+            return Ok(true);
+        }
+        channels::wait_on(&self.wake, timeout, |_| {})?;
+        Ok(true)
+    }
 }
 
 /// What the arena has heard from agents and the launcher.
@@ -141,377 +287,298 @@ struct Inputs {
     late: u64,
 }
 
+impl Inputs {
+    fn new(n: usize) -> Inputs {
+        Inputs {
+            fresh: vec![false; n],
+            commands: vec![Command::IDLE; n],
+            arrived: vec![0; n],
+            announced: vec![None; n],
+            killed: vec![false; n],
+            exited: vec![false; n],
+            monitor_exited: false,
+            stop: false,
+            late: 0,
+        }
+    }
+}
+
+/// The arena process while it runs: its world, its ports, what it has heard
+/// and what it keeps count of; one method per phase of a step.
+struct Arena {
+    args: ArenaArgs,
+    setup: Setup,
+    scenario: Scenario,
+    world: World,
+    ports: ArenaPorts,
+    inputs: Inputs,
+    link: MonitorLink,
+    faults: Faults,
+    /// Per robot: deadlines missed in a row.
+    missed: Vec<u32>,
+    missed_total: u64,
+    /// With `--latency`: the histograms of every stage.
+    profiler: Option<Profiler>,
+    /// With profiling: when the step began (the rest is stamped into its sample).
+    t_begin: u64,
+    /// When the process started: start-up, agents and monitor together,
+    /// takes at most `--startup-timeout` from here.
+    started: Instant,
+    /// Real time: when the step in progress is due.
+    next_tick: Instant,
+    /// Stopped before its end (Ctrl-C, or the launcher asked).
+    stopped: bool,
+    allocations: fleet_core::alloc::LoopCount,
+}
+
 /// Run the arena until the run completes, times out, loses every robot for
 /// good or is stopped.
 pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
     // First: SIGINT and SIGTERM stop the run instead of the process.
     channels::handle_termination();
-    let arena_start = Instant::now();
-    let startup_end = arena_start + Duration::from_secs(args.startup_timeout);
-    let setup = Setup::from_file(&args.setup)?;
-    let fleet = args.fleet_id.as_str();
-    let c = setup.config.clone();
-    let n = c.robots;
-    let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
-    let mut world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
+    let mut arena = Arena::new(args, Instant::now())?;
+    arena.start_up()?;
+    let start = Instant::now();
+    arena.next_tick = Instant::now();
+    while !arena.stopped && !over(&arena.world, &arena.setup.config) {
+        arena.step()?;
+        if !arena.stopped {
+            arena.allocations.step();
+        }
+    }
+    arena.allocations.report("arena");
+    arena.finish(start)
+}
 
-    let node = channels::node(fleet, Role::Arena)?;
-    let slice_pubs = (0..n)
-        .map(|i| iox!(channels::perception(&node, fleet, i)?.publisher_builder().create(), "slice publisher"))
-        .collect::<Result<Vec<_>>>()?;
-    let cmd_in = iox!(channels::commands(&node, fleet)?.subscriber_builder().create(), "command subscriber")?;
-    let hello_in = iox!(channels::hello(&node, fleet)?.subscriber_builder().create(), "hello subscriber")?;
-    let control_in = iox!(channels::control(&node, fleet)?.subscriber_builder().create(), "control subscriber")?;
-    let world_out = iox!(channels::world(&node, fleet)?.publisher_builder().create(), "world publisher")?;
-    // With profiling: where each step's samples go, and their histograms.
-    let mut profiling = match args.latency {
-        true => {
-            let out = iox!(channels::latency(&node, fleet)?.publisher_builder().create(), "latency publisher")?;
-            Some((out, Profiler::new(n)))
-        }
-        false => None,
-    };
-    // With profiling: when the step began (the rest is stamped into its sample).
-    let mut t_begin = 0u64;
-    let events_out = iox!(channels::fleet_events(&node, fleet)?.publisher_builder().create(), "event publisher")?;
-    let tick = iox!(channels::tick(&node, fleet)?.notifier_builder().create(), "tick notifier")?;
-    let launcher = iox!(channels::to_launcher(&node, fleet)?.notifier_builder().create(), "launcher notifier")?;
-    let to_monitor = match args.monitor {
-        true => Some(iox!(channels::to_monitor(&node, fleet)?.notifier_builder().create(), "monitor notifier")?),
-        false => None,
-    };
-    let tell_monitor = |id: usize| -> Result<()> {
-        if let Some(n) = &to_monitor {
-            iox!(n.notify_with_custom_event_id(event_id(id)), "wake the monitor")?;
-        }
-        Ok(())
-    };
-    let wake = iox!(channels::to_arena(&node, fleet)?.listener_builder().create(), "arena listener")?;
-    let status_in = match args.monitor {
-        true => Some(iox!(
-            channels::monitor_status(&node, fleet)?.subscriber_builder().create(),
-            "monitor status subscriber"
-        )?),
-        false => None,
-    };
-    let emit = |kind: EventKind, step: u32, robot: usize, value: u32, reason: u8| -> Result<()> {
-        let ev = FleetEvent { wall_ns: wall_ns(), ..FleetEvent::new(kind, step, robot, value, reason) };
-        iox!(events_out.send_copy(ev), "publish an event")?;
-        iox!(launcher.notify(), "notify the launcher")?;
-        Ok(())
-    };
-    let publish_world = |world: &World| -> Result<()> {
-        // SAFETY: WorldState is plain numbers; all-zero bytes are a valid value.
-        let mut state = unsafe { channels::loan_zeroed(&world_out) }?;
-        fill_world_state(world, state.payload_mut());
-        iox!(state.send(), "publish the world state")?;
-        Ok(())
-    };
+impl Arena {
+    fn new(args: ArenaArgs, started: Instant) -> Result<Arena> {
+        let setup = Setup::from_file(&args.setup)?;
+        let n = setup.config.robots;
+        let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
+        let world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
+        let ports = ArenaPorts::open(&args.fleet_id, n, args.latency, args.monitor)?;
+        let link = MonitorLink { ready: false, recorded: None, lost: ports.monitor_status.is_none() };
+        Ok(Arena {
+            profiler: args.latency.then(|| Profiler::new(n)),
+            faults: Faults::new(&setup.config.faults, n),
+            inputs: Inputs::new(n),
+            missed: vec![0; n],
+            missed_total: 0,
+            t_begin: 0,
+            started,
+            next_tick: Instant::now(),
+            stopped: false,
+            allocations: fleet_core::alloc::LoopCount::from_env(),
+            args,
+            setup,
+            scenario,
+            world,
+            ports,
+            link,
+        })
+    }
 
-    let mut inputs = Inputs {
-        fresh: vec![false; n],
-        commands: vec![Command::IDLE; n],
-        arrived: vec![0; n],
-        announced: vec![None; n],
-        killed: vec![false; n],
-        exited: vec![false; n],
-        monitor_exited: false,
-        stop: false,
-        late: 0,
-    };
-    let pump = |inputs: &mut Inputs, t: u32, world: &World| -> Result<()> {
-        while let Some(s) = iox!(cmd_in.receive(), "receive a command")? {
-            let cmd = *s.payload();
-            let i = cmd.robot as usize;
-            if i < n && cmd.step == t && !world.robots()[i].failed && !inputs.fresh[i] {
-                inputs.commands[i] = cmd;
-                inputs.fresh[i] = true;
-                if args.latency {
-                    inputs.arrived[i] = now_ns();
-                }
-            } else if i < n && cmd.step < t && args.rate.is_some() {
-                inputs.late += 1;
-            }
-        }
-        while let Some(s) = iox!(hello_in.receive(), "receive a hello")? {
-            let h = *s.payload();
-            let i = h.robot as usize;
-            if h.protocol != PROTOCOL_VERSION {
-                eprintln!(
-                    "arena: robot {i}'s agent speaks protocol {}, this arena {PROTOCOL_VERSION}; ignored",
-                    h.protocol
-                );
-                continue;
-            }
-            if i < n && inputs.announced[i].is_none_or(|k| h.incarnation > k) {
-                inputs.announced[i] = Some(h.incarnation);
-            }
-        }
-        while let Some(s) = iox!(control_in.receive(), "receive a control message")? {
-            let m = *s.payload();
-            let i = m.robot as usize;
-            match m.kind {
-                k if k == ControlKind::Killed as u8 && i < n => inputs.killed[i] = true,
-                k if k == ControlKind::AgentExited as u8 && i < n => inputs.exited[i] = true,
-                k if k == ControlKind::Stop as u8 => inputs.stop = true,
-                k if k == ControlKind::MonitorExited as u8 => inputs.monitor_exited = true,
-                _ => {}
-            }
+    fn robots(&self) -> usize {
+        self.setup.config.robots
+    }
+
+    fn pump(&mut self, t: u32) -> Result<()> {
+        Ok(self.ports.pump(&mut self.inputs, t, &self.world, &self.args)?)
+    }
+
+    fn wait(&self, until: Instant) -> Result<bool> {
+        Ok(self.ports.wait(until, self.args.wait)?)
+    }
+
+    /// Mark robot `i` failed from `step` on, unless it is down already.
+    fn fail(&mut self, i: usize, step: u32, reason: FailReason) -> Result<()> {
+        if self.faults.fail(&mut self.world, i, step, reason) {
+            self.ports.emit(EventKind::RobotFailed, step, i, 0, reason as u8)?;
         }
         Ok(())
-    };
-    // Wait for input up to `until` (on the one listener every input wakes);
-    // false when SIGINT or SIGTERM has asked the run to stop (a signal that
-    // ends a wait is seen by the next one). Any other signal (a debugger
-    // attaching, say) only interrupts the wait.
-    let wait = |until: Instant| -> Result<bool> {
-        if channels::termination_requested() {
-            return Ok(false);
-        }
-        let timeout = until.saturating_duration_since(Instant::now());
-        if let WaitMode::SpinThenBlock(budget) = args.wait
-            && spin_until(budget.min(timeout), || cmd_in.has_samples().unwrap_or(false))
-        {
-            // The notification is left unread: while it is, the agents'
-            // next notifications cost no system call (iceoryx2 sends one
-            // only to a listener that has read the last), and the one
-            // blocking wait it shortens, once spinning fails, is harmless.
-            return Ok(true);
-        }
-        channels::wait_on(&wake, timeout, |_| {})?;
-        Ok(true)
-    };
+    }
 
-    // Wait until the monitor is ready (`need` None) or has recorded step
-    // `need`; let it go if it dies or stops making progress.
-    let sync = |link: &mut MonitorLink, inputs: &mut Inputs, need: Option<u32>, t: u32, world: &World| -> Result<()> {
-        let Some(status_in) = &status_in else { return Ok(()) };
-        // Start-up, agents and monitor together, takes at most --startup-timeout.
-        let mut last_progress = match need {
-            None => arena_start,
-            Some(_) => Instant::now(),
-        };
-        let mut last_check = Instant::now();
-        let patience = if need.is_none() { Duration::from_secs(args.startup_timeout) } else { MONITOR_HANG };
+    /// Start-up: every agent announces itself (those planned to die during
+    /// start-up are not waited for), the monitor is ready, the initial world
+    /// is out.
+    fn start_up(&mut self) -> Result<()> {
+        let n = self.robots();
+        let startup_end = self.started + Duration::from_secs(self.args.startup_timeout);
+        let doomed = |i: usize| self.setup.config.faults.kills.iter().any(|k| k.robot == i && k.step == 0);
+        let doomed: Vec<bool> = (0..n).map(doomed).collect();
         loop {
-            let before = link.recorded;
-            while let Some(s) = iox!(status_in.receive(), "receive the monitor's status")? {
-                let st: MonitorStatus = *s.payload();
-                link.ready |= st.ready == 1;
-                link.recorded = (st.recorded != MonitorStatus::NOTHING).then_some(st.recorded);
+            self.pump(0)?;
+            if self.inputs.stop {
+                self.stopped = true;
+                break;
             }
-            if link.lost {
-                return Ok(());
+            if (0..n).all(|i| doomed[i] || self.inputs.announced[i].is_some()) || Instant::now() >= startup_end {
+                break;
             }
-            let done = match need {
-                None => link.ready,
-                Some(k) => link.recorded.is_some_and(|r| r >= k),
-            };
-            if done {
-                return Ok(());
+            if !self.wait(startup_end.min(Instant::now() + Duration::from_millis(100)))? {
+                self.stopped = true;
+                break;
             }
-            if link.recorded != before {
-                last_progress = Instant::now();
-            }
-            let why = if inputs.monitor_exited {
-                Some("exited".to_string())
-            } else if last_check.elapsed() >= MONITOR_CHECK {
-                last_check = Instant::now();
-                match channels::liveness(fleet, Role::Monitor)? {
-                    Liveness::Dead => Some("died".to_string()),
-                    // Before it is ready, an absent monitor may not have started yet.
-                    Liveness::Absent if need.is_none() && last_progress.elapsed() < patience => None,
-                    Liveness::Absent => Some("is gone".to_string()),
-                    Liveness::Alive { .. } if last_progress.elapsed() >= patience => Some(match need {
-                        None => format!("was not ready within {} s", patience.as_secs()),
-                        Some(_) => format!("recorded nothing for {} s", patience.as_secs()),
-                    }),
-                    Liveness::Alive { .. } => None,
-                }
-            } else {
-                None
-            };
-            if let Some(why) = why {
-                eprintln!("arena: the monitor {why}; the run goes on unrecorded");
-                link.lost = true;
-                emit(EventKind::MonitorLost, t, 0, 0, 0)?;
-                return Ok(());
-            }
-            tell_monitor(MONITOR_WAIT_EVENT)?;
-            if !wait(Instant::now() + Duration::from_millis(50))? {
-                // Interrupted: the end still waits for the monitor, without a wake-up.
-                std::thread::sleep(Duration::from_millis(5));
-            }
-            pump(inputs, t, world)?;
         }
-    };
-    let mut link = MonitorLink { ready: false, recorded: None, lost: status_in.is_none() };
+        // A fleet stopped during start-up has no robot that failed to start.
+        let stopped = self.stopped;
+        for i in (0..n).filter(|_| !stopped) {
+            if !doomed[i] && self.inputs.announced[i].is_none() {
+                eprintln!("arena: robot {i}'s agent did not announce itself within {} s", self.args.startup_timeout);
+                self.fail(i, 0, FailReason::NeverStarted)?;
+            }
+        }
+        self.sync(None, 0)?;
+        self.ports.publish_world(&self.world)?;
+        self.ports.emit(EventKind::Started, 0, 0, n as u32, 0)?;
+        Ok(())
+    }
 
-    let mut faults: Vec<FaultRecord> = Vec::new();
-    let fail = |world: &mut World, faults: &mut Vec<FaultRecord>, i: usize, step: u32, reason: FailReason| {
-        if world.robots()[i].failed {
+    /// One step: faults due, slices out, commands in, the world stepped and
+    /// published. A stop ends it early, with the world unstepped.
+    fn step(&mut self) -> Result<()> {
+        let t = self.world.step_count() + 1;
+        self.pump(t)?;
+        if self.inputs.stop {
+            self.stopped = true;
             return Ok(());
         }
-        world.fail_robot(i);
-        faults.push(FaultRecord { robot: i, step, event: reason.name().into() });
-        emit(EventKind::RobotFailed, step, i, 0, reason as u8)
-    };
-    let mut missed_total = 0u64;
-
-    // Start-up: every agent announces itself (those planned to die during
-    // start-up are not waited for).
-    let doomed = |i: usize| c.faults.kills.iter().any(|k| k.robot == i && k.step == 0);
-    let mut stopped = false;
-    loop {
-        pump(&mut inputs, 0, &world)?;
-        if inputs.stop {
-            stopped = true;
-            break;
+        if !self.link.lost && t > MONITOR_WINDOW && self.link.recorded.is_none_or(|r| r < t - MONITOR_WINDOW) {
+            self.sync(Some(t - MONITOR_WINDOW), t)?;
         }
-        if (0..n).all(|i| doomed(i) || inputs.announced[i].is_some()) || Instant::now() >= startup_end {
-            break;
+        self.apply_kills(t)?;
+        self.apply_rejoins(t)?;
+        if self.stopped {
+            return Ok(());
         }
-        if !wait(startup_end.min(Instant::now() + Duration::from_millis(100)))? {
-            stopped = true;
-            break;
+        self.publish_slices()?;
+        self.collect(t)?;
+        if self.stopped {
+            return Ok(());
         }
+        self.count_late(t)?;
+        self.world.step(&self.inputs.commands);
+        self.publish_latency(t)?;
+        self.ports.publish_world(&self.world)?;
+        if !self.link.lost {
+            self.ports.tell_monitor(RECORD_EVENT)?;
+        }
+        Ok(())
     }
-    // A fleet stopped during start-up has no robot that failed to start.
-    for i in (0..n).filter(|_| !stopped) {
-        if !doomed(i) && inputs.announced[i].is_none() {
-            eprintln!("arena: robot {i}'s agent did not announce itself within {} s", args.startup_timeout);
-            fail(&mut world, &mut faults, i, 0, FailReason::NeverStarted)?;
-        }
-    }
-    sync(&mut link, &mut inputs, None, 0, &world)?;
-    // Incarnation each robot runs now.
-    let mut incarnation = vec![0u32; n];
-    publish_world(&world)?;
-    emit(EventKind::Started, 0, 0, n as u32, 0)?;
 
-    let start = Instant::now();
-    let period = args.rate.map(|hz| Duration::from_secs_f64(1.0 / hz));
-    let mut next_tick = Instant::now();
-    let deadline = Duration::from_millis(args.deadline_ms.max(1));
-    let mut missed = vec![0u32; n];
-    let mut allocations = fleet_core::alloc::LoopCount::from_env();
-
-    while !stopped && !over(&world, &c) {
-        let t = world.step_count() + 1;
-        pump(&mut inputs, t, &world)?;
-        if inputs.stop {
-            stopped = true;
-            break;
-        }
-        if !link.lost && t > MONITOR_WINDOW && link.recorded.is_none_or(|r| r < t - MONITOR_WINDOW) {
-            sync(&mut link, &mut inputs, Some(t - MONITOR_WINDOW), t, &world)?;
-        }
-        // Planned kills, carried out by the launcher once the monitor has
-        // everything the agent sent.
-        for k in c.faults.kills_at(t) {
+    /// The planned kills of step `t`, carried out by the launcher once the
+    /// monitor has everything the agent sent.
+    fn apply_kills(&mut self, t: u32) -> Result<()> {
+        let mut n = 0;
+        while let Some(k) = self.faults.kill_due(t, n) {
+            n += 1;
             let i = k.robot;
-            sync(&mut link, &mut inputs, Some(t - 1), t, &world)?;
-            inputs.killed[i] = false;
-            emit(EventKind::KillRequest, k.step, i, 0, 0)?;
-            let until = Instant::now() + Duration::from_secs(args.kill_timeout);
-            while !inputs.killed[i] && Instant::now() < until {
-                if !wait(until)? {
-                    stopped = true;
+            self.sync(Some(t - 1), t)?;
+            self.inputs.killed[i] = false;
+            self.ports.emit(EventKind::KillRequest, k.step, i, 0, 0)?;
+            let until = Instant::now() + Duration::from_secs(self.args.kill_timeout);
+            while !self.inputs.killed[i] && Instant::now() < until {
+                if !self.wait(until)? {
+                    self.stopped = true;
                     break;
                 }
-                pump(&mut inputs, t, &world)?;
+                self.pump(t)?;
             }
-            if !inputs.killed[i] {
+            if !self.inputs.killed[i] {
                 eprintln!("arena: the launcher did not confirm the kill of robot {i}; the robot is stopped regardless");
             }
             // A robot already down (it died on its own) still counts as killed by the plan.
-            faults.push(FaultRecord { robot: i, step: k.step, event: FailReason::Killed.name().into() });
-            if !world.robots()[i].failed {
-                world.fail_robot(i);
-                emit(EventKind::RobotFailed, t, i, 0, FailReason::Killed as u8)?;
+            if self.faults.kill(&mut self.world, &k) {
+                self.ports.emit(EventKind::RobotFailed, t, i, 0, FailReason::Killed as u8)?;
             }
         }
-        let rejoin = |world: &mut World, faults: &mut Vec<FaultRecord>, i: usize, incarnation: u32| {
-            world.restore_robot(i);
-            faults.push(FaultRecord { robot: i, step: t, event: REJOINED.into() });
-            emit(EventKind::RobotRejoined, t, i, incarnation, 0)
-        };
-        // Planned rejoins: wait for the restarted agent.
-        for i in c.faults.rejoins_at(t) {
-            let want = incarnation[i] + 1;
-            let until = Instant::now() + Duration::from_secs(args.startup_timeout);
-            while inputs.announced[i].is_none_or(|k| k < want) && Instant::now() < until {
-                if !wait(until)? {
-                    stopped = true;
+        Ok(())
+    }
+
+    /// The planned rejoins of step `t` (waiting for each restarted agent),
+    /// then the unplanned ones: a failed robot whose agent announced a new
+    /// incarnation.
+    fn apply_rejoins(&mut self, t: u32) -> Result<()> {
+        let mut n = 0;
+        while let Some(i) = self.faults.rejoin_due(t, n) {
+            n += 1;
+            let want = self.faults.incarnation(i) + 1;
+            let until = Instant::now() + Duration::from_secs(self.args.startup_timeout);
+            while self.inputs.announced[i].is_none_or(|k| k < want) && Instant::now() < until {
+                if !self.wait(until)? {
+                    self.stopped = true;
                     break;
                 }
-                pump(&mut inputs, t, &world)?;
+                self.pump(t)?;
             }
-            match inputs.announced[i] {
-                Some(k) if k >= want => {
-                    incarnation[i] = k;
-                    missed[i] = 0;
-                    rejoin(&mut world, &mut faults, i, k)?;
-                }
+            match self.inputs.announced[i] {
+                Some(k) if k >= want => self.rejoin(i, t, k)?,
                 _ => eprintln!("arena: robot {i}'s restarted agent did not announce itself; it stays down"),
             }
         }
-        // Unplanned restarts: a failed robot whose agent announced a new incarnation.
-        for i in 0..n {
-            if let Some(k) = inputs.announced[i].filter(|&k| k > incarnation[i])
-                && world.robots()[i].failed
-                && !c.faults.awaiting_rejoin(i, t)
-            {
-                incarnation[i] = k;
-                missed[i] = 0;
-                rejoin(&mut world, &mut faults, i, k)?;
+        for i in 0..self.robots() {
+            if let Some(k) = self.faults.came_back(&self.world, i, t, self.inputs.announced[i]) {
+                self.rejoin(i, t, k)?;
             }
         }
-        if stopped {
-            break;
-        }
+        Ok(())
+    }
 
-        // Publish the slices, then wake every agent at once.
-        if profiling.is_some() {
-            t_begin = now_ns();
+    fn rejoin(&mut self, i: usize, t: u32, incarnation: u32) -> Result<()> {
+        self.missed[i] = 0;
+        self.faults.rejoin(&mut self.world, i, t, incarnation);
+        self.ports.emit(EventKind::RobotRejoined, t, i, incarnation, 0)?;
+        Ok(())
+    }
+
+    /// Publish every live robot's slice, then wake every agent at once.
+    fn publish_slices(&mut self) -> Result<()> {
+        if self.profiler.is_some() {
+            self.t_begin = now_ns();
         }
-        for (i, publisher) in slice_pubs.iter().enumerate() {
-            inputs.fresh[i] = false;
-            if world.robots()[i].failed {
+        for (i, publisher) in self.ports.slices.iter().enumerate() {
+            self.inputs.fresh[i] = false;
+            if self.world.robots()[i].failed {
                 continue;
             }
             // SAFETY: Perception is plain numbers; all-zero bytes are a valid value.
             let mut slice = unsafe { channels::loan_zeroed(publisher) }?;
             let p: &mut Perception = slice.payload_mut();
-            world.perceive(i, p);
-            if args.latency {
+            self.world.perceive(i, p);
+            if self.args.latency {
                 p.t_published = now_ns();
             }
-            iox!(slice.send(), "publish a slice")?;
+            slice.send().map_err(channels::failed("publish a slice"))?;
         }
-        iox!(tick.notify_with_custom_event_id(event_id(TICK_EVENT)), "tick")?;
+        self.ports.tick.notify_with_custom_event_id(event_id(TICK_EVENT)).map_err(channels::failed("tick"))?;
+        Ok(())
+    }
 
-        // Collect the commands.
-        let step_end = period.map(|p| {
-            next_tick += p;
-            next_tick
+    /// Collect the commands of step `t`: until every live robot's has come
+    /// (lockstep) or the step's time is up (real time). An agent that
+    /// exited, or misses the deadline, is seen to ([`Arena::check_silent`]).
+    fn collect(&mut self, t: u32) -> Result<()> {
+        let step_end = self.args.rate.map(|hz| {
+            self.next_tick += Duration::from_secs_f64(1.0 / hz);
+            self.next_tick
         });
+        let deadline = Duration::from_millis(self.args.deadline_ms.max(1));
         let mut step_deadline = Instant::now() + deadline;
         loop {
-            pump(&mut inputs, t, &world)?;
-            if inputs.stop {
-                stopped = true;
-                break;
+            self.pump(t)?;
+            if self.inputs.stop {
+                self.stopped = true;
+                return Ok(());
             }
-            for i in 0..n {
-                if inputs.exited[i] && !inputs.fresh[i] {
-                    inputs.exited[i] = false;
-                    fail(&mut world, &mut faults, i, t, FailReason::Died)?;
+            for i in 0..self.robots() {
+                if self.inputs.exited[i] && !self.inputs.fresh[i] {
+                    self.inputs.exited[i] = false;
+                    self.fail(i, t, FailReason::Died)?;
                 }
             }
-            let pending = (0..n).any(|i| !world.robots()[i].failed && !inputs.fresh[i]);
+            let pending = (0..self.robots()).any(|i| !self.world.robots()[i].failed && !self.inputs.fresh[i]);
             if !pending && step_end.is_none() {
-                break;
+                return Ok(());
             }
             let until = match step_end {
                 Some(end) => end.min(step_deadline),
@@ -519,30 +586,9 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
             };
             if Instant::now() >= until {
                 if step_end.is_some_and(|end| Instant::now() >= end) {
-                    break; // real time: the step is applied with what has arrived
+                    return Ok(()); // real time: the step is applied with what has arrived
                 }
-                for i in 0..n {
-                    if world.robots()[i].failed || inputs.fresh[i] {
-                        continue;
-                    }
-                    match channels::liveness(fleet, Role::Agent(i))? {
-                        Liveness::Alive { .. } => {
-                            missed[i] += 1;
-                            missed_total += 1;
-                            if let Some((_, p)) = profiling.as_mut() {
-                                p.missed(i);
-                            }
-                            emit(EventKind::DeadlineMissed, t, i, missed[i], 0)?;
-                            if missed[i] >= args.hang_limit {
-                                fail(&mut world, &mut faults, i, t, FailReason::Hung)?;
-                            }
-                        }
-                        Liveness::Dead | Liveness::Absent => {
-                            // The launcher removes what it left in iceoryx2.
-                            fail(&mut world, &mut faults, i, t, FailReason::Died)?;
-                        }
-                    }
-                }
+                self.check_silent(t)?;
                 step_deadline = Instant::now() + deadline;
                 continue;
             }
@@ -551,73 +597,191 @@ pub fn run(args: ArenaArgs) -> Result<ArenaReport> {
                 std::thread::sleep(until.saturating_duration_since(Instant::now()));
                 continue;
             }
-            if !wait(until)? {
-                stopped = true;
-                break;
+            if !self.wait(until)? {
+                self.stopped = true;
+                return Ok(());
             }
         }
-        if stopped {
-            break;
-        }
-        if period.is_some() {
-            for i in 0..n {
-                if !world.robots()[i].failed && !inputs.fresh[i] {
-                    inputs.late += 1;
-                    if let Some((_, p)) = profiling.as_mut() {
+    }
+
+    /// A deadline of step `t` passed: every live robot whose command has
+    /// not come is asked after. Dead, it fails; alive, it has missed a
+    /// deadline, and after `--hang-limit` of them it fails as hung.
+    fn check_silent(&mut self, t: u32) -> Result<()> {
+        for i in 0..self.robots() {
+            if self.world.robots()[i].failed || self.inputs.fresh[i] {
+                continue;
+            }
+            match channels::liveness(&self.args.fleet_id, Role::Agent(i))? {
+                Liveness::Alive { .. } => {
+                    self.missed[i] += 1;
+                    self.missed_total += 1;
+                    if let Some(p) = self.profiler.as_mut() {
                         p.missed(i);
                     }
-                    emit(EventKind::LateCommand, t, i, 0, 0)?;
+                    self.ports.emit(EventKind::DeadlineMissed, t, i, self.missed[i], 0)?;
+                    if self.missed[i] >= self.args.hang_limit {
+                        self.fail(i, t, FailReason::Hung)?;
+                    }
+                }
+                Liveness::Dead | Liveness::Absent => {
+                    // The launcher removes what it left in iceoryx2.
+                    self.fail(i, t, FailReason::Died)?;
                 }
             }
         }
-        world.step(&inputs.commands);
-        if let Some((out, p)) = profiling.as_mut() {
-            let t_applied = now_ns();
-            // SAFETY: StepLatency is plain numbers; all-zero bytes are a valid value.
-            let mut sample = unsafe { channels::loan_zeroed(out) }?;
-            let stamps: &mut StepLatency = sample.payload_mut();
-            stamps.t_begin = t_begin;
-            stamps.t_applied = t_applied;
-            stamps.step = t;
-            stamps.n_robots = n as u32;
-            for i in 0..n {
-                let c = &inputs.commands[i];
-                stamps.robots[i] = match inputs.fresh[i] {
-                    true => RobotStamps {
-                        t_published: c.t_published,
-                        t_received: c.t_received,
-                        t_computed: c.t_computed,
-                        t_sent: c.t_sent,
-                        t_arrived: inputs.arrived[i],
-                    },
-                    false => RobotStamps::default(),
-                };
-            }
-            p.record(stamps);
-            iox!(sample.send(), "publish a latency sample")?;
-        }
-        publish_world(&world)?;
-        if !link.lost {
-            tell_monitor(RECORD_EVENT)?;
-        }
-        allocations.step();
+        Ok(())
     }
-    allocations.report("arena");
 
-    let finished_kind = if stopped { EventKind::Stopped } else { EventKind::Finished };
-    emit(finished_kind, world.step_count(), 0, world.completed() as u32, 0)?;
-    // The agents' last messages must reach the monitor before they exit.
-    sync(&mut link, &mut inputs, Some(world.step_count()), world.step_count(), &world)?;
-    let _ = tick.notify_with_custom_event_id(event_id(SHUTDOWN_EVENT));
-    let wall = start.elapsed().as_secs_f64();
-    Ok(ArenaReport {
-        result: run_result(&setup, &scenario, &world, &faults),
-        stopped,
-        missed_deadlines: missed_total,
-        late_commands: inputs.late,
-        wall_seconds: wall,
-        steps_per_second: if wall > 0.0 { world.step_count() as f64 / wall } else { 0.0 },
-        latency: profiling.map(|(_, p)| p.report()),
+    /// Real time: every live robot whose command for step `t` has not come
+    /// is late, and keeps its previous command.
+    fn count_late(&mut self, t: u32) -> Result<()> {
+        if self.args.rate.is_none() {
+            return Ok(());
+        }
+        for i in 0..self.robots() {
+            if !self.world.robots()[i].failed && !self.inputs.fresh[i] {
+                self.inputs.late += 1;
+                if let Some(p) = self.profiler.as_mut() {
+                    p.missed(i);
+                }
+                self.ports.emit(EventKind::LateCommand, t, i, 0, 0)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// With profiling: publish step `t`'s latency sample and count it.
+    fn publish_latency(&mut self, t: u32) -> Result<()> {
+        let (Some(out), Some(p)) = (&self.ports.latency, self.profiler.as_mut()) else { return Ok(()) };
+        let t_applied = now_ns();
+        // SAFETY: StepLatency is plain numbers; all-zero bytes are a valid value.
+        let mut sample = unsafe { channels::loan_zeroed(out) }?;
+        let stamps: &mut StepLatency = sample.payload_mut();
+        stamps.t_begin = self.t_begin;
+        stamps.t_applied = t_applied;
+        stamps.step = t;
+        stamps.n_robots = self.inputs.commands.len() as u32;
+        for (i, c) in self.inputs.commands.iter().enumerate() {
+            stamps.robots[i] = match self.inputs.fresh[i] {
+                true => RobotStamps {
+                    t_published: c.t_published,
+                    t_received: c.t_received,
+                    t_computed: c.t_computed,
+                    t_sent: c.t_sent,
+                    t_arrived: self.inputs.arrived[i],
+                },
+                false => RobotStamps::default(),
+            };
+        }
+        p.record(stamps);
+        sample.send().map_err(channels::failed("publish a latency sample"))?;
+        Ok(())
+    }
+
+    /// Wait until the monitor is ready (`need` None) or has recorded step
+    /// `need` (`t`: the step in progress); let it go if it dies or stops
+    /// making progress.
+    fn sync(&mut self, need: Option<u32>, t: u32) -> Result<()> {
+        if self.ports.monitor_status.is_none() {
+            return Ok(());
+        }
+        // Start-up, agents and monitor together, takes at most --startup-timeout.
+        let mut last_progress = match need {
+            None => self.started,
+            Some(_) => Instant::now(),
+        };
+        let mut last_check = Instant::now();
+        let patience = if need.is_none() { Duration::from_secs(self.args.startup_timeout) } else { MONITOR_HANG };
+        loop {
+            let before = self.link.recorded;
+            if let Some(status_in) = &self.ports.monitor_status {
+                self.link.take(status_in)?;
+            }
+            if self.link.lost || self.link.has(need) {
+                return Ok(());
+            }
+            if self.link.recorded != before {
+                last_progress = Instant::now();
+            }
+            let why = if self.inputs.monitor_exited {
+                Some("exited".to_string())
+            } else if last_check.elapsed() >= MONITOR_CHECK {
+                last_check = Instant::now();
+                monitor_gone(&self.args.fleet_id, need, last_progress, patience)?
+            } else {
+                None
+            };
+            if let Some(why) = why {
+                eprintln!("arena: the monitor {why}; the run goes on unrecorded");
+                self.link.lost = true;
+                self.ports.emit(EventKind::MonitorLost, t, 0, 0, 0)?;
+                return Ok(());
+            }
+            self.ports.tell_monitor(MONITOR_WAIT_EVENT)?;
+            if !self.wait(Instant::now() + Duration::from_millis(50))? {
+                // Interrupted: the end still waits for the monitor, without a wake-up.
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            self.pump(t)?;
+        }
+    }
+
+    /// The run is over: say so, let the monitor catch up, tell the agents
+    /// to exit, and report.
+    fn finish(mut self, start: Instant) -> Result<ArenaReport> {
+        let steps = self.world.step_count();
+        let finished_kind = if self.stopped { EventKind::Stopped } else { EventKind::Finished };
+        self.ports.emit(finished_kind, steps, 0, self.world.completed() as u32, 0)?;
+        // The agents' last messages must reach the monitor before they exit.
+        self.sync(Some(steps), steps)?;
+        let _ = self.ports.tick.notify_with_custom_event_id(event_id(SHUTDOWN_EVENT));
+        let wall = start.elapsed().as_secs_f64();
+        Ok(ArenaReport {
+            result: run_result(&self.setup, &self.scenario, &self.world, self.faults.records()),
+            stopped: self.stopped,
+            missed_deadlines: self.missed_total,
+            late_commands: self.inputs.late,
+            wall_seconds: wall,
+            steps_per_second: if wall > 0.0 { steps as f64 / wall } else { 0.0 },
+            latency: self.profiler.map(|p| p.report()),
+        })
+    }
+}
+
+impl MonitorLink {
+    /// Take the monitor's latest status.
+    fn take(&mut self, status_in: &Subscriber<MonitorStatus>) -> Result<(), ChannelError> {
+        while let Some(s) = status_in.receive().map_err(channels::failed("receive the monitor's status"))? {
+            let st: MonitorStatus = *s.payload();
+            self.ready |= st.ready == 1;
+            self.recorded = (st.recorded != MonitorStatus::NOTHING).then_some(st.recorded);
+        }
+        Ok(())
+    }
+
+    /// Is the monitor ready (`need` None), or has it recorded step `need`?
+    fn has(&self, need: Option<u32>) -> bool {
+        match need {
+            None => self.ready,
+            Some(k) => self.recorded.is_some_and(|r| r >= k),
+        }
+    }
+}
+
+/// Why a monitor that has not made progress since `last_progress` is let
+/// go, if it is (`need`: as in [`Arena::sync`]).
+fn monitor_gone(fleet: &str, need: Option<u32>, last_progress: Instant, patience: Duration) -> Result<Option<String>> {
+    Ok(match channels::liveness(fleet, Role::Monitor)? {
+        Liveness::Dead => Some("died".to_string()),
+        // Before it is ready, an absent monitor may not have started yet.
+        Liveness::Absent if need.is_none() && last_progress.elapsed() < patience => None,
+        Liveness::Absent => Some("is gone".to_string()),
+        Liveness::Alive { .. } if last_progress.elapsed() >= patience => Some(match need {
+            None => format!("was not ready within {} s", patience.as_secs()),
+            Some(_) => format!("recorded nothing for {} s", patience.as_secs()),
+        }),
+        Liveness::Alive { .. } => None,
     })
 }
 
