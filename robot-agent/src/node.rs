@@ -12,13 +12,18 @@
 
 use crate::controller::Controller;
 use crate::radio::{RadioRing, Receiver, receive};
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::Args;
-use fleet_core::channels::{self, Liveness, Role, SHUTDOWN_EVENT, WaitMode, event_id, spin_until};
+use fleet_core::channels::{
+    self, ChannelError, Ipc, Listener, Liveness, Notifier, Publisher, Role, SHUTDOWN_EVENT, Subscriber, WaitMode,
+    event_id, spin_until,
+};
 use fleet_core::config::Setup;
 use fleet_core::latency::now_ns;
+use fleet_core::profile::DeviceProfile;
 use fleet_core::seed::robot_noise;
-use fleet_core::wire::{Hello, MAX_ROBOTS, PROTOCOL_VERSION, RadioMsg};
+use fleet_core::wire::{Command, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
+use iceoryx2::prelude::Node;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -92,80 +97,159 @@ pub struct AgentArgs {
     pub misbehave: Option<Misbehave>,
 }
 
+/// One agent's ports on its fleet, opened with one error path.
+struct AgentPorts {
+    slices: Subscriber<Perception>,
+    commands: Publisher<Command>,
+    radio_out: Publisher<RadioMsg>,
+    radio_in: Subscriber<RadioMsg>,
+    hello: Publisher<Hello>,
+    tick: Listener,
+    to_arena: Notifier,
+    /// Last: the ports go before their node.
+    _node: Node<Ipc>,
+}
+
+impl AgentPorts {
+    fn open(fleet: &str, robot: usize) -> Result<AgentPorts, ChannelError> {
+        let node = channels::node(fleet, Role::Agent(robot))?;
+        let slices = channels::subscriber(&channels::perception(&node, fleet, robot)?)?;
+        let commands = channels::publisher(&channels::commands(&node, fleet)?)?;
+        let radio = channels::radio(&node, fleet)?;
+        let radio_out = channels::publisher(&radio)?;
+        let radio_in = channels::subscriber(&radio)?;
+        let hello = channels::publisher(&channels::hello(&node, fleet)?)?;
+        let tick = channels::listener(&channels::tick(&node, fleet)?)?;
+        let to_arena = channels::notifier(&channels::to_arena(&node, fleet)?)?;
+        Ok(AgentPorts { slices, commands, radio_out, radio_in, hello, tick, to_arena, _node: node })
+    }
+
+    /// Announce `me` to the arena (it may not be subscribed yet: this is
+    /// repeated until its first slice arrives).
+    fn announce(&self, me: Hello) -> Result<(), ChannelError> {
+        self.hello.send_copy(me).map_err(channels::failed("announce the robot to the arena"))?;
+        self.notify_arena(me.robot as usize)
+    }
+
+    fn notify_arena(&self, robot: usize) -> Result<(), ChannelError> {
+        self.to_arena.notify_with_custom_event_id(event_id(robot)).map_err(channels::failed("notify the arena"))?;
+        Ok(())
+    }
+}
+
+/// One agent while it runs: its controller, its ports, and what it keeps
+/// track of between ticks.
+struct Agent {
+    args: AgentArgs,
+    setup: Setup,
+    ports: AgentPorts,
+    controller: Controller,
+    ring: RadioRing,
+    inbox: Vec<RadioMsg>,
+    me: Hello,
+    /// How often an idle agent asks after the arena.
+    idle: Duration,
+    next_check: Instant,
+    /// Until the arena's first slice: when to announce again.
+    next_announce: Option<Instant>,
+    started: Instant,
+    seen_arena: bool,
+    last_step: u32,
+    last_slice: Instant,
+    /// A restarted agent hears nothing published before the step it rejoins in.
+    since: Option<u32>,
+    allocations: fleet_core::alloc::LoopCount,
+}
+
 /// Run one agent until the arena says the run is over (Ok), the arena dies
 /// (an error naming it), or the process is interrupted (Ok).
 pub fn run(args: AgentArgs) -> Result<()> {
     // First: SIGINT and SIGTERM end the loop, not the process.
     channels::handle_termination();
-    let setup = Setup::from_file(&args.setup)?;
-    let c = &setup.config;
-    let robot = args.robot;
-    if robot >= c.robots || robot >= MAX_ROBOTS {
-        bail!("robot {robot} is not in this fleet of {} robots", c.robots);
-    }
-    let fleet = args.fleet_id.as_str();
-    let node = channels::node(fleet, Role::Agent(robot))?;
-    let slices = channels::perception(&node, fleet, robot)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("cannot subscribe to robot {robot}'s slices: {e:?}"))?;
-    let commands =
-        channels::commands(&node, fleet)?.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let radio = channels::radio(&node, fleet)?;
-    let radio_out = radio.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let radio_in = radio.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let hello = channels::hello(&node, fleet)?.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let tick = channels::tick(&node, fleet)?.listener_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let to_arena =
-        channels::to_arena(&node, fleet)?.notifier_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-
-    let profile = &setup.profiles[robot];
-    let noise = robot_noise(c.seed, c.run, robot as u32, args.incarnation);
-    let mut controller = Controller::with_noise_seed(robot as u32, c.task, c.comm, noise, profile, &setup.params);
-    let mut ring = RadioRing::new();
-    let mut inbox: Vec<RadioMsg> = Vec::with_capacity(MAX_ROBOTS);
-
-    let me = Hello {
-        robot: robot as u32,
-        incarnation: args.incarnation,
-        pid: std::process::id(),
-        protocol: PROTOCOL_VERSION,
-    };
-    // The arena may not be subscribed yet: announce until its first slice arrives.
-    let announce = || -> Result<()> {
-        hello.send_copy(me).map_err(|e| anyhow::anyhow!("cannot announce robot {robot} to the arena: {e:?}"))?;
-        to_arena.notify_with_custom_event_id(event_id(robot)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        Ok(())
-    };
-    if args.misbehave == Some(Misbehave::Silent) {
+    let mut agent = Agent::new(args)?;
+    if agent.args.misbehave == Some(Misbehave::Silent) {
         loop {
             std::thread::sleep(Duration::from_secs(3600));
         }
     }
-    announce()?;
-
-    // The only wait: the tick listener, with a timeout for whichever comes
-    // first of the next liveness check and the next announcement.
-    let idle = Duration::from_millis(args.liveness_ms.max(10));
-    let mut next_check = Instant::now() + idle;
-    let mut next_announce = Some(Instant::now() + ANNOUNCE_INTERVAL);
-    let started = Instant::now();
-    let mut seen_arena = false;
-    let mut last_step = 0u32;
-    let mut last_slice = Instant::now();
-    let stubborn = args.misbehave == Some(Misbehave::Stubborn);
+    agent.ports.announce(agent.me)?;
+    agent.started_now();
     // SIGINT or SIGTERM ends the agent (this call also installs their handlers).
-    let ending = || channels::termination_requested() && !stubborn;
-    let _ = ending();
-    let mut allocations = fleet_core::alloc::LoopCount::from_env();
-    let who = format!("robot-agent {robot}");
-    // A restarted agent hears nothing published before the step it rejoins in.
-    let mut since: Option<u32> = (args.incarnation == 0).then_some(0);
+    let _ = agent.ending();
+    // Made before the loop: the loop's count ends with the report.
+    let who = format!("robot-agent {}", agent.args.robot);
+    while agent.turn()? {}
+    agent.allocations.report(&who);
+    Ok(())
+}
 
-    loop {
+impl Agent {
+    fn new(args: AgentArgs) -> Result<Agent> {
+        let setup = Setup::from_file(&args.setup)?;
+        let c = &setup.config;
+        let robot = args.robot;
+        if robot >= c.robots || robot >= MAX_ROBOTS {
+            bail!("robot {robot} is not in this fleet of {} robots", c.robots);
+        }
+        let ports = AgentPorts::open(&args.fleet_id, robot)?;
+        let noise = robot_noise(c.seed, c.run, robot as u32, args.incarnation);
+        let controller =
+            Controller::with_noise_seed(robot as u32, c.task, c.comm, noise, &setup.profiles[robot], &setup.params);
+        let me = Hello {
+            robot: robot as u32,
+            incarnation: args.incarnation,
+            pid: std::process::id(),
+            protocol: PROTOCOL_VERSION,
+        };
+        let now = Instant::now();
+        Ok(Agent {
+            ports,
+            controller,
+            ring: RadioRing::new(),
+            inbox: Vec::with_capacity(MAX_ROBOTS),
+            me,
+            idle: Duration::from_millis(args.liveness_ms.max(10)),
+            next_check: now,
+            next_announce: None,
+            started: now,
+            seen_arena: false,
+            last_step: 0,
+            last_slice: now,
+            since: (args.incarnation == 0).then_some(0),
+            allocations: fleet_core::alloc::LoopCount::from_env(),
+            args,
+            setup,
+        })
+    }
+
+    /// The clocks of the loop start after the first announcement.
+    fn started_now(&mut self) {
+        let now = Instant::now();
+        self.next_check = now + self.idle;
+        self.next_announce = Some(now + ANNOUNCE_INTERVAL);
+        self.started = now;
+        self.last_slice = now;
+    }
+
+    fn stubborn(&self) -> bool {
+        self.args.misbehave == Some(Misbehave::Stubborn)
+    }
+
+    /// Has SIGINT or SIGTERM asked this agent to end?
+    fn ending(&self) -> bool {
+        channels::termination_requested() && !self.stubborn()
+    }
+
+    fn profile(&self) -> &DeviceProfile {
+        &self.setup.profiles[self.args.robot]
+    }
+
+    /// One turn of the loop: wait for a tick (or the next check), answer
+    /// every new slice, ask after the arena when idle. False: the agent ends.
+    fn turn(&mut self) -> Result<bool> {
         let mut shutdown = false;
-        let ready_early = match args.wait {
-            WaitMode::SpinThenBlock(budget) => spin_until(budget, || slices.has_samples().unwrap_or(false)),
+        let ready_early = match self.args.wait {
+            WaitMode::SpinThenBlock(budget) => spin_until(budget, || self.ports.slices.has_samples().unwrap_or(false)),
             WaitMode::Event => false,
         };
         let on_tick = |id| shutdown |= id == event_id(SHUTDOWN_EVENT);
@@ -176,84 +260,106 @@ pub fn run(args: AgentArgs) -> Result<()> {
         // always read by a wait.
         if !ready_early {
             // A signal that ends this wait is seen here on the next turn.
-            if ending() {
-                break;
+            if self.ending() {
+                return Ok(false);
             }
-            let until = next_announce.map_or(next_check, |a| a.min(next_check));
-            channels::wait_on(&tick, until.saturating_duration_since(Instant::now()), on_tick)
-                .map_err(|e| anyhow::anyhow!("waiting for the arena failed: {e}"))?;
+            let until = self.next_announce.map_or(self.next_check, |a| a.min(self.next_check));
+            channels::wait_on(&self.ports.tick, until.saturating_duration_since(Instant::now()), on_tick)
+                .context("waiting for the arena failed")?;
         }
-        if shutdown && !stubborn {
-            break;
+        if shutdown && !self.stubborn() {
+            return Ok(false);
         }
         let now = Instant::now();
-        let check = now >= next_check;
+        let check = now >= self.next_check;
         if check {
-            next_check = now + idle;
+            self.next_check = now + self.idle;
         }
-        if next_announce.is_some_and(|a| now >= a) {
-            next_announce = Some(now + ANNOUNCE_INTERVAL);
-            announce()?;
+        if self.next_announce.is_some_and(|a| now >= a) {
+            self.next_announce = Some(now + ANNOUNCE_INTERVAL);
+            self.ports.announce(self.me)?;
         }
-        while let Some(sample) = slices.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
-            let t_received = if args.latency { now_ns() } else { 0 };
+        while let Some(sample) = self.ports.slices.receive().map_err(channels::failed("receive a slice"))? {
+            let t_received = if self.args.latency { now_ns() } else { 0 };
             let p = sample.payload();
-            if p.step <= last_step {
+            if p.step <= self.last_step {
                 continue;
             }
-            seen_arena = true;
-            last_slice = now;
-            next_announce = None;
-            last_step = p.step;
-            match args.misbehave {
-                Some(Misbehave::CrashAt(s)) if p.step >= s => std::process::abort(),
-                Some(Misbehave::HangAt(s)) if p.step >= s => loop {
-                    std::thread::sleep(Duration::from_secs(3600));
-                },
-                _ => {}
-            }
-            let since = *since.get_or_insert(p.step);
-            while let Some(m) = radio_in.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
-                let _ = ring.insert(*m.payload());
-            }
-            let deg = c.degradation_at(p.step);
-            let rx = Receiver { robot: robot as u32, position: p.position.into(), range: profile.comm_range, since };
-            receive(c.seed, &deg, &rx, ring.readable(p.step, deg.delay), &mut inbox);
-            let mut out = controller.tick(p, &inbox);
-            if args.latency {
-                out.command.t_published = p.t_published;
-                out.command.t_received = t_received;
-                out.command.t_computed = now_ns();
-            }
-            if let Some(m) = out.message {
-                radio_out.send_copy(m).map_err(|e| anyhow::anyhow!("cannot send on the radio: {e:?}"))?;
-            }
-            let cmd = commands.loan_uninit().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            if args.latency {
-                out.command.t_sent = now_ns();
-            }
-            cmd.write_payload(out.command).send().map_err(|e| anyhow::anyhow!("cannot send the command: {e:?}"))?;
-            to_arena.notify_with_custom_event_id(event_id(robot)).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            allocations.step();
+            self.seen_arena = true;
+            self.last_slice = now;
+            self.next_announce = None;
+            self.last_step = p.step;
+            self.answer(p, t_received)?;
+            self.allocations.step();
         }
         // Only an idle agent asks after the arena: listing nodes is not free,
         // and a fleet that steps is alive.
-        if check && last_slice.elapsed() >= idle && !stubborn {
-            match channels::liveness(fleet, Role::Arena)? {
-                Liveness::Alive { .. } => seen_arena = true,
-                Liveness::Dead => bail!("the arena of fleet '{fleet}' died; robot-agent {robot} exits"),
-                Liveness::Absent if seen_arena => {
-                    bail!("the arena of fleet '{fleet}' is gone; robot-agent {robot} exits")
-                }
-                Liveness::Absent if started.elapsed() > Duration::from_secs(args.startup_timeout) => {
-                    bail!("no arena for fleet '{fleet}' after {} s; robot-agent {robot} exits", args.startup_timeout)
-                }
-                Liveness::Absent => {}
-            }
+        if check && self.last_slice.elapsed() >= self.idle && !self.stubborn() {
+            self.check_arena()?;
         }
+        Ok(true)
     }
-    allocations.report(&who);
-    Ok(())
+
+    /// Answer slice `p` (received at `t_received`, when profiling): hear
+    /// the radio, tick the controller, send its message and its command.
+    fn answer(&mut self, p: &Perception, t_received: u64) -> Result<()> {
+        match self.args.misbehave {
+            Some(Misbehave::CrashAt(s)) if p.step >= s => std::process::abort(),
+            Some(Misbehave::HangAt(s)) if p.step >= s => loop {
+                std::thread::sleep(Duration::from_secs(3600));
+            },
+            _ => {}
+        }
+        let since = *self.since.get_or_insert(p.step);
+        while let Some(m) = self.ports.radio_in.receive().map_err(channels::failed("receive on the radio"))? {
+            let _ = self.ring.insert(*m.payload());
+        }
+        let c = &self.setup.config;
+        let deg = c.degradation_at(p.step);
+        let rx = Receiver {
+            robot: self.args.robot as u32,
+            position: p.position.into(),
+            range: self.profile().comm_range,
+            since,
+        };
+        receive(c.seed, &deg, &rx, self.ring.readable(p.step, deg.delay), &mut self.inbox);
+        let mut out = self.controller.tick(p, &self.inbox);
+        let latency = self.args.latency;
+        if latency {
+            out.command.t_published = p.t_published;
+            out.command.t_received = t_received;
+            out.command.t_computed = now_ns();
+        }
+        if let Some(m) = out.message {
+            self.ports.radio_out.send_copy(m).map_err(channels::failed("send on the radio"))?;
+        }
+        let cmd = self.ports.commands.loan_uninit().map_err(channels::failed("loan a command"))?;
+        if latency {
+            out.command.t_sent = now_ns();
+        }
+        cmd.write_payload(out.command).send().map_err(channels::failed("send the command"))?;
+        self.ports.notify_arena(self.args.robot)?;
+        Ok(())
+    }
+
+    /// Is the arena still there? An error naming it if not: dead, gone
+    /// after it was seen, or never there within `--startup-timeout`.
+    fn check_arena(&mut self) -> Result<()> {
+        let (fleet, robot) = (self.args.fleet_id.as_str(), self.args.robot);
+        match channels::liveness(fleet, Role::Arena)? {
+            Liveness::Alive { .. } => self.seen_arena = true,
+            Liveness::Dead => bail!("the arena of fleet '{fleet}' died; robot-agent {robot} exits"),
+            Liveness::Absent if self.seen_arena => {
+                bail!("the arena of fleet '{fleet}' is gone; robot-agent {robot} exits")
+            }
+            Liveness::Absent if self.started.elapsed() > Duration::from_secs(self.args.startup_timeout) => {
+                let timeout = self.args.startup_timeout;
+                bail!("no arena for fleet '{fleet}' after {timeout} s; robot-agent {robot} exits")
+            }
+            Liveness::Absent => {}
+        }
+        Ok(())
+    }
 }
 
 /// The thin `main` of the `robot-agent` binary and of `fleet robot-agent`.
