@@ -22,15 +22,20 @@
 
 use crate::recorder::Compression;
 use crate::recording::{Recording, RecordingSummary};
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result};
 use clap::Args;
 use fleet_arena::outcome::scenario_spec;
 use fleet_arena::scenario::Scenario;
-use fleet_core::channels::{self, Liveness, MONITOR_EVENT, MONITOR_WAIT_EVENT, Role, event_id};
+use fleet_core::channels::{
+    self, ChannelError, Ipc, Listener, Liveness, MONITOR_EVENT, MONITOR_WAIT_EVENT, Notifier, Publisher, Role,
+    Subscriber, event_id,
+};
 use fleet_core::config::Setup;
-use fleet_core::wire::{MonitorStatus, WorldState};
+use fleet_core::wire::{Command, FleetEvent, MonitorStatus, Perception, RadioMsg, StepLatency, WorldState};
+use iceoryx2::prelude::Node;
 use serde::{Deserialize, Serialize};
 use std::io::BufWriter;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::{Duration, Instant};
@@ -112,12 +117,6 @@ pub struct MonitorReport {
     pub cut_short: Option<String>,
 }
 
-macro_rules! iox {
-    ($e:expr, $what:expr) => {
-        $e.map_err(|e| anyhow!("{}: {:?}", $what, e))
-    };
-}
-
 /// Record fleet `--fleet-id` until its run is over.
 pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
     let partial = crate::partial_path(&args.out, &args.fleet_id);
@@ -174,40 +173,36 @@ fn watch_launcher(parent: u32, partial: PathBuf, target: PathBuf, state: std::sy
     let _ = std::thread::Builder::new().name("launcher-watch".into()).spawn(watch);
 }
 
-type Sub<T> = iceoryx2::port::subscriber::Subscriber<channels::Ipc, T, ()>;
 type Rec = Recording<BufWriter<std::fs::File>>;
 
 /// The monitor's ports on its fleet, opened with one error path.
 struct Ports {
-    world_in: Sub<WorldState>,
-    events_in: Sub<fleet_core::wire::FleetEvent>,
-    commands_in: Sub<fleet_core::wire::Command>,
-    radio_in: Sub<fleet_core::wire::RadioMsg>,
-    latency_in: Option<Sub<fleet_core::wire::StepLatency>>,
-    slices_in: Vec<Sub<fleet_core::wire::Perception>>,
-    status_out: iceoryx2::port::publisher::Publisher<channels::Ipc, MonitorStatus, ()>,
-    to_arena: iceoryx2::port::notifier::Notifier<channels::Ipc>,
-    woken: iceoryx2::port::listener::Listener<channels::Ipc>,
+    world_in: Subscriber<WorldState>,
+    events_in: Subscriber<FleetEvent>,
+    commands_in: Subscriber<Command>,
+    radio_in: Subscriber<RadioMsg>,
+    latency_in: Option<Subscriber<StepLatency>>,
+    slices_in: Vec<Subscriber<Perception>>,
+    status_out: Publisher<MonitorStatus>,
+    to_arena: Notifier,
+    woken: Listener,
 }
 
 impl Ports {
-    fn open(node: &iceoryx2::prelude::Node<channels::Ipc>, fleet: &str, robots: usize, latency: bool) -> Result<Ports> {
-        let latency_in = match latency {
-            true => Some(iox!(channels::latency(node, fleet)?.subscriber_builder().create(), "latency subscriber")?),
-            false => None,
-        };
+    fn open(node: &Node<Ipc>, fleet: &str, robots: usize, latency: bool) -> Result<Ports, ChannelError> {
+        let latency_in = latency.then(|| channels::subscriber(&channels::latency(node, fleet)?)).transpose()?;
         Ok(Ports {
-            world_in: iox!(channels::world(node, fleet)?.subscriber_builder().create(), "world subscriber")?,
-            events_in: iox!(channels::fleet_events(node, fleet)?.subscriber_builder().create(), "event subscriber")?,
-            commands_in: iox!(channels::commands(node, fleet)?.subscriber_builder().create(), "command subscriber")?,
-            radio_in: iox!(channels::radio(node, fleet)?.subscriber_builder().create(), "radio subscriber")?,
+            world_in: channels::subscriber(&channels::world(node, fleet)?)?,
+            events_in: channels::subscriber(&channels::fleet_events(node, fleet)?)?,
+            commands_in: channels::subscriber(&channels::commands(node, fleet)?)?,
+            radio_in: channels::subscriber(&channels::radio(node, fleet)?)?,
             latency_in,
             slices_in: (0..robots)
-                .map(|i| iox!(channels::perception(node, fleet, i)?.subscriber_builder().create(), "slice subscriber"))
-                .collect::<Result<Vec<_>>>()?,
-            status_out: iox!(channels::monitor_status(node, fleet)?.publisher_builder().create(), "status publisher")?,
-            to_arena: iox!(channels::to_arena(node, fleet)?.notifier_builder().create(), "arena notifier")?,
-            woken: iox!(channels::to_monitor(node, fleet)?.listener_builder().create(), "monitor listener")?,
+                .map(|i| channels::subscriber(&channels::perception(node, fleet, i)?))
+                .collect::<Result<Vec<_>, ChannelError>>()?,
+            status_out: channels::publisher(&channels::monitor_status(node, fleet)?)?,
+            to_arena: channels::notifier(&channels::to_arena(node, fleet)?)?,
+            woken: channels::listener(&channels::to_monitor(node, fleet)?)?,
         })
     }
 
@@ -219,7 +214,7 @@ impl Ports {
             ready: 1,
             _pad: [0; 3],
         };
-        iox!(self.status_out.send_copy(status), "publish the monitor's status")?;
+        self.status_out.send_copy(status).map_err(channels::failed("publish the monitor's status"))?;
         Ok(())
     }
 
@@ -229,30 +224,30 @@ impl Ports {
     /// world states. Returns how many messages came.
     fn take(&self, rec: &mut Rec, worlds: &mut Vec<WorldState>) -> Result<usize> {
         worlds.clear();
-        while let Some(s) = iox!(self.world_in.receive(), "receive a world state")? {
+        while let Some(s) = self.world_in.receive().map_err(channels::failed("receive a world state"))? {
             worlds.push(*s.payload());
         }
         let mut got = worlds.len();
-        while let Some(s) = iox!(self.events_in.receive(), "receive an event")? {
+        while let Some(s) = self.events_in.receive().map_err(channels::failed("receive an event"))? {
             rec.event(s.payload())?;
             got += 1;
         }
         for sub in &self.slices_in {
-            while let Some(s) = iox!(sub.receive(), "receive a slice")? {
+            while let Some(s) = sub.receive().map_err(channels::failed("receive a slice"))? {
                 rec.perception(s.payload())?;
                 got += 1;
             }
         }
-        while let Some(s) = iox!(self.radio_in.receive(), "receive a radio message")? {
+        while let Some(s) = self.radio_in.receive().map_err(channels::failed("receive a radio message"))? {
             rec.radio(s.payload())?;
             got += 1;
         }
-        while let Some(s) = iox!(self.commands_in.receive(), "receive a command")? {
+        while let Some(s) = self.commands_in.receive().map_err(channels::failed("receive a command"))? {
             rec.command(s.payload())?;
             got += 1;
         }
         if let Some(sub) = &self.latency_in {
-            while let Some(s) = iox!(sub.receive(), "receive latency samples")? {
+            while let Some(s) = sub.receive().map_err(channels::failed("receive latency samples"))? {
                 rec.latency(s.payload())?;
                 got += 1;
             }
@@ -300,65 +295,29 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
     }
     let node = channels::node(fleet, Role::Monitor)?;
     let ports = Ports::open(&node, fleet, setup.config.robots, args.latency)?;
-    let poll = Duration::from_millis(args.poll_ms.max(1));
     ports.publish(&rec)?;
 
-    let started = Instant::now();
-    let mut seen_arena = false;
-    let mut last_input = Instant::now();
-    let mut last_check = Instant::now();
-    let mut last_flush = Instant::now();
-    let mut stop_by: Option<Instant> = None;
-    let mut worlds: Vec<WorldState> = Vec::with_capacity(channels::MONITOR_WINDOW as usize * 2);
-    let mut reported = (rec.closed(), rec.gaps());
+    let now = Instant::now();
+    let mut monitor = Monitor {
+        reported: (rec.closed(), rec.gaps()),
+        worlds: Vec::with_capacity(channels::MONITOR_WINDOW as usize * 2),
+        ports,
+        rec,
+        launcher,
+        started: now,
+        seen_arena: false,
+        last_input: now,
+        last_check: now,
+        last_flush: now,
+        stop_by: None,
+    };
     state.store(RECORDING, Ordering::SeqCst);
     let cut_short = loop {
-        let mut arena_waits = false;
-        iox!(
-            channels::wait_on(&ports.woken, poll, |id| arena_waits |= id == event_id(MONITOR_WAIT_EVENT)),
-            "wait for the fleet"
-        )?;
-        if channels::termination_requested() {
-            stop_by.get_or_insert(Instant::now() + TERMINATION_GRACE);
-        }
-        if fleet_core::process::orphaned(launcher) {
-            // The launcher was killed, and the fleet with it: close the file now.
-            break Some("the launcher died".to_string());
-        }
-        let got = ports.take(&mut rec, &mut worlds)?;
-        // Published when it changes, and whenever the arena waits: iceoryx2
-        // hands a late subscriber the history only with the next sample.
-        if (rec.closed(), rec.gaps()) != reported || arena_waits {
-            reported = (rec.closed(), rec.gaps());
-            ports.publish(&rec)?;
-        }
-        // Wake the arena only when it waits for us: a wake-up it did not ask
-        // for would cost the control loop.
-        if arena_waits {
-            iox!(ports.to_arena.notify_with_custom_event_id(event_id(MONITOR_EVENT)), "notify the arena")?;
-        }
-        if last_flush.elapsed() >= Duration::from_millis(args.flush_ms) {
-            rec.flush()?;
-            last_flush = Instant::now();
-        }
-        if got > 0 {
-            seen_arena = true;
-            last_input = Instant::now();
-        }
-        if rec.ended() && rec.closed().is_some() && worlds.is_empty() && got == 0 {
-            // The end is recorded and nothing more came in a whole round.
-            break None;
-        }
-        if stop_by.is_some_and(|t| Instant::now() >= t) {
-            break Some("the monitor was interrupted".to_string());
-        }
-        if last_input.elapsed() >= IDLE_CHECK && last_check.elapsed() >= IDLE_CHECK {
-            last_check = Instant::now();
-            if let Some(why) = arena_lost(fleet, &mut seen_arena, started, args.startup_timeout)? {
-                break Some(why);
-            }
+        if let ControlFlow::Break(cut_short) = monitor.round(&args)? {
+            break cut_short;
         }
     };
+    let mut rec = monitor.rec;
     if let Some(why) = &cut_short {
         rec.cut_short(why)?;
     }
@@ -366,6 +325,80 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
     crate::publish(partial, &args.out)?;
     let bytes = std::fs::metadata(&args.out).map_or(0, |m| m.len());
     Ok(MonitorReport { path: args.out, bytes, summary, cut_short })
+}
+
+/// The monitor while it records: its ports, its recording, and when it
+/// last heard from the fleet or looked after it.
+struct Monitor {
+    ports: Ports,
+    rec: Rec,
+    /// The launcher that started this monitor.
+    launcher: u32,
+    /// The world states of the round (reused).
+    worlds: Vec<WorldState>,
+    started: Instant,
+    seen_arena: bool,
+    last_input: Instant,
+    last_check: Instant,
+    last_flush: Instant,
+    /// After SIGINT/SIGTERM: when the monitor gives up waiting for the end.
+    stop_by: Option<Instant>,
+    /// The recorded step and gaps last published.
+    reported: (Option<u32>, u64),
+}
+
+impl Monitor {
+    /// One round: wait for the fleet, record what came, tell the arena.
+    /// Breaks when the recording is over (with why, if it was cut short).
+    fn round(&mut self, args: &MonitorArgs) -> Result<ControlFlow<Option<String>>> {
+        let poll = Duration::from_millis(args.poll_ms.max(1));
+        let mut arena_waits = false;
+        channels::wait_on(&self.ports.woken, poll, |id| arena_waits |= id == event_id(MONITOR_WAIT_EVENT))
+            .context("wait for the fleet")?;
+        if channels::termination_requested() {
+            self.stop_by.get_or_insert(Instant::now() + TERMINATION_GRACE);
+        }
+        if fleet_core::process::orphaned(self.launcher) {
+            // The launcher was killed, and the fleet with it: close the file now.
+            return Ok(ControlFlow::Break(Some("the launcher died".to_string())));
+        }
+        let got = self.ports.take(&mut self.rec, &mut self.worlds)?;
+        let rec = &mut self.rec;
+        // Published when it changes, and whenever the arena waits: iceoryx2
+        // hands a late subscriber the history only with the next sample.
+        if (rec.closed(), rec.gaps()) != self.reported || arena_waits {
+            self.reported = (rec.closed(), rec.gaps());
+            self.ports.publish(rec)?;
+        }
+        // Wake the arena only when it waits for us: a wake-up it did not ask
+        // for would cost the control loop.
+        if arena_waits {
+            let notify = self.ports.to_arena.notify_with_custom_event_id(event_id(MONITOR_EVENT));
+            notify.map_err(channels::failed("notify the arena"))?;
+        }
+        if self.last_flush.elapsed() >= Duration::from_millis(args.flush_ms) {
+            rec.flush()?;
+            self.last_flush = Instant::now();
+        }
+        if got > 0 {
+            self.seen_arena = true;
+            self.last_input = Instant::now();
+        }
+        if rec.ended() && rec.closed().is_some() && self.worlds.is_empty() && got == 0 {
+            // The end is recorded and nothing more came in a whole round.
+            return Ok(ControlFlow::Break(None));
+        }
+        if self.stop_by.is_some_and(|t| Instant::now() >= t) {
+            return Ok(ControlFlow::Break(Some("the monitor was interrupted".to_string())));
+        }
+        if self.last_input.elapsed() >= IDLE_CHECK && self.last_check.elapsed() >= IDLE_CHECK {
+            self.last_check = Instant::now();
+            if let Some(why) = arena_lost(&args.fleet_id, &mut self.seen_arena, self.started, args.startup_timeout)? {
+                return Ok(ControlFlow::Break(Some(why)));
+            }
+        }
+        Ok(ControlFlow::Continue(()))
+    }
 }
 
 /// The thin `main` of the `monitor` binary and of `fleet monitor`: run,
