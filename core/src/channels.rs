@@ -51,8 +51,7 @@ pub type Ipc = crate::ipc::Service;
 pub type PubSub<T> = publish_subscribe::PortFactory<Ipc, T, ()>;
 pub type Event = event::PortFactory<Ipc>;
 
-/// Longest fleet id.
-pub const FLEET_ID_MAX: usize = 32;
+pub use crate::isolation::FLEET_ID_MAX;
 
 /// Agents a service must hold: every robot, and as many replacements whose
 /// killed predecessors iceoryx2 has not cleaned up yet.
@@ -147,10 +146,7 @@ pub fn listener(service: &Event) -> Result<Listener, ChannelError> {
 
 /// Check a fleet id: it becomes part of service and node names.
 pub fn validate_fleet_id(id: &str) -> Result<(), ChannelError> {
-    let ok = !id.is_empty()
-        && id.len() <= FLEET_ID_MAX
-        && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
-    if ok { Ok(()) } else { Err(ChannelError::FleetId(id.to_string())) }
+    if isolation::is_fleet_id(id) { Ok(()) } else { Err(ChannelError::FleetId(id.to_string())) }
 }
 
 /// The iceoryx2 configuration of fleet `fleet`'s processes: iceoryx2's

@@ -4,6 +4,7 @@
 use crate::params::{Overrides, Params};
 use crate::profile::{DeviceProfile, ProfileError};
 use crate::seed::{derive, stream};
+use crate::text::count;
 use crate::wire::{MAX_COMM_DELAY, MAX_ROBOTS};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
@@ -118,7 +119,7 @@ pub enum ConfigError {
     Obstacles(f32),
     #[error("max steps {0} must be at least 1")]
     MaxSteps(u32),
-    #[error("{given} device profiles given for {robots} robots: give one for all, or one per robot")]
+    #[error("{} given for {}: give one for all, or one per robot", count(*given as u64, "device profile"), count(*robots as u64, "robot"))]
     ProfileCount { given: usize, robots: usize },
     #[error("--kill names robot {robot}, but the fleet has robots 0..{robots}")]
     KillRobot { robot: usize, robots: usize },

@@ -36,6 +36,15 @@ use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// Longest fleet id.
+pub const FLEET_ID_MAX: usize = 32;
+
+/// Is `id` a fleet id: 1 to [`FLEET_ID_MAX`] ASCII letters, digits, `-`
+/// and `_` (it becomes part of file, service and node names)?
+pub fn is_fleet_id(id: &str) -> bool {
+    !id.is_empty() && id.len() <= FLEET_ID_MAX && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
 /// The folder of POSIX shared memory on Linux, where iceoryx2's segments live.
 pub const SHM_DIR: &str = "/dev/shm";
 /// The folder of the claims, under iceoryx2's root folder. Its name has no
@@ -267,7 +276,7 @@ fn known_fleets() -> BTreeSet<String> {
     let id_of = |name: &str| -> Option<String> {
         let rest = name.strip_prefix("fleet.")?;
         let id = &rest[..rest.find('.')?];
-        crate::channels::validate_fleet_id(id).is_ok().then(|| id.to_string())
+        is_fleet_id(id).then(|| id.to_string())
     };
     let names = |dir: &Path| -> Vec<String> {
         entries(dir).iter().filter_map(|p| p.file_name()?.to_str().map(str::to_string)).collect()
@@ -275,7 +284,7 @@ fn known_fleets() -> BTreeSet<String> {
     let mut ids = BTreeSet::new();
     let root = iceoryx2_root();
     for name in names(&root.join(CLAIMS)) {
-        if let Some(id) = name.strip_suffix(".lock").filter(|id| crate::channels::validate_fleet_id(id).is_ok()) {
+        if let Some(id) = name.strip_suffix(".lock").filter(|id| is_fleet_id(id)) {
             ids.insert(id.to_string());
         }
     }

@@ -2,6 +2,7 @@
 //! arena process hands the launcher. Both transports fill it the same way
 //! (`fleet_arena::outcome::run_result`), so their outputs compare key by key.
 
+use crate::text::count;
 use serde::{Deserialize, Serialize};
 
 /// The `event` of a [`FaultRecord`] for a robot back in the run; the others
@@ -63,13 +64,13 @@ impl RunResult {
     /// The human summary `fleet sim` prints.
     pub fn summary(&self) -> String {
         let outcome = if self.completed {
-            format!("completed in {} steps", self.steps)
+            format!("completed in {}", count(self.steps as u64, "step"))
         } else if let Some(step) = self.all_failed_at {
             format!("every robot has failed at step {step}")
         } else if self.timed_out {
-            format!("timed out after {} steps", self.steps)
+            format!("timed out after {}", count(self.steps as u64, "step"))
         } else {
-            format!("stopped after {} steps", self.steps)
+            format!("stopped after {}", count(self.steps as u64, "step"))
         };
         let achieved = match self.task.as_str() {
             "graze" => format!(
@@ -88,15 +89,15 @@ impl RunResult {
             .map(|f| format!("\nrobot {} {} at step {}", f.robot, f.event.replace('_', " "), f.step))
             .collect();
         format!(
-            "{} with comm {}: {} robots ({}), work {}, seed {}, run {}, {} obstacles ({:.1} %)\n{}: {}{}\ndigest {}",
+            "{} with comm {}: {} ({}), work {}, seed {}, run {}, {} ({:.1} %)\n{}: {}{}\ndigest {}",
             self.task,
             self.comm,
-            self.robots,
+            count(self.robots as u64, "robot"),
             profiles.join(","),
             self.work,
             self.seed,
             self.run,
-            self.obstacles,
+            count(self.obstacles as u64, "obstacle"),
             self.obstacle_coverage_pct,
             outcome,
             achieved,
