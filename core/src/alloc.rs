@@ -120,7 +120,7 @@ impl LoopCount {
             let n = allocations() - from;
             // One write, so that the lines of a fleet's processes do not mix.
             let steps = crate::text::count((self.steps - WARM_UP_STEPS) as u64, "step");
-            let line = format!("{who}: {} in {steps} ({from} before)\n", crate::text::count(n as u64, "allocation"));
+            let line = format!("{who}: {} in {steps} ({from} before)\n", crate::text::count(n, "allocation"));
             let _ = std::io::Write::write_all(&mut std::io::stderr(), line.as_bytes());
         }
     }
