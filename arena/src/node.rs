@@ -204,7 +204,9 @@ impl ArenaPorts {
         for p in publishers {
             while let Err(e) = p.update_connections() {
                 if Instant::now() >= until {
-                    eprintln!("arena: a publisher could not connect to all its subscribers before the first step: {e:?}");
+                    eprintln!(
+                        "arena: a publisher could not connect to all its subscribers before the first step: {e:?}"
+                    );
                     break;
                 }
                 std::thread::sleep(Duration::from_millis(1));
