@@ -117,7 +117,7 @@ mod tests {
     use fleet_core::params::Params;
 
     fn world_and_faults() -> (World, Faults) {
-        let mut c = RunConfig::new(&fleet_core::params::Params::builtin(), Task::Forage, CommLevel::None, 2, 1, 1, 0);
+        let mut c = RunConfig::new(&Params::builtin(), Task::Forage, CommLevel::None, 2, 1, 1, 0);
         c.faults.kills = vec![Kill { robot: 0, step: 0 }, Kill { robot: 1, step: 1 }, Kill { robot: 1, step: 20 }];
         c.faults.restart = true;
         c.faults.restart_delay = 10;

@@ -130,7 +130,7 @@ mod tests {
     use fleet_core::params::Params;
 
     fn setup(restart: bool) -> Setup {
-        let mut c = RunConfig::new(&fleet_core::params::Params::builtin(), Task::Forage, CommLevel::None, 2, 1, 1, 0);
+        let mut c = RunConfig::new(&Params::builtin(), Task::Forage, CommLevel::None, 2, 1, 1, 0);
         c.faults.kills = vec![Kill { robot: 0, step: 5 }, Kill { robot: 1, step: 9 }];
         c.faults.restart = restart;
         c.max_steps = 100;

@@ -1,4 +1,5 @@
-//! What the subcommands print and the exit statuses they end with.
+//! What the subcommands print and the exit statuses they end with (counts
+//! in plain English are [`fleet_core::text::count`]).
 
 use anyhow::{Context, Result};
 use fleet_core::result::RunResult;
@@ -26,9 +27,4 @@ pub fn emit(text: &str) -> Result<()> {
 /// The exit status of a run that was not stopped: see [`EXIT_ALL_FAILED`].
 pub fn exit_code(result: &RunResult) -> ExitCode {
     if result.all_failed_at.is_some() { ExitCode::from(EXIT_ALL_FAILED) } else { ExitCode::SUCCESS }
-}
-
-/// `1 table`, `4 tables`: a count in plain English.
-pub fn count(n: usize, noun: &str) -> String {
-    fleet_core::text::count(n as u64, noun)
 }

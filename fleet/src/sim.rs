@@ -205,8 +205,7 @@ mod tests {
     use fleet_core::params::Params;
 
     fn run(robots: usize, kills: &[(usize, u32)], restart: bool) -> RunResult {
-        let mut c =
-            RunConfig::new(&fleet_core::params::Params::builtin(), Task::Forage, CommLevel::Goal, robots, 3, 1, 0);
+        let mut c = RunConfig::new(&Params::builtin(), Task::Forage, CommLevel::Goal, robots, 3, 1, 0);
         c.faults.kills = kills.iter().map(|&(robot, step)| Kill { robot, step }).collect();
         c.faults.restart = restart;
         Sim::new(Setup::new(c, Params::builtin(), &[]).unwrap()).unwrap().run()

@@ -1,8 +1,9 @@
 //! `fleet verify`, `fleet inspect`, `fleet plot`: a recording read back.
 
-use crate::output::{count, emit};
+use crate::output::emit;
 use anyhow::{Context, Result};
 use clap::Args;
+use fleet_core::text::count;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -46,7 +47,7 @@ pub fn inspect(args: FileArgs) -> Result<ExitCode> {
 pub fn plot(args: PlotArgs) -> Result<ExitCode> {
     let drawn = fleet_monitor::plot::plot(&args.file, &args.out, args.size)
         .with_context(|| format!("{} cannot be plotted", args.file.display()))?;
-    let (robots, steps) = (count(drawn.robots, "robot"), count(drawn.steps as usize, "step"));
+    let (robots, steps) = (count(drawn.robots as u64, "robot"), count(drawn.steps as u64, "step"));
     emit(&format!("wrote {} ({robots}, {steps})", drawn.out.display()))?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,8 +1,9 @@
 //! `fleet report`: a sweep folder's tables, figures and summaries.
 
-use crate::output::{count, emit};
+use crate::output::emit;
 use anyhow::Result;
 use clap::Args;
+use fleet_core::text::count;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -40,8 +41,8 @@ pub fn run(args: ReportArgs) -> Result<ExitCode> {
             written.summary.trim_end(),
             sensitivity.trim_end(),
             written.report.display(),
-            count(written.tables, "table"),
-            count(written.figures, "figure"),
+            count(written.tables as u64, "table"),
+            count(written.figures as u64, "figure"),
             report.recorded
         ))?;
     }

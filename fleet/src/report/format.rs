@@ -36,7 +36,8 @@ pub(crate) fn value(v: f64) -> String {
     (v as f32).to_string()
 }
 
-pub(crate) fn thousands(n: usize) -> String {
+/// `n` with a comma every three digits, as the report writes counts: 109,620.
+pub fn thousands(n: usize) -> String {
     let s = n.to_string();
     let mut out = String::new();
     for (i, ch) in s.chars().enumerate() {

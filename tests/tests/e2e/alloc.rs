@@ -9,23 +9,30 @@ use fleet_core::params::Params;
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// Step `sim` once (its first step may set things up), then to its end
+/// or 2000 steps: the steps taken after the first, and the allocations
+/// they made.
+fn allocations_while_stepping(mut sim: Sim) -> (u32, u64) {
+    sim.step();
+    let before = allocations();
+    let mut steps = 0;
+    while !sim.finished() && steps < 2000 {
+        sim.step();
+        steps += 1;
+    }
+    (steps, allocations() - before)
+}
+
 #[test]
 fn steps_do_not_allocate() {
     for task in [Task::Forage, Task::Consume, Task::Graze] {
         for comm in [CommLevel::None, CommLevel::State, CommLevel::Goal] {
             for profile in ["baseline", "drv1"] {
-                let mut config = RunConfig::new(&fleet_core::params::Params::builtin(), task, comm, 5, 7, 3, 1);
+                let mut config = RunConfig::new(&Params::builtin(), task, comm, 5, 7, 3, 1);
                 config.degradation.drop_rate = 0.2;
                 config.degradation.delay = 2;
-                let mut sim = Sim::new(Setup::new(config, Params::builtin(), &[profile.to_string()]).unwrap()).unwrap();
-                sim.step();
-                let before = allocations();
-                let mut steps = 0;
-                while !sim.finished() && steps < 2000 {
-                    sim.step();
-                    steps += 1;
-                }
-                let during = allocations() - before;
+                let sim = Sim::new(Setup::new(config, Params::builtin(), &[profile.to_string()]).unwrap()).unwrap();
+                let (steps, during) = allocations_while_stepping(sim);
                 assert!(steps > 10, "{task}/{comm}/{profile}: only {steps} steps");
                 assert_eq!(during, 0, "{task}/{comm}/{profile}: {during} allocations in {steps} steps");
             }
@@ -44,16 +51,9 @@ fn steps_with_the_readings_moved_do_not_allocate() {
     params.schema.obstacle_sphere_from.value = "surface".into();
     for task in [Task::Forage, Task::Graze] {
         for profile in ["baseline", "drv1"] {
-            let config = RunConfig::new(&fleet_core::params::Params::builtin(), task, CommLevel::State, 5, 7, 3, 1);
-            let mut sim = Sim::new(Setup::new(config, params.clone(), &[profile.to_string()]).unwrap()).unwrap();
-            sim.step();
-            let before = allocations();
-            let mut steps = 0;
-            while !sim.finished() && steps < 2000 {
-                sim.step();
-                steps += 1;
-            }
-            let during = allocations() - before;
+            let config = RunConfig::new(&params, task, CommLevel::State, 5, 7, 3, 1);
+            let sim = Sim::new(Setup::new(config, params.clone(), &[profile.to_string()]).unwrap()).unwrap();
+            let (steps, during) = allocations_while_stepping(sim);
             assert!(steps > 10, "{task}/{profile}: only {steps} steps");
             assert_eq!(during, 0, "{task}/{profile}: {during} allocations in {steps} steps");
         }

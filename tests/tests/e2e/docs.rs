@@ -12,6 +12,7 @@
 //! `sweep::the_committed_paper_report_is_the_paper_x8_preset`.
 
 use crate::harness::{Dir, Opts, Run};
+use fleet::report::format::thousands;
 use fleet_core::params::Params;
 use std::collections::BTreeSet;
 use std::path::PathBuf;
@@ -581,19 +582,6 @@ fn the_batch_examples_give_fleet_its_shard() {
     let shards =
         after.lines().find_map(|l| l.trim().strip_prefix("value:")).expect("its value").trim().trim_matches('"');
     assert_eq!(shards, completions, "FLEET_SHARDS must equal the job's completions");
-}
-
-/// `n` as the docs write it: 109,620.
-fn thousands(n: usize) -> String {
-    let digits = n.to_string();
-    let mut out = String::new();
-    for (i, c) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
 }
 
 /// The run counts of the presets that README.md and docs/experiments.md

@@ -6,7 +6,7 @@ use fleet_core::params::Params;
 use proptest::prelude::*;
 
 fn sim(task: Task, comm: CommLevel, robots: usize, work: u32, seed: u64, run: u32, profile: &str) -> Sim {
-    let mut config = RunConfig::new(&fleet_core::params::Params::builtin(), task, comm, robots, work, seed, run);
+    let mut config = RunConfig::new(&Params::builtin(), task, comm, robots, work, seed, run);
     config.obstacle_coverage_pct = 25.0;
     Sim::new(Setup::new(config, Params::builtin(), &[profile.to_string()]).unwrap()).unwrap()
 }
@@ -66,7 +66,7 @@ fn communication_is_heard_and_changes_the_run() {
 #[test]
 fn delay_and_range_change_communicating_runs_only() {
     let run = |comm, delay: u32, range: f32| {
-        let mut config = RunConfig::new(&fleet_core::params::Params::builtin(), Task::Forage, comm, 4, 4, 8, 2);
+        let mut config = RunConfig::new(&Params::builtin(), Task::Forage, comm, 4, 4, 8, 2);
         config.degradation.delay = delay;
         config.degradation.range = range;
         Sim::new(Setup::new(config, Params::builtin(), &[]).unwrap()).unwrap().run()

@@ -2,6 +2,7 @@
 //! both transports, the drop-rate check, bad input.
 
 use crate::harness::{Dir, alive, assert_clean, assert_refused, eventually, fleet, fleet_id, signal, start};
+use fleet::report::format::thousands;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -547,19 +548,6 @@ fn the_committed_sensitivity_report_is_the_sensitivity_preset() {
             assert!(table.contains(&format!("| {} |", studies[0].name)), "no row for {}", studies[0].name);
         }
     }
-}
-
-/// `n` with a comma every three digits, as the report writes counts.
-fn thousands(n: usize) -> String {
-    let digits = n.to_string();
-    let mut out = String::new();
-    for (i, c) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
 }
 
 #[test]
