@@ -234,13 +234,13 @@ pub fn recording(
     let file = dir.join("bench.mcap");
     let (mut off, mut on) = (Vec::new(), Vec::new());
     let (mut messages, mut bytes, mut done) = (0, 0, 0);
+    let params = Params::builtin();
     for k in 0..pairs.max(1) {
         let mut totals = [(0u64, 0f64); 2];
         let mut seed = 1u64;
         while totals[0].0 < steps as u64 {
-            let params = Params::builtin();
             let config = RunConfig::new(&params, Task::Forage, CommLevel::Goal, robots, 7, seed, 0);
-            let setup = Setup::new(config, params, &[])?;
+            let setup = Setup::new(config, params.clone(), &[])?;
             for record in [false, true] {
                 let opts = LaunchOptions {
                     fleet_id: Some(format!("b{}-{k}-{seed}-{}", std::process::id(), record as u8)),
