@@ -43,8 +43,9 @@ fn in_process(args: &BenchArgs, figures: &[InProcessFigure]) -> String {
 
 fn recording(args: &BenchArgs, figures: &[RecordingFigure]) -> String {
     let mut text = format!(
-        "recording ({}), lockstep fleets (forage, goal, work 7), median of {} pairs off/on:\n",
-        args.fleet_compression, args.fleet_pairs
+        "recording ({}), lockstep fleets (forage, goal, work 7), median of {} off/on:\n",
+        args.fleet_compression,
+        fleet_core::text::count(args.fleet_pairs as u64, "pair")
     );
     text += &format!(
         "{:>6} {:>9} {:>6} {:>12} {:>12} {:>7} {:>9} {:>9}\n",
