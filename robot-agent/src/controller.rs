@@ -10,7 +10,7 @@
 
 use crate::graze::{GrazeView, Patches};
 use crate::schemas::{Noise, avoid_static_obstacle, effective_sphere, move_to_goal, probe};
-use fleet_core::config::{CommLevel, Task};
+use fleet_core::config::{CommLevel, Setup, Task};
 use fleet_core::num::CONTACT;
 use fleet_core::params::{Params, SphereFrom};
 use fleet_core::profile::{DeviceProfile, PerceptionKind};
@@ -98,6 +98,23 @@ struct Gains {
 pub struct Output {
     pub command: Command,
     pub message: Option<RadioMsg>,
+}
+
+/// What every robot controller is to the node loop and the in-process
+/// runner: one perceive-decide-act cycle per step. The built-in
+/// [`Controller`] is one; a Rust agent of one's own implements it and runs
+/// in the node loop of [`crate::node`].
+pub trait Control {
+    /// This step's command and radio message, from the robot's perception
+    /// slice `p` and the messages it heard (`inbox`, those of the step
+    /// before, already filtered by [`crate::radio`]).
+    fn tick(&mut self, p: &Perception, inbox: &[RadioMsg]) -> Output;
+}
+
+impl Control for Controller {
+    fn tick(&mut self, p: &Perception, inbox: &[RadioMsg]) -> Output {
+        Controller::tick(self, p, inbox)
+    }
 }
 
 /// One robot's controller.
@@ -196,6 +213,15 @@ impl Controller {
             noise: Noise::new(noise_seed),
             mode: Mode::Wander,
         }
+    }
+
+    /// Robot `robot`'s controller in the run `setup` describes, in its
+    /// `incarnation` (0 first, then 1, 2, ... for restarts: each draws a
+    /// fresh noise stream).
+    pub fn for_robot(setup: &Setup, robot: usize, incarnation: u32) -> Controller {
+        let c = &setup.config;
+        let noise = robot_noise(c.seed, c.run, robot as u32, incarnation);
+        Controller::with_noise_seed(robot as u32, c.task, c.comm, noise, &setup.profiles[robot], &setup.params)
     }
 
     pub fn id(&self) -> u32 {

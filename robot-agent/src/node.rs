@@ -21,7 +21,6 @@ use fleet_core::channels::{
 use fleet_core::config::Setup;
 use fleet_core::latency::now_ns;
 use fleet_core::profile::DeviceProfile;
-use fleet_core::seed::robot_noise;
 use fleet_core::wire::{Command, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
 use iceoryx2::prelude::Node;
 use std::path::PathBuf;
@@ -192,9 +191,7 @@ impl Agent {
             bail!("robot {robot} is not in this fleet of {} robots", c.robots);
         }
         let ports = AgentPorts::open(&args.fleet_id, robot)?;
-        let noise = robot_noise(c.seed, c.run, robot as u32, args.incarnation);
-        let controller =
-            Controller::with_noise_seed(robot as u32, c.task, c.comm, noise, &setup.profiles[robot], &setup.params);
+        let controller = Controller::for_robot(&setup, robot, args.incarnation);
         let me = Hello {
             robot: robot as u32,
             incarnation: args.incarnation,
