@@ -1,6 +1,7 @@
 //! The configuration of one run, validated once so that the world's `step`
 //! and the controller's `tick` cannot fail.
 
+use crate::behaviour::Behaviour;
 use crate::params::{Overrides, Params};
 use crate::profile::{DeviceProfile, ProfileError};
 use crate::seed::{derive, stream};
@@ -12,6 +13,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
+use std::sync::Arc;
 
 /// The three tasks of the paper.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -131,6 +133,10 @@ pub enum ConfigError {
     KillRandom { kills: usize, robots: usize },
     #[error("--restart-delay {0} must be at least 1 step")]
     RestartDelay(u32),
+    #[error("behaviour '{name}' is written for {theirs}, but the run's task is {task}")]
+    BehaviourTask { name: String, theirs: Task, task: Task },
+    #[error("{0}")]
+    BehaviourLevel(String),
     #[error("radio schedule step {step}: drop rate {rate} is outside 0..=1")]
     ScheduleRate { step: u32, rate: f32 },
 }
@@ -291,6 +297,10 @@ pub struct RunConfig {
     /// study's `set`), applied when the run is set up; absent when none is.
     #[serde(default, skip_serializing_if = "Overrides::is_empty")]
     pub set: Overrides,
+    /// The behaviour file the robots run (`--behaviour`), in place of the
+    /// built-in controller; absent when they run the built-in one.
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "crate::behaviour::as_text")]
+    pub behaviour: Option<Arc<Behaviour>>,
 }
 
 impl RunConfig {
@@ -321,6 +331,7 @@ impl RunConfig {
             max_steps: params.world.max_steps.value,
             faults: FaultPlan { kills: Vec::new(), random: None, restart: false, restart_delay: DEFAULT_RESTART_DELAY },
             set: Overrides::new(),
+            behaviour: None,
         }
     }
 
@@ -365,6 +376,12 @@ impl RunConfig {
             if !(0.0..=1.0).contains(&rate) {
                 return Err(ConfigError::ScheduleRate { step, rate });
             }
+        }
+        if let Some(b) = &self.behaviour {
+            if b.task != self.task {
+                return Err(ConfigError::BehaviourTask { name: b.name.clone(), theirs: b.task, task: self.task });
+            }
+            b.check_level(self.comm).map_err(ConfigError::BehaviourLevel)?;
         }
         self.faults.validate(self.robots, self.max_steps)?;
         self.degradation.validate()

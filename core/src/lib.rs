@@ -16,6 +16,7 @@
 //! ```
 
 pub mod alloc;
+pub mod behaviour;
 pub mod channels;
 pub mod config;
 pub mod ipc;

@@ -320,6 +320,43 @@ impl Params {
         doc.get(section)?.get(key)?.get("value").cloned()
     }
 
+    /// The value of a number of the `schema` and `task` sections (those a
+    /// behaviour file may name for a gain, sphere, distance or count), as
+    /// `f64`, without serializing the set: a behaviour reads its values
+    /// once per robot and run.
+    pub fn number(&self, name: &str) -> Option<f64> {
+        let (s, t) = (&self.schema, &self.task);
+        let f = |e: &Entry<f32>| Some(e.value as f64);
+        let u = |e: &Entry<u32>| Some(e.value as f64);
+        match name {
+            "schema.obstacle_gain" => f(&s.obstacle_gain),
+            "schema.obstacle_sphere" => f(&s.obstacle_sphere),
+            "schema.obstacle_min_margin" => f(&s.obstacle_min_margin),
+            "schema.inside_magnitude" => f(&s.inside_magnitude),
+            "schema.robot_sphere" => f(&s.robot_sphere),
+            "schema.robot_gain_wander" => f(&s.robot_gain_wander),
+            "schema.robot_gain_acquire" => f(&s.robot_gain_acquire),
+            "schema.robot_gain_deliver" => f(&s.robot_gain_deliver),
+            "schema.robot_gain_graze" => f(&s.robot_gain_graze),
+            "schema.goal_gain" => f(&s.goal_gain),
+            "schema.probe_gain" => f(&s.probe_gain),
+            "schema.noise_gain_wander" => f(&s.noise_gain_wander),
+            "schema.noise_persistence_wander" => u(&s.noise_persistence_wander),
+            "schema.noise_gain_busy" => f(&s.noise_gain_busy),
+            "schema.noise_persistence_busy" => u(&s.noise_persistence_busy),
+            "task.attach_distance" => f(&t.attach_distance),
+            "task.carry_mass_factor" => f(&t.carry_mass_factor),
+            "task.consume_rate" => f(&t.consume_rate),
+            "task.graze_swath" => f(&t.graze_swath),
+            "task.graze_area_cells" => u(&t.graze_area_cells),
+            "task.graze_enter_distance" => f(&t.graze_enter_distance),
+            "task.graze_exit_radius" => f(&t.graze_exit_radius),
+            "task.goal_arrival_distance" => f(&t.goal_arrival_distance),
+            "task.follower_state_bit" => u(&t.follower_state_bit),
+            _ => None,
+        }
+    }
+
     /// Parse and validate parameter-file text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Params, ParamsError> {
         let params: Params = toml::from_str(text)
@@ -577,6 +614,19 @@ pub fn show(v: &toml::Value) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn every_number_of_schema_and_task_is_named() {
+        let p = Params::builtin();
+        for line in p.lines().iter().filter(|l| l.name.starts_with("schema.") || l.name.starts_with("task.")) {
+            let v = p.value(&line.name).unwrap();
+            if let Some(x) = v.as_float().or(v.as_integer().map(|i| i as f64)) {
+                assert_eq!(p.number(&line.name), Some(x as f32 as f64), "{}", line.name);
+            } else {
+                assert_eq!(p.number(&line.name), None, "{} is not a number", line.name);
+            }
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -4,18 +4,23 @@
 
 use anyhow::Result;
 use clap::Args;
-use fleet_core::config::{
-    CommLevel, ConfigError, DEFAULT_RESTART_DELAY, Degradation, Kill, MassVariant, RunConfig, Setup, Task,
-};
+use fleet_core::behaviour::Behaviour;
+use fleet_core::config::{CommLevel, DEFAULT_RESTART_DELAY, Degradation, Kill, MassVariant, RunConfig, Setup, Task};
 use fleet_core::params::Params;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// What defines one run; shared by every subcommand that runs one.
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
-    /// Task: forage, consume or graze.
-    #[arg(long, default_value = "forage")]
-    pub task: Task,
+    /// Task: forage, consume or graze [default: the behaviour's, or forage].
+    #[arg(long)]
+    pub task: Option<Task>,
+    /// Run the robots on this behaviour file (a finite state acceptor as
+    /// data, docs/behaviours.md) in place of the built-in controller; the
+    /// paper's tasks are behaviours/forage.toml, consume.toml, graze.toml.
+    #[arg(long, value_name = "FILE")]
+    pub behaviour: Option<PathBuf>,
     /// Communication level: none, state or goal.
     #[arg(long, default_value = "none")]
     pub comm: CommLevel,
@@ -106,8 +111,14 @@ impl RunArgs {
     /// The run these arguments describe, with the parameter set `params`
     /// for every value they leave to it: the one way from the command line
     /// to a [`RunConfig`].
-    pub fn config(&self, params: &Params) -> Result<RunConfig, ConfigError> {
-        let mut config = RunConfig::new(params, self.task, self.comm, self.robots, self.work, self.seed, self.run);
+    pub fn config(&self, params: &Params) -> Result<RunConfig> {
+        let behaviour = match &self.behaviour {
+            Some(path) => Some(Arc::new(Behaviour::from_file(path)?)),
+            None => None,
+        };
+        let task = self.task.or(behaviour.as_ref().map(|b| b.task)).unwrap_or(Task::Forage);
+        let mut config = RunConfig::new(params, task, self.comm, self.robots, self.work, self.seed, self.run);
+        config.behaviour = behaviour;
         if let Some(pct) = self.obstacles {
             config.obstacle_coverage_pct = pct;
         }

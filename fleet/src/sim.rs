@@ -9,7 +9,7 @@
 //! construction nothing allocates.
 
 use anyhow::{Context, Result};
-use fleet_agent::controller::Controller;
+use fleet_agent::controller::{Brain, Control};
 use fleet_agent::radio::{RadioRing, Receiver, receive};
 use fleet_arena::faults::Faults;
 use fleet_arena::outcome::{over, run_result, scenario_spec};
@@ -17,7 +17,6 @@ use fleet_arena::scenario::Scenario;
 use fleet_arena::world::{StepOutcome, World};
 pub use fleet_core::config::Setup;
 pub use fleet_core::result::{FaultRecord, REJOINED, RunResult};
-use fleet_core::seed::robot_noise;
 use fleet_core::wire::{Command, MAX_ROBOTS, Perception, RadioMsg};
 
 /// What a caller can watch inside a step (for recordings): every slice as
@@ -37,7 +36,7 @@ pub struct Sim {
     setup: Setup,
     scenario: Scenario,
     world: World,
-    controllers: Vec<Controller>,
+    controllers: Vec<Brain>,
     slice: Box<Perception>,
     commands: Vec<Command>,
     ring: RadioRing,
@@ -67,12 +66,7 @@ impl Sim {
 
     fn of(setup: Setup, scenario: Scenario, world: World) -> Sim {
         let c = &setup.config;
-        let controllers = setup
-            .profiles
-            .iter()
-            .enumerate()
-            .map(|(i, prof)| Controller::new(i as u32, c.task, c.comm, c.seed, c.run, prof, &setup.params))
-            .collect();
+        let controllers = (0..c.robots).map(|i| Brain::for_robot(&setup, i, 0)).collect();
         let robots = c.robots;
         let faults = Faults::new(&c.faults, robots);
         Sim {
@@ -106,7 +100,6 @@ impl Sim {
     /// The planned faults due at the start of step `t`: kills (from step 0,
     /// start-up, on) and rejoins of restarted agents.
     fn apply_faults(&mut self, t: u32, obs: &mut impl StepObserver) {
-        let c = &self.setup.config;
         let mut n = 0;
         while let Some(k) = self.faults.kill_due(t, n) {
             n += 1;
@@ -117,15 +110,7 @@ impl Sim {
         while let Some(robot) = self.faults.rejoin_due(t, n) {
             n += 1;
             let incarnation = self.faults.incarnation(robot) + 1;
-            let noise = robot_noise(c.seed, c.run, robot as u32, incarnation);
-            self.controllers[robot] = Controller::with_noise_seed(
-                robot as u32,
-                c.task,
-                c.comm,
-                noise,
-                &self.setup.profiles[robot],
-                &self.setup.params,
-            );
+            self.controllers[robot] = Brain::for_robot(&self.setup, robot, incarnation);
             self.since[robot] = t;
             self.faults.rejoin(&mut self.world, robot, t, incarnation);
             obs.fault(self.faults.latest(), t, incarnation);

@@ -295,6 +295,7 @@ impl RunKey {
             max_steps: self.max_steps,
             faults: FaultPlan { restart: self.restart, restart_delay: DEFAULT_RESTART_DELAY, ..FaultPlan::default() },
             set: self.set.clone(),
+            behaviour: None,
         };
         c.kill_random(self.kills, self.kill_step)?;
         c.validate()?;

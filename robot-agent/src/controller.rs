@@ -111,6 +111,39 @@ pub trait Control {
     fn tick(&mut self, p: &Perception, inbox: &[RadioMsg]) -> Output;
 }
 
+/// The controller a run's robots use: the built-in one, or the behaviour
+/// file of the run's configuration (`--behaviour`).
+#[derive(Debug)]
+pub enum Brain {
+    Builtin(Controller),
+    Behaviour(crate::fsa::Fsa),
+}
+
+impl Brain {
+    /// Robot `robot`'s controller in the run `setup` describes, in its
+    /// `incarnation` (0 first, then 1, 2, ... for restarts: each draws a
+    /// fresh noise stream).
+    pub fn for_robot(setup: &Setup, robot: usize, incarnation: u32) -> Brain {
+        let c = &setup.config;
+        let noise = robot_noise(c.seed, c.run, robot as u32, incarnation);
+        let (profile, params) = (&setup.profiles[robot], &setup.params);
+        match &c.behaviour {
+            None => Brain::Builtin(Controller::with_noise_seed(robot as u32, c.task, c.comm, noise, profile, params)),
+            Some(b) => Brain::Behaviour(crate::fsa::Fsa::new(robot as u32, b, c.comm, noise, profile, params)),
+        }
+    }
+}
+
+impl Control for Brain {
+    #[inline]
+    fn tick(&mut self, p: &Perception, inbox: &[RadioMsg]) -> Output {
+        match self {
+            Brain::Builtin(c) => c.tick(p, inbox),
+            Brain::Behaviour(f) => f.tick(p, inbox),
+        }
+    }
+}
+
 impl Control for Controller {
     fn tick(&mut self, p: &Perception, inbox: &[RadioMsg]) -> Output {
         Controller::tick(self, p, inbox)
@@ -147,7 +180,7 @@ impl Senses<'_> {
 
 /// A wander-state safety net: passes of the transition rules per tick, so
 /// that chains like graze -> wander -> acquire -> graze settle in one step.
-const MAX_TRANSITIONS: usize = 4;
+pub(crate) const MAX_TRANSITIONS: usize = 4;
 
 impl Controller {
     /// The controller of robot `id` in a run with base seed `seed` and
@@ -213,15 +246,6 @@ impl Controller {
             noise: Noise::new(noise_seed),
             mode: Mode::Wander,
         }
-    }
-
-    /// Robot `robot`'s controller in the run `setup` describes, in its
-    /// `incarnation` (0 first, then 1, 2, ... for restarts: each draws a
-    /// fresh noise stream).
-    pub fn for_robot(setup: &Setup, robot: usize, incarnation: u32) -> Controller {
-        let c = &setup.config;
-        let noise = robot_noise(c.seed, c.run, robot as u32, incarnation);
-        Controller::with_noise_seed(robot as u32, c.task, c.comm, noise, &setup.profiles[robot], &setup.params)
     }
 
     pub fn id(&self) -> u32 {
@@ -293,7 +317,7 @@ impl Controller {
                 let heard = inbox.iter().find(|m| m.sender == leader && m.busy == 1);
                 match heard {
                     Some(m) => Mode::Follow { leader, at: m.position.into() },
-                    None => nearest_busy(inbox, pos).unwrap_or(Mode::Wander),
+                    None => nearest_busy(inbox, pos).map_or(Mode::Wander, follow),
                 }
             }),
             Mode::SeekGoal { sender, goal } => self.perceived_work(p, pos, senses).unwrap_or_else(|| {
@@ -366,7 +390,7 @@ impl Controller {
     fn heard_work(&self, pos: Vec2, inbox: &[RadioMsg]) -> Option<Mode> {
         match self.comm {
             CommLevel::None => None,
-            CommLevel::State => nearest_busy(inbox, pos),
+            CommLevel::State => nearest_busy(inbox, pos).map(follow),
             CommLevel::Goal => {
                 // A goal within the arrival distance is where this robot
                 // already stands and found nothing: not worth heading for.
@@ -474,12 +498,12 @@ impl Controller {
     }
 }
 
-fn attractor_position(p: &Perception, id: i32) -> Option<Vec2> {
+pub(crate) fn attractor_position(p: &Perception, id: i32) -> Option<Vec2> {
     p.attractors().iter().find(|a| a.id == id).map(|a| Vec2::from(a.position))
 }
 
 /// The nearest perceived attractor (ties by id).
-fn nearest_attractor(p: &Perception, pos: Vec2) -> Option<i32> {
+pub(crate) fn nearest_attractor(p: &Perception, pos: Vec2) -> Option<i32> {
     p.attractors()
         .iter()
         .min_by(|a, b| {
@@ -491,7 +515,7 @@ fn nearest_attractor(p: &Perception, pos: Vec2) -> Option<i32> {
 }
 
 /// State communication: follow the nearest busy robot heard (ties by id).
-fn nearest_busy(inbox: &[RadioMsg], pos: Vec2) -> Option<Mode> {
+pub(crate) fn nearest_busy(inbox: &[RadioMsg], pos: Vec2) -> Option<(u32, Vec2)> {
     inbox
         .iter()
         .filter(|m| m.busy == 1)
@@ -500,7 +524,11 @@ fn nearest_busy(inbox: &[RadioMsg], pos: Vec2) -> Option<Mode> {
             let db = Vec2::from(b.position).distance_squared(pos);
             da.total_cmp(&db).then(a.sender.cmp(&b.sender))
         })
-        .map(|m| Mode::Follow { leader: m.sender, at: m.position.into() })
+        .map(|m| (m.sender, m.position.into()))
+}
+
+fn follow((leader, at): (u32, Vec2)) -> Mode {
+    Mode::Follow { leader, at }
 }
 
 #[cfg(test)]

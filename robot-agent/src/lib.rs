@@ -26,6 +26,7 @@
 //! ```
 
 pub mod controller;
+pub mod fsa;
 pub mod graze;
 pub mod node;
 pub mod radio;

@@ -10,7 +10,7 @@
 //! idle it checks, a few times a second, that the arena is alive, and exits
 //! with a message when it is not.
 
-use crate::controller::Controller;
+use crate::controller::{Brain, Control};
 use crate::radio::{RadioRing, Receiver, receive};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -142,7 +142,7 @@ struct Agent {
     args: AgentArgs,
     setup: Setup,
     ports: AgentPorts,
-    controller: Controller,
+    controller: Brain,
     ring: RadioRing,
     inbox: Vec<RadioMsg>,
     me: Hello,
@@ -191,7 +191,7 @@ impl Agent {
             bail!("robot {robot} is not in this fleet of {} robots", c.robots);
         }
         let ports = AgentPorts::open(&args.fleet_id, robot)?;
-        let controller = Controller::for_robot(&setup, robot, args.incarnation);
+        let controller = Brain::for_robot(&setup, robot, args.incarnation);
         let me = Hello {
             robot: robot as u32,
             incarnation: args.incarnation,

@@ -16,7 +16,7 @@ use crate::bench::figures::{Stepping, UdsFigure};
 use crate::sim::Setup;
 use anyhow::{Context, Result, anyhow, bail, ensure};
 use clap::Args;
-use fleet_agent::controller::Controller;
+use fleet_agent::controller::{Brain, Control};
 use fleet_arena::outcome::scenario_spec;
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::World;
@@ -120,9 +120,8 @@ pub struct AgentArgs {
 /// arena hangs up.
 pub fn agent(args: AgentArgs) -> Result<()> {
     let setup = Setup::from_file(&args.setup)?;
-    let c = &setup.config;
     let i = args.robot;
-    let mut controller = Controller::new(i as u32, c.task, c.comm, c.seed, c.run, &setup.profiles[i], &setup.params);
+    let mut controller = Brain::for_robot(&setup, i, 0);
     let mut stream =
         UnixStream::connect(&args.socket).with_context(|| format!("cannot connect to {}", args.socket.display()))?;
     send(&mut stream, &(i as u32).to_le_bytes())?;
