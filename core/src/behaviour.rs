@@ -388,7 +388,10 @@ impl Reader<'_> {
                     self.error(doc.span(), format!("schema move_to_goal needs a target ({})", names(TARGETS)))
                 })?;
                 let target = lookup(TARGETS, t.get_ref()).ok_or_else(|| {
-                    self.error(t.span(), format!("unknown target '{}' (expected one of: {})", t.get_ref(), names(TARGETS)))
+                    self.error(
+                        t.span(),
+                        format!("unknown target '{}' (expected one of: {})", t.get_ref(), names(TARGETS)),
+                    )
                 })?;
                 Schema::MoveToGoal { target, gain: gain(Some("schema.goal_gain"))? }
             }
@@ -466,7 +469,11 @@ impl Reader<'_> {
         let to = states.iter().position(|s| *s == d.to.get_ref()).ok_or_else(|| {
             self.error(
                 d.to.span(),
-                format!("transition to '{}', a state that does not exist (states: {})", d.to.get_ref(), states.join(", ")),
+                format!(
+                    "transition to '{}', a state that does not exist (states: {})",
+                    d.to.get_ref(),
+                    states.join(", ")
+                ),
             )
         })?;
         let has = |t: Trigger| when.iter().any(|c| c.trigger == t);
@@ -530,6 +537,20 @@ impl Behaviour {
             message: format!("cannot read the behaviour file: {e}"),
         })?;
         Behaviour::parse(&text, &origin)
+    }
+
+    /// [`Behaviour::from_file`], read once per process and path: a sweep's
+    /// runs name their behaviour by its path.
+    pub fn cached(path: &Path) -> Result<std::sync::Arc<Behaviour>, BehaviourError> {
+        use std::sync::{Arc, Mutex, OnceLock};
+        static READ: OnceLock<Mutex<BTreeMap<std::path::PathBuf, Arc<Behaviour>>>> = OnceLock::new();
+        let read = READ.get_or_init(|| Mutex::new(BTreeMap::new()));
+        if let Some(b) = read.lock().expect("no reader panics").get(path) {
+            return Ok(b.clone());
+        }
+        let b = Arc::new(Behaviour::from_file(path)?);
+        read.lock().expect("no reader panics").insert(path.to_path_buf(), b.clone());
+        Ok(b)
     }
 
     /// Read and check behaviour-file text; `origin` names it in errors.
@@ -610,7 +631,14 @@ impl Reader<'_> {
         if let Some(second) = goals.get(1) {
             return Err(self.error(second.span(), format!("state '{}' has two move_to_goal schemas", name.get_ref())));
         }
-        let state = State { name: name.get_ref().clone(), report, schemas, rules: Vec::new(), state_bit: Num::Value(0.0), goal: None };
+        let state = State {
+            name: name.get_ref().clone(),
+            report,
+            schemas,
+            rules: Vec::new(),
+            state_bit: Num::Value(0.0),
+            goal: None,
+        };
         let target = state.target();
         if let (Some(t), Some(doc)) = (target, goals.first())
             && !target_fits(task, t)
@@ -671,7 +699,9 @@ impl Reader<'_> {
                 if from == GoalFrom::Target && target.is_none() {
                     return Err(self.error(
                         g.span(),
-                        format!("state '{state}' broadcasts its target as its goal, but it has no target (no move_to_goal)"),
+                        format!(
+                            "state '{state}' broadcasts its target as its goal, but it has no target (no move_to_goal)"
+                        ),
                     ));
                 }
                 Some(from)
@@ -746,8 +776,6 @@ pub mod as_text {
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Arc<Behaviour>>, D::Error> {
         let carried = Option::<Carried>::deserialize(d)?;
-        carried
-            .map(|c| Behaviour::parse(&c.text, &c.name).map(Arc::new).map_err(serde::de::Error::custom))
-            .transpose()
+        carried.map(|c| Behaviour::parse(&c.text, &c.name).map(Arc::new).map_err(serde::de::Error::custom)).transpose()
     }
 }

@@ -18,6 +18,7 @@
 use crate::launch::{LaunchOptions, Recording};
 use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result, bail, ensure};
+use fleet_core::behaviour::Behaviour;
 use fleet_core::config::{CommLevel, DEFAULT_RESTART_DELAY, Degradation, FaultPlan, MassVariant, RunConfig, Task};
 use fleet_core::params::{Overrides, Params};
 use fleet_core::result::REJOINED;
@@ -135,6 +136,10 @@ pub struct Study {
     /// change the same values alike.
     #[serde(default, skip_serializing_if = "Overrides::is_empty")]
     pub set: Overrides,
+    /// Behaviour files (`fleet sweep --behaviour` adds to every study's):
+    /// the runs of a file's task run it in place of the built-in controller.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub behaviour: Vec<PathBuf>,
 }
 
 impl Study {
@@ -197,6 +202,10 @@ pub struct RunKey {
     /// it was before the field existed.
     #[serde(default, skip_serializing_if = "Overrides::is_empty")]
     pub set: Overrides,
+    /// The behaviour file the run's robots run, by its path; absent for
+    /// the built-in controller.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub behaviour: Option<PathBuf>,
 }
 
 /// What a sweep keeps of one run.
@@ -265,6 +274,7 @@ impl RunKey {
             restart: config.faults.restart,
             max_steps: config.max_steps,
             set: config.set.clone(),
+            behaviour: None,
         }
     }
 
@@ -295,7 +305,10 @@ impl RunKey {
             max_steps: self.max_steps,
             faults: FaultPlan { restart: self.restart, restart_delay: DEFAULT_RESTART_DELAY, ..FaultPlan::default() },
             set: self.set.clone(),
-            behaviour: None,
+            behaviour: match &self.behaviour {
+                Some(path) => Some(Behaviour::cached(path)?),
+                None => None,
+            },
         };
         c.kill_random(self.kills, self.kill_step)?;
         c.validate()?;
@@ -428,6 +441,29 @@ impl Grid {
         let runs: Vec<u32> = (0..self.runs).collect();
         let mut out = vec![first];
         product(&mut out, &s.task, |r, v| r.task = v);
+        let mut files = Vec::with_capacity(s.behaviour.len());
+        for path in &s.behaviour {
+            let b = Behaviour::cached(path).with_context(|| format!("grid '{}', study '{}'", self.name, s.name))?;
+            ensure!(
+                s.task.contains(&b.task),
+                "grid '{}', study '{}': behaviour {} is for {}, a task the study does not run",
+                self.name,
+                s.name,
+                path.display(),
+                b.task
+            );
+            ensure!(
+                !files.iter().any(|(t, _)| *t == b.task),
+                "grid '{}', study '{}': two behaviour files for {}",
+                self.name,
+                s.name,
+                b.task
+            );
+            files.push((b.task, path.clone()));
+        }
+        for r in &mut out {
+            r.behaviour = files.iter().find(|(t, _)| *t == r.task).map(|(_, p)| p.clone());
+        }
         product(&mut out, &s.comm, |r, v| r.comm = v);
         product(&mut out, &s.mass, |r, v| r.mass = v);
         product(&mut out, s.obstacles.as_deref().unwrap_or(&default_obstacles), |r, v| r.obstacles = v);

@@ -40,8 +40,14 @@ enum Memory {
     Lost,
     Attractor(i32),
     Area(Vec2),
-    Leader { leader: u32, at: Vec2 },
-    Goal { sender: u32, goal: Vec2 },
+    Leader {
+        leader: u32,
+        at: Vec2,
+    },
+    Goal {
+        sender: u32,
+        goal: Vec2,
+    },
 }
 
 /// A schema with its values read.
@@ -170,7 +176,9 @@ impl Fsa {
                         Schema::AvoidStaticObstacle { gain, sphere } => {
                             Active::AvoidStaticObstacle { gain: f(gain), sphere: f(sphere) }
                         }
-                        Schema::AvoidRobots { gain, sphere } => Active::AvoidRobots { gain: f(gain), sphere: f(sphere) },
+                        Schema::AvoidRobots { gain, sphere } => {
+                            Active::AvoidRobots { gain: f(gain), sphere: f(sphere) }
+                        }
                         Schema::Noise { gain, persistence } => {
                             Active::Noise { gain: f(gain), persistence: persistence.get(params) as u32 }
                         }

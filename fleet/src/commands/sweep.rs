@@ -44,6 +44,10 @@ pub struct SweepArgs {
     /// A parameter file (a full, edited copy of params/model.toml).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
+    /// A behaviour file: every study's runs of its task run it in place of
+    /// the built-in controller (records name it); repeatable, one per task.
+    #[arg(long, value_name = "FILE")]
+    pub behaviour: Vec<PathBuf>,
     /// With --transport ipc: run K of the grid is fleet ID-K [default: s<pid>].
     #[arg(long, value_name = "ID")]
     pub fleet_id: Option<String>,
@@ -70,6 +74,15 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
     if let Some(r) = args.replicates {
         grid.replicates = r;
         grid.check(&format!("grid '{}' with --replicates {r}", grid.name))?;
+    }
+    for study in &mut grid.studies {
+        // Only the tasks a study runs take a file (a grid's studies differ).
+        for path in &args.behaviour {
+            let b = fleet_core::behaviour::Behaviour::cached(path)?;
+            if study.task.contains(&b.task) && !study.behaviour.contains(path) {
+                study.behaviour.push(path.clone());
+            }
+        }
     }
     let params = match &args.params {
         Some(path) => Params::from_file(path)?,
