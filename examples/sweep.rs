@@ -47,6 +47,7 @@ fn grid(runs: u32) -> Grid {
             restart: false,
             max_steps: None,
             set: Default::default(),
+            behaviour: Vec::new(),
         }],
     }
 }

@@ -33,6 +33,14 @@ use std::ops::Range;
 use std::path::Path;
 use toml::Spanned;
 
+/// The behaviour files shipped in `behaviours/`, by name: the paper's three
+/// tasks as the built-in controller runs them.
+pub const SHIPPED: &[(&str, &str)] = &[
+    ("forage", include_str!("../../behaviours/forage.toml")),
+    ("consume", include_str!("../../behaviours/consume.toml")),
+    ("graze", include_str!("../../behaviours/graze.toml")),
+];
+
 /// A number in a behaviour file: a literal, or the name of a parameter of
 /// the set (`schema.*`, `task.*`) whose value it takes, so that
 /// `params/model.toml` stays the default and `--set` still reaches it.
@@ -132,6 +140,9 @@ pub struct Cond {
     pub trigger: Trigger,
     pub negate: bool,
 }
+
+/// The most conditions one transition's `when` may list.
+pub const MAX_CONDS: usize = 4;
 
 /// One transition: when every condition holds, go to state `to`.
 #[derive(Clone, Debug, PartialEq)]
@@ -436,7 +447,10 @@ impl Reader<'_> {
 
     fn conds(&self, v: &Spanned<toml::Value>) -> Result<Vec<Cond>, BehaviourError> {
         let words: Vec<&toml::Value> = match v.get_ref() {
-            toml::Value::Array(a) if !a.is_empty() => a.iter().collect(),
+            toml::Value::Array(a) if !a.is_empty() && a.len() <= MAX_CONDS => a.iter().collect(),
+            toml::Value::Array(a) if a.len() > MAX_CONDS => {
+                return Err(self.error(v.span(), format!("'when' lists {} triggers; at most {MAX_CONDS}", a.len())));
+            }
             toml::Value::Array(_) => return Err(self.error(v.span(), "'when' lists no trigger")),
             one => vec![one],
         };
@@ -537,6 +551,12 @@ impl Behaviour {
             message: format!("cannot read the behaviour file: {e}"),
         })?;
         Behaviour::parse(&text, &origin)
+    }
+
+    /// A shipped behaviour by name (see [`SHIPPED`]).
+    pub fn shipped(name: &str) -> Option<Behaviour> {
+        let (_, text) = SHIPPED.iter().find(|(n, _)| *n == name)?;
+        Some(Behaviour::parse(text, &format!("behaviours/{name}.toml")).expect("a shipped behaviour is valid"))
     }
 
     /// [`Behaviour::from_file`], read once per process and path: a sweep's

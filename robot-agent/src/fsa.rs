@@ -21,12 +21,12 @@
 use crate::controller::{Control, MAX_TRANSITIONS, Output, attractor_position, nearest_attractor, nearest_busy};
 use crate::graze::{GrazeView, Patches};
 use crate::schemas::{Noise, avoid_static_obstacle, effective_sphere, move_to_goal, probe};
-use fleet_core::behaviour::{Behaviour, Cond, GoalFrom, Rule, Schema, Target, Trigger};
+use fleet_core::behaviour::{Behaviour, Cond, GoalFrom, MAX_CONDS, Rule, Schema, Target, Trigger};
 use fleet_core::config::CommLevel;
 use fleet_core::num::CONTACT;
 use fleet_core::params::{Params, SphereFrom};
 use fleet_core::profile::{DeviceProfile, PerceptionKind};
-use fleet_core::wire::{Command, NONE, Perception, RadioMsg, RobotState};
+use fleet_core::wire::{Command, NONE, Perception, RadioMsg, RobotSeen, RobotState};
 use glam::Vec2;
 use std::cell::{Cell, OnceCell};
 use std::f32::consts::TAU;
@@ -62,7 +62,9 @@ enum Active {
 
 #[derive(Clone, Debug)]
 struct Step {
-    conds: Vec<Cond>,
+    /// The first `n` hold the rule's conditions.
+    conds: [Cond; MAX_CONDS],
+    n: usize,
     to: usize,
     within: f32,
     steps: u32,
@@ -77,6 +79,8 @@ struct StateRun {
     rules: Vec<Step>,
     state_bit: u8,
     goal: Option<GoalFrom>,
+    /// Does it probe (so that a tick asks whether ground lies ahead)?
+    probes: bool,
 }
 
 /// The robot's own values, from its device profile and the parameter set.
@@ -156,7 +160,8 @@ impl Fsa {
         };
         let f = |n: &fleet_core::behaviour::Num| n.get(params) as f32;
         let step = |r: &Rule| Step {
-            conds: r.when.clone(),
+            conds: std::array::from_fn(|i| r.when.get(i).copied().unwrap_or(r.when[0])),
+            n: r.when.len(),
             to: r.to,
             within: r.within.as_ref().map_or(0.0, f),
             steps: r.steps.as_ref().map_or(0, |n| n.get(params) as u32),
@@ -188,6 +193,7 @@ impl Fsa {
                 rules: behaviour.always.iter().chain(&s.rules).filter(here).map(step).collect(),
                 state_bit: s.state_bit.get(params) as u8,
                 goal: s.goal,
+                probes: s.schemas.iter().any(|sc| matches!(sc, Schema::Probe { .. })),
             })
             .collect();
         Fsa {
@@ -257,7 +263,7 @@ impl Fsa {
         let st = &self.states[self.state];
         let tracked = st.target.map_or(Memory::None, |t| self.track(t, self.memory, s));
         for rule in &st.rules {
-            if rule.conds.iter().all(|c| self.holds(c.trigger, rule, tracked, s) != c.negate) {
+            if rule.conds[..rule.n].iter().all(|c| self.holds(c.trigger, rule, tracked, s) != c.negate) {
                 let to = &self.states[rule.to];
                 return (rule.to, to.target.map_or(Memory::None, |t| self.track(t, Memory::None, s)));
             }
@@ -266,6 +272,7 @@ impl Fsa {
     }
 
     /// Where a target of kind `target` is now, from what it was.
+    #[inline(always)]
     fn track(&self, target: Target, was: Memory, s: &Senses) -> Memory {
         let or_lost = |m: Option<Memory>| m.unwrap_or(Memory::Lost);
         match target {
@@ -305,6 +312,7 @@ impl Fsa {
         }
     }
 
+    #[inline]
     fn holds(&self, t: Trigger, rule: &Step, tracked: Memory, s: &Senses) -> bool {
         match t {
             Trigger::Attached => s.p.attached != NONE,
@@ -378,23 +386,39 @@ impl Fsa {
     /// The state's schemas summed in order, capped, times the maximum velocity.
     fn velocity(&mut self, s: &Senses) -> Vec2 {
         let d = self.device;
+        let goal = self.point(self.memory, s);
+        let ahead = self.states[self.state].probes && self.ahead(s);
+        let Fsa { states, noise, .. } = self;
+        // The first term is the sum's start, as the built-in controller's
+        // noise is: 0 + x is not x for x = -0.
         let mut sum: Option<Vec2> = None;
         let add = |sum: &mut Option<Vec2>, v: Vec2| *sum = Some(sum.map_or(v, |s| s + v));
-        for i in 0..self.states[self.state].schemas.len() {
-            match self.states[self.state].schemas[i] {
-                Active::Noise { gain, persistence } => add(&mut sum, self.noise.sample(gain, persistence)),
+        for schema in states[self.state].schemas.iter() {
+            match *schema {
+                Active::Noise { gain, persistence } => add(&mut sum, noise.sample(gain, persistence)),
                 Active::MoveToGoal { gain } => {
-                    if let Some(goal) = self.point(self.memory, s) {
+                    if let Some(goal) = goal {
                         add(&mut sum, move_to_goal(s.pos, goal, gain));
                     }
                 }
-                Active::Probe { gain } => add(&mut sum, probe(Vec2::from(s.p.heading), gain, self.ahead(s))),
-                Active::AvoidStaticObstacle { gain, sphere } => add(&mut sum, self.obstacles(s, gain, sphere)),
+                Active::Probe { gain } => add(&mut sum, probe(Vec2::from(s.p.heading), gain, ahead)),
+                Active::AvoidStaticObstacle { gain, sphere } => add(&mut sum, obstacles(&d, s, gain, sphere)),
                 Active::AvoidRobots { gain, sphere } => {
-                    for r in s.p.robots() {
-                        let v = avoid_static_obstacle(s.pos, r.position.into(), 0.0, sphere, gain, d.inside, 0.0);
-                        add(&mut sum, v);
+                    let mut robots = s.p.robots().iter();
+                    let first = |r: &RobotSeen| {
+                        avoid_static_obstacle(s.pos, r.position.into(), 0.0, sphere, gain, d.inside, 0.0)
+                    };
+                    let mut acc = match sum {
+                        Some(acc) => acc,
+                        None => match robots.next() {
+                            Some(r) => first(r),
+                            None => continue,
+                        },
+                    };
+                    for r in robots {
+                        acc += avoid_static_obstacle(s.pos, r.position.into(), 0.0, sphere, gain, d.inside, 0.0);
                     }
+                    sum = Some(acc);
                 }
             }
         }
@@ -403,29 +427,6 @@ impl Fsa {
             sum = sum.normalize();
         }
         sum * d.max_velocity
-    }
-
-    fn obstacles(&self, s: &Senses, gain: f32, nominal: f32) -> Vec2 {
-        let d = &self.device;
-        let (p, pos) = (s.p, s.pos);
-        let mut sum = Vec2::ZERO;
-        if d.sonar {
-            let radius = d.clearance;
-            let sphere = effective_sphere(radius, nominal, d.obstacle_margin, d.sphere_from);
-            for (k, &range) in p.sonar().iter().enumerate() {
-                if range < p.sonar_max_range {
-                    let dir = Vec2::from_angle(TAU * k as f32 / p.n_sonar as f32);
-                    sum += avoid_static_obstacle(pos, pos + dir * range, radius, sphere, gain, d.inside, CONTACT);
-                }
-            }
-        } else {
-            for o in p.obstacles() {
-                let radius = o.radius + d.clearance;
-                let sphere = effective_sphere(radius, nominal, d.obstacle_margin, d.sphere_from);
-                sum += avoid_static_obstacle(pos, o.centre.into(), radius, sphere, gain, d.inside, CONTACT);
-            }
-        }
-        sum
     }
 
     fn message(&self, s: &Senses) -> Option<RadioMsg> {
@@ -444,6 +445,30 @@ impl Fsa {
             }
         }
     }
+}
+
+/// avoid-static-obstacle summed over what the robot perceives: obstacles,
+/// or with sonar each return as a point obstacle.
+fn obstacles(d: &Device, s: &Senses, gain: f32, nominal: f32) -> Vec2 {
+    let (p, pos) = (s.p, s.pos);
+    let mut sum = Vec2::ZERO;
+    if d.sonar {
+        let radius = d.clearance;
+        let sphere = effective_sphere(radius, nominal, d.obstacle_margin, d.sphere_from);
+        for (k, &range) in p.sonar().iter().enumerate() {
+            if range < p.sonar_max_range {
+                let dir = Vec2::from_angle(TAU * k as f32 / p.n_sonar as f32);
+                sum += avoid_static_obstacle(pos, pos + dir * range, radius, sphere, gain, d.inside, CONTACT);
+            }
+        }
+    } else {
+        for o in p.obstacles() {
+            let radius = o.radius + d.clearance;
+            let sphere = effective_sphere(radius, nominal, d.obstacle_margin, d.sphere_from);
+            sum += avoid_static_obstacle(pos, o.centre.into(), radius, sphere, gain, d.inside, CONTACT);
+        }
+    }
+    sum
 }
 
 impl Control for Fsa {

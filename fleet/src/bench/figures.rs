@@ -118,8 +118,14 @@ pub struct InProcessFigure {
     pub work: u32,
     pub runs: u32,
     pub robot_steps: u64,
+    /// The built-in controller.
     pub seconds: f64,
     pub robot_steps_per_second: f64,
+    /// The same runs from the task's shipped behaviour file.
+    pub behaviour_seconds: f64,
+    pub behaviour_robot_steps_per_second: f64,
+    /// How much slower the file is than the built-in controller, percent.
+    pub behaviour_cost_pct: f64,
 }
 
 /// Everything one `fleet bench` measured, part by part (a part not asked

@@ -8,6 +8,7 @@ use crate::launch::{LaunchOptions, Recording};
 use crate::sim::{Setup, Sim};
 use crate::sweep::{Grid, Shard, SweepOptions, Transport};
 use anyhow::{Result, anyhow, ensure};
+use fleet_core::behaviour::Behaviour;
 use fleet_core::channels::WaitMode;
 use fleet_core::config::{CommLevel, RunConfig, Task};
 use fleet_core::params::Params;
@@ -176,8 +177,10 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Time `runs` whole runs of one cell on this thread, `repeat` times; the
-/// fastest repetition counts.
+/// Time `runs` whole runs of one cell on this thread, `repeat` times, with
+/// the built-in controller and with the shipped behaviour file of the task
+/// (`behaviours/TASK.toml`) in turn; the fastest repetition of each counts.
+/// Both must run the same steps (the file is the controller as data).
 pub fn in_process(
     task: Task,
     comm: CommLevel,
@@ -187,23 +190,30 @@ pub fn in_process(
     repeat: u32,
 ) -> Result<InProcessFigure> {
     let params = Params::builtin();
-    let mut seconds = f64::INFINITY;
-    let mut robot_steps = 0u64;
-    for _ in 0..repeat.max(1) {
+    let file = std::sync::Arc::new(Behaviour::shipped(task.name()).expect("every task has its shipped file"));
+    let time = |behaviour: Option<&std::sync::Arc<Behaviour>>| -> Result<(f64, u64)> {
         let sims: Vec<Sim> = (0..runs)
             .map(|run| {
-                let config = RunConfig::new(&params, task, comm, robots, work, 1, run);
+                let mut config = RunConfig::new(&params, task, comm, robots, work, 1, run);
+                config.behaviour = behaviour.cloned();
                 Sim::new(Setup::new(config, params.clone(), &[])?)
             })
             .collect::<Result<_>>()?;
         // World generation is not part of the loop being measured.
         let start = Instant::now();
-        robot_steps = 0;
-        for sim in sims {
-            let r = sim.run();
-            robot_steps += r.steps as u64 * robots as u64;
-        }
-        seconds = seconds.min(start.elapsed().as_secs_f64());
+        let steps: u64 = sims.into_iter().map(|sim| sim.run().steps as u64 * robots as u64).sum();
+        Ok((start.elapsed().as_secs_f64(), steps))
+    };
+    let (mut seconds, mut file_seconds) = (f64::INFINITY, f64::INFINITY);
+    let mut robot_steps = 0;
+    for _ in 0..repeat.max(1) {
+        let (s, steps) = time(None)?;
+        let (fs, file_steps) = time(Some(&file))?;
+        ensure!(
+            steps == file_steps,
+            "{task} {comm}: behaviours/{task}.toml ran {file_steps} robot-steps, the built-in controller {steps}"
+        );
+        (seconds, file_seconds, robot_steps) = (seconds.min(s), file_seconds.min(fs), steps);
     }
     Ok(InProcessFigure {
         task: task.to_string(),
@@ -214,6 +224,9 @@ pub fn in_process(
         robot_steps,
         seconds,
         robot_steps_per_second: robot_steps as f64 / seconds,
+        behaviour_seconds: file_seconds,
+        behaviour_robot_steps_per_second: robot_steps as f64 / file_seconds,
+        behaviour_cost_pct: 100.0 * (file_seconds / seconds - 1.0),
     })
 }
 

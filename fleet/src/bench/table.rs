@@ -28,14 +28,23 @@ pub fn text(args: &BenchArgs, f: &Figures) -> String {
 
 fn in_process(args: &BenchArgs, figures: &[InProcessFigure]) -> String {
     let mut text = format!(
-        "in-process, one core: {} robots, work {}, {} scenarios per cell, fastest of {}\n",
+        "in-process, one core: {} robots, work {}, {} scenarios per cell, fastest of {}; built-in controller, then behaviours/TASK.toml\n",
         args.robots, args.work, args.runs, args.repeat
     );
-    text += &format!("{:8} {:5} {:>12} {:>9} {:>16}\n", "task", "comm", "robot-steps", "seconds", "robot-steps/s");
+    text += &format!(
+        "{:8} {:5} {:>12} {:>9} {:>16} {:>16} {:>7}\n",
+        "task", "comm", "robot-steps", "seconds", "robot-steps/s", "file steps/s", "cost"
+    );
     for f in figures {
         text += &format!(
-            "{:8} {:5} {:>12} {:>9.3} {:>16.0}\n",
-            f.task, f.comm, f.robot_steps, f.seconds, f.robot_steps_per_second
+            "{:8} {:5} {:>12} {:>9.3} {:>16.0} {:>16.0} {:>6.1}%\n",
+            f.task,
+            f.comm,
+            f.robot_steps,
+            f.seconds,
+            f.robot_steps_per_second,
+            f.behaviour_robot_steps_per_second,
+            f.behaviour_cost_pct
         );
     }
     text

@@ -5,6 +5,7 @@
 //! watchdog fires.
 
 mod alloc;
+mod behaviour;
 mod docs;
 mod fleet_run;
 mod harness;
