@@ -1,6 +1,9 @@
 //! The robot-agent process: one robot's controller on the fleet's iceoryx2
 //! services. This is the edge; the controller itself is
-//! [`crate::controller`], unchanged.
+//! [`crate::controller`], unchanged, or any type that implements
+//! [`Control`] ([`run_with`]): the loop is generic over it, so a controller
+//! of one's own runs with the same wake-ups, radio model, latency stamps
+//! and liveness checks as the built-in, and costs no dynamic dispatch.
 //!
 //! Each step: wake on the arena's tick (blocking on its listener, so no core
 //! spins unless `--wait spin:US` asks for it), take this robot's perception slice, read
@@ -9,8 +12,41 @@
 //! publish the radio message, then the command, then notify the arena. When
 //! idle it checks, a few times a second, that the arena is alive, and exits
 //! with a message when it is not.
+//!
+//! An agent of one's own is a `main` that parses [`AgentArgs`] (the
+//! launcher's `--fleet-id`, `--setup`, `--robot`, `--incarnation` and
+//! `--latency`) and hands them, with a constructor of its controller, to
+//! [`main_with_controller`]; `fleet run --agent-command` starts it in place
+//! of the built-in agent. The loop needs a running fleet, so this is not run
+//! here (`examples/forager.rs` is a whole one):
+//!
+//! ```no_run
+//! use clap::Parser;
+//! use fleet_agent::controller::{Control, Output};
+//! use fleet_agent::node::{AgentArgs, main_with_controller};
+//! use fleet_core::wire::{Command, Perception, RadioMsg};
+//!
+//! /// Stands still, forever in wander.
+//! struct Still(u32);
+//!
+//! impl Control for Still {
+//!     fn tick(&mut self, p: &Perception, _inbox: &[RadioMsg]) -> Output {
+//!         Output { command: Command { step: p.step, robot: self.0, ..Command::IDLE }, message: None }
+//!     }
+//! }
+//!
+//! #[derive(Parser)]
+//! struct Cli {
+//!     #[command(flatten)]
+//!     args: AgentArgs,
+//! }
+//!
+//! fn main() -> std::process::ExitCode {
+//!     main_with_controller(Cli::parse().args, |_setup, robot, _incarnation| Ok(Still(robot as u32)))
+//! }
+//! ```
 
-use crate::controller::Controller;
+use crate::controller::{Control, Controller};
 use crate::radio::{RadioRing, Receiver, receive};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -138,11 +174,11 @@ impl AgentPorts {
 
 /// One agent while it runs: its controller, its ports, and what it keeps
 /// track of between ticks.
-struct Agent {
+struct Agent<C> {
     args: AgentArgs,
     setup: Setup,
     ports: AgentPorts,
-    controller: Controller,
+    controller: C,
     ring: RadioRing,
     inbox: Vec<RadioMsg>,
     me: Hello,
@@ -160,12 +196,63 @@ struct Agent {
     allocations: fleet_core::alloc::LoopCount,
 }
 
-/// Run one agent until the arena says the run is over (Ok), the arena dies
-/// (an error naming it), or the process is interrupted (Ok).
+/// What builds the built-in controller of a robot for [`run_with`].
+pub fn builtin(setup: &Setup, robot: usize, incarnation: u32) -> Result<Controller> {
+    Ok(Controller::for_robot(setup, robot, incarnation))
+}
+
+/// Run one agent with the built-in [`Controller`] until the arena says the
+/// run is over (Ok), the arena dies (an error naming it), or the process is
+/// interrupted (Ok).
 pub fn run(args: AgentArgs) -> Result<()> {
+    run_with(args, builtin)
+}
+
+/// [`run`] with a controller of one's own: `make` builds it from the run's
+/// setup, the robot's index and its incarnation (0 first, then 1, 2, ...
+/// for restarts), once, before any iceoryx2 port is opened (an error of
+/// `make` ends the agent with its message, leaving nothing behind). Each
+/// step the loop calls its [`Control::tick`] with the robot's slice and the
+/// messages it heard, in place in shared memory, and sends what it returns.
+///
+/// A controller is a plain value, ticked here as the loop ticks it:
+///
+/// ```
+/// use fleet_agent::controller::{Control, Output};
+/// use fleet_core::wire::{Command, Perception, RadioMsg, RobotState};
+///
+/// /// Heads straight for home, whatever is in the way.
+/// struct Homing(u32);
+///
+/// impl Control for Homing {
+///     fn tick(&mut self, p: &Perception, _inbox: &[RadioMsg]) -> Output {
+///         let to_home = glam::Vec2::from(p.home) - glam::Vec2::from(p.position);
+///         let command = Command {
+///             step: p.step,
+///             robot: self.0,
+///             velocity: to_home.clamp_length_max(2.0).into(),
+///             state: RobotState::Deliver as u8,
+///             ..Command::IDLE
+///         };
+///         Output { command, message: None }
+///     }
+/// }
+///
+/// let mut slice = Box::new(Perception::EMPTY);
+/// slice.step = 1;
+/// slice.position = [10.0, 32.0];
+/// slice.home = [32.0, 32.0];
+/// let out = Homing(0).tick(&slice, &[]);
+/// assert_eq!(out.command.velocity, [2.0, 0.0]);
+/// assert_eq!(out.command.state(), RobotState::Deliver);
+/// ```
+///
+/// (`fleet_agent::node::run_with(args, |_, robot, _| Ok(Homing(robot as
+/// u32)))` would then run it as robot `args.robot` of a fleet.)
+pub fn run_with<C: Control>(args: AgentArgs, make: impl FnOnce(&Setup, usize, u32) -> Result<C>) -> Result<()> {
     // First: SIGINT and SIGTERM end the loop, not the process.
     channels::handle_termination();
-    let mut agent = Agent::new(args)?;
+    let mut agent = Agent::new(args, make)?;
     if agent.args.misbehave == Some(Misbehave::Silent) {
         loop {
             std::thread::sleep(Duration::from_secs(3600));
@@ -182,16 +269,16 @@ pub fn run(args: AgentArgs) -> Result<()> {
     Ok(())
 }
 
-impl Agent {
-    fn new(args: AgentArgs) -> Result<Agent> {
+impl<C: Control> Agent<C> {
+    fn new(args: AgentArgs, make: impl FnOnce(&Setup, usize, u32) -> Result<C>) -> Result<Agent<C>> {
         let setup = Setup::from_file(&args.setup)?;
         let c = &setup.config;
         let robot = args.robot;
         if robot >= c.robots || robot >= MAX_ROBOTS {
             bail!("robot {robot} is not in this fleet of {} robots", c.robots);
         }
+        let controller = make(&setup, robot, args.incarnation).context("cannot make the robot's controller")?;
         let ports = AgentPorts::open(&args.fleet_id, robot)?;
-        let controller = Controller::for_robot(&setup, robot, args.incarnation);
         let me = Hello {
             robot: robot as u32,
             incarnation: args.incarnation,
@@ -361,5 +448,14 @@ impl Agent {
 
 /// The thin `main` of the `robot-agent` binary and of `fleet robot-agent`.
 pub fn main_with(args: AgentArgs) -> std::process::ExitCode {
-    fleet_core::process::exit_with::<()>("robot-agent", run(args).map(|()| None))
+    main_with_controller(args, builtin)
+}
+
+/// The thin `main` of an agent with a controller of its own (see
+/// [`run_with`]): runs it, prints an error with its causes, exits 0 or 1.
+pub fn main_with_controller<C: Control>(
+    args: AgentArgs,
+    make: impl FnOnce(&Setup, usize, u32) -> Result<C>,
+) -> std::process::ExitCode {
+    fleet_core::process::exit_with::<()>("robot-agent", run_with(args, make).map(|()| None))
 }
