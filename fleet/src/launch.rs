@@ -6,11 +6,16 @@
 //! supervises: it carries out the kills the arena asks for (a real SIGKILL),
 //! restarts killed or crashed agents when asked to, tells the arena when an
 //! agent exits on its own, forwards Ctrl-C as a stop, and finally collects
-//! the arena's report. Unless told not to, it also starts the monitor,
+//! the arena's report. A robot may run a program of its own as its agent
+//! (`--agent-command`, [`crate::agent_command`]), supervised exactly as the
+//! built-in one; one that cannot start, exits before it joins (announces
+//! itself) or does not join within `--startup-timeout` fails the launch,
+//! named, and the fleet is stopped as by Ctrl-C. Unless told not to, it also starts the monitor,
 //! which records the run to MCAP (by default under `runs/`); a monitor that
 //! dies costs the recording, never the run. After the run nothing of the
 //! fleet is left in iceoryx2 (it checks).
 
+use crate::agent_command::{AgentCommand, AgentCommands};
 use anyhow::{Context, Result, anyhow, bail};
 use fleet_agent::node::Misbehave;
 use fleet_arena::node::ArenaReport;
@@ -93,6 +98,8 @@ pub struct LaunchOptions {
     pub monitor_poll_ms: u64,
     /// Test hook: agents that misbehave on purpose.
     pub misbehave: Vec<(usize, Misbehave)>,
+    /// Programs of one's own started in place of the built-in agent.
+    pub agent_commands: AgentCommands,
 }
 
 impl Default for LaunchOptions {
@@ -110,6 +117,7 @@ impl Default for LaunchOptions {
             compression: Compression::Zstd,
             monitor_poll_ms: DEFAULT_MONITOR_POLL_MS,
             misbehave: Vec::new(),
+            agent_commands: AgentCommands::default(),
         }
     }
 }
@@ -238,6 +246,10 @@ pub fn launch(setup: &Setup, args: &LaunchOptions) -> Result<LaunchReport> {
     channels::validate_fleet_id(&fleet)?;
     if let Some((r, _)) = args.misbehave.iter().find(|(r, _)| *r >= setup.config.robots) {
         bail!("--misbehave names robot {r}, but the fleet has robots 0..{}", setup.config.robots);
+    }
+    args.agent_commands.check(setup.config.robots)?;
+    if let Some((r, own)) = args.misbehave.iter().find_map(|(r, _)| Some((r, args.agent_commands.of(*r)?))) {
+        bail!("--misbehave names robot {r}, which runs the agent command {own}");
     }
     if let Some(hz) = args.rate
         && !(hz.is_finite() && hz > 0.0 && hz <= 100_000.0)
@@ -381,7 +393,31 @@ impl Fleet<'_> {
         cmd.spawn().with_context(|| format!("cannot start {what}"))
     }
 
+    /// Start robot `robot`'s agent in its `incarnation`: the built-in one,
+    /// or the robot's `--agent-command`, bound to the launcher alike.
     fn spawn_agent(&self, robot: usize, incarnation: u32) -> Result<Child> {
+        let args = self.args;
+        let (mut cmd, what) = match args.agent_commands.of(robot) {
+            Some(own) => {
+                let mut cmd = own.command(self.id, self.setup_path, robot, incarnation, args.latency);
+                // What it prints goes to the launcher's stderr: its stdout is the report's.
+                let stderr = std::os::fd::AsFd::as_fd(&std::io::stderr()).try_clone_to_owned();
+                cmd.stdin(Stdio::null()).stdout(stderr.map_or_else(|_| Stdio::null(), Stdio::from));
+                (cmd, format!("the agent command {own} of robot {robot}"))
+            }
+            None => (self.builtin_agent(robot, incarnation), format!("the agent of robot {robot}")),
+        };
+        // An agent has nothing to save, and one that hangs or ignores
+        // SIGTERM must not outlive its launcher either.
+        let child = self.spawn(&mut cmd, libc::SIGKILL, &what)?;
+        if args.pin {
+            pin(child.id(), 1 + robot);
+        }
+        Ok(child)
+    }
+
+    /// `fleet robot-agent ...`: the built-in agent of robot `robot`.
+    fn builtin_agent(&self, robot: usize, incarnation: u32) -> Command {
         let args = self.args;
         let mut cmd = self.command("robot-agent");
         cmd.args(["--robot", &robot.to_string(), "--incarnation", &incarnation.to_string()])
@@ -401,13 +437,7 @@ impl Fleet<'_> {
             };
             cmd.args(["--misbehave", &text]);
         }
-        // An agent has nothing to save, and one that hangs or ignores
-        // SIGTERM must not outlive its launcher either.
-        let child = self.spawn(&mut cmd, libc::SIGKILL, &format!("the agent of robot {robot}"))?;
-        if args.pin {
-            pin(child.id(), 1 + robot);
-        }
-        Ok(child)
+        cmd
     }
 
     fn spawn_monitor(&self, path: &Path) -> Result<Child> {
@@ -567,14 +597,18 @@ impl Ports {
         Ok(())
     }
 
-    /// Whether robot `robot`'s agent has announced itself.
-    fn announced(&self, robot: usize) -> Result<bool> {
+    /// Note every announcement that has come: per robot, the latest
+    /// incarnation that announced itself.
+    fn hear(&self, announced: &mut [Option<u32>]) -> Result<()> {
         while let Some(h) = self.hellos.receive().map_err(|e| anyhow!("{e:?}"))? {
-            if h.payload().robot as usize == robot {
-                return Ok(true);
+            let Hello { robot, incarnation, .. } = *h.payload();
+            if let Some(latest) = announced.get_mut(robot as usize)
+                && latest.is_none_or(|k| incarnation > k)
+            {
+                *latest = Some(incarnation);
             }
         }
-        Ok(false)
+        Ok(())
     }
 }
 
@@ -598,6 +632,11 @@ struct Supervisor<'a> {
     /// The arena has reported the end.
     finishing: bool,
     monitor_problem: Option<String>,
+    /// Per robot, the latest incarnation that announced itself.
+    announced: Vec<Option<u32>>,
+    /// Why the launch fails (an agent command that did not start or join):
+    /// the fleet is being stopped, and this is the error it ends with.
+    failure: Option<anyhow::Error>,
 }
 
 fn supervise(
@@ -631,6 +670,8 @@ fn supervise(
         running: false,
         finishing: false,
         monitor_problem: None,
+        announced: vec![None; n],
+        failure: None,
     };
     s.start()?;
     let arena_status = loop {
@@ -655,14 +696,29 @@ impl Supervisor<'_> {
         self.arena_out = Some(collect_stdout(&mut arena));
         self.procs.arena = Some(arena);
         for i in 0..self.setup.config.robots {
-            let agent = match channels::termination_requested() {
-                // Interrupted: start no more; the arena is told to stop.
-                true => Agent { child: None, incarnation: 0, killed: true },
-                false => self.start_agent(i)?,
-            };
+            let mut agent = Agent { child: None, incarnation: 0, killed: true };
+            // Interrupted or failed: start no more; the arena is told to stop.
+            if !channels::termination_requested() && self.failure.is_none() {
+                match self.start_agent(i) {
+                    Ok(started) => agent = started,
+                    Err(e) => self.fail(e),
+                }
+            }
             self.procs.agents.push(agent);
         }
         Ok(())
+    }
+
+    /// The launch fails with `e` (the first failure is the one reported):
+    /// the fleet is stopped as by Ctrl-C, and ends with this error.
+    fn fail(&mut self, e: anyhow::Error) {
+        self.failure.get_or_insert(e);
+    }
+
+    /// Is robot `i`'s agent, in its present incarnation, one that has
+    /// announced itself?
+    fn joined(&self, i: usize, incarnation: u32) -> bool {
+        self.announced[i].is_some_and(|k| k >= incarnation)
     }
 
     /// Start robot `i`'s first agent; one planned to die during start-up
@@ -670,6 +726,8 @@ impl Supervisor<'_> {
     /// before the first step. (A process killed in the middle of opening its
     /// services leaves records that iceoryx2 0.10 cannot remove, so the kill
     /// waits for the announcement; the agent is still starting up.)
+    /// An agent command that exits before it announced itself, or does not
+    /// announce itself in time, fails the launch.
     fn start_agent(&mut self, i: usize) -> Result<Agent> {
         let mut child = self.fleet.spawn_agent(i, 0)?;
         self.started += 1;
@@ -677,8 +735,11 @@ impl Supervisor<'_> {
             return Ok(Agent { child: Some(child), incarnation: 0, killed: false });
         }
         let until = self.launched + Duration::from_secs(self.fleet.args.startup_timeout);
-        while Instant::now() < until && child.try_wait()?.is_none() && !channels::termination_requested() {
-            if self.ports.announced(i)? {
+        let mut exited = None;
+        while Instant::now() < until && !channels::termination_requested() {
+            exited = child.try_wait()?;
+            self.ports.hear(&mut self.announced)?;
+            if self.joined(i, 0) || exited.is_some() {
                 break;
             }
             std::thread::sleep(Duration::from_millis(2));
@@ -686,6 +747,18 @@ impl Supervisor<'_> {
         let _ = child.kill();
         let _ = child.wait();
         self.fleet.clean();
+        if let Some(own) = self.fleet.args.agent_commands.of(i)
+            && !self.joined(i, 0)
+            && !channels::termination_requested()
+        {
+            bail!(
+                "{}",
+                match exited {
+                    Some(status) => exited_before_joining(own, i, status),
+                    None => never_joined(&[(i, own)], self.fleet.args.startup_timeout),
+                }
+            );
+        }
         Ok(Agent { child: None, incarnation: 0, killed: true })
     }
 
@@ -694,17 +767,20 @@ impl Supervisor<'_> {
     /// `Some` once the arena has exited.
     fn round(&mut self) -> Result<Option<std::process::ExitStatus>> {
         channels::wait_on(&self.ports.woken, Duration::from_millis(50), |_| {})?;
-        if channels::termination_requested() {
-            // Ctrl-C or SIGTERM: ask the arena to stop where it is, again
-            // until it ends (one asked before it listened would be lost).
-            self.interrupted = true;
-            if !self.finishing && self.last_stop.is_none_or(|t| t.elapsed() >= STOP_REPEAT) {
-                let _ = self.ports.tell_arena(ControlKind::Stop, 0);
-                self.last_stop = Some(Instant::now());
-            }
+        self.interrupted |= channels::termination_requested();
+        // Ctrl-C, SIGTERM or a failed launch: ask the arena to stop where it
+        // is, again until it ends (one asked before it listened would be lost).
+        if (self.interrupted || self.failure.is_some())
+            && !self.finishing
+            && self.last_stop.is_none_or(|t| t.elapsed() >= STOP_REPEAT)
+        {
+            let _ = self.ports.tell_arena(ControlKind::Stop, 0);
+            self.last_stop = Some(Instant::now());
         }
         self.on_events()?;
+        self.ports.hear(&mut self.announced)?;
         self.on_agent_exits()?;
+        self.on_startup_timeout();
         self.on_monitor_exit()?;
         if let Some(status) = self.procs.arena.as_mut().map(|a| a.try_wait()).transpose()?.flatten() {
             self.procs.arena = None;
@@ -715,6 +791,9 @@ impl Supervisor<'_> {
         // is for an arena that cannot even say what it waits for.
         let limit = Duration::from_secs(self.fleet.args.startup_timeout) + STARTUP_GRACE;
         if !self.running && !self.finishing && !self.interrupted && self.launched.elapsed() > limit {
+            if let Some(failure) = self.failure.take() {
+                return Err(failure);
+            }
             bail!(
                 "the arena of fleet {} did not start within {} s (it waits for every agent to announce itself{}); the fleet is stopped",
                 self.fleet.id,
@@ -723,6 +802,32 @@ impl Supervisor<'_> {
             );
         }
         Ok(None)
+    }
+
+    /// Past `--startup-timeout`, an agent command whose agent has not
+    /// announced itself fails the launch, with every such robot named; they
+    /// are killed (the arena is then stopped).
+    fn on_startup_timeout(&mut self) {
+        let timeout = self.fleet.args.startup_timeout;
+        // (The arena, whose clock started a moment later, may have begun
+        // the run without it: then the run is stopped.)
+        let waiting = !self.finishing && !self.interrupted && self.failure.is_none();
+        if !waiting || self.launched.elapsed() < Duration::from_secs(timeout) {
+            return;
+        }
+        let args = self.fleet.args;
+        let first = |a: &Agent| a.child.is_some() && a.incarnation == 0;
+        let silent: Vec<(usize, &AgentCommand)> = (0..self.procs.agents.len())
+            .filter(|&i| first(&self.procs.agents[i]) && !self.joined(i, 0))
+            .filter_map(|i| Some((i, args.agent_commands.of(i)?)))
+            .collect();
+        if silent.is_empty() {
+            return;
+        }
+        for &(i, _) in &silent {
+            self.procs.agents[i].kill(&self.fleet);
+        }
+        self.fail(anyhow!("{}", never_joined(&silent, timeout)));
     }
 
     /// Carry out what the arena asks and notes: planned kills, hung agents
@@ -751,22 +856,40 @@ impl Supervisor<'_> {
         Ok(())
     }
 
+    /// With `--restart`, start robot `i`'s next agent; one that cannot
+    /// start fails the launch.
     fn restart_if_asked(&mut self, i: usize) -> Result<()> {
-        if self.setup.config.faults.restart {
-            self.procs.agents[i].restart(&self.fleet, i)?;
-            self.started += 1;
+        if self.setup.config.faults.restart && self.failure.is_none() {
+            match self.procs.agents[i].restart(&self.fleet, i) {
+                Ok(()) => self.started += 1,
+                Err(e) => self.fail(e),
+            }
         }
         Ok(())
     }
 
     /// Agents that exited on their own: a crash, unless the run is ending;
     /// the arena is told at once, and with `--restart` a new agent starts.
+    /// An agent command that exits before it has joined fails the launch.
     fn on_agent_exits(&mut self) -> Result<()> {
         for i in 0..self.procs.agents.len() {
             let a = &mut self.procs.agents[i];
             let Some(status) = a.child.as_mut().and_then(|c| c.try_wait().ok().flatten()) else { continue };
             a.child = None;
-            if !a.killed && !self.finishing && !status.success() {
+            let (killed, incarnation) = (a.killed, a.incarnation);
+            if let Some(own) = self.fleet.args.agent_commands.of(i)
+                && !killed
+                && !self.finishing
+                && !self.interrupted
+            {
+                // Its announcement, if it made one, came before its exit.
+                self.ports.hear(&mut self.announced)?;
+                if !self.joined(i, incarnation) {
+                    self.fail(anyhow!("{}", exited_before_joining(own, i, status)));
+                    continue;
+                }
+            }
+            if !killed && !self.finishing && !status.success() {
                 self.fleet.clean();
                 let _ = self.ports.tell_arena(ControlKind::AgentExited, i);
                 if !self.interrupted {
@@ -817,6 +940,13 @@ impl Supervisor<'_> {
             exit_within(child, grace);
         }
         let recording = self.close_monitor();
+        if let Some(failure) = self.failure.take() {
+            // A launch that failed leaves no recording.
+            if let Some(r) = &recording {
+                let _ = std::fs::remove_file(&r.path);
+            }
+            return Err(failure);
+        }
         let out = self.arena_out.take().map(|r| r.join().unwrap_or_default()).unwrap_or_default();
         let (id, args) = (self.fleet.id, self.fleet.args);
         if !arena_status.success() && self.interrupted && !self.running {
@@ -874,6 +1004,26 @@ impl Supervisor<'_> {
         let report = out.lines().last().and_then(|l| serde_json::from_str::<MonitorReport>(l).ok());
         Some(RecordingInfo::from_monitor(path, report, self.monitor_problem.take()))
     }
+}
+
+/// "the agent command 'X' of robot 1 exited with status 3 before it joined".
+fn exited_before_joining(own: &AgentCommand, robot: usize, status: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    let how = match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exited with status {code}"),
+        (None, Some(signal)) => format!("was ended by signal {signal}"),
+        (None, None) => format!("ended ({status})"),
+    };
+    format!("the agent command {own} of robot {robot} {how} before it joined (announced itself to the arena)")
+}
+
+/// "the agent command 'X' of robot 2 did not join within S s", for each.
+fn never_joined(silent: &[(usize, &AgentCommand)], timeout: u64) -> String {
+    let each: Vec<String> = silent.iter().map(|(i, own)| format!("the agent command {own} of robot {i}")).collect();
+    format!(
+        "{} did not join (announce itself to the arena) within the start-up timeout of {timeout} s",
+        each.join(" and ")
+    )
 }
 
 /// Wait for `child` to exit until `grace`, then SIGKILL it; reap it either way.

@@ -1,5 +1,5 @@
 //! fleet as a library: one run in-process ([`sim`]), a fleet of processes
-//! ([`launch`]), a grid of runs ([`sweep`]) and its report ([`report`]),
+//! ([`launch`], with programs of one's own as agents: [`agent_command`]), a grid of runs ([`sweep`]) and its report ([`report`]),
 //! the benchmarks ([`bench`]) and the command line ([`cli`], [`commands`]).
 //!
 //! ```
@@ -13,6 +13,7 @@
 //! assert!(result.steps > 0);
 //! ```
 
+pub mod agent_command;
 pub mod args;
 pub mod bench;
 pub mod cli;

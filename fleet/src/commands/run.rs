@@ -1,5 +1,6 @@
 //! `fleet run`: a fleet of processes, launched and supervised.
 
+use crate::agent_command::{self, AgentCommand, AgentCommands};
 use crate::args::RunArgs;
 use crate::launch::{
     DEFAULT_DEADLINE_MS, DEFAULT_HANG_LIMIT, DEFAULT_MONITOR_POLL_MS, DEFAULT_STARTUP_TIMEOUT_SECS, LaunchOptions,
@@ -70,6 +71,19 @@ pub struct LaunchArgs {
     /// the samples (`/latency`).
     #[arg(long)]
     pub latency: bool,
+    /// Run CMD as the agent of every robot (`CMD`) or of robot ROBOT
+    /// (`ROBOT=CMD`, before the one for all; repeatable) in place of the
+    /// built-in agent. CMD is split into words as a shell would (quotes,
+    /// backslashes), without a shell; the launcher appends `--fleet-id ID
+    /// --setup FILE --robot N --incarnation K` (and `--latency` when
+    /// profiling) and sets the same in the environment: FLEET_ID,
+    /// FLEET_SETUP, FLEET_ROBOT, FLEET_INCARNATION, FLEET_LATENCY (1 or 0).
+    /// Its stdout goes to fleet's stderr. It is supervised as the built-in
+    /// agent is (deadlines, hangs, --kill, --restart, --pin); one that
+    /// cannot start, exits before it announces itself, or does not announce
+    /// itself within --startup-timeout fails the run, named.
+    #[arg(long, value_name = "[ROBOT=]CMD", value_parser = agent_command::parse_value)]
+    pub agent_command: Vec<(Option<usize>, AgentCommand)>,
     /// Chunk compression of the recording: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: Compression,
@@ -108,6 +122,7 @@ impl LaunchArgs {
             compression: self.compression,
             monitor_poll_ms: self.monitor_poll_ms,
             misbehave: self.misbehave.clone(),
+            agent_commands: AgentCommands(self.agent_command.clone()),
         }
     }
 }
