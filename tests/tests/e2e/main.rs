@@ -4,6 +4,7 @@
 //! builds) the `fleet` binary, runs it under a watchdog and kills it if the
 //! watchdog fires.
 
+mod agent_command;
 mod alloc;
 mod docs;
 mod fleet_run;
