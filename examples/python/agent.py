@@ -215,10 +215,7 @@ class Agent:
         while not self.ending:
             until = min(next_check, next_announce) if next_announce is not None else next_check
             timeout = max(0.0, until - time.monotonic())
-            shutdown = False
-            for activation in self.ports.tick.timed_wait(iox2.Duration.from_secs_f64(timeout)):
-                shutdown |= activation.id.as_value == wire.SHUTDOWN_EVENT
-            if shutdown or self.ending:
+            if self.wait_for_tick(timeout) or self.ending:
                 return
             now = time.monotonic()
             check = now >= next_check
@@ -240,6 +237,18 @@ class Agent:
             # Only an idle agent asks after the arena: a fleet that steps is alive.
             if check and now - last_slice >= self.idle:
                 self.check_arena(time.monotonic() - started)
+
+    def wait_for_tick(self, timeout):
+        """Block on the tick listener for up to `timeout` seconds; true if
+        the shutdown event came. A signal ends the wait early (its handler
+        has set `ending`)."""
+        try:
+            woken = self.ports.tick.timed_wait(iox2.Duration.from_secs_f64(timeout))
+        except iox2.ListenerWaitError as e:
+            if "InterruptSignal" in str(e):
+                return False
+            raise
+        return any(a.id.as_value == wire.SHUTDOWN_EVENT for a in woken)
 
     def answer(self, p, t_received):
         """Tick the controller on slice `p` (in shared memory, read in place)
