@@ -11,6 +11,7 @@ mod fleet_run;
 mod harness;
 mod isolation;
 mod latency;
+mod python_agent;
 mod recording;
 mod sim_cli;
 mod sim_core;
