@@ -11,7 +11,7 @@
 //! layout tests fall back to `python3` on the path. A missing Python fails
 //! the test with the commands that make it, never skips it.
 
-use crate::harness::{fleet, fleet_id, fleet_processes, run_recorded};
+use crate::harness::{fleet, fleet_id, fleet_processes, run_json, run_recorded, sim_json};
 use fleet_core::channels::{self, Role};
 use fleet_core::wire::{
     AttractorSeen, Command, Hello, NONE, ObstacleSeen, PROTOCOL_VERSION, Perception, RadioMsg, RobotSeen, RobotState,
@@ -403,6 +403,13 @@ fn a_python_agent_forages_beside_rust_agents() {
     assert_eq!(states, forage, "the Python robot's states");
     let carried = mine.iter().any(|c| c["step"].as_u64().unwrap() >= 50 && c["state"] == "deliver");
     assert!(carried, "the restarted Python agent never carried an attractor");
+
+    // A lockstep run with it is a function of its seed, as any is; and it
+    // is the Python controller's run, not the built-in one's.
+    let again = run_json(&id, &args[..args.len() - 1]);
+    assert_eq!((&again["digest"], &again["steps"]), (&v["digest"], &v["steps"]), "the same run twice");
+    let builtin = sim_json(&[&args[..10], &args[12..args.len() - 1]].concat());
+    assert_ne!(builtin["digest"], v["digest"], "robot 1 ran the built-in controller");
 }
 
 /// The Python agent refuses a run it does not implement, named, and the
