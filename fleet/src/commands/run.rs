@@ -71,17 +71,20 @@ pub struct LaunchArgs {
     /// the samples (`/latency`).
     #[arg(long)]
     pub latency: bool,
-    /// Run CMD as the agent of every robot (`CMD`) or of robot ROBOT
-    /// (`ROBOT=CMD`, before the one for all; repeatable) in place of the
-    /// built-in agent. CMD is split into words as a shell would (quotes,
-    /// backslashes), without a shell; the launcher appends `--fleet-id ID
-    /// --setup FILE --robot N --incarnation K` (and `--latency` when
-    /// profiling) and sets the same in the environment: FLEET_ID,
-    /// FLEET_SETUP, FLEET_ROBOT, FLEET_INCARNATION, FLEET_LATENCY (1 or 0).
-    /// Its stdout goes to fleet's stderr. It is supervised as the built-in
-    /// agent is (deadlines, hangs, --kill, --restart, --pin); one that
-    /// cannot start, exits before it announces itself, or does not announce
-    /// itself within --startup-timeout fails the run, named.
+    /// Run the program CMD as every robot's agent (`CMD`) or as robot
+    /// ROBOT's (`ROBOT=CMD`, before the one for all; repeatable), in place
+    /// of the built-in agent.
+    ///
+    /// CMD is split into words as a shell would (quotes, backslashes), but
+    /// there is no shell: write `sh -c 'exec ...'` for one. The launcher
+    /// appends `--fleet-id ID --setup FILE --robot N --incarnation K` (and
+    /// `--latency` when profiling) and sets the same in the environment:
+    /// FLEET_ID, FLEET_SETUP, FLEET_ROBOT, FLEET_INCARNATION, FLEET_LATENCY
+    /// (1 or 0). What it prints on stdout goes to fleet's stderr. It is
+    /// supervised as the built-in agent is (deadlines, hangs, --kill,
+    /// --restart, --pin, the claim). One that cannot start, exits before it
+    /// has announced itself, or has not announced itself within
+    /// --startup-timeout fails the run, named, with nothing left behind.
     #[arg(long, value_name = "[ROBOT=]CMD", value_parser = agent_command::parse_value)]
     pub agent_command: Vec<(Option<usize>, AgentCommand)>,
     /// Chunk compression of the recording: zstd, lz4 or none.
