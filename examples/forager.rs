@@ -126,7 +126,7 @@ impl Forager {
             g,
             next,
             waypoints,
-            side: if robot % 2 == 0 { 1.0 } else { -1.0 },
+            side: if robot.is_multiple_of(2) { 1.0 } else { -1.0 },
             noise: Noise::new(robot_noise(c.seed, c.run, robot as u32, incarnation) ^ 0xf0ea),
             goal: Vec2::NAN,
             closest: f32::INFINITY,
@@ -246,7 +246,7 @@ fn lanes(size: f32, range: f32) -> Vec<Vec2> {
     let y = |k: usize| if n == 1 { size / 2.0 } else { edge + (size - 2.0 * edge) * k as f32 / (n - 1) as f32 };
     (0..n)
         .flat_map(|k| {
-            let (from, to) = if k % 2 == 0 { (end, size - end) } else { (size - end, end) };
+            let (from, to) = if k.is_multiple_of(2) { (end, size - end) } else { (size - end, end) };
             [Vec2::new(from, y(k)), Vec2::new(to, y(k))]
         })
         .collect()
