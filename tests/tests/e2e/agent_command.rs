@@ -129,3 +129,35 @@ fn bad_agent_commands_are_refused_before_anything_starts() {
     ];
     assert_refused("run", cases);
 }
+
+/// `(robot, event, step)` of a run's faults.
+fn faults(run: &serde_json::Value) -> Vec<(u64, String, u64)> {
+    let each = run["faults"].as_array().unwrap().iter();
+    each.map(|f| (f["robot"].as_u64().unwrap(), f["event"].as_str().unwrap().into(), f["step"].as_u64().unwrap()))
+        .collect()
+}
+
+/// The built-in agent started as a command (`fleet robot-agent`) is the
+/// same agent: the same run as in-process, restart included, which shows
+/// that the arguments it is given are the built-in agent's; and one that
+/// hangs or crashes after it has joined is a fault of the run, as the
+/// built-in agent's would be, not a failed launch.
+#[test]
+fn the_built_in_agent_as_a_command_is_the_same_agent() {
+    let id = fleet_id("own-builtin");
+    let agent = format!("{} robot-agent", fleet_bin().display());
+    let args = ["--robots", "3", "--work", "2", "--kill", "1@20", "--restart"];
+    let sim = crate::harness::sim_json(&args);
+    let run = crate::harness::run_json(&id, &[&args[..], &["--agent-command", &agent]].concat());
+    for key in ["steps", "completed", "digest", "faults"] {
+        assert_eq!(sim[key], run[key], "{key}");
+    }
+    let hang = format!("2={agent} --misbehave hang@15");
+    let args = ["--robots", "3", "--work", "2", "--deadline-ms", "50", "--hang-limit", "3", "--agent-command", &hang];
+    assert_eq!(faults(&crate::harness::run_json(&id, &args)), [(2, "hung".to_string(), 15)]);
+    let crash = format!("1={agent} --misbehave crash@25");
+    let args = ["--robots", "3", "--work", "2", "--deadline-ms", "200", "--agent-command", &crash];
+    let run = crate::harness::run_json(&id, &args);
+    let faults = faults(&run);
+    assert_eq!((faults.len(), faults[0].0, faults[0].1.as_str()), (1, 1, "died"), "{run}");
+}
