@@ -1,7 +1,8 @@
 //! The Python agent of `examples/python/` and the wire it speaks: its ctypes
 //! structures and service settings, and docs/wire.md, against the Rust
-//! layout (`core/src/wire.rs`, `core/src/channels.rs`); and a real fleet in
-//! which it drives one robot beside the built-in agents.
+//! layout (`core/src/wire.rs`, `core/src/channels.rs`); its controller
+//! against the built-in one; and a real fleet in which it drives one robot
+//! beside the built-in agents.
 //!
 //! The layout tests need any CPython 3 (`wire.py` imports only ctypes); the
 //! fleet test needs the Python that has the pinned `iceoryx2` package
@@ -428,4 +429,144 @@ fn the_python_agent_refuses_a_run_it_does_not_implement() {
     );
     assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
     crate::harness::assert_clean(&id);
+}
+
+/// forage.py is the paper's Forage controller: with the noise turned off
+/// (its generator is Python's own, not the built-in one's), it picks the
+/// same state and target and commands the same velocity as the built-in
+/// controller, on slices of every kind, for a robot of ideal perception
+/// (`baseline`) and one of sonar (`drv1`).
+#[test]
+fn the_python_controller_moves_as_the_built_in_one() {
+    use fleet_agent::controller::Controller;
+    use fleet_core::config::{CommLevel, RunConfig, Setup, Task};
+    use fleet_core::params::Params;
+
+    let mut params = Params::builtin();
+    params.schema.noise_gain_wander.value = 0.0;
+    params.schema.noise_gain_busy.value = 0.0;
+    let config = RunConfig::new(&params, Task::Forage, CommLevel::None, 2, 3, 1, 0);
+    let setup = Setup::new(config, params, &["baseline".into(), "drv1".into()]).unwrap();
+
+    // Slices from a fixed little generator: positions over the arena,
+    // obstacles (some larger than a world's, so that the margin rule acts),
+    // attractors and robots about the robot, some attached.
+    let mut state = 0x2545_f491_4f6c_dd1d_u64;
+    let mut uniform = |lo: f32, hi: f32| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        lo + (hi - lo) * (state >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let mut cases = Vec::new();
+    for k in 0..200 {
+        let robot = k % 2;
+        let mut p = Box::new(Perception::EMPTY);
+        p.step = 1;
+        p.robot = robot as u32;
+        p.position = [uniform(4.0, 60.0), uniform(4.0, 60.0)];
+        p.home = [32.0, 32.0];
+        let near = |u: &mut dyn FnMut(f32, f32) -> f32, at: [f32; 2], r: f32| [at[0] + u(-r, r), at[1] + u(-r, r)];
+        p.n_obstacles = uniform(0.0, 6.0) as u32;
+        for o in 0..p.n_obstacles as usize {
+            p.obstacles[o] = ObstacleSeen { centre: near(&mut uniform, p.position, 8.0), radius: uniform(1.0, 6.0) };
+        }
+        p.n_attractors = uniform(0.0, 4.0) as u32;
+        for a in 0..p.n_attractors as usize {
+            let id = a as i32 * 3 + 1;
+            p.attractors[a] =
+                AttractorSeen { id, position: near(&mut uniform, p.position, 15.0), mass: 4.0, carried: 0 };
+        }
+        p.n_robots = uniform(0.0, 4.0) as u32;
+        for r in 0..p.n_robots as usize {
+            p.robots[r] = RobotSeen { id: r as u32 + 2, position: near(&mut uniform, p.position, 20.0) };
+        }
+        if robot == 1 {
+            p.n_sonar = fleet_core::wire::SONAR_RAYS as u32;
+            p.sonar_max_range = setup.profiles[1].sonar_max_range;
+            for s in p.sonar.iter_mut() {
+                *s = if uniform(0.0, 1.0) < 0.5 { p.sonar_max_range } else { uniform(0.5, p.sonar_max_range) };
+            }
+        }
+        if p.n_attractors > 0 && uniform(0.0, 1.0) < 0.25 {
+            p.attached = p.attractors[0].id;
+        }
+        let out = Controller::for_robot(&setup, robot, 0).tick(&p, &[]).command;
+        cases.push((p, out));
+    }
+
+    let slices: Vec<Value> = cases
+        .iter()
+        .map(|(p, _)| {
+            serde_json::json!({
+                "robot": p.robot, "position": p.position, "home": p.home, "attached": p.attached,
+                "obstacles": p.obstacles().iter().map(|o| (o.centre, o.radius)).collect::<Vec<_>>(),
+                "attractors": p.attractors().iter().map(|a| (a.id, a.position)).collect::<Vec<_>>(),
+                "robots": p.robots().iter().map(|r| (r.id, r.position)).collect::<Vec<_>>(),
+                "sonar": p.sonar(), "sonar_max_range": p.sonar_max_range,
+            })
+        })
+        .collect();
+    let input =
+        serde_json::json!({ "setup": serde_json::from_str::<Value>(&setup.to_json()).unwrap(), "slices": slices });
+    let got = run_python(CONTROLLER_SCRIPT, &input.to_string());
+    let got = got.as_array().unwrap();
+    assert_eq!(got.len(), cases.len());
+    for (k, ((p, want), got)) in cases.iter().zip(got).enumerate() {
+        let (vx, vy) = (got[0].as_f64().unwrap() as f32, got[1].as_f64().unwrap() as f32);
+        let what = format!(
+            "case {k} (robot {}, {} obstacles, {} attractors, {} robots, attached {}): python {got}, rust {want:?}",
+            p.robot, p.n_obstacles, p.n_attractors, p.n_robots, p.attached
+        );
+        assert_eq!((got[2].as_u64(), got[3].as_i64()), (Some(want.state as u64), Some(want.target as i64)), "{what}");
+        let err = (vx - want.velocity[0]).hypot(vy - want.velocity[1]);
+        assert!(err < 1e-3, "{what}: velocity off by {err}");
+    }
+    let states: std::collections::BTreeSet<u8> = cases.iter().map(|(_, c)| c.state).collect();
+    assert_eq!(states.len(), 3, "the cases reach wander, acquire and deliver: {states:?}");
+}
+
+/// Ticks a fresh forage.py controller on each slice of the JSON on stdin
+/// and prints each command as `[vx, vy, state, target]`.
+const CONTROLLER_SCRIPT: &str = r#"
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import wire, forage
+data = json.load(sys.stdin)
+out = []
+for s in data["slices"]:
+    p = wire.Perception(robot=s["robot"], step=1, attached=s["attached"])
+    p.position[:] = s["position"]
+    p.home[:] = s["home"]
+    p.n_obstacles, p.n_attractors, p.n_robots = len(s["obstacles"]), len(s["attractors"]), len(s["robots"])
+    for k, (centre, radius) in enumerate(s["obstacles"]):
+        p.obstacles[k].centre[:], p.obstacles[k].radius = centre, radius
+    for k, (ident, position) in enumerate(s["attractors"]):
+        p.attractors[k].id, p.attractors[k].position[:] = ident, position
+    for k, (ident, position) in enumerate(s["robots"]):
+        p.robots[k].id, p.robots[k].position[:] = ident, position
+    p.n_sonar = len(s["sonar"])
+    p.sonar[:len(s["sonar"])] = s["sonar"]
+    p.sonar_max_range = s["sonar_max_range"]
+    c = forage.Forage(data["setup"], s["robot"], 0)
+    out.append(list(c.tick(p)))
+print(json.dumps(out))
+"#;
+
+/// Run `script` (with examples/python as its argument) on `input`; its JSON output.
+fn run_python(script: &str, input: &str) -> Value {
+    use std::io::Write;
+    let python = configured_python().unwrap_or_else(|| PathBuf::from("python3"));
+    let mut child = Process::new(&python)
+        .args(["-c", script])
+        .arg(repo().join("examples/python"))
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot run {} ({e}); make a Python with: {MAKE_VENV}", python.display()));
+    child.stdin.take().unwrap().write_all(input.as_bytes()).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "python failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("the script prints JSON")
 }
