@@ -6,14 +6,16 @@
 //! supervises: it carries out the kills the arena asks for (a real SIGKILL),
 //! restarts killed or crashed agents when asked to, tells the arena when an
 //! agent exits on its own, forwards Ctrl-C as a stop, and finally collects
-//! the arena's report. A robot may run a program of its own as its agent
-//! (`--agent-command`, [`crate::agent_command`]), supervised exactly as the
-//! built-in one; one that cannot start, exits before it joins (announces
-//! itself) or does not join within `--startup-timeout` fails the launch,
-//! named, and the fleet is stopped as by Ctrl-C. Unless told not to, it also starts the monitor,
+//! the arena's report. Unless told not to, it also starts the monitor,
 //! which records the run to MCAP (by default under `runs/`); a monitor that
 //! dies costs the recording, never the run. After the run nothing of the
 //! fleet is left in iceoryx2 (it checks).
+//!
+//! A robot may run a program of its own as its agent (`--agent-command`,
+//! [`crate::agent_command`]), supervised exactly as the built-in one; one
+//! that cannot start, exits before it joins (announces itself) or does not
+//! join within `--startup-timeout` fails the launch, named, and the fleet is
+//! stopped as by Ctrl-C.
 
 use crate::agent_command::{AgentCommand, AgentCommands};
 use anyhow::{Context, Result, anyhow, bail};
