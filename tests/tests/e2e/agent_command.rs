@@ -6,49 +6,22 @@
 //! or never join fail the run, named, in bounded time, with nothing left
 //! behind.
 
-use crate::harness::{assert_clean, assert_refused, fleet, fleet_bin, fleet_id, fleet_processes, run_recorded};
-use std::path::PathBuf;
-use std::process::Command;
+use crate::harness::{
+    assert_clean, assert_refused, example_bin, fleet, fleet_bin, fleet_id, fleet_processes, processes_whose,
+    run_recorded,
+};
 use std::time::{Duration, Instant};
 
-/// The example agent of this build profile, built with the `fleet`
-/// binary (`cargo test --workspace` builds both); built here if it is
-/// missing or older than `fleet`.
+/// The example agent, `examples/forager.rs`.
 fn forager() -> String {
-    let fleet = fleet_bin();
-    let bin = fleet.parent().unwrap().join("examples").join("forager");
-    let modified = |p: &PathBuf| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    if modified(&bin).is_none_or(|b| modified(&fleet).is_some_and(|f| b < f)) {
-        let release = fleet.parent().unwrap().file_name().is_some_and(|n| n == "release");
-        let mut build = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-        // The same build as the harness's, so that nothing else is rebuilt.
-        build.args(["test", "--quiet", "--workspace", "--no-run"]);
-        if release {
-            build.arg("--release");
-        }
-        assert!(build.status().expect("run cargo build").success(), "building the example agent failed");
-    }
-    assert!(bin.exists(), "no example agent at {}", bin.display());
-    bin.to_str().unwrap().to_string()
+    example_bin("forager").to_str().unwrap().to_string()
 }
 
 /// The processes still running with `FLEET_ID=id` in their environment:
 /// every agent command the launcher of fleet `id` started, whatever its
 /// command line.
 fn own_agents(id: &str) -> Vec<u32> {
-    let needle = format!("\0FLEET_ID={id}\0");
-    std::fs::read_dir("/proc")
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
-        .filter(|&pid| {
-            let mut env = vec![0u8];
-            env.extend(std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default());
-            env.push(0);
-            String::from_utf8_lossy(&env).contains(&needle) && crate::harness::alive(pid)
-        })
-        .collect()
+    processes_whose("environ", &format!("\0FLEET_ID={id}\0"))
 }
 
 #[test]

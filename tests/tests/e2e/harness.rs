@@ -33,21 +33,40 @@ pub fn fleet_bin() -> PathBuf {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
         let fresh = modified(&bin).is_some_and(|b| newest_source(&root).is_none_or(|src| b >= src));
         if !fresh {
-            let release = profile_dir.file_name().is_some_and(|n| n == "release");
-            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-            let mut build = Command::new(cargo);
-            // The same build as `cargo test --workspace`, so the feature set
-            // matches and nothing else is rebuilt.
-            build.args(["test", "--quiet", "--workspace", "--no-run"]);
-            if release {
-                build.arg("--release");
-            }
-            let status = build.status().expect("run cargo build");
-            assert!(status.success(), "building the fleet binary failed");
+            build_workspace(&profile_dir, "the fleet binary");
         }
         bin
     })
     .clone()
+}
+
+/// Build what `cargo test --workspace` builds in the profile of
+/// `profile_dir`: the same build, so the feature set matches and nothing
+/// else is rebuilt.
+fn build_workspace(profile_dir: &std::path::Path, what: &str) {
+    let mut build = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    build.args(["test", "--quiet", "--workspace", "--no-run"]);
+    if profile_dir.file_name().is_some_and(|n| n == "release") {
+        build.arg("--release");
+    }
+    let status = build.status().expect("run cargo build");
+    assert!(status.success(), "building {what} failed");
+}
+
+/// The example `name` of `fleet-examples` of this build profile (one
+/// without `test = true`, which `cargo test --workspace` builds into
+/// `target/<profile>/examples/`), built with the workspace if it is missing
+/// or older than the [`fleet_bin`] it was built with.
+pub fn example_bin(name: &str) -> PathBuf {
+    let fleet = fleet_bin();
+    let profile_dir = fleet.parent().expect("target profile dir");
+    let bin = profile_dir.join("examples").join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    let modified = |p: &std::path::Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    if modified(&bin).is_none_or(|b| modified(&fleet).is_some_and(|f| b < f)) {
+        build_workspace(profile_dir, &format!("the example {name}"));
+    }
+    assert!(bin.exists(), "no example {name} at {}", bin.display());
+    bin
 }
 
 /// The newest modification time of the workspace's sources and manifests.
@@ -346,17 +365,22 @@ pub fn signal_group(pid: u32, sig: &str) {
 /// The processes of fleet `id` that are still running (not zombies): every
 /// process whose command line has `--fleet-id ID`.
 pub fn fleet_processes(id: &str) -> Vec<u32> {
-    let needle = format!("\0--fleet-id\0{id}\0");
+    processes_whose("cmdline", &format!("\0--fleet-id\0{id}\0"))
+}
+
+/// The processes still running (not zombies) whose `/proc/PID/FILE`, its
+/// NUL-separated words between NULs, holds `needle`.
+pub fn processes_whose(file: &str, needle: &str) -> Vec<u32> {
     let mut pids: Vec<u32> = std::fs::read_dir("/proc")
         .into_iter()
         .flatten()
         .flatten()
         .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
         .filter(|&pid| {
-            let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
-            let mut line = vec![0u8];
-            line.extend(cmdline);
-            String::from_utf8_lossy(&line).contains(&needle) && alive(pid)
+            let mut words = vec![0u8];
+            words.extend(std::fs::read(format!("/proc/{pid}/{file}")).unwrap_or_default());
+            words.push(0);
+            String::from_utf8_lossy(&words).contains(needle) && alive(pid)
         })
         .collect();
     pids.sort();
