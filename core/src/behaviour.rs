@@ -23,8 +23,8 @@
 //! assert!(bad.to_string().starts_with("sit.toml:4:11: "), "{bad}");
 //! ```
 
-use crate::config::{CommLevel, Task};
 use crate::params::Params;
+use crate::task::{CommLevel, Task};
 use crate::wire::RobotState;
 use serde::Deserialize;
 use std::collections::BTreeMap;

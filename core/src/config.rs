@@ -5,6 +5,8 @@ use crate::behaviour::Behaviour;
 use crate::params::{Overrides, Params};
 use crate::profile::{DeviceProfile, ProfileError};
 use crate::seed::{derive, stream};
+use crate::task::named_enum;
+pub use crate::task::{CommLevel, Task};
 use crate::text::count;
 use crate::wire::{MAX_COMM_DELAY, MAX_ROBOTS};
 use rand::rngs::ChaCha8Rng;
@@ -14,24 +16,6 @@ use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
 use std::sync::Arc;
-
-/// The three tasks of the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Task {
-    Forage,
-    Consume,
-    Graze,
-}
-
-/// The three communication levels of the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum CommLevel {
-    None,
-    State,
-    Goal,
-}
 
 /// Which attractor-mass range a world draws from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -43,33 +27,6 @@ pub enum MassVariant {
     Low,
 }
 
-macro_rules! named_enum {
-    ($ty:ident, $what:literal, $($variant:ident => $name:literal),+) => {
-        impl $ty {
-            pub const ALL: &'static [$ty] = &[$($ty::$variant),+];
-            pub fn name(self) -> &'static str {
-                match self { $($ty::$variant => $name),+ }
-            }
-        }
-        impl fmt::Display for $ty {
-            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str(self.name())
-            }
-        }
-        impl FromStr for $ty {
-            type Err = String;
-            fn from_str(s: &str) -> Result<Self, String> {
-                $ty::ALL.iter().copied().find(|v| v.name() == s).ok_or_else(|| {
-                    let names: Vec<&str> = $ty::ALL.iter().map(|v| v.name()).collect();
-                    format!("unknown {} '{}' (expected one of: {})", $what, s, names.join(", "))
-                })
-            }
-        }
-    };
-}
-
-named_enum!(Task, "task", Forage => "forage", Consume => "consume", Graze => "graze");
-named_enum!(CommLevel, "communication level", None => "none", State => "state", Goal => "goal");
 named_enum!(MassVariant, "mass variant", Baseline => "baseline", Low => "low");
 
 /// Degradation of the radio (model.md section 5): defaults hear everything.

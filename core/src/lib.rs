@@ -28,5 +28,6 @@ pub mod process;
 pub mod profile;
 pub mod result;
 pub mod seed;
+pub mod task;
 pub mod text;
 pub mod wire;

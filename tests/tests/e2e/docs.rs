@@ -196,7 +196,15 @@ fn readme_test_command_is_what_ci_runs() {
     assert!(ci.lines().any(|l| l.trim() == command || l.trim() == locked), ".ci/run does not run `{command}`");
 }
 
-const DOCS: [&str; 5] = ["README.md", "docs/model.md", "docs/runtime.md", "docs/experiments.md", "docs/performance.md"];
+const DOCS: [&str; 7] = [
+    "README.md",
+    "docs/model.md",
+    "docs/runtime.md",
+    "docs/experiments.md",
+    "docs/performance.md",
+    "docs/behaviours.md",
+    "docs/wire.md",
+];
 
 /// The README's commands, after its set-up, are `fleet ...` throughout,
 /// and so are the docs': `cargo run --release -- ...` appears only in the

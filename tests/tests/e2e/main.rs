@@ -4,6 +4,7 @@
 //! builds) the `fleet` binary, runs it under a watchdog and kills it if the
 //! watchdog fires.
 
+mod agent_command;
 mod alloc;
 mod behaviour;
 mod docs;
@@ -11,6 +12,7 @@ mod fleet_run;
 mod harness;
 mod isolation;
 mod latency;
+mod python_agent;
 mod recording;
 mod sim_cli;
 mod sim_core;
