@@ -17,7 +17,7 @@ mod records;
 mod scene;
 mod writer;
 
-pub use records::describe;
+pub use records::{FaultEvent, describe, fault_event};
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
 pub use writer::{Compression, TOPICS, Topic};

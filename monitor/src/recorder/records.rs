@@ -330,6 +330,42 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
     }
 }
 
+/// A fault as its `/events` line tells it ([`describe`]'s words read
+/// back): what `fleet replay` builds a run's fault plan from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum FaultEvent {
+    /// A planned kill of `robot` at `step` (its planned step: 0 is start-up).
+    Killed { robot: usize, step: u32 },
+    /// `robot`'s restarted agent rejoined at `step`.
+    Rejoined { robot: usize, step: u32, incarnation: u32 },
+    /// `robot` failed at `step` for a reason other than a planned kill
+    /// (`why`: died, hung, never_started).
+    Failed { robot: usize, step: u32, why: String },
+}
+
+/// The fault an `/events` line written by [`describe`] tells, if it tells one.
+pub fn fault_event(line: &str) -> Option<FaultEvent> {
+    let rest = line.strip_prefix("robot ")?;
+    let (robot, rest) = rest.split_once(' ')?;
+    let robot = robot.parse().ok()?;
+    let number = |s: &str| s.parse::<u32>().ok();
+    if let Some(rest) = rest.strip_prefix("killed at step ") {
+        return Some(FaultEvent::Killed { robot, step: number(rest.strip_suffix(" (planned)")?)? });
+    }
+    if let Some(rest) = rest.strip_prefix("rejoined at step ") {
+        let (step, k) = rest.split_once(" (incarnation ")?;
+        return Some(FaultEvent::Rejoined { robot, step: number(step)?, incarnation: number(k.strip_suffix(')')?)? });
+    }
+    let (step, why) = rest.strip_prefix("failed at step ")?.split_once(": ")?;
+    let step = number(step)?;
+    // A planned kill's failure: the kill's own line says it.
+    (why != fleet_core::wire::FailReason::Killed.name()).then(|| FaultEvent::Failed {
+        robot,
+        step,
+        why: why.to_string(),
+    })
+}
+
 /// Encode a `/run` message, `{"kind": KIND, ...body}`, into `o` (through
 /// serde_json: it is written twice a run).
 pub(super) fn run<T: Serialize>(o: &mut Vec<u8>, kind: &'static str, body: &T) -> serde_json::Result<()> {
@@ -342,6 +378,23 @@ mod tests {
     use super::*;
     use crate::json::same;
     use proptest::prelude::*;
+
+    #[test]
+    fn fault_lines_read_back_as_the_events_they_tell() {
+        use fleet_core::wire::{EventKind, FailReason};
+        let line = |kind, step, robot, value, reason| describe(&FleetEvent::new(kind, step, robot, value, reason)).1;
+        let killed = line(EventKind::KillRequest, 0, 2, 0, 0);
+        assert_eq!(fault_event(&killed), Some(FaultEvent::Killed { robot: 2, step: 0 }));
+        let back = line(EventKind::RobotRejoined, 40, 1, 3, 0);
+        assert_eq!(fault_event(&back), Some(FaultEvent::Rejoined { robot: 1, step: 40, incarnation: 3 }));
+        let hung = line(EventKind::RobotFailed, 7, 0, 0, FailReason::Hung as u8);
+        assert_eq!(fault_event(&hung), Some(FaultEvent::Failed { robot: 0, step: 7, why: "hung".into() }));
+        let kill_failure = line(EventKind::RobotFailed, 7, 0, 0, FailReason::Killed as u8);
+        assert_eq!(fault_event(&kill_failure), None, "told by the kill's own line");
+        for other in [line(EventKind::Started, 0, 0, 3, 0), line(EventKind::DeadlineMissed, 5, 1, 2, 0)] {
+            assert_eq!(fault_event(&other), None, "{other}");
+        }
+    }
 
     proptest! {
         #[test]
