@@ -368,6 +368,21 @@ pub struct Setup {
     pub config: RunConfig,
     pub params: Params,
     pub profiles: Vec<DeviceProfile>,
+    /// The robots that run a program of their own as their agent (`fleet
+    /// run --agent-command`), by robot, in id order: their commands are not
+    /// the built-in controller's, so the setup alone does not replay them.
+    /// Absent (empty) when every robot runs the built-in agent, as in every
+    /// setup written before the field existed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub own_agents: Vec<OwnAgent>,
+}
+
+/// A robot whose agent is a program of one's own, and that program's
+/// command line as given.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct OwnAgent {
+    pub robot: usize,
+    pub command: String,
 }
 
 impl Setup {
@@ -403,7 +418,7 @@ impl Setup {
             };
             profiles.push(p);
         }
-        Ok(Setup { config, params, profiles })
+        Ok(Setup { config, params, profiles, own_agents: Vec::new() })
     }
 
     /// Write the setup as JSON (for the processes of a fleet).

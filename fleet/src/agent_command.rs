@@ -11,6 +11,7 @@
 //! [`crate::launch`]'s: exactly as the built-in agent.
 
 use anyhow::{Result, bail};
+use fleet_core::config::{OwnAgent, Setup};
 use std::path::Path;
 use std::process::Command;
 
@@ -115,6 +116,16 @@ impl AgentCommands {
         Ok(())
     }
 
+    /// `setup` saying which of its robots run a program of their own
+    /// ([`Setup::own_agents`]).
+    pub fn in_setup(&self, setup: &Setup) -> Setup {
+        let mut setup = setup.clone();
+        setup.own_agents = (0..setup.config.robots)
+            .filter_map(|robot| Some(OwnAgent { robot, command: self.of(robot)?.text.clone() }))
+            .collect();
+        setup
+    }
+
     /// Robot `robot`'s own program, if it has one (a ROBOT=CMD before the
     /// one for all).
     pub fn of(&self, robot: usize) -> Option<&AgentCommand> {
@@ -151,6 +162,20 @@ mod tests {
         assert_eq!(c.of(1).unwrap().text, "./one");
         assert_eq!(values(&["1=./one"]).of(0), None);
         c.check(2).unwrap();
+        let config = fleet_core::config::RunConfig::new(
+            &fleet_core::params::Params::builtin(),
+            fleet_core::config::Task::Forage,
+            fleet_core::config::CommLevel::None,
+            3,
+            1,
+            1,
+            0,
+        );
+        let setup = Setup::new(config, fleet_core::params::Params::builtin(), &[]).unwrap();
+        let own: Vec<_> = values(&["1=./one"]).in_setup(&setup).own_agents;
+        assert_eq!(own, vec![OwnAgent { robot: 1, command: "./one".into() }]);
+        assert_eq!(c.in_setup(&setup).own_agents.len(), 3);
+        assert!(AgentCommands::default().in_setup(&setup).own_agents.is_empty());
     }
 
     #[test]

@@ -277,6 +277,9 @@ pub fn launch(setup: &Setup, args: &LaunchOptions) -> Result<LaunchReport> {
     claim.wipe();
     let report = {
         let node = channels::node(&fleet, Role::Launcher)?;
+        // What every process (the monitor, and so the recording) reads
+        // says which robots run programs of their own.
+        let setup = &args.agent_commands.in_setup(setup);
         let dir = RunDir::new(&claim, setup)?;
         supervise(&node, &claim, setup, &dir.setup, args, record.as_deref())
     };
