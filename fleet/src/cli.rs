@@ -24,6 +24,10 @@ const RUN_EXIT: &str = "Exit status: 0 when the run completed or timed out; 3 wh
 (killed, crashed, hung or never started, with no --restart) and the run ended at that step, as nothing more \
 could happen; 130 when stopped by Ctrl-C or SIGTERM; 1 on an error.";
 
+const REPLAY_EXIT: &str = "Exit status: 0 when every recorded step matches; 4 when a step differs; 1 on an \
+error (a missing, corrupt or truncated file, a recording without a setup, or one that cannot be replayed: \
+an agent of one's own, a failure no plan made, recorded faults that disagree with the setup's).";
+
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Run a fleet: the arena and one robot-agent per robot as processes
@@ -52,6 +56,11 @@ pub enum Command {
     /// Draw a recording's run from above: obstacles, attractors, home base,
     /// each robot's path (dashed while wandering), as SVG or PNG.
     Plot(commands::recording::PlotArgs),
+    /// Run a recording's setup again, with the faults it recorded, and
+    /// compare every step's world with the recorded one: print the first
+    /// step that differs (and in what), or that all steps match.
+    #[command(after_help = REPLAY_EXIT)]
+    Replay(commands::replay::ReplayArgs),
     /// Process role: the arena of a fleet (started by `fleet run`).
     #[command(hide = true)]
     Arena(fleet_arena::node::ArenaArgs),
@@ -80,6 +89,7 @@ pub fn main() -> Result<ExitCode> {
         Command::Verify(args) => commands::recording::verify(args),
         Command::Inspect(args) => commands::recording::inspect(args),
         Command::Plot(args) => commands::recording::plot(args),
+        Command::Replay(args) => commands::replay::run(args),
         Command::Arena(args) => Ok(fleet_arena::node::main_with(args)),
         Command::RobotAgent(args) => Ok(fleet_agent::node::main_with(args)),
         Command::Monitor(args) => Ok(fleet_monitor::node::main_with(args)),

@@ -9,6 +9,10 @@ use std::process::ExitCode;
 /// because every robot had failed with none to come back: nothing more
 /// could happen in it.
 pub const EXIT_ALL_FAILED: u8 = 3;
+/// The exit status of a `fleet replay` whose run differs from the
+/// recording's in some step (an error, such as a file that cannot be
+/// replayed, is 1).
+pub const EXIT_DIFFERS: u8 = 4;
 /// The exit status of a `fleet run` stopped by Ctrl-C or SIGTERM (the
 /// convention for a process ended by SIGINT).
 pub const EXIT_STOPPED: u8 = 130;

@@ -2,6 +2,7 @@
 //! recording's readers, `verify`, `inspect` and `plot`, share one).
 
 pub mod recording;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod sim;

@@ -1,0 +1,460 @@
+//! `fleet replay`: a recording's run carried out again, from its setup and
+//! its recorded faults, and every step's world held against the recorded one.
+//!
+//! This module owns what a replay reads from a recording (the setup of the
+//! `/run` channel, the world states of `/world`, the faults of `/events`),
+//! the fault plan it builds from them, and the comparison. The run itself
+//! is [`crate::sim`]'s (in-process) or [`crate::launch`]'s (a fleet of
+//! processes); either records the replay to a temporary MCAP file, through
+//! the same feed as any recording, and the two files' `/world` streams are
+//! compared step by step: every robot's position, heading, state, failure
+//! and attachment, every attractor's position, mass, activity and carriers,
+//! the task's counters and the world's digest (which covers what `/world`
+//! does not spell out).
+//!
+//! The fault plan comes from the recorded events, not from the setup: a
+//! planned kill's line (`robot R killed at step S (planned)`) is a kill, a
+//! rejoin's line a restart after the kill before it. Where the setup plans
+//! kills too, the two must agree on every kill due within the recorded
+//! steps. A failure that no plan made (an agent that died, hung or never
+//! started) and an agent of one's own (`--agent-command`, which the setup
+//! names since it records [`Setup::own_agents`]) cannot be reproduced from
+//! the setup: such recordings are refused, with the reason.
+
+use crate::launch::{LaunchOptions, Recording};
+use crate::sim::Sim;
+use crate::sweep::Transport;
+use anyhow::{Context, Result, bail};
+use fleet_core::config::{FaultPlan, Kill, Setup};
+use fleet_monitor::check::Ending;
+use fleet_monitor::recorder::{Compression, FaultEvent, fault_event};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// One robot in a `/world` message.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+struct RobotRow {
+    x: f32,
+    y: f32,
+    heading: f32,
+    state: String,
+    failed: bool,
+    attached: i32,
+}
+
+/// One attractor in a `/world` message.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+struct AttractorRow {
+    x: f32,
+    y: f32,
+    mass: f32,
+    active: bool,
+    carriers: u32,
+}
+
+/// One `/world` message: the world after a step.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+struct WorldRow {
+    step: u32,
+    digest: String,
+    completed: bool,
+    removed: u32,
+    grazed: u32,
+    robots: Vec<RobotRow>,
+    attractors: Vec<AttractorRow>,
+}
+
+/// What a replay reads from a recording.
+struct Recorded {
+    setup: Setup,
+    /// By step.
+    worlds: BTreeMap<u32, WorldRow>,
+    /// The fault lines of `/events`, in order.
+    faults: Vec<FaultEvent>,
+    /// How the run ended, as recorded.
+    ending: Option<Ending>,
+}
+
+/// Read `path` (verified first: a missing, truncated or corrupt file is
+/// refused with the verifier's words) for a replay.
+fn read(path: &Path) -> Result<Recorded> {
+    let report = fleet_monitor::check::verify(path)?;
+    let p = path.display();
+    let value = report.setup.with_context(|| format!("{p} holds no run setup (no `setup` record on /run)"))?;
+    let mut setup: Setup =
+        serde_json::from_value(value).with_context(|| format!("{p}: its run setup cannot be read"))?;
+    setup.config.validate().with_context(|| format!("{p}: its run setup is refused"))?;
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {p}"))?;
+    let (mut worlds, mut faults) = (BTreeMap::new(), Vec::new());
+    for m in mcap::MessageStream::new(&bytes).with_context(|| format!("cannot read {p}"))? {
+        let m = m.with_context(|| format!("cannot read {p}"))?;
+        match m.channel.topic.as_str() {
+            "/world" => {
+                let w: WorldRow = serde_json::from_slice(&m.data)
+                    .with_context(|| format!("{p}: a /world message cannot be read as a world state"))?;
+                worlds.insert(w.step, w);
+            }
+            "/events" => {
+                #[derive(Deserialize)]
+                struct Line {
+                    name: String,
+                    message: String,
+                }
+                let line: Line = serde_json::from_slice(&m.data)
+                    .with_context(|| format!("{p}: an /events message cannot be read as a log line"))?;
+                if line.name == "fleet" {
+                    faults.extend(fault_event(&line.message));
+                }
+            }
+            _ => {}
+        }
+    }
+    if worlds.is_empty() {
+        bail!("{p} holds no world state (/world) to compare a replay with");
+    }
+    Ok(Recorded { setup, worlds, faults, ending: report.ended })
+}
+
+fn kills_text(kills: &[Kill]) -> String {
+    if kills.is_empty() {
+        return "none".into();
+    }
+    kills.iter().map(|k| format!("{}@{}", k.robot, k.step)).collect::<Vec<_>>().join(", ")
+}
+
+/// The fault plan of a recorded run: the recorded kills and rejoins, held
+/// against the setup's plan for the steps recorded (up to `last`).
+fn fault_plan(planned: &FaultPlan, events: &[FaultEvent], last: u32) -> Result<FaultPlan> {
+    let mut kills = Vec::new();
+    let mut rejoins = Vec::new();
+    for e in events {
+        match e {
+            FaultEvent::Killed { robot, step } => kills.push(Kill { robot: *robot, step: *step }),
+            FaultEvent::Rejoined { robot, step, .. } => rejoins.push((*robot, *step)),
+            FaultEvent::Failed { robot, step, why } => bail!(
+                "robot {robot} failed at step {step} ({why}) without a planned kill: a replay cannot reproduce that"
+            ),
+        }
+    }
+    kills.sort_by_key(|k| (k.step, k.robot));
+    let due: Vec<Kill> = planned.kills.iter().filter(|k| k.step.max(1) <= last).copied().collect();
+    let steered = planned.kills.is_empty();
+    if !steered && due != kills {
+        bail!(
+            "the recorded kills ({}) disagree with the setup's fault plan ({}) within the {last} steps recorded",
+            kills_text(&kills),
+            kills_text(&due)
+        );
+    }
+    let random = if steered { None } else { planned.random };
+    let mut plan = FaultPlan { kills, random, restart: planned.restart, restart_delay: planned.restart_delay };
+    for (robot, step) in rejoins {
+        let Some(kill) = plan.kills.iter().rfind(|k| k.robot == robot && k.step.max(1) < step) else {
+            bail!("robot {robot} rejoined at step {step}, but no recorded kill comes before it");
+        };
+        let delay = step - kill.step.max(1);
+        if !plan.restart && steered {
+            (plan.restart, plan.restart_delay) = (true, delay);
+        } else if !plan.restart {
+            bail!("robot {robot} rejoined at step {step}, but the setup's fault plan restarts no robot");
+        } else if delay != plan.restart_delay {
+            bail!(
+                "robot {robot} rejoined at step {step}, {delay} steps after its kill at step {}; the fault plan's \
+                 restart delay is {}: a replay cannot reproduce a rejoin at another delay",
+                kill.step,
+                plan.restart_delay
+            );
+        }
+    }
+    Ok(plan)
+}
+
+/// Where two runs first differ.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Difference {
+    pub step: u32,
+    /// The robot that differs (none: an attractor, the task or the run's length).
+    pub robot: Option<usize>,
+    /// What differs: "robot 1's position", "attractor 2's mass", ...
+    pub what: String,
+    pub recorded: String,
+    pub replayed: String,
+}
+
+impl std::fmt::Display for Difference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "step {} differs: {}: recorded {}, replayed {}", self.step, self.what, self.recorded, self.replayed)
+    }
+}
+
+fn xy(x: f32, y: f32) -> String {
+    format!("({x}, {y})")
+}
+
+/// The first difference between two world states of one step.
+fn differ(step: u32, rec: &WorldRow, rep: &WorldRow) -> Option<Difference> {
+    let at = |robot, what: String, recorded: String, replayed: String| {
+        Some(Difference { step, robot, what, recorded, replayed })
+    };
+    for (i, (a, b)) in rec.robots.iter().zip(&rep.robots).enumerate() {
+        let fields = [
+            ("position", xy(a.x, a.y), xy(b.x, b.y)),
+            ("heading", a.heading.to_string(), b.heading.to_string()),
+            ("state", a.state.clone(), b.state.clone()),
+            ("failure", a.failed.to_string(), b.failed.to_string()),
+            ("attached attractor", a.attached.to_string(), b.attached.to_string()),
+        ];
+        if let Some((what, x, y)) = fields.into_iter().find(|(_, x, y)| x != y) {
+            return at(Some(i), format!("robot {i}'s {what}"), x, y);
+        }
+    }
+    if rec.robots.len() != rep.robots.len() {
+        return at(None, "robots".into(), rec.robots.len().to_string(), rep.robots.len().to_string());
+    }
+    for (i, (a, b)) in rec.attractors.iter().zip(&rep.attractors).enumerate() {
+        let fields = [
+            ("position", xy(a.x, a.y), xy(b.x, b.y)),
+            ("mass", a.mass.to_string(), b.mass.to_string()),
+            ("activity", a.active.to_string(), b.active.to_string()),
+            ("carriers", a.carriers.to_string(), b.carriers.to_string()),
+        ];
+        if let Some((what, x, y)) = fields.into_iter().find(|(_, x, y)| x != y) {
+            return at(None, format!("attractor {i}'s {what}"), x, y);
+        }
+    }
+    let task = [
+        ("attractors", rec.attractors.len().to_string(), rep.attractors.len().to_string()),
+        ("attractors removed", rec.removed.to_string(), rep.removed.to_string()),
+        ("cells grazed", rec.grazed.to_string(), rep.grazed.to_string()),
+        ("completion", rec.completed.to_string(), rep.completed.to_string()),
+        ("world digest", rec.digest.clone(), rep.digest.clone()),
+    ];
+    let (what, x, y) = task.into_iter().find(|(_, x, y)| x != y)?;
+    at(None, what.into(), x, y)
+}
+
+/// The first difference between a recording's world states and a
+/// replay's; a recording of a run that ended (not one cut short or
+/// stopped) must also end where the replay does.
+fn first_difference(
+    recorded: &BTreeMap<u32, WorldRow>,
+    replayed: &BTreeMap<u32, WorldRow>,
+    ended: bool,
+) -> Option<Difference> {
+    let (rec_last, rep_last) = (last_step(recorded), last_step(replayed));
+    let length = |step| Difference {
+        step,
+        robot: None,
+        what: "the run's end".into(),
+        recorded: format!("after step {rec_last}"),
+        replayed: format!("after step {rep_last}"),
+    };
+    for (step, rec) in recorded {
+        match replayed.get(step) {
+            Some(rep) => {
+                if let Some(d) = differ(*step, rec, rep) {
+                    return Some(d);
+                }
+            }
+            None => return Some(length(*step)),
+        }
+    }
+    (ended && rep_last > rec_last).then(|| length(rec_last + 1))
+}
+
+fn last_step(worlds: &BTreeMap<u32, WorldRow>) -> u32 {
+    worlds.keys().next_back().copied().unwrap_or(0)
+}
+
+/// What a replay found.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Verdict {
+    pub path: PathBuf,
+    pub transport: Transport,
+    /// The steps recorded (world states after step 0) and compared.
+    pub steps: u32,
+    /// The kills replayed (from the recorded events).
+    pub kills: Vec<Kill>,
+    pub restart: bool,
+    /// The first difference, if any.
+    pub difference: Option<Difference>,
+}
+
+impl Verdict {
+    /// What `fleet replay` prints.
+    pub fn summary(&self) -> String {
+        let how = match self.transport {
+            Transport::InProcess => "in-process",
+            Transport::Ipc => "as a fleet of processes",
+        };
+        let faults = match (self.kills.is_empty(), self.restart) {
+            (true, _) => String::new(),
+            (false, restart) => {
+                let again = if restart { ", restarted" } else { "" };
+                format!(" with kills {}{again}", kills_text(&self.kills))
+            }
+        };
+        let head = format!("{}: replayed {how}{faults}", self.path.display());
+        match &self.difference {
+            None => format!("{head}: all {} match", fleet_core::text::count(self.steps as u64, "step")),
+            Some(d) => format!("{head}: {d}"),
+        }
+    }
+}
+
+/// A private folder for the replay's own recording (`mkdtemp`, mode
+/// 0700), removed when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new() -> Result<TempDir> {
+        use std::os::unix::ffi::OsStrExt;
+        let template = std::env::temp_dir().join("fleet-replay.XXXXXX");
+        let mut bytes = template.as_os_str().as_bytes().to_vec();
+        bytes.push(0);
+        // SAFETY: a NUL-terminated template that mkdtemp fills in place.
+        let made = unsafe { libc::mkdtemp(bytes.as_mut_ptr().cast()) };
+        if made.is_null() {
+            let e = std::io::Error::last_os_error();
+            return Err(e).with_context(|| format!("cannot create a folder {}", template.display()));
+        }
+        bytes.pop();
+        Ok(TempDir(PathBuf::from(std::ffi::OsStr::from_bytes(&bytes))))
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Run `setup` again over `transport`, recorded to `out`.
+fn rerun(setup: &Setup, transport: Transport, fleet_id: Option<String>, out: &Path) -> Result<()> {
+    match transport {
+        Transport::InProcess => {
+            crate::record::run_recorded(Sim::new(setup.clone())?, out, Compression::None)?;
+        }
+        Transport::Ipc => {
+            let options = LaunchOptions {
+                fleet_id,
+                record: Recording::To(out.to_path_buf()),
+                compression: Compression::None,
+                ..LaunchOptions::default()
+            };
+            let report = crate::launch::launch(setup, &options)?;
+            let rec = report.recording.context("the replaying fleet recorded nothing")?;
+            if let Some(problem) = rec.problem {
+                bail!("the replaying fleet's recording is incomplete: {problem}");
+            }
+            if rec.gaps > 0 {
+                bail!("the replaying fleet's recording has {}: {}", rec.gaps, rec.gap_notes.join("; "));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Replay the recording `path` over `transport` (a fleet of processes
+/// named `fleet_id`, with `Ipc`) and compare it step by step.
+pub fn replay(path: &Path, transport: Transport, fleet_id: Option<String>) -> Result<Verdict> {
+    let recorded = read(path)?;
+    let mut setup = recorded.setup;
+    if !setup.own_agents.is_empty() {
+        let own: Vec<String> =
+            setup.own_agents.iter().map(|a| format!("robot {} ('{}')", a.robot, a.command)).collect();
+        bail!(
+            "{} cannot be replayed: {} ran an agent of its own (--agent-command), whose commands are not the \
+             built-in controller's, and the recording does not hold enough to run it again",
+            path.display(),
+            own.join(", ")
+        );
+    }
+    let last = last_step(&recorded.worlds);
+    setup.config.faults = fault_plan(&setup.config.faults, &recorded.faults, last)
+        .with_context(|| format!("{} cannot be replayed", path.display()))?;
+    setup.config.validate().with_context(|| format!("{}: the recorded faults are refused", path.display()))?;
+    let dir = TempDir::new()?;
+    let out = dir.0.join("replay.mcap");
+    rerun(&setup, transport, fleet_id, &out)?;
+    let replayed = read(&out).context("cannot read the replay's own recording")?;
+    let ended = !matches!(recorded.ending, None | Some(Ending::CutShort { .. }) | Some(Ending::Stopped { .. }));
+    Ok(Verdict {
+        path: path.to_path_buf(),
+        transport,
+        steps: last,
+        kills: setup.config.faults.kills.clone(),
+        restart: setup.config.faults.restart && !setup.config.faults.kills.is_empty(),
+        difference: first_difference(&recorded.worlds, &replayed.worlds, ended),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan(kills: &[(usize, u32)], restart: bool) -> FaultPlan {
+        FaultPlan {
+            kills: kills.iter().map(|&(robot, step)| Kill { robot, step }).collect(),
+            random: None,
+            restart,
+            restart_delay: 10,
+        }
+    }
+
+    #[test]
+    fn the_plan_comes_from_the_recorded_events_and_must_agree_with_the_setups() {
+        let events =
+            [FaultEvent::Killed { robot: 1, step: 30 }, FaultEvent::Rejoined { robot: 1, step: 40, incarnation: 1 }];
+        let planned = plan(&[(1, 30)], true);
+        assert_eq!(fault_plan(&planned, &events, 500).unwrap(), planned);
+        // Steered: no kills planned in the setup; the events make the plan.
+        assert_eq!(fault_plan(&plan(&[], false), &events, 500).unwrap(), planned);
+        // A kill after the recording's end never happened.
+        assert_eq!(fault_plan(&plan(&[(1, 30), (0, 900)], true), &events, 500).unwrap().kills, planned.kills);
+        let e = fault_plan(&plan(&[(0, 30)], true), &events, 500).unwrap_err().to_string();
+        assert!(e.contains("recorded kills (1@30) disagree with the setup's fault plan (0@30)"), "{e}");
+        let e = fault_plan(&plan(&[(1, 30)], false), &events, 500).unwrap_err().to_string();
+        assert!(e.contains("restarts no robot"), "{e}");
+        let late = [events[0].clone(), FaultEvent::Rejoined { robot: 1, step: 45, incarnation: 1 }];
+        assert!(fault_plan(&planned, &late, 500).unwrap_err().to_string().contains("another delay"));
+        let hung = [FaultEvent::Failed { robot: 2, step: 7, why: "hung".into() }];
+        assert!(fault_plan(&plan(&[], false), &hung, 500).unwrap_err().to_string().contains("robot 2 failed"));
+    }
+
+    fn world(step: u32, x: f32) -> WorldRow {
+        let robot = RobotRow { x, y: 2.0, heading: 0.5, state: "wander".into(), failed: false, attached: -1 };
+        let attractor = AttractorRow { x: 3.0, y: 4.0, mass: 2.0, active: true, carriers: 0 };
+        WorldRow {
+            step,
+            digest: "00".into(),
+            completed: false,
+            removed: 0,
+            grazed: 0,
+            robots: vec![robot.clone(), robot],
+            attractors: vec![attractor],
+        }
+    }
+
+    #[test]
+    fn the_first_difference_names_its_step_robot_and_values() {
+        let rec: BTreeMap<u32, WorldRow> = (0..5).map(|s| (s, world(s, 1.0))).collect();
+        assert_eq!(first_difference(&rec, &rec, true), None);
+        let mut rep = rec.clone();
+        rep.get_mut(&3).unwrap().robots[1].x = 1.5;
+        rep.get_mut(&4).unwrap().robots[0].x = 9.0;
+        let d = first_difference(&rec, &rep, true).unwrap();
+        assert_eq!((d.step, d.robot), (3, Some(1)));
+        assert_eq!(d.to_string(), "step 3 differs: robot 1's position: recorded (1, 2), replayed (1.5, 2)");
+        let mut rep = rec.clone();
+        rep.get_mut(&2).unwrap().attractors[0].carriers = 1;
+        assert_eq!(first_difference(&rec, &rep, true).unwrap().what, "attractor 0's carriers");
+        // A replay that goes on past a recorded end differs; past a cut-short one it does not.
+        let mut longer = rec.clone();
+        longer.insert(5, world(5, 1.0));
+        assert_eq!(first_difference(&rec, &longer, true).unwrap().step, 5);
+        assert_eq!(first_difference(&rec, &longer, false), None);
+        assert_eq!(first_difference(&longer, &rec, false).unwrap().what, "the run's end");
+    }
+}
