@@ -14,6 +14,7 @@ mod isolation;
 mod latency;
 mod python_agent;
 mod recording;
+mod replay;
 mod sim_cli;
 mod sim_core;
 mod structure;

@@ -1,0 +1,152 @@
+//! `fleet replay`: recordings of `fleet sim` and `fleet run` with a kill
+//! and a restart replay equal, in-process and as a fleet; a recording
+//! altered in one robot's position in one step is caught there; files that
+//! cannot be replayed are refused, named.
+
+use crate::harness::{Dir, assert_clean, fleet, fleet_bin, fleet_id};
+use serde_json::Value;
+use std::path::Path;
+use std::time::Duration;
+
+const WATCHDOG: Duration = Duration::from_secs(240);
+
+/// What [`rewrite`] does with one message.
+enum Edit {
+    Keep,
+    Drop,
+    Replace(Value),
+}
+
+/// Copy the recording `from` to `to` with the `mcap` crate, message by
+/// message (schemas and channels with them), as `edit` says of each
+/// (given its topic and its JSON); untouched messages keep their bytes.
+fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, &Value) -> Edit) {
+    let bytes = std::fs::read(from).unwrap();
+    let file = std::io::BufWriter::new(std::fs::File::create(to).unwrap());
+    let mut w = mcap::Writer::new(file).unwrap();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let mut m = m.unwrap();
+        let v: Value = serde_json::from_slice(&m.data).unwrap();
+        match edit(&m.channel.topic, &v) {
+            Edit::Keep => {}
+            Edit::Drop => continue,
+            Edit::Replace(v) => m.data = std::borrow::Cow::Owned(serde_json::to_vec(&v).unwrap()),
+        }
+        w.write(&m).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// `fleet replay FILE ARGS`: its exit status, stdout and stderr.
+fn replay(file: &Path, args: &[&str]) -> (Option<i32>, String, String) {
+    let mut all = vec!["replay", file.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let r = fleet(&all, WATCHDOG);
+    (r.code, r.stdout.trim().to_string(), r.stderr.trim().to_string())
+}
+
+/// Replay `file` in-process and as fleet `id`: all `steps` steps match.
+fn replays_equal(file: &Path, id: &str, steps: u64) {
+    let head = format!("{}: replayed in-process with kills 1@30, restarted", file.display());
+    let all = format!("all {steps} steps match");
+    assert_eq!(replay(file, &[]), (Some(0), format!("{head}: {all}"), String::new()));
+    let (code, out, err) = replay(file, &["--transport", "ipc", "--fleet-id", id]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.ends_with(&format!("as a fleet of processes with kills 1@30, restarted: {all}")), "{out}");
+    assert_clean(id);
+}
+
+#[test]
+fn recorded_runs_with_a_kill_and_a_restart_replay_equal_in_process_and_as_a_fleet() {
+    let dir = Dir::new("replay-equal");
+    let faults = ["--robots", "3", "--work", "2", "--kill", "1@30", "--restart"];
+    let sim = dir.path("sim.mcap");
+    let mut args = vec!["sim", "--json", "--record", sim.to_str().unwrap()];
+    args.extend_from_slice(&faults);
+    let v = fleet(&args, WATCHDOG).json();
+    let steps = v["steps"].as_u64().unwrap();
+    assert!(v["faults"].as_array().unwrap().len() == 2 && steps > 40, "the kill and the rejoin happen: {v}");
+    replays_equal(&sim, &fleet_id("replay-sim"), steps);
+
+    let id = fleet_id("replay-run");
+    let run = dir.path("run.mcap");
+    let mut args = vec!["run", "--json", "--fleet-id", &id, "--record", run.to_str().unwrap()];
+    args.extend_from_slice(&faults);
+    let v = fleet(&args, WATCHDOG).json();
+    assert_clean(&id);
+    assert_eq!(v["steps"].as_u64(), Some(steps), "the fleet runs the in-process run");
+    replays_equal(&run, &fleet_id("replay-run-ipc"), steps);
+}
+
+#[test]
+fn a_recording_altered_in_one_robots_position_is_caught_at_that_step_and_robot() {
+    let dir = Dir::new("replay-altered");
+    let good = dir.path("good.mcap");
+    let v =
+        fleet(&["sim", "--json", "--record", good.to_str().unwrap(), "--comm", "goal", "--work", "2"], WATCHDOG).json();
+    assert!(v["steps"].as_u64().unwrap() > 100, "{v}");
+    let mut seen = None;
+    let altered = dir.path("altered.mcap");
+    rewrite(&good, &altered, |topic, v| {
+        let (step, robot) = match (topic, v["step"].as_u64()) {
+            ("/world", Some(60)) => (60, 1),
+            // A later change too: the first is the one named.
+            ("/world", Some(100)) => (100, 0),
+            _ => return Edit::Keep,
+        };
+        let (x, y) = (v["robots"][robot]["x"].as_f64().unwrap() as f32, v["robots"][robot]["y"].as_f64().unwrap());
+        if step == 60 {
+            seen = Some((x, y as f32));
+        }
+        let mut v = v.clone();
+        v["robots"][robot]["x"] = serde_json::json!(x + 0.5);
+        Edit::Replace(v)
+    });
+    // Still a sound MCAP file: the replay, not the verifier, finds the change.
+    fleet(&["verify", altered.to_str().unwrap()], WATCHDOG).ok();
+    let (x, y) = seen.expect("the world of step 60 is recorded");
+    let (code, out, _) = replay(&altered, &[]);
+    assert_eq!(code, Some(4), "{out}");
+    let want = format!("step 60 differs: robot 1's position: recorded ({}, {y}), replayed ({x}, {y})", x + 0.5);
+    assert!(out.ends_with(&want), "{out}\nwants {want}");
+    let (code, out, _) = replay(&altered, &["--json"]);
+    assert_eq!(code, Some(4));
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!((v["difference"]["step"].as_u64(), v["difference"]["robot"].as_u64()), (Some(60), Some(1)), "{v}");
+    assert_eq!(replay(&good, &[]).0, Some(0), "the unaltered recording replays equal");
+}
+
+#[test]
+fn files_that_cannot_be_replayed_are_refused_named() {
+    let dir = Dir::new("replay-refused");
+    let (code, _, err) = replay(&dir.path("missing.mcap"), &[]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("missing.mcap") && err.contains("No such file"), "{err}");
+    let text = dir.path("text.mcap");
+    std::fs::write(&text, "not a recording\n").unwrap();
+    let (code, _, err) = replay(&text, &[]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("is not an MCAP file"), "{err}");
+
+    let good = dir.path("good.mcap");
+    fleet(&["sim", "--record", good.to_str().unwrap(), "--robots", "2", "--work", "1"], WATCHDOG).ok();
+    let bare = dir.path("bare.mcap");
+    rewrite(&good, &bare, |topic, v| if topic == "/run" && v["kind"] == "setup" { Edit::Drop } else { Edit::Keep });
+    let (code, _, err) = replay(&bare, &[]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("holds no run setup"), "{err}");
+
+    // A robot of a fleet ran an agent of its own: its recording says so,
+    // and a replay (which would run the built-in controller) refuses it.
+    let id = fleet_id("replay-own");
+    let own = dir.path("own.mcap");
+    let agent = format!("1={} robot-agent", fleet_bin().display());
+    let args = ["run", "--fleet-id", &id, "--record", own.to_str().unwrap(), "--robots", "2", "--work", "1"];
+    fleet(&[&args[..], &["--agent-command", &agent]].concat(), WATCHDOG).ok();
+    assert_clean(&id);
+    let setup = crate::recording::messages(&std::fs::read(&own).unwrap())["/run"][0]["setup"].clone();
+    assert_eq!(setup["own_agents"], serde_json::json!([{"robot": 1, "command": agent[2..]}]), "{setup}");
+    let (code, _, err) = replay(&own, &[]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains(&format!("robot 1 ('{}') ran an agent of its own", &agent[2..])), "{err}");
+}
