@@ -297,14 +297,14 @@ fn readme_run_example_is_real_output() {
     compare("README.md", &shown, &run.stdout, &[FLEET_LINE, RECORDED_LINE]);
 }
 
-/// The README's recording, checked, inspected and drawn, one after the
+/// The README's recording, checked, inspected, drawn and replayed, one after the
 /// other in one folder.
 #[test]
 fn readme_recording_examples_are_real_output() {
     let _alone = crate::harness::exclusive();
     let dir = Dir::new("readme-recording");
     let size = "the size in bytes and the chunks are the machine's: wall-clock stamps, a chunk at least every second";
-    let steps: [(&str, &[Machine]); 4] = [
+    let steps: [(&str, &[Machine]); 5] = [
         (
             "fleet run --comm goal --robots 5 --work 7 --kill 1@100 --record runs/forage.mcap",
             &[FLEET_LINE, RECORDED_LINE],
@@ -313,6 +313,7 @@ fn readme_recording_examples_are_real_output() {
         // Its second line: `B bytes, N messages in C chunks, simulation time T`.
         ("fleet inspect runs/forage.mcap", &[Machine { starts_with: "", second: "bytes,", skip: &[0, 5], why: size }]),
         ("fleet plot runs/forage.mcap -o runs/forage.svg", &[]),
+        ("fleet replay runs/forage.mcap", &[]),
     ];
     for (c, machine) in steps {
         let shown = shown_output("README.md", c);
