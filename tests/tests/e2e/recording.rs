@@ -183,11 +183,14 @@ fn verify_and_inspect_refuse_truncated_and_corrupt_files() {
     }
 }
 
-/// `fleet plot` draws the paper's top-down picture, as SVG and as PNG.
+/// `fleet plot` draws the paper's top-down picture, as SVG and as PNG: a
+/// title naming the run, axes in feet, a legend, and a mark where robot 1
+/// was killed and where it rejoined.
 #[test]
 fn plot_draws_a_recording_as_svg_and_png() {
     let dir = Temp::new("plot");
-    let (_, _, path) = record(&dir, "p.mcap", &["--comm", "state", "--robots", "3", "--work", "3", "--kill", "1@60"]);
+    let args = ["--comm", "state", "--robots", "3", "--work", "3", "--kill", "1@60", "--restart", "--seed", "4"];
+    let (run, _, path) = record(&dir, "p.mcap", &args);
     let svg = dir.file("p.svg");
     let r = fleet(&["plot", path.to_str().unwrap(), "-o", svg.to_str().unwrap()], Duration::from_secs(60));
     r.ok();
@@ -201,6 +204,12 @@ fn plot_draws_a_recording_as_svg_and_png() {
     // Filled circles: every obstacle, the robots' start marks; lines: paths.
     assert!(text.matches("<circle").count() >= obstacles + 3, "{obstacles} obstacles");
     assert!(text.matches("<polyline").count() >= 3, "a path per robot");
+    let title = format!("Forage, state communication: 3 robots, work 3, seed 4, {} steps", run["steps"]);
+    for label in
+        [title.as_str(), "x (ft)", "y (ft)", "64", "robot 2", "wander", "home base", "killed 60", "rejoined 70"]
+    {
+        assert!(text.contains(&format!("\n{label}\n</text>")), "no {label:?} in the picture");
+    }
     let png = dir.file("p.png");
     fleet(&["plot", path.to_str().unwrap(), "-o", png.to_str().unwrap(), "--size", "400"], Duration::from_secs(60))
         .ok();
