@@ -3,6 +3,8 @@
 
 use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -137,6 +139,47 @@ pub fn curves(path: &Path, title: &str, x_label: &str, charts: &[Chart]) -> Resu
 const PALETTE: [RGBColor; 4] =
     [RGBColor(120, 120, 120), RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44)];
 
+/// Dash and gap lengths (pixels) by series index: lines that lie on top of
+/// each other still show each other's colour in the gaps.
+const DASHES: [(u32, u32); 4] = [(1000, 0), (9, 5), (3, 4), (14, 4)];
+
+/// The value axis fitted to the data with their intervals: a tenth of the
+/// span beyond each end; for data that are never negative (steps, shares)
+/// the intervals are cut at 0 and so is the axis. A flat line gets an axis
+/// around it.
+fn y_range(chart: &Chart) -> (f64, f64) {
+    let points = || chart.series.iter().flat_map(|s| s.points.iter());
+    let floor = if points().all(|p| p.1 >= 0.0) { 0.0 } else { f64::NEG_INFINITY };
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &(_, y, ci) in points() {
+        let ci = if ci.is_finite() { ci } else { 0.0 };
+        lo = lo.min((y - ci).max(floor));
+        hi = hi.max(y + ci);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = if hi > lo { (hi - lo) * 0.1 } else { hi.abs().max(1.0) / 2.0 };
+    ((lo - pad).max(floor), hi + pad)
+}
+
+/// One marker per series index, so that points on top of each other show
+/// both shapes.
+fn marker<DB: DrawingBackend>(
+    c: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    i: usize,
+    points: &[(f64, f64)],
+    colour: RGBColor,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    match i % 4 {
+        0 => c.draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))?,
+        1 => c.draw_series(points.iter().map(|&p| TriangleMarker::new(p, 6, colour.stroke_width(2))))?,
+        2 => c.draw_series(points.iter().map(|&p| Cross::new(p, 5, colour.stroke_width(2))))?,
+        _ => c.draw_series(points.iter().map(|&p| Circle::new(p, 6, colour.stroke_width(2))))?,
+    };
+    Ok(())
+}
+
 fn draw_curves<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
@@ -148,11 +191,10 @@ fn draw_curves<DB: DrawingBackend>(
     let areas = root.split_evenly((1, charts.len().max(1)));
     for (area, chart) in areas.iter().zip(charts) {
         let points = chart.series.iter().flat_map(|s| s.points.iter());
-        let (mut x_lo, mut x_hi, mut y_hi) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
-        for &(x, y, ci) in points {
+        let (mut x_lo, mut x_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &(x, _, _) in points {
             x_lo = x_lo.min(x);
             x_hi = x_hi.max(x);
-            y_hi = y_hi.max(y + if ci.is_finite() { ci } else { 0.0 });
         }
         if !x_lo.is_finite() {
             continue;
@@ -160,15 +202,16 @@ fn draw_curves<DB: DrawingBackend>(
         if x_hi <= x_lo {
             x_hi = x_lo + 1.0;
         }
-        let pad = (x_hi - x_lo) * 0.04;
-        let y_hi = if y_hi > 0.0 { y_hi * 1.1 } else { 1.0 };
+        let pad = (x_hi - x_lo) * 0.06;
+        let (y_lo, y_hi) = y_range(chart);
+        let floor = if chart.series.iter().flat_map(|s| &s.points).all(|p| p.1 >= 0.0) { 0.0 } else { f64::MIN };
         // Enough decimals to tell the axis's ticks apart.
-        let digits = (1.0 - y_hi.log10().floor()).clamp(0.0, 3.0) as usize;
+        let digits = (1.0 - (y_hi - y_lo).log10().floor()).clamp(0.0, 3.0) as usize;
         let mut c = ChartBuilder::on(area)
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(58)
-            .build_cartesian_2d(x_lo - pad..x_hi + pad, 0.0..y_hi)?;
+            .build_cartesian_2d(x_lo - pad..x_hi + pad, y_lo..y_hi)?;
         c.configure_mesh()
             .x_desc(x_label)
             .y_desc(chart.y_label.as_str())
@@ -176,15 +219,22 @@ fn draw_curves<DB: DrawingBackend>(
             .y_label_formatter(&|y| format!("{y:.digits$}"))
             .light_line_style(WHITE)
             .draw()?;
+        // Series side by side at each x (a fraction of the spacing), so
+        // that equal values do not hide one another.
+        let n = chart.series.len() as f64;
+        let dodge = (x_hi - x_lo) * 0.012;
         for (i, s) in chart.series.iter().enumerate() {
             let colour = PALETTE[i % PALETTE.len()];
+            let (dash, gap) = DASHES[i % DASHES.len()];
             let style = colour.stroke_width(2);
-            c.draw_series(LineSeries::new(s.points.iter().map(|&(x, y, _)| (x, y)), style))?
+            let shift = (i as f64 - (n - 1.0) / 2.0) * dodge;
+            let pts: Vec<(f64, f64)> = s.points.iter().map(|&(x, y, _)| (x + shift, y)).collect();
+            c.draw_series(DashedLineSeries::new(pts.clone(), dash, gap, style))?
                 .label(s.name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
-            c.draw_series(s.points.iter().map(|&(x, y, _)| Circle::new((x, y), 3, colour.filled())))?;
+                .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 24, y)], dash.min(24), gap, style));
+            marker(&mut c, i, &pts, colour)?;
             c.draw_series(s.points.iter().filter(|p| p.2.is_finite() && p.2 > 0.0).map(|&(x, y, ci)| {
-                ErrorBar::new_vertical(x, (y - ci).max(0.0), y, y + ci, colour.stroke_width(1), 6)
+                ErrorBar::new_vertical(x + shift, (y - ci).max(floor), y, y + ci, colour.stroke_width(1), 6)
             }))?;
         }
         c.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.85)).draw()?;
@@ -192,43 +242,65 @@ fn draw_curves<DB: DrawingBackend>(
     Ok(())
 }
 
-/// The fonts PNG figures are drawn with: the system's, with a common sans
-/// family as `sans-serif`.
-pub struct Fonts(std::sync::Arc<resvg::usvg::fontdb::Database>);
-
-/// Sans families looked for, in this order, for the figures' text.
-const SANS: [&str; 6] = ["DejaVu Sans", "Liberation Sans", "Noto Sans", "Arial", "Helvetica", "FreeSans"];
-
-impl Fonts {
-    /// The system's fonts; an error if it has none (the SVG figures carry
-    /// their text as text, a PNG needs glyphs).
-    pub fn system() -> Result<Fonts> {
-        let mut db = resvg::usvg::fontdb::Database::new();
-        db.load_system_fonts();
-        let families: Vec<String> = db.faces().flat_map(|f| f.families.iter().map(|(name, _)| name.clone())).collect();
-        let sans = SANS.iter().find(|s| families.iter().any(|f| f == *s)).map(|s| s.to_string());
-        let Some(sans) = sans.or_else(|| families.first().cloned()) else {
-            anyhow::bail!(
-                "PNG figures need a font for their text, and this system has none (install one, e.g. Debian's fonts-dejavu-core); the SVG figures need none"
-            );
-        };
-        db.set_sans_serif_family(sans);
-        Ok(Fonts(std::sync::Arc::new(db)))
-    }
-}
+/// The fonts PNG figures are drawn with (those of `fleet plot`).
+pub use fleet_monitor::plot::Fonts;
 
 /// Draw an SVG file as a PNG file beside it, at twice its size.
 pub fn png(svg: &Path, fonts: &Fonts) -> Result<std::path::PathBuf> {
-    use resvg::{tiny_skia, usvg};
     let out = svg.with_extension("png");
     let text = std::fs::read_to_string(svg).map_err(|e| anyhow!("cannot read {}: {e}", svg.display()))?;
-    let opts = usvg::Options { fontdb: fonts.0.clone(), ..Default::default() };
-    let tree = usvg::Tree::from_str(&text, &opts).map_err(|e| anyhow!("cannot read {}: {e}", svg.display()))?;
-    let size = tree.size().to_int_size().scale_by(2.0).ok_or_else(|| anyhow!("{} has no size", svg.display()))?;
-    let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height())
-        .ok_or_else(|| anyhow!("{} is too large to draw", svg.display()))?;
-    pixmap.fill(tiny_skia::Color::WHITE);
-    resvg::render(&tree, tiny_skia::Transform::from_scale(2.0, 2.0), &mut pixmap.as_mut());
-    pixmap.save_png(&out).map_err(|e| anyhow!("cannot write {}: {e}", out.display()))?;
+    fleet_monitor::plot::png(&text, &out, 2.0, fonts)?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn chart(series: &[&[(f64, f64, f64)]]) -> Chart {
+        let series = series
+            .iter()
+            .enumerate()
+            .map(|(i, p)| Series { name: ["none", "state", "goal"][i].to_string(), points: p.to_vec() })
+            .collect();
+        Chart { y_label: "P (mean steps)".into(), series }
+    }
+
+    #[test]
+    fn the_value_axis_is_fitted_to_the_data() {
+        let (lo, hi) = y_range(&chart(&[&[(0.0, 740.0, 19.0), (1.0, 777.0, 20.0)]]));
+        assert!((700.0..721.0).contains(&lo) && (797.0..810.0).contains(&hi), "{lo}..{hi}");
+        // Intervals wider than the values are cut at 0: steps are never negative.
+        assert_eq!(y_range(&chart(&[&[(0.0, 300.0, 400.0), (1.0, 310.0, 0.0)]])).0, 0.0);
+        assert_eq!(y_range(&chart(&[&[(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)]])), (0.0, 0.5));
+        let (lo, _) = y_range(&chart(&[&[(0.0, -2.0, 0.0), (1.0, 2.0, 0.0)]]));
+        assert!(lo < -2.0);
+    }
+
+    /// Three series with the same values: each is drawn in its own colour,
+    /// with its own marker and stroke, at its own small offset.
+    #[test]
+    fn lines_on_top_of_each_other_stay_distinguishable() {
+        let same: &[(f64, f64, f64)] = &[(0.0, 300.0, 10.0), (0.5, 310.0, 10.0), (1.0, 320.0, 10.0)];
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, (460, 400)).into_drawing_area();
+            draw_curves(&root, "forage: drop rate", "message drop rate", &[chart(&[same, same, same])]).unwrap();
+            root.present().unwrap();
+        }
+        for c in &PALETTE[..3] {
+            let colour = format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2);
+            assert!(svg.contains(&colour), "no {colour}");
+        }
+        // Markers: filled circles (none), triangles (state), crosses (goal).
+        assert!(svg.contains("<polygon"), "no triangle marker");
+        let dashes = |c: RGBColor| {
+            let colour = format!("stroke=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2);
+            svg.lines().filter(|l| l.starts_with("<polyline") && l.contains(&colour)).count()
+        };
+        assert!(dashes(PALETTE[1]) > 2 * dashes(PALETTE[0]), "state's line is not dashed");
+        for name in ["none", "state", "goal"] {
+            assert!(svg.contains(&format!("\n{name}\n</text>")), "no legend entry {name}");
+        }
+    }
 }
