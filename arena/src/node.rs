@@ -29,7 +29,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::faults::Faults;
-use crate::outcome::{over, run_result, scenario_spec};
+use crate::outcome::{over, run_result, scenario_of};
 use crate::scenario::Scenario;
 use crate::world::World;
 use anyhow::{Context, Result};
@@ -387,8 +387,8 @@ impl Arena {
     fn new(args: ArenaArgs, started: Instant) -> Result<Arena> {
         let setup = Setup::from_file(&args.setup)?;
         let n = setup.config.robots;
-        let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
-        let world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
+        let scenario = scenario_of(&setup).context("cannot generate the world")?;
+        let world = World::of_setup(&scenario, &setup)?;
         let ports = ArenaPorts::open(&args.fleet_id, n, args.latency, args.monitor)?;
         let link = MonitorLink { ready: false, recorded: None, lost: ports.monitor_status.is_none() };
         Ok(Arena {

@@ -2,7 +2,7 @@
 //! the in-process runner and the arena process so that both end and report
 //! a run identically.
 
-use crate::scenario::{Scenario, ScenarioSpec};
+use crate::scenario::{Scenario, ScenarioError, ScenarioSpec};
 use crate::world::World;
 use fleet_core::config::{RunConfig, Setup, Task};
 use fleet_core::result::{FaultRecord, RunResult};
@@ -78,6 +78,17 @@ pub fn scenario_spec(setup: &Setup) -> ScenarioSpec {
         work: c.work,
         coverage: c.obstacle_coverage_pct / 100.0,
         mass: c.mass,
+    }
+}
+
+/// The world of a setup: its world file's scene when it has one, else the
+/// world generated from [`scenario_spec`]. Every runner (in-process, the
+/// arena process, the monitor) builds its scene here.
+pub fn scenario_of(setup: &Setup) -> Result<Scenario, ScenarioError> {
+    let spec = scenario_spec(setup);
+    match &setup.config.world {
+        Some(w) => Ok(Scenario::from_world_file(w, spec, &setup.params)),
+        None => Scenario::generate(spec, &setup.params),
     }
 }
 
@@ -174,5 +185,34 @@ mod tests {
         assert_eq!((r.all_failed_at, r.timed_out), (Some(100), false));
         let r = result_of(&restarting, &scenario, at_end, &[]);
         assert_eq!((r.all_failed_at, r.timed_out), (None, true));
+    }
+
+    #[test]
+    fn a_world_written_as_a_file_reads_back_as_the_same_world() {
+        use fleet_core::world_file::WorldFile;
+        let p = Params::builtin();
+        for seed in 0..40u64 {
+            for task in [Task::Forage, Task::Consume, Task::Graze] {
+                let n = 1 + (seed % 5) as usize;
+                let config =
+                    RunConfig::new(&p, task, CommLevel::None, n, 1 + (seed % 7) as u32, seed, (seed % 3) as u32);
+                let generated = Setup::new(config.clone(), p.clone(), &["drv1".to_string()]).unwrap();
+                let scenario = scenario_of(&generated).unwrap();
+                let world = World::of_setup(&scenario, &generated).unwrap();
+                let starts: Vec<_> = world.robots().iter().map(|r| (r.position, r.heading)).collect();
+                let text = scenario.world_file_text(&generated.params, &starts);
+                let file = WorldFile::parse(&text, "dump.toml").unwrap_or_else(|e| panic!("{e}\n{text}"));
+                let mut config = config;
+                config.world = Some(std::sync::Arc::new(file));
+                let from_file = Setup::new(config, p.clone(), &["drv1".to_string()]).unwrap();
+                let again = scenario_of(&from_file).unwrap();
+                assert_eq!(
+                    (again.digest(), again.graze_target),
+                    (scenario.digest(), scenario.graze_target),
+                    "seed {seed} {task}"
+                );
+                assert_eq!(World::of_setup(&again, &from_file).unwrap().robots(), world.robots(), "seed {seed} {task}");
+            }
+        }
     }
 }

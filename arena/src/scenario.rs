@@ -14,6 +14,7 @@ use fleet_core::config::{MassVariant, Task};
 use fleet_core::params::Params;
 use fleet_core::seed::{derive, stream};
 use fleet_core::wire::{MAX_ATTRACTORS, MAX_OBSTACLES};
+use fleet_core::world_file::{Scene, WorldFile};
 use glam::Vec2;
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
@@ -106,6 +107,51 @@ impl Scenario {
             Task::Forage | Task::Consume => (place_attractors(&spec, params, &obstacles, coverage)?, 0.0),
         };
         Ok(Scenario { spec, obstacles, attractors, coverage, graze_target })
+    }
+}
+
+impl Scenario {
+    /// The scene of a checked world file (see `WorldFile::check`), as a
+    /// scenario of `spec` (whose task it takes: Graze has no attractors, and
+    /// its target is the file's or the work level's).
+    pub fn from_world_file(w: &WorldFile, spec: ScenarioSpec, params: &Params) -> Scenario {
+        let obstacles: Vec<Obstacle> =
+            w.obstacles.iter().map(|o| Obstacle { centre: Vec2::from(o.centre), radius: o.radius }).collect();
+        let (attractors, graze_target) = match spec.task {
+            Task::Graze => {
+                (Vec::new(), w.graze_target.unwrap_or(params.world.graze_coverage_per_level.value * spec.work as f32))
+            }
+            Task::Forage | Task::Consume => (
+                w.attractors.iter().map(|a| AttractorSpec { position: Vec2::from(a.position), mass: a.mass }).collect(),
+                0.0,
+            ),
+        };
+        Scenario { spec, obstacles, attractors, coverage: w.coverage_pct() / 100.0, graze_target }
+    }
+
+    /// This scene with the robots' starts (position, heading) as world-file
+    /// text: the file gives the same world, bit for bit, and so the same run.
+    pub fn world_file_text(&self, params: &Params, starts: &[(Vec2, Vec2)]) -> String {
+        let s = &self.spec;
+        let w = &params.world;
+        WorldFile::text_of(&Scene {
+            comment: format!(
+                "The {} world of seed {}, run {}, work {}, {:.1} % obstacles, {} masses (fleet sim --dump-world).",
+                s.task,
+                s.seed,
+                s.run,
+                s.work,
+                s.coverage * 100.0,
+                s.mass
+            ),
+            arena_size: w.arena_size.value,
+            home: w.home.value,
+            home_radius: w.home_radius.value,
+            obstacles: self.obstacles.iter().map(|o| (o.centre.into(), o.radius)).collect(),
+            attractors: self.attractors.iter().map(|a| (a.position.into(), a.mass)).collect(),
+            starts: starts.iter().map(|&(p, h)| (p.into(), h.into())).collect(),
+            graze_target: (s.task == Task::Graze).then_some(self.graze_target),
+        })
     }
 }
 

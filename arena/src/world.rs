@@ -10,7 +10,7 @@ use crate::digest::Digest;
 use crate::geometry::{Obstacles, clamp_length, ray_circle, slide};
 use crate::grid::GrazeGrid;
 use crate::scenario::Scenario;
-use fleet_core::config::Task;
+use fleet_core::config::{Setup, Task};
 use fleet_core::params::Params;
 use fleet_core::profile::{DeviceProfile, PerceptionKind};
 use fleet_core::wire::{
@@ -128,12 +128,40 @@ impl World {
         params: &Params,
         starts: &[Vec2],
     ) -> Result<World, WorldError> {
+        let poses: Vec<(Vec2, Option<Vec2>)> = starts.iter().map(|&p| (p, None)).collect();
+        World::with_poses(scenario, profiles, params, &poses)
+    }
+
+    /// The world of a run's setup: its world file's starts and headings
+    /// ([`World::with_poses`]) when it has one, else [`World::new`].
+    /// `scenario` is the setup's ([`crate::outcome::scenario_of`]).
+    pub fn of_setup(scenario: &Scenario, setup: &Setup) -> Result<World, WorldError> {
+        let profiles = setup.profiles.clone();
+        match &setup.config.world {
+            Some(w) => {
+                let poses: Vec<(Vec2, Option<Vec2>)> =
+                    w.starts.iter().map(|s| (Vec2::from(s.position), s.heading.map(Vec2::from))).collect();
+                World::with_poses(scenario, profiles, &setup.params, &poses)
+            }
+            None => World::new(scenario, profiles, &setup.params),
+        }
+    }
+
+    /// As [`World::with_starts`], each robot with the heading given (taken
+    /// as it is: a unit vector), or, for `None`, away from home base.
+    pub fn with_poses(
+        scenario: &Scenario,
+        profiles: Vec<DeviceProfile>,
+        params: &Params,
+        poses: &[(Vec2, Option<Vec2>)],
+    ) -> Result<World, WorldError> {
+        let starts = poses;
         if starts.len() != profiles.len() {
             return Err(WorldError::StartCount { starts: starts.len(), robots: profiles.len() });
         }
         let size = params.world.arena_size.value;
         let home = Vec2::from(params.world.home.value);
-        for (robot, p) in starts.iter().enumerate() {
+        for (robot, (p, _)) in starts.iter().enumerate() {
             let bad = |why| Err(WorldError::BadStart { robot, x: p.x, y: p.y, why });
             if !p.is_finite() {
                 return bad("not a finite position");
@@ -145,7 +173,10 @@ impl World {
                 return bad("inside an obstacle");
             }
         }
-        let starts = starts.iter().map(|&p| (p, (p - home).try_normalize().unwrap_or(Vec2::X))).collect();
+        let starts = starts
+            .iter()
+            .map(|&(p, h)| (p, h.unwrap_or_else(|| (p - home).try_normalize().unwrap_or(Vec2::X))))
+            .collect();
         World::build(scenario, profiles, params, starts)
     }
 

@@ -9,6 +9,7 @@ use crate::task::named_enum;
 pub use crate::task::{CommLevel, Task};
 use crate::text::count;
 use crate::wire::{MAX_COMM_DELAY, MAX_ROBOTS};
+use crate::world_file::{WorldFile, WorldFileError};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
@@ -96,6 +97,8 @@ pub enum ConfigError {
     BehaviourLevel(String),
     #[error("radio schedule step {step}: drop rate {rate} is outside 0..=1")]
     ScheduleRate { step: u32, rate: f32 },
+    #[error("--robots {robots} does not match the world file {origin}, which starts {}", count(*starts as u64, "robot"))]
+    WorldRobots { robots: usize, starts: usize, origin: String },
 }
 
 /// One planned fault: robot `robot`'s agent is killed at the start of step
@@ -258,6 +261,11 @@ pub struct RunConfig {
     /// built-in controller; absent when they run the built-in one.
     #[serde(default, skip_serializing_if = "Option::is_none", with = "crate::behaviour::as_text")]
     pub behaviour: Option<Arc<Behaviour>>,
+    /// The world file of a hand-made scene (`--world`), in place of the
+    /// generated world; it fixes the team size and the starts. Absent: the
+    /// world generated from the seed, run, work level, coverage and mass.
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "crate::world_file::as_text")]
+    pub world: Option<Arc<WorldFile>>,
 }
 
 impl RunConfig {
@@ -289,6 +297,7 @@ impl RunConfig {
             faults: FaultPlan { kills: Vec::new(), random: None, restart: false, restart_delay: DEFAULT_RESTART_DELAY },
             set: Overrides::new(),
             behaviour: None,
+            world: None,
         }
     }
 
@@ -340,6 +349,15 @@ impl RunConfig {
             }
             b.check_level(self.comm).map_err(ConfigError::BehaviourLevel)?;
         }
+        if let Some(w) = &self.world
+            && w.starts.len() != self.robots
+        {
+            return Err(ConfigError::WorldRobots {
+                robots: self.robots,
+                starts: w.starts.len(),
+                origin: w.origin.clone(),
+            });
+        }
         self.faults.validate(self.robots, self.max_steps)?;
         self.degradation.validate()
     }
@@ -358,6 +376,8 @@ pub enum SetupError {
     Read { path: String, message: String },
     #[error("refusing the run setup {path}: {why}")]
     Unsafe { path: String, why: String },
+    #[error(transparent)]
+    World(#[from] WorldFileError),
 }
 
 /// A validated run: configuration, parameter set and one device profile per
@@ -382,7 +402,18 @@ impl Setup {
     /// As [`Setup::new`] with `params` the run's own parameter set, its
     /// `set` already applied (a sweep works out each variant's set once,
     /// not once per run).
-    pub fn with_params(mut config: RunConfig, params: Params, profile_names: &[String]) -> Result<Setup, SetupError> {
+    /// A world file's arena size and home base replace the parameter set's,
+    /// and the file is checked against the result.
+    pub fn with_params(
+        mut config: RunConfig,
+        mut params: Params,
+        profile_names: &[String],
+    ) -> Result<Setup, SetupError> {
+        if let Some(w) = &config.world {
+            w.apply(&mut params);
+            params.validate()?;
+            w.check(&params, config.task)?;
+        }
         config.validate()?;
         let names: Vec<&str> = match profile_names.len() {
             0 => vec!["baseline"; config.robots],
@@ -455,6 +486,9 @@ impl Setup {
         let mut setup: Setup = serde_json::from_str(&text).map_err(|e| read(e.to_string()))?;
         setup.config.validate()?;
         setup.params.validate()?;
+        if let Some(w) = &setup.config.world {
+            w.check(&setup.params, setup.config.task)?;
+        }
         if setup.profiles.len() != setup.config.robots {
             return Err(ConfigError::ProfileCount { given: setup.profiles.len(), robots: setup.config.robots }.into());
         }

@@ -31,3 +31,4 @@ pub mod seed;
 pub mod task;
 pub mod text;
 pub mod wire;
+pub mod world_file;

@@ -7,6 +7,7 @@ use clap::Args;
 use fleet_core::behaviour::Behaviour;
 use fleet_core::config::{CommLevel, DEFAULT_RESTART_DELAY, Degradation, Kill, MassVariant, RunConfig, Setup, Task};
 use fleet_core::params::Params;
+use fleet_core::world_file::WorldFile;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -24,9 +25,15 @@ pub struct RunArgs {
     /// Communication level: none, state or goal.
     #[arg(long, default_value = "none")]
     pub comm: CommLevel,
-    /// Number of robots.
-    #[arg(long, default_value_t = 3, allow_negative_numbers = true)]
-    pub robots: usize,
+    /// Number of robots [default: 3, or the world file's].
+    #[arg(long, allow_negative_numbers = true)]
+    pub robots: Option<usize>,
+    /// Run in this hand-made world (a TOML world file, docs/worlds.md: the
+    /// arena, home base, obstacles, attractors, every robot's start) in
+    /// place of the generated one; its starts fix the team size. The lab
+    /// scenes are in worlds/.
+    #[arg(long, value_name = "FILE")]
+    pub world: Option<PathBuf>,
     /// Work level 1-7: attractors (forage, consume) or graze level (13.57 % each).
     #[arg(long, default_value_t = 3, allow_negative_numbers = true)]
     pub work: u32,
@@ -117,11 +124,27 @@ impl RunArgs {
             None => None,
         };
         let task = self.task.or(behaviour.as_ref().map(|b| b.task)).unwrap_or(Task::Forage);
-        let mut config = RunConfig::new(params, task, self.comm, self.robots, self.work, self.seed, self.run);
+        let world = match &self.world {
+            Some(path) => Some(Arc::new(WorldFile::from_file(path)?)),
+            None => None,
+        };
+        // A world file fixes the team size; --robots, if given, must match
+        // it (RunConfig::validate says so). Its attractors are the work
+        // level of Forage and Consume.
+        let robots = self.robots.or(world.as_ref().map(|w| w.starts.len())).unwrap_or(3);
+        let work = match &world {
+            Some(w) if task != Task::Graze => w.attractors.len() as u32,
+            _ => self.work,
+        };
+        let mut config = RunConfig::new(params, task, self.comm, robots, work, self.seed, self.run);
         config.behaviour = behaviour;
         if let Some(pct) = self.obstacles {
             config.obstacle_coverage_pct = pct;
         }
+        if let Some(w) = &world {
+            config.obstacle_coverage_pct = w.coverage_pct();
+        }
+        config.world = world;
         if let Some(steps) = self.max_steps {
             config.max_steps = steps;
         }

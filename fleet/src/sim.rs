@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use fleet_agent::controller::{Brain, Control};
 use fleet_agent::radio::{RadioRing, Receiver, receive};
 use fleet_arena::faults::Faults;
-use fleet_arena::outcome::{over, run_result, scenario_spec};
+use fleet_arena::outcome::{over, run_result, scenario_of};
 use fleet_arena::scenario::Scenario;
 use fleet_arena::world::{StepOutcome, World};
 pub use fleet_core::config::Setup;
@@ -50,8 +50,8 @@ pub struct Sim {
 impl Sim {
     /// Generate the world and build every controller.
     pub fn new(setup: Setup) -> Result<Sim> {
-        let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
-        let world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
+        let scenario = scenario_of(&setup).context("cannot generate the world")?;
+        let world = World::of_setup(&scenario, &setup)?;
         Ok(Sim::of(setup, scenario, world))
     }
 

@@ -24,6 +24,7 @@ use fleet_core::params::{Overrides, Params};
 use fleet_core::result::REJOINED;
 use fleet_core::text::count;
 use fleet_core::wire::FailReason;
+use fleet_core::world_file::WorldFile;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 use std::fmt;
@@ -140,6 +141,13 @@ pub struct Study {
     /// the runs of a file's task run it in place of the built-in controller.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub behaviour: Vec<PathBuf>,
+    /// A world file (docs/worlds.md): every run of the study in this
+    /// hand-made scene in place of the generated worlds. Its starts fix the
+    /// team size (the study's `robots` must list only that count) and its
+    /// attractors the work of Forage and Consume (their `work` is ignored);
+    /// the run index still seeds the robots' noise, so the runs differ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world: Option<PathBuf>,
 }
 
 impl Study {
@@ -206,6 +214,10 @@ pub struct RunKey {
     /// the built-in controller.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub behaviour: Option<PathBuf>,
+    /// The world file of the run's scene, by its path; absent for a
+    /// generated world.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world: Option<PathBuf>,
 }
 
 /// What a sweep keeps of one run.
@@ -275,6 +287,7 @@ impl RunKey {
             max_steps: config.max_steps,
             set: config.set.clone(),
             behaviour: None,
+            world: config.world.as_ref().map(|w| PathBuf::from(&w.origin)),
         }
     }
 
@@ -307,6 +320,10 @@ impl RunKey {
             set: self.set.clone(),
             behaviour: match &self.behaviour {
                 Some(path) => Some(Behaviour::cached(path)?),
+                None => None,
+            },
+            world: match &self.world {
+                Some(path) => Some(WorldFile::cached(path)?),
                 None => None,
             },
         };
@@ -479,6 +496,19 @@ impl Grid {
         // A kill count that would leave no robot alive is skipped.
         out.retain(|r| r.kills == 0 || r.kills < r.robots);
         product(&mut out, &s.work, |r, v| r.work = v);
+        if let Some(path) = &s.world {
+            let w = WorldFile::cached(path).with_context(|| format!("grid '{}', study '{}'", self.name, s.name))?;
+            for r in &mut out {
+                r.world = Some(path.clone());
+                r.obstacles = w.coverage_pct();
+                if r.task != Task::Graze {
+                    r.work = w.attractors.len() as u32;
+                }
+            }
+            // Forage and Consume's work levels are now the file's: one of each.
+            let mut seen = BTreeSet::new();
+            out.retain(|r| seen.insert(r.id()));
+        }
         product(&mut out, &runs, |r, v| r.run = v);
         Ok(out)
     }

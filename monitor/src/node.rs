@@ -24,8 +24,7 @@ use crate::recorder::Compression;
 use crate::recording::{Recording, RecordingSummary};
 use anyhow::{Context, Result};
 use clap::Args;
-use fleet_arena::outcome::scenario_spec;
-use fleet_arena::scenario::Scenario;
+use fleet_arena::outcome::scenario_of;
 use fleet_core::channels::{
     self, ChannelError, Ipc, Listener, Liveness, MONITOR_EVENT, MONITOR_WAIT_EVENT, Notifier, Publisher, Role,
     Subscriber, event_id,
@@ -284,7 +283,7 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
     }
     let setup = Setup::from_file(&args.setup)?;
     let fleet = args.fleet_id.as_str();
-    let scenario = Scenario::generate(scenario_spec(&setup), &setup.params).context("cannot generate the world")?;
+    let scenario = scenario_of(&setup).context("cannot generate the world")?;
     // The launcher that started this monitor; a new parent means it died.
     let launcher = fleet_core::process::parent();
     let file = crate::open_partial(partial).with_context(|| format!("cannot create {}", partial.display()))?;

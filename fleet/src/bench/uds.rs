@@ -17,8 +17,7 @@ use crate::sim::Setup;
 use anyhow::{Context, Result, anyhow, bail, ensure};
 use clap::Args;
 use fleet_agent::controller::{Brain, Control};
-use fleet_arena::outcome::scenario_spec;
-use fleet_arena::scenario::Scenario;
+use fleet_arena::outcome::scenario_of;
 use fleet_arena::world::World;
 use fleet_core::latency::{Quantiles, now_ns};
 use fleet_core::wire::{AttractorSeen, Command, ObstacleSeen, Perception, RobotSeen};
@@ -207,8 +206,8 @@ fn run_in(dir: &crate::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) 
         streams[i] = Some(s);
     }
     let mut streams: Vec<UnixStream> = streams.into_iter().map(|s| s.expect("every agent connected")).collect();
-    let scenario = Scenario::generate(scenario_spec(setup), &setup.params)?;
-    let mut world = World::new(&scenario, setup.profiles.clone(), &setup.params)?;
+    let scenario = scenario_of(setup)?;
+    let mut world = World::of_setup(&scenario, setup)?;
     let mut p = Box::new(Perception::EMPTY);
     let (mut out, mut frame) = (Vec::new(), Vec::new());
     let mut commands = vec![Command::IDLE; n];

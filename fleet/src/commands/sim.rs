@@ -25,6 +25,11 @@ pub struct SimArgs {
     /// Chunk compression of the recording: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: fleet_monitor::recorder::Compression,
+    /// Write the run's world (obstacles, attractors, every robot's start)
+    /// to this file as a world file, then run: `--world FILE` gives the
+    /// same run.
+    #[arg(long, value_name = "FILE")]
+    pub dump_world: Option<PathBuf>,
 }
 
 /// Run the run (recorded if asked) and print its result, or print the
@@ -37,6 +42,12 @@ pub fn run(args: SimArgs) -> Result<ExitCode> {
     }
     let setup = args.run.setup()?;
     let sim = Sim::new(setup)?;
+    if let Some(path) = &args.dump_world {
+        let starts: Vec<_> = sim.world().robots().iter().map(|r| (r.position, r.heading)).collect();
+        let text = sim.scenario().world_file_text(&sim.setup().params, &starts);
+        std::fs::write(path, text).with_context(|| format!("cannot write the world file {}", path.display()))?;
+        eprintln!("wrote the world to {}", path.display());
+    }
     let result = match &args.record {
         Some(path) => {
             let (result, summary) = crate::record::run_recorded(sim, path, args.compression)?;
