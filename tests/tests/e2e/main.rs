@@ -18,3 +18,4 @@ mod sim_cli;
 mod sim_core;
 mod structure;
 mod sweep;
+mod worlds;
