@@ -48,6 +48,7 @@ fn grid(runs: u32) -> Grid {
             max_steps: None,
             set: Default::default(),
             behaviour: Vec::new(),
+            world: None,
         }],
     }
 }

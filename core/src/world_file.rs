@@ -634,10 +634,7 @@ heading = [-1.0, 0.0]
             home_radius: 2.0,
             obstacles: vec![([10.123457, 0.1 + 40.0], 1.7320508)],
             attractors: vec![([50.0, 1.0e-3 + 7.0], std::f32::consts::PI)],
-            starts: vec![(
-                [32.707108, 32.707108],
-                [std::f32::consts::FRAC_1_SQRT_2, std::f32::consts::FRAC_1_SQRT_2],
-            )],
+            starts: vec![([32.707108, 32.707108], [std::f32::consts::FRAC_1_SQRT_2, std::f32::consts::FRAC_1_SQRT_2])],
             graze_target: Some(0.4071),
         };
         let w = WorldFile::parse(&WorldFile::text_of(&scene), "dump.toml").unwrap();
