@@ -196,7 +196,7 @@ fn readme_test_command_is_what_ci_runs() {
     assert!(ci.lines().any(|l| l.trim() == command || l.trim() == locked), ".ci/run does not run `{command}`");
 }
 
-const DOCS: [&str; 7] = [
+const DOCS: [&str; 8] = [
     "README.md",
     "docs/model.md",
     "docs/runtime.md",
@@ -204,6 +204,7 @@ const DOCS: [&str; 7] = [
     "docs/performance.md",
     "docs/behaviours.md",
     "docs/wire.md",
+    "docs/worlds.md",
 ];
 
 /// The README's commands, after its set-up, are `fleet ...` throughout,
@@ -519,8 +520,11 @@ fn table_options(doc: &str, after: &str) -> std::collections::BTreeMap<String, (
 fn readme_option_tables_are_the_real_options() {
     let doc = "README.md";
     let sim_table = table_options(doc, "## One simulation: `fleet sim`");
-    let mut run_shown: std::collections::BTreeMap<String, (usize, String)> =
-        sim_table.iter().filter(|(o, _)| *o != "--print-params").map(|(o, d)| (o.clone(), d.clone())).collect();
+    let mut run_shown: std::collections::BTreeMap<String, (usize, String)> = sim_table
+        .iter()
+        .filter(|(o, _)| *o != "--print-params" && *o != "--dump-world")
+        .map(|(o, d)| (o.clone(), d.clone()))
+        .collect();
     run_shown.extend(table_options(doc, "## A fleet of processes: `fleet run`"));
     for (what, shown, real) in [
         ("table of `fleet sim` options", &sim_table, help_options("sim")),
