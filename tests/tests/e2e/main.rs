@@ -19,3 +19,4 @@ mod sim_cli;
 mod sim_core;
 mod structure;
 mod sweep;
+mod worlds;
