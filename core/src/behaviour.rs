@@ -23,12 +23,12 @@
 //! assert!(bad.to_string().starts_with("sit.toml:4:11: "), "{bad}");
 //! ```
 
+use crate::file::{self, At, FileError};
 use crate::params::Params;
 use crate::task::{CommLevel, Task};
 use crate::wire::RobotState;
 use serde::Deserialize;
 use std::collections::BTreeMap;
-use std::fmt;
 use std::ops::Range;
 use std::path::Path;
 use toml::Spanned;
@@ -213,19 +213,7 @@ pub struct Behaviour {
 }
 
 /// A behaviour file refused: where, and what is wrong.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub struct BehaviourError {
-    pub origin: String,
-    pub line: usize,
-    pub column: usize,
-    pub message: String,
-}
-
-impl fmt::Display for BehaviourError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}:{}:{}: {}", self.origin, self.line, self.column, self.message)
-    }
-}
+pub type BehaviourError = FileError;
 
 // What the file says, with where it says it.
 
@@ -323,10 +311,7 @@ struct Reader<'a> {
 
 impl Reader<'_> {
     fn error(&self, span: Range<usize>, message: impl Into<String>) -> BehaviourError {
-        let before = &self.text[..span.start.min(self.text.len())];
-        let line = before.matches('\n').count() + 1;
-        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-        BehaviourError { origin: self.origin.to_string(), line, column, message: message.into() }
+        FileError::at(self.origin, At::of(self.text, span), message)
     }
 
     /// A non-negative, finite number or a parameter's name; `what` names it.
@@ -543,14 +528,7 @@ fn target_fits(task: Task, target: Target) -> bool {
 impl Behaviour {
     /// Read and check a behaviour file against the shipped parameter set.
     pub fn from_file(path: &Path) -> Result<Behaviour, BehaviourError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| BehaviourError {
-            origin: origin.clone(),
-            line: 0,
-            column: 0,
-            message: format!("cannot read the behaviour file: {e}"),
-        })?;
-        Behaviour::parse(&text, &origin)
+        Behaviour::parse(&file::read(path, "behaviour file")?, &path.display().to_string())
     }
 
     /// A shipped behaviour by name (see [`SHIPPED`]).
@@ -562,25 +540,15 @@ impl Behaviour {
     /// [`Behaviour::from_file`], read once per process and path: a sweep's
     /// runs name their behaviour by its path.
     pub fn cached(path: &Path) -> Result<std::sync::Arc<Behaviour>, BehaviourError> {
-        use std::sync::{Arc, Mutex, OnceLock};
-        static READ: OnceLock<Mutex<BTreeMap<std::path::PathBuf, Arc<Behaviour>>>> = OnceLock::new();
-        let read = READ.get_or_init(|| Mutex::new(BTreeMap::new()));
-        if let Some(b) = read.lock().expect("no reader panics").get(path) {
-            return Ok(b.clone());
-        }
-        let b = Arc::new(Behaviour::from_file(path)?);
-        read.lock().expect("no reader panics").insert(path.to_path_buf(), b.clone());
-        Ok(b)
+        static READ: file::Cache<Behaviour> = file::Cache::new();
+        READ.get(path, Behaviour::from_file)
     }
 
     /// Read and check behaviour-file text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Behaviour, BehaviourError> {
         let params = Params::builtin();
         let r = Reader { text, origin, params: &params };
-        let doc: FileDoc = toml::from_str(text).map_err(|e| {
-            let span = e.span().unwrap_or(0..0);
-            r.error(span, e.message().trim_end().to_string())
-        })?;
+        let doc: FileDoc = file::parse(text, origin)?;
         r.behaviour(doc)
     }
 }

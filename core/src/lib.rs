@@ -19,6 +19,7 @@ pub mod alloc;
 pub mod behaviour;
 pub mod channels;
 pub mod config;
+pub mod file;
 pub mod ipc;
 pub mod isolation;
 pub mod latency;

@@ -22,21 +22,16 @@
 //! assert!(e.to_string().starts_with("lab.toml:4:10: obstacle 0"), "{e}");
 //! ```
 
+use crate::file::{self, FileError};
 use crate::params::Params;
 use crate::task::Task;
 use crate::wire::{GRAZE_GRID_MAX, MAX_ATTRACTORS, MAX_OBSTACLES, MAX_ROBOTS};
 use serde::Deserialize;
-use std::fmt;
 use std::ops::Range;
 use std::path::Path;
 use toml::Spanned;
 
-/// Where in the file a value was written: line and column, from 1.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct At {
-    pub line: usize,
-    pub column: usize,
-}
+pub use crate::file::At;
 
 // Forage and Consume take 1-7 attractors, which a slice always carries.
 const _: () = assert!(MAX_ATTRACTORS >= 7);
@@ -96,19 +91,7 @@ pub struct WorldFile {
 }
 
 /// A world file refused: where, and what is wrong.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub struct WorldFileError {
-    pub origin: String,
-    pub line: usize,
-    pub column: usize,
-    pub message: String,
-}
-
-impl fmt::Display for WorldFileError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}:{}:{}: {}", self.origin, self.line, self.column, self.message)
-    }
-}
+pub type WorldFileError = FileError;
 
 type Num = Spanned<toml::Value>;
 
@@ -155,15 +138,11 @@ struct Reader<'a> {
 
 impl Reader<'_> {
     fn at(&self, span: Range<usize>) -> At {
-        let before = &self.text[..span.start.min(self.text.len())];
-        let line = before.matches('\n').count() + 1;
-        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-        At { line, column }
+        At::of(self.text, span)
     }
 
     fn error(&self, span: Range<usize>, message: impl Into<String>) -> WorldFileError {
-        let At { line, column } = self.at(span);
-        WorldFileError { origin: self.origin.to_string(), line, column, message: message.into() }
+        FileError::at(self.origin, self.at(span), message)
     }
 
     /// A finite number.
@@ -218,29 +197,14 @@ impl Reader<'_> {
 impl WorldFile {
     /// Read a world file (not yet checked against a run: see [`WorldFile::check`]).
     pub fn from_file(path: &Path) -> Result<WorldFile, WorldFileError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| WorldFileError {
-            origin: origin.clone(),
-            line: 0,
-            column: 0,
-            message: format!("cannot read the world file: {e}"),
-        })?;
-        WorldFile::parse(&text, &origin)
+        WorldFile::parse(&file::read(path, "world file")?, &path.display().to_string())
     }
 
     /// [`WorldFile::from_file`], read once per process and path: a sweep's
     /// runs name their world by its path.
     pub fn cached(path: &Path) -> Result<std::sync::Arc<WorldFile>, WorldFileError> {
-        use std::collections::BTreeMap;
-        use std::sync::{Arc, Mutex, OnceLock};
-        static READ: OnceLock<Mutex<BTreeMap<std::path::PathBuf, Arc<WorldFile>>>> = OnceLock::new();
-        let read = READ.get_or_init(|| Mutex::new(BTreeMap::new()));
-        if let Some(w) = read.lock().expect("no reader panics").get(path) {
-            return Ok(w.clone());
-        }
-        let w = Arc::new(WorldFile::from_file(path)?);
-        read.lock().expect("no reader panics").insert(path.to_path_buf(), w.clone());
-        Ok(w)
+        static READ: file::Cache<WorldFile> = file::Cache::new();
+        READ.get(path, WorldFile::from_file)
     }
 
     /// Read world-file text; `origin` names it in errors. Refuses unknown
@@ -248,10 +212,7 @@ impl WorldFile {
     /// finite, and lengths and masses that are not positive.
     pub fn parse(text: &str, origin: &str) -> Result<WorldFile, WorldFileError> {
         let r = Reader { text, origin };
-        let doc: FileDoc = toml::from_str(text).map_err(|e| {
-            let span = e.span().unwrap_or(0..0);
-            r.error(span, e.message().trim_end().to_string())
-        })?;
+        let doc: FileDoc = file::parse(text, origin)?;
         let obstacles = doc
             .obstacles
             .iter()
@@ -317,7 +278,7 @@ impl WorldFile {
     }
 
     fn error(&self, at: At, message: impl Into<String>) -> WorldFileError {
-        WorldFileError { origin: self.origin.clone(), line: at.line, column: at.column, message: message.into() }
+        FileError::at(&self.origin, at, message)
     }
 
     /// The home base radius the run uses: the file's, else the parameter set's.
