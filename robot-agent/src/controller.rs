@@ -9,16 +9,14 @@
 //! owns, seeded from the run's seed, the run index and the robot's id.
 
 use crate::graze::{GrazeView, Patches};
-use crate::schemas::{Noise, avoid_static_obstacle, effective_sphere, move_to_goal, probe};
+use crate::schemas::{Noise, avoid_perceived_obstacles, avoid_static_obstacle, move_to_goal, probe};
 use fleet_core::config::{CommLevel, Setup, Task};
-use fleet_core::num::CONTACT;
 use fleet_core::params::{Params, SphereFrom};
 use fleet_core::profile::{DeviceProfile, PerceptionKind};
 use fleet_core::seed::robot_noise;
 use fleet_core::wire::{Command, NONE, Perception, RadioMsg, RobotState};
 use glam::Vec2;
 use std::cell::{Cell, OnceCell};
-use std::f32::consts::TAU;
 
 /// What the robot is doing, with what it needs to remember.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -392,18 +390,7 @@ impl Controller {
             CommLevel::None => None,
             CommLevel::State => nearest_busy(inbox, pos).map(follow),
             CommLevel::Goal => {
-                // A goal within the arrival distance is where this robot
-                // already stands and found nothing: not worth heading for.
-                let arrival2 = self.gains.arrival * self.gains.arrival;
-                inbox
-                    .iter()
-                    .filter(|m| m.has_goal == 1 && Vec2::from(m.goal).distance_squared(pos) > arrival2)
-                    .min_by(|a, b| {
-                        let da = Vec2::from(a.goal).distance_squared(pos);
-                        let db = Vec2::from(b.goal).distance_squared(pos);
-                        da.total_cmp(&db).then(a.sender.cmp(&b.sender))
-                    })
-                    .map(|m| Mode::SeekGoal { sender: m.sender, goal: m.goal.into() })
+                nearest_goal(inbox, pos, self.gains.arrival).map(|(sender, goal)| Mode::SeekGoal { sender, goal })
             }
         }
     }
@@ -443,33 +430,8 @@ impl Controller {
 
     fn obstacle_repulsion(&self, p: &Perception, pos: Vec2) -> Vec2 {
         let g = &self.gains;
-        let mut sum = Vec2::ZERO;
-        if self.sonar {
-            // Each return is a point obstacle (a robot or an obstacle surface).
-            let radius = g.clearance;
-            let sphere = effective_sphere(radius, g.obstacle_sphere, g.obstacle_margin, g.sphere_from);
-            for (k, &range) in p.sonar().iter().enumerate() {
-                if range < p.sonar_max_range {
-                    let dir = Vec2::from_angle(TAU * k as f32 / p.n_sonar as f32);
-                    sum += avoid_static_obstacle(
-                        pos,
-                        pos + dir * range,
-                        radius,
-                        sphere,
-                        g.obstacle_gain,
-                        g.inside,
-                        CONTACT,
-                    );
-                }
-            }
-        } else {
-            for o in p.obstacles() {
-                let radius = o.radius + g.clearance;
-                let sphere = effective_sphere(radius, g.obstacle_sphere, g.obstacle_margin, g.sphere_from);
-                sum += avoid_static_obstacle(pos, o.centre.into(), radius, sphere, g.obstacle_gain, g.inside, CONTACT);
-            }
-        }
-        sum
+        let sphere = (g.obstacle_sphere, g.obstacle_margin, g.sphere_from);
+        avoid_perceived_obstacles(p, pos, self.sonar, g.clearance, sphere, g.obstacle_gain, g.inside)
     }
 
     /// This step's radio message, by communication level.
@@ -512,6 +474,22 @@ pub(crate) fn nearest_attractor(p: &Perception, pos: Vec2) -> Option<i32> {
             da.total_cmp(&db).then(a.id.cmp(&b.id))
         })
         .map(|a| a.id)
+}
+
+/// Goal communication: the nearest goal heard farther than `arrival` (one
+/// within it is where this robot already stands and found nothing: not
+/// worth heading for), with its sender (ties by sender).
+pub(crate) fn nearest_goal(inbox: &[RadioMsg], pos: Vec2, arrival: f32) -> Option<(u32, Vec2)> {
+    let arrival2 = arrival * arrival;
+    inbox
+        .iter()
+        .filter(|m| m.has_goal == 1 && Vec2::from(m.goal).distance_squared(pos) > arrival2)
+        .min_by(|a, b| {
+            let da = Vec2::from(a.goal).distance_squared(pos);
+            let db = Vec2::from(b.goal).distance_squared(pos);
+            da.total_cmp(&db).then(a.sender.cmp(&b.sender))
+        })
+        .map(|m| (m.sender, m.goal.into()))
 }
 
 /// State communication: follow the nearest busy robot heard (ties by id).

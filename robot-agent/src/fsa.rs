@@ -18,18 +18,18 @@
 //! Every value is read once, when the robot's controller is built; a tick
 //! allocates nothing.
 
-use crate::controller::{Control, MAX_TRANSITIONS, Output, attractor_position, nearest_attractor, nearest_busy};
+use crate::controller::{
+    Control, MAX_TRANSITIONS, Output, attractor_position, nearest_attractor, nearest_busy, nearest_goal,
+};
 use crate::graze::{GrazeView, Patches};
-use crate::schemas::{Noise, avoid_static_obstacle, effective_sphere, move_to_goal, probe};
+use crate::schemas::{Noise, avoid_perceived_obstacles, avoid_static_obstacle, move_to_goal, probe};
 use fleet_core::behaviour::{Behaviour, Cond, GoalFrom, MAX_CONDS, Rule, Schema, Target, Trigger};
 use fleet_core::config::CommLevel;
-use fleet_core::num::CONTACT;
 use fleet_core::params::{Params, SphereFrom};
 use fleet_core::profile::{DeviceProfile, PerceptionKind};
 use fleet_core::wire::{Command, NONE, Perception, RadioMsg, RobotSeen, RobotState};
 use glam::Vec2;
 use std::cell::{Cell, OnceCell};
-use std::f32::consts::TAU;
 
 /// What a state's target is at the moment.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -343,18 +343,8 @@ impl Fsa {
         memo(&s.nearest_attractor, || nearest_attractor(s.p, s.pos))
     }
 
-    /// The nearest heard goal farther than the arrival distance (ties by sender).
     fn nearest_goal(&self, s: &Senses) -> Option<(u32, Vec2)> {
-        let arrival2 = self.device.arrival * self.device.arrival;
-        s.inbox
-            .iter()
-            .filter(|m| m.has_goal == 1 && Vec2::from(m.goal).distance_squared(s.pos) > arrival2)
-            .min_by(|a, b| {
-                let da = Vec2::from(a.goal).distance_squared(s.pos);
-                let db = Vec2::from(b.goal).distance_squared(s.pos);
-                da.total_cmp(&db).then(a.sender.cmp(&b.sender))
-            })
-            .map(|m| (m.sender, m.goal.into()))
+        nearest_goal(s.inbox, s.pos, self.device.arrival)
     }
 
     fn nearest_area(&self, s: &Senses) -> Option<Vec2> {
@@ -402,7 +392,11 @@ impl Fsa {
                     }
                 }
                 Active::Probe { gain } => add(&mut sum, probe(Vec2::from(s.p.heading), gain, ahead)),
-                Active::AvoidStaticObstacle { gain, sphere } => add(&mut sum, obstacles(&d, s, gain, sphere)),
+                Active::AvoidStaticObstacle { gain, sphere } => {
+                    let sphere = (sphere, d.obstacle_margin, d.sphere_from);
+                    let v = avoid_perceived_obstacles(s.p, s.pos, d.sonar, d.clearance, sphere, gain, d.inside);
+                    add(&mut sum, v)
+                }
                 Active::AvoidRobots { gain, sphere } => {
                     let mut robots = s.p.robots().iter();
                     let first = |r: &RobotSeen| {
@@ -445,30 +439,6 @@ impl Fsa {
             }
         }
     }
-}
-
-/// avoid-static-obstacle summed over what the robot perceives: obstacles,
-/// or with sonar each return as a point obstacle.
-fn obstacles(d: &Device, s: &Senses, gain: f32, nominal: f32) -> Vec2 {
-    let (p, pos) = (s.p, s.pos);
-    let mut sum = Vec2::ZERO;
-    if d.sonar {
-        let radius = d.clearance;
-        let sphere = effective_sphere(radius, nominal, d.obstacle_margin, d.sphere_from);
-        for (k, &range) in p.sonar().iter().enumerate() {
-            if range < p.sonar_max_range {
-                let dir = Vec2::from_angle(TAU * k as f32 / p.n_sonar as f32);
-                sum += avoid_static_obstacle(pos, pos + dir * range, radius, sphere, gain, d.inside, CONTACT);
-            }
-        }
-    } else {
-        for o in p.obstacles() {
-            let radius = o.radius + d.clearance;
-            let sphere = effective_sphere(radius, nominal, d.obstacle_margin, d.sphere_from);
-            sum += avoid_static_obstacle(pos, o.centre.into(), radius, sphere, gain, d.inside, CONTACT);
-        }
-    }
-    sum
 }
 
 impl Control for Fsa {

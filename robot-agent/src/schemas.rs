@@ -4,7 +4,9 @@
 //! directions give a zero vector, never NaN: a robot exactly at its goal, or
 //! exactly on top of another robot, gets no push from that schema.
 
+use fleet_core::num::CONTACT;
 use fleet_core::params::SphereFrom;
+use fleet_core::wire::Perception;
 use glam::Vec2;
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
@@ -52,6 +54,42 @@ pub fn avoid_static_obstacle(p: Vec2, c: Vec2, radius: f32, sphere: f32, gain: f
     let d = d2.sqrt();
     let magnitude = if d > radius + contact { gain * (sphere - d) / (sphere - radius) } else { inside };
     if d > 0.0 { away * (magnitude / d) } else { Vec2::ZERO }
+}
+
+/// avoid-static-obstacle summed over what a robot at `pos` perceives in
+/// slice `p`: its obstacles, their radius grown by `clearance`, or with a
+/// sonar (`sonar`) every return as a point obstacle of radius `clearance`.
+/// `sphere` is the nominal sphere of influence, made effective by
+/// [`effective_sphere`] with `margin` and `from`.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn avoid_perceived_obstacles(
+    p: &Perception,
+    pos: Vec2,
+    sonar: bool,
+    clearance: f32,
+    (sphere, margin, from): (f32, f32, SphereFrom),
+    gain: f32,
+    inside: f32,
+) -> Vec2 {
+    let mut sum = Vec2::ZERO;
+    if sonar {
+        let radius = clearance;
+        let sphere = effective_sphere(radius, sphere, margin, from);
+        for (k, &range) in p.sonar().iter().enumerate() {
+            if range < p.sonar_max_range {
+                let dir = Vec2::from_angle(TAU * k as f32 / p.n_sonar as f32);
+                sum += avoid_static_obstacle(pos, pos + dir * range, radius, sphere, gain, inside, CONTACT);
+            }
+        }
+    } else {
+        for o in p.obstacles() {
+            let radius = o.radius + clearance;
+            let sphere = effective_sphere(radius, sphere, margin, from);
+            sum += avoid_static_obstacle(pos, o.centre.into(), radius, sphere, gain, inside, CONTACT);
+        }
+    }
+    sum
 }
 
 /// probe: `gain * heading` while there is ungrazed ground ahead, else zero.
