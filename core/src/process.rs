@@ -128,6 +128,22 @@ pub fn pin(pid: u32, cpus: &[usize]) -> std::io::Result<()> {
     Ok(())
 }
 
+/// A new folder only this user may use (`mkdtemp`: mode 0700, never an
+/// existing folder or a link), named `TEMPLATE` plus six random characters;
+/// `template` names it whole in the error.
+pub fn private_dir(template: &std::path::Path) -> std::io::Result<std::path::PathBuf> {
+    use std::os::unix::ffi::OsStrExt;
+    let mut bytes = template.as_os_str().as_bytes().to_vec();
+    bytes.extend_from_slice(b"XXXXXX\0");
+    // SAFETY: a NUL-terminated template that mkdtemp fills in place.
+    let made = unsafe { libc::mkdtemp(bytes.as_mut_ptr().cast()) };
+    if made.is_null() {
+        return Err(std::io::Error::last_os_error());
+    }
+    bytes.pop();
+    Ok(std::path::PathBuf::from(std::ffi::OsStr::from_bytes(&bytes)))
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

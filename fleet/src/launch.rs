@@ -305,19 +305,10 @@ impl RunDir {
     /// A fresh folder for the run of the fleet `claim` holds.
     pub(crate) fn new(claim: &isolation::Claim, setup: &Setup) -> Result<RunDir> {
         use std::io::Write;
-        use std::os::unix::ffi::OsStrExt;
         use std::os::unix::fs::OpenOptionsExt;
-        let template = std::env::temp_dir().join(format!("{}XXXXXX", isolation::prefix(claim.fleet())));
-        let mut bytes = template.as_os_str().as_bytes().to_vec();
-        bytes.push(0);
-        // SAFETY: a NUL-terminated template that mkdtemp fills in place.
-        let made = unsafe { libc::mkdtemp(bytes.as_mut_ptr().cast()) };
-        if made.is_null() {
-            let e = std::io::Error::last_os_error();
-            return Err(e).with_context(|| format!("cannot create a run folder {}", template.display()));
-        }
-        bytes.pop();
-        let dir = PathBuf::from(std::ffi::OsStr::from_bytes(&bytes));
+        let template = std::env::temp_dir().join(isolation::prefix(claim.fleet()));
+        let dir = fleet_core::process::private_dir(&template)
+            .with_context(|| format!("cannot create a run folder {}XXXXXX", template.display()))?;
         let d = RunDir { setup: dir.join("setup.json"), dir };
         let mut file = std::fs::OpenOptions::new()
             .write(true)

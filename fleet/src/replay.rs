@@ -309,18 +309,10 @@ struct TempDir(PathBuf);
 
 impl TempDir {
     fn new() -> Result<TempDir> {
-        use std::os::unix::ffi::OsStrExt;
-        let template = std::env::temp_dir().join("fleet-replay.XXXXXX");
-        let mut bytes = template.as_os_str().as_bytes().to_vec();
-        bytes.push(0);
-        // SAFETY: a NUL-terminated template that mkdtemp fills in place.
-        let made = unsafe { libc::mkdtemp(bytes.as_mut_ptr().cast()) };
-        if made.is_null() {
-            let e = std::io::Error::last_os_error();
-            return Err(e).with_context(|| format!("cannot create a folder {}", template.display()));
-        }
-        bytes.pop();
-        Ok(TempDir(PathBuf::from(std::ffi::OsStr::from_bytes(&bytes))))
+        let template = std::env::temp_dir().join("fleet-replay.");
+        let dir = fleet_core::process::private_dir(&template)
+            .with_context(|| format!("cannot create a folder {}XXXXXX", template.display()))?;
+        Ok(TempDir(dir))
     }
 }
 
