@@ -34,7 +34,13 @@ impl Faults {
 
     /// Are any faults planned?
     pub fn planned(&self) -> bool {
-        !self.plan.kills.is_empty()
+        !self.plan.kills.is_empty() || !self.plan.late.is_empty()
+    }
+
+    /// Does robot `robot` keep its previous command in step `t` (a
+    /// real-time run's late command, replayed)?
+    pub fn held(&self, robot: usize, t: u32) -> bool {
+        self.plan.late_at(robot, t)
     }
 
     /// The `n`th (from 0) planned kill carried out at the start of step `t`
@@ -48,6 +54,19 @@ impl Faults {
     /// of step `t` ([`FaultPlan::rejoins_at`]).
     pub fn rejoin_due(&self, t: u32, n: usize) -> Option<usize> {
         self.plan.rejoins_at(t).nth(n)
+    }
+
+    /// Plan kill `k` too (one asked from the live view, for the step about
+    /// to start): it is carried out, recorded and followed by a restart
+    /// exactly as a kill planned from the start.
+    pub fn add_kill(&mut self, k: Kill) {
+        let at = self.plan.kills.partition_point(|e| (e.step, e.robot) <= (k.step, k.robot));
+        self.plan.kills.insert(at, k);
+    }
+
+    /// Is `robot` down from a planned kill and due to come back after step `t`?
+    pub fn awaiting_rejoin(&self, robot: usize, t: u32) -> bool {
+        self.plan.awaiting_rejoin(robot, t)
     }
 
     /// The incarnation robot `robot`'s agent runs.

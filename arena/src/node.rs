@@ -38,7 +38,7 @@ use fleet_core::channels::{
     self, ChannelError, Ipc, Listener, Liveness, MONITOR_WAIT_EVENT, MONITOR_WINDOW, Notifier, Publisher, RECORD_EVENT,
     Role, SHUTDOWN_EVENT, Subscriber, TICK_EVENT, WaitMode, event_id, spin_until,
 };
-use fleet_core::config::Setup;
+use fleet_core::config::{Kill, Setup};
 use fleet_core::latency::{LatencyReport, Profiler, now_ns};
 use fleet_core::result::RunResult;
 use fleet_core::wire::{
@@ -87,11 +87,21 @@ pub struct ArenaArgs {
     /// more than MONITOR_WINDOW steps ahead of what it has recorded.
     #[arg(long)]
     pub monitor: bool,
+    /// A monitor watches this fleet without recording it (a live view
+    /// only): wait until it is ready, then never wait for it again.
+    #[arg(long, conflicts_with = "monitor")]
+    pub watcher: bool,
     /// Latency profiling: stamp every slice, publish each step's samples
     /// and report their histograms.
     #[arg(long)]
     pub latency: bool,
 }
+
+/// Room for the live view's controls of one step boundary, made before the
+/// first step (more grow it: they come from a person, not every step).
+const LIVE_CONTROLS: usize = 64;
+/// How often a paused arena looks for its resumption.
+const PAUSE_POLL: Duration = Duration::from_millis(100);
 
 /// A live monitor that records nothing for this long is let go (long: on a
 /// machine busy with other work a low-priority monitor can be slow).
@@ -106,6 +116,8 @@ struct MonitorLink {
     recorded: Option<u32>,
     /// Gone, or never asked for: nobody to wait for.
     lost: bool,
+    /// A watcher (`--watcher`): waited for once, at start-up.
+    watcher: bool,
 }
 
 /// What the arena reports when the run is over (one JSON line on stdout).
@@ -239,13 +251,23 @@ impl ArenaPorts {
     }
 
     /// Take every command, announcement and control message that has come.
-    fn pump(&self, inputs: &mut Inputs, t: u32, world: &World, args: &ArenaArgs) -> Result<(), ChannelError> {
+    fn pump(
+        &self,
+        inputs: &mut Inputs,
+        t: u32,
+        world: &World,
+        faults: &Faults,
+        args: &ArenaArgs,
+    ) -> Result<(), ChannelError> {
         let n = inputs.fresh.len();
         while let Some(s) = self.commands.receive().map_err(channels::failed("receive a command"))? {
             let cmd = *s.payload();
             let i = cmd.robot as usize;
             if i < n && cmd.step == t && !world.robots()[i].failed && !inputs.fresh[i] {
-                inputs.commands[i] = cmd;
+                // A late command replayed: the motors keep the last one.
+                if !faults.held(i, t) {
+                    inputs.commands[i] = cmd;
+                }
                 inputs.fresh[i] = true;
                 if args.latency {
                     inputs.arrived[i] = now_ns();
@@ -276,6 +298,9 @@ impl ArenaPorts {
                 Ok(ControlKind::AgentExited) if i < n => inputs.exited[i] = true,
                 Ok(ControlKind::Stop) => inputs.stop = true,
                 Ok(ControlKind::MonitorExited) => inputs.monitor_exited = true,
+                // Applied at the next step boundary ([`Arena::apply_live`]).
+                Ok(ControlKind::Kill | ControlKind::Restart | ControlKind::SetDropRate | ControlKind::SetRange)
+                | Ok(ControlKind::Pause | ControlKind::Resume) => inputs.live.push(m),
                 _ => {}
             }
         }
@@ -318,6 +343,8 @@ struct Inputs {
     monitor_exited: bool,
     stop: bool,
     late: u64,
+    /// The live view's controls not yet applied, in the order they came.
+    live: Vec<Control>,
 }
 
 impl Inputs {
@@ -332,6 +359,7 @@ impl Inputs {
             monitor_exited: false,
             stop: false,
             late: 0,
+            live: Vec::with_capacity(LIVE_CONTROLS),
         }
     }
 }
@@ -361,6 +389,10 @@ struct Arena {
     next_tick: Instant,
     /// Stopped before its end (Ctrl-C, or the launcher asked).
     stopped: bool,
+    /// Paused from the live view.
+    paused: bool,
+    /// The kills among the plan's that the live view asked for.
+    live_kills: Vec<Kill>,
     allocations: fleet_core::alloc::LoopCount,
 }
 
@@ -389,8 +421,9 @@ impl Arena {
         let n = setup.config.robots;
         let scenario = scenario_of(&setup).context("cannot generate the world")?;
         let world = World::of_setup(&scenario, &setup)?;
-        let ports = ArenaPorts::open(&args.fleet_id, n, args.latency, args.monitor)?;
-        let link = MonitorLink { ready: false, recorded: None, lost: ports.monitor_status.is_none() };
+        let ports = ArenaPorts::open(&args.fleet_id, n, args.latency, args.monitor || args.watcher)?;
+        let link =
+            MonitorLink { ready: false, recorded: None, lost: ports.monitor_status.is_none(), watcher: args.watcher };
         Ok(Arena {
             profiler: args.latency.then(|| Profiler::new(n)),
             faults: Faults::new(&setup.config.faults, n),
@@ -401,6 +434,8 @@ impl Arena {
             started,
             next_tick: Instant::now(),
             stopped: false,
+            paused: false,
+            live_kills: Vec::new(),
             allocations: fleet_core::alloc::LoopCount::from_env(),
             args,
             setup,
@@ -416,7 +451,7 @@ impl Arena {
     }
 
     fn pump(&mut self, t: u32) -> Result<()> {
-        Ok(self.ports.pump(&mut self.inputs, t, &self.world, &self.args)?)
+        Ok(self.ports.pump(&mut self.inputs, t, &self.world, &self.faults, &self.args)?)
     }
 
     fn wait(&self, until: Instant) -> Result<bool> {
@@ -473,11 +508,16 @@ impl Arena {
     fn step(&mut self) -> Result<()> {
         let t = self.world.step_count() + 1;
         self.pump(t)?;
-        if self.inputs.stop {
+        self.apply_live(t)?;
+        if self.inputs.stop || self.stopped {
             self.stopped = true;
             return Ok(());
         }
-        if !self.link.lost && t > MONITOR_WINDOW && self.link.recorded.is_none_or(|r| r < t - MONITOR_WINDOW) {
+        if !self.link.lost
+            && !self.link.watcher
+            && t > MONITOR_WINDOW
+            && self.link.recorded.is_none_or(|r| r < t - MONITOR_WINDOW)
+        {
             self.sync(Some(t - MONITOR_WINDOW), t)?;
         }
         self.apply_kills(t)?;
@@ -485,7 +525,7 @@ impl Arena {
         if self.stopped {
             return Ok(());
         }
-        self.publish_slices()?;
+        self.publish_slices(t)?;
         self.collect(t)?;
         if self.stopped {
             return Ok(());
@@ -494,10 +534,69 @@ impl Arena {
         self.world.step(&self.inputs.commands);
         self.publish_latency(t)?;
         self.ports.publish_world(&self.world)?;
-        if !self.link.lost {
+        // A watcher looks when it likes: a wake-up per step would cost the loop.
+        if !self.link.lost && !self.link.watcher {
             self.ports.tell_monitor(RECORD_EVENT)?;
         }
         Ok(())
+    }
+
+    /// The live view's controls, at the boundary before step `t`: a kill
+    /// joins the plan for `t` (and is carried out as a planned one), a
+    /// restart is asked of the launcher (the robot rejoins once its new
+    /// agent has announced itself), a drop rate or range is in force from
+    /// `t`, and a pause holds the run here, applying what else comes, until
+    /// it is resumed or stopped. Each is announced on the events; a control
+    /// that no longer applies (a kill of a robot that is down, a restart of
+    /// one that is up or comes back by itself) is said and let be.
+    fn apply_live(&mut self, t: u32) -> Result<()> {
+        let n = self.robots();
+        loop {
+            for k in 0..self.inputs.live.len() {
+                let m = self.inputs.live[k];
+                let i = m.robot as usize;
+                let down = |a: &Arena| a.world.robots()[i].failed;
+                match ControlKind::try_from(m.kind) {
+                    Ok(ControlKind::Kill) if i < n && !down(self) => {
+                        let kill = Kill { robot: i, step: t };
+                        self.faults.add_kill(kill);
+                        self.live_kills.push(kill);
+                    }
+                    Ok(ControlKind::Restart) if i < n && down(self) && !self.faults.awaiting_rejoin(i, t) => {
+                        self.ports.emit(EventKind::RestartRequest, t, i, 0, 0)?;
+                    }
+                    Ok(ControlKind::SetDropRate) if (0.0..=1.0).contains(&m.value) => {
+                        self.setup.config.drop_rate_from(t, m.value);
+                        self.ports.emit(EventKind::DropRateSet, t, 0, m.value.to_bits(), 0)?;
+                    }
+                    Ok(ControlKind::SetRange) if m.value.is_finite() && m.value >= 0.0 => {
+                        self.setup.config.range_from(t, m.value);
+                        self.ports.emit(EventKind::RangeSet, t, 0, m.value.to_bits(), 0)?;
+                    }
+                    Ok(ControlKind::Pause) if !self.paused => {
+                        self.paused = true;
+                        self.ports.emit(EventKind::Paused, t, 0, 0, 0)?;
+                    }
+                    Ok(ControlKind::Resume) if self.paused => {
+                        self.paused = false;
+                        self.ports.emit(EventKind::Resumed, t, 0, 0, 0)?;
+                        // Real time starts its clock again.
+                        self.next_tick = Instant::now();
+                    }
+                    Ok(ControlKind::Pause | ControlKind::Resume) => {}
+                    _ => eprintln!("arena: a live control ({m:?}) does not apply before step {t}; ignored"),
+                }
+            }
+            self.inputs.live.clear();
+            if !self.paused || self.inputs.stop {
+                return Ok(());
+            }
+            if !self.wait(Instant::now() + PAUSE_POLL)? {
+                self.stopped = true;
+                return Ok(());
+            }
+            self.pump(t)?;
+        }
     }
 
     /// The planned kills of step `t`, carried out by the launcher once the
@@ -509,7 +608,8 @@ impl Arena {
             let i = k.robot;
             self.sync(Some(t - 1), t)?;
             self.inputs.killed[i] = false;
-            self.ports.emit(EventKind::KillRequest, k.step, i, 0, 0)?;
+            let live = self.live_kills.contains(&k);
+            self.ports.emit(EventKind::KillRequest, k.step, i, live as u32, 0)?;
             let until = Instant::now() + Duration::from_secs(self.args.kill_timeout);
             while !self.inputs.killed[i] && Instant::now() < until {
                 if !self.wait(until)? {
@@ -565,11 +665,13 @@ impl Arena {
         Ok(())
     }
 
-    /// Publish every live robot's slice, then wake every agent at once.
-    fn publish_slices(&mut self) -> Result<()> {
+    /// Publish every live robot's slice of step `t`, then wake every agent
+    /// at once.
+    fn publish_slices(&mut self, t: u32) -> Result<()> {
         if self.profiler.is_some() {
             self.t_begin = now_ns();
         }
+        let radio = self.setup.config.degradation_at(t);
         for (i, publisher) in self.ports.slices.iter().enumerate() {
             self.inputs.fresh[i] = false;
             if self.world.robots()[i].failed {
@@ -579,6 +681,7 @@ impl Arena {
             let mut slice = unsafe { channels::loan_zeroed(publisher) }?;
             let p: &mut Perception = slice.payload_mut();
             self.world.perceive(i, p);
+            (p.radio_drop_rate, p.radio_range) = (radio.drop_rate, radio.range);
             if self.args.latency {
                 p.t_published = now_ns();
             }
@@ -717,7 +820,8 @@ impl Arena {
     /// `need` (`t`: the step in progress); let it go if it dies or stops
     /// making progress.
     fn sync(&mut self, need: Option<u32>, t: u32) -> Result<()> {
-        if self.ports.monitor_status.is_none() {
+        // A watcher is waited for once, until it is ready.
+        if self.ports.monitor_status.is_none() || (self.link.watcher && need.is_some()) {
             return Ok(());
         }
         // Start-up, agents and monitor together, takes at most --startup-timeout.

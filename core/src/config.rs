@@ -97,6 +97,10 @@ pub enum ConfigError {
     BehaviourLevel(String),
     #[error("radio schedule step {step}: drop rate {rate} is outside 0..=1")]
     ScheduleRate { step: u32, rate: f32 },
+    #[error("radio schedule step {step}: range {range} ft must be a non-negative number of feet")]
+    ScheduleRange { step: u32, range: f32 },
+    #[error("robot {robot} rejoins at step {step}, but no kill of it comes before")]
+    RejoinUnkilled { robot: usize, step: u32 },
     #[error("--robots {robots} does not match the world file {origin}, which starts {}", count(*starts as u64, "robot"))]
     WorldRobots { robots: usize, starts: usize, origin: String },
 }
@@ -118,6 +122,24 @@ impl FromStr for Kill {
         let step = t.parse().map_err(|_| format!("'{t}' in '{s}' is not a step number"))?;
         Ok(Kill { robot, step })
     }
+}
+
+/// A rejoin at a step of its own: robot `robot`'s restarted agent comes
+/// back at the start of step `step` (a restart asked from the live view, as
+/// its recording tells it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Rejoin {
+    pub robot: usize,
+    pub step: u32,
+}
+
+/// A command that came after its step (a real-time run, as its recording
+/// tells it): robot `robot` kept its previous command in step `step`, though
+/// its controller ran and its radio message went out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Late {
+    pub robot: usize,
+    pub step: u32,
 }
 
 /// Kills drawn from a run's seed (`--kill-random K[@STEP]`, a grid's
@@ -143,6 +165,16 @@ pub struct FaultPlan {
     pub restart: bool,
     /// Steps between a kill and the restarted agent's rejoining.
     pub restart_delay: u32,
+    /// Rejoins at steps of their own, sorted by step: the first after a
+    /// kill of its robot (and before the robot's next kill) is when that
+    /// kill's robot comes back, whatever `restart` says. A run steered from
+    /// the live view is replayed with these.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rejoins: Vec<Rejoin>,
+    /// Commands applied late, sorted by step then robot: a real-time run
+    /// replayed keeps each robot's previous command where its run did.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub late: Vec<Late>,
 }
 
 /// Steps within which `--kill-random` kills fall when no step is given
@@ -181,9 +213,39 @@ impl FaultPlan {
             .collect())
     }
 
-    /// The step at which a robot killed at `step` rejoins, if it restarts.
+    /// The step at which a robot killed at `step` rejoins by the restart
+    /// rule (`restart`, `restart_delay`), if it restarts.
     pub fn rejoin_step(&self, step: u32) -> Option<u32> {
         self.restart.then(|| step.max(1) + self.restart_delay)
+    }
+
+    /// The step at which the robot of kill `k` comes back, if it does: its
+    /// own rejoin (see [`FaultPlan::rejoins`]), else the restart rule.
+    pub fn back_at(&self, k: &Kill) -> Option<u32> {
+        let from = k.step.max(1);
+        let next_kill =
+            self.kills.iter().filter(|e| e.robot == k.robot && e.step.max(1) > from).map(|e| e.step.max(1)).min();
+        let own = self.rejoins.iter().filter(|r| r.robot == k.robot && r.step > from).map(|r| r.step).min();
+        match own {
+            Some(s) if next_kill.is_none_or(|n| s <= n) => Some(s),
+            _ => self.rejoin_step(k.step),
+        }
+    }
+
+    /// Does robot `robot` keep its previous command in step `t` (a planned
+    /// late command)?
+    pub fn late_at(&self, robot: usize, t: u32) -> bool {
+        !self.late.is_empty() && self.late.binary_search_by_key(&(t, robot), |l| (l.step, l.robot)).is_ok()
+    }
+
+    /// Is the robot of a kill of `robot` at `step` started again? A kill
+    /// the plan does not hold (one asked from the live view) follows the
+    /// restart rule.
+    pub fn restarts(&self, robot: usize, step: u32) -> bool {
+        match self.kills.iter().find(|k| k.robot == robot && k.step == step) {
+            Some(k) => self.back_at(k).is_some(),
+            None => self.restart,
+        }
     }
 
     /// The kills carried out at the start of step `t` (a start-up kill, step
@@ -194,18 +256,35 @@ impl FaultPlan {
 
     /// The robots whose restarted agents rejoin at the start of step `t`.
     pub fn rejoins_at(&self, t: u32) -> impl Iterator<Item = usize> + '_ {
-        self.kills.iter().filter(move |k| self.rejoin_step(k.step) == Some(t)).map(|k| k.robot)
+        self.kills.iter().filter(move |k| self.back_at(k) == Some(t)).map(|k| k.robot)
     }
 
     /// Is `robot` down from a planned kill and due to rejoin after step `t`?
     pub fn awaiting_rejoin(&self, robot: usize, t: u32) -> bool {
         self.kills
             .iter()
-            .any(|k| k.robot == robot && k.step.max(1) <= t && self.rejoin_step(k.step).is_some_and(|back| back > t))
+            .any(|k| k.robot == robot && k.step.max(1) <= t && self.back_at(k).is_some_and(|back| back > t))
     }
 
     fn validate(&mut self, robots: usize, max_steps: u32) -> Result<(), ConfigError> {
         self.kills.sort_by_key(|k| (k.step, k.robot));
+        self.rejoins.sort_by_key(|r| (r.step, r.robot));
+        self.late.sort_by_key(|l| (l.step, l.robot));
+        self.late.dedup();
+        if let Some(l) = self.late.iter().find(|l| l.robot >= robots) {
+            return Err(ConfigError::KillRobot { robot: l.robot, robots });
+        }
+        for r in &self.rejoins {
+            if r.robot >= robots {
+                return Err(ConfigError::KillRobot { robot: r.robot, robots });
+            }
+            if r.step > max_steps {
+                return Err(ConfigError::KillStep { step: r.step, max_steps });
+            }
+            if !self.kills.iter().any(|k| k.robot == r.robot && k.step.max(1) < r.step) {
+                return Err(ConfigError::RejoinUnkilled { robot: r.robot, step: r.step });
+            }
+        }
         if self.restart && self.restart_delay == 0 {
             return Err(ConfigError::RestartDelay(0));
         }
@@ -218,7 +297,7 @@ impl FaultPlan {
             }
             let earlier = self.kills[..i].iter().rfind(|e| e.robot == k.robot);
             if let Some(e) = earlier {
-                let still_down = match self.rejoin_step(e.step) {
+                let still_down = match self.back_at(e) {
                     Some(back) => k.step < back,
                     None => true,
                 };
@@ -251,6 +330,11 @@ pub struct RunConfig {
     /// Changes of the drop rate during the run: from step `.0` on, the drop
     /// rate is `.1` (sorted by step; `--radio-off-at S` is `(S, 1.0)`).
     pub radio_schedule: Vec<(u32, f32)>,
+    /// Changes of the radio's range during the run: from step `.0` on, it
+    /// is `.1` feet (sorted by step; a range set from the live view, as
+    /// its recording tells it).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub range_schedule: Vec<(u32, f32)>,
     pub max_steps: u32,
     pub faults: FaultPlan,
     /// Values of the parameter set changed for this run (`--set`, a grid
@@ -293,8 +377,9 @@ impl RunConfig {
             mass: MassVariant::Baseline,
             degradation: Degradation::default(),
             radio_schedule: Vec::new(),
+            range_schedule: Vec::new(),
             max_steps: params.world.max_steps.value,
-            faults: FaultPlan { kills: Vec::new(), random: None, restart: false, restart_delay: DEFAULT_RESTART_DELAY },
+            faults: FaultPlan { restart_delay: DEFAULT_RESTART_DELAY, ..FaultPlan::default() },
             set: Overrides::new(),
             behaviour: None,
             world: None,
@@ -311,6 +396,18 @@ impl RunConfig {
         Ok(())
     }
 
+    /// The drop rate is `rate` from `step` on, over any change planned for
+    /// that step (a rate set from the live view). The schedule stays sorted.
+    pub fn drop_rate_from(&mut self, step: u32, rate: f32) {
+        insert_from(&mut self.radio_schedule, step, rate);
+    }
+
+    /// The radio's range is `range` feet from `step` on (as
+    /// [`RunConfig::drop_rate_from`]).
+    pub fn range_from(&mut self, step: u32, range: f32) {
+        insert_from(&mut self.range_schedule, step, range);
+    }
+
     /// The radio degradation in force when messages are read at `step`.
     #[inline]
     pub fn degradation_at(&self, step: u32) -> Degradation {
@@ -318,6 +415,11 @@ impl RunConfig {
         for &(from, rate) in &self.radio_schedule {
             if from <= step {
                 d.drop_rate = rate;
+            }
+        }
+        for &(from, range) in &self.range_schedule {
+            if from <= step {
+                d.range = range;
             }
         }
         d
@@ -343,6 +445,12 @@ impl RunConfig {
                 return Err(ConfigError::ScheduleRate { step, rate });
             }
         }
+        self.range_schedule.sort_by_key(|&(step, _)| step);
+        for &(step, range) in &self.range_schedule {
+            if !(range.is_finite() && range >= 0.0) {
+                return Err(ConfigError::ScheduleRange { step, range });
+            }
+        }
         if let Some(b) = &self.behaviour {
             if b.task != self.task {
                 return Err(ConfigError::BehaviourTask { name: b.name.clone(), theirs: b.task, task: self.task });
@@ -361,6 +469,13 @@ impl RunConfig {
         self.faults.validate(self.robots, self.max_steps)?;
         self.degradation.validate()
     }
+}
+
+/// Put `(step, value)` into a schedule sorted by step, after every entry
+/// for `step` or before it: in force from `step`, over any entry for it.
+fn insert_from(schedule: &mut Vec<(u32, f32)>, step: u32, value: f32) {
+    let at = schedule.partition_point(|&(s, _)| s <= step);
+    schedule.insert(at, (step, value));
 }
 
 /// Why a run could not be set up.
@@ -568,6 +683,16 @@ mod tests {
         assert!(with(vec![Kill { robot: 0, step: 10 }, Kill { robot: 0, step: 50 }], false).is_err());
         assert!(with(vec![Kill { robot: 0, step: 10 }, Kill { robot: 0, step: 15 }], true).is_err());
         assert!(with(vec![Kill { robot: 0, step: 10 }, Kill { robot: 0, step: 50 }], true).is_ok());
+        // A rejoin of its own needs a kill before it, and lets the robot be killed again after.
+        let mut c = base.clone();
+        c.faults.kills = vec![Kill { robot: 0, step: 10 }, Kill { robot: 0, step: 50 }];
+        c.faults.rejoins = vec![Rejoin { robot: 0, step: 20 }];
+        assert!(c.validate().is_ok());
+        c.faults.rejoins = vec![Rejoin { robot: 1, step: 20 }];
+        assert_eq!(c.validate().unwrap_err(), ConfigError::RejoinUnkilled { robot: 1, step: 20 });
+        c.range_schedule = vec![(5, f32::NAN)];
+        c.faults.rejoins.clear();
+        assert!(c.validate().unwrap_err().to_string().contains("range NaN ft"));
     }
 
     #[test]
@@ -577,16 +702,29 @@ mod tests {
             random: None,
             restart: true,
             restart_delay: 10,
+            rejoins: Vec::new(),
+            late: vec![Late { robot: 0, step: 12 }],
         };
+        assert!(plan.late_at(0, 12) && !plan.late_at(0, 13) && !plan.late_at(1, 12));
         assert_eq!(plan.kills_at(1).map(|k| k.robot).collect::<Vec<_>>(), vec![2]);
         assert_eq!(plan.kills_at(30).map(|k| k.robot).collect::<Vec<_>>(), vec![1]);
         assert_eq!(plan.kills_at(0).count(), 0);
         assert_eq!(plan.rejoins_at(11).collect::<Vec<_>>(), vec![2]);
         assert_eq!(plan.rejoins_at(40).collect::<Vec<_>>(), vec![1]);
         assert!(plan.awaiting_rejoin(1, 35) && !plan.awaiting_rejoin(1, 40) && !plan.awaiting_rejoin(1, 29));
-        let no_restart = FaultPlan { restart: false, ..plan };
+        let no_restart = FaultPlan { restart: false, ..plan.clone() };
         assert_eq!(no_restart.rejoins_at(11).count(), 0);
         assert!(!no_restart.awaiting_rejoin(1, 35));
+        // A rejoin of its own overrides the rule for its kill only.
+        let own = FaultPlan { rejoins: vec![Rejoin { robot: 1, step: 33 }], ..plan.clone() };
+        assert_eq!(own.rejoins_at(33).collect::<Vec<_>>(), vec![1]);
+        assert_eq!(own.rejoins_at(40).count(), 0);
+        assert_eq!(own.rejoins_at(11).collect::<Vec<_>>(), vec![2]);
+        assert!(own.awaiting_rejoin(1, 32) && !own.awaiting_rejoin(1, 33));
+        let own = FaultPlan { rejoins: vec![Rejoin { robot: 1, step: 77 }], ..no_restart.clone() };
+        assert_eq!(own.rejoins_at(77).collect::<Vec<_>>(), vec![1]);
+        assert!(own.restarts(1, 30) && !own.restarts(2, 0) && !own.restarts(0, 50));
+        assert!(plan.restarts(0, 50), "a kill the plan does not hold follows the rule");
     }
 
     #[test]

@@ -14,8 +14,9 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped on every change to a payload's layout or meaning, or to the
-/// services processes talk over (4: the monitor's own event, `to-monitor`).
-pub const PROTOCOL_VERSION: u32 = 4;
+/// services processes talk over (5: the radio's conditions in every slice,
+/// and the live view's controls and events).
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// Most robots in one fleet.
 pub const MAX_ROBOTS: usize = 128;
@@ -169,7 +170,7 @@ pub struct RobotSeen {
 /// (`graze[r][c / 64] >> (c % 64)`) is the cell `graze_origin + (c, r)`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
-#[type_name("fleet.Perception.v2")]
+#[type_name("fleet.Perception.v5")]
 pub struct Perception {
     /// Monotonic clock (ns) when the arena published this slice; 0 unless
     /// latency profiling is on.
@@ -194,6 +195,13 @@ pub struct Perception {
     pub graze_origin: [i32; 2],
     /// Side of a graze cell, in feet.
     pub graze_cell: f32,
+    /// The radio's drop rate in force this step, in `[0, 1]`: the simulated
+    /// channel's, which the agent's receiving applies (a run's
+    /// `--drop-rate` and schedule, or a rate set from the live view), not
+    /// something the controller perceives.
+    pub radio_drop_rate: f32,
+    /// The radio's range in force this step, in feet (likewise).
+    pub radio_range: f32,
     pub obstacles: [ObstacleSeen; MAX_OBSTACLES],
     pub attractors: [AttractorSeen; MAX_ATTRACTORS],
     pub robots: [RobotSeen; MAX_ROBOTS],
@@ -221,6 +229,8 @@ impl Perception {
         n_graze_rows: 0,
         graze_origin: [0; 2],
         graze_cell: 0.0,
+        radio_drop_rate: 0.0,
+        radio_range: 0.0,
         obstacles: [ObstacleSeen { centre: [0.0; 2], radius: 0.0 }; MAX_OBSTACLES],
         attractors: [AttractorSeen { id: NONE, position: [0.0; 2], mass: 0.0, carried: 0 }; MAX_ATTRACTORS],
         robots: [RobotSeen { id: 0, position: [0.0; 2] }; MAX_ROBOTS],
@@ -413,6 +423,19 @@ wire_enum! {
         Stopped = 8,
         /// The monitor died or stopped answering; the run goes on unrecorded.
         MonitorLost = 9,
+        /// The arena asks the launcher to start `robot`'s next agent (a
+        /// restart asked from the live view); it rejoins once announced.
+        RestartRequest = 10,
+        /// From `step` on the radio drops messages at rate `value` (the
+        /// `f32` bits), as asked from the live view.
+        DropRateSet = 11,
+        /// From `step` on the radio's range is `value` (the `f32` bits) feet,
+        /// as asked from the live view.
+        RangeSet = 12,
+        /// The run is paused before `step` (asked from the live view).
+        Paused = 13,
+        /// The run resumes with `step`.
+        Resumed = 14,
     }
 }
 
@@ -478,16 +501,31 @@ wire_enum! {
         Stop = 2,
         /// The monitor process exited: stop waiting for it.
         MonitorExited = 3,
+        /// From the live view (the monitor): kill `robot` at the next step.
+        Kill = 4,
+        /// From the live view: start `robot`'s next agent (it is down).
+        Restart = 5,
+        /// From the live view: the drop rate is `value` from the next step.
+        SetDropRate = 6,
+        /// From the live view: the radio's range is `value` feet from the next step.
+        SetRange = 7,
+        /// From the live view: step no further until resumed.
+        Pause = 8,
+        /// From the live view: step on.
+        Resume = 9,
     }
 }
 
-/// A message from the launcher to the arena.
+/// A message to the arena: from the launcher, or from the live view.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("fleet.Control.v2")]
+#[type_name("fleet.Control.v5")]
 pub struct Control {
     pub robot: u32,
     pub step: u32,
+    /// The rate or range of [`ControlKind::SetDropRate`] and
+    /// [`ControlKind::SetRange`].
+    pub value: f32,
     /// A [`ControlKind`].
     pub kind: u8,
     pub _pad: [u8; 3],
@@ -591,7 +629,7 @@ mod tests {
         check(&EventKind::ALL, |v| v as u8);
         check(&FailReason::ALL, |v| v as u8);
         check(&ControlKind::ALL, |v| v as u8);
-        assert_eq!(ControlKind::try_from(9).unwrap_err().to_string(), "9 is not a ControlKind");
+        assert_eq!(ControlKind::try_from(10).unwrap_err().to_string(), "10 is not a ControlKind");
     }
 
     #[test]

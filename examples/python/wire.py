@@ -22,7 +22,7 @@ import json
 # Bumped on every change to a payload's layout or meaning, or to the
 # services (core/src/wire.rs PROTOCOL_VERSION). Services carry it as the
 # attribute `fleet-protocol`, and the agent's Hello carries it too.
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 PROTOCOL_ATTRIBUTE = "fleet-protocol"
 
 MAX_ROBOTS = 128
@@ -76,7 +76,7 @@ class RobotSeen(ctypes.Structure):
     _fields_ = [("id", ctypes.c_uint32), ("position", Vec2)]
 
 
-@_named("fleet.Perception.v2")
+@_named("fleet.Perception.v5")
 class Perception(ctypes.Structure):
     """One robot's slice for one step (arena -> agent)."""
 
@@ -95,6 +95,8 @@ class Perception(ctypes.Structure):
         ("n_graze_rows", ctypes.c_uint32),
         ("graze_origin", ctypes.c_int32 * 2),
         ("graze_cell", ctypes.c_float),
+        ("radio_drop_rate", ctypes.c_float),
+        ("radio_range", ctypes.c_float),
         ("obstacles", ObstacleSeen * MAX_OBSTACLES),
         ("attractors", AttractorSeen * MAX_ATTRACTORS),
         ("robots", RobotSeen * MAX_ROBOTS),

@@ -102,6 +102,9 @@ pub struct LaunchOptions {
     pub misbehave: Vec<(usize, Misbehave)>,
     /// Programs of one's own started in place of the built-in agent.
     pub agent_commands: AgentCommands,
+    /// Serve the fleet live over the Foxglove WebSocket protocol here (the
+    /// monitor's server; `fleet run --live`).
+    pub live: Option<std::net::SocketAddr>,
 }
 
 impl Default for LaunchOptions {
@@ -120,6 +123,7 @@ impl Default for LaunchOptions {
             monitor_poll_ms: DEFAULT_MONITOR_POLL_MS,
             misbehave: Vec::new(),
             agent_commands: AgentCommands::default(),
+            live: None,
         }
     }
 }
@@ -166,7 +170,7 @@ impl RecordingInfo {
     fn from_monitor(path: &Path, report: Option<MonitorReport>, problem: Option<String>) -> RecordingInfo {
         match report {
             Some(r) => RecordingInfo {
-                path: r.path,
+                path: r.path.unwrap_or_else(|| path.to_path_buf()),
                 bytes: r.bytes,
                 messages: r.summary.messages.into_iter().collect(),
                 gaps: r.summary.gaps,
@@ -436,12 +440,17 @@ impl Fleet<'_> {
         cmd
     }
 
-    fn spawn_monitor(&self, path: &Path) -> Result<Child> {
+    /// Start the monitor: recording to `path`, serving the live view, or both.
+    fn spawn_monitor(&self, path: Option<&Path>) -> Result<Child> {
         let args = self.args;
         let mut cmd = self.command("monitor");
-        cmd.arg("--out")
-            .arg(path)
-            .args(["--compression", &args.compression.to_string()])
+        if let Some(path) = path {
+            cmd.arg("--out").arg(path);
+        }
+        if let Some(addr) = args.live {
+            cmd.args(["--live", &addr.to_string()]);
+        }
+        cmd.args(["--compression", &args.compression.to_string()])
             .args(["--poll-ms", &args.monitor_poll_ms.to_string()])
             .stdout(Stdio::piped());
         if args.rate.is_some() {
@@ -454,7 +463,9 @@ impl Fleet<'_> {
         self.spawn(&mut cmd, libc::SIGTERM, "the monitor")
     }
 
-    fn spawn_arena(&self, monitor: bool) -> Result<Child> {
+    /// Start the arena; `monitor`: one records the fleet (waited for), or
+    /// only watches it (`Watch`: waited for until it is ready).
+    fn spawn_arena(&self, monitor: MonitorRole) -> Result<Child> {
         let args = self.args;
         let mut cmd = self.command("arena");
         cmd.args(["--deadline-ms", &args.deadline_ms.to_string(), "--hang-limit", &args.hang_limit.to_string()])
@@ -463,9 +474,11 @@ impl Fleet<'_> {
         if let Some(hz) = args.rate {
             cmd.args(["--rate", &hz.to_string()]);
         }
-        if monitor {
-            cmd.arg("--monitor");
-        }
+        match monitor {
+            MonitorRole::Records => cmd.arg("--monitor"),
+            MonitorRole::Watches => cmd.arg("--watcher"),
+            MonitorRole::None => &mut cmd,
+        };
         if args.latency {
             cmd.arg("--latency");
         }
@@ -491,6 +504,16 @@ impl Fleet<'_> {
             Err(e) => eprintln!("fleet: cannot clean up fleet {}'s dead nodes: {e}", self.id),
         }
     }
+}
+
+/// What the fleet's monitor process does, if there is one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum MonitorRole {
+    None,
+    /// It records (and may serve the live view too): the arena keeps within its window.
+    Records,
+    /// It only serves the live view: the arena never waits for it once it is ready.
+    Watches,
 }
 
 /// With `--pin`: pin process `pid` to the `k`-th CPU (modulo their number)
@@ -587,7 +610,7 @@ impl Ports {
 
     fn tell_arena(&self, kind: ControlKind, robot: usize) -> Result<()> {
         self.control_out
-            .send_copy(Control { robot: robot as u32, step: 0, kind: kind as u8, _pad: [0; 3] })
+            .send_copy(Control { robot: robot as u32, step: 0, value: 0.0, kind: kind as u8, _pad: [0; 3] })
             .map_err(|e| anyhow!("{e:?}"))?;
         self.to_arena.notify_with_custom_event_id(event_id(CONTROL_EVENT)).map_err(|e| anyhow!("{e:?}"))?;
         Ok(())
@@ -682,13 +705,19 @@ impl Supervisor<'_> {
     /// Start the monitor (first: the arena waits until it has subscribed to
     /// everything), the arena, and one agent per robot.
     fn start(&mut self) -> Result<()> {
-        if let Some(path) = self.record {
-            let mut child = self.fleet.spawn_monitor(path)?;
+        let live = self.fleet.args.live.is_some();
+        if self.record.is_some() || live {
+            let mut child = self.fleet.spawn_monitor(self.record)?;
             self.monitor_out = Some(collect_stdout(&mut child));
             self.procs.monitor = Some(child);
-            self.procs.partial = Some(fleet_monitor::partial_path(path, self.fleet.id));
+            self.procs.partial = self.record.map(|path| fleet_monitor::partial_path(path, self.fleet.id));
         }
-        let mut arena = self.fleet.spawn_arena(self.record.is_some())?;
+        let role = match (self.record.is_some(), live) {
+            (true, _) => MonitorRole::Records,
+            (false, true) => MonitorRole::Watches,
+            (false, false) => MonitorRole::None,
+        };
+        let mut arena = self.fleet.spawn_arena(role)?;
         self.arena_out = Some(collect_stdout(&mut arena));
         self.procs.arena = Some(arena);
         for i in 0..self.setup.config.robots {
@@ -794,7 +823,7 @@ impl Supervisor<'_> {
                 "the arena of fleet {} did not start within {} s (it waits for every agent to announce itself{}); the fleet is stopped",
                 self.fleet.id,
                 limit.as_secs(),
-                if self.record.is_some() { " and for the monitor to be ready" } else { "" }
+                if self.procs.monitor.is_some() { " and for the monitor to be ready" } else { "" }
             );
         }
         Ok(None)
@@ -839,12 +868,17 @@ impl Supervisor<'_> {
                 Some(EventKind::KillRequest) if i < n => {
                     self.procs.agents[i].kill(&self.fleet);
                     self.ports.tell_arena(ControlKind::Killed, i)?;
-                    self.restart_if_asked(i)?;
+                    let again = self.setup.config.faults.restarts(i, ev.step);
+                    self.restart_if(again, i)?;
                 }
                 Some(EventKind::RobotFailed) if i < n && ev.reason == FailReason::Hung as u8 => {
                     // Alive but silent: it will not come back by itself.
                     self.procs.agents[i].kill(&self.fleet);
-                    self.restart_if_asked(i)?;
+                    self.restart_if(self.setup.config.faults.restart, i)?;
+                }
+                // From the live view: a robot that is down gets its next agent.
+                Some(EventKind::RestartRequest) if i < n && self.procs.agents[i].child.is_none() => {
+                    self.restart_if(true, i)?;
                 }
                 _ => {}
             }
@@ -852,10 +886,10 @@ impl Supervisor<'_> {
         Ok(())
     }
 
-    /// With `--restart`, start robot `i`'s next agent; one that cannot
-    /// start fails the launch.
-    fn restart_if_asked(&mut self, i: usize) -> Result<()> {
-        if self.setup.config.faults.restart && self.failure.is_none() {
+    /// If `again` (`--restart`, say), start robot `i`'s next agent; one
+    /// that cannot start fails the launch.
+    fn restart_if(&mut self, again: bool, i: usize) -> Result<()> {
+        if again && self.failure.is_none() {
             match self.procs.agents[i].restart(&self.fleet, i) {
                 Ok(()) => self.started += 1,
                 Err(e) => self.fail(e),
@@ -889,7 +923,7 @@ impl Supervisor<'_> {
                 self.fleet.clean();
                 let _ = self.ports.tell_arena(ControlKind::AgentExited, i);
                 if !self.interrupted {
-                    self.restart_if_asked(i)?;
+                    self.restart_if(self.setup.config.faults.restart, i)?;
                 }
             }
         }
@@ -976,7 +1010,13 @@ impl Supervisor<'_> {
     /// arena go); one that does not within its grace is killed. What became
     /// of the recording, unless there was none.
     fn close_monitor(&mut self) -> Option<RecordingInfo> {
-        let path = self.record?;
+        let Some(path) = self.record else {
+            // A live view only: it ends with the run, and has nothing to put in place.
+            if let Some(child) = self.procs.monitor.take() {
+                exit_within(child, Instant::now() + Duration::from_secs(MONITOR_EXIT_GRACE_SECS));
+            }
+            return None;
+        };
         let reader = self.monitor_out.take()?;
         if let Some(mut child) = self.procs.monitor.take() {
             let until = Instant::now() + Duration::from_secs(MONITOR_EXIT_GRACE_SECS);

@@ -25,7 +25,7 @@ use crate::launch::{LaunchOptions, Recording};
 use crate::sim::Sim;
 use crate::sweep::Transport;
 use anyhow::{Context, Result, bail};
-use fleet_core::config::{FaultPlan, Kill, Setup};
+use fleet_core::config::{FaultPlan, Kill, Late, Rejoin, RunConfig, Setup};
 use fleet_monitor::check::Ending;
 use fleet_monitor::recorder::{Compression, FaultEvent, fault_event};
 use serde::{Deserialize, Serialize};
@@ -123,51 +123,57 @@ fn kills_text(kills: &[Kill]) -> String {
     kills.iter().map(|k| format!("{}@{}", k.robot, k.step)).collect::<Vec<_>>().join(", ")
 }
 
-/// The fault plan of a recorded run: the recorded kills and rejoins, held
-/// against the setup's plan for the steps recorded (up to `last`).
+/// The fault plan of a recorded run: the recorded kills (planned, and
+/// asked from the live view) and rejoins, the planned ones held against the
+/// setup's plan for the steps recorded (up to `last`). A rejoin the restart
+/// rule does not give (a restart asked from the live view, or after a kill
+/// the plan does not restart) is planned at its own step.
 fn fault_plan(planned: &FaultPlan, events: &[FaultEvent], last: u32) -> Result<FaultPlan> {
-    let mut kills = Vec::new();
-    let mut rejoins = Vec::new();
+    let (mut kills, mut live, mut rejoins, mut late) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for e in events {
         match e {
-            FaultEvent::Killed { robot, step } => kills.push(Kill { robot: *robot, step: *step }),
-            FaultEvent::Rejoined { robot, step, .. } => rejoins.push((*robot, *step)),
+            FaultEvent::Killed { robot, step, live: false } => kills.push(Kill { robot: *robot, step: *step }),
+            FaultEvent::Killed { robot, step, live: true } => live.push(Kill { robot: *robot, step: *step }),
+            FaultEvent::Rejoined { robot, step, .. } => rejoins.push(Rejoin { robot: *robot, step: *step }),
             FaultEvent::Failed { robot, step, why } => bail!(
                 "robot {robot} failed at step {step} ({why}) without a planned kill: a replay cannot reproduce that"
             ),
+            FaultEvent::Late { robot, step } => late.push(Late { robot: *robot, step: *step }),
+            FaultEvent::DropRate { .. } | FaultEvent::Range { .. } => {}
         }
     }
     kills.sort_by_key(|k| (k.step, k.robot));
     let due: Vec<Kill> = planned.kills.iter().filter(|k| k.step.max(1) <= last).copied().collect();
-    let steered = planned.kills.is_empty();
-    if !steered && due != kills {
+    if due != kills {
         bail!(
-            "the recorded kills ({}) disagree with the setup's fault plan ({}) within the {last} steps recorded",
+            "the recorded planned kills ({}) disagree with the setup's fault plan ({}) within the {last} steps recorded",
             kills_text(&kills),
             kills_text(&due)
         );
     }
-    let random = if steered { None } else { planned.random };
-    let mut plan = FaultPlan { kills, random, restart: planned.restart, restart_delay: planned.restart_delay };
-    for (robot, step) in rejoins {
-        let Some(kill) = plan.kills.iter().rfind(|k| k.robot == robot && k.step.max(1) < step) else {
-            bail!("robot {robot} rejoined at step {step}, but no recorded kill comes before it");
+    kills.extend(live);
+    kills.sort_by_key(|k| (k.step, k.robot));
+    let mut plan = FaultPlan { kills, rejoins: Vec::new(), late, ..planned.clone() };
+    for r in rejoins {
+        let Some(kill) = plan.kills.iter().rfind(|k| k.robot == r.robot && k.step.max(1) < r.step).copied() else {
+            bail!("robot {} rejoined at step {}, but no recorded kill comes before it", r.robot, r.step);
         };
-        let delay = step - kill.step.max(1);
-        if !plan.restart && steered {
-            (plan.restart, plan.restart_delay) = (true, delay);
-        } else if !plan.restart {
-            bail!("robot {robot} rejoined at step {step}, but the setup's fault plan restarts no robot");
-        } else if delay != plan.restart_delay {
-            bail!(
-                "robot {robot} rejoined at step {step}, {delay} steps after its kill at step {}; the fault plan's \
-                 restart delay is {}: a replay cannot reproduce a rejoin at another delay",
-                kill.step,
-                plan.restart_delay
-            );
+        if plan.back_at(&kill) != Some(r.step) {
+            plan.rejoins.push(r);
         }
     }
     Ok(plan)
+}
+
+/// The radio's changes from the live view, as recorded, put into `config`.
+fn radio_changes(config: &mut RunConfig, events: &[FaultEvent]) {
+    for e in events {
+        match *e {
+            FaultEvent::DropRate { step, rate } => config.drop_rate_from(step, rate),
+            FaultEvent::Range { step, range } => config.range_from(step, range),
+            _ => {}
+        }
+    }
 }
 
 /// Where two runs first differ.
@@ -366,12 +372,18 @@ pub fn replay(path: &Path, transport: Transport, fleet_id: Option<String>) -> Re
     let last = last_step(&recorded.worlds);
     setup.config.faults = fault_plan(&setup.config.faults, &recorded.faults, last)
         .with_context(|| format!("{} cannot be replayed", path.display()))?;
+    radio_changes(&mut setup.config, &recorded.faults);
+    let ended = !matches!(recorded.ending, None | Some(Ending::CutShort { .. }) | Some(Ending::Stopped { .. }));
+    if !ended {
+        // Stopped (from the live view, say) or cut short: nothing after
+        // the last step recorded is compared, so none is run.
+        setup.config.max_steps = setup.config.max_steps.min(last.max(1));
+    }
     setup.config.validate().with_context(|| format!("{}: the recorded faults are refused", path.display()))?;
     let dir = TempDir::new()?;
     let out = dir.0.join("replay.mcap");
     rerun(&setup, transport, fleet_id, &out)?;
     let replayed = read(&out).context("cannot read the replay's own recording")?;
-    let ended = !matches!(recorded.ending, None | Some(Ending::CutShort { .. }) | Some(Ending::Stopped { .. }));
     Ok(Verdict {
         path: path.to_path_buf(),
         transport,
@@ -392,25 +404,31 @@ mod tests {
             random: None,
             restart,
             restart_delay: 10,
+            rejoins: Vec::new(),
+            late: Vec::new(),
         }
     }
 
     #[test]
     fn the_plan_comes_from_the_recorded_events_and_must_agree_with_the_setups() {
-        let events =
-            [FaultEvent::Killed { robot: 1, step: 30 }, FaultEvent::Rejoined { robot: 1, step: 40, incarnation: 1 }];
+        let killed = |robot, step, live| FaultEvent::Killed { robot, step, live };
+        let events = [killed(1, 30, false), FaultEvent::Rejoined { robot: 1, step: 40, incarnation: 1 }];
         let planned = plan(&[(1, 30)], true);
         assert_eq!(fault_plan(&planned, &events, 500).unwrap(), planned);
-        // Steered: no kills planned in the setup; the events make the plan.
-        assert_eq!(fault_plan(&plan(&[], false), &events, 500).unwrap(), planned);
         // A kill after the recording's end never happened.
         assert_eq!(fault_plan(&plan(&[(1, 30), (0, 900)], true), &events, 500).unwrap().kills, planned.kills);
         let e = fault_plan(&plan(&[(0, 30)], true), &events, 500).unwrap_err().to_string();
-        assert!(e.contains("recorded kills (1@30) disagree with the setup's fault plan (0@30)"), "{e}");
-        let e = fault_plan(&plan(&[(1, 30)], false), &events, 500).unwrap_err().to_string();
-        assert!(e.contains("restarts no robot"), "{e}");
+        assert!(e.contains("recorded planned kills (1@30) disagree with the setup's fault plan (0@30)"), "{e}");
+        // Steered from the live view: its kills join the plan, and a rejoin
+        // the rule does not give is planned at its own step.
+        let steered = [killed(1, 30, true), FaultEvent::Rejoined { robot: 1, step: 47, incarnation: 1 }];
+        let p = fault_plan(&plan(&[], false), &steered, 500).unwrap();
+        assert_eq!((p.kills.clone(), p.rejoins.clone()), (planned.kills.clone(), vec![Rejoin { robot: 1, step: 47 }]));
+        assert_eq!(p.rejoins_at(47).collect::<Vec<_>>(), vec![1]);
         let late = [events[0].clone(), FaultEvent::Rejoined { robot: 1, step: 45, incarnation: 1 }];
-        assert!(fault_plan(&planned, &late, 500).unwrap_err().to_string().contains("another delay"));
+        assert_eq!(fault_plan(&planned, &late, 500).unwrap().rejoins, vec![Rejoin { robot: 1, step: 45 }]);
+        let e = fault_plan(&plan(&[], false), &steered[1..], 500).unwrap_err().to_string();
+        assert!(e.contains("no recorded kill comes before it"), "{e}");
         let hung = [FaultEvent::Failed { robot: 2, step: 7, why: "hung".into() }];
         assert!(fault_plan(&plan(&[], false), &hung, 500).unwrap_err().to_string().contains("robot 2 failed"));
     }

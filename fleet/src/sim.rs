@@ -150,6 +150,7 @@ impl Sim {
                 continue;
             }
             self.world.perceive(i, &mut self.slice);
+            (self.slice.radio_drop_rate, self.slice.radio_range) = (deg.drop_rate, deg.range);
             obs.slice(&self.slice);
             let heard = self.ring.readable(t, deg.delay);
             let rx = Receiver {
@@ -160,7 +161,10 @@ impl Sim {
             };
             receive(c.seed, &deg, &rx, heard, &mut self.inbox);
             let out = ctl.tick(&self.slice, &self.inbox);
-            self.commands[i] = out.command;
+            // A late command (a real-time run replayed): the motors keep the last one.
+            if !self.faults.held(i, t) {
+                self.commands[i] = out.command;
+            }
             if let Some(m) = out.message {
                 obs.radio(&m);
                 self.ring.push(m);

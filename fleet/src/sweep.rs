@@ -315,6 +315,7 @@ impl RunKey {
             mass: self.mass,
             degradation: Degradation { drop_rate: self.drop_rate, range: self.comm_range, delay: self.comm_delay },
             radio_schedule: Vec::new(),
+            range_schedule: Vec::new(),
             max_steps: self.max_steps,
             faults: FaultPlan { restart: self.restart, restart_delay: DEFAULT_RESTART_DELAY, ..FaultPlan::default() },
             set: self.set.clone(),

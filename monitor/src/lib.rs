@@ -10,6 +10,7 @@
 
 pub mod check;
 mod json;
+pub mod live;
 pub mod node;
 pub mod plot;
 pub mod recorder;

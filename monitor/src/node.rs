@@ -20,6 +20,7 @@
 //! what it has), or shortly after SIGINT/SIGTERM; it then writes the summary
 //! and prints one JSON line: where the file is, the counts, the gaps.
 
+use crate::live::Live;
 use crate::recorder::Compression;
 use crate::recording::{Recording, RecordingSummary};
 use anyhow::{Context, Result};
@@ -30,7 +31,7 @@ use fleet_core::channels::{
     Subscriber, event_id,
 };
 use fleet_core::config::Setup;
-use fleet_core::wire::{Command, FleetEvent, MonitorStatus, Perception, RadioMsg, StepLatency, WorldState};
+use fleet_core::wire::{Command, Control, FleetEvent, MonitorStatus, Perception, RadioMsg, StepLatency, WorldState};
 use iceoryx2::prelude::Node;
 use serde::{Deserialize, Serialize};
 use std::io::BufWriter;
@@ -53,9 +54,13 @@ pub struct MonitorArgs {
     /// The run setup written by the launcher.
     #[arg(long, value_name = "FILE")]
     pub setup: PathBuf,
-    /// The MCAP file to write.
-    #[arg(long, value_name = "FILE")]
-    pub out: PathBuf,
+    /// The MCAP file to write (none: a live view only, `--live`).
+    #[arg(long, value_name = "FILE", required_unless_present = "live")]
+    pub out: Option<PathBuf>,
+    /// Serve the fleet live over the Foxglove WebSocket protocol at this
+    /// address (port 0: one the system picks; the address is printed).
+    #[arg(long, value_name = "ADDR")]
+    pub live: Option<std::net::SocketAddr>,
     /// Chunk compression: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: Compression,
@@ -108,7 +113,8 @@ fn lower_priority() {
 /// What the monitor reports when it is done (one JSON line on stdout).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MonitorReport {
-    pub path: PathBuf,
+    /// The recording (none: a live view only).
+    pub path: Option<PathBuf>,
     pub bytes: u64,
     #[serde(flatten)]
     pub summary: RecordingSummary,
@@ -118,13 +124,16 @@ pub struct MonitorReport {
 
 /// Record fleet `--fleet-id` until its run is over.
 pub fn run(args: MonitorArgs) -> Result<MonitorReport> {
-    let partial = crate::partial_path(&args.out, &args.fleet_id);
+    let files = args.out.as_ref().map(|out| (crate::partial_path(out, &args.fleet_id), out.clone()));
     let state = std::sync::Arc::new(AtomicU8::new(STARTING));
-    watch_launcher(fleet_core::process::parent(), partial.clone(), args.out.clone(), state.clone());
-    let result = record(args, &partial, &state);
-    if result.is_err() && state.load(Ordering::SeqCst) == STARTING {
+    watch_launcher(fleet_core::process::parent(), files.clone(), state.clone());
+    let result = record(args, files.as_ref().map(|(partial, _)| partial.as_path()), &state);
+    if let Some((partial, _)) = &files
+        && result.is_err()
+        && state.load(Ordering::SeqCst) == STARTING
+    {
         // Nothing was recorded: no half-made file is left beside the target.
-        let _ = std::fs::remove_file(&partial);
+        let _ = std::fs::remove_file(partial);
     }
     state.store(DONE, Ordering::SeqCst);
     result
@@ -146,7 +155,8 @@ const ORPHAN_CHECK: Duration = Duration::from_millis(100);
 /// iceoryx2 (opening a segment a killed arena left half made waits for
 /// ever): what it has recorded is put in place (readable up to its last
 /// complete chunk), a file with nothing in it is removed, and it exits.
-fn watch_launcher(parent: u32, partial: PathBuf, target: PathBuf, state: std::sync::Arc<AtomicU8>) {
+/// `files`: the partial file and its target, when the monitor records.
+fn watch_launcher(parent: u32, files: Option<(PathBuf, PathBuf)>, state: std::sync::Arc<AtomicU8>) {
     let watch = move || {
         while !fleet_core::process::orphaned(parent) {
             if state.load(Ordering::SeqCst) == DONE {
@@ -155,14 +165,15 @@ fn watch_launcher(parent: u32, partial: PathBuf, target: PathBuf, state: std::sy
             std::thread::sleep(ORPHAN_CHECK);
         }
         std::thread::sleep(ORPHAN_GRACE);
-        match state.load(Ordering::SeqCst) {
-            DONE => return,
-            RECORDING => {
-                let _ = crate::publish(&partial, &target);
+        match (state.load(Ordering::SeqCst), &files) {
+            (DONE, _) => return,
+            (RECORDING, Some((partial, target))) => {
+                let _ = crate::publish(partial, target);
             }
-            _ => {
-                let _ = std::fs::remove_file(&partial);
+            (_, Some((partial, _))) => {
+                let _ = std::fs::remove_file(partial);
             }
+            (_, None) => {}
         }
         eprintln!("monitor: its launcher died and it did not finish within {} ms; exits", ORPHAN_GRACE.as_millis());
         // SAFETY: ends the process at once, as a signal would; the main
@@ -172,7 +183,52 @@ fn watch_launcher(parent: u32, partial: PathBuf, target: PathBuf, state: std::sy
     let _ = std::thread::Builder::new().name("launcher-watch".into()).spawn(watch);
 }
 
-type Rec = Recording<BufWriter<std::fs::File>>;
+type Rec = Recording<Sink>;
+
+/// Where the recording goes: its file, or nowhere (a live view only: the
+/// recording's bookkeeping and encodings are the live view's too).
+enum Sink {
+    File(BufWriter<std::fs::File>),
+    Discard { pos: u64, len: u64 },
+}
+
+impl std::io::Write for Sink {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        match self {
+            Sink::File(f) => f.write(b),
+            Sink::Discard { pos, len } => {
+                *pos += b.len() as u64;
+                *len = (*len).max(*pos);
+                Ok(b.len())
+            }
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self {
+            Sink::File(f) => f.flush(),
+            Sink::Discard { .. } => Ok(()),
+        }
+    }
+}
+
+impl std::io::Seek for Sink {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        use std::io::SeekFrom;
+        match self {
+            Sink::File(f) => f.seek(to),
+            Sink::Discard { pos, len } => {
+                let at = match to {
+                    SeekFrom::Start(n) => Some(n),
+                    SeekFrom::End(d) => len.checked_add_signed(d),
+                    SeekFrom::Current(d) => pos.checked_add_signed(d),
+                };
+                *pos = at.ok_or_else(|| std::io::Error::other("seek before the start"))?;
+                Ok(*pos)
+            }
+        }
+    }
+}
 
 /// The monitor's ports on its fleet, opened with one error path.
 struct Ports {
@@ -183,13 +239,16 @@ struct Ports {
     latency_in: Option<Subscriber<StepLatency>>,
     slices_in: Vec<Subscriber<Perception>>,
     status_out: Publisher<MonitorStatus>,
+    /// With `--live`: the live view's controls, to the arena.
+    control_out: Option<Publisher<Control>>,
     to_arena: Notifier,
     woken: Listener,
 }
 
 impl Ports {
-    fn open(node: &Node<Ipc>, fleet: &str, robots: usize, latency: bool) -> Result<Ports, ChannelError> {
+    fn open(node: &Node<Ipc>, fleet: &str, robots: usize, latency: bool, live: bool) -> Result<Ports, ChannelError> {
         let latency_in = latency.then(|| channels::subscriber(&channels::latency(node, fleet)?)).transpose()?;
+        let control_out = live.then(|| channels::publisher(&channels::control(node, fleet)?)).transpose()?;
         Ok(Ports {
             world_in: channels::subscriber(&channels::world(node, fleet)?)?,
             events_in: channels::subscriber(&channels::fleet_events(node, fleet)?)?,
@@ -200,6 +259,7 @@ impl Ports {
                 .map(|i| channels::subscriber(&channels::perception(node, fleet, i)?))
                 .collect::<Result<Vec<_>, ChannelError>>()?,
             status_out: channels::publisher(&channels::monitor_status(node, fleet)?)?,
+            control_out,
             to_arena: channels::notifier(&channels::to_arena(node, fleet)?)?,
             woken: channels::listener(&channels::to_monitor(node, fleet)?)?,
         })
@@ -217,18 +277,40 @@ impl Ports {
         Ok(())
     }
 
+    /// Send the live view's accepted requests to the arena.
+    fn forward(&self, live: &Live) -> Result<()> {
+        let Some(out) = &self.control_out else { return Ok(()) };
+        let mut sent = false;
+        for c in live.requests() {
+            out.send_copy(c).map_err(channels::failed("send a live control to the arena"))?;
+            sent = true;
+        }
+        if sent {
+            let notify = self.to_arena.notify_with_custom_event_id(event_id(channels::CONTROL_EVENT));
+            notify.map_err(channels::failed("notify the arena"))?;
+        }
+        Ok(())
+    }
+
     /// Take everything that has arrived and feed it in step order: the
     /// world states first (into `worlds`), then everything else, which then
     /// holds every message published before those world states, then the
-    /// world states. Returns how many messages came.
-    fn take(&self, rec: &mut Rec, worlds: &mut Vec<WorldState>) -> Result<usize> {
+    /// world states. The live view, if any, picks its frame's step before
+    /// anything is fed, and sees every event. Returns how many messages came.
+    fn take(&self, rec: &mut Rec, worlds: &mut Vec<WorldState>, mut live: Option<&mut Live>) -> Result<usize> {
         worlds.clear();
         while let Some(s) = self.world_in.receive().map_err(channels::failed("receive a world state"))? {
             worlds.push(*s.payload());
         }
+        if let Some(live) = live.as_deref_mut() {
+            live.pick(worlds, Instant::now());
+        }
         let mut got = worlds.len();
         while let Some(s) = self.events_in.receive().map_err(channels::failed("receive an event"))? {
             rec.event(s.payload())?;
+            if let Some(live) = live.as_deref_mut() {
+                live.event(s.payload());
+            }
             got += 1;
         }
         for sub in &self.slices_in {
@@ -275,9 +357,10 @@ fn arena_lost(fleet: &str, seen: &mut bool, started: Instant, startup_timeout: u
     })
 }
 
-fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<MonitorReport> {
+fn record(args: MonitorArgs, partial: Option<&Path>, state: &AtomicU8) -> Result<MonitorReport> {
     // First: from here SIGINT and SIGTERM close the recording instead of ending the process.
     channels::handle_termination();
+    // Before the live view's threads start: they inherit it.
     if args.priority == Priority::Low {
         lower_priority();
     }
@@ -286,14 +369,27 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
     let scenario = scenario_of(&setup).context("cannot generate the world")?;
     // The launcher that started this monitor; a new parent means it died.
     let launcher = fleet_core::process::parent();
-    let file = crate::open_partial(partial).with_context(|| format!("cannot create {}", partial.display()))?;
-    let mut rec =
-        Recording::create(BufWriter::new(file), args.compression, &setup, &scenario, !args.realtime, "monitor")?;
+    // Bound first: an address in use fails the launch before the fleet runs.
+    let live = args.live.map(|addr| Live::serve(addr, fleet, &setup, &scenario)).transpose()?;
+    if let (Some(live), Some(addr)) = (&live, args.live) {
+        eprintln!("monitor: live view of fleet {fleet} on ws://{}:{}", addr.ip(), live.port());
+    }
+    let (sink, compression) = match partial {
+        Some(partial) => {
+            let file = crate::open_partial(partial).with_context(|| format!("cannot create {}", partial.display()))?;
+            (Sink::File(BufWriter::new(file)), args.compression)
+        }
+        None => (Sink::Discard { pos: 0, len: 0 }, Compression::None),
+    };
+    let mut rec = Recording::create(sink, compression, &setup, &scenario, !args.realtime, "monitor")?;
     if args.latency {
         rec.expect_latency();
     }
+    if let Some(live) = &live {
+        rec.set_tap(live.tap());
+    }
     let node = channels::node(fleet, Role::Monitor)?;
-    let ports = Ports::open(&node, fleet, setup.config.robots, args.latency)?;
+    let ports = Ports::open(&node, fleet, setup.config.robots, args.latency, live.is_some())?;
     ports.publish(&rec)?;
 
     let now = Instant::now();
@@ -302,6 +398,7 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
         worlds: Vec::with_capacity(channels::MONITOR_WINDOW as usize * 2),
         ports,
         rec,
+        live,
         launcher,
         started: now,
         seen_arena: false,
@@ -321,9 +418,12 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
         rec.cut_short(why)?;
     }
     let summary = rec.finish()?;
-    crate::publish(partial, &args.out)?;
-    let bytes = std::fs::metadata(&args.out).map_or(0, |m| m.len());
-    Ok(MonitorReport { path: args.out, bytes, summary, cut_short })
+    let Some((partial, out)) = partial.zip(args.out) else {
+        return Ok(MonitorReport { path: None, bytes: 0, summary, cut_short });
+    };
+    crate::publish(partial, &out)?;
+    let bytes = std::fs::metadata(&out).map_or(0, |m| m.len());
+    Ok(MonitorReport { path: Some(out), bytes, summary, cut_short })
 }
 
 /// The monitor while it records: its ports, its recording, and when it
@@ -331,6 +431,8 @@ fn record(args: MonitorArgs, partial: &Path, state: &AtomicU8) -> Result<Monitor
 struct Monitor {
     ports: Ports,
     rec: Rec,
+    /// With `--live`.
+    live: Option<Live>,
     /// The launcher that started this monitor.
     launcher: u32,
     /// The world states of the round (reused).
@@ -361,7 +463,11 @@ impl Monitor {
             // The launcher was killed, and the fleet with it: close the file now.
             return Ok(ControlFlow::Break(Some("the launcher died".to_string())));
         }
-        let got = self.ports.take(&mut self.rec, &mut self.worlds)?;
+        let got = self.ports.take(&mut self.rec, &mut self.worlds, self.live.as_mut())?;
+        if let Some(live) = &mut self.live {
+            live.show(Instant::now(), self.rec.ended());
+            self.ports.forward(live)?;
+        }
         let rec = &mut self.rec;
         // Published when it changes, and whenever the arena waits: iceoryx2
         // hands a late subscriber the history only with the next sample.

@@ -13,14 +13,16 @@
 //! `writer` the MCAP file (options, channels, headers, the order messages
 //! are written in, the summary).
 
+mod live;
 mod records;
 mod scene;
 mod writer;
 
+pub use live::Frames;
 pub use records::{FaultEvent, describe, fault_event};
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
-pub use writer::{Compression, TOPICS, Topic};
+pub use writer::{Compression, DEFS, TOPICS, Tap, Topic, period_ns};
 
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
@@ -77,6 +79,11 @@ impl<W: Write + Seek> Recorder<W> {
     /// Simulation time of `step`, in ns.
     pub fn time_ns(&self, step: u32) -> u64 {
         self.out.time_ns(step)
+    }
+
+    /// From now on, show `tap` every message as it is written.
+    pub fn set_tap(&mut self, tap: Box<dyn Tap>) {
+        self.out.set_tap(tap);
     }
 
     /// Write the message just encoded now, or hold it until its step is closed.

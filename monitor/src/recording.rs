@@ -144,6 +144,11 @@ impl<W: Write + Seek> Recording<W> {
         }
     }
 
+    /// From now on, show `tap` every message as it is written.
+    pub fn set_tap(&mut self, tap: Box<dyn crate::recorder::Tap>) {
+        self.rec.set_tap(tap);
+    }
+
     /// Gaps found so far.
     pub fn gaps(&self) -> u64 {
         self.gaps
@@ -179,6 +184,9 @@ impl<W: Write + Seek> Recording<W> {
                 self.rejoins[i].push(ev.step);
             }
             Ok(EventKind::Finished | EventKind::Stopped) => self.ended = true,
+            // The radio's fates from then on follow the live view's change.
+            Ok(EventKind::DropRateSet) => self.setup.config.drop_rate_from(ev.step, f32::from_bits(ev.value)),
+            Ok(EventKind::RangeSet) => self.setup.config.range_from(ev.step, f32::from_bits(ev.value)),
             _ => {}
         }
         Ok(())

@@ -54,7 +54,7 @@ use fleet_core::channels::{
     self, ChannelError, Ipc, Listener, Liveness, Notifier, Publisher, Role, SHUTDOWN_EVENT, Subscriber, WaitMode,
     event_id, spin_until,
 };
-use fleet_core::config::Setup;
+use fleet_core::config::{Degradation, Setup};
 use fleet_core::latency::now_ns;
 use fleet_core::profile::DeviceProfile;
 use fleet_core::wire::{Command, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
@@ -400,7 +400,9 @@ impl<C: Control> Agent<C> {
             let _ = self.ring.insert(*m.payload());
         }
         let c = &self.setup.config;
-        let deg = c.degradation_at(p.step);
+        // The radio's conditions come with the slice: the arena's, which
+        // the live view may change while the run goes on.
+        let deg = Degradation { drop_rate: p.radio_drop_rate, range: p.radio_range, ..c.degradation_at(p.step) };
         let rx = Receiver {
             robot: self.args.robot as u32,
             position: p.position.into(),

@@ -12,6 +12,7 @@ use clap::Args;
 use fleet_agent::node::Misbehave;
 use fleet_core::channels::WaitMode;
 use fleet_monitor::recorder::Compression;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -90,6 +91,15 @@ pub struct LaunchArgs {
     /// Chunk compression of the recording: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: Compression,
+    /// Serve the fleet live over the Foxglove WebSocket protocol while it
+    /// runs, at ADDR (HOST:PORT, or a port on 127.0.0.1; port 0 picks a
+    /// free one; the address is printed) [default: 127.0.0.1:8765, the
+    /// Foxglove app's]. Channels as recorded, at most 30 frames a second;
+    /// services kill, restart, set_drop_rate, set_comm_range, pause,
+    /// resume and stop, applied at the next step boundary and recorded.
+    /// Works with and without a recording; with --rate a person can watch.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = DEFAULT_LIVE_ADDR, value_parser = parse_live)]
+    pub live: Option<SocketAddr>,
     /// Test hook: how often the monitor looks for new messages, in ms (a
     /// slow monitor lets the fleet run a whole window ahead of it).
     #[arg(long, hide = true, default_value_t = DEFAULT_MONITOR_POLL_MS)]
@@ -98,6 +108,19 @@ pub struct LaunchArgs {
     /// `R=hang@STEP`, `R=stubborn`, `R=silent`).
     #[arg(long, hide = true, value_parser = parse_misbehave)]
     pub misbehave: Vec<(usize, Misbehave)>,
+}
+
+/// Where `--live` serves without an address: the Foxglove app's default.
+const DEFAULT_LIVE_ADDR: &str = "127.0.0.1:8765";
+
+/// `HOST:PORT` (resolved) or `PORT` (on 127.0.0.1).
+fn parse_live(s: &str) -> Result<SocketAddr, String> {
+    use std::net::ToSocketAddrs;
+    if let Ok(port) = s.parse::<u16>() {
+        return Ok(SocketAddr::from(([127, 0, 0, 1], port)));
+    }
+    let mut found = s.to_socket_addrs().map_err(|e| format!("'{s}' is not HOST:PORT or a port: {e}"))?;
+    found.next().ok_or_else(|| format!("'{s}' names no address"))
 }
 
 fn parse_misbehave(s: &str) -> Result<(usize, Misbehave), String> {
@@ -126,6 +149,7 @@ impl LaunchArgs {
             monitor_poll_ms: self.monitor_poll_ms,
             misbehave: self.misbehave.clone(),
             agent_commands: AgentCommands(self.agent_command.clone()),
+            live: self.live,
         }
     }
 }

@@ -310,7 +310,7 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
     match EventKind::from_u8(ev.kind) {
         Some(EventKind::Started) => (2, format!("started with {}", fleet_core::text::count(ev.value as u64, "robot"))),
         Some(EventKind::AgentReady) => (2, format!("robot {r}'s agent is ready (incarnation {})", ev.value)),
-        Some(EventKind::KillRequest) => (3, format!("robot {r} killed at step {s} (planned)")),
+        Some(EventKind::KillRequest) => (3, format!("robot {r} killed at step {s} ({})", origin(ev.value == 1))),
         Some(EventKind::RobotFailed) => {
             let why = FailReason::from_u8(ev.reason).map_or("failed", FailReason::name);
             (if why == "killed" { 3 } else { 4 }, format!("robot {r} failed at step {s}: {why}"))
@@ -326,31 +326,70 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
         }
         Some(EventKind::Stopped) => (3, format!("stopped at step {s}")),
         Some(EventKind::MonitorLost) => (4, format!("the monitor was lost at step {s}")),
+        Some(EventKind::RestartRequest) => (2, format!("robot {r} restarted at step {s} ({LIVE})")),
+        Some(EventKind::DropRateSet) => {
+            (3, format!("drop rate set to {} from step {s} ({LIVE})", f32::from_bits(ev.value)))
+        }
+        Some(EventKind::RangeSet) => {
+            (3, format!("radio range set to {} ft from step {s} ({LIVE})", f32::from_bits(ev.value)))
+        }
+        Some(EventKind::Paused) => (2, format!("paused before step {s} ({LIVE})")),
+        Some(EventKind::Resumed) => (2, format!("resumed at step {s} ({LIVE})")),
         None => (3, format!("unknown event {} at step {s}", ev.kind)),
     }
 }
 
+/// Who asked for a fault, as its line says.
+const LIVE: &str = "live view";
+const PLANNED: &str = "planned";
+
+fn origin(live: bool) -> &'static str {
+    if live { LIVE } else { PLANNED }
+}
+
 /// A fault as its `/events` line tells it ([`describe`]'s words read
 /// back): what `fleet replay` builds a run's fault plan from.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum FaultEvent {
-    /// A planned kill of `robot` at `step` (its planned step: 0 is start-up).
-    Killed { robot: usize, step: u32 },
+    /// A planned kill of `robot` at `step` (its planned step: 0 is
+    /// start-up), or one asked from the live view (`live`).
+    Killed { robot: usize, step: u32, live: bool },
     /// `robot`'s restarted agent rejoined at `step`.
     Rejoined { robot: usize, step: u32, incarnation: u32 },
     /// `robot` failed at `step` for a reason other than a planned kill
     /// (`why`: died, hung, never_started).
     Failed { robot: usize, step: u32, why: String },
+    /// `robot`'s command for `step` came after the step was applied (real time).
+    Late { robot: usize, step: u32 },
+    /// From `step` on the radio drops at `rate` (set from the live view).
+    DropRate { step: u32, rate: f32 },
+    /// From `step` on the radio's range is `range` feet (set from the live view).
+    Range { step: u32, range: f32 },
 }
 
 /// The fault an `/events` line written by [`describe`] tells, if it tells one.
 pub fn fault_event(line: &str) -> Option<FaultEvent> {
+    let live = format!(" ({LIVE})");
+    let from = |what: &str, unit: &str| {
+        let (value, step) = line.strip_prefix(what)?.strip_suffix(live.as_str())?.split_once(" from step ")?;
+        Some((step.parse::<u32>().ok()?, value.strip_suffix(unit)?.parse::<f32>().ok()?))
+    };
+    if let Some((step, rate)) = from("drop rate set to ", "") {
+        return Some(FaultEvent::DropRate { step, rate });
+    }
+    if let Some((step, range)) = from("radio range set to ", " ft") {
+        return Some(FaultEvent::Range { step, range });
+    }
     let rest = line.strip_prefix("robot ")?;
+    if let Some((robot, step)) = rest.strip_suffix(" came late").and_then(|r| r.split_once("'s command for step ")) {
+        return Some(FaultEvent::Late { robot: robot.parse().ok()?, step: step.parse().ok()? });
+    }
     let (robot, rest) = rest.split_once(' ')?;
     let robot = robot.parse().ok()?;
     let number = |s: &str| s.parse::<u32>().ok();
     if let Some(rest) = rest.strip_prefix("killed at step ") {
-        return Some(FaultEvent::Killed { robot, step: number(rest.strip_suffix(" (planned)")?)? });
+        let (step, by) = rest.strip_suffix(')')?.split_once(" (")?;
+        return Some(FaultEvent::Killed { robot, step: number(step)?, live: by == LIVE });
     }
     if let Some(rest) = rest.strip_prefix("rejoined at step ") {
         let (step, k) = rest.split_once(" (incarnation ")?;
@@ -384,7 +423,22 @@ mod tests {
         use fleet_core::wire::{EventKind, FailReason};
         let line = |kind, step, robot, value, reason| describe(&FleetEvent::new(kind, step, robot, value, reason)).1;
         let killed = line(EventKind::KillRequest, 0, 2, 0, 0);
-        assert_eq!(fault_event(&killed), Some(FaultEvent::Killed { robot: 2, step: 0 }));
+        assert_eq!(fault_event(&killed), Some(FaultEvent::Killed { robot: 2, step: 0, live: false }));
+        let killed = line(EventKind::KillRequest, 31, 1, 1, 0);
+        assert_eq!(killed, "robot 1 killed at step 31 (live view)");
+        assert_eq!(fault_event(&killed), Some(FaultEvent::Killed { robot: 1, step: 31, live: true }));
+        for rate in [0.0f32, 0.1, 0.35, 1.0] {
+            let set = line(EventKind::DropRateSet, 12, 0, rate.to_bits(), 0);
+            assert_eq!(fault_event(&set), Some(FaultEvent::DropRate { step: 12, rate }), "{set}");
+        }
+        let set = line(EventKind::RangeSet, 9, 0, 7.25f32.to_bits(), 0);
+        assert_eq!(set, "radio range set to 7.25 ft from step 9 (live view)");
+        assert_eq!(fault_event(&set), Some(FaultEvent::Range { step: 9, range: 7.25 }));
+        let late = line(EventKind::LateCommand, 14, 2, 0, 0);
+        assert_eq!(fault_event(&late), Some(FaultEvent::Late { robot: 2, step: 14 }), "{late}");
+        for other in [EventKind::RestartRequest, EventKind::Paused, EventKind::Resumed] {
+            assert_eq!(fault_event(&line(other, 9, 1, 0, 0)), None, "{other:?}");
+        }
         let back = line(EventKind::RobotRejoined, 40, 1, 3, 0);
         assert_eq!(fault_event(&back), Some(FaultEvent::Rejoined { robot: 1, step: 40, incarnation: 3 }));
         let hung = line(EventKind::RobotFailed, 7, 0, 0, FailReason::Hung as u8);

@@ -77,7 +77,8 @@ pub const TOPICS: [&str; N_TOPICS] = [
     "/radio",
     "/latency",
 ];
-const DEFS: [&SchemaDef; N_TOPICS] =
+/// The schema of each channel, in registration order.
+pub const DEFS: [&SchemaDef; N_TOPICS] =
     [&RUN, &WORLD, &SCENE_UPDATE, &SCENE_UPDATE, &SCENE_UPDATE, &LOG, &PERCEPTION, &COMMAND, &RADIO, &LATENCY];
 
 /// zstd worker threads: none; the recorder compresses on its own thread
@@ -88,6 +89,20 @@ const COMPRESSION_THREADS: u32 = 0;
 const ZSTD_LEVEL: u32 = 1;
 /// Chunk size before compression.
 pub(crate) const CHUNK_SIZE: u64 = 1 << 20;
+
+/// What else sees every message as it is written, with its topic and log
+/// step (the live view: [`crate::live`]). It is called on the recorder's
+/// thread, once per message: it must not block.
+pub trait Tap: Send {
+    fn message(&mut self, topic: Topic, log_step: u32, data: &[u8]);
+}
+
+/// The step period of `setup`'s runs, in ns: through the value's shortest
+/// decimal form, so that 0.1 (an f32) is 0.1 s, not 0.100000001 s.
+pub fn period_ns(setup: &Setup) -> u64 {
+    let period = setup.params.world.step_period.value;
+    (period.to_string().parse::<f64>().unwrap_or(period as f64) * 1e9).round() as u64
+}
 
 /// A message held back until its step is closed.
 struct Held {
@@ -113,6 +128,7 @@ pub(super) struct Channels<W: Write + Seek> {
     held: Vec<Held>,
     /// Buffers of written held messages, for reuse.
     spare: Vec<Vec<u8>>,
+    tap: Option<Box<dyn Tap>>,
 }
 
 impl<W: Write + Seek> Channels<W> {
@@ -141,9 +157,7 @@ impl<W: Write + Seek> Channels<W> {
             let schema = w.add_schema(def.name, "jsonschema", def.text.as_bytes())?;
             channel_ids[k] = w.add_channel(schema, TOPICS[k], "json", &BTreeMap::new())?;
         }
-        // Through the value's shortest decimal form: 0.1 (an f32) is 0.1 s, not 0.100000001 s.
-        let period = setup.params.world.step_period.value;
-        let period_ns = (period.to_string().parse::<f64>().unwrap_or(period as f64) * 1e9).round() as u64;
+        let period_ns = period_ns(setup);
         Ok(Channels {
             w,
             channel_ids,
@@ -153,7 +167,13 @@ impl<W: Write + Seek> Channels<W> {
             closed: None,
             held: Vec::new(),
             spare: Vec::new(),
+            tap: None,
         })
+    }
+
+    /// From now on, show `tap` every message written.
+    pub(super) fn set_tap(&mut self, tap: Box<dyn Tap>) {
+        self.tap = Some(tap);
     }
 
     /// The step period, in ns.
@@ -200,6 +220,9 @@ impl<W: Write + Seek> Channels<W> {
         }
         let header = self.header(topic, log_step, publish_step);
         self.w.write_to_known_channel(&header, data)?;
+        if let Some(tap) = &mut self.tap {
+            tap.message(topic, log_step, data);
+        }
         Ok(())
     }
 
@@ -226,6 +249,9 @@ impl<W: Write + Seek> Channels<W> {
             if step.is_none_or(|s| h.log_step <= s) {
                 let header = self.header(h.topic, h.log_step, h.publish_step);
                 self.w.write_to_known_channel(&header, &h.data)?;
+                if let Some(tap) = &mut self.tap {
+                    tap.message(h.topic, h.log_step, &h.data);
+                }
                 self.spare.push(h.data);
             } else {
                 self.held.push(h);

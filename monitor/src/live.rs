@@ -1,0 +1,407 @@
+//! The live view (`fleet run --live`): the monitor serves the running fleet
+//! over the Foxglove WebSocket protocol, through the Foxglove SDK's server,
+//! so that the Foxglove app (or any client of the protocol) watches it and
+//! steers it.
+//!
+//! **Channels**: those of the recording, with its encodings and schemas:
+//! `/scene/static`, `/scene/attractors`, `/scene`, `/world`, `/events`,
+//! `/radio` and `/latency`. Events come as they happen. The world is shown
+//! in frames, at most [`FRAMES_PER_SECOND`] a second, each the latest world
+//! state the monitor has (so a lockstep fleet stepping thousands of times a
+//! second is shown as it is now, and a real-time fleet at 30 Hz or less
+//! frame by frame); a frame's `/radio` and `/latency` are its step's. The
+//! server broadcasts each frame's simulation time, so Foxglove's timeline
+//! follows the run. A client that subscribes to the fixed scene or the free
+//! attractors gets them at once.
+//!
+//! **Services** (Foxglove's Service Call panel calls them, JSON in and
+//! out): `kill` and `restart` (`{"robot": N}`), `set_drop_rate`
+//! (`{"rate": R}`, 0-1), `set_comm_range` (`{"range": FT}`), `pause`,
+//! `resume` and `stop` (`{}`). A handler checks the request against what
+//! the monitor last saw (a kill of a robot that is down, or a restart of one
+//! that is up, is refused with the reason) and hands it to the monitor's
+//! loop, which sends it to the arena on the fleet's control service. The
+//! arena applies it at the next step boundary and announces it on
+//! `/events`; a kill is carried out, recorded and replayed as a planned one.
+//! The answer says what was asked; `/events` says when it happened.
+//!
+//! Nothing here waits for a client: a slow or absent client loses frames
+//! (the SDK's backlog drops the oldest), never holds the monitor, and the
+//! monitor never holds a fleet it only watches.
+
+use crate::recorder::{DEFS, Frames, TOPICS, Tap, Topic};
+use anyhow::{Context as _, Result, anyhow};
+use fleet_core::config::FaultPlan;
+use fleet_core::wire::{Control, ControlKind, EventKind, FleetEvent, WorldState};
+use foxglove::websocket::service::{Request, Service, ServiceSchema};
+use foxglove::websocket::{Capability, ChannelView, Client, ServerListener};
+use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
+use serde::Deserialize;
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Most frames a second the live view shows (chosen: smooth to the eye,
+/// and what the Foxglove app draws; a faster fleet is shown as it is now).
+pub const FRAMES_PER_SECOND: u32 = 30;
+
+/// The topics served live, in [`TOPICS`]' order.
+const LIVE_TOPICS: [Topic; 7] = [
+    Topic::World,
+    Topic::StaticScene,
+    Topic::SceneAttractors,
+    Topic::Scene,
+    Topic::Events,
+    Topic::Radio,
+    Topic::Latency,
+];
+
+/// No frame step yet ([`Shared::frame_step`]).
+const NO_FRAME: u32 = u32::MAX;
+
+/// The live channels, by topic.
+struct Channels {
+    by_topic: Vec<Option<Arc<RawChannel>>>,
+    period_ns: u64,
+}
+
+impl Channels {
+    fn open(ctx: &Arc<Context>, period_ns: u64) -> Result<Channels> {
+        let mut by_topic = vec![None; TOPICS.len()];
+        for t in LIVE_TOPICS {
+            let (topic, def) = (TOPICS[t as usize], DEFS[t as usize]);
+            let channel = ChannelBuilder::new(topic)
+                .context(ctx)
+                .message_encoding("json")
+                .schema(Schema::new(def.name, "jsonschema", def.text.as_bytes()))
+                .build_raw()
+                .with_context(|| format!("cannot open the live channel {topic}"))?;
+            by_topic[t as usize] = Some(channel);
+        }
+        Ok(Channels { by_topic, period_ns })
+    }
+
+    /// Send `data` on `topic`'s channel, logged at `step`'s simulation time.
+    fn log(&self, topic: Topic, step: u32, data: &[u8]) {
+        if let Some(Some(ch)) = self.by_topic.get(topic as usize) {
+            ch.log_with_meta(data, PartialMetadata { log_time: Some(step as u64 * self.period_ns) });
+        }
+    }
+}
+
+/// What the service handlers check requests against, kept by the loop.
+struct Seen {
+    /// Per robot: down in the last world state seen.
+    down: Vec<bool>,
+    /// Per robot: down, and coming back by itself (its restarted agent is on its way).
+    returning: Vec<bool>,
+    /// The run's end was seen.
+    over: bool,
+}
+
+/// What the loop, the tap and the server's threads share.
+struct Shared {
+    channels: Channels,
+    /// The step of the frame being shown: its radio and latency go live.
+    frame_step: AtomicU32,
+    /// A client subscribed to the fixed scene or the free attractors:
+    /// send them again.
+    resend: AtomicBool,
+    seen: Mutex<Seen>,
+}
+
+/// The recording's messages the live view shows as they are written:
+/// every event, and the radio and latency of the frame's step.
+struct LiveTap(Arc<Shared>);
+
+impl Tap for LiveTap {
+    fn message(&mut self, topic: Topic, log_step: u32, data: &[u8]) {
+        let frame = self.0.frame_step.load(Ordering::Relaxed);
+        match topic {
+            Topic::Events => self.0.channels.log(topic, log_step, data),
+            Topic::Radio | Topic::Latency if log_step == frame => self.0.channels.log(topic, log_step, data),
+            _ => {}
+        }
+    }
+}
+
+/// Sends the fixed scene and free attractors again when a client subscribes to them.
+struct Listener(Arc<Shared>);
+
+impl ServerListener for Listener {
+    fn on_subscribe(&self, _client: Client, channel: ChannelView) {
+        if matches!(channel.topic(), "/scene/static" | "/scene/attractors") {
+            self.0.resend.store(true, Ordering::Relaxed);
+        }
+    }
+}
+
+/// The live view of one fleet, served while the monitor runs.
+pub struct Live {
+    shared: Arc<Shared>,
+    server: WebSocketServerHandle,
+    /// The channels' and the server's context: the server holds it weakly.
+    _context: Arc<Context>,
+    /// The server's runtime, one thread (the fleet's cores are the fleet's).
+    _runtime: tokio::runtime::Runtime,
+    requests: mpsc::Receiver<Control>,
+    frames: Frames,
+    last_frame: Option<Instant>,
+    /// The last world state seen, not yet shown.
+    pending: Option<Box<WorldState>>,
+    static_scene: Vec<u8>,
+    /// The free attractors as last sent.
+    attractors: Vec<u8>,
+    plan: FaultPlan,
+}
+
+impl Live {
+    /// Serve fleet `fleet` (of `setup`, on `scenario`'s world) at `addr`:
+    /// bound before this returns, or an error naming the address.
+    pub fn serve(
+        addr: SocketAddr,
+        fleet: &str,
+        setup: &fleet_core::config::Setup,
+        scenario: &fleet_arena::scenario::Scenario,
+    ) -> Result<Live> {
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .thread_name("live-view")
+            .enable_all()
+            .build()
+            .context("cannot start the live view's runtime")?;
+        let ctx = Context::new();
+        let n = setup.config.robots;
+        let shared = Arc::new(Shared {
+            channels: Channels::open(&ctx, crate::recorder::period_ns(setup))?,
+            frame_step: AtomicU32::new(NO_FRAME),
+            resend: AtomicBool::new(false),
+            seen: Mutex::new(Seen { down: vec![false; n], returning: vec![false; n], over: false }),
+        });
+        let (tx, requests) = mpsc::channel();
+        let server = WebSocketServer::new()
+            .name(format!("fleet {fleet}"))
+            .bind(addr.ip().to_string(), addr.port())
+            .context(&ctx)
+            .tokio_runtime(runtime.handle())
+            .capabilities([Capability::Time, Capability::Services])
+            .supported_encodings(["json"])
+            .services(services(&shared, n, &tx))
+            .listener(Arc::new(Listener(shared.clone())))
+            .start_blocking()
+            .map_err(|e| anyhow!("cannot serve the live view on {addr}: {e}"))?;
+        let static_scene = Frames::static_scene(setup, scenario);
+        shared.channels.log(Topic::StaticScene, 0, &static_scene);
+        Ok(Live {
+            shared,
+            server,
+            _context: ctx,
+            _runtime: runtime,
+            requests,
+            frames: Frames::new(setup),
+            last_frame: None,
+            pending: None,
+            static_scene,
+            attractors: Vec::new(),
+            plan: setup.config.faults.clone(),
+        })
+    }
+
+    /// The address the view is served at (the port chosen, for port 0).
+    pub fn port(&self) -> u16 {
+        self.server.port()
+    }
+
+    /// The tap that shows the recording's events, radio and latency live.
+    pub fn tap(&self) -> Box<dyn Tap> {
+        Box::new(LiveTap(self.shared.clone()))
+    }
+
+    /// Before a round's world states are recorded: if a frame is due, the
+    /// last of them is its step (its radio and latency go live as they are
+    /// written).
+    pub fn pick(&mut self, worlds: &[WorldState], now: Instant) {
+        let Some(last) = worlds.last() else { return };
+        self.pending = Some(Box::new(*last));
+        if self.due(now) {
+            self.shared.frame_step.store(last.step, Ordering::Relaxed);
+        }
+    }
+
+    fn due(&self, now: Instant) -> bool {
+        let interval = Duration::from_secs(1) / FRAMES_PER_SECOND;
+        self.last_frame.is_none_or(|t| now.duration_since(t) >= interval)
+    }
+
+    /// An event of the fleet: what the services check requests against.
+    pub fn event(&mut self, ev: &FleetEvent) {
+        let mut seen = self.shared.seen.lock().unwrap_or_else(|p| p.into_inner());
+        let i = ev.robot as usize;
+        match EventKind::from_u8(ev.kind) {
+            Some(EventKind::KillRequest) if i < seen.down.len() => {
+                (seen.down[i], seen.returning[i]) = (true, self.plan.restarts(i, ev.step))
+            }
+            Some(EventKind::RobotFailed) if i < seen.down.len() => {
+                seen.down[i] = true;
+                seen.returning[i] |= self.plan.restart;
+            }
+            Some(EventKind::RobotRejoined) if i < seen.down.len() => (seen.down[i], seen.returning[i]) = (false, false),
+            Some(EventKind::RestartRequest) if i < seen.down.len() => seen.returning[i] = true,
+            Some(EventKind::Finished | EventKind::Stopped) => seen.over = true,
+            _ => {}
+        }
+    }
+
+    /// After a round: show a frame if one is due (or the run is over, so
+    /// that the last frame is its end), and send again what a new client
+    /// asked for.
+    pub fn show(&mut self, now: Instant, ended: bool) {
+        let ch = &self.shared.channels;
+        if self.shared.resend.swap(false, Ordering::Relaxed) {
+            ch.log(Topic::StaticScene, 0, &self.static_scene);
+            if !self.attractors.is_empty() {
+                ch.log(Topic::SceneAttractors, 0, &self.attractors);
+            }
+        }
+        if !(self.due(now) || ended) {
+            return;
+        }
+        let Some(s) = self.pending.take() else { return };
+        self.last_frame = Some(now);
+        let attractors = &mut self.attractors;
+        self.frames.frame(&s, |topic, data| {
+            if topic == Topic::SceneAttractors {
+                attractors.clear();
+                attractors.extend_from_slice(data);
+            }
+            ch.log(topic, s.step, data);
+        });
+        self.server.broadcast_time(self.frames.time_ns(s.step));
+        let mut seen = self.shared.seen.lock().unwrap_or_else(|p| p.into_inner());
+        for (i, r) in s.robots[..(s.n_robots as usize).min(seen.down.len())].iter().enumerate() {
+            seen.down[i] = r.failed == 1;
+        }
+    }
+
+    /// The requests the services accepted since the last call, in order.
+    pub fn requests(&self) -> impl Iterator<Item = Control> + '_ {
+        self.requests.try_iter()
+    }
+}
+
+/// A request body: `{"robot": N}`, `{"rate": R}`, `{"range": FT}` or `{}`.
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct Body {
+    robot: Option<i64>,
+    rate: Option<f64>,
+    range: Option<f64>,
+}
+
+/// What a service takes: its name, what it does, the field it needs.
+struct Spec {
+    name: &'static str,
+    kind: ControlKind,
+    field: Option<&'static str>,
+    doc: &'static str,
+}
+
+static SPECS: [Spec; 7] = [
+    Spec { name: "kill", kind: ControlKind::Kill, field: Some("robot"), doc: "kill robot N's agent (SIGKILL)" },
+    Spec { name: "restart", kind: ControlKind::Restart, field: Some("robot"), doc: "start robot N's next agent" },
+    Spec { name: "set_drop_rate", kind: ControlKind::SetDropRate, field: Some("rate"), doc: "drop rate, 0-1" },
+    Spec { name: "set_comm_range", kind: ControlKind::SetRange, field: Some("range"), doc: "radio range, ft" },
+    Spec { name: "pause", kind: ControlKind::Pause, field: None, doc: "step no further" },
+    Spec { name: "resume", kind: ControlKind::Resume, field: None, doc: "step on" },
+    Spec { name: "stop", kind: ControlKind::Stop, field: None, doc: "stop the run" },
+];
+
+/// The JSON Schema of a service's request.
+fn request_schema(spec: &Spec) -> Schema {
+    let props = match spec.field {
+        Some("robot") => r#""robot":{"type":"integer","minimum":0,"description":"the robot's index"}"#,
+        Some("rate") => r#""rate":{"type":"number","minimum":0,"maximum":1,"description":"the drop rate"}"#,
+        Some(_) => r#""range":{"type":"number","minimum":0,"description":"the radio's range, in feet"}"#,
+        None => "",
+    };
+    let required = spec.field.map_or(String::new(), |f| format!(r#","required":["{f}"]"#));
+    let text = format!(
+        r#"{{"title":"fleet.{}","description":"{}","type":"object","properties":{{{props}}}{required}}}"#,
+        spec.name, spec.doc
+    );
+    Schema::new(format!("fleet.{}", spec.name), "jsonschema", text.into_bytes())
+}
+
+/// The services of the live view, each handing accepted requests to `tx`.
+fn services(shared: &Arc<Shared>, robots: usize, tx: &mpsc::Sender<Control>) -> Vec<Service> {
+    const RESPONSE: &str = r#"{"title":"fleet.Accepted","type":"object","properties":{"accepted":{"type":"string"}}}"#;
+    SPECS
+        .iter()
+        .map(|spec| {
+            let schema = ServiceSchema::new(format!("fleet.{}", spec.name))
+                .with_request("json", request_schema(spec))
+                .with_response("json", Schema::new("fleet.Accepted", "jsonschema", RESPONSE.as_bytes()));
+            let (shared, tx, spec) = (shared.clone(), tx.clone(), spec);
+            Service::builder(spec.name, schema).handler_fn(move |req: Request| {
+                let (control, what) = accept(spec, req.payload(), robots, &shared)?;
+                tx.send(control).map_err(|_| "the monitor is closing".to_string())?;
+                let answer = serde_json::json!({ "accepted": format!("{what}, at the next step boundary") });
+                Ok::<Vec<u8>, String>(answer.to_string().into_bytes())
+            })
+        })
+        .collect()
+}
+
+/// Check a request of service `spec` against what was seen: the control
+/// for the arena and what it asks, or why it is refused.
+fn accept(spec: &Spec, payload: &[u8], robots: usize, shared: &Shared) -> Result<(Control, String), String> {
+    let body: Body = if payload.iter().all(u8::is_ascii_whitespace) {
+        Body::default()
+    } else {
+        serde_json::from_slice(payload).map_err(|e| format!("{}: the request is not valid: {e}", spec.name))?
+    };
+    let seen = shared.seen.lock().unwrap_or_else(|p| p.into_inner());
+    if seen.over {
+        return Err("the run is over".into());
+    }
+    let mut control = Control { robot: 0, step: 0, value: 0.0, kind: spec.kind as u8, _pad: [0; 3] };
+    let what = match spec.field {
+        Some("robot") => {
+            let r = body.robot.ok_or_else(|| format!("{} needs {{\"robot\": N}}", spec.name))?;
+            if !(0..robots as i64).contains(&r) {
+                return Err(format!("robot {r} is not one of the fleet's robots 0..{robots}"));
+            }
+            let i = r as usize;
+            match spec.kind {
+                ControlKind::Kill if seen.down[i] => return Err(format!("robot {i} is down already")),
+                ControlKind::Restart if !seen.down[i] => return Err(format!("robot {i} is up: kill it first")),
+                ControlKind::Restart if seen.returning[i] => {
+                    return Err(format!("robot {i} is coming back by itself (its restarted agent is on its way)"));
+                }
+                _ => {}
+            }
+            control.robot = i as u32;
+            format!("{} robot {i}", spec.name)
+        }
+        Some("rate") => {
+            let rate = body.rate.ok_or("set_drop_rate needs {\"rate\": R}")?;
+            if !(0.0..=1.0).contains(&rate) {
+                return Err(format!("drop rate {rate} is outside 0..=1"));
+            }
+            control.value = rate as f32;
+            format!("drop rate {}", control.value)
+        }
+        Some(_) => {
+            let range = body.range.ok_or("set_comm_range needs {\"range\": FT}")?;
+            if !(range.is_finite() && range >= 0.0) || range > f32::MAX as f64 {
+                return Err(format!("communication range {range} ft must be a non-negative number of feet"));
+            }
+            control.value = range as f32;
+            format!("radio range {} ft", control.value)
+        }
+        None => spec.name.to_string(),
+    };
+    Ok((control, what))
+}

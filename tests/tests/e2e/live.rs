@@ -1,0 +1,369 @@
+//! The live view (`fleet run --live`), through a real WebSocket client that
+//! speaks the Foxglove protocol (subprotocol `foxglove.sdk.v1`) written
+//! here from the protocol's description, not the SDK's: it subscribes,
+//! decodes scene updates and log lines, calls the services, and the steered
+//! run's recording then replays equal.
+//!
+//! The steered run is real time and without communication: a real-time
+//! command that comes late is recorded and replayed (the robot keeps its
+//! last command), but a late radio message may or may not have been heard
+//! by the others, which no recording can tell.
+
+use crate::harness::{Dir, assert_clean, fleet, fleet_bin, fleet_id};
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader, Read};
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{Receiver, channel};
+use std::time::{Duration, Instant};
+use tungstenite::client::IntoClientRequest;
+use tungstenite::stream::MaybeTlsStream;
+use tungstenite::{Message, WebSocket};
+
+const WATCHDOG: Duration = Duration::from_secs(120);
+
+/// A `fleet run --live` in progress: its stderr line by line, its stdout
+/// at the end. Killed if dropped while it runs.
+struct LiveRun {
+    child: Child,
+    lines: Receiver<String>,
+    stderr: Vec<String>,
+    stdout: Receiver<String>,
+    started: Instant,
+}
+
+impl LiveRun {
+    fn start(args: &[&str]) -> LiveRun {
+        let mut child = Command::new(fleet_bin())
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start fleet");
+        let (tx, lines) = channel();
+        let err = child.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        let (tx, stdout) = channel();
+        let mut out = child.stdout.take().unwrap();
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = out.read_to_string(&mut s);
+            let _ = tx.send(s);
+        });
+        LiveRun { child, lines, stderr: Vec::new(), stdout, started: Instant::now() }
+    }
+
+    /// The port the monitor says it serves on.
+    fn port(&mut self) -> u16 {
+        let until = Instant::now() + Duration::from_secs(30);
+        while Instant::now() < until {
+            let Ok(line) = self.lines.recv_timeout(Duration::from_millis(100)) else { continue };
+            self.stderr.push(line.clone());
+            if let Some((_, addr)) = line.split_once(" on ws://") {
+                return addr.rsplit_once(':').unwrap().1.parse().unwrap();
+            }
+        }
+        panic!("no live view address within 30 s; stderr: {:?}", self.stderr);
+    }
+
+    /// Wait for the end: exit code, stdout, and all of stderr.
+    fn wait(mut self) -> (Option<i32>, String, Vec<String>) {
+        let status = loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                break s;
+            }
+            assert!(self.started.elapsed() < WATCHDOG, "watchdog: the live fleet still runs; {:?}", self.stderr);
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let out = self.stdout.recv_timeout(Duration::from_secs(10)).expect("a child outlived fleet");
+        self.stderr.extend(self.lines.try_iter());
+        (status.code(), out, std::mem::take(&mut self.stderr))
+    }
+}
+
+impl Drop for LiveRun {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// What the server sent.
+#[derive(Debug)]
+enum Got {
+    /// A message on a subscribed channel: its topic, log time and JSON.
+    Data {
+        topic: String,
+        log_time: u64,
+        json: Value,
+    },
+    Time(u64),
+    Response {
+        call: u32,
+        json: Value,
+    },
+    Failure {
+        call: u32,
+        message: String,
+    },
+    Other,
+}
+
+/// A client of the Foxglove WebSocket protocol.
+struct Client {
+    ws: WebSocket<MaybeTlsStream<TcpStream>>,
+    /// Topic to channel id, from the advertisements.
+    channels: BTreeMap<String, u64>,
+    /// Service name to id.
+    services: BTreeMap<String, u64>,
+    /// Subscription id to topic.
+    subscriptions: BTreeMap<u32, String>,
+    capabilities: Vec<String>,
+    next_call: u32,
+}
+
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes(b[at..at + 4].try_into().unwrap())
+}
+
+fn u64_at(b: &[u8], at: usize) -> u64 {
+    u64::from_le_bytes(b[at..at + 8].try_into().unwrap())
+}
+
+impl Client {
+    /// Connect, and read the server's info and advertisements until the
+    /// channels and services the test needs are known.
+    fn connect(port: u16) -> Client {
+        let mut req = format!("ws://127.0.0.1:{port}").into_client_request().unwrap();
+        req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+        let (mut ws, response) = tungstenite::connect(req).expect("connect to the live view");
+        let proto = response.headers().get("Sec-WebSocket-Protocol").map(|v| v.to_str().unwrap().to_string());
+        assert_eq!(proto.as_deref(), Some("foxglove.sdk.v1"), "the server speaks the subprotocol asked for");
+        if let MaybeTlsStream::Plain(s) = ws.get_mut() {
+            s.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+        }
+        let mut c = Client {
+            ws,
+            channels: BTreeMap::new(),
+            services: BTreeMap::new(),
+            subscriptions: BTreeMap::new(),
+            capabilities: Vec::new(),
+            next_call: 1,
+        };
+        let until = Instant::now() + Duration::from_secs(20);
+        while !(c.channels.contains_key("/events") && c.services.contains_key("stop") && !c.capabilities.is_empty()) {
+            assert!(Instant::now() < until, "no advertisements within 20 s: {:?} {:?}", c.channels, c.services);
+            c.next();
+        }
+        c
+    }
+
+    /// Read one message (none within the read timeout: `Other`).
+    fn next(&mut self) -> Got {
+        let msg = match self.ws.read() {
+            Ok(m) => m,
+            Err(tungstenite::Error::Io(e))
+                if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) =>
+            {
+                return Got::Other;
+            }
+            Err(e) => panic!("the live view's connection failed: {e}"),
+        };
+        match msg {
+            Message::Text(t) => self.control(serde_json::from_str(t.as_str()).unwrap()),
+            Message::Binary(b) => match b[0] {
+                // Message data: subscription id, log time, payload.
+                0x01 => Got::Data {
+                    topic: self.subscriptions[&u32_at(&b, 1)].clone(),
+                    log_time: u64_at(&b, 5),
+                    json: serde_json::from_slice(&b[13..]).expect("a JSON message"),
+                },
+                0x02 => Got::Time(u64_at(&b, 1)),
+                // Service call response: service id, call id, encoding, payload.
+                0x03 => {
+                    let n = u32_at(&b, 9) as usize;
+                    assert_eq!(&b[13..13 + n], b"json");
+                    Got::Response { call: u32_at(&b, 5), json: serde_json::from_slice(&b[13 + n..]).unwrap() }
+                }
+                op => panic!("unknown binary opcode {op}"),
+            },
+            _ => Got::Other,
+        }
+    }
+
+    fn control(&mut self, v: Value) -> Got {
+        match v["op"].as_str().unwrap_or_default() {
+            "serverInfo" => {
+                self.capabilities = v["capabilities"].as_array().unwrap().iter().map(|c| c.to_string()).collect();
+            }
+            "advertise" => {
+                for ch in v["channels"].as_array().unwrap() {
+                    assert_eq!(ch["encoding"], "json", "{ch}");
+                    assert!(!ch["schema"].as_str().unwrap().is_empty(), "v1 advertises schemas inline: {ch}");
+                    self.channels.insert(ch["topic"].as_str().unwrap().into(), ch["id"].as_u64().unwrap());
+                }
+            }
+            "advertiseServices" => {
+                for s in v["services"].as_array().unwrap() {
+                    self.services.insert(s["name"].as_str().unwrap().into(), s["id"].as_u64().unwrap());
+                }
+            }
+            "serviceCallFailure" => {
+                return Got::Failure {
+                    call: v["callId"].as_u64().unwrap() as u32,
+                    message: v["message"].as_str().unwrap().into(),
+                };
+            }
+            _ => {}
+        }
+        Got::Other
+    }
+
+    fn subscribe(&mut self, topics: &[&str]) {
+        let subs: Vec<Value> = topics
+            .iter()
+            .map(|t| {
+                let id = self.subscriptions.len() as u32 + 1;
+                self.subscriptions.insert(id, t.to_string());
+                json!({"id": id, "channelId": self.channels[*t]})
+            })
+            .collect();
+        self.ws.send(Message::text(json!({"op": "subscribe", "subscriptions": subs}).to_string())).unwrap();
+    }
+
+    /// Call service `name` with `request`; returns the call id.
+    fn call(&mut self, name: &str, request: Value) -> u32 {
+        let call = self.next_call;
+        self.next_call += 1;
+        let mut b = vec![0x02];
+        b.extend((self.services[name] as u32).to_le_bytes());
+        b.extend(call.to_le_bytes());
+        b.extend(4u32.to_le_bytes());
+        b.extend(b"json");
+        b.extend(request.to_string().into_bytes());
+        self.ws.send(Message::binary(b)).unwrap();
+        call
+    }
+
+    /// Read until `f` picks something out of a message (within `limit`).
+    fn until<T>(&mut self, limit: Duration, what: &str, mut f: impl FnMut(&Got) -> Option<T>) -> T {
+        let end = Instant::now() + limit;
+        while Instant::now() < end {
+            let got = self.next();
+            if let Some(t) = f(&got) {
+                return t;
+            }
+        }
+        panic!("no {what} within {limit:?}");
+    }
+
+    /// The answer to call `call`: Ok(JSON) or Err(the failure's message).
+    fn answer(&mut self, call: u32) -> Result<Value, String> {
+        self.until(Duration::from_secs(10), "service answer", |g| match g {
+            Got::Response { call: c, json } if *c == call => Some(Ok(json.clone())),
+            Got::Failure { call: c, message } if *c == call => Some(Err(message.clone())),
+            _ => None,
+        })
+    }
+
+    /// Wait for an `/events` line containing `text`; returns the line.
+    fn event(&mut self, text: &str) -> String {
+        self.until(Duration::from_secs(20), text, |g| match g {
+            Got::Data { topic, json, .. } if topic == "/events" => {
+                json["message"].as_str().filter(|m| m.contains(text)).map(str::to_string)
+            }
+            _ => None,
+        })
+    }
+}
+
+#[test]
+fn a_foxglove_client_watches_a_fleet_kills_a_robot_and_the_steered_run_replays_equal() {
+    let dir = Dir::new("live-steer");
+    let id = fleet_id("live-steer");
+    let file = dir.path("steered.mcap");
+    let mut run = LiveRun::start(&[
+        "run",
+        "--fleet-id",
+        &id,
+        "--record",
+        file.to_str().unwrap(),
+        "--live",
+        "127.0.0.1:0",
+        "--rate",
+        "20",
+        "--task",
+        "forage",
+        "--robots",
+        "3",
+        "--work",
+        "2",
+    ]);
+    let mut c = Client::connect(run.port());
+    for cap in ["\"services\"", "\"time\""] {
+        assert!(c.capabilities.iter().any(|x| x == cap), "{cap} in {:?}", c.capabilities);
+    }
+    for topic in ["/scene", "/scene/attractors", "/scene/static", "/events", "/world", "/radio"] {
+        assert!(c.channels.contains_key(topic), "{topic} is served");
+    }
+    for s in ["kill", "restart", "set_drop_rate", "set_comm_range", "pause", "resume", "stop"] {
+        assert!(c.services.contains_key(s), "service {s} is offered");
+    }
+    c.subscribe(&["/scene", "/events"]);
+    // A scene update: the robots, one sphere each, at the frame's time.
+    let (robots, at) = c.until(Duration::from_secs(20), "scene update", |g| match g {
+        Got::Data { topic, json, log_time } if topic == "/scene" => {
+            let e = json["entities"].as_array()?.iter().find(|e| e["id"] == "robots")?;
+            Some((e["spheres"].as_array()?.len(), *log_time))
+        }
+        _ => None,
+    });
+    assert_eq!(robots, 3);
+    assert_eq!(at % 100_000_000, 0, "log time is simulation time, a whole step (0.1 s): {at}");
+    c.until(Duration::from_secs(5), "time broadcast", |g| matches!(g, Got::Time(t) if *t > 0).then_some(()));
+
+    // Refused, with the reason: a robot the fleet lacks, a rate out of range, a restart of a robot that is up.
+    let bad = c.call("kill", json!({"robot": 7}));
+    assert_eq!(c.answer(bad), Err("robot 7 is not one of the fleet's robots 0..3".into()));
+    let bad = c.call("set_drop_rate", json!({"rate": 1.5}));
+    assert_eq!(c.answer(bad), Err("drop rate 1.5 is outside 0..=1".into()));
+    let bad = c.call("restart", json!({"robot": 1}));
+    assert_eq!(c.answer(bad), Err("robot 1 is up: kill it first".into()));
+
+    let rate = c.call("set_drop_rate", json!({"rate": 0.25}));
+    assert_eq!(c.answer(rate).unwrap()["accepted"], "drop rate 0.25, at the next step boundary");
+    c.event("drop rate set to 0.25 from step");
+    let range = c.call("set_comm_range", json!({"range": 12.5}));
+    assert_eq!(c.answer(range).unwrap()["accepted"], "radio range 12.5 ft, at the next step boundary");
+    c.event("radio range set to 12.5 ft from step");
+    let kill = c.call("kill", json!({"robot": 1}));
+    assert!(c.answer(kill).unwrap()["accepted"].as_str().unwrap().starts_with("kill robot 1"));
+    let line = c.event("robot 1 killed at step");
+    assert!(line.ends_with("(live view)"), "{line}");
+    let again = c.call("kill", json!({"robot": 1}));
+    assert_eq!(c.answer(again), Err("robot 1 is down already".into()));
+    let restart = c.call("restart", json!({"robot": 1}));
+    c.answer(restart).unwrap();
+    c.event("robot 1 rejoined at step");
+    let stop = c.call("stop", json!({}));
+    c.answer(stop).unwrap();
+    let (code, out, err) = run.wait();
+    assert_eq!(code, Some(130), "stopped: {out}\n{err:?}");
+    assert_clean(&id);
+
+    // The recording holds the whole plan: the replay is the run, step for step.
+    let r = fleet(&["replay", file.to_str().unwrap()], WATCHDOG);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.stdout, r.stderr);
+    assert!(r.stdout.contains("with kills 1@") && r.stdout.contains("steps match"), "{}", r.stdout);
+    let ipc = fleet_id("live-replay");
+    let r = fleet(&["replay", file.to_str().unwrap(), "--transport", "ipc", "--fleet-id", &ipc], WATCHDOG);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.stdout, r.stderr);
+    assert!(r.stdout.contains("steps match"), "{}", r.stdout);
+    assert_clean(&ipc);
+}
