@@ -1,6 +1,6 @@
 //! fleet as a library: one run in-process ([`sim`]), a fleet of processes
 //! ([`launch`], with programs of one's own as agents: [`agent_command`]), a grid of runs ([`sweep`]) and its report ([`report`]),
-//! a recording's run again ([`replay`]),
+//! a recording's run again ([`replay`]), progress on stderr ([`progress`]),
 //! the benchmarks ([`bench`]) and the command line ([`cli`], [`commands`]).
 //!
 //! ```
@@ -21,6 +21,7 @@ pub mod cli;
 pub mod commands;
 pub mod launch;
 pub mod output;
+pub mod progress;
 pub mod record;
 pub mod replay;
 pub mod report;
