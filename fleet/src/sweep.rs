@@ -16,6 +16,7 @@
 //! run of the grid) is refused before anything in it is touched.
 
 use crate::launch::{LaunchOptions, Recording};
+use crate::progress::{Kind, Progress};
 use crate::sim::{Setup, Sim};
 use anyhow::{Context, Result, bail, ensure};
 use fleet_core::behaviour::Behaviour;
@@ -780,6 +781,8 @@ pub struct SweepOptions {
     pub jobs: usize,
     /// With the ipc transport, run `k` of the grid is fleet `{fleet_id}-{k}`.
     pub fleet_id: String,
+    /// Show progress on stderr ([`crate::progress`]: a bar on a terminal,
+    /// else a line per 5 % of the runs).
     pub progress: bool,
 }
 
@@ -1012,7 +1015,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
             .open(&records_path)
             .with_context(|| format!("cannot write {}", records_path.display()))?,
     );
-    let bar = progress_bar(pending.len() as u64, opts.progress);
+    let mut bar = Progress::new(Kind::Sweep, pending.len() as u64, opts.progress);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.jobs).build()?;
     let variants = &variants;
     let start = Instant::now();
@@ -1049,7 +1052,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
                     timeouts += record.timed_out as usize;
                     all_failed += record.all_failed_at.is_some() as usize;
                     robot_steps += record.steps as u64 * record.key.robots as u64;
-                    bar.inc(1);
+                    bar.set(ran as u64);
                 }
                 Err(e) => {
                     failed.store(true, std::sync::atomic::Ordering::Relaxed);
@@ -1060,7 +1063,6 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
         worker.join().expect("the sweep's workers do not panic");
         first_error.map_or(Ok(()), Err)
     });
-    bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     result.with_context(|| {
         format!(
@@ -1068,6 +1070,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
             records_path.display()
         )
     })?;
+    bar.finish(ran as u64);
     Ok(SweepSummary {
         grid: opts.grid.name.clone(),
         out: opts.out.clone(),
@@ -1119,21 +1122,6 @@ fn write_manifest(path: &Path, manifest: &Manifest) -> Result<()> {
     std::fs::write(&scratch, text)
         .and_then(|_| std::fs::rename(&scratch, path))
         .with_context(|| format!("cannot write {}", path.display()))
-}
-
-fn progress_bar(len: u64, show: bool) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(len);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} runs ({percent} %), ETA {eta}",
-        )
-        .expect("a valid template")
-        .progress_chars("=> "),
-    );
-    bar
 }
 
 #[cfg(test)]

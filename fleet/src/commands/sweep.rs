@@ -51,7 +51,8 @@ pub struct SweepArgs {
     /// With --transport ipc: run K of the grid is fleet ID-K [default: s<pid>].
     #[arg(long, value_name = "ID")]
     pub fleet_id: Option<String>,
-    /// No progress bar.
+    /// No progress on stderr (a bar on a terminal, otherwise a line per 5 %
+    /// of the runs, with the time elapsed and an estimate of the time left).
     #[arg(long, short)]
     pub quiet: bool,
     /// Print one JSON object instead of the summary.
@@ -69,7 +70,6 @@ fn parse_replicates(s: &str) -> Result<u32, String> {
 
 /// Sweep the grid into its folder and print the summary.
 pub fn run(args: SweepArgs) -> Result<ExitCode> {
-    use std::io::IsTerminal;
     let mut grid = Grid::load(args.preset.as_deref(), args.grid.as_deref())?;
     if let Some(r) = args.replicates {
         grid.replicates = r;
@@ -105,7 +105,7 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         transport: args.transport,
         jobs,
         fleet_id: args.fleet_id.unwrap_or_else(|| format!("s{}", std::process::id())),
-        progress: !args.quiet && std::io::stderr().is_terminal(),
+        progress: !args.quiet,
     };
     let summary = crate::sweep::sweep(&opts)?;
     emit(&if args.json { serde_json::to_string(&summary)? } else { summary.text() })?;
