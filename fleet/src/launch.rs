@@ -102,6 +102,9 @@ pub struct LaunchOptions {
     pub misbehave: Vec<(usize, Misbehave)>,
     /// Programs of one's own started in place of the built-in agent.
     pub agent_commands: AgentCommands,
+    /// Show the run's progress on stderr ([`crate::progress::RunProgress`]:
+    /// a real-time run always, a recorded lockstep run on a terminal).
+    pub progress: bool,
 }
 
 impl Default for LaunchOptions {
@@ -120,6 +123,7 @@ impl Default for LaunchOptions {
             monitor_poll_ms: DEFAULT_MONITOR_POLL_MS,
             misbehave: Vec::new(),
             agent_commands: AgentCommands::default(),
+            progress: false,
         }
     }
 }
@@ -633,6 +637,8 @@ struct Supervisor<'a> {
     /// Why the launch fails (an agent command that did not start or join):
     /// the fleet is being stopped, and this is the error it ends with.
     failure: Option<anyhow::Error>,
+    /// The run's progress on stderr, if shown.
+    progress: Option<crate::progress::RunProgress>,
 }
 
 fn supervise(
@@ -651,6 +657,8 @@ fn supervise(
         return stopped_before_start(setup, id, args, 0);
     }
     let n = setup.config.robots;
+    // Before the arena starts, which connects to it before its first step.
+    let progress = crate::progress::RunProgress::open(node, id, setup, args.rate, record.is_some(), args.progress)?;
     let mut s = Supervisor {
         fleet,
         ports,
@@ -668,6 +676,7 @@ fn supervise(
         monitor_problem: None,
         announced: vec![None; n],
         failure: None,
+        progress,
     };
     s.start()?;
     let arena_status = loop {
@@ -675,7 +684,12 @@ fn supervise(
             break status;
         }
     };
-    s.end(arena_status)
+    let progress = s.progress.take();
+    let report = s.end(arena_status);
+    if let Some(p) = progress {
+        p.finish(report.as_ref().ok().map(|r| r.result.steps));
+    }
+    report
 }
 
 impl Supervisor<'_> {
@@ -778,6 +792,9 @@ impl Supervisor<'_> {
         self.on_agent_exits()?;
         self.on_startup_timeout();
         self.on_monitor_exit()?;
+        if let Some(p) = &mut self.progress {
+            p.poll();
+        }
         if let Some(status) = self.procs.arena.as_mut().map(|a| a.try_wait()).transpose()?.flatten() {
             self.procs.arena = None;
             return Ok(Some(status));

@@ -90,6 +90,11 @@ pub struct LaunchArgs {
     /// Chunk compression of the recording: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: Compression,
+    /// No progress on stderr (a real-time run shows its step: a bar on a
+    /// terminal, otherwise a line every 5 s; a recorded lockstep run a bar
+    /// on a terminal).
+    #[arg(long, short)]
+    pub quiet: bool,
     /// Test hook: how often the monitor looks for new messages, in ms (a
     /// slow monitor lets the fleet run a whole window ahead of it).
     #[arg(long, hide = true, default_value_t = DEFAULT_MONITOR_POLL_MS)]
@@ -126,6 +131,7 @@ impl LaunchArgs {
             monitor_poll_ms: self.monitor_poll_ms,
             misbehave: self.misbehave.clone(),
             agent_commands: AgentCommands(self.agent_command.clone()),
+            progress: !self.quiet,
         }
     }
 }
