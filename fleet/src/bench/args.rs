@@ -80,6 +80,10 @@ pub struct BenchArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// No progress on stderr (which measurement, of how many: a bar on a
+    /// terminal, otherwise a line every 5 s and one at the end).
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 impl BenchArgs {

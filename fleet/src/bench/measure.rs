@@ -1,10 +1,12 @@
 //! Measuring: each part of the suite run and timed, its figures returned
-//! as values ([`super::figures`]); nothing here prints.
+//! as values ([`super::figures`]); nothing here prints but the progress,
+//! on stderr.
 
 use super::args::{BenchArgs, Section};
 use super::figures::*;
 use super::floor::FloorMode;
 use crate::launch::{LaunchOptions, Recording};
+use crate::progress::{Kind, Progress, Ticking};
 use crate::sim::{Setup, Sim};
 use crate::sweep::{Grid, Shard, SweepOptions, Transport};
 use anyhow::{Result, anyhow, ensure};
@@ -12,57 +14,135 @@ use fleet_core::behaviour::Behaviour;
 use fleet_core::channels::WaitMode;
 use fleet_core::config::{CommLevel, RunConfig, Task};
 use fleet_core::params::Params;
+use fleet_core::text::count;
 use std::time::Instant;
 
-/// Every part `args` asks for, measured in the suite's order.
-pub fn all(args: &BenchArgs) -> Result<Figures> {
+/// One measurement of the suite: what [`all`] runs, one after another, and
+/// what its progress names.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Measurement {
+    InProcess {
+        task: Task,
+        comm: CommLevel,
+    },
+    Recording {
+        robots: usize,
+        pinned: bool,
+    },
+    Sweep,
+    Floor(FloorMode),
+    /// `spin`: in spin-then-block mode, else in event mode.
+    Lockstep {
+        robots: usize,
+        pinned: bool,
+        spin: bool,
+    },
+    Sockets {
+        robots: usize,
+        pinned: bool,
+    },
+}
+
+impl std::fmt::Display for Measurement {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        let placed = |pinned: bool| if pinned { "pinned" } else { "unpinned" };
+        let robots = |n: usize| count(n as u64, "robot");
+        match *self {
+            Measurement::InProcess { task, comm } => write!(f, "in-process, {task} with comm {comm}"),
+            Measurement::Recording { robots: n, pinned } => write!(f, "recording, {}, {}", robots(n), placed(pinned)),
+            Measurement::Sweep => write!(f, "sweep"),
+            Measurement::Floor(mode) => write!(f, "floor, {}", mode.name()),
+            Measurement::Lockstep { robots: n, pinned, spin } => {
+                let wait = if spin { "spin-then-block" } else { "event" };
+                write!(f, "lockstep, {}, {wait} wait, {}", robots(n), placed(pinned))
+            }
+            Measurement::Sockets { robots: n, pinned } => write!(f, "sockets, {}, {}", robots(n), placed(pinned)),
+        }
+    }
+}
+
+/// The measurements `args` asks for, in the suite's order.
+pub fn plan(args: &BenchArgs) -> Vec<Measurement> {
     let wants = |s: Section| args.wants(s);
-    let mut f = Figures::default();
+    let mut plan = Vec::new();
     if wants(Section::InProcess) {
         let tasks = if args.task.is_empty() { Task::ALL.to_vec() } else { args.task.clone() };
         let comms = if args.comm.is_empty() { CommLevel::ALL.to_vec() } else { args.comm.clone() };
         for &task in &tasks {
-            for &comm in &comms {
-                f.in_process.push(in_process(task, comm, args.robots, args.work, args.runs, args.repeat)?);
-            }
+            plan.extend(comms.iter().map(|&comm| Measurement::InProcess { task, comm }));
         }
     }
     if wants(Section::Recording) {
-        for &n in &args.fleet_robots {
-            for pinned in [false, true] {
-                f.recording.push(recording(n, args.fleet_steps, args.fleet_pairs, args.fleet_compression, pinned)?);
-            }
+        for &robots in &args.fleet_robots {
+            plan.extend([false, true].map(|pinned| Measurement::Recording { robots, pinned }));
         }
     }
     if wants(Section::Sweep) {
-        f.sweep = Some(sweep_bench(&args.sweep_preset)?);
+        plan.push(Measurement::Sweep);
     }
     if wants(Section::Floor) || wants(Section::Lockstep) || wants(Section::Sockets) {
-        for mode in [FloorMode::Busy, FloorMode::Event, FloorMode::SocketBusy, FloorMode::Socket, FloorMode::Futex] {
-            f.floor.push(FloorFigure { mode, round_trip: super::floor::round_trip(mode, args.floor_count)? });
-        }
+        let modes = [FloorMode::Busy, FloorMode::Event, FloorMode::SocketBusy, FloorMode::Socket, FloorMode::Futex];
+        plan.extend(modes.map(Measurement::Floor));
     }
     if wants(Section::Lockstep) {
-        let spin = WaitMode::SpinThenBlock(std::time::Duration::from_micros(args.lockstep_spin as u64));
-        let waits = [(WaitMode::Event, f.floor_p50(FloorMode::Event)), (spin, f.floor_p50(FloorMode::Busy))];
-        for &n in &args.lockstep_robots {
-            let setup = bench_run(n, CommLevel::Goal, args.lockstep_steps)?;
+        for &robots in &args.lockstep_robots {
             for pinned in [false, true] {
-                for &(wait, floor) in &waits {
-                    f.lockstep.push(lockstep(&setup, wait, pinned, floor)?);
-                }
+                plan.extend([false, true].map(|spin| Measurement::Lockstep { robots, pinned, spin }));
             }
         }
     }
     if wants(Section::Sockets) {
-        for &n in &args.lockstep_robots {
-            for pinned in [false, true] {
-                let figure = sockets(n, args.lockstep_steps, pinned, &f)?;
-                f.sockets.push(figure);
-            }
+        for &robots in &args.lockstep_robots {
+            plan.extend([false, true].map(|pinned| Measurement::Sockets { robots, pinned }));
         }
     }
+    plan
+}
+
+/// Every part `args` asks for ([`plan`]), measured in the suite's order,
+/// with its progress on stderr unless `--quiet` ([`crate::progress`]).
+pub fn all(args: &BenchArgs) -> Result<Figures> {
+    let plan = plan(args);
+    let progress = Ticking::new(Progress::new(Kind::Bench, plan.len() as u64, !args.quiet));
+    let mut f = Figures::default();
+    for (k, &m) in plan.iter().enumerate() {
+        progress.begin(k as u64, &m.to_string());
+        measure(args, m, &mut f)?;
+    }
+    progress.finish(plan.len() as u64);
     Ok(f)
+}
+
+/// Measure `m`, adding its figure to `f` (a lockstep figure is set
+/// against the floor measured before it).
+fn measure(args: &BenchArgs, m: Measurement, f: &mut Figures) -> Result<()> {
+    match m {
+        Measurement::InProcess { task, comm } => {
+            f.in_process.push(in_process(task, comm, args.robots, args.work, args.runs, args.repeat)?)
+        }
+        Measurement::Recording { robots, pinned } => {
+            f.recording.push(recording(robots, args.fleet_steps, args.fleet_pairs, args.fleet_compression, pinned)?)
+        }
+        Measurement::Sweep => f.sweep = Some(sweep_bench(&args.sweep_preset)?),
+        Measurement::Floor(mode) => {
+            f.floor.push(FloorFigure { mode, round_trip: super::floor::round_trip(mode, args.floor_count)? })
+        }
+        Measurement::Lockstep { robots, pinned, spin } => {
+            let setup = bench_run(robots, CommLevel::Goal, args.lockstep_steps)?;
+            let (wait, floor) = if spin {
+                let budget = std::time::Duration::from_micros(args.lockstep_spin as u64);
+                (WaitMode::SpinThenBlock(budget), f.floor_p50(FloorMode::Busy))
+            } else {
+                (WaitMode::Event, f.floor_p50(FloorMode::Event))
+            };
+            f.lockstep.push(lockstep(&setup, wait, pinned, floor)?);
+        }
+        Measurement::Sockets { robots, pinned } => {
+            let figure = sockets(robots, args.lockstep_steps, pinned, f)?;
+            f.sockets.push(figure);
+        }
+    }
+    Ok(())
 }
 
 /// The run the lockstep benchmarks time: Forage, work 7, seed 1, run 0,
