@@ -12,6 +12,7 @@ mod fleet_run;
 mod harness;
 mod isolation;
 mod latency;
+mod progress;
 mod python_agent;
 mod recording;
 mod replay;
