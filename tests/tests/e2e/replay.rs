@@ -1,7 +1,8 @@
 //! `fleet replay`: recordings of `fleet sim` and `fleet run` with a kill
 //! and a restart replay equal, in-process and as a fleet; a recording
-//! altered in one robot's position in one step is caught there; files that
-//! cannot be replayed are refused, named.
+//! altered in one robot's position in one step is caught there; a run in a
+//! world file replays from its recorded setup; files that cannot be
+//! replayed are refused, named.
 
 use crate::harness::{Dir, assert_clean, fleet, fleet_bin, fleet_id};
 use serde_json::Value;
@@ -76,6 +77,26 @@ fn recorded_runs_with_a_kill_and_a_restart_replay_equal_in_process_and_as_a_flee
     assert_clean(&id);
     assert_eq!(v["steps"].as_u64(), Some(steps), "the fleet runs the in-process run");
     replays_equal(&run, &fleet_id("replay-run-ipc"), steps);
+}
+
+/// A run in a world file (`--world`) replays from the world text its
+/// recorded setup carries, in-process and as a fleet.
+#[test]
+fn a_recorded_run_in_a_world_file_replays_equal() {
+    let dir = Dir::new("replay-world");
+    let world = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../worlds/lab-forage.toml");
+    let (id, file) = (fleet_id("replay-world"), dir.path("lab.mcap"));
+    let scene = ["--world", world.to_str().unwrap(), "--profile", "drv1,mrv2", "--comm", "goal"];
+    let args = [&["run", "--json", "--fleet-id", &id, "--record", file.to_str().unwrap()][..], &scene].concat();
+    let v = fleet(&args, WATCHDOG).json();
+    assert_clean(&id);
+    assert_eq!(v["completed"], true, "the lab scene completes: {v}");
+    let all = format!("all {} steps match", v["steps"].as_u64().unwrap());
+    assert_eq!(replay(&file, &[]), (Some(0), format!("{}: replayed in-process: {all}", file.display()), String::new()));
+    let ipc = fleet_id("replay-world-ipc");
+    let (code, out, err) = replay(&file, &["--transport", "ipc", "--fleet-id", &ipc]);
+    assert_eq!((code, out.ends_with(&format!("as a fleet of processes: {all}"))), (Some(0), true), "{out}\n{err}");
+    assert_clean(&ipc);
 }
 
 #[test]
