@@ -105,6 +105,9 @@ pub struct LaunchOptions {
     /// Serve the fleet live over the Foxglove WebSocket protocol here (the
     /// monitor's server; `fleet run --live`).
     pub live: Option<std::net::SocketAddr>,
+    /// Show the run's progress on stderr ([`crate::progress::RunProgress`]:
+    /// a real-time run always, a recorded lockstep run on a terminal).
+    pub progress: bool,
 }
 
 impl Default for LaunchOptions {
@@ -124,6 +127,7 @@ impl Default for LaunchOptions {
             misbehave: Vec::new(),
             agent_commands: AgentCommands::default(),
             live: None,
+            progress: false,
         }
     }
 }
@@ -656,6 +660,8 @@ struct Supervisor<'a> {
     /// Why the launch fails (an agent command that did not start or join):
     /// the fleet is being stopped, and this is the error it ends with.
     failure: Option<anyhow::Error>,
+    /// The run's progress on stderr, if shown.
+    progress: Option<crate::progress::RunProgress>,
 }
 
 fn supervise(
@@ -674,6 +680,8 @@ fn supervise(
         return stopped_before_start(setup, id, args, 0);
     }
     let n = setup.config.robots;
+    // Before the arena starts, which connects to it before its first step.
+    let progress = crate::progress::RunProgress::open(node, id, setup, args.rate, record.is_some(), args.progress)?;
     let mut s = Supervisor {
         fleet,
         ports,
@@ -691,6 +699,7 @@ fn supervise(
         monitor_problem: None,
         announced: vec![None; n],
         failure: None,
+        progress,
     };
     s.start()?;
     let arena_status = loop {
@@ -698,7 +707,12 @@ fn supervise(
             break status;
         }
     };
-    s.end(arena_status)
+    let progress = s.progress.take();
+    let report = s.end(arena_status);
+    if let Some(p) = progress {
+        p.finish(report.as_ref().ok().map(|r| r.result.steps));
+    }
+    report
 }
 
 impl Supervisor<'_> {
@@ -807,6 +821,9 @@ impl Supervisor<'_> {
         self.on_agent_exits()?;
         self.on_startup_timeout();
         self.on_monitor_exit()?;
+        if let Some(p) = &mut self.progress {
+            p.poll();
+        }
         if let Some(status) = self.procs.arena.as_mut().map(|a| a.try_wait()).transpose()?.flatten() {
             self.procs.arena = None;
             return Ok(Some(status));

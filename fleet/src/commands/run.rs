@@ -100,6 +100,11 @@ pub struct LaunchArgs {
     /// Works with and without a recording; with --rate a person can watch.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = DEFAULT_LIVE_ADDR, value_parser = parse_live)]
     pub live: Option<SocketAddr>,
+    /// No progress on stderr (a real-time run shows its step: a bar on a
+    /// terminal, otherwise a line every 5 s; a recorded lockstep run a bar
+    /// on a terminal).
+    #[arg(long, short)]
+    pub quiet: bool,
     /// Test hook: how often the monitor looks for new messages, in ms (a
     /// slow monitor lets the fleet run a whole window ahead of it).
     #[arg(long, hide = true, default_value_t = DEFAULT_MONITOR_POLL_MS)]
@@ -150,6 +155,7 @@ impl LaunchArgs {
             misbehave: self.misbehave.clone(),
             agent_commands: AgentCommands(self.agent_command.clone()),
             live: self.live,
+            progress: !self.quiet,
         }
     }
 }

@@ -13,6 +13,7 @@ mod harness;
 mod isolation;
 mod latency;
 mod live;
+mod progress;
 mod python_agent;
 mod recording;
 mod replay;
