@@ -51,12 +51,14 @@ pub struct BenchArgs {
     /// Recording: fleet sizes to measure (comma-separated).
     #[arg(long, value_delimiter = ',', default_value = "1,5,16")]
     pub fleet_robots: Vec<usize>,
-    /// Recording: steps per pair of measurements (forage, goal
+    /// Recording: steps per round of measurements (forage, goal
     /// communication, work 7; as many scenarios as it takes).
     #[arg(long, default_value_t = 3000)]
     pub fleet_steps: u32,
-    /// Recording: pairs of runs (off, then on) per fleet size and placement
-    /// (unpinned, pinned); the medians count.
+    /// Recording: rounds of runs per fleet size and placement (unpinned,
+    /// pinned), each unrecorded, recorded, recorded with the live view
+    /// served (`--live`, no client) and with one client watching every
+    /// channel, in turn; the medians count.
     #[arg(long, default_value_t = 5)]
     pub fleet_pairs: u32,
     /// Recording: chunk compression of the recordings (zstd, lz4, none).

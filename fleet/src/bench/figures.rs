@@ -105,6 +105,16 @@ pub struct RecordingFigure {
     pub on_steps_per_second: f64,
     /// 1 - on / off: the share of the step rate recording costs.
     pub cost: f64,
+    /// Median steps per second recorded with the live view served (`--live`),
+    /// without a client and with one subscribed to every channel.
+    pub live_steps_per_second: f64,
+    pub watched_steps_per_second: f64,
+    /// 1 - live / on and 1 - watched / on: what the live view adds beside
+    /// recording alone.
+    pub live_cost: f64,
+    pub watched_cost: f64,
+    /// Data messages the client received per round.
+    pub watched_messages: u64,
     /// Messages and bytes recorded per pair.
     pub messages: u64,
     pub bytes: u64,

@@ -310,11 +310,24 @@ pub fn in_process(
     })
 }
 
-/// Alternate runs without and with recording of one fleet size: each pair
-/// runs the same scenarios (seeds 1, 2, ... until `steps` steps are done),
-/// first unrecorded, then recorded; a rate is the pair's steps over the
-/// wall time of their step loops (start-up excluded, the recording's final
-/// catch-up included).
+/// How a run of the recording benchmark is watched.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Watch {
+    /// Neither recorded nor served.
+    Off,
+    Recorded,
+    /// Recorded and served live (`--live`), no client connected.
+    Live,
+    /// Recorded and served live, one client subscribed to every channel.
+    Watched,
+}
+
+/// Alternate runs of one fleet size without recording, recorded, recorded
+/// with the live view served, and with it watched by a client: each round
+/// runs the same scenarios (seeds 1, 2, ... until `steps` steps are done)
+/// in each way in turn; a rate is the round's steps over the wall time of
+/// their step loops (start-up excluded, the recording's final catch-up
+/// included).
 pub fn recording(
     robots: usize,
     steps: u32,
@@ -325,28 +338,37 @@ pub fn recording(
     let dir = std::env::temp_dir().join(format!("fleet-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let file = dir.join("bench.mcap");
-    let (mut off, mut on) = (Vec::new(), Vec::new());
-    let (mut messages, mut bytes, mut done) = (0, 0, 0);
+    const WAYS: [Watch; 4] = [Watch::Off, Watch::Recorded, Watch::Live, Watch::Watched];
+    let mut rates: [Vec<f64>; 4] = Default::default();
+    let (mut messages, mut bytes, mut done, mut seen) = (0, 0, 0, 0);
     let params = Params::builtin();
     for k in 0..pairs.max(1) {
-        let mut totals = [(0u64, 0f64); 2];
+        let mut totals = [(0u64, 0f64); 4];
         let mut seed = 1u64;
         while totals[0].0 < steps as u64 {
             let config = RunConfig::new(&params, Task::Forage, CommLevel::Goal, robots, 7, seed, 0);
             let setup = Setup::new(config, params.clone(), &[])?;
-            for record in [false, true] {
+            for (w, way) in WAYS.into_iter().enumerate() {
+                let port = match way {
+                    Watch::Live | Watch::Watched => Some(super::watcher::free_port()?),
+                    _ => None,
+                };
                 let opts = LaunchOptions {
-                    fleet_id: Some(format!("b{}-{k}-{seed}-{}", std::process::id(), record as u8)),
+                    fleet_id: Some(format!("b{}-{k}-{seed}-{w}", std::process::id())),
                     pin: pinned,
-                    record: if record { Recording::To(file.clone()) } else { Recording::Off },
+                    record: if way == Watch::Off { Recording::Off } else { Recording::To(file.clone()) },
                     compression,
+                    live: port.map(|p| std::net::SocketAddr::from(([127, 0, 0, 1], p))),
                     ..LaunchOptions::default()
                 };
-                let r = crate::launch::launch(&setup, &opts)?;
-                let t = &mut totals[record as usize];
+                let watcher = port.filter(|_| way == Watch::Watched).map(super::watcher::Watcher::start);
+                let r = crate::launch::launch(&setup, &opts);
+                seen += watcher.map_or(0, |w| w.finish());
+                let r = r?;
+                let t = &mut totals[w];
                 t.0 += r.result.steps as u64;
                 t.1 += r.wall_seconds;
-                if let Some(rec) = &r.recording {
+                if let (Some(rec), Watch::Recorded) = (&r.recording, way) {
                     messages += rec.messages.values().sum::<u64>();
                     bytes += rec.bytes;
                 }
@@ -354,12 +376,14 @@ pub fn recording(
             seed += 1;
         }
         done = totals[0].0;
-        off.push(totals[0].0 as f64 / totals[0].1);
-        on.push(totals[1].0 as f64 / totals[1].1);
+        for (rate, (s, secs)) in rates.iter_mut().zip(totals) {
+            rate.push(s as f64 / secs);
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    let (off, on) = (median(off), median(on));
+    let [off, on, live, watched] = rates.map(median);
     let n = pairs.max(1) as u64;
+    let cost = |base: f64, with: f64| if base > 0.0 { 1.0 - with / base } else { 0.0 };
     Ok(RecordingFigure {
         compression: compression.to_string(),
         robots,
@@ -368,7 +392,12 @@ pub fn recording(
         pairs,
         off_steps_per_second: off,
         on_steps_per_second: on,
-        cost: if off > 0.0 { 1.0 - on / off } else { 0.0 },
+        cost: cost(off, on),
+        live_steps_per_second: live,
+        watched_steps_per_second: watched,
+        live_cost: cost(on, live),
+        watched_cost: cost(on, watched),
+        watched_messages: seen / n,
         messages: messages / n,
         bytes: bytes / n,
     })

@@ -24,6 +24,7 @@ pub mod floor;
 pub mod measure;
 pub mod table;
 pub mod uds;
+pub mod watcher;
 
 pub use args::{BenchArgs, Section};
 

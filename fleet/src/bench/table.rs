@@ -52,17 +52,29 @@ fn in_process(args: &BenchArgs, figures: &[InProcessFigure]) -> String {
 
 fn recording(args: &BenchArgs, figures: &[RecordingFigure]) -> String {
     let mut text = format!(
-        "recording ({}), lockstep fleets (forage, goal, work 7), median of {} off/on:\n",
+        "recording ({}), lockstep fleets (forage, goal, work 7), median of {} off / recorded / live view / watched:\n",
         args.fleet_compression,
-        fleet_core::text::count(args.fleet_pairs as u64, "pair")
+        fleet_core::text::count(args.fleet_pairs as u64, "round")
     );
     text += &format!(
-        "{:>6} {:>9} {:>6} {:>12} {:>12} {:>7} {:>9} {:>9}\n",
-        "robots", "placement", "steps", "off steps/s", "on steps/s", "cost", "messages", "MB"
+        "{:>6} {:>9} {:>6} {:>12} {:>12} {:>7} {:>9} {:>9} {:>12} {:>7} {:>12} {:>7} {:>9}\n",
+        "robots",
+        "placement",
+        "steps",
+        "off steps/s",
+        "on steps/s",
+        "cost",
+        "messages",
+        "MB",
+        "live steps/s",
+        "+live",
+        "watched st/s",
+        "+watch",
+        "received"
     );
     for f in figures {
         text += &format!(
-            "{:>6} {:>9} {:>6} {:>12.0} {:>12.0} {:>6.1}% {:>9} {:>9.2}\n",
+            "{:>6} {:>9} {:>6} {:>12.0} {:>12.0} {:>6.1}% {:>9} {:>9.2} {:>12.0} {:>6.1}% {:>12.0} {:>6.1}% {:>9}\n",
             f.robots,
             if f.pinned { "pinned" } else { "unpinned" },
             f.steps,
@@ -70,9 +82,15 @@ fn recording(args: &BenchArgs, figures: &[RecordingFigure]) -> String {
             f.on_steps_per_second,
             100.0 * f.cost,
             f.messages,
-            f.bytes as f64 / 1e6
+            f.bytes as f64 / 1e6,
+            f.live_steps_per_second,
+            100.0 * f.live_cost,
+            f.watched_steps_per_second,
+            100.0 * f.watched_cost,
+            f.watched_messages
         );
     }
+    text += "(+live, +watch: what serving the live view, without a client and with one subscribed to every channel, adds beside recording alone)\n";
     text
 }
 

@@ -93,8 +93,8 @@ pub struct LaunchArgs {
     pub compression: Compression,
     /// Serve the fleet live over the Foxglove WebSocket protocol while it
     /// runs, at ADDR (HOST:PORT, or a port on 127.0.0.1; port 0 picks a
-    /// free one; the address is printed) [default: 127.0.0.1:8765, the
-    /// Foxglove app's]. Channels as recorded, at most 30 frames a second;
+    /// free one; the address is printed), given bare the Foxglove app's
+    /// [default: 127.0.0.1:8765]. Channels as recorded, at most 30 frames a second;
     /// services kill, restart, set_drop_rate, set_comm_range, pause,
     /// resume and stop, applied at the next step boundary and recorded.
     /// Works with and without a recording; with --rate a person can watch.

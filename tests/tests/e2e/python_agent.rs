@@ -165,7 +165,7 @@ fn rust_layouts() -> Vec<Layout> {
         layout!(RobotSeen = RobotSeen::default(); id, position),
         layout!(Perception = Perception::EMPTY;
             t_published, step, robot, position, heading, home, attached, n_obstacles, n_attractors, n_robots,
-            n_sonar, n_graze_rows, graze_origin, graze_cell, obstacles, attractors, robots, sonar, sonar_max_range,
+            n_sonar, n_graze_rows, graze_origin, graze_cell, radio_drop_rate, radio_range, obstacles, attractors, robots, sonar, sonar_max_range,
             graze),
         layout!(Command = Command::IDLE;
             t_published, t_received, t_computed, t_sent, step, robot, velocity, state, radio, _pad, target),
