@@ -376,8 +376,15 @@ pub fn replay(path: &Path, transport: Transport, fleet_id: Option<String>) -> Re
     let ended = !matches!(recorded.ending, None | Some(Ending::CutShort { .. }) | Some(Ending::Stopped { .. }));
     if !ended {
         // Stopped (from the live view, say) or cut short: nothing after
-        // the last step recorded is compared, so none is run.
-        setup.config.max_steps = setup.config.max_steps.min(last.max(1));
+        // the last step recorded is compared, so none is run, and a fault
+        // of a step that was not finished (a stop during a step whose kill
+        // was carried out) has nothing to change.
+        let last = last.max(1);
+        setup.config.max_steps = setup.config.max_steps.min(last);
+        let f = &mut setup.config.faults;
+        f.kills.retain(|k| k.step <= last);
+        f.rejoins.retain(|r| r.step <= last);
+        f.late.retain(|l| l.step <= last);
     }
     setup.config.validate().with_context(|| format!("{}: the recorded faults are refused", path.display()))?;
     let dir = TempDir::new()?;

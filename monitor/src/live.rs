@@ -5,7 +5,8 @@
 //!
 //! **Channels**: those of the recording, with its encodings and schemas:
 //! `/scene/static`, `/scene/attractors`, `/scene`, `/world`, `/events`,
-//! `/radio` and `/latency`. Events come as they happen. The world is shown
+//! `/radio` and `/latency`. Events come as they happen (a recording writes
+//! them with their step; a paused run shows its pause at once). The world is shown
 //! in frames, at most [`FRAMES_PER_SECOND`] a second, each the latest world
 //! state the monitor has (so a lockstep fleet stepping thousands of times a
 //! second is shown as it is now, and a real-time fleet at 30 Hz or less
@@ -112,15 +113,14 @@ struct Shared {
     seen: Mutex<Seen>,
 }
 
-/// The recording's messages the live view shows as they are written:
-/// every event, and the radio and latency of the frame's step.
+/// The recording's messages the live view shows as they are written: the
+/// radio and latency of the frame's step.
 struct LiveTap(Arc<Shared>);
 
 impl Tap for LiveTap {
     fn message(&mut self, topic: Topic, log_step: u32, data: &[u8]) {
         let frame = self.0.frame_step.load(Ordering::Relaxed);
         match topic {
-            Topic::Events => self.0.channels.log(topic, log_step, data),
             Topic::Radio | Topic::Latency if log_step == frame => self.0.channels.log(topic, log_step, data),
             _ => {}
         }
@@ -235,8 +235,10 @@ impl Live {
         self.last_frame.is_none_or(|t| now.duration_since(t) >= interval)
     }
 
-    /// An event of the fleet: what the services check requests against.
+    /// An event of the fleet: shown at once, and what the services check
+    /// requests against.
     pub fn event(&mut self, ev: &FleetEvent) {
+        self.shared.channels.log(Topic::Events, ev.step, self.frames.event(ev));
         let mut seen = self.shared.seen.lock().unwrap_or_else(|p| p.into_inner());
         let i = ev.robot as usize;
         match EventKind::from_u8(ev.kind) {
@@ -404,4 +406,64 @@ fn accept(spec: &Spec, payload: &[u8], robots: usize, shared: &Shared) -> Result
         None => spec.name.to_string(),
     };
     Ok((control, what))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shared(n: usize) -> Shared {
+        Shared {
+            channels: Channels { by_topic: Vec::new(), period_ns: 100_000_000 },
+            frame_step: AtomicU32::new(NO_FRAME),
+            resend: AtomicBool::new(false),
+            seen: Mutex::new(Seen { down: vec![false; n], returning: vec![false; n], over: false }),
+        }
+    }
+
+    fn spec(name: &str) -> &'static Spec {
+        SPECS.iter().find(|s| s.name == name).unwrap()
+    }
+
+    #[test]
+    fn requests_are_checked_against_what_was_seen() {
+        let s = shared(3);
+        let ok = |name, body: &str| accept(spec(name), body.as_bytes(), 3, &s);
+        let (c, what) = ok("kill", r#"{"robot": 2}"#).unwrap();
+        assert_eq!((c.kind, c.robot, what.as_str()), (ControlKind::Kill as u8, 2, "kill robot 2"));
+        assert_eq!(ok("kill", r#"{"robot": 3}"#).unwrap_err(), "robot 3 is not one of the fleet's robots 0..3");
+        assert_eq!(ok("kill", r#"{"robot": -1}"#).unwrap_err(), "robot -1 is not one of the fleet's robots 0..3");
+        assert_eq!(ok("kill", "{}").unwrap_err(), "kill needs {\"robot\": N}");
+        assert!(ok("kill", r#"{"robbot": 1}"#).unwrap_err().starts_with("kill: the request is not valid"));
+        assert_eq!(ok("restart", r#"{"robot": 1}"#).unwrap_err(), "robot 1 is up: kill it first");
+        s.seen.lock().unwrap().down[1] = true;
+        assert_eq!(ok("kill", r#"{"robot": 1}"#).unwrap_err(), "robot 1 is down already");
+        assert_eq!(ok("restart", r#"{"robot": 1}"#).unwrap().1, "restart robot 1");
+        s.seen.lock().unwrap().returning[1] = true;
+        assert!(ok("restart", r#"{"robot": 1}"#).unwrap_err().contains("coming back by itself"));
+        let (c, what) = ok("set_drop_rate", r#"{"rate": 0.3}"#).unwrap();
+        assert_eq!((c.value, what.as_str()), (0.3, "drop rate 0.3"));
+        assert_eq!(ok("set_drop_rate", r#"{"rate": 1.5}"#).unwrap_err(), "drop rate 1.5 is outside 0..=1");
+        assert_eq!(ok("set_comm_range", r#"{"range": 12}"#).unwrap().1, "radio range 12 ft");
+        assert!(ok("set_comm_range", r#"{"range": -2}"#).unwrap_err().contains("non-negative"));
+        assert!(ok("set_comm_range", r#"{"range": 1e300}"#).is_err());
+        for name in ["pause", "resume", "stop"] {
+            assert_eq!(ok(name, "").unwrap().1, name, "an empty request is {{}}");
+        }
+        s.seen.lock().unwrap().over = true;
+        assert_eq!(ok("pause", "{}").unwrap_err(), "the run is over");
+    }
+
+    #[test]
+    fn every_request_schema_is_json() {
+        for spec in &SPECS {
+            let schema = request_schema(spec);
+            let v: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+            assert_eq!(v["type"], "object", "{}", spec.name);
+            if let Some(field) = spec.field {
+                assert_eq!(v["required"][0], field);
+                assert!(v["properties"][field].is_object());
+            }
+        }
+    }
 }

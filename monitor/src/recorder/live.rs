@@ -9,12 +9,12 @@
 //! broken trail), and the free attractors are drawn when they changed since
 //! the last frame.
 
-use super::records::Records;
+use super::records::{self, Records, describe};
 use super::scene::{self, Scene, TRAIL_STEPS};
 use super::writer::{Topic, period_ns};
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
-use fleet_core::wire::WorldState;
+use fleet_core::wire::{FleetEvent, WorldState};
 
 /// The frames of one run's live view.
 pub struct Frames {
@@ -45,6 +45,16 @@ impl Frames {
         let mut o = Vec::new();
         scene::encode_static(&mut o, setup, scenario);
         o
+    }
+
+    /// The `/events` line of fleet event `ev`, as recorded (shown as it
+    /// comes: a recording writes it with its step, which a paused run has
+    /// not reached).
+    pub fn event(&mut self, ev: &FleetEvent) -> &[u8] {
+        let (level, text) = describe(ev);
+        let ts = self.time_ns(ev.step);
+        records::log(&mut self.json, ts, level, "fleet", &text);
+        &self.json
     }
 
     /// Draw the frame of world state `s`: `emit` gets `/world`, then

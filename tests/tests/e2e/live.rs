@@ -367,3 +367,72 @@ fn a_foxglove_client_watches_a_fleet_kills_a_robot_and_the_steered_run_replays_e
     assert!(r.stdout.contains("steps match"), "{}", r.stdout);
     assert_clean(&ipc);
 }
+
+#[test]
+fn a_live_view_without_a_recording_shows_at_most_30_frames_a_second_and_pauses() {
+    let id = fleet_id("live-watch");
+    let mut run = LiveRun::start(&[
+        "run",
+        "--fleet-id",
+        &id,
+        "--no-record",
+        "--live",
+        "127.0.0.1:0",
+        "--rate",
+        "100",
+        "--task",
+        "forage",
+        "--robots",
+        "3",
+        "--work",
+        "7",
+        "--max-steps",
+        "600",
+    ]);
+    let mut c = Client::connect(run.port());
+    c.subscribe(&["/world", "/scene/static", "/events"]);
+    // The fixed scene comes to a client that subscribes late.
+    c.until(Duration::from_secs(10), "the fixed scene", |g| match g {
+        Got::Data { topic, json, .. } if topic == "/scene/static" => {
+            json["entities"].as_array()?.iter().any(|e| e["id"] == "obstacles").then_some(())
+        }
+        _ => None,
+    });
+    // Frames of a fleet stepping 100 times a second: at most 30 a second.
+    let world_step = |g: &Got| match g {
+        Got::Data { topic, json, .. } if topic == "/world" => json["step"].as_u64(),
+        _ => None,
+    };
+    let first = c.until(Duration::from_secs(10), "a world state", world_step);
+    let start = Instant::now();
+    let mut frames = Vec::new();
+    while start.elapsed() < Duration::from_secs(2) {
+        frames.extend(world_step(&c.next()));
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    assert!(frames.len() >= 10, "frames keep coming: {frames:?}");
+    assert!(frames.len() as f64 <= 30.0 * elapsed + 2.0, "{} frames in {elapsed:.2} s", frames.len());
+    assert!(frames.windows(2).all(|w| w[1] > w[0]) && frames[0] > first, "{frames:?}");
+    assert!(frames.last().unwrap() - first >= 100, "the fleet ran on at 100 Hz meanwhile: {first} {frames:?}");
+
+    let pause = c.call("pause", json!({}));
+    c.answer(pause).unwrap();
+    let line = c.event("paused before step");
+    let at: u64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
+    let t = Instant::now();
+    let mut held = Vec::new();
+    while t.elapsed() < Duration::from_millis(800) {
+        held.extend(world_step(&c.next()));
+    }
+    assert!(held.iter().all(|&s| s < at), "paused before step {at}, no later world is shown: {held:?}");
+    let resume = c.call("resume", json!({}));
+    c.answer(resume).unwrap();
+    c.event(&format!("resumed at step {at}"));
+    let on = c.until(Duration::from_secs(10), "a world after the pause", |g| world_step(g).filter(|&s| s >= at));
+    assert!(on >= at);
+    let stop = c.call("stop", json!({}));
+    c.answer(stop).unwrap();
+    let (code, out, err) = run.wait();
+    assert_eq!(code, Some(130), "stopped: {out}\n{err:?}");
+    assert_clean(&id);
+}
