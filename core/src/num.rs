@@ -31,6 +31,29 @@ pub fn ceil_i32(x: f32) -> i32 {
     t + (x > t as f32) as i32
 }
 
+/// The integer nearest to `x` (ties to even), for `|x| <= 2^22`: added to
+/// 1.5 * 2^23, `x` is rounded to a whole number in the float's low mantissa
+/// bits. Unlike `as i32`, which saturates, a bit cast, so that loops over
+/// arrays of these vectorise.
+#[inline]
+fn nearest_small(x: f32) -> i32 {
+    (x + 12_582_912.0).to_bits() as i32 - 0x4B40_0000
+}
+
+/// `x.ceil() as i32` for `|x| <= 2^22`, branch-free (it vectorises).
+#[inline]
+pub fn ceil_small(x: f32) -> i32 {
+    let n = nearest_small(x);
+    n + (x > n as f32) as i32
+}
+
+/// `x.floor() as i32` for `|x| <= 2^22`, branch-free (it vectorises).
+#[inline]
+pub fn floor_small(x: f32) -> i32 {
+    let n = nearest_small(x);
+    n - (x < n as f32) as i32
+}
+
 /// `LOW_BITS[k]` has the low `k` bits set, `k` in `0..=128`.
 pub const LOW_BITS: [u128; 129] = {
     let mut t = [0u128; 129];
@@ -43,9 +66,11 @@ pub const LOW_BITS: [u128; 129] = {
 };
 
 /// Bits `first..end` set (empty when `end <= first`); both in `0..=128`.
+/// Branch-free: for `end <= first` the low `end` bits lie within the low
+/// `first`, so the difference is empty.
 #[inline]
 pub fn bit_span(first: usize, end: usize) -> u128 {
-    if end <= first { 0 } else { LOW_BITS[end] & !LOW_BITS[first] }
+    LOW_BITS[end] & !LOW_BITS[first]
 }
 
 #[cfg(test)]
@@ -71,6 +96,26 @@ mod tests {
         for x in [-1.0f32, 0.0, -0.0, 1.0, 2.5, -2.5, 1e-7, -1e-7] {
             assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
             assert_eq!(ceil_i32(x), x.ceil() as i32, "{x}");
+        }
+    }
+
+    #[test]
+    fn small_roundings_match_the_library() {
+        let edge = (1 << 22) as f32;
+        let mut xs = vec![0.0f32, -0.0, 0.5, -0.5, 1.5, -1.5, 1e-7, -1e-7, edge, -edge, edge - 0.5, 0.5 - edge];
+        xs.extend((-3000..3000).map(|k| k as f32 * 0.37));
+        // Every float near the integers and half-integers of a window's span.
+        for k in -200..200 {
+            let c = k as f32 * 0.5;
+            let (mut lo, mut hi) = (c, c);
+            for _ in 0..4 {
+                (lo, hi) = (lo.next_down(), hi.next_up());
+                xs.extend([lo, hi]);
+            }
+        }
+        for x in xs {
+            assert_eq!(floor_small(x), x.floor() as i32, "{x}");
+            assert_eq!(ceil_small(x), x.ceil() as i32, "{x}");
         }
     }
 }
