@@ -79,15 +79,35 @@ impl<'a> GrazeView<'a> {
 
     /// Is any ungrazed cell ahead of `from` along unit `heading`, within
     /// `half_swath` of the line and at most `range` along it?
+    ///
+    /// Row by row, the cells of the strip's cross-section. Before that
+    /// exact test, a row's cells are masked to the columns of the strip's
+    /// bounding box widened by a cell, one word operation, which finds most
+    /// rows empty once the ground ahead is grazed. The cross-section lies
+    /// within the box up to the rounding of a few operations (where one of
+    /// the two constraints divides by a near-zero component, the other one,
+    /// which bounds the section, does not), far less than the cell of
+    /// margin, so the answer is the exact test's (a property test compares
+    /// it with the test alone).
     pub fn any_ahead(&self, from: Vec2, heading: Vec2, half_swath: f32, range: f32) -> bool {
         let h = heading.normalize_or_zero();
         if h == Vec2::ZERO {
             return false;
         }
         let end = from + h * range;
+        let across_x = half_swath * h.y.abs() + self.cell;
+        let near = self.span_mask(from.x.min(end.x) - across_x, from.x.max(end.x) + across_x);
+        self.ahead_rows(from, h, half_swath, range, near)
+    }
+
+    /// [`GrazeView::any_ahead`] for unit `h`, each row's cells first masked
+    /// with `near`.
+    #[inline]
+    fn ahead_rows(&self, from: Vec2, h: Vec2, half_swath: f32, range: f32, near: u128) -> bool {
+        let end = from + h * range;
         let reach = half_swath * h.x.abs() + 1e-3;
         self.rows_between(from.y.min(end.y) - reach, from.y.max(end.y) + reach).any(|r| {
-            let bits = row_bits(self.p, r);
+            let bits = row_bits(self.p, r) & near;
             if bits == 0 {
                 return false;
             }
@@ -344,6 +364,34 @@ mod tests {
             if k == 1 {
                 proptest::prop_assert_eq!(found, v.nearest(from), "one cell is a square of one");
             }
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+        /// The strip test behind the bounding-box mask answers as the exact
+        /// row test alone, over random windows (from nearly empty to full),
+        /// positions, headings (the axes and headings a hair off them
+        /// included), swaths and ranges.
+        #[test]
+        fn ahead_is_the_plain_row_test(seed: u64, density in 0.0f64..1.0, fx in -2.0f32..44.0, fy in -2.0f32..44.0,
+                                       angle in 0.0f32..std::f32::consts::TAU, snap in 0usize..4,
+                                       half_swath in 0.1f32..3.0, range in 0.5f32..25.0) {
+            let p = random_slice(seed, density * density);
+            let v = GrazeView::new(&p).unwrap();
+            let from = Vec2::new(fx, fy);
+            // Exactly on an axis, a hair off it, or anywhere.
+            let quarter = (angle / std::f32::consts::FRAC_PI_2).round();
+            let axis = quarter * std::f32::consts::FRAC_PI_2;
+            let off = |by: f32| Vec2::from_angle(axis + by * (angle - axis).signum());
+            let h = match snap {
+                0 => [Vec2::X, Vec2::Y, -Vec2::X, -Vec2::Y][quarter as usize % 4],
+                1 => off(1e-7),
+                2 => off(1e-3),
+                _ => Vec2::from_angle(angle),
+            };
+            let plain = v.ahead_rows(from, h.normalize_or_zero(), half_swath, range, u128::MAX);
+            proptest::prop_assert_eq!(v.any_ahead(from, h, half_swath, range), plain);
         }
     }
 
