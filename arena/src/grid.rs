@@ -103,7 +103,7 @@ impl GrazeGrid {
         };
         // Only the ungrazed cells of the box are tested, one set bit at a
         // time, word by word.
-        let span = bit_span(c0.max(0).min(128) as usize, (c1.min(last) + 1).max(0) as usize);
+        let span = bit_span(c0.clamp(0, 128) as usize, (c1.min(last) + 1).max(0) as usize);
         let mut newly = 0;
         for row in r0.max(0)..=r1.min(last) {
             let bits = self.ungrazed[row as usize];
@@ -199,7 +199,13 @@ fn cut(rows: &[u128], first: &[u32], end: &[u32], out: &mut [[u64; 2]], shifted:
 /// Per window row, the columns `first..end` (clamped to the window) whose
 /// cell centre is within `range` of `p`; `end <= first` for a row out of
 /// range. `origin` is the grid cell of the window's first bit.
+///
+/// `max` then `min` rather than `clamp`: they compile to the vector
+/// minimum and maximum (`clamp`'s compare-and-select costs 4 % more
+/// instructions in the window), and a NaN, which no position is, would
+/// still land in the roundings' range.
 #[inline]
+#[allow(clippy::manual_clamp)]
 fn spans(
     p: Vec2,
     cell: f32,
