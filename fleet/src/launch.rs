@@ -453,6 +453,10 @@ impl Fleet<'_> {
         }
         if let Some(addr) = args.live {
             cmd.args(["--live", &addr.to_string()]);
+            // Where it serves is said with the progress (a benchmark's fleets keep quiet).
+            if !args.progress {
+                cmd.arg("--quiet");
+            }
         }
         cmd.args(["--compression", &args.compression.to_string()])
             .args(["--poll-ms", &args.monitor_poll_ms.to_string()])

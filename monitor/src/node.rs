@@ -61,6 +61,9 @@ pub struct MonitorArgs {
     /// address (port 0: one the system picks; the address is printed).
     #[arg(long, value_name = "ADDR")]
     pub live: Option<std::net::SocketAddr>,
+    /// Do not print where the live view is served.
+    #[arg(long)]
+    pub quiet: bool,
     /// Chunk compression: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: Compression,
@@ -371,7 +374,7 @@ fn record(args: MonitorArgs, partial: Option<&Path>, state: &AtomicU8) -> Result
     let launcher = fleet_core::process::parent();
     // Bound first: an address in use fails the launch before the fleet runs.
     let live = args.live.map(|addr| Live::serve(addr, fleet, &setup, &scenario)).transpose()?;
-    if let (Some(live), Some(addr)) = (&live, args.live) {
+    if let (Some(live), Some(addr), false) = (&live, args.live, args.quiet) {
         eprintln!("monitor: live view of fleet {fleet} on ws://{}:{}", addr.ip(), live.port());
     }
     let (sink, compression) = match partial {
