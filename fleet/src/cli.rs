@@ -22,7 +22,7 @@ const SIM_EXIT: &str = "Exit status: 0 when the run completed or timed out; 3 wh
 (killed, with no --restart) and the run ended at that step, as nothing more could happen; 1 on an error.";
 const RUN_EXIT: &str = "Exit status: 0 when the run completed or timed out; 3 when every robot had failed \
 (killed, crashed, hung or never started, with no --restart) and the run ended at that step, as nothing more \
-could happen; 130 when stopped by Ctrl-C or SIGTERM; 1 on an error.";
+could happen; 130 when stopped by Ctrl-C, SIGTERM or the live view's stop service; 1 on an error.";
 
 const REPLAY_EXIT: &str = "Exit status: 0 when every recorded step matches; 4 when a step differs; 1 on an \
 error (a missing, corrupt or truncated file, a recording without a setup, or one that cannot be replayed: \

@@ -13,7 +13,7 @@ pub const EXIT_ALL_FAILED: u8 = 3;
 /// recording's in some step (an error, such as a file that cannot be
 /// replayed, is 1).
 pub const EXIT_DIFFERS: u8 = 4;
-/// The exit status of a `fleet run` stopped by Ctrl-C or SIGTERM (the
+/// The exit status of a `fleet run` stopped by Ctrl-C, SIGTERM or the live view (the
 /// convention for a process ended by SIGINT).
 pub const EXIT_STOPPED: u8 = 130;
 

@@ -135,7 +135,9 @@ impl Ending {
         match self {
             Ending::Completed { steps } => format!("completed after {steps} steps"),
             Ending::TimedOut { steps } => format!("timed out after {steps} steps"),
-            Ending::Stopped { steps } => format!("stopped at step {steps} (Ctrl-C or SIGTERM), before its end"),
+            Ending::Stopped { steps } => {
+                format!("stopped at step {steps} (Ctrl-C, SIGTERM or the live view's stop), before its end")
+            }
             Ending::CutShort { why, step } => {
                 let why = why.as_deref().unwrap_or("the recorder stopped before the run's end (it gives no reason)");
                 match step {
