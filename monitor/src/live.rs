@@ -149,8 +149,10 @@ pub struct Live {
     requests: mpsc::Receiver<Control>,
     frames: Frames,
     last_frame: Option<Instant>,
-    /// The last world state seen, not yet shown.
-    pending: Option<Box<WorldState>>,
+    /// The last world state seen (allocated once), and whether it is yet
+    /// to be shown.
+    latest: Box<WorldState>,
+    pending: bool,
     static_scene: Vec<u8>,
     /// The free attractors as last sent.
     attractors: Vec<u8>,
@@ -202,7 +204,8 @@ impl Live {
             requests,
             frames: Frames::new(setup),
             last_frame: None,
-            pending: None,
+            latest: Box::new(WorldState::EMPTY),
+            pending: false,
             static_scene,
             attractors: Vec::new(),
             plan: setup.config.faults.clone(),
@@ -224,7 +227,8 @@ impl Live {
     /// written).
     pub fn pick(&mut self, worlds: &[WorldState], now: Instant) {
         let Some(last) = worlds.last() else { return };
-        self.pending = Some(Box::new(*last));
+        *self.latest = *last;
+        self.pending = true;
         if self.due(now) {
             self.shared.frame_step.store(last.step, Ordering::Relaxed);
         }
@@ -270,10 +274,13 @@ impl Live {
         if !(self.due(now) || ended) {
             return;
         }
-        let Some(s) = self.pending.take() else { return };
+        if !std::mem::take(&mut self.pending) {
+            return;
+        }
+        let s = &*self.latest;
         self.last_frame = Some(now);
         let attractors = &mut self.attractors;
-        self.frames.frame(&s, |topic, data| {
+        self.frames.frame(s, |topic, data| {
             if topic == Topic::SceneAttractors {
                 attractors.clear();
                 attractors.extend_from_slice(data);

@@ -402,7 +402,7 @@ impl<C: Control> Agent<C> {
         let c = &self.setup.config;
         // The radio's conditions come with the slice: the arena's, which
         // the live view may change while the run goes on.
-        let deg = Degradation { drop_rate: p.radio_drop_rate, range: p.radio_range, ..c.degradation_at(p.step) };
+        let deg = Degradation { drop_rate: p.radio_drop_rate, range: p.radio_range, delay: c.degradation.delay };
         let rx = Receiver {
             robot: self.args.robot as u32,
             position: p.position.into(),
