@@ -26,6 +26,7 @@
 //! assert_eq!(world.step_count(), 1);
 //! ```
 
+pub mod depth;
 pub mod digest;
 pub mod faults;
 pub mod geometry;

@@ -371,6 +371,8 @@ struct Arena {
     setup: Setup,
     scenario: Scenario,
     world: World,
+    /// Before the ports: its publishers go before their node.
+    depth: crate::depth::DepthOut,
     ports: ArenaPorts,
     inputs: Inputs,
     link: MonitorLink,
@@ -422,6 +424,7 @@ impl Arena {
         let scenario = scenario_of(&setup).context("cannot generate the world")?;
         let world = World::of_setup(&scenario, &setup)?;
         let ports = ArenaPorts::open(&args.fleet_id, n, args.latency, args.monitor || args.watcher)?;
+        let depth = crate::depth::DepthOut::open(&ports._node, &args.fleet_id, &setup)?;
         let link =
             MonitorLink { ready: false, recorded: None, lost: ports.monitor_status.is_none(), watcher: args.watcher };
         Ok(Arena {
@@ -441,6 +444,7 @@ impl Arena {
             setup,
             scenario,
             world,
+            depth,
             ports,
             link,
         })
@@ -677,6 +681,8 @@ impl Arena {
             if self.world.robots()[i].failed {
                 continue;
             }
+            // A camera's image goes first: it is there when the slice is.
+            self.depth.publish(i, &self.world)?;
             // SAFETY: Perception is plain numbers; all-zero bytes are a valid value.
             let mut slice = unsafe { channels::loan_zeroed(publisher) }?;
             let p: &mut Perception = slice.payload_mut();

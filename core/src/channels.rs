@@ -14,6 +14,7 @@
 //! | service | kind | publishers / notifiers | subscribers / listeners |
 //! | --- | --- | --- | --- |
 //! | `fleet/ID/perception/I` | pub-sub `Perception` | arena | agent I, monitor |
+//! | `fleet/ID/depth/I` | pub-sub `DepthImage` (a profile with a depth camera) | arena | agent I |
 //! | `fleet/ID/command` | pub-sub `Command` | every agent | arena, monitor |
 //! | `fleet/ID/radio` | pub-sub `RadioMsg` | every agent | every agent, monitor |
 //! | `fleet/ID/hello` | pub-sub `Hello` | every agent | arena |
@@ -34,7 +35,7 @@
 
 use crate::isolation;
 use crate::wire::{
-    Command, Control, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus, PROTOCOL_VERSION, Perception, RadioMsg,
+    Command, Control, DepthImage, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus, PROTOCOL_VERSION, Perception, RadioMsg,
     StepLatency, WorldState,
 };
 use iceoryx2::config::Config;
@@ -288,6 +289,13 @@ fn events(
 pub fn perception(node: &Node<Ipc>, fleet: &str, robot: usize) -> Result<PubSub<Perception>, ChannelError> {
     let spec = PubSubSpec { publishers: 2, subscribers: 4 + OTHER_PORTS, buffer: RECORDED_BUFFER, history: 0 };
     pubsub(node, fleet, &format!("perception/{robot}"), spec)
+}
+
+/// Robot `robot`'s depth images (a profile with a depth camera): one per
+/// step, read before the step's slice is answered.
+pub fn depth(node: &Node<Ipc>, fleet: &str, robot: usize) -> Result<PubSub<DepthImage>, ChannelError> {
+    let spec = PubSubSpec { publishers: 2, subscribers: 4 + OTHER_PORTS, buffer: 4, history: 0 };
+    pubsub(node, fleet, &format!("depth/{robot}"), spec)
 }
 
 /// Every robot's motor commands, to the arena.

@@ -3,7 +3,7 @@
 //! A profile file (`profiles/*.toml`) names the device and overrides any of
 //! the `[device]` defaults of the parameter set; everything it leaves out
 //! keeps the paper's value. The three shipped profiles are embedded, so
-//! `baseline`, `drv1` and `mrv2` work from any directory; any other argument
+//! `baseline`, `drv1`, `mrv2` and `depth64` work from any directory; any other argument
 //! is read as a path.
 
 use crate::params::Params;
@@ -11,10 +11,11 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The shipped profiles, by name.
-pub const BUILTIN: [(&str, &str); 3] = [
+pub const BUILTIN: [(&str, &str); 4] = [
     ("baseline", include_str!("../../profiles/baseline.toml")),
     ("drv1", include_str!("../../profiles/drv1.toml")),
     ("mrv2", include_str!("../../profiles/mrv2.toml")),
+    ("depth64", include_str!("../../profiles/depth64.toml")),
 ];
 
 pub use crate::params::PerceptionKind;
@@ -33,6 +34,13 @@ pub struct DeviceProfile {
     pub body_radius: f32,
     pub perception: PerceptionKind,
     pub sonar_max_range: f32,
+    /// The robot carries a depth camera: each step the arena renders a
+    /// [`crate::wire::DepthImage`] from its pose and publishes it beside the
+    /// slice. The controller does not read it, so it changes no run.
+    /// (Left out of a setup when off, so that every other profile's setup
+    /// reads as before.)
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub depth_camera: bool,
 }
 
 #[derive(Deserialize)]
@@ -50,12 +58,15 @@ struct ProfileFile {
     body_radius: Option<f32>,
     perception: Option<String>,
     sonar_max_range: Option<f32>,
+    depth_camera: Option<bool>,
 }
 
 /// Why a profile was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ProfileError {
-    #[error("unknown device profile '{0}': not a built-in profile (baseline, drv1, mrv2) and no file at that path")]
+    #[error(
+        "unknown device profile '{0}': not a built-in profile (baseline, drv1, mrv2, depth64) and no file at that path"
+    )]
     Unknown(String),
     #[error("cannot read device profile {path}: {source}")]
     Io { path: String, source: std::io::Error },
@@ -111,6 +122,7 @@ impl DeviceProfile {
             body_radius: file.body_radius.unwrap_or(d.body_radius.value),
             perception,
             sonar_max_range: file.sonar_max_range.unwrap_or(d.sonar_max_range.value),
+            depth_camera: file.depth_camera.unwrap_or(false),
         };
         let window_range = crate::wire::GRAZE_WINDOW_RADIUS as f32 * params.world.graze_cell.value;
         for (key, v, max) in [
@@ -151,6 +163,14 @@ mod tests {
         let b = DeviceProfile::load("baseline", &p).unwrap();
         assert_eq!((b.max_velocity, b.attractor_range, b.comm_range, b.clearance), (2.0, 20.0, 100.0, 0.0));
         assert_eq!(b.perception, PerceptionKind::Ideal);
+        assert!(!b.depth_camera);
+        // The depth profile is the baseline robot with a camera.
+        let d = DeviceProfile::load("depth64", &p).unwrap();
+        assert!(d.depth_camera);
+        assert_eq!(
+            DeviceProfile { name: b.name.clone(), description: b.description.clone(), depth_camera: false, ..d },
+            b
+        );
         for name in ["drv1", "mrv2"] {
             let d = DeviceProfile::load(name, &p).unwrap();
             assert_eq!(d.perception, PerceptionKind::Sonar24);

@@ -15,8 +15,9 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped on every change to a payload's layout or meaning, or to the
 /// services processes talk over (5: the radio's conditions in every slice,
-/// and the live view's controls and events).
-pub const PROTOCOL_VERSION: u32 = 5;
+/// and the live view's controls and events; 6: the depth images of a
+/// profile with a depth camera, [`DepthImage`]).
+pub const PROTOCOL_VERSION: u32 = 6;
 
 /// Most robots in one fleet.
 pub const MAX_ROBOTS: usize = 128;
@@ -602,9 +603,65 @@ impl MonitorStatus {
     pub const NOTHING: u32 = u32::MAX;
 }
 
+/// Columns of a depth image.
+pub const DEPTH_WIDTH: usize = 64;
+/// Rows of a depth image.
+pub const DEPTH_HEIGHT: usize = 64;
+
+/// A depth image of the world from a robot's pose (a profile with
+/// `depth_camera = true`), published by the arena beside the robot's slice
+/// of the same step. `depth[row][col]` is the distance in feet, along the
+/// floor, to the first surface seen through that pixel (row 0 at the top,
+/// column 0 at the left), or 0 where the camera sees nothing within its
+/// range. `checksum` is [`DepthImage::checksum_of`] the pixels, so that a
+/// reader can tell the image arrived whole.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, ZeroCopySend)]
+#[type_name("fleet.DepthImage.v1")]
+pub struct DepthImage {
+    /// The step of the slice it goes with.
+    pub step: u32,
+    pub robot: u32,
+    pub checksum: u64,
+    pub depth: [[f32; DEPTH_WIDTH]; DEPTH_HEIGHT],
+}
+
+impl DepthImage {
+    pub const EMPTY: DepthImage =
+        DepthImage { step: 0, robot: 0, checksum: 0, depth: [[0.0; DEPTH_WIDTH]; DEPTH_HEIGHT] };
+
+    /// FNV-1a over the pixels' bits, row by row: every pixel is read, and
+    /// a changed or moved pixel changes it.
+    pub fn checksum_of(depth: &[[f32; DEPTH_WIDTH]; DEPTH_HEIGHT]) -> u64 {
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        for v in depth.as_flattened() {
+            h = (h ^ v.to_bits() as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        h
+    }
+
+    /// Whether the pixels match the checksum.
+    pub fn intact(&self) -> bool {
+        DepthImage::checksum_of(&self.depth) == self.checksum
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_changed_pixel_changes_the_checksum() {
+        let mut d = Box::new(DepthImage::EMPTY);
+        d.depth[3][5] = 2.5;
+        d.checksum = DepthImage::checksum_of(&d.depth);
+        assert!(d.intact());
+        d.depth[3][5] = 2.25;
+        assert!(!d.intact());
+        (d.depth[3][5], d.depth[5][3]) = (0.0, 2.5);
+        assert!(!d.intact(), "a moved pixel is seen");
+        assert_eq!(std::mem::size_of::<DepthImage>(), 16 + 4 * DEPTH_WIDTH * DEPTH_HEIGHT);
+    }
 
     #[test]
     fn states_round_trip() {

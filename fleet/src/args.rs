@@ -43,7 +43,7 @@ pub struct RunArgs {
     /// Scenario index: another index gives another world.
     #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     pub run: u32,
-    /// Device profile: a built-in name (baseline, drv1, mrv2) or a TOML file;
+    /// Device profile: a built-in name (baseline, drv1, mrv2, depth64) or a TOML file;
     /// one for all robots or a comma-separated list with one per robot.
     #[arg(long, value_delimiter = ',', default_value = "baseline")]
     pub profile: Vec<String>,

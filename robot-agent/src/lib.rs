@@ -26,6 +26,7 @@
 //! ```
 
 pub mod controller;
+pub mod depth;
 pub mod fsa;
 pub mod graze;
 pub mod node;

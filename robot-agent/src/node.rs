@@ -177,6 +177,8 @@ impl AgentPorts {
 struct Agent<C> {
     args: AgentArgs,
     setup: Setup,
+    /// A depth camera's images (before the ports: it goes before their node).
+    depth: Option<crate::depth::DepthIn>,
     ports: AgentPorts,
     controller: C,
     ring: RadioRing,
@@ -267,6 +269,9 @@ pub fn run_with<C: Control>(args: AgentArgs, make: impl FnOnce(&Setup, usize, u3
     let who = format!("robot-agent {}", agent.args.robot);
     while agent.turn()? {}
     agent.allocations.report(&who);
+    if let Some(d) = &agent.depth {
+        d.report();
+    }
     Ok(())
 }
 
@@ -280,6 +285,7 @@ impl<C: Control> Agent<C> {
         }
         let controller = make(&setup, robot, args.incarnation).context("cannot make the robot's controller")?;
         let ports = AgentPorts::open(&args.fleet_id, robot)?;
+        let depth = crate::depth::DepthIn::open(&ports._node, &args.fleet_id, &setup, robot)?;
         let me = Hello {
             robot: robot as u32,
             incarnation: args.incarnation,
@@ -288,6 +294,7 @@ impl<C: Control> Agent<C> {
         };
         let now = Instant::now();
         Ok(Agent {
+            depth,
             ports,
             controller,
             ring: RadioRing::new(),
@@ -394,6 +401,9 @@ impl<C: Control> Agent<C> {
                 std::thread::sleep(Duration::from_secs(3600));
             },
             _ => {}
+        }
+        if let Some(d) = self.depth.as_mut() {
+            d.read(p.step)?;
         }
         let since = *self.since.get_or_insert(p.step);
         while let Some(m) = self.ports.radio_in.receive().map_err(channels::failed("receive on the radio"))? {
