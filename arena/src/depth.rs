@@ -114,6 +114,7 @@ pub fn render(obstacles: &Obstacles, position: Vec2, heading: Vec2, out: &mut [[
         }
     }
     let mut hits = [Crossed { enter: 0.0, exit: 0.0, height: 0.0 }; MAX_OBSTACLES];
+    let slopes: [f32; DEPTH_HEIGHT] = std::array::from_fn(row_slope);
     for c in 0..DEPTH_WIDTH {
         let d = Vec2::from_angle(column_angle(c)).rotate(heading);
         let mut m = 0;
@@ -132,7 +133,7 @@ pub fn render(obstacles: &Obstacles, position: Vec2, heading: Vec2, out: &mut [[
             }
         }
         for (r, row) in out.iter_mut().enumerate() {
-            let depth = pixel(&hits[..m], row_slope(r));
+            let depth = pixel(&hits[..m], slopes[r]);
             row[c] = if depth <= RANGE { depth } else { 0.0 };
         }
     }

@@ -22,6 +22,10 @@ pub enum Section {
     /// The same lockstep loop over Unix domain sockets with postcard,
     /// against iceoryx2, for the same fleet sizes, each against its floor.
     Sockets,
+    /// Where zero-copy pays: payload round trips from 64 B to 4 MB over
+    /// iceoryx2 and a Unix socket, polling and blocking, each against its
+    /// floor; and a fleet carrying 64 x 64 depth images over both.
+    Payload,
 }
 
 #[derive(Args, Debug)]
@@ -76,6 +80,17 @@ pub struct BenchArgs {
     /// Lockstep: the spin budget of spin-then-block mode, in microseconds.
     #[arg(long, default_value_t = 50)]
     pub lockstep_spin: u32,
+    /// Payload: the payload sizes (bytes, or with K or M; multiples of 8).
+    #[arg(long, value_delimiter = ',', default_value = "64,1K,16K,64K,256K,1M,4M")]
+    pub payload_sizes: Vec<super::payload::PayloadSize>,
+    /// Payload: round trips per size, transport and wait [default: a tenth
+    /// of --floor-count, at least 100].
+    #[arg(long)]
+    pub payload_count: Option<u32>,
+    /// Payload: robots of the depth-image fleet (0: none); its steps are
+    /// --lockstep-steps.
+    #[arg(long, default_value_t = 5)]
+    pub payload_robots: usize,
     /// Sweep: the preset to time.
     #[arg(long, default_value = "paper")]
     pub sweep_preset: String,

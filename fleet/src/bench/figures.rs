@@ -68,6 +68,43 @@ pub struct UdsFigure {
     pub slice_bytes: f64,
 }
 
+/// One payload size, polling or blocking: its round trip over iceoryx2
+/// and over a Unix socket, measured one after the other.
+#[derive(Debug, Serialize)]
+pub struct PayloadFigure {
+    pub bytes: usize,
+    /// `polling` (iceoryx2 busy, socket-busy) or `blocking` (iceoryx2
+    /// event, socket).
+    pub wait: String,
+    pub iceoryx2: fleet_core::latency::Quantiles,
+    pub socket: fleet_core::latency::Quantiles,
+    /// Socket p50 over iceoryx2's: above 1, iceoryx2 is faster.
+    pub ratio: f64,
+    /// The same of the p99s.
+    pub ratio_p99: f64,
+    /// p50 over the floor's 8-byte round trip of the same transport and wait.
+    pub iceoryx2_vs_floor: Option<f64>,
+    pub socket_vs_floor: Option<f64>,
+}
+
+/// A fleet whose robots carry a depth image, and the same fleet without,
+/// over iceoryx2 and over Unix sockets (event wake-ups, blocking reads).
+#[derive(Debug, Serialize)]
+pub struct DepthFleetFigure {
+    pub robots: usize,
+    /// The size of one image on iceoryx2.
+    pub image_bytes: usize,
+    pub iceoryx2: LockstepFigure,
+    pub iceoryx2_image: LockstepFigure,
+    pub sockets: UdsFigure,
+    pub sockets_image: UdsFigure,
+    /// p50 step with images less without, in microseconds.
+    pub image_cost_iceoryx2_us: f64,
+    pub image_cost_sockets_us: f64,
+    /// Socket p50 step with images over iceoryx2's.
+    pub ratio: f64,
+}
+
 /// The wall time of a whole sweep with some number of jobs.
 #[derive(Debug, Serialize)]
 pub struct SweepFigure {
@@ -148,6 +185,8 @@ pub struct Figures {
     pub floor: Vec<FloorFigure>,
     pub lockstep: Vec<LockstepFigure>,
     pub sockets: Vec<SocketsFigure>,
+    pub payload: Vec<PayloadFigure>,
+    pub depth_fleet: Vec<DepthFleetFigure>,
 }
 
 impl Figures {

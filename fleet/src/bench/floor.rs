@@ -70,6 +70,9 @@ pub struct PeerArgs {
     /// The socket modes: the socket to connect to; `futex`: the shared file.
     #[arg(long)]
     pub path: Option<PathBuf>,
+    /// The payload benchmark's peer: bytes per ping ([`crate::bench::payload`]).
+    #[arg(long)]
+    pub payload: Option<usize>,
 }
 
 /// The value that tells the peer to stop.
@@ -83,36 +86,135 @@ struct Ends {
     listen: iceoryx2::port::listener::Listener<channels::Ipc>,
 }
 
-/// Open one side: publish on `out`, subscribe to `inp`.
-fn ends(id: &str, side: &str, out_name: &str, inp_name: &str) -> Result<Ends> {
+/// A node of one side of a measurement of fleet `id`.
+pub(super) fn node(id: &str, side: &str) -> Result<Node<channels::Ipc>> {
     let name = format!("fleet-{id}-floor-{side}");
-    let node = NodeBuilder::new()
+    NodeBuilder::new()
         .name(&NodeName::new(&name).map_err(|e| anyhow!("{e:?}"))?)
         .config(&channels::config(id)?)
         .create::<channels::Ipc>()
-        .map_err(|e| anyhow!("cannot create node {name}: {e:?}"))?;
-    let service = |s: &str| -> Result<ServiceName> {
-        ServiceName::new(&format!("fleet/{id}/floor/{s}")).map_err(|e| anyhow!("{e:?}"))
-    };
-    let pubsub = |s: &str| {
-        node.service_builder(&service(s)?)
-            .publish_subscribe::<u64>()
-            .open_or_create()
-            .map_err(|e| anyhow!("cannot open fleet/{id}/floor/{s}: {e:?}"))
-    };
+        .map_err(|e| anyhow!("cannot create node {name}: {e:?}"))
+}
+
+/// The name of the measurement's service `s`.
+pub(super) fn service(id: &str, s: &str) -> Result<ServiceName> {
+    ServiceName::new(&format!("fleet/{id}/floor/{s}")).map_err(|e| anyhow!("{e:?}"))
+}
+
+/// A publish-subscribe service of the measurement.
+pub(super) fn pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<channels::Ipc>,
+    id: &str,
+    s: &str,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<channels::Ipc, T, ()>> {
+    node.service_builder(&service(id, s)?)
+        .publish_subscribe::<T>()
+        .open_or_create()
+        .map_err(|e| anyhow!("cannot open fleet/{id}/floor/{s}: {e:?}"))
+}
+
+/// The notifier of the event that goes with `out` and the listener of
+/// the one that goes with `inp`.
+pub(super) fn events(
+    node: &Node<channels::Ipc>,
+    id: &str,
+    out: &str,
+    inp: &str,
+) -> Result<(iceoryx2::port::notifier::Notifier<channels::Ipc>, iceoryx2::port::listener::Listener<channels::Ipc>)> {
     let event = |s: &str| {
-        node.service_builder(&service(&format!("{s}-event"))?)
+        node.service_builder(&service(id, &format!("{s}-event"))?)
             .event()
             .open_or_create()
             .map_err(|e| anyhow!("cannot open fleet/{id}/floor/{s}-event: {e:?}"))
     };
-    let out_ps = pubsub(out_name)?;
-    let inp_ps = pubsub(inp_name)?;
-    let out = out_ps.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let inp = inp_ps.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let notify = event(out_name)?.notifier_builder().create().map_err(|e| anyhow!("{e:?}"))?;
-    let listen = event(inp_name)?.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let notify = event(out)?.notifier_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let listen = event(inp)?.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    Ok((notify, listen))
+}
+
+/// Open one side: publish on `out`, subscribe to `inp`.
+fn ends(id: &str, side: &str, out_name: &str, inp_name: &str) -> Result<Ends> {
+    let node = node(id, side)?;
+    let out = pubsub::<u64>(&node, id, out_name)?.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let inp = pubsub::<u64>(&node, id, inp_name)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let (notify, listen) = events(&node, id, out_name, inp_name)?;
     Ok(Ends { _node: node, out, inp, notify, listen })
+}
+
+/// Wait as `mode` says, for at most `limit`, until `take` gives a value:
+/// polling it in a loop, or blocking on `listen` between tries.
+pub(super) fn wait_for<T>(
+    listen: &iceoryx2::port::listener::Listener<channels::Ipc>,
+    mode: FloorMode,
+    limit: Duration,
+    mut take: impl FnMut() -> Result<Option<T>>,
+) -> Result<Option<T>> {
+    let start = Instant::now();
+    loop {
+        if let Some(v) = take()? {
+            return Ok(Some(v));
+        }
+        if start.elapsed() >= limit {
+            return Ok(None);
+        }
+        match mode {
+            FloorMode::Busy | FloorMode::SocketBusy => std::hint::spin_loop(),
+            FloorMode::Event | FloorMode::Socket | FloorMode::Futex => {
+                let left = limit.saturating_sub(start.elapsed());
+                // Drain every notification: one per message, or one stale.
+                channels::wait_on(listen, left, |_| {})?;
+            }
+        }
+    }
+}
+
+/// The sending and answering of an iceoryx2 round trip.
+pub(super) trait Link {
+    /// Send the ping that carries `v`.
+    fn ping(&mut self, v: u64) -> Result<()>;
+    /// The next pong, waiting at most `limit`.
+    fn pong(&mut self, limit: Duration) -> Result<Option<u64>>;
+}
+
+/// Time `count` round trips over `link` after a warm-up of a tenth as
+/// many: the peer is first pinged until it answers (until it has
+/// subscribed, pings are lost) and its stale answers drained; each ping
+/// carries its send time, and `answer(v)` is the pong the peer owes it.
+pub(super) fn time_link(link: &mut impl Link, count: u32, answer: impl Fn(u64) -> u64) -> Result<Quantiles> {
+    let started = Instant::now();
+    loop {
+        link.ping(1)?;
+        if link.pong(Duration::from_millis(5))?.is_some() {
+            break;
+        }
+        if started.elapsed() > Duration::from_secs(30) {
+            bail!("the floor peer did not answer within 30 s");
+        }
+    }
+    while link.pong(Duration::from_millis(20))?.is_some() {}
+    timed(count, |t0| {
+        link.ping(t0)?;
+        let back = link.pong(Duration::from_secs(10))?.ok_or_else(|| anyhow!("the floor peer went silent"))?;
+        if back != answer(t0) {
+            bail!("the floor peer answered {back}, not {}", answer(t0));
+        }
+        Ok(())
+    })
+}
+
+/// Time `count` calls of `once(t0)` (`t0`: the clock when it starts) after
+/// a warm-up of a tenth as many.
+pub(super) fn timed(count: u32, mut once: impl FnMut(u64) -> Result<()>) -> Result<Quantiles> {
+    let mut h = fleet_core::latency::histogram();
+    for k in 0..count + count / 10 {
+        let t0 = now_ns();
+        once(t0)?;
+        let t1 = now_ns();
+        if k >= count / 10 {
+            h.saturating_record(t1 - t0);
+        }
+    }
+    Ok(Quantiles::of(&h))
 }
 
 impl Ends {
@@ -126,29 +228,29 @@ impl Ends {
 
     /// The next value, waiting as `mode` says (at most `limit`).
     fn receive(&self, mode: FloorMode, limit: Duration) -> Result<Option<u64>> {
-        let start = Instant::now();
-        loop {
-            if let Some(s) = self.inp.receive().map_err(|e| anyhow!("cannot receive: {e:?}"))? {
-                return Ok(Some(*s.payload()));
-            }
-            if start.elapsed() >= limit {
-                return Ok(None);
-            }
-            match mode {
-                FloorMode::Busy => std::hint::spin_loop(),
-                // (The other modes never come here.)
-                FloorMode::Event | FloorMode::Socket | FloorMode::SocketBusy | FloorMode::Futex => {
-                    let left = limit.saturating_sub(start.elapsed());
-                    // Drain every notification: one per message, or one stale.
-                    channels::wait_on(&self.listen, left, |_| {})?;
-                }
-            }
-        }
+        wait_for(&self.listen, mode, limit, || {
+            Ok(self.inp.receive().map_err(|e| anyhow!("cannot receive: {e:?}"))?.map(|s| *s.payload()))
+        })
+    }
+}
+
+/// The measuring side's ends in a mode.
+struct Measuring<'a>(&'a Ends, FloorMode);
+
+impl Link for Measuring<'_> {
+    fn ping(&mut self, v: u64) -> Result<()> {
+        self.0.send(v, self.1)
+    }
+    fn pong(&mut self, limit: Duration) -> Result<Option<u64>> {
+        self.0.receive(self.1, limit)
     }
 }
 
 /// The peer: send every ping back until told to stop (or 30 s of silence).
 pub fn peer(args: PeerArgs) -> Result<()> {
+    if let Some(bytes) = args.payload {
+        return super::payload::peer(&args, bytes);
+    }
     let path = || args.path.clone().ok_or_else(|| anyhow!("mode {} needs --path PATH", args.mode.name()));
     match args.mode {
         FloorMode::Socket | FloorMode::SocketBusy => return socket_peer(&path()?, args.mode == FloorMode::SocketBusy),
@@ -168,25 +270,40 @@ pub fn peer(args: PeerArgs) -> Result<()> {
 /// tenth as many, with a peer process of this executable, this thread and
 /// the peer each on a CPU (the thread's CPUs are given back afterwards).
 pub fn round_trip(mode: FloorMode, count: u32) -> Result<Quantiles> {
-    let cpus = process::allowed_cpus()?;
-    process::pin(0, &[process::placement(&cpus, 0)?])?;
-    let peer_cpu = process::placement(&cpus, 1)?;
-    let result = match mode {
+    placed(|peer_cpu| match mode {
         FloorMode::Busy | FloorMode::Event => iceoryx2_round_trip(mode, count, peer_cpu),
         FloorMode::Socket | FloorMode::SocketBusy => socket_round_trip(mode, count, peer_cpu),
         FloorMode::Futex => futex_round_trip(count, peer_cpu),
-    };
+    })
+}
+
+/// Run `measure(peer_cpu)` with this thread on the first CPU it may use
+/// and the peer's CPU the next; the thread's CPUs are given back after.
+pub(super) fn placed<T>(measure: impl FnOnce(usize) -> Result<T>) -> Result<T> {
+    let cpus = process::allowed_cpus()?;
+    process::pin(0, &[process::placement(&cpus, 0)?])?;
+    let result = process::placement(&cpus, 1).map_err(anyhow::Error::from).and_then(measure);
     process::pin(0, &cpus)?;
     result
 }
 
-/// Start the peer for `mode` on `cpu`.
-fn spawn_peer(mode: FloorMode, id: &str, path: Option<&Path>, cpu: usize) -> Result<Child> {
+/// Start the peer for `mode` on `cpu` (with `payload`: the payload
+/// benchmark's, pinged with that many bytes).
+pub(super) fn spawn_peer(
+    mode: FloorMode,
+    id: &str,
+    path: Option<&Path>,
+    cpu: usize,
+    payload: Option<usize>,
+) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot find the fleet executable")?;
     let mut cmd = Command::new(exe);
     cmd.args(["floor-peer", "--id", id, "--mode", mode.name()]);
     if let Some(p) = path {
         cmd.arg("--path").arg(p);
+    }
+    if let Some(bytes) = payload {
+        cmd.args(["--payload", &bytes.to_string()]);
     }
     let mut child = cmd.stdin(Stdio::null()).stdout(Stdio::null()).spawn().context("cannot start the floor peer")?;
     if let Err(e) = process::pin(child.id(), &[cpu]) {
@@ -197,87 +314,109 @@ fn spawn_peer(mode: FloorMode, id: &str, path: Option<&Path>, cpu: usize) -> Res
     Ok(child)
 }
 
-fn iceoryx2_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Quantiles> {
-    let id = format!("floor{}", std::process::id());
-    // Its iceoryx2 files are a fleet's of their own, removed afterwards.
+/// Run `measure` with a fleet id of its own (its iceoryx2 files are a
+/// fleet's, removed afterwards) and the peer `spawn` starts with that id;
+/// `stop` tells the peer to end, which is then reaped.
+pub(super) fn with_iceoryx2_peer<E, T>(
+    prefix: &str,
+    open: impl FnOnce(&str) -> Result<E>,
+    spawn: impl FnOnce(&str) -> Result<Child>,
+    measure: impl FnOnce(&mut E) -> Result<T>,
+    stop: impl FnOnce(&E),
+) -> Result<T> {
+    let id = format!("{prefix}{}", std::process::id());
     let claim = fleet_core::isolation::Claim::take(&id, Duration::ZERO)?;
-    let e = ends(&id, "a", "ping", "pong")?;
-    let child = spawn_peer(mode, &id, None, peer_cpu)?;
-    let result = (|| -> Result<Quantiles> {
-        // Until the peer has subscribed, pings are lost: send until one comes back.
-        let started = Instant::now();
-        loop {
-            e.send(0, mode)?;
-            if e.receive(mode, Duration::from_millis(5))?.is_some() {
-                break;
-            }
-            if started.elapsed() > Duration::from_secs(30) {
-                bail!("the floor peer did not answer within 30 s");
-            }
-        }
-        while e.receive(FloorMode::Busy, Duration::from_millis(20))?.is_some() {}
-        let mut h = fleet_core::latency::histogram();
-        for k in 0..count + count / 10 {
-            let t0 = now_ns();
-            e.send(t0, mode)?;
-            let back =
-                e.receive(mode, Duration::from_secs(10))?.ok_or_else(|| anyhow!("the floor peer went silent"))?;
-            let t1 = now_ns();
-            if back != t0 {
-                bail!("the floor peer answered {back}, not {t0}");
-            }
-            if k >= count / 10 {
-                h.saturating_record(t1 - t0);
-            }
-        }
-        Ok(Quantiles::of(&h))
-    })();
-    let _ = e.send(STOP, mode);
-    let reaped = reap(child);
-    drop(e);
+    let result = open(&id).and_then(|mut e| {
+        let child = spawn(&id)?;
+        let result = measure(&mut e);
+        stop(&e);
+        let reaped = reap(child);
+        drop(e);
+        reaped.and(result)
+    });
     claim.wipe();
-    reaped?;
     result
+}
+
+fn iceoryx2_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Quantiles> {
+    with_iceoryx2_peer(
+        "floor",
+        |id| ends(id, "a", "ping", "pong"),
+        |id| spawn_peer(mode, id, None, peer_cpu, None),
+        |e| time_link(&mut Measuring(&*e, mode), count, |v| v),
+        |e| {
+            let _ = e.send(STOP, mode);
+        },
+    )
 }
 
 /// The socket peer: write every ping back until told to stop, the socket
 /// closes, or 30 s of silence.
 fn socket_peer(path: &Path, polls: bool) -> Result<()> {
-    let mut s = UnixStream::connect(path).with_context(|| format!("cannot connect to {}", path.display()))?;
-    s.set_nonblocking(polls)?;
-    s.set_read_timeout(Some(Duration::from_secs(30)))?;
+    let mut s = connect(path, polls)?;
     let mut v = [0u8; 8];
     loop {
-        match read_ping(&mut s, &mut v, polls, Duration::from_secs(30)) {
+        match read_all(&mut s, &mut v, polls, Duration::from_secs(30)) {
             Ok(()) if u64::from_le_bytes(v) == STOP => return Ok(()),
-            Ok(()) => s.write_all(&v)?,
+            Ok(()) => write_all(&mut s, &v, polls, Duration::from_secs(30))?,
             Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(()),
             Err(e) => return Err(e).context("the floor socket failed"),
         }
     }
 }
 
-/// Read one ping: blocking (the socket's read timeout applies), or polling
-/// a non-blocking socket for up to `limit`.
-fn read_ping(s: &mut UnixStream, v: &mut [u8; 8], polls: bool, limit: Duration) -> std::io::Result<()> {
+/// The peer's end of the measurement's socket, blocking (with a read
+/// timeout of 30 s) or not.
+pub(super) fn connect(path: &Path, polls: bool) -> Result<UnixStream> {
+    let s = UnixStream::connect(path).with_context(|| format!("cannot connect to {}", path.display()))?;
+    s.set_nonblocking(polls)?;
+    s.set_read_timeout(Some(Duration::from_secs(30)))?;
+    Ok(s)
+}
+
+/// Fill `buf` from the socket: blocking (the socket's read timeout
+/// applies), or polling a non-blocking socket for up to `limit`.
+pub(super) fn read_all(s: &mut UnixStream, buf: &mut [u8], polls: bool, limit: Duration) -> std::io::Result<()> {
     if !polls {
-        return s.read_exact(v);
+        return s.read_exact(buf);
     }
     let start = Instant::now();
     let mut got = 0;
-    while got < v.len() {
-        match s.read(&mut v[got..]) {
+    while got < buf.len() {
+        match s.read(&mut buf[got..]) {
             Ok(0) => return Err(std::io::ErrorKind::UnexpectedEof.into()),
             Ok(n) => got += n,
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                if start.elapsed() >= limit {
-                    return Err(std::io::ErrorKind::TimedOut.into());
-                }
-                std::hint::spin_loop();
-            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => poll_again(start, limit)?,
             Err(e) => return Err(e),
         }
     }
+    Ok(())
+}
+
+/// Write all of `buf`: blocking, or polling a non-blocking socket (whose
+/// buffer may take only part of it at a time) for up to `limit`.
+pub(super) fn write_all(s: &mut UnixStream, buf: &[u8], polls: bool, limit: Duration) -> std::io::Result<()> {
+    if !polls {
+        return s.write_all(buf);
+    }
+    let start = Instant::now();
+    let mut sent = 0;
+    while sent < buf.len() {
+        match s.write(&buf[sent..]) {
+            Ok(n) => sent += n,
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => poll_again(start, limit)?,
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
+/// A poll found nothing: spin once more, unless `limit` has passed since `start`.
+fn poll_again(start: Instant, limit: Duration) -> std::io::Result<()> {
+    if start.elapsed() >= limit {
+        return Err(std::io::ErrorKind::TimedOut.into());
+    }
+    std::hint::spin_loop();
     Ok(())
 }
 
@@ -299,15 +438,19 @@ impl Drop for TempFile {
     }
 }
 
-/// The round trip over a Unix stream socket (`mode`: blocking or polling),
-/// measured as the iceoryx2 modes are: `count` after a warm-up of a tenth
-/// as many.
-fn socket_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Quantiles> {
-    let polls = mode == FloorMode::SocketBusy;
+/// Run `measure` on the measuring end of a Unix stream socket whose other
+/// end is a peer in `mode` (polling or blocking) on `peer_cpu` (with
+/// `payload`: the payload benchmark's); the peer is reaped afterwards.
+pub(super) fn with_socket_peer<T>(
+    mode: FloorMode,
+    peer_cpu: usize,
+    payload: Option<usize>,
+    measure: impl FnOnce(&mut UnixStream) -> Result<T>,
+) -> Result<T> {
     let file = TempFile::new("sock");
     let listener = UnixListener::bind(&file.0).with_context(|| format!("cannot listen on {}", file.0.display()))?;
-    let child = spawn_peer(mode, "socket", Some(&file.0), peer_cpu)?;
-    let result = (|| -> Result<Quantiles> {
+    let child = spawn_peer(mode, "socket", Some(&file.0), peer_cpu, payload)?;
+    let result = (|| -> Result<T> {
         listener.set_nonblocking(true)?;
         let started = Instant::now();
         let mut s = loop {
@@ -322,27 +465,32 @@ fn socket_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Qua
                 Err(e) => return Err(e).context("cannot accept the floor peer"),
             }
         };
-        s.set_nonblocking(polls)?;
+        s.set_nonblocking(mode == FloorMode::SocketBusy)?;
         s.set_read_timeout(Some(Duration::from_secs(10)))?;
-        let mut h = fleet_core::latency::histogram();
-        let mut back = [0u8; 8];
-        for k in 0..count + count / 10 {
-            let t0 = now_ns();
-            s.write_all(&t0.to_le_bytes())?;
-            read_ping(&mut s, &mut back, polls, Duration::from_secs(10)).context("the floor peer went silent")?;
-            let t1 = now_ns();
-            if u64::from_le_bytes(back) != t0 {
-                bail!("the floor peer answered {}, not {t0}", u64::from_le_bytes(back));
-            }
-            if k >= count / 10 {
-                h.saturating_record(t1 - t0);
-            }
-        }
-        let _ = s.write_all(&STOP.to_le_bytes());
-        Ok(Quantiles::of(&h))
+        measure(&mut s)
     })();
     reap(child)?;
     result
+}
+
+/// The round trip over a Unix stream socket (`mode`: blocking or polling),
+/// measured as the iceoryx2 modes are: `count` after a warm-up of a tenth
+/// as many.
+fn socket_round_trip(mode: FloorMode, count: u32, peer_cpu: usize) -> Result<Quantiles> {
+    let polls = mode == FloorMode::SocketBusy;
+    with_socket_peer(mode, peer_cpu, None, |s| {
+        let mut back = [0u8; 8];
+        let q = timed(count, |t0| {
+            write_all(s, &t0.to_le_bytes(), polls, Duration::from_secs(10))?;
+            read_all(s, &mut back, polls, Duration::from_secs(10)).context("the floor peer went silent")?;
+            if u64::from_le_bytes(back) != t0 {
+                bail!("the floor peer answered {}, not {t0}", u64::from_le_bytes(back));
+            }
+            Ok(())
+        })?;
+        let _ = write_all(s, &STOP.to_le_bytes(), polls, Duration::from_secs(1));
+        Ok(q)
+    })
 }
 
 /// Wait up to 5 s for the peer to end on its own (it was told to stop), then
@@ -465,26 +613,20 @@ fn futex_peer(path: &Path) -> Result<()> {
 fn futex_round_trip(count: u32, peer_cpu: usize) -> Result<Quantiles> {
     let file = TempFile::new("futex");
     let m = Shared::map(&file.0, true)?;
-    let child = spawn_peer(FloorMode::Futex, "futex", Some(&file.0), peer_cpu)?;
+    let child = spawn_peer(FloorMode::Futex, "futex", Some(&file.0), peer_cpu, None)?;
     let (ping, pong) = (m.word(0), m.word(1));
-    let result = (|| -> Result<Quantiles> {
-        let mut h = fleet_core::latency::histogram();
-        for k in 1..=count + count / 10 {
-            let t0 = now_ns();
-            ping.store(k, Ordering::Release);
-            futex_wake(ping);
-            // The first ping also waits for the peer to start.
-            let limit = Duration::from_secs(if k == 1 { 30 } else { 10 });
-            if !futex_wait(pong, |v| v == k, limit) {
-                bail!("the floor peer went silent");
-            }
-            let t1 = now_ns();
-            if k > count / 10 {
-                h.saturating_record(t1 - t0);
-            }
+    let mut k = 0;
+    let result = timed(count, |_| {
+        k += 1;
+        ping.store(k, Ordering::Release);
+        futex_wake(ping);
+        // The first ping also waits for the peer to start.
+        let limit = Duration::from_secs(if k == 1 { 30 } else { 10 });
+        if !futex_wait(pong, |v| v == k, limit) {
+            bail!("the floor peer went silent");
         }
-        Ok(Quantiles::of(&h))
-    })();
+        Ok(())
+    });
     ping.store(u32::MAX, Ordering::Release);
     futex_wake(ping);
     reap(child)?;

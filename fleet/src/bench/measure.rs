@@ -41,6 +41,13 @@ pub enum Measurement {
         robots: usize,
         pinned: bool,
     },
+    Payload {
+        bytes: usize,
+        polling: bool,
+    },
+    DepthFleet {
+        robots: usize,
+    },
 }
 
 impl std::fmt::Display for Measurement {
@@ -57,6 +64,11 @@ impl std::fmt::Display for Measurement {
                 write!(f, "lockstep, {}, {wait} wait, {}", robots(n), placed(pinned))
             }
             Measurement::Sockets { robots: n, pinned } => write!(f, "sockets, {}, {}", robots(n), placed(pinned)),
+            Measurement::Payload { bytes, polling } => {
+                let size = super::payload::PayloadSize(bytes);
+                write!(f, "payload, {size} bytes, {}", if polling { "polling" } else { "blocking" })
+            }
+            Measurement::DepthFleet { robots: n } => write!(f, "payload, a depth-image fleet of {}", robots(n)),
         }
     }
 }
@@ -80,7 +92,7 @@ pub fn plan(args: &BenchArgs) -> Vec<Measurement> {
     if wants(Section::Sweep) {
         plan.push(Measurement::Sweep);
     }
-    if wants(Section::Floor) || wants(Section::Lockstep) || wants(Section::Sockets) {
+    if wants(Section::Floor) || wants(Section::Lockstep) || wants(Section::Sockets) || wants(Section::Payload) {
         let modes = [FloorMode::Busy, FloorMode::Event, FloorMode::SocketBusy, FloorMode::Socket, FloorMode::Futex];
         plan.extend(modes.map(Measurement::Floor));
     }
@@ -94,6 +106,14 @@ pub fn plan(args: &BenchArgs) -> Vec<Measurement> {
     if wants(Section::Sockets) {
         for &robots in &args.lockstep_robots {
             plan.extend([false, true].map(|pinned| Measurement::Sockets { robots, pinned }));
+        }
+    }
+    if wants(Section::Payload) {
+        for size in &args.payload_sizes {
+            plan.extend([true, false].map(|polling| Measurement::Payload { bytes: size.0, polling }));
+        }
+        if args.payload_robots > 0 {
+            plan.push(Measurement::DepthFleet { robots: args.payload_robots });
         }
     }
     plan
@@ -140,6 +160,14 @@ fn measure(args: &BenchArgs, m: Measurement, f: &mut Figures) -> Result<()> {
         Measurement::Sockets { robots, pinned } => {
             let figure = sockets(robots, args.lockstep_steps, pinned, f)?;
             f.sockets.push(figure);
+        }
+        Measurement::Payload { bytes, polling } => {
+            let count = args.payload_count.unwrap_or((args.floor_count / 10).max(100));
+            let figure = super::payload::measure(bytes, polling, count, |mode| f.floor_p50(mode))?;
+            f.payload.push(figure);
+        }
+        Measurement::DepthFleet { robots } => {
+            f.depth_fleet.push(super::payload::depth_fleet(robots, args.lockstep_steps)?)
         }
     }
     Ok(())

@@ -11,7 +11,9 @@
 //! ([`crate::bench::floor`]); `lockstep` the step time of profiled fleets of
 //! several sizes, in event and spin-then-block mode, against it; `sockets`
 //! the same lockstep run over Unix domain sockets with postcard
-//! ([`crate::bench::uds`]) against iceoryx2.
+//! ([`crate::bench::uds`]) against iceoryx2; `payload` payloads of 64 B to
+//! 4 MB over iceoryx2 and a Unix socket, and a fleet carrying depth
+//! images over both ([`crate::bench::payload`]).
 //!
 //! `recording` runs real fleets in lockstep (`fleet run`, as processes) with
 //! the monitor recording and without, alternately, in the same invocation,
@@ -22,6 +24,7 @@ pub mod args;
 pub mod figures;
 pub mod floor;
 pub mod measure;
+pub mod payload;
 pub mod table;
 pub mod uds;
 pub mod watcher;

@@ -20,6 +20,8 @@ pub fn text(args: &BenchArgs, f: &Figures) -> String {
         (!f.floor.is_empty()).then(|| floor(args, &f.floor)),
         (!f.lockstep.is_empty()).then(|| lockstep(args, &f.lockstep)),
         (!f.sockets.is_empty()).then(|| sockets(args, &f.sockets)),
+        (!f.payload.is_empty()).then(|| payload(&f.payload)),
+        (!f.depth_fleet.is_empty()).then(|| depth_fleet(args, &f.depth_fleet)),
         f.sweep.as_ref().map(|b| sweep(args, b)),
     ];
     let text: Vec<String> = parts.into_iter().flatten().collect();
@@ -165,6 +167,58 @@ fn sockets(args: &BenchArgs, figures: &[SocketsFigure]) -> String {
             times(f.sockets_vs_floor)
         );
     }
+    text
+}
+
+fn payload(figures: &[PayloadFigure]) -> String {
+    let mut text = String::from(
+        "where zero-copy pays: a payload's round trip between two processes on two CPUs, written whole, every cache line read by the peer (us):\n",
+    );
+    text += &format!(
+        "{:>6} {:>8} {:>10} {:>10} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10}\n",
+        "bytes", "wait", "iox2 p50", "iox2 p99", "uds p50", "uds p99", "uds/iox2", "p99 x", "iox2/floor", "uds/floor"
+    );
+    for f in figures {
+        text += &format!(
+            "{:>6} {:>8} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x {:>8.2}x {:>10} {:>10}\n",
+            super::payload::PayloadSize(f.bytes).to_string(),
+            f.wait,
+            f.iceoryx2.p50_us,
+            f.iceoryx2.p99_us,
+            f.socket.p50_us,
+            f.socket.p99_us,
+            f.ratio,
+            f.ratio_p99,
+            times(f.iceoryx2_vs_floor),
+            times(f.socket_vs_floor)
+        );
+    }
+    text += "(polling: iceoryx2 busy against socket-busy; blocking: iceoryx2 event against socket; floor: the 8-byte round trip of the same mode)\n";
+    text
+}
+
+fn depth_fleet(args: &BenchArgs, figures: &[DepthFleetFigure]) -> String {
+    let mut text = format!(
+        "a fleet with 64 x 64 depth images (depth64) and without, lockstep (forage, no communication, work 7, {} steps), event wake-ups, us:\n",
+        args.lockstep_steps
+    );
+    text += &format!(
+        "{:>6} {:>9} {:>10} {:>10} {:>10} {:>10} {:>8}\n",
+        "robots", "transport", "plain p50", "image p50", "image p99", "image +", "x iox2"
+    );
+    for f in figures {
+        let rows = [
+            ("iceoryx2", &f.iceoryx2.run, &f.iceoryx2_image.run, f.image_cost_iceoryx2_us, 1.0),
+            ("sockets", &f.sockets.run, &f.sockets_image.run, f.image_cost_sockets_us, f.ratio),
+        ];
+        for (name, plain, image, cost, ratio) in rows {
+            text += &format!(
+                "{:>6} {:>9} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>7.2}x\n",
+                f.robots, name, plain.step.p50_us, image.step.p50_us, image.step.p99_us, cost, ratio
+            );
+        }
+    }
+    text += "(image +: what the images add to the p50 step; x iox2: the p50 step with images over iceoryx2's)\n";
     text
 }
 

@@ -10,7 +10,11 @@
 //! applies the step. Each agent (`fleet uds-agent`, a process) reads its
 //! frame, deserializes it, fills its own `Perception`, ticks its controller
 //! and writes its command back. Without a radio (communication `none`):
-//! this compares the transport of slices and commands.
+//! this compares the transport of slices and commands. A robot whose
+//! profile has a depth camera (`depth64`) gets its depth image first, each
+//! step, as a frame of its own (rendered as the arena renders it,
+//! serialized with postcard), which its agent deserializes into its own
+//! `DepthImage` and checks against its checksum.
 
 use crate::bench::figures::{Stepping, UdsFigure};
 use crate::sim::Setup;
@@ -20,7 +24,7 @@ use fleet_agent::controller::{Brain, Control};
 use fleet_arena::outcome::scenario_of;
 use fleet_arena::world::World;
 use fleet_core::latency::{Quantiles, now_ns};
-use fleet_core::wire::{AttractorSeen, Command, ObstacleSeen, Perception, RobotSeen};
+use fleet_core::wire::{AttractorSeen, Command, DepthImage, ObstacleSeen, Perception, RobotSeen};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::io::{Read, Write};
@@ -92,6 +96,31 @@ impl<'a> Slice<'a> {
     }
 }
 
+/// A depth image as a serde type: the pixels borrowed when sending, owned
+/// when received.
+#[derive(Serialize, Deserialize)]
+struct Image<'a> {
+    step: u32,
+    robot: u32,
+    checksum: u64,
+    depth: Cow<'a, [f32]>,
+}
+
+impl<'a> Image<'a> {
+    fn of(d: &'a DepthImage) -> Image<'a> {
+        Image { step: d.step, robot: d.robot, checksum: d.checksum, depth: Cow::Borrowed(d.depth.as_flattened()) }
+    }
+
+    /// Into `d`, if it is a whole image.
+    fn write_into(&self, d: &mut DepthImage) -> Result<()> {
+        let pixels = d.depth.as_flattened_mut();
+        ensure!(self.depth.len() == pixels.len(), "a depth image of {} pixels", self.depth.len());
+        pixels.copy_from_slice(&self.depth);
+        (d.step, d.robot, d.checksum) = (self.step, self.robot, self.checksum);
+        Ok(())
+    }
+}
+
 fn send(stream: &mut UnixStream, bytes: &[u8]) -> std::io::Result<()> {
     stream.write_all(&(bytes.len() as u32).to_le_bytes())?;
     stream.write_all(bytes)
@@ -126,12 +155,28 @@ pub fn agent(args: AgentArgs) -> Result<()> {
     send(&mut stream, &(i as u32).to_le_bytes())?;
     let (mut frame, mut out) = (Vec::new(), Vec::new());
     let mut p = Box::new(Perception::EMPTY);
+    let camera = setup.profiles[i].depth_camera;
+    let mut image = Box::new(DepthImage::EMPTY);
     loop {
+        if camera {
+            if receive(&mut stream, &mut frame).is_err() {
+                return Ok(()); // the arena is done
+            }
+            let read: Image = postcard::from_bytes(&frame).map_err(|e| anyhow!("a bad depth image: {e}"))?;
+            read.write_into(&mut image)?;
+            ensure!(image.intact(), "robot {i}'s depth image of step {} arrived damaged", image.step);
+        }
         if receive(&mut stream, &mut frame).is_err() {
             return Ok(()); // the arena is done
         }
         let slice: Slice = postcard::from_bytes(&frame).map_err(|e| anyhow!("a bad slice: {e}"))?;
         slice.write_into(&mut p);
+        ensure!(
+            !camera || image.step == p.step,
+            "robot {i}'s depth image is of step {}, its slice {}",
+            image.step,
+            p.step
+        );
         let command = controller.tick(&p, &[]).command;
         out.clear();
         let bytes = postcard::to_extend(&command, std::mem::take(&mut out)).map_err(|e| anyhow!("{e}"))?;
@@ -209,6 +254,8 @@ fn run_in(dir: &crate::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) 
     let scenario = scenario_of(setup)?;
     let mut world = World::of_setup(&scenario, setup)?;
     let mut p = Box::new(Perception::EMPTY);
+    let mut image = Box::new(DepthImage::EMPTY);
+    let cameras: Vec<bool> = setup.profiles.iter().map(|p| p.depth_camera).collect();
     let (mut out, mut frame) = (Vec::new(), Vec::new());
     let mut commands = vec![Command::IDLE; n];
     let mut h = fleet_core::latency::histogram();
@@ -217,6 +264,14 @@ fn run_in(dir: &crate::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) 
     while !world.completed() && world.step_count() < setup.config.max_steps {
         let t0 = now_ns();
         for (i, s) in streams.iter_mut().enumerate() {
+            if cameras[i] {
+                fleet_arena::depth::image(&world, i, &mut image);
+                out.clear();
+                let b =
+                    postcard::to_extend(&Image::of(&image), std::mem::take(&mut out)).map_err(|e| anyhow!("{e}"))?;
+                send(s, &b)?;
+                out = b;
+            }
             world.perceive(i, &mut p);
             out.clear();
             let b = postcard::to_extend(&Slice::of(&p), std::mem::take(&mut out)).map_err(|e| anyhow!("{e}"))?;
