@@ -13,6 +13,7 @@ mod harness;
 mod isolation;
 mod latency;
 mod live;
+mod payload;
 mod progress;
 mod python_agent;
 mod recording;

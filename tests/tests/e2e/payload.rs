@@ -1,0 +1,107 @@
+//! Where zero-copy pays: `fleet bench --only payload` measures payload
+//! round trips over both transports beside their floors, and a fleet of
+//! `depth64` robots carries its images to the agents intact without
+//! changing the run.
+
+use crate::harness::{assert_clean, assert_refused, exclusive, fleet, fleet_id, sim_json, start};
+use std::time::Duration;
+
+/// The payload part's JSON: every size polling then blocking, each over
+/// both transports with its count, its ratio and each against its floor
+/// (measured in the same invocation); the depth fleet's four runs, the
+/// same run each (the bench checks that), with and without images.
+#[test]
+fn the_payload_bench_reports_every_size_beside_its_floor() {
+    let _alone = exclusive();
+    let args = [
+        "bench",
+        "--only",
+        "payload",
+        "--payload-sizes",
+        "64,65536",
+        "--floor-count",
+        "200",
+        "--payload-robots",
+        "2",
+        "--lockstep-steps",
+        "120",
+        "--json",
+    ];
+    let running = start(&args, Duration::from_secs(240));
+    let pid = running.pid();
+    let r = running.wait();
+    let v = r.json();
+    let modes: Vec<&str> = v["floor"].as_array().unwrap().iter().map(|f| f["mode"].as_str().unwrap()).collect();
+    assert_eq!(modes, ["busy", "event", "socket-busy", "socket", "futex"]);
+    let figures = v["payload"].as_array().unwrap();
+    let rows: Vec<(u64, &str)> =
+        figures.iter().map(|f| (f["bytes"].as_u64().unwrap(), f["wait"].as_str().unwrap())).collect();
+    assert_eq!(rows, [(64, "polling"), (64, "blocking"), (65536, "polling"), (65536, "blocking")]);
+    for f in figures {
+        for side in ["iceoryx2", "socket"] {
+            // A tenth of --floor-count, at least 100.
+            assert_eq!(f[side]["count"], 100, "{side}: {f}");
+            assert!(f[side]["p50_us"].as_f64().unwrap() > 0.0, "{side}: {f}");
+        }
+        for k in ["ratio", "ratio_p99", "iceoryx2_vs_floor", "socket_vs_floor"] {
+            assert!(f[k].as_f64().unwrap() > 0.0, "{k}: {f}");
+        }
+        let ratio = f["socket"]["p50_us"].as_f64().unwrap() / f["iceoryx2"]["p50_us"].as_f64().unwrap();
+        assert!((ratio - f["ratio"].as_f64().unwrap()).abs() < 1e-9, "{f}");
+    }
+    let fleets = v["depth_fleet"].as_array().unwrap();
+    assert_eq!(fleets.len(), 1, "{v}");
+    let d = &fleets[0];
+    assert_eq!((d["robots"].as_u64(), d["image_bytes"].as_u64()), (Some(2), Some(16 + 4 * 64 * 64)));
+    let digest = &d["iceoryx2"]["digest"];
+    for run in ["iceoryx2", "iceoryx2_image", "sockets", "sockets_image"] {
+        assert_eq!(&d[run]["digest"], digest, "{run}: {d}");
+        assert!(d[run]["step"]["count"].as_u64().unwrap() > 0, "{run}: {d}");
+    }
+    // Each image frame is its own: the slices are as big as without.
+    assert_eq!(d["sockets"]["slice_bytes"], d["sockets_image"]["slice_bytes"]);
+    for k in ["image_cost_iceoryx2_us", "image_cost_sockets_us", "ratio"] {
+        assert!(d[k].as_f64().is_some(), "{k}: {d}");
+    }
+    for prefix in ["pay", "floor"] {
+        assert_clean(&format!("{prefix}{pid}"));
+    }
+}
+
+#[test]
+fn bad_payload_sizes_are_named() {
+    assert_refused(
+        "bench",
+        &[
+            (&["--only", "payload", "--payload-sizes", "64,100"], "'100'"),
+            (&["--only", "payload", "--payload-sizes", "1G"], "'1G'"),
+            (&["--only", "payload", "--payload-sizes", "0"], "'0'"),
+        ],
+    );
+}
+
+/// Every agent of a `depth64` fleet (real processes) reads an image per
+/// step whose checksum matches, and the run is the in-process run and the
+/// baseline's, step for step.
+#[test]
+fn a_depth_fleet_carries_its_images_intact_and_runs_the_same_run() {
+    let id = fleet_id("depth");
+    let common = ["--profile", "depth64", "--robots", "3", "--work", "3", "--max-steps", "150"];
+    let mut args = vec!["run", "--json", "--fleet-id", &id];
+    args.extend_from_slice(&common);
+    let r = fleet(&args, Duration::from_secs(240));
+    let v = r.json();
+    assert_clean(&id);
+    let steps = v["steps"].as_u64().unwrap();
+    assert!(steps > 10, "{v}");
+    for i in 0..3 {
+        let line = format!("robot-agent {i}: {steps} depth images read, intact; 0 missing");
+        assert!(r.stderr.contains(&line), "no {line:?} in {}", r.stderr);
+    }
+    let sim = sim_json(&common);
+    let baseline = sim_json(&["--robots", "3", "--work", "3", "--max-steps", "150"]);
+    for key in ["steps", "digest", "world"] {
+        assert_eq!(v[key], sim[key], "{key}: across processes and in-process");
+        assert_eq!(v[key], baseline[key], "{key}: with the camera and without");
+    }
+}
