@@ -94,7 +94,10 @@ pub fn main() -> Result<ExitCode> {
         Command::RobotAgent(args) => Ok(fleet_agent::node::main_with(args)),
         Command::Monitor(args) => Ok(fleet_monitor::node::main_with(args)),
         Command::FloorPeer(args) => {
-            crate::bench::floor::peer(args)?;
+            match args.payload {
+                Some(bytes) => crate::bench::payload::peer(&args, bytes)?,
+                None => crate::bench::floor::peer(args)?,
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::UdsAgent(args) => {

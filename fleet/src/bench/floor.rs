@@ -70,7 +70,8 @@ pub struct PeerArgs {
     /// The socket modes: the socket to connect to; `futex`: the shared file.
     #[arg(long)]
     pub path: Option<PathBuf>,
-    /// The payload benchmark's peer: bytes per ping ([`crate::bench::payload`]).
+    /// The payload benchmark's peer: bytes per ping (`fleet floor-peer`
+    /// runs `crate::bench::payload::peer` then).
     #[arg(long)]
     pub payload: Option<usize>,
 }
@@ -248,9 +249,6 @@ impl Link for Measuring<'_> {
 
 /// The peer: send every ping back until told to stop (or 30 s of silence).
 pub fn peer(args: PeerArgs) -> Result<()> {
-    if let Some(bytes) = args.payload {
-        return super::payload::peer(&args, bytes);
-    }
     let path = || args.path.clone().ok_or_else(|| anyhow!("mode {} needs --path PATH", args.mode.name()));
     match args.mode {
         FloorMode::Socket | FloorMode::SocketBusy => return socket_peer(&path()?, args.mode == FloorMode::SocketBusy),

@@ -47,7 +47,7 @@ impl std::str::FromStr for PayloadSize {
         let n: usize =
             digits.parse().map_err(|_| format!("'{s}' is not a size: write bytes, or a number with K or M"))?;
         let bytes = n.saturating_mul(unit);
-        if bytes < 8 || bytes > 64 << 20 || bytes % 8 != 0 {
+        if !(8..=64 << 20).contains(&bytes) || !bytes.is_multiple_of(8) {
             return Err(format!("'{s}' ({bytes} bytes) is not a payload size: a multiple of 8 from 8 to 64M"));
         }
         Ok(PayloadSize(bytes))

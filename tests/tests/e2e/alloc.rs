@@ -79,7 +79,9 @@ fn the_fleet_step_loops_do_not_allocate() {
     let _alone = exclusive();
     const STEPS: u32 = 200;
     let steps = STEPS.to_string();
-    for (task, wait) in [("consume", "event"), ("graze", "spin:20")] {
+    // The graze fleet's robots carry depth cameras: their images are
+    // rendered and read in place, with no allocation either.
+    for (task, wait, profile) in [("consume", "event", "baseline"), ("graze", "spin:20", "depth64")] {
         let id = fleet_id(&format!("alloc-{task}"));
         let record = std::env::temp_dir().join(format!("fleet-alloc-{}-{task}.mcap", std::process::id()));
         let args = [
@@ -103,6 +105,8 @@ fn the_fleet_step_loops_do_not_allocate() {
             "120000",
             "--wait",
             wait,
+            "--profile",
+            profile,
             "--record",
             record.to_str().unwrap(),
         ];
