@@ -82,7 +82,7 @@ pub struct BenchArgs {
     pub lockstep_spin: u32,
     /// Payload: the payload sizes (bytes, or with K or M; multiples of 8).
     #[arg(long, value_delimiter = ',', default_value = "64,1K,16K,64K,256K,1M,4M")]
-    pub payload_sizes: Vec<super::payload::PayloadSize>,
+    pub payload_sizes: Vec<PayloadSize>,
     /// Payload: round trips per size, transport and wait [default: a tenth
     /// of --floor-count, at least 100].
     #[arg(long)]
@@ -107,5 +107,37 @@ impl BenchArgs {
     /// Is part `s` asked for (all are when none is named)?
     pub fn wants(&self, s: Section) -> bool {
         self.only.is_empty() || self.only.contains(&s)
+    }
+}
+
+/// A payload size of `--payload-sizes`: bytes, or with `K` (1024) or `M`
+/// (1024 x 1024), a multiple of 8 from 8 B to 64 MB.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PayloadSize(pub usize);
+
+impl std::str::FromStr for PayloadSize {
+    type Err = String;
+    fn from_str(s: &str) -> Result<PayloadSize, String> {
+        let (digits, unit) = match s.strip_suffix(['K', 'k']) {
+            Some(d) => (d, 1024),
+            None => s.strip_suffix(['M', 'm']).map_or((s, 1), |d| (d, 1024 * 1024)),
+        };
+        let n: usize =
+            digits.parse().map_err(|_| format!("'{s}' is not a size: write bytes, or a number with K or M"))?;
+        let bytes = n.saturating_mul(unit);
+        if !(8..=64 << 20).contains(&bytes) || !bytes.is_multiple_of(8) {
+            return Err(format!("'{s}' ({bytes} bytes) is not a payload size: a multiple of 8 from 8 to 64M"));
+        }
+        Ok(PayloadSize(bytes))
+    }
+}
+
+impl std::fmt::Display for PayloadSize {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self.0 {
+            b if b >= 1 << 20 && b % (1 << 20) == 0 => write!(f, "{}M", b >> 20),
+            b if b >= 1 << 10 && b % (1 << 10) == 0 => write!(f, "{}K", b >> 10),
+            b => write!(f, "{b}"),
+        }
     }
 }

@@ -9,7 +9,7 @@ use crate::launch::{LaunchOptions, Recording};
 use crate::progress::{Kind, Progress, Ticking};
 use crate::sim::{Setup, Sim};
 use crate::sweep::{Grid, Shard, SweepOptions, Transport};
-use anyhow::{Result, anyhow, ensure};
+use anyhow::{Result, anyhow, bail, ensure};
 use fleet_core::behaviour::Behaviour;
 use fleet_core::channels::WaitMode;
 use fleet_core::config::{CommLevel, RunConfig, Task};
@@ -65,7 +65,7 @@ impl std::fmt::Display for Measurement {
             }
             Measurement::Sockets { robots: n, pinned } => write!(f, "sockets, {}, {}", robots(n), placed(pinned)),
             Measurement::Payload { bytes, polling } => {
-                let size = super::payload::PayloadSize(bytes);
+                let size = super::args::PayloadSize(bytes);
                 write!(f, "payload, {size} bytes, {}", if polling { "polling" } else { "blocking" })
             }
             Measurement::DepthFleet { robots: n } => write!(f, "payload, a depth-image fleet of {}", robots(n)),
@@ -166,9 +166,7 @@ fn measure(args: &BenchArgs, m: Measurement, f: &mut Figures) -> Result<()> {
             let figure = super::payload::measure(bytes, polling, count, |mode| f.floor_p50(mode))?;
             f.payload.push(figure);
         }
-        Measurement::DepthFleet { robots } => {
-            f.depth_fleet.push(super::payload::depth_fleet(robots, args.lockstep_steps)?)
-        }
+        Measurement::DepthFleet { robots } => f.depth_fleet.push(depth_fleet(robots, args.lockstep_steps)?),
     }
     Ok(())
 }
@@ -428,5 +426,43 @@ pub fn recording(
         watched_messages: seen / n,
         messages: messages / n,
         bytes: bytes / n,
+    })
+}
+
+/// A fleet of `robots` (no communication) with and without depth images,
+/// over iceoryx2 and over Unix sockets, in turn; every run must be the
+/// same run (the camera changes nothing the controller sees).
+pub fn depth_fleet(robots: usize, steps: u32) -> Result<DepthFleetFigure> {
+    let plain = bench_run(robots, CommLevel::None, steps)?;
+    let camera = crate::sim::Setup::new(plain.config.clone(), plain.params.clone(), &["depth64".to_string()])?;
+    let wait = WaitMode::Event;
+    let iceoryx2 = lockstep(&plain, wait, false, None)?;
+    let iceoryx2_image = lockstep(&camera, wait, false, None)?;
+    let sockets = super::uds::lockstep(&plain, false)?;
+    let sockets_image = super::uds::lockstep(&camera, false)?;
+    for (what, run) in [
+        ("with images", &iceoryx2_image.run),
+        ("over sockets", &sockets.run),
+        ("over sockets with images", &sockets_image.run),
+    ] {
+        if !run.same_run(&iceoryx2.run) {
+            bail!(
+                "the depth fleet of {robots} robots {what} ran another run ({} vs {} steps)",
+                run.steps,
+                iceoryx2.run.steps
+            );
+        }
+    }
+    let p50 = |q: &fleet_core::latency::Quantiles| q.p50_us;
+    Ok(DepthFleetFigure {
+        robots,
+        image_bytes: std::mem::size_of::<fleet_core::wire::DepthImage>(),
+        image_cost_iceoryx2_us: p50(&iceoryx2_image.run.step) - p50(&iceoryx2.run.step),
+        image_cost_sockets_us: p50(&sockets_image.run.step) - p50(&sockets.run.step),
+        ratio: p50(&sockets_image.run.step) / p50(&iceoryx2_image.run.step),
+        iceoryx2,
+        iceoryx2_image,
+        sockets,
+        sockets_image,
     })
 }

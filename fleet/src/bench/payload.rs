@@ -17,13 +17,11 @@
 //! --payload BYTES`). Socket: the payload written whole, the peer reading
 //! all of it before it answers.
 
-use super::figures::{DepthFleetFigure, PayloadFigure};
+use super::figures::PayloadFigure;
 use super::floor::{self, FloorMode, Link};
 use anyhow::{Context, Result, anyhow, bail};
 use fleet_core::channels;
-use fleet_core::config::CommLevel;
 use fleet_core::latency::Quantiles;
-use fleet_core::wire::DepthImage;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -31,38 +29,6 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use std::mem::MaybeUninit;
 use std::time::Duration;
-
-/// A payload size of `--payload-sizes`: bytes, or with `K` (1024) or `M`
-/// (1024 x 1024), a multiple of 8 from 8 B to 64 MB.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct PayloadSize(pub usize);
-
-impl std::str::FromStr for PayloadSize {
-    type Err = String;
-    fn from_str(s: &str) -> Result<PayloadSize, String> {
-        let (digits, unit) = match s.strip_suffix(['K', 'k']) {
-            Some(d) => (d, 1024),
-            None => s.strip_suffix(['M', 'm']).map_or((s, 1), |d| (d, 1024 * 1024)),
-        };
-        let n: usize =
-            digits.parse().map_err(|_| format!("'{s}' is not a size: write bytes, or a number with K or M"))?;
-        let bytes = n.saturating_mul(unit);
-        if !(8..=64 << 20).contains(&bytes) || !bytes.is_multiple_of(8) {
-            return Err(format!("'{s}' ({bytes} bytes) is not a payload size: a multiple of 8 from 8 to 64M"));
-        }
-        Ok(PayloadSize(bytes))
-    }
-}
-
-impl std::fmt::Display for PayloadSize {
-    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        match self.0 {
-            b if b >= 1 << 20 && b % (1 << 20) == 0 => write!(f, "{}M", b >> 20),
-            b if b >= 1 << 10 && b % (1 << 10) == 0 => write!(f, "{}K", b >> 10),
-            b => write!(f, "{b}"),
-        }
-    }
-}
 
 /// Write `v` into every 8-byte word of `dst` (whose length is a multiple of 8).
 fn fill(dst: &mut [MaybeUninit<u8>], v: u64) {
@@ -246,43 +212,5 @@ pub fn measure(
         socket_vs_floor: over(uds_mode, &socket),
         iceoryx2,
         socket,
-    })
-}
-
-/// A fleet of `robots` (no communication) with and without depth images,
-/// over iceoryx2 and over Unix sockets, in turn; every run must be the
-/// same run (the camera changes nothing the controller sees).
-pub fn depth_fleet(robots: usize, steps: u32) -> Result<DepthFleetFigure> {
-    let plain = super::measure::bench_run(robots, CommLevel::None, steps)?;
-    let camera = crate::sim::Setup::new(plain.config.clone(), plain.params.clone(), &["depth64".to_string()])?;
-    let wait = channels::WaitMode::Event;
-    let iceoryx2 = super::measure::lockstep(&plain, wait, false, None)?;
-    let iceoryx2_image = super::measure::lockstep(&camera, wait, false, None)?;
-    let sockets = super::uds::lockstep(&plain, false)?;
-    let sockets_image = super::uds::lockstep(&camera, false)?;
-    for (what, run) in [
-        ("with images", &iceoryx2_image.run),
-        ("over sockets", &sockets.run),
-        ("over sockets with images", &sockets_image.run),
-    ] {
-        if !run.same_run(&iceoryx2.run) {
-            bail!(
-                "the depth fleet of {robots} robots {what} ran another run ({} vs {} steps)",
-                run.steps,
-                iceoryx2.run.steps
-            );
-        }
-    }
-    let p50 = |q: &Quantiles| q.p50_us;
-    Ok(DepthFleetFigure {
-        robots,
-        image_bytes: std::mem::size_of::<DepthImage>(),
-        image_cost_iceoryx2_us: p50(&iceoryx2_image.run.step) - p50(&iceoryx2.run.step),
-        image_cost_sockets_us: p50(&sockets_image.run.step) - p50(&sockets.run.step),
-        ratio: p50(&sockets_image.run.step) / p50(&iceoryx2_image.run.step),
-        iceoryx2,
-        iceoryx2_image,
-        sockets,
-        sockets_image,
     })
 }

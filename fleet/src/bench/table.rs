@@ -181,7 +181,7 @@ fn payload(figures: &[PayloadFigure]) -> String {
     for f in figures {
         text += &format!(
             "{:>6} {:>8} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x {:>8.2}x {:>10} {:>10}\n",
-            super::payload::PayloadSize(f.bytes).to_string(),
+            super::args::PayloadSize(f.bytes).to_string(),
             f.wait,
             f.iceoryx2.p50_us,
             f.iceoryx2.p99_us,
