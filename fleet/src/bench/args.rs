@@ -87,6 +87,10 @@ pub struct BenchArgs {
     /// of --floor-count, at least 100].
     #[arg(long)]
     pub payload_count: Option<u32>,
+    /// Payload: how much of each payload the peer reads (comma-separated):
+    /// `all` (a word of every cache line) and `header` (its first line only).
+    #[arg(long, value_delimiter = ',', value_enum, default_value = "all,header")]
+    pub payload_reads: Vec<Reads>,
     /// Payload: robots of the depth-image fleet (0: none); its steps are
     /// --lockstep-steps.
     #[arg(long, default_value_t = 5)]
@@ -107,6 +111,27 @@ impl BenchArgs {
     /// Is part `s` asked for (all are when none is named)?
     pub fn wants(&self, s: Section) -> bool {
         self.only.is_empty() || self.only.contains(&s)
+    }
+}
+
+/// How much of a payload the peer of `--only payload` reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reads {
+    /// One word of every 64-byte cache line: all of the payload crosses to
+    /// the peer's core, as for a consumer that uses all of it.
+    All,
+    /// The first cache line only: a consumer that forwards the payload or
+    /// looks at a part of it (a header, a region of an image).
+    Header,
+}
+
+impl Reads {
+    pub fn name(self) -> &'static str {
+        match self {
+            Reads::All => "all",
+            Reads::Header => "header",
+        }
     }
 }
 

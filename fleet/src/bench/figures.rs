@@ -76,6 +76,8 @@ pub struct PayloadFigure {
     /// `polling` (iceoryx2 busy, socket-busy) or `blocking` (iceoryx2
     /// event, socket).
     pub wait: String,
+    /// How much of each payload the peer read: `all` or `header`.
+    pub reads: super::args::Reads,
     pub iceoryx2: fleet_core::latency::Quantiles,
     pub socket: fleet_core::latency::Quantiles,
     /// Socket p50 over iceoryx2's: above 1, iceoryx2 is faster.

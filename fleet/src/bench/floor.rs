@@ -18,6 +18,7 @@
 //! fleet: this thread on the first CPU it may use, the peer on the next,
 //! so every wake-up crosses from one core to another.
 
+use super::args::Reads;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use fleet_core::channels;
@@ -74,6 +75,9 @@ pub struct PeerArgs {
     /// runs `crate::bench::payload::peer` then).
     #[arg(long)]
     pub payload: Option<usize>,
+    /// The payload benchmark's peer: how much of each payload it reads.
+    #[arg(long, value_enum, default_value = "all")]
+    pub payload_reads: Reads,
 }
 
 /// The value that tells the peer to stop.
@@ -286,13 +290,13 @@ pub(super) fn placed<T>(measure: impl FnOnce(usize) -> Result<T>) -> Result<T> {
 }
 
 /// Start the peer for `mode` on `cpu` (with `payload`: the payload
-/// benchmark's, pinged with that many bytes).
+/// benchmark's, pinged with that many bytes, reading that much of each).
 pub(super) fn spawn_peer(
     mode: FloorMode,
     id: &str,
     path: Option<&Path>,
     cpu: usize,
-    payload: Option<usize>,
+    payload: Option<(usize, Reads)>,
 ) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot find the fleet executable")?;
     let mut cmd = Command::new(exe);
@@ -300,8 +304,8 @@ pub(super) fn spawn_peer(
     if let Some(p) = path {
         cmd.arg("--path").arg(p);
     }
-    if let Some(bytes) = payload {
-        cmd.args(["--payload", &bytes.to_string()]);
+    if let Some((bytes, reads)) = payload {
+        cmd.args(["--payload", &bytes.to_string(), "--payload-reads", reads.name()]);
     }
     let mut child = cmd.stdin(Stdio::null()).stdout(Stdio::null()).spawn().context("cannot start the floor peer")?;
     if let Err(e) = process::pin(child.id(), &[cpu]) {
@@ -442,7 +446,7 @@ impl Drop for TempFile {
 pub(super) fn with_socket_peer<T>(
     mode: FloorMode,
     peer_cpu: usize,
-    payload: Option<usize>,
+    payload: Option<(usize, Reads)>,
     measure: impl FnOnce(&mut UnixStream) -> Result<T>,
 ) -> Result<T> {
     let file = TempFile::new("sock");

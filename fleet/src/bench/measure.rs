@@ -2,7 +2,7 @@
 //! as values ([`super::figures`]); nothing here prints but the progress,
 //! on stderr.
 
-use super::args::{BenchArgs, Section};
+use super::args::{BenchArgs, Reads, Section};
 use super::figures::*;
 use super::floor::FloorMode;
 use crate::launch::{LaunchOptions, Recording};
@@ -44,6 +44,7 @@ pub enum Measurement {
     Payload {
         bytes: usize,
         polling: bool,
+        reads: Reads,
     },
     DepthFleet {
         robots: usize,
@@ -64,9 +65,10 @@ impl std::fmt::Display for Measurement {
                 write!(f, "lockstep, {}, {wait} wait, {}", robots(n), placed(pinned))
             }
             Measurement::Sockets { robots: n, pinned } => write!(f, "sockets, {}, {}", robots(n), placed(pinned)),
-            Measurement::Payload { bytes, polling } => {
+            Measurement::Payload { bytes, polling, reads } => {
                 let size = super::args::PayloadSize(bytes);
-                write!(f, "payload, {size} bytes, {}", if polling { "polling" } else { "blocking" })
+                let wait = if polling { "polling" } else { "blocking" };
+                write!(f, "payload, {size} bytes, {wait}, {} read", reads.name())
             }
             Measurement::DepthFleet { robots: n } => write!(f, "payload, a depth-image fleet of {}", robots(n)),
         }
@@ -109,8 +111,10 @@ pub fn plan(args: &BenchArgs) -> Vec<Measurement> {
         }
     }
     if wants(Section::Payload) {
-        for size in &args.payload_sizes {
-            plan.extend([true, false].map(|polling| Measurement::Payload { bytes: size.0, polling }));
+        for &reads in &args.payload_reads {
+            for size in &args.payload_sizes {
+                plan.extend([true, false].map(|polling| Measurement::Payload { bytes: size.0, polling, reads }));
+            }
         }
         if args.payload_robots > 0 {
             plan.push(Measurement::DepthFleet { robots: args.payload_robots });
@@ -161,9 +165,9 @@ fn measure(args: &BenchArgs, m: Measurement, f: &mut Figures) -> Result<()> {
             let figure = sockets(robots, args.lockstep_steps, pinned, f)?;
             f.sockets.push(figure);
         }
-        Measurement::Payload { bytes, polling } => {
+        Measurement::Payload { bytes, polling, reads } => {
             let count = args.payload_count.unwrap_or((args.floor_count / 10).max(100));
-            let figure = super::payload::measure(bytes, polling, count, |mode| f.floor_p50(mode))?;
+            let figure = super::payload::measure(bytes, polling, reads, count, |mode| f.floor_p50(mode))?;
             f.payload.push(figure);
         }
         Measurement::DepthFleet { robots } => f.depth_fleet.push(depth_fleet(robots, args.lockstep_steps)?),

@@ -7,9 +7,10 @@
 //! Each round trip: the measuring process fills the payload (every 8-byte
 //! word, with the ping's send time: a producer writes all of its data),
 //! sends it, and waits for the peer's 8-byte answer; the peer reads one
-//! word of every 64-byte cache line of it (so the whole payload crosses
-//! to the peer's core, as it does for any consumer) and answers their sum,
-//! which the measuring side checks. The same on both transports; only the
+//! word of every 64-byte cache line of it (`all`: the whole payload crosses
+//! to the peer's core, as for a consumer that uses all of it), or of its
+//! first line only (`header`: a consumer that forwards the payload or looks
+//! at a part of it), and answers their sum, which the measuring side checks. The same on both transports; only the
 //! carrying differs. iceoryx2: a `[u8]` slice service whose publisher's
 //! largest slice is the size measured, the ping loaned and filled in
 //! place, the answer a `u64` service, with an iceoryx2 event after each
@@ -17,6 +18,7 @@
 //! --payload BYTES`). Socket: the payload written whole, the peer reading
 //! all of it before it answers.
 
+use super::args::Reads;
 use super::figures::PayloadFigure;
 use super::floor::{self, FloorMode, Link};
 use anyhow::{Context, Result, anyhow, bail};
@@ -39,14 +41,25 @@ fn fill(dst: &mut [MaybeUninit<u8>], v: u64) {
     }
 }
 
-/// The peer's reading: the sum of the first word of every cache line.
-fn touch(src: &[u8]) -> u64 {
-    src.chunks(64).fold(0u64, |sum, line| sum.wrapping_add(u64::from_le_bytes(line[..8].try_into().unwrap_or([0; 8]))))
+/// The peer's reading: the sum of the first word of every cache line it
+/// reads.
+fn touch(src: &[u8], reads: Reads) -> u64 {
+    let lines = match reads {
+        Reads::All => src.len(),
+        Reads::Header => src.len().min(64),
+    };
+    src[..lines]
+        .chunks(64)
+        .fold(0u64, |sum, line| sum.wrapping_add(u64::from_le_bytes(line[..8].try_into().unwrap_or([0; 8]))))
 }
 
 /// What the peer answers a payload of `bytes` filled with `v`.
-fn answer(bytes: usize, v: u64) -> u64 {
-    v.wrapping_mul(bytes.div_ceil(64) as u64)
+fn answer(bytes: usize, v: u64, reads: Reads) -> u64 {
+    let lines = match reads {
+        Reads::All => bytes.div_ceil(64),
+        Reads::Header => 1,
+    };
+    v.wrapping_mul(lines as u64)
 }
 
 type Ipc = channels::Ipc;
@@ -116,6 +129,7 @@ impl Link for Pinging {
 /// answer every payload with its reading until told to stop (an empty
 /// payload, or the socket's end) or 30 s of silence.
 pub fn peer(args: &floor::PeerArgs, bytes: usize) -> Result<()> {
+    let reads = args.payload_reads;
     let limit = Duration::from_secs(30);
     if let FloorMode::Socket | FloorMode::SocketBusy = args.mode {
         let polls = args.mode == FloorMode::SocketBusy;
@@ -124,7 +138,7 @@ pub fn peer(args: &floor::PeerArgs, bytes: usize) -> Result<()> {
         let mut buf = vec![0u8; bytes];
         loop {
             match floor::read_all(&mut s, &mut buf, polls, limit) {
-                Ok(()) => floor::write_all(&mut s, &touch(&buf).to_le_bytes(), polls, limit)?,
+                Ok(()) => floor::write_all(&mut s, &touch(&buf, reads).to_le_bytes(), polls, limit)?,
                 Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(()),
                 Err(e) => return Err(e).context("the payload socket failed"),
             }
@@ -140,7 +154,7 @@ pub fn peer(args: &floor::PeerArgs, bytes: usize) -> Result<()> {
             Ok(inp
                 .receive()
                 .map_err(|e| anyhow!("cannot receive: {e:?}"))?
-                .map(|s| (s.payload().len(), touch(s.payload()))))
+                .map(|s| (s.payload().len(), touch(s.payload(), reads))))
         })?;
         match read {
             Some((0, _)) | None => return Ok(()),
@@ -155,12 +169,12 @@ pub fn peer(args: &floor::PeerArgs, bytes: usize) -> Result<()> {
 }
 
 /// The round trip of `bytes` over iceoryx2 in `mode` (busy or event).
-fn iceoryx2_round_trip(mode: FloorMode, bytes: usize, count: u32, peer_cpu: usize) -> Result<Quantiles> {
+fn iceoryx2_round_trip(mode: FloorMode, bytes: usize, reads: Reads, count: u32, peer_cpu: usize) -> Result<Quantiles> {
     floor::with_iceoryx2_peer(
         "pay",
         |id| Pinging::open(id, mode, bytes),
-        |id| floor::spawn_peer(mode, id, None, peer_cpu, Some(bytes)),
-        |e| floor::time_link(e, count, |v| answer(bytes, v)),
+        |id| floor::spawn_peer(mode, id, None, peer_cpu, Some((bytes, reads))),
+        |e| floor::time_link(e, count, |v| answer(bytes, v, reads)),
         |e| {
             let _ = e.send(0, 0);
         },
@@ -169,10 +183,10 @@ fn iceoryx2_round_trip(mode: FloorMode, bytes: usize, count: u32, peer_cpu: usiz
 
 /// The round trip of `bytes` over a Unix socket in `mode` (socket-busy or
 /// socket).
-fn socket_round_trip(mode: FloorMode, bytes: usize, count: u32, peer_cpu: usize) -> Result<Quantiles> {
+fn socket_round_trip(mode: FloorMode, bytes: usize, reads: Reads, count: u32, peer_cpu: usize) -> Result<Quantiles> {
     let polls = mode == FloorMode::SocketBusy;
     let limit = Duration::from_secs(10);
-    floor::with_socket_peer(mode, peer_cpu, Some(bytes), |s| {
+    floor::with_socket_peer(mode, peer_cpu, Some((bytes, reads)), |s| {
         let mut buf = vec![0u8; bytes];
         let mut back = [0u8; 8];
         floor::timed(count, |t0| {
@@ -182,30 +196,33 @@ fn socket_round_trip(mode: FloorMode, bytes: usize, count: u32, peer_cpu: usize)
             floor::write_all(s, &buf, polls, limit)?;
             floor::read_all(s, &mut back, polls, limit).context("the payload peer went silent")?;
             let sum = u64::from_le_bytes(back);
-            if sum != answer(bytes, t0) {
-                bail!("the payload peer read {sum}, not {}", answer(bytes, t0));
+            if sum != answer(bytes, t0, reads) {
+                bail!("the payload peer read {sum}, not {}", answer(bytes, t0, reads));
             }
             Ok(())
         })
     })
 }
 
-/// One size, polling or blocking: the iceoryx2 round trip, then the
-/// socket's, each against its floor's 8-byte round trip (`floor_p50`).
+/// One size, polling or blocking, the peer reading all of each payload or
+/// its first line: the iceoryx2 round trip, then the socket's, each against
+/// its floor's 8-byte round trip (`floor_p50`).
 pub fn measure(
     bytes: usize,
     polling: bool,
+    reads: Reads,
     count: u32,
     floor_p50: impl Fn(FloorMode) -> Option<f64>,
 ) -> Result<PayloadFigure> {
     let (iox_mode, uds_mode) =
         if polling { (FloorMode::Busy, FloorMode::SocketBusy) } else { (FloorMode::Event, FloorMode::Socket) };
-    let iceoryx2 = floor::placed(|cpu| iceoryx2_round_trip(iox_mode, bytes, count, cpu))?;
-    let socket = floor::placed(|cpu| socket_round_trip(uds_mode, bytes, count, cpu))?;
+    let iceoryx2 = floor::placed(|cpu| iceoryx2_round_trip(iox_mode, bytes, reads, count, cpu))?;
+    let socket = floor::placed(|cpu| socket_round_trip(uds_mode, bytes, reads, count, cpu))?;
     let over = |mode, q: &Quantiles| floor_p50(mode).filter(|&f| f > 0.0).map(|f| q.p50_us / f);
     Ok(PayloadFigure {
         bytes,
         wait: if polling { "polling" } else { "blocking" }.into(),
+        reads,
         ratio: socket.p50_us / iceoryx2.p50_us,
         ratio_p99: socket.p99_us / iceoryx2.p99_us,
         iceoryx2_vs_floor: over(iox_mode, &iceoryx2),

@@ -172,17 +172,28 @@ fn sockets(args: &BenchArgs, figures: &[SocketsFigure]) -> String {
 
 fn payload(figures: &[PayloadFigure]) -> String {
     let mut text = String::from(
-        "where zero-copy pays: a payload's round trip between two processes on two CPUs, written whole, every cache line read by the peer (us):\n",
+        "where zero-copy pays: a payload's round trip between two processes on two CPUs, written whole, read by the peer (all: a word of every cache line; header: its first line) (us):\n",
     );
     text += &format!(
-        "{:>6} {:>8} {:>10} {:>10} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10}\n",
-        "bytes", "wait", "iox2 p50", "iox2 p99", "uds p50", "uds p99", "uds/iox2", "p99 x", "iox2/floor", "uds/floor"
+        "{:>6} {:>8} {:>6} {:>10} {:>10} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10}\n",
+        "bytes",
+        "wait",
+        "reads",
+        "iox2 p50",
+        "iox2 p99",
+        "uds p50",
+        "uds p99",
+        "uds/iox2",
+        "p99 x",
+        "iox2/floor",
+        "uds/floor"
     );
     for f in figures {
         text += &format!(
-            "{:>6} {:>8} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x {:>8.2}x {:>10} {:>10}\n",
+            "{:>6} {:>8} {:>6} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x {:>8.2}x {:>10} {:>10}\n",
             super::args::PayloadSize(f.bytes).to_string(),
             f.wait,
+            f.reads.name(),
             f.iceoryx2.p50_us,
             f.iceoryx2.p99_us,
             f.socket.p50_us,

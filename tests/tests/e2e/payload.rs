@@ -34,9 +34,17 @@ fn the_payload_bench_reports_every_size_beside_its_floor() {
     let modes: Vec<&str> = v["floor"].as_array().unwrap().iter().map(|f| f["mode"].as_str().unwrap()).collect();
     assert_eq!(modes, ["busy", "event", "socket-busy", "socket", "futex"]);
     let figures = v["payload"].as_array().unwrap();
-    let rows: Vec<(u64, &str)> =
-        figures.iter().map(|f| (f["bytes"].as_u64().unwrap(), f["wait"].as_str().unwrap())).collect();
-    assert_eq!(rows, [(64, "polling"), (64, "blocking"), (65536, "polling"), (65536, "blocking")]);
+    let rows: Vec<(&str, u64, &str)> = figures
+        .iter()
+        .map(|f| (f["reads"].as_str().unwrap(), f["bytes"].as_u64().unwrap(), f["wait"].as_str().unwrap()))
+        .collect();
+    let mut expected = Vec::new();
+    for reads in ["all", "header"] {
+        for bytes in [64, 65536] {
+            expected.extend(["polling", "blocking"].map(|wait| (reads, bytes, wait)));
+        }
+    }
+    assert_eq!(rows, expected);
     for f in figures {
         for side in ["iceoryx2", "socket"] {
             // A tenth of --floor-count, at least 100.
