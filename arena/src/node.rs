@@ -2,9 +2,13 @@
 //! the edge; the world itself is [`crate::world::World`], unchanged.
 //!
 //! Lockstep (the default): for step `t` the arena applies the faults planned
-//! for `t`, writes every live robot's perception slice into a sample loaned
-//! from shared memory, wakes the agents with one tick event, and waits for a
-//! command from every live robot, up to a per-step deadline. A robot whose
+//! for `t`, arms the fleet's step count with the number of live robots
+//! whose agents count their commands ([`fleet_core::wake`]), writes every
+//! live robot's perception slice into a sample loaned from shared memory,
+//! wakes the agents with one tick event, and waits for a command from every
+//! live robot, up to a per-step deadline: woken once, by the agent whose
+//! command is the step's last, and by every command of an agent that does
+//! not count (its `Hello` says so). A robot whose
 //! agent misses the deadline is checked with iceoryx2's node monitoring:
 //! dead, it is marked failed and the fleet carries on; alive, the arena waits
 //! another deadline, and after `--hang-limit` of them marks it failed as
@@ -41,6 +45,7 @@ use fleet_core::channels::{
 use fleet_core::config::{Kill, Setup};
 use fleet_core::latency::{LatencyReport, Profiler, now_ns};
 use fleet_core::result::RunResult;
+use fleet_core::wake::StepCount;
 use fleet_core::wire::{
     AttractorTruth, Command, Control, ControlKind, EventKind, FailReason, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus,
     PROTOCOL_VERSION, Perception, RobotStamps, RobotTruth, StepLatency, WorldState,
@@ -133,6 +138,15 @@ pub struct ArenaReport {
     /// With `--latency`: the histograms of every stage.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub latency: Option<LatencyReport>,
+    /// Times the arena waited for commands, over the whole run: with
+    /// counting agents about one a step.
+    #[serde(default)]
+    pub wakeups: u64,
+    /// Steps whose commands were all in when the arena's wait for them ran
+    /// out its deadline: the wake-up never came (0 unless an agent was
+    /// kept from notifying for a whole deadline, or a notification is lost).
+    #[serde(default)]
+    pub unwoken_steps: u64,
 }
 
 fn wall_ns() -> u64 {
@@ -159,6 +173,8 @@ struct ArenaPorts {
     wake: Listener,
     /// With `--monitor`.
     monitor_status: Option<Subscriber<MonitorStatus>>,
+    /// The agents count their commands here.
+    step_count: StepCount,
     /// Last: the ports go before their node.
     _node: Node<Ipc>,
 }
@@ -181,6 +197,7 @@ impl ArenaPorts {
         let wake = channels::listener(&channels::to_arena(&node, fleet)?)?;
         let monitor_status =
             monitor.then(|| channels::subscriber(&channels::monitor_status(&node, fleet)?)).transpose()?;
+        let step_count = StepCount::open(fleet, true)?;
         Ok(ArenaPorts {
             slices,
             commands,
@@ -194,6 +211,7 @@ impl ArenaPorts {
             to_monitor,
             wake,
             monitor_status,
+            step_count,
             _node: node,
         })
     }
@@ -288,6 +306,7 @@ impl ArenaPorts {
             }
             if i < n && inputs.announced[i].is_none_or(|k| h.incarnation > k) {
                 inputs.announced[i] = Some(h.incarnation);
+                inputs.counts[i] = h.counts();
             }
         }
         while let Some(s) = self.control.receive().map_err(channels::failed("receive a control message"))? {
@@ -312,12 +331,17 @@ impl ArenaPorts {
     /// signal that ends a wait is seen by the next one). Any other signal
     /// (a debugger attaching, say) only interrupts the wait.
     fn wait(&self, until: Instant, mode: WaitMode) -> Result<bool, ChannelError> {
+        self.wait_for(until, mode, || self.commands.has_samples().unwrap_or(false))
+    }
+
+    /// [`ArenaPorts::wait`], spinning (in spin-then-block mode) until `ready`.
+    fn wait_for(&self, until: Instant, mode: WaitMode, ready: impl FnMut() -> bool) -> Result<bool, ChannelError> {
         if channels::termination_requested() {
             return Ok(false);
         }
         let timeout = until.saturating_duration_since(Instant::now());
         if let WaitMode::SpinThenBlock(budget) = mode
-            && spin_until(budget.min(timeout), || self.commands.has_samples().unwrap_or(false))
+            && spin_until(budget.min(timeout), ready)
         {
             // The notification is left unread: while it is, the agents'
             // next notifications cost no system call (iceoryx2 sends one
@@ -336,6 +360,8 @@ struct Inputs {
     commands: Vec<Command>,
     /// When each fresh command was received (monotonic ns; profiling only).
     arrived: Vec<u64>,
+    /// Per robot: its latest announced agent counts its commands.
+    counts: Vec<bool>,
     /// Latest incarnation announced per robot (`None`: none yet).
     announced: Vec<Option<u32>>,
     killed: Vec<bool>,
@@ -353,6 +379,7 @@ impl Inputs {
             fresh: vec![false; n],
             commands: vec![Command::IDLE; n],
             arrived: vec![0; n],
+            counts: vec![false; n],
             announced: vec![None; n],
             killed: vec![false; n],
             exited: vec![false; n],
@@ -393,6 +420,11 @@ struct Arena {
     paused: bool,
     /// The kills among the plan's that the live view asked for.
     live_kills: Vec<Kill>,
+    /// Times [`Arena::collect`] waited for commands.
+    wakeups: u64,
+    /// Steps whose commands were all in when a wait ran out its deadline:
+    /// a wake-up that never came.
+    unwoken: u64,
     allocations: fleet_core::alloc::LoopCount,
 }
 
@@ -436,6 +468,8 @@ impl Arena {
             stopped: false,
             paused: false,
             live_kills: Vec::new(),
+            wakeups: 0,
+            unwoken: 0,
             allocations: fleet_core::alloc::LoopCount::from_env(),
             args,
             setup,
@@ -672,6 +706,9 @@ impl Arena {
             self.t_begin = now_ns();
         }
         let radio = self.setup.config.degradation_at(t);
+        let counting = (0..self.robots()).filter(|&i| !self.world.robots()[i].failed && self.inputs.counts[i]).count();
+        // Before any slice: an agent may answer before the last is out.
+        self.ports.step_count.arm(t, counting as u32);
         for (i, publisher) in self.ports.slices.iter().enumerate() {
             self.inputs.fresh[i] = false;
             if self.world.robots()[i].failed {
@@ -701,6 +738,7 @@ impl Arena {
         });
         let deadline = Duration::from_millis(self.args.deadline_ms.max(1));
         let mut step_deadline = Instant::now() + deadline;
+        let mut slept_out = false;
         loop {
             self.pump(t)?;
             if self.inputs.stop {
@@ -715,6 +753,8 @@ impl Arena {
             }
             let pending = (0..self.robots()).any(|i| !self.world.robots()[i].failed && !self.inputs.fresh[i]);
             if !pending && step_end.is_none() {
+                // Every command was in, and no agent's notification came.
+                self.unwoken += slept_out as u64;
                 return Ok(());
             }
             let until = match step_end {
@@ -734,11 +774,29 @@ impl Arena {
                 std::thread::sleep(until.saturating_duration_since(Instant::now()));
                 continue;
             }
-            if !self.wait(until)? {
+            self.wakeups += 1;
+            if !self.wait_commands(until, t)? {
                 self.stopped = true;
                 return Ok(());
             }
+            slept_out = Instant::now() >= until;
         }
+    }
+
+    /// Wait for step `t`'s commands up to `until`: spinning (in
+    /// spin-then-block mode) until every counting agent has counted, or,
+    /// while an agent that does not count is still to answer, until any
+    /// command is in; then blocking until the last counting agent or any
+    /// other notifies. False as [`ArenaPorts::wait`].
+    fn wait_commands(&self, until: Instant, t: u32) -> Result<bool> {
+        let foreign = (0..self.robots())
+            .any(|i| !self.world.robots()[i].failed && !self.inputs.fresh[i] && !self.inputs.counts[i]);
+        let ports = &self.ports;
+        let ready = || match foreign {
+            true => ports.commands.has_samples().unwrap_or(false),
+            false => ports.step_count.left(t) == Some(0),
+        };
+        Ok(ports.wait_for(until, self.args.wait, ready)?)
     }
 
     /// A deadline of step `t` passed: every live robot whose command has
@@ -883,6 +941,8 @@ impl Arena {
             wall_seconds: wall,
             steps_per_second: if wall > 0.0 { steps as f64 / wall } else { 0.0 },
             latency: self.profiler.map(|p| p.report()),
+            wakeups: self.wakeups,
+            unwoken_steps: self.unwoken,
         })
     }
 }

@@ -21,7 +21,7 @@
 //! | `fleet/ID/events` | pub-sub `FleetEvent` | arena | launcher, monitor |
 //! | `fleet/ID/control` | pub-sub `Control` | launcher | arena |
 //! | `fleet/ID/tick` | event | arena | every agent |
-//! | `fleet/ID/to-arena` | event | agents (id: robot), launcher ([`CONTROL_EVENT`]) | arena |
+//! | `fleet/ID/to-arena` | event | agents (id: robot; a counting agent only for a step's last command, [`crate::wake`]), launcher ([`CONTROL_EVENT`]) | arena |
 //! | `fleet/ID/latency` | pub-sub `StepLatency` (with `--latency`) | arena | monitor |
 //! | `fleet/ID/monitor` | pub-sub `MonitorStatus` | monitor | arena |
 //! | `fleet/ID/to-launcher` | event | arena | launcher |
@@ -101,6 +101,10 @@ pub enum ChannelError {
     /// Anything else: `what` names the operation and the service.
     #[error("iceoryx2: cannot {what}: {detail}")]
     Iceoryx { what: String, detail: String },
+    /// The fleet's own shared memory ([`crate::wake`]): `what` names the
+    /// operation and the file.
+    #[error("cannot {what}: {detail}")]
+    Shared { what: String, detail: String },
 }
 
 fn iox<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> ChannelError {

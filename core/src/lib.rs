@@ -31,5 +31,6 @@ pub mod result;
 pub mod seed;
 pub mod task;
 pub mod text;
+pub mod wake;
 pub mod wire;
 pub mod world_file;

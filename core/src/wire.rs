@@ -14,9 +14,9 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped on every change to a payload's layout or meaning, or to the
-/// services processes talk over (5: the radio's conditions in every slice,
-/// and the live view's controls and events).
-pub const PROTOCOL_VERSION: u32 = 5;
+/// services processes talk over (6: an agent's `Hello` says whether it
+/// counts its commands in the fleet's step count, [`crate::wake`]).
+pub const PROTOCOL_VERSION: u32 = 6;
 
 /// Most robots in one fleet.
 pub const MAX_ROBOTS: usize = 128;
@@ -534,13 +534,27 @@ pub struct Control {
 /// An agent announcing itself to the arena.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("fleet.Hello.v2")]
+#[type_name("fleet.Hello.v3")]
 pub struct Hello {
     pub robot: u32,
     /// 0 for the first agent of a robot, then 1, 2, ... for restarts.
     pub incarnation: u32,
     pub pid: u32,
     pub protocol: u32,
+    /// [`Hello::COUNTS`], or 0.
+    pub flags: u32,
+}
+
+impl Hello {
+    /// In [`Hello::flags`]: this agent counts its commands in the fleet's
+    /// step count and notifies the arena only for the last command of a
+    /// step ([`crate::wake`]). Without it, it notifies after every command.
+    pub const COUNTS: u32 = 1;
+
+    /// Does this agent count its commands?
+    pub fn counts(&self) -> bool {
+        self.flags & Hello::COUNTS != 0
+    }
 }
 
 /// One robot's timestamps in one step (monotonic ns; all 0 when the robot
@@ -637,6 +651,7 @@ mod tests {
         // The layout is the protocol: these sizes change only with PROTOCOL_VERSION.
         assert_eq!(std::mem::size_of::<Command>(), 56);
         assert_eq!(std::mem::size_of::<RadioMsg>(), 28);
+        assert_eq!(std::mem::size_of::<Hello>(), 20);
         assert!(std::mem::size_of::<Perception>() < 8 * 1024);
     }
 }

@@ -100,6 +100,9 @@ pub struct LaunchOptions {
     pub monitor_poll_ms: u64,
     /// Test hook: agents that misbehave on purpose.
     pub misbehave: Vec<(usize, Misbehave)>,
+    /// Benchmark baseline: the built-in agents notify the arena after every
+    /// command instead of counting them ([`fleet_core::wake`]).
+    pub notify_every_command: bool,
     /// Programs of one's own started in place of the built-in agent.
     pub agent_commands: AgentCommands,
     /// Serve the fleet live over the Foxglove WebSocket protocol here (the
@@ -125,6 +128,7 @@ impl Default for LaunchOptions {
             compression: Compression::Zstd,
             monitor_poll_ms: DEFAULT_MONITOR_POLL_MS,
             misbehave: Vec::new(),
+            notify_every_command: false,
             agent_commands: AgentCommands::default(),
             live: None,
             progress: false,
@@ -152,6 +156,12 @@ pub struct LaunchReport {
     /// With `--latency`: per stage and robot.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub latency: Option<fleet_core::latency::LatencyReport>,
+    /// Times the arena waited for commands over the run (about one a step
+    /// when every agent counts its commands).
+    pub arena_wakeups: u64,
+    /// Steps whose commands were all in when the arena's wait for them ran
+    /// out its deadline (a wake-up that never came).
+    pub unwoken_steps: u64,
 }
 
 /// What became of a run's recording.
@@ -430,6 +440,9 @@ impl Fleet<'_> {
         if args.latency {
             cmd.arg("--latency");
         }
+        if args.notify_every_command {
+            cmd.arg("--notify-every-command");
+        }
         if let Some((_, m)) = args.misbehave.iter().find(|(r, _)| *r == robot)
             && incarnation == 0
         {
@@ -582,6 +595,8 @@ fn stopped_before_start(
         agents_started,
         recording: None,
         latency: None,
+        arena_wakeups: 0,
+        unwoken_steps: 0,
     })
 }
 
@@ -1024,6 +1039,8 @@ impl Supervisor<'_> {
             agents_started: self.started,
             recording,
             latency: report.latency,
+            arena_wakeups: report.wakeups,
+            unwoken_steps: report.unwoken_steps,
         })
     }
 

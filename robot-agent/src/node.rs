@@ -9,9 +9,21 @@
 //! spins unless `--wait spin:US` asks for it), take this robot's perception slice, read
 //! the radio messages of step `t - 1 - delay` through the same pure
 //! [`crate::radio::receive`] the in-process runner uses, tick the controller,
-//! publish the radio message, then the command, then notify the arena. When
-//! idle it checks, a few times a second, that the arena is alive, and exits
-//! with a message when it is not.
+//! publish the radio message, then the command, then count it in the
+//! fleet's step count ([`fleet_core::wake`]): only the agent whose command
+//! is the step's last notifies the arena, so the arena wakes once a step
+//! (`--notify-every-command`, a benchmark's baseline, notifies after every
+//! command instead, and says so in its `Hello`). When idle it checks, a few
+//! times a second, that the arena is alive, and exits with a message when
+//! it is not.
+//!
+//! At its first slice every other process of the fleet has its ports open
+//! (the arena steps only once every agent has announced itself and the
+//! monitor is ready), so the agent then connects its publishers to every
+//! subscriber there is ([`AgentPorts::connect`]) before it answers: a
+//! publisher otherwise connects to a subscriber only as it sends, and a
+//! connection that cannot be made at that moment (64 processes making
+//! theirs at once, on a busy machine) costs that subscriber the sample.
 //!
 //! An agent of one's own is a `main` that parses [`AgentArgs`] (the
 //! launcher's `--fleet-id`, `--setup`, `--robot`, `--incarnation` and
@@ -57,6 +69,7 @@ use fleet_core::channels::{
 use fleet_core::config::{Degradation, Setup};
 use fleet_core::latency::now_ns;
 use fleet_core::profile::DeviceProfile;
+use fleet_core::wake::StepCount;
 use fleet_core::wire::{Command, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
 use iceoryx2::prelude::Node;
 use std::path::PathBuf;
@@ -64,6 +77,10 @@ use std::time::{Duration, Instant};
 
 /// How often an agent repeats its announcement until the arena answers.
 const ANNOUNCE_INTERVAL: Duration = Duration::from_millis(20);
+/// The longest an agent tries to connect its publishers at its first slice
+/// ([`AgentPorts::connect`]): connections are made in microseconds, so this
+/// is only ever used up by one that cannot be made.
+const CONNECT_PATIENCE: Duration = Duration::from_secs(1);
 
 /// How a test agent misbehaves (the `--misbehave` test hook).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -130,6 +147,10 @@ pub struct AgentArgs {
     /// `hang@STEP`, `stubborn`).
     #[arg(long, hide = true)]
     pub misbehave: Option<Misbehave>,
+    /// Benchmark baseline: do not count commands in the fleet's step
+    /// count; notify the arena after every command.
+    #[arg(long, hide = true)]
+    pub notify_every_command: bool,
 }
 
 /// One agent's ports on its fleet, opened with one error path.
@@ -141,12 +162,14 @@ struct AgentPorts {
     hello: Publisher<Hello>,
     tick: Listener,
     to_arena: Notifier,
+    /// The fleet's step count, unless this agent notifies after every command.
+    count: Option<StepCount>,
     /// Last: the ports go before their node.
     _node: Node<Ipc>,
 }
 
 impl AgentPorts {
-    fn open(fleet: &str, robot: usize) -> Result<AgentPorts, ChannelError> {
+    fn open(fleet: &str, robot: usize, counts: bool) -> Result<AgentPorts, ChannelError> {
         let node = channels::node(fleet, Role::Agent(robot))?;
         let slices = channels::subscriber(&channels::perception(&node, fleet, robot)?)?;
         let commands = channels::publisher(&channels::commands(&node, fleet)?)?;
@@ -156,7 +179,33 @@ impl AgentPorts {
         let hello = channels::publisher(&channels::hello(&node, fleet)?)?;
         let tick = channels::listener(&channels::tick(&node, fleet)?)?;
         let to_arena = channels::notifier(&channels::to_arena(&node, fleet)?)?;
-        Ok(AgentPorts { slices, commands, radio_out, radio_in, hello, tick, to_arena, _node: node })
+        let count = counts.then(|| StepCount::open(fleet, false)).transpose()?;
+        Ok(AgentPorts { slices, commands, radio_out, radio_in, hello, tick, to_arena, count, _node: node })
+    }
+
+    /// Connect the publishers to every subscriber there is now, tried
+    /// again until `until`; what still fails then is said, and the agent
+    /// goes on (a publisher tries again as it sends).
+    fn connect(&self, robot: usize, until: Instant) {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        for p in [&self.commands as &dyn UpdateConnections, &self.radio_out] {
+            while let Err(e) = p.update_connections() {
+                if Instant::now() >= until {
+                    eprintln!("robot-agent {robot}: a publisher could not connect to all its subscribers: {e:?}");
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+    }
+
+    /// Robot `robot`'s command of step `step` is out: count it, and wake
+    /// the arena if it was the step's last, or is not counted.
+    fn command_sent(&self, step: u32, robot: usize) -> Result<(), ChannelError> {
+        match &self.count {
+            Some(count) if !count.count(step).notify() => Ok(()),
+            _ => self.notify_arena(robot),
+        }
     }
 
     /// Announce `me` to the arena (it may not be subscribed yet: this is
@@ -189,6 +238,8 @@ struct Agent<C> {
     next_announce: Option<Instant>,
     started: Instant,
     seen_arena: bool,
+    /// A slice has come: the publishers have been connected.
+    seen_slice: bool,
     last_step: u32,
     last_slice: Instant,
     /// A restarted agent hears nothing published before the step it rejoins in.
@@ -279,12 +330,13 @@ impl<C: Control> Agent<C> {
             bail!("robot {robot} is not in this fleet of {} robots", c.robots);
         }
         let controller = make(&setup, robot, args.incarnation).context("cannot make the robot's controller")?;
-        let ports = AgentPorts::open(&args.fleet_id, robot)?;
+        let ports = AgentPorts::open(&args.fleet_id, robot, !args.notify_every_command)?;
         let me = Hello {
             robot: robot as u32,
             incarnation: args.incarnation,
             pid: std::process::id(),
             protocol: PROTOCOL_VERSION,
+            flags: if ports.count.is_some() { Hello::COUNTS } else { 0 },
         };
         let now = Instant::now();
         Ok(Agent {
@@ -298,6 +350,7 @@ impl<C: Control> Agent<C> {
             next_announce: None,
             started: now,
             seen_arena: false,
+            seen_slice: false,
             last_step: 0,
             last_slice: now,
             since: (args.incarnation == 0).then_some(0),
@@ -370,6 +423,10 @@ impl<C: Control> Agent<C> {
             if p.step <= self.last_step {
                 continue;
             }
+            if !self.seen_slice {
+                self.seen_slice = true;
+                self.ports.connect(self.args.robot, Instant::now() + CONNECT_PATIENCE);
+            }
             self.seen_arena = true;
             self.last_slice = now;
             self.next_announce = None;
@@ -425,7 +482,8 @@ impl<C: Control> Agent<C> {
             out.command.t_sent = now_ns();
         }
         cmd.write_payload(out.command).send().map_err(channels::failed("send the command"))?;
-        self.ports.notify_arena(self.args.robot)?;
+        // Counted for the slice's step, whatever step the controller wrote.
+        self.ports.command_sent(p.step, self.args.robot)?;
         Ok(())
     }
 

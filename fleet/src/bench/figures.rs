@@ -35,6 +35,15 @@ pub struct LockstepFigure {
     #[serde(flatten)]
     pub run: Stepping,
     pub wait: String,
+    /// How the agents wake the arena: `last` (they count their commands,
+    /// and the last of a step notifies) or `every` (every command notifies:
+    /// the baseline).
+    pub notify: &'static str,
+    /// Times the arena waited for commands, per step.
+    pub wakeups_per_step: f64,
+    /// Steps whose commands were all in when the arena's wait ran out its
+    /// deadline (a wake-up that never came).
+    pub unwoken_steps: u64,
     /// Run with `--pin`: the arena and each agent on a core of their own
     /// (round robin), so that every wake-up crosses cores.
     pub pinned: bool,
@@ -49,13 +58,30 @@ pub struct LockstepFigure {
 #[derive(Debug, Serialize)]
 pub struct SocketsFigure {
     pub iceoryx2: LockstepFigure,
+    /// The same iceoryx2 fleet with every command notifying the arena (the
+    /// baseline, measured beside it).
+    pub iceoryx2_every: LockstepFigure,
     pub sockets: UdsFigure,
     /// Socket p50 step over iceoryx2's: above 1, iceoryx2 is faster.
     pub ratio: f64,
+    /// Socket p50 step over the baseline's.
+    pub every_ratio: f64,
     /// iceoryx2's p50 step over the floor's event round trip.
     pub iceoryx2_vs_floor: Option<f64>,
     /// The sockets' p50 step over the floor's socket round trip.
     pub sockets_vs_floor: Option<f64>,
+}
+
+/// How the step grows with the fleet: the p50 step of `robots` robots over
+/// that of `of_robots`, per transport, measured in one invocation.
+#[derive(Debug, Serialize)]
+pub struct ScalingFigure {
+    pub pinned: bool,
+    pub robots: usize,
+    pub of_robots: usize,
+    pub iceoryx2: f64,
+    pub iceoryx2_every: f64,
+    pub sockets: f64,
 }
 
 /// What one fleet over Unix sockets measured.
@@ -148,6 +174,8 @@ pub struct Figures {
     pub floor: Vec<FloorFigure>,
     pub lockstep: Vec<LockstepFigure>,
     pub sockets: Vec<SocketsFigure>,
+    /// From `sockets`: the largest fleet's step over the smallest's.
+    pub scaling: Vec<ScalingFigure>,
 }
 
 impl Figures {

@@ -17,6 +17,24 @@ use fleet_core::params::Params;
 use fleet_core::text::count;
 use std::time::Instant;
 
+/// How a benchmark's agents wake the arena.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Notify {
+    /// They count their commands; the last of a step notifies (the fleet's way).
+    Last,
+    /// Every command notifies (`fleet run --notify-every-command`): the baseline.
+    Every,
+}
+
+impl Notify {
+    pub fn name(self) -> &'static str {
+        match self {
+            Notify::Last => "last",
+            Notify::Every => "every",
+        }
+    }
+}
+
 /// One measurement of the suite: what [`all`] runs, one after another, and
 /// what its progress names.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,6 +128,7 @@ pub fn all(args: &BenchArgs) -> Result<Figures> {
         measure(args, m, &mut f)?;
     }
     progress.finish(plan.len() as u64);
+    f.scaling = scaling(&f.sockets);
     Ok(f)
 }
 
@@ -135,7 +154,7 @@ fn measure(args: &BenchArgs, m: Measurement, f: &mut Figures) -> Result<()> {
             } else {
                 (WaitMode::Event, f.floor_p50(FloorMode::Event))
             };
-            f.lockstep.push(lockstep(&setup, wait, pinned, floor)?);
+            f.lockstep.push(lockstep(&setup, wait, pinned, floor, Notify::Last)?);
         }
         Measurement::Sockets { robots, pinned } => {
             let figure = sockets(robots, args.lockstep_steps, pinned, f)?;
@@ -155,15 +174,24 @@ pub fn bench_run(robots: usize, comm: CommLevel, steps: u32) -> Result<Setup> {
 }
 
 /// Run `spec` as one profiled, unrecorded lockstep fleet; `floor` is the
-/// p50 round trip to compare its step with.
-pub fn lockstep(setup: &Setup, wait: WaitMode, pinned: bool, floor: Option<f64>) -> Result<LockstepFigure> {
+/// p50 round trip to compare its step with; `notify`: whether the agents
+/// count their commands (the fleet's way) or notify after every one (the
+/// baseline it is measured against).
+pub fn lockstep(
+    setup: &Setup,
+    wait: WaitMode,
+    pinned: bool,
+    floor: Option<f64>,
+    notify: Notify,
+) -> Result<LockstepFigure> {
     let robots = setup.config.robots;
     let id = format!(
-        "bl{}-{robots}-{}-{}-{}",
+        "bl{}-{robots}-{}-{}-{}-{}",
         std::process::id(),
         wait.to_string().replace(':', ""),
         setup.config.comm,
-        pinned as u8
+        pinned as u8,
+        notify as u8
     );
     let opts = LaunchOptions {
         fleet_id: Some(id),
@@ -171,6 +199,7 @@ pub fn lockstep(setup: &Setup, wait: WaitMode, pinned: bool, floor: Option<f64>)
         latency: true,
         wait,
         pin: pinned,
+        notify_every_command: notify == Notify::Every,
         ..LaunchOptions::default()
     };
     let r = crate::launch::launch(setup, &opts)?;
@@ -184,29 +213,73 @@ pub fn lockstep(setup: &Setup, wait: WaitMode, pinned: bool, floor: Option<f64>)
             digest: r.result.digest.clone(),
         },
         wait: wait.to_string(),
+        notify: notify.name(),
+        wakeups_per_step: r.arena_wakeups as f64 / r.result.steps.max(1) as f64,
+        unwoken_steps: r.unwoken_steps,
         pinned,
         processes_per_core: (robots + 1) as f64 / fleet_core::process::cores() as f64,
         vs_floor: floor.filter(|&b| b > 0.0).map(|b| latency.step.p50_us / b),
     })
 }
 
-/// One run of `robots` (no communication), over iceoryx2 and over Unix
-/// sockets, placed alike; each against its floor in `measured`.
+/// One run of `robots` (no communication) over iceoryx2, the same with
+/// every agent notifying the arena after every command (the baseline), and
+/// over Unix sockets, one after another, placed alike; each against its
+/// floor in `measured`.
 pub fn sockets(robots: usize, steps: u32, pinned: bool, measured: &Figures) -> Result<SocketsFigure> {
     let setup = bench_run(robots, CommLevel::None, steps)?;
-    let iox = lockstep(&setup, WaitMode::Event, pinned, None)?;
+    let iox = lockstep(&setup, WaitMode::Event, pinned, None, Notify::Last)?;
+    let every = lockstep(&setup, WaitMode::Event, pinned, None, Notify::Every)?;
     let uds = super::uds::lockstep(&setup, pinned)?;
-    ensure!(
-        uds.run.same_run(&iox.run),
-        "the socket fleet of {robots} robots ran another run than the iceoryx2 fleet ({} vs {} steps)",
-        uds.run.steps,
-        iox.run.steps
-    );
+    for (other, what) in [(&uds.run, "socket"), (&every.run, "notify-every-command")] {
+        ensure!(
+            other.same_run(&iox.run),
+            "the {what} fleet of {robots} robots ran another run than the iceoryx2 fleet ({} vs {} steps)",
+            other.steps,
+            iox.run.steps
+        );
+    }
     let ratio = uds.run.step.p50_us / iox.run.step.p50_us;
+    let every_ratio = uds.run.step.p50_us / every.run.step.p50_us;
     let over = |mode, p50: f64| measured.floor_p50(mode).map(|f| p50 / f);
     let iceoryx2_vs_floor = over(FloorMode::Event, iox.run.step.p50_us);
     let sockets_vs_floor = over(FloorMode::Socket, uds.run.step.p50_us);
-    Ok(SocketsFigure { iceoryx2: iox, sockets: uds, ratio, iceoryx2_vs_floor, sockets_vs_floor })
+    Ok(SocketsFigure {
+        iceoryx2: iox,
+        iceoryx2_every: every,
+        sockets: uds,
+        ratio,
+        every_ratio,
+        iceoryx2_vs_floor,
+        sockets_vs_floor,
+    })
+}
+
+/// For each placement: the p50 step of the largest fleet of `sockets` over
+/// that of the smallest, per transport (none with fewer than two sizes).
+pub fn scaling(sockets: &[SocketsFigure]) -> Vec<ScalingFigure> {
+    let mut out = Vec::new();
+    for pinned in [false, true] {
+        let placed = || sockets.iter().filter(|f| f.iceoryx2.pinned == pinned);
+        let robots = |f: &SocketsFigure| f.iceoryx2.run.robots;
+        let (Some(small), Some(large)) = (placed().min_by_key(|f| robots(f)), placed().max_by_key(|f| robots(f)))
+        else {
+            continue;
+        };
+        if robots(small) == robots(large) {
+            continue;
+        }
+        let over = |p50: fn(&SocketsFigure) -> f64| p50(large) / p50(small);
+        out.push(ScalingFigure {
+            pinned,
+            robots: robots(large),
+            of_robots: robots(small),
+            iceoryx2: over(|f| f.iceoryx2.run.step.p50_us),
+            iceoryx2_every: over(|f| f.iceoryx2_every.run.step.p50_us),
+            sockets: over(|f| f.sockets.run.step.p50_us),
+        });
+    }
+    out
 }
 
 /// Run the whole preset into fresh temporary folders, one job, then one

@@ -19,7 +19,7 @@ pub fn text(args: &BenchArgs, f: &Figures) -> String {
         (!f.recording.is_empty()).then(|| recording(args, &f.recording)),
         (!f.floor.is_empty()).then(|| floor(args, &f.floor)),
         (!f.lockstep.is_empty()).then(|| lockstep(args, &f.lockstep)),
-        (!f.sockets.is_empty()).then(|| sockets(args, &f.sockets)),
+        (!f.sockets.is_empty()).then(|| sockets(args, &f.sockets, &f.scaling)),
         f.sweep.as_ref().map(|b| sweep(args, b)),
     ];
     let text: Vec<String> = parts.into_iter().flatten().collect();
@@ -112,13 +112,13 @@ fn lockstep(args: &BenchArgs, figures: &[LockstepFigure]) -> String {
     let mut text =
         format!("lockstep step time, profiled fleets (forage, goal, work 7, {} steps), us:\n", args.lockstep_steps);
     text += &format!(
-        "{:>6} {:>9} {:>6} {:>9} {:>9} {:>11} {:>10} {:>9}\n",
-        "robots", "wait", "pinned", "p50", "p99", "steps/s", "procs/core", "vs floor"
+        "{:>6} {:>9} {:>6} {:>9} {:>9} {:>11} {:>10} {:>9} {:>10}\n",
+        "robots", "wait", "pinned", "p50", "p99", "steps/s", "procs/core", "vs floor", "wakes/step"
     );
     for f in figures {
         let r = &f.run;
         text += &format!(
-            "{:>6} {:>9} {:>6} {:>9.1} {:>9.1} {:>11.0} {:>10.1} {:>9}\n",
+            "{:>6} {:>9} {:>6} {:>9.1} {:>9.1} {:>11.0} {:>10.1} {:>9} {:>10.2}\n",
             r.robots,
             f.wait,
             yes_no(f.pinned),
@@ -126,43 +126,66 @@ fn lockstep(args: &BenchArgs, figures: &[LockstepFigure]) -> String {
             r.step.p99_us,
             r.steps_per_second,
             f.processes_per_core,
-            times(f.vs_floor)
+            times(f.vs_floor),
+            f.wakeups_per_step
         );
     }
+    text += "(wakes/step: times the arena waited for commands per step; its agents count their commands and only the last of a step notifies)\n";
     text
 }
 
-fn sockets(args: &BenchArgs, figures: &[SocketsFigure]) -> String {
+fn sockets(args: &BenchArgs, figures: &[SocketsFigure], scaling: &[ScalingFigure]) -> String {
     let mut text = format!(
-        "iceoryx2 vs Unix sockets + postcard, lockstep (forage, no communication, work 7, {} steps), us:\n",
+        "iceoryx2 vs Unix sockets + postcard, lockstep (forage, no communication, work 7, {} steps), us; iox2: the agents count their commands (one wake-up a step), every: each command notifies (the baseline):\n",
         args.lockstep_steps
     );
     text += &format!(
-        "{:>6} {:>6} {:>11} {:>10} {:>10} {:>10} {:>10} {:>9} {:>10} {:>10}\n",
+        "{:>6} {:>6} {:>11} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>9} {:>11} {:>10} {:>10}\n",
         "robots",
         "pinned",
         "slice bytes",
         "iox2 p50",
         "iox2 p99",
+        "every p50",
+        "every p99",
         "uds p50",
         "uds p99",
         "uds/iox2",
+        "uds/every",
+        "wakes/step",
         "iox2/floor",
         "uds/floor"
     );
     for f in figures {
         text += &format!(
-            "{:>6} {:>6} {:>11.0} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x {:>10} {:>10}\n",
+            "{:>6} {:>6} {:>11.0} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.2}x {:>8.2}x {:>5.2}/{:<5.2} {:>10} {:>10}\n",
             f.sockets.run.robots,
             yes_no(f.iceoryx2.pinned),
             f.sockets.slice_bytes,
             f.iceoryx2.run.step.p50_us,
             f.iceoryx2.run.step.p99_us,
+            f.iceoryx2_every.run.step.p50_us,
+            f.iceoryx2_every.run.step.p99_us,
             f.sockets.run.step.p50_us,
             f.sockets.run.step.p99_us,
             f.ratio,
+            f.every_ratio,
+            f.iceoryx2.wakeups_per_step,
+            f.iceoryx2_every.wakeups_per_step,
             times(f.iceoryx2_vs_floor),
             times(f.sockets_vs_floor)
+        );
+    }
+    text += "(wakes/step: times the arena waited for commands per step, iox2/every)\n";
+    for s in scaling {
+        text += &format!(
+            "{} robots over {}, p50 step, {}: iox2 {:.1}x, every {:.1}x, uds {:.1}x\n",
+            s.robots,
+            s.of_robots,
+            if s.pinned { "pinned" } else { "unpinned" },
+            s.iceoryx2,
+            s.iceoryx2_every,
+            s.sockets
         );
     }
     text

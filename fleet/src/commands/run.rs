@@ -113,6 +113,10 @@ pub struct LaunchArgs {
     /// `R=hang@STEP`, `R=stubborn`, `R=silent`).
     #[arg(long, hide = true, value_parser = parse_misbehave)]
     pub misbehave: Vec<(usize, Misbehave)>,
+    /// Benchmark baseline: the built-in agents notify the arena after every
+    /// command instead of counting them (the arena wakes once a step).
+    #[arg(long, hide = true)]
+    pub notify_every_command: bool,
 }
 
 /// Where `--live` serves without an address: the Foxglove app's default.
@@ -153,6 +157,7 @@ impl LaunchArgs {
             compression: self.compression,
             monitor_poll_ms: self.monitor_poll_ms,
             misbehave: self.misbehave.clone(),
+            notify_every_command: self.notify_every_command,
             agent_commands: AgentCommands(self.agent_command.clone()),
             live: self.live,
             progress: !self.quiet,
