@@ -13,8 +13,9 @@ FLEET_ROBOT, FLEET_INCARNATION, FLEET_LATENCY), the command line winning.
 It follows the built-in agent's protocol (robot-agent/src/node.rs;
 docs/wire.md has the contract):
 
-1. Announce itself (`Hello` on `hello`, then event id ROBOT on `to-arena`),
-   again every 20 ms until its first slice arrives.
+1. Announce itself (`Hello` on `hello`, with `flags` 0: it does not count
+   its commands, so it notifies after every one; then event id ROBOT on
+   `to-arena`), again every 20 ms until its first slice arrives.
 2. Wait on the `tick` listener. For each new slice (a step it has not
    answered): tick the controller, publish the command, notify `to-arena`
    with its robot index. At communication level none it sends no radio
@@ -195,8 +196,10 @@ class Agent:
             )
         self.controller = Forage(setup, args.robot, args.incarnation)
         self.ports = Ports(args.fleet_id, args.robot)
+        # flags 0: this agent does not count its commands; it notifies the
+        # arena after every one (docs/wire.md, "One wake-up a step").
         self.me = wire.Hello(robot=args.robot, incarnation=args.incarnation, pid=os.getpid(),
-                             protocol=wire.PROTOCOL_VERSION)
+                             protocol=wire.PROTOCOL_VERSION, flags=0)
         self.idle = max(args.liveness_ms, 10) / 1000.0
         self.last_step = 0
         self.seen_arena = False

@@ -22,7 +22,7 @@ import json
 # Bumped on every change to a payload's layout or meaning, or to the
 # services (core/src/wire.rs PROTOCOL_VERSION). Services carry it as the
 # attribute `fleet-protocol`, and the agent's Hello carries it too.
-PROTOCOL_VERSION = 5
+PROTOCOL_VERSION = 6
 PROTOCOL_ATTRIBUTE = "fleet-protocol"
 
 MAX_ROBOTS = 128
@@ -140,16 +140,23 @@ class RadioMsg(ctypes.Structure):
     ]
 
 
-@_named("fleet.Hello.v2")
+@_named("fleet.Hello.v3")
 class Hello(ctypes.Structure):
-    """An agent announcing itself (agent -> arena)."""
+    """An agent announcing itself (agent -> arena). `flags` 0: it notifies
+    the arena after every command (HELLO_COUNTS: it counts its commands in
+    the fleet's step count instead, as the built-in agent does)."""
 
     _fields_ = [
         ("robot", ctypes.c_uint32),
         ("incarnation", ctypes.c_uint32),
         ("pid", ctypes.c_uint32),
         ("protocol", ctypes.c_uint32),
+        ("flags", ctypes.c_uint32),
     ]
+
+
+# In Hello.flags: the agent counts its commands (docs/wire.md). This agent does not.
+HELLO_COUNTS = 1
 
 
 # Every payload of this module, by its Rust name.

@@ -76,6 +76,42 @@ fn without_profiling_nothing_is_stamped() {
     }
 }
 
+/// Agents that count their commands wake the arena once a step: over a run
+/// of 8 robots the arena waits for commands no more often than it steps
+/// (and a few stale notifications of the start-up), no step needs a
+/// deadline to find commands that were all in, and the run is the one the
+/// agents run when each notifies after every command (the baseline, which
+/// wakes it many times a step).
+#[test]
+fn counting_agents_wake_the_arena_once_a_step() {
+    let runs: Vec<serde_json::Value> = [&[][..], &["--notify-every-command"][..]]
+        .iter()
+        .enumerate()
+        .map(|(k, extra)| {
+            let id = fleet_id(&format!("wake-{k}"));
+            let mut args = vec!["--robots", "8", "--work", "3", "--comm", "none", "--no-record"];
+            args.extend_from_slice(extra);
+            crate::harness::run_json(&id, &args)
+        })
+        .collect();
+    let [counting, every] = [&runs[0], &runs[1]];
+    for key in ["steps", "digest", "completed"] {
+        assert_eq!(counting[key], every[key], "{key}: the same run either way");
+    }
+    let steps = counting["steps"].as_u64().unwrap();
+    assert!(steps > 20, "{counting}");
+    let wakeups = |v: &serde_json::Value| v["arena_wakeups"].as_u64().unwrap();
+    eprintln!(
+        "{steps} steps: the arena waited {} times, {} with every command notifying",
+        wakeups(counting),
+        wakeups(every)
+    );
+    assert!(wakeups(counting) <= steps + 3, "{} waits in {steps} steps: {counting}", wakeups(counting));
+    assert!(wakeups(counting) > 0, "{counting}");
+    assert_eq!(counting["unwoken_steps"], 0, "{counting}");
+    assert_eq!(counting["missed_deadlines"], 0, "{counting}");
+}
+
 /// The benchmark's Unix-socket fleet runs the very run the iceoryx2 fleet
 /// runs, pinned or not (the bench itself fails otherwise, so the test's
 /// success is that check), and reports its step times and slice sizes,
@@ -115,6 +151,26 @@ fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
         assert!(f["sockets"]["slice_bytes"].as_f64().unwrap() > 50.0, "{f}");
         for over in ["iceoryx2_vs_floor", "sockets_vs_floor"] {
             assert!(f[over].as_f64().unwrap() > 0.0, "{over}: {f}");
+        }
+        // The baseline, beside it: the same run, every command notifying.
+        assert_eq!(f["iceoryx2"]["notify"], "last", "{f}");
+        assert_eq!(f["iceoryx2_every"]["notify"], "every", "{f}");
+        assert_eq!(f["iceoryx2_every"]["digest"], f["iceoryx2"]["digest"], "{f}");
+        assert!(f["every_ratio"].as_f64().unwrap() > 0.0, "{f}");
+        for fleet in ["iceoryx2", "iceoryx2_every"] {
+            assert!(f[fleet]["wakeups_per_step"].as_f64().unwrap() > 0.0, "{fleet}: {f}");
+        }
+    }
+    // 3 robots over 1, unpinned and pinned.
+    let scaling = v["scaling"].as_array().unwrap();
+    assert_eq!(scaling.len(), 2, "{scaling:?}");
+    for (s, pinned) in scaling.iter().zip([false, true]) {
+        assert_eq!(
+            (s["pinned"].as_bool(), s["robots"].as_u64(), s["of_robots"].as_u64()),
+            (Some(pinned), Some(3), Some(1))
+        );
+        for t in ["iceoryx2", "iceoryx2_every", "sockets"] {
+            assert!(s[t].as_f64().unwrap() > 0.0, "{t}: {s}");
         }
     }
 }

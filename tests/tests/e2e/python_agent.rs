@@ -158,7 +158,7 @@ macro_rules! layout {
 
 /// Every payload an agent reads or writes.
 fn rust_layouts() -> Vec<Layout> {
-    let hello = Hello { robot: 0, incarnation: 0, pid: 0, protocol: 0 };
+    let hello = Hello { robot: 0, incarnation: 0, pid: 0, protocol: 0, flags: 0 };
     vec![
         layout!(ObstacleSeen = ObstacleSeen::default(); centre, radius),
         layout!(AttractorSeen = AttractorSeen::default(); id, position, mass, carried),
@@ -170,7 +170,7 @@ fn rust_layouts() -> Vec<Layout> {
         layout!(Command = Command::IDLE;
             t_published, t_received, t_computed, t_sent, step, robot, velocity, state, radio, _pad, target),
         layout!(RadioMsg = RadioMsg::default(); step, sender, position, goal, busy, has_goal, _pad),
-        layout!(Hello = hello; robot, incarnation, pid, protocol),
+        layout!(Hello = hello; robot, incarnation, pid, protocol, flags),
     ]
 }
 
