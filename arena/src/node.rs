@@ -55,11 +55,6 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime};
 
-/// The longest the arena tries to connect its publishers before the first
-/// step ([`ArenaPorts::connect`]): connections are made in microseconds, so
-/// a second is only ever used up by one that cannot be made.
-const CONNECT_PATIENCE: Duration = Duration::from_secs(1);
-
 /// The options of the arena process.
 #[derive(Args, Debug, Clone)]
 pub struct ArenaArgs {
@@ -218,11 +213,13 @@ impl ArenaPorts {
 
     /// Connect every publisher to every subscriber there is now, before the
     /// first step: a publisher otherwise connects to a new subscriber only
-    /// as it sends, and a connection that cannot be made at that moment
-    /// (another process is making its side) costs that subscriber the
-    /// sample. Tried again until `until`; what still fails then is said,
-    /// and the run goes on (the publisher tries again as it sends).
-    fn connect(&self, until: Instant) {
+    /// as it sends. One that cannot be made (another process is making its
+    /// side, and does not finish within
+    /// [`fleet_core::channels::CREATION_TIMEOUT`]) is said, and the run
+    /// goes on: iceoryx2 0.10 does not try it again (a second
+    /// `update_connections` finds nothing changed and succeeds), so that
+    /// subscriber misses that publisher's samples.
+    fn connect(&self) {
         use iceoryx2::port::update_connections::UpdateConnections;
         let publishers: Vec<&dyn UpdateConnections> = self
             .slices
@@ -232,14 +229,8 @@ impl ArenaPorts {
             .chain(self.latency.iter().map(|p| p as &dyn UpdateConnections))
             .collect();
         for p in publishers {
-            while let Err(e) = p.update_connections() {
-                if Instant::now() >= until {
-                    eprintln!(
-                        "arena: a publisher could not connect to all its subscribers before the first step: {e:?}"
-                    );
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(1));
+            if let Err(e) = p.update_connections() {
+                eprintln!("arena: a publisher could not connect to all its subscribers before the first step: {e:?}");
             }
         }
     }
@@ -531,7 +522,7 @@ impl Arena {
             }
         }
         self.sync(None, 0)?;
-        self.ports.connect(Instant::now() + CONNECT_PATIENCE);
+        self.ports.connect();
         self.ports.publish_world(&self.world)?;
         self.ports.emit(EventKind::Started, 0, 0, n as u32, 0)?;
         Ok(())

@@ -62,6 +62,12 @@ const OTHER_PORTS: usize = 6;
 /// Nodes that may open one service.
 const MAX_NODES: usize = AGENT_PORTS + OTHER_PORTS;
 
+/// How long a process waits for a connection (or service) that another is
+/// still making before it gives up on it ([`config`]): long, because giving
+/// up loses the connection for the whole run; only a process killed in the
+/// middle of making one makes anybody wait it out.
+pub const CREATION_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// Steps the arena may run ahead of the monitor's last recorded step before
 /// it waits for the monitor (lockstep mode).
 pub const MONITOR_WINDOW: u32 = 64;
@@ -155,7 +161,7 @@ pub fn validate_fleet_id(id: &str) -> Result<(), ChannelError> {
 
 /// The iceoryx2 configuration of fleet `fleet`'s processes: iceoryx2's
 /// defaults, given explicitly so that no process looks for a config file,
-/// with two changes.
+/// with three changes.
 ///
 /// - The fleet's own prefix ([`isolation::prefix`], `fleet.ID.`) for every
 ///   file: a fleet sees, opens and cleans up nothing of another fleet's.
@@ -165,6 +171,17 @@ pub fn validate_fleet_id(id: &str) -> Result<(), ChannelError> {
 ///   once its processes are gone. (Many agents starting at once after a
 ///   kill would otherwise clean the same dead node concurrently, and
 ///   iceoryx2 0.10 can then leave a half-removed node behind.)
+/// - [`CREATION_TIMEOUT`] for opening what another process is still making
+///   (iceoryx2's default: 1 s). A publisher and a subscriber make their
+///   connection from both ends, and the one that comes second waits for the
+///   first to finish; 64 agents, the arena and the monitor making theirs at
+///   once on a busy machine can take longer than a second, and iceoryx2
+///   0.10 then gives up on that connection for good: it tries again only
+///   when the service's list of subscribers (or publishers) changes, which
+///   after start-up it does not. (Its `update_connections` retries nothing
+///   either: the failed attempt has taken the change.) So every sample of
+///   that publisher was lost to that subscriber for the whole run: a
+///   recording without the commands of some robots.
 ///
 /// The first call also sets iceoryx2's log level: `IOX2_LOG_LEVEL` if set,
 /// else errors only. (Cleaning up a dead node whose details are unreadable
@@ -180,6 +197,7 @@ pub fn config(fleet: &str) -> Result<Config, ChannelError> {
     c.global.node.cleanup_dead_nodes_on_creation = false;
     c.global.node.cleanup_dead_nodes_on_destruction = false;
     c.global.service.cleanup_dead_nodes_on_open = false;
+    c.global.creation_timeout = CREATION_TIMEOUT;
     Ok(c)
 }
 

@@ -20,10 +20,11 @@
 //! At its first slice every other process of the fleet has its ports open
 //! (the arena steps only once every agent has announced itself and the
 //! monitor is ready), so the agent then connects its publishers to every
-//! subscriber there is ([`AgentPorts::connect`]) before it answers: a
-//! publisher otherwise connects to a subscriber only as it sends, and a
-//! connection that cannot be made at that moment (64 processes making
-//! theirs at once, on a busy machine) costs that subscriber the sample.
+//! subscriber there is ([`AgentPorts::connect`]) before it answers, and
+//! says so if one cannot be made (iceoryx2 0.10 would otherwise drop that
+//! subscriber's samples for the whole run without a word; the wait for a
+//! connection another process is still making is
+//! [`fleet_core::channels::CREATION_TIMEOUT`]).
 //!
 //! An agent of one's own is a `main` that parses [`AgentArgs`] (the
 //! launcher's `--fleet-id`, `--setup`, `--robot`, `--incarnation` and
@@ -77,10 +78,6 @@ use std::time::{Duration, Instant};
 
 /// How often an agent repeats its announcement until the arena answers.
 const ANNOUNCE_INTERVAL: Duration = Duration::from_millis(20);
-/// The longest an agent tries to connect its publishers at its first slice
-/// ([`AgentPorts::connect`]): connections are made in microseconds, so this
-/// is only ever used up by one that cannot be made.
-const CONNECT_PATIENCE: Duration = Duration::from_secs(1);
 
 /// How a test agent misbehaves (the `--misbehave` test hook).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -183,18 +180,14 @@ impl AgentPorts {
         Ok(AgentPorts { slices, commands, radio_out, radio_in, hello, tick, to_arena, count, _node: node })
     }
 
-    /// Connect the publishers to every subscriber there is now, tried
-    /// again until `until`; what still fails then is said, and the agent
-    /// goes on (a publisher tries again as it sends).
-    fn connect(&self, robot: usize, until: Instant) {
+    /// Connect the publishers to every subscriber there is now, and say
+    /// which could not be (iceoryx2 0.10 does not try again: a second
+    /// `update_connections` finds nothing changed and succeeds).
+    fn connect(&self, robot: usize) {
         use iceoryx2::port::update_connections::UpdateConnections;
-        for p in [&self.commands as &dyn UpdateConnections, &self.radio_out] {
-            while let Err(e) = p.update_connections() {
-                if Instant::now() >= until {
-                    eprintln!("robot-agent {robot}: a publisher could not connect to all its subscribers: {e:?}");
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(1));
+        for (p, what) in [(&self.commands as &dyn UpdateConnections, "commands"), (&self.radio_out, "radio")] {
+            if let Err(e) = p.update_connections() {
+                eprintln!("robot-agent {robot}: its {what} publisher could not connect to every subscriber: {e:?}");
             }
         }
     }
@@ -425,7 +418,7 @@ impl<C: Control> Agent<C> {
             }
             if !self.seen_slice {
                 self.seen_slice = true;
-                self.ports.connect(self.args.robot, Instant::now() + CONNECT_PATIENCE);
+                self.ports.connect(self.args.robot);
             }
             self.seen_arena = true;
             self.last_slice = now;
