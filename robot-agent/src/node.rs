@@ -185,7 +185,14 @@ impl AgentPorts {
     /// `update_connections` finds nothing changed and succeeds).
     fn connect(&self, robot: usize) {
         use iceoryx2::port::update_connections::UpdateConnections;
-        for (p, what) in [(&self.commands as &dyn UpdateConnections, "commands"), (&self.radio_out, "radio")] {
+        // The notifier too: a counting agent may first notify many steps
+        // in, and connecting then would allocate in the step loop.
+        let ports = [
+            (&self.commands as &dyn UpdateConnections, "commands"),
+            (&self.radio_out, "radio"),
+            (&self.to_arena, "to-arena"),
+        ];
+        for (p, what) in ports {
             if let Err(e) = p.update_connections() {
                 eprintln!("robot-agent {robot}: its {what} publisher could not connect to every subscriber: {e:?}");
             }
