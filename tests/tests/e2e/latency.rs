@@ -89,7 +89,10 @@ fn counting_agents_wake_the_arena_once_a_step() {
         .enumerate()
         .map(|(k, extra)| {
             let id = fleet_id(&format!("wake-{k}"));
-            let mut args = vec!["--robots", "8", "--work", "3", "--comm", "none", "--no-record"];
+            // A long deadline: on a loaded machine an agent kept from the
+            // core for a second would add waits that are not the design's.
+            let mut args =
+                vec!["--robots", "8", "--work", "3", "--comm", "none", "--no-record", "--deadline-ms", "20000"];
             args.extend_from_slice(extra);
             crate::harness::run_json(&id, &args)
         })
