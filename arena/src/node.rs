@@ -118,8 +118,6 @@ struct MonitorLink {
     lost: bool,
     /// A watcher (`--watcher`): waited for once, at start-up.
     watcher: bool,
-    /// Statuses received since the start-up's wait for the monitor began.
-    fresh: u32,
 }
 
 /// What the arena reports when the run is over (one JSON line on stdout).
@@ -447,13 +445,8 @@ impl Arena {
         let scenario = scenario_of(&setup).context("cannot generate the world")?;
         let world = World::of_setup(&scenario, &setup)?;
         let ports = ArenaPorts::open(&args.fleet_id, n, args.latency, args.monitor || args.watcher)?;
-        let link = MonitorLink {
-            ready: false,
-            recorded: None,
-            lost: ports.monitor_status.is_none(),
-            watcher: args.watcher,
-            fresh: 0,
-        };
+        let link =
+            MonitorLink { ready: false, recorded: None, lost: ports.monitor_status.is_none(), watcher: args.watcher };
         Ok(Arena {
             profiler: args.latency.then(|| Profiler::new(n)),
             faults: Faults::new(&setup.config.faults, n),
@@ -886,20 +879,6 @@ impl Arena {
             Some(_) => Instant::now(),
         };
         let mut last_check = Instant::now();
-        if need.is_none() {
-            // Ready is not enough: the monitor's subscribers connect to a
-            // publisher as they next receive, and iceoryx2 0.10 loses to
-            // them what was sent before (the slices of step 1, or every
-            // command of some agents). Every port of the fleet is open now
-            // (every agent has announced itself); the monitor answers each
-            // wait below with a status at the end of a round that received
-            // from every subscriber, so the second status from here on ends
-            // a round that began after this point, and connected them all.
-            if let Some(status_in) = &self.ports.monitor_status {
-                self.link.take(status_in)?;
-            }
-            self.link.fresh = 0;
-        }
         let patience = if need.is_none() { Duration::from_secs(self.args.startup_timeout) } else { MONITOR_HANG };
         loop {
             let before = self.link.recorded;
@@ -965,18 +944,15 @@ impl MonitorLink {
         while let Some(s) = status_in.receive().map_err(channels::failed("receive the monitor's status"))? {
             let st: MonitorStatus = *s.payload();
             self.ready |= st.ready == 1;
-            self.fresh = self.fresh.saturating_add(1);
             self.recorded = (st.recorded != MonitorStatus::NOTHING).then_some(st.recorded);
         }
         Ok(())
     }
 
-    /// Is the monitor ready (`need` None: it said so twice since the
-    /// start-up's wait began, see [`Arena::sync`]), or has it recorded step
-    /// `need`?
+    /// Is the monitor ready (`need` None), or has it recorded step `need`?
     fn has(&self, need: Option<u32>) -> bool {
         match need {
-            None => self.ready && self.fresh >= 2,
+            None => self.ready,
             Some(k) => self.recorded.is_some_and(|r| r >= k),
         }
     }
