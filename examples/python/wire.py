@@ -140,16 +140,23 @@ class RadioMsg(ctypes.Structure):
     ]
 
 
-@_named("fleet.Hello.v2")
+@_named("fleet.Hello.v3")
 class Hello(ctypes.Structure):
-    """An agent announcing itself (agent -> arena)."""
+    """An agent announcing itself (agent -> arena). `flags` 0: it notifies
+    the arena after every command (HELLO_COUNTS: it counts its commands in
+    the fleet's step count instead, as the built-in agent does)."""
 
     _fields_ = [
         ("robot", ctypes.c_uint32),
         ("incarnation", ctypes.c_uint32),
         ("pid", ctypes.c_uint32),
         ("protocol", ctypes.c_uint32),
+        ("flags", ctypes.c_uint32),
     ]
+
+
+# In Hello.flags: the agent counts its commands (docs/wire.md). This agent does not.
+HELLO_COUNTS = 1
 
 
 # Every payload of this module, by its Rust name.

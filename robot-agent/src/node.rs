@@ -9,9 +9,22 @@
 //! spins unless `--wait spin:US` asks for it), take this robot's perception slice, read
 //! the radio messages of step `t - 1 - delay` through the same pure
 //! [`crate::radio::receive`] the in-process runner uses, tick the controller,
-//! publish the radio message, then the command, then notify the arena. When
-//! idle it checks, a few times a second, that the arena is alive, and exits
-//! with a message when it is not.
+//! publish the radio message, then the command, then count it in the
+//! fleet's step count ([`fleet_core::wake`]): only the agent whose command
+//! is the step's last notifies the arena, so the arena wakes once a step
+//! (`--notify-every-command`, a benchmark's baseline, notifies after every
+//! command instead, and says so in its `Hello`). When idle it checks, a few
+//! times a second, that the arena is alive, and exits with a message when
+//! it is not.
+//!
+//! At its first slice every other process of the fleet has its ports open
+//! (the arena steps only once every agent has announced itself and the
+//! monitor is ready), so the agent then connects its publishers to every
+//! subscriber there is ([`AgentPorts::connect`]) before it answers, and
+//! says so if one cannot be made (iceoryx2 0.10 would otherwise drop that
+//! subscriber's samples for the whole run without a word; the wait for a
+//! connection another process is still making is
+//! [`fleet_core::channels::CREATION_TIMEOUT`]).
 //!
 //! An agent of one's own is a `main` that parses [`AgentArgs`] (the
 //! launcher's `--fleet-id`, `--setup`, `--robot`, `--incarnation` and
@@ -57,6 +70,7 @@ use fleet_core::channels::{
 use fleet_core::config::{Degradation, Setup};
 use fleet_core::latency::now_ns;
 use fleet_core::profile::DeviceProfile;
+use fleet_core::wake::StepCount;
 use fleet_core::wire::{Command, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
 use iceoryx2::prelude::Node;
 use std::path::PathBuf;
@@ -130,6 +144,10 @@ pub struct AgentArgs {
     /// `hang@STEP`, `stubborn`).
     #[arg(long, hide = true)]
     pub misbehave: Option<Misbehave>,
+    /// Benchmark baseline: do not count commands in the fleet's step
+    /// count; notify the arena after every command.
+    #[arg(long, hide = true)]
+    pub notify_every_command: bool,
 }
 
 /// One agent's ports on its fleet, opened with one error path.
@@ -141,12 +159,14 @@ struct AgentPorts {
     hello: Publisher<Hello>,
     tick: Listener,
     to_arena: Notifier,
+    /// The fleet's step count, unless this agent notifies after every command.
+    count: Option<StepCount>,
     /// Last: the ports go before their node.
     _node: Node<Ipc>,
 }
 
 impl AgentPorts {
-    fn open(fleet: &str, robot: usize) -> Result<AgentPorts, ChannelError> {
+    fn open(fleet: &str, robot: usize, counts: bool) -> Result<AgentPorts, ChannelError> {
         let node = channels::node(fleet, Role::Agent(robot))?;
         let slices = channels::subscriber(&channels::perception(&node, fleet, robot)?)?;
         let commands = channels::publisher(&channels::commands(&node, fleet)?)?;
@@ -156,7 +176,36 @@ impl AgentPorts {
         let hello = channels::publisher(&channels::hello(&node, fleet)?)?;
         let tick = channels::listener(&channels::tick(&node, fleet)?)?;
         let to_arena = channels::notifier(&channels::to_arena(&node, fleet)?)?;
-        Ok(AgentPorts { slices, commands, radio_out, radio_in, hello, tick, to_arena, _node: node })
+        let count = counts.then(|| StepCount::open(fleet, false)).transpose()?;
+        Ok(AgentPorts { slices, commands, radio_out, radio_in, hello, tick, to_arena, count, _node: node })
+    }
+
+    /// Connect the publishers to every subscriber there is now, and say
+    /// which could not be (iceoryx2 0.10 does not try again: a second
+    /// `update_connections` finds nothing changed and succeeds).
+    fn connect(&self, robot: usize) {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        // The notifier too: a counting agent may first notify many steps
+        // in, and connecting then would allocate in the step loop.
+        let ports = [
+            (&self.commands as &dyn UpdateConnections, "commands"),
+            (&self.radio_out, "radio"),
+            (&self.to_arena, "to-arena"),
+        ];
+        for (p, what) in ports {
+            if let Err(e) = p.update_connections() {
+                eprintln!("robot-agent {robot}: its {what} publisher could not connect to every subscriber: {e:?}");
+            }
+        }
+    }
+
+    /// Robot `robot`'s command of step `step` is out: count it, and wake
+    /// the arena if it was the step's last, or is not counted.
+    fn command_sent(&self, step: u32, robot: usize) -> Result<(), ChannelError> {
+        match &self.count {
+            Some(count) if !count.count(step).notify() => Ok(()),
+            _ => self.notify_arena(robot),
+        }
     }
 
     /// Announce `me` to the arena (it may not be subscribed yet: this is
@@ -191,6 +240,8 @@ struct Agent<C> {
     next_announce: Option<Instant>,
     started: Instant,
     seen_arena: bool,
+    /// A slice has come: the publishers have been connected.
+    seen_slice: bool,
     last_step: u32,
     last_slice: Instant,
     /// A restarted agent hears nothing published before the step it rejoins in.
@@ -284,13 +335,14 @@ impl<C: Control> Agent<C> {
             bail!("robot {robot} is not in this fleet of {} robots", c.robots);
         }
         let controller = make(&setup, robot, args.incarnation).context("cannot make the robot's controller")?;
-        let ports = AgentPorts::open(&args.fleet_id, robot)?;
+        let ports = AgentPorts::open(&args.fleet_id, robot, !args.notify_every_command)?;
         let depth = crate::depth::DepthIn::open(&ports._node, &args.fleet_id, &setup, robot)?;
         let me = Hello {
             robot: robot as u32,
             incarnation: args.incarnation,
             pid: std::process::id(),
             protocol: PROTOCOL_VERSION,
+            flags: if ports.count.is_some() { Hello::COUNTS } else { 0 },
         };
         let now = Instant::now();
         Ok(Agent {
@@ -305,6 +357,7 @@ impl<C: Control> Agent<C> {
             next_announce: None,
             started: now,
             seen_arena: false,
+            seen_slice: false,
             last_step: 0,
             last_slice: now,
             since: (args.incarnation == 0).then_some(0),
@@ -377,6 +430,10 @@ impl<C: Control> Agent<C> {
             if p.step <= self.last_step {
                 continue;
             }
+            if !self.seen_slice {
+                self.seen_slice = true;
+                self.ports.connect(self.args.robot);
+            }
             self.seen_arena = true;
             self.last_slice = now;
             self.next_announce = None;
@@ -435,7 +492,8 @@ impl<C: Control> Agent<C> {
             out.command.t_sent = now_ns();
         }
         cmd.write_payload(out.command).send().map_err(channels::failed("send the command"))?;
-        self.ports.notify_arena(self.args.robot)?;
+        // Counted for the slice's step, whatever step the controller wrote.
+        self.ports.command_sent(p.step, self.args.robot)?;
         Ok(())
     }
 
