@@ -513,8 +513,8 @@ pub fn depth_fleet(robots: usize, steps: u32) -> Result<DepthFleetFigure> {
     let plain = bench_run(robots, CommLevel::None, steps)?;
     let camera = crate::sim::Setup::new(plain.config.clone(), plain.params.clone(), &["depth64".to_string()])?;
     let wait = WaitMode::Event;
-    let iceoryx2 = lockstep(&plain, wait, false, None)?;
-    let iceoryx2_image = lockstep(&camera, wait, false, None)?;
+    let iceoryx2 = lockstep(&plain, wait, false, None, Notify::Last)?;
+    let iceoryx2_image = lockstep(&camera, wait, false, None, Notify::Last)?;
     let sockets = super::uds::lockstep(&plain, false)?;
     let sockets_image = super::uds::lockstep(&camera, false)?;
     for (what, run) in [
