@@ -35,7 +35,7 @@ fn main() -> Result<()> {
 /// the messages per topic as the `mcap` crate reads them.
 fn run(config: RunConfig, params: Params, path: &Path) -> Result<(Report, BTreeMap<String, u64>)> {
     let sim = Sim::new(Setup::new(config, params, &[])?)?;
-    let (result, _) = fleet::record::run_recorded(sim, path, Compression::Zstd)?;
+    let (result, _) = fleet::record::run_recorded(sim, path, Compression::Zstd, false)?;
     println!("{}", result.summary());
     let report = fleet_monitor::check::verify(path)?;
     let bytes = std::fs::read(path)?;

@@ -96,6 +96,8 @@ pub struct LaunchOptions {
     /// Latency profiling: every message stamped, quantiles reported.
     pub latency: bool,
     pub compression: Compression,
+    /// The recording holds the perception slices too (`--record-perception`).
+    pub record_perception: bool,
     /// How often the monitor looks for new messages, in ms.
     pub monitor_poll_ms: u64,
     /// Test hook: agents that misbehave on purpose.
@@ -123,6 +125,7 @@ impl Default for LaunchOptions {
             record: Recording::Default,
             latency: false,
             compression: Compression::Zstd,
+            record_perception: false,
             monitor_poll_ms: DEFAULT_MONITOR_POLL_MS,
             misbehave: Vec::new(),
             agent_commands: AgentCommands::default(),
@@ -466,6 +469,9 @@ impl Fleet<'_> {
         }
         if args.latency {
             cmd.arg("--latency");
+        }
+        if args.record_perception && path.is_some() {
+            cmd.arg("--record-perception");
         }
         // SIGTERM: the monitor closes its file before it exits.
         self.spawn(&mut cmd, libc::SIGTERM, "the monitor")

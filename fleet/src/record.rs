@@ -50,13 +50,20 @@ impl<W: Write + Seek> StepObserver for Feed<'_, W> {
     }
 }
 
-/// Run `sim` to its end, recording every step into `path`.
-pub fn run_recorded(mut sim: Sim, path: &Path, compression: Compression) -> Result<(RunResult, RecordingSummary)> {
+/// Run `sim` to its end, recording every step into `path` (the perception
+/// slices too if `perception`).
+pub fn run_recorded(
+    mut sim: Sim,
+    path: &Path,
+    compression: Compression,
+    perception: bool,
+) -> Result<(RunResult, RecordingSummary)> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    let mut rec = Recording::create(BufWriter::new(file), compression, sim.setup(), sim.scenario(), true, "sim")?;
+    let out = BufWriter::new(file);
+    let mut rec = Recording::create(out, compression, sim.setup(), sim.scenario(), true, "sim", perception)?;
     let mut state = Box::new(WorldState::EMPTY);
     rec.event(&FleetEvent::new(EventKind::Started, 0, 0, sim.setup().config.robots as u32, 0))?;
     fill_world_state(sim.world(), &mut state);

@@ -16,6 +16,7 @@ pub mod plot;
 pub mod recorder;
 pub mod recording;
 pub mod schema;
+pub mod splice;
 
 use fleet_core::config::Setup;
 use std::path::{Path, PathBuf};

@@ -90,6 +90,11 @@ pub struct MonitorArgs {
     /// The fleet profiles latency: record each step's samples.
     #[arg(long)]
     pub latency: bool,
+    /// Record every perception slice (`/perception`) too. Without it they
+    /// are checked for gaps but not written: `fleet replay FILE
+    /// --perception` derives them from the rest of a lockstep recording.
+    #[arg(long)]
+    pub record_perception: bool,
 }
 
 /// The monitor's CPU priority.
@@ -384,7 +389,8 @@ fn record(args: MonitorArgs, partial: Option<&Path>, state: &AtomicU8) -> Result
         }
         None => (Sink::Discard { pos: 0, len: 0 }, Compression::None),
     };
-    let mut rec = Recording::create(sink, compression, &setup, &scenario, !args.realtime, "monitor")?;
+    let mut rec =
+        Recording::create(sink, compression, &setup, &scenario, !args.realtime, "monitor", args.record_perception)?;
     if args.latency {
         rec.expect_latency();
     }

@@ -22,7 +22,7 @@ pub use live::Frames;
 pub use records::{FaultEvent, describe, fault_event};
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
-pub use writer::{Compression, DEFS, TOPICS, Tap, Topic, period_ns};
+pub use writer::{Compression, DEFS, TOPICS, Tap, Topic, period_ns, write_options};
 
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
@@ -53,18 +53,37 @@ pub struct Recorder<W: Write + Seek> {
     json: Vec<u8>,
     records: Records,
     scene: Scene,
+    /// `/perception` is recorded (`--record-perception`); otherwise it has
+    /// no channel, and [`Recorder::perception`] writes nothing.
+    perception: bool,
+    /// Encoded slices of steps not closed yet: (step, robot, message). They
+    /// are written in step and robot order when their step closes, whatever
+    /// order they came in, so that a recording's `/perception` is the same
+    /// message for message (sequence numbers too) as one derived later.
+    slices: Vec<(u32, u32, Vec<u8>)>,
+    /// Buffers of written slices, for reuse.
+    spare: Vec<Vec<u8>>,
 }
 
 impl<W: Write + Seek> Recorder<W> {
     /// Start a recording of `setup` on `scenario`'s world: the channels, the
     /// setup (as metadata and as the first `/run` message) and the scene's
-    /// fixed part.
-    pub fn create(out: W, compression: Compression, setup: &Setup, scenario: &Scenario) -> Result<Self, RecordError> {
+    /// fixed part. `perception`: record the perception slices too.
+    pub fn create(
+        out: W,
+        compression: Compression,
+        setup: &Setup,
+        scenario: &Scenario,
+        perception: bool,
+    ) -> Result<Self, RecordError> {
         let mut r = Recorder {
-            out: Channels::create(out, compression, setup)?,
+            out: Channels::create(out, compression, setup, perception)?,
             json: Vec::new(),
             records: Records::default(),
             scene: Scene::new(setup.config.robots),
+            perception,
+            slices: Vec::new(),
+            spare: Vec::new(),
         };
         #[derive(Serialize)]
         struct SetupBody<'a> {
@@ -102,6 +121,7 @@ impl<W: Write + Seek> Recorder<W> {
     /// step's trail segments (they fade after [`TRAIL_STEPS`]); and
     /// `/scene/attractors` if those lying free changed.
     pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
+        self.put_slices(Some(s.step))?;
         self.out.close(s.step)?;
         self.records.world(&mut self.json, s);
         self.put(Topic::World, s.step, s.step)?;
@@ -113,10 +133,32 @@ impl<W: Write + Seek> Recorder<W> {
         self.put(Topic::Scene, s.step, s.step)
     }
 
-    /// Record what one robot perceived in a step.
-    pub fn perception(&mut self, p: &Perception) -> Result<(), RecordError> {
-        self.records.perception(&mut self.json, p);
-        self.put(Topic::Perception, p.step, p.step)
+    /// Record what one robot perceived in a step (if `/perception` is
+    /// recorded): held until its step closes.
+    pub fn perception(&mut self, p: &Perception) {
+        if !self.perception {
+            return;
+        }
+        let mut data = self.spare.pop().unwrap_or_default();
+        self.records.perception(&mut data, p);
+        self.slices.push((p.step, p.robot, data));
+    }
+
+    /// Write the slices held for steps up to `step` (all: `None`), in step
+    /// and robot order.
+    fn put_slices(&mut self, step: Option<u32>) -> Result<(), RecordError> {
+        if self.slices.is_empty() {
+            return Ok(());
+        }
+        // Stable and in place; the slices of later steps go to the end.
+        let due = |s: u32| step.is_none_or(|t| s <= t);
+        self.slices.sort_by_key(|&(s, robot, _)| (!due(s), s, robot));
+        let n = self.slices.iter().take_while(|(s, _, _)| due(*s)).count();
+        for (s, _, data) in self.slices.drain(..n) {
+            self.out.put(Topic::Perception, s, s, &data)?;
+            self.spare.push(data);
+        }
+        Ok(())
     }
 
     /// Record one motor command.
@@ -169,11 +211,13 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Write every held message now (the run is over: no later world state comes).
     pub fn release_all(&mut self) -> Result<(), RecordError> {
+        self.put_slices(None)?;
         self.out.release(None)
     }
 
     /// Write what is held, the summary, and close the file.
-    pub fn finish(self) -> Result<Vec<(&'static str, u64)>, RecordError> {
+    pub fn finish(mut self) -> Result<Vec<(&'static str, u64)>, RecordError> {
+        self.put_slices(None)?;
         self.out.finish()
     }
 }

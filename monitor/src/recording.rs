@@ -98,6 +98,10 @@ fn unseen() -> u32 {
 }
 
 impl<W: Write + Seek> Recording<W> {
+    /// A recording of `setup` on `scenario` into `out`. `lockstep`: check
+    /// commands too; `source`: who records (`monitor`, `sim`); `perception`:
+    /// record the perception slices (they are checked for gaps and give the
+    /// radio's fates either way).
     pub fn create(
         out: W,
         compression: Compression,
@@ -105,10 +109,11 @@ impl<W: Write + Seek> Recording<W> {
         scenario: &Scenario,
         lockstep: bool,
         source: &'static str,
+        perception: bool,
     ) -> Result<Self, RecordError> {
         let n = setup.config.robots;
         Ok(Recording {
-            rec: Recorder::create(out, compression, setup, scenario)?,
+            rec: Recorder::create(out, compression, setup, scenario, perception)?,
             setup: setup.clone(),
             scenario: scenario.clone(),
             n,
@@ -207,9 +212,9 @@ impl<W: Write + Seek> Recording<W> {
         Ok(())
     }
 
-    /// One robot's perception slice.
+    /// One robot's perception slice (recorded only with `perception`).
     pub fn perception(&mut self, p: &Perception) -> Result<(), RecordError> {
-        self.rec.perception(p)?;
+        self.rec.perception(p);
         let i = p.robot as usize;
         if i < self.n {
             let k = self.book(p.step, i);

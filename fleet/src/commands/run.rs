@@ -91,6 +91,11 @@ pub struct LaunchArgs {
     /// Chunk compression of the recording: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: Compression,
+    /// Record every perception slice (`/perception`) too, as before. Without
+    /// it a lockstep recording leaves them out: `fleet replay FILE
+    /// --perception` derives them, message for message.
+    #[arg(long, conflicts_with = "no_record")]
+    pub record_perception: bool,
     /// Serve the fleet live over the Foxglove WebSocket protocol while it
     /// runs, at ADDR (HOST:PORT, or a port on 127.0.0.1; port 0 picks a
     /// free one; the address is printed), given bare the Foxglove app's
@@ -151,6 +156,7 @@ impl LaunchArgs {
             },
             latency: self.latency,
             compression: self.compression,
+            record_perception: self.record_perception,
             monitor_poll_ms: self.monitor_poll_ms,
             misbehave: self.misbehave.clone(),
             agent_commands: AgentCommands(self.agent_command.clone()),

@@ -25,6 +25,10 @@ pub struct SimArgs {
     /// Chunk compression of the recording: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: fleet_monitor::recorder::Compression,
+    /// Record every perception slice (`/perception`) too; without it
+    /// `fleet replay FILE --perception` derives them from the recording.
+    #[arg(long, requires = "record")]
+    pub record_perception: bool,
     /// Write the run's world (obstacles, attractors, every robot's start)
     /// to this file as a world file, then run: `--world FILE` gives the
     /// same run.
@@ -50,7 +54,7 @@ pub fn run(args: SimArgs) -> Result<ExitCode> {
     }
     let result = match &args.record {
         Some(path) => {
-            let (result, summary) = crate::record::run_recorded(sim, path, args.compression)?;
+            let (result, summary) = crate::record::run_recorded(sim, path, args.compression, args.record_perception)?;
             eprintln!("recorded {} to {}", fleet_core::text::count(summary.total(), "message"), path.display());
             result
         }

@@ -490,9 +490,13 @@ pub struct Written {
 fn trajectory(spec: &RunKey, params: &Params, out: &Path) -> Result<()> {
     let scratch = out.with_extension("mcap.part");
     let setup = crate::sim::Setup::new(spec.config()?, params.clone(), &[])?;
-    let drawn =
-        crate::record::run_recorded(crate::sim::Sim::new(setup)?, &scratch, fleet_monitor::recorder::Compression::Zstd)
-            .and_then(|_| Ok(fleet_monitor::plot::plot(&scratch, out, 640)?));
+    let drawn = crate::record::run_recorded(
+        crate::sim::Sim::new(setup)?,
+        &scratch,
+        fleet_monitor::recorder::Compression::Zstd,
+        false,
+    )
+    .and_then(|_| Ok(fleet_monitor::plot::plot(&scratch, out, 640)?));
     let _ = std::fs::remove_file(&scratch);
     drawn.map(|_| ()).with_context(|| format!("cannot draw run {}", spec.id()))
 }

@@ -90,6 +90,21 @@ const ZSTD_LEVEL: u32 = 1;
 /// Chunk size before compression.
 pub(crate) const CHUNK_SIZE: u64 = 1 << 20;
 
+/// The MCAP options of a recording: chunked, compressed with `compression`, profile `fleet`.
+pub fn write_options(compression: Compression) -> mcap::WriteOptions {
+    mcap::WriteOptions::new()
+        .compression(match compression {
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+            Compression::None => None,
+        })
+        .compression_level(ZSTD_LEVEL)
+        .compression_threads(COMPRESSION_THREADS)
+        .chunk_size(Some(CHUNK_SIZE))
+        .profile("fleet")
+        .library(concat!("fleet ", env!("CARGO_PKG_VERSION")))
+}
+
 /// What else sees every message as it is written, with its topic and log
 /// step (the live view: [`crate::live`]). It is called on the recorder's
 /// thread, once per message: it must not block.
@@ -133,20 +148,15 @@ pub(super) struct Channels<W: Write + Seek> {
 
 impl<W: Write + Seek> Channels<W> {
     /// Start an MCAP file for a recording of `setup`: its options, the
-    /// setup as metadata, and every channel with its schema.
-    pub(super) fn create(out: W, compression: Compression, setup: &Setup) -> Result<Self, RecordError> {
-        let opts = mcap::WriteOptions::new()
-            .compression(match compression {
-                Compression::Zstd => Some(mcap::Compression::Zstd),
-                Compression::Lz4 => Some(mcap::Compression::Lz4),
-                Compression::None => None,
-            })
-            .compression_level(ZSTD_LEVEL)
-            .compression_threads(COMPRESSION_THREADS)
-            .chunk_size(Some(CHUNK_SIZE))
-            .profile("fleet")
-            .library(concat!("fleet ", env!("CARGO_PKG_VERSION")));
-        let mut w = opts.create(out)?;
+    /// setup as metadata, and every channel with its schema (`/perception`
+    /// only if `perception`: a recording without it has no such channel).
+    pub(super) fn create(
+        out: W,
+        compression: Compression,
+        setup: &Setup,
+        perception: bool,
+    ) -> Result<Self, RecordError> {
+        let mut w = write_options(compression).create(out)?;
         // Metadata first: written later, it would close a chunk holding only
         // the schema and channel records.
         let mut meta = BTreeMap::new();
@@ -154,6 +164,9 @@ impl<W: Write + Seek> Channels<W> {
         w.write_metadata(&mcap::records::Metadata { name: "fleet.setup".into(), metadata: meta })?;
         let mut channel_ids = [0u16; N_TOPICS];
         for (k, def) in DEFS.iter().enumerate() {
+            if k == Topic::Perception as usize && !perception {
+                continue;
+            }
             let schema = w.add_schema(def.name, "jsonschema", def.text.as_bytes())?;
             channel_ids[k] = w.add_channel(schema, TOPICS[k], "json", &BTreeMap::new())?;
         }

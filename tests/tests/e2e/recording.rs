@@ -249,13 +249,15 @@ fn a_fleet_run_records_what_fleet_sim_records() {
     ];
     for (k, args) in cases.iter().enumerate() {
         let id = fleet_id(&format!("same{k}"));
-        let (run, bytes) = run_recorded(&id, args);
+        // Perception too, to hold the fleet's slices against the in-process run's.
+        let (run, bytes) = run_recorded(&id, &[&args[..], &["--record-perception"]].concat());
         let hook = args.iter().position(|a| *a == "--monitor-poll-ms");
         let sim_args: Vec<&str> = args
             .iter()
             .enumerate()
             .filter(|(i, _)| hook.is_none_or(|h| *i != h && *i != h + 1))
             .map(|(_, a)| *a)
+            .chain(["--record-perception"])
             .collect();
         let (sim, sim_bytes, _) = record(&dir, &format!("sim{k}.mcap"), &sim_args);
         assert_eq!(run["digest"], sim["digest"], "{args:?}");
