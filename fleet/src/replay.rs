@@ -74,6 +74,8 @@ struct Recorded {
     faults: Vec<FaultEvent>,
     /// How the run ended, as recorded.
     ending: Option<Ending>,
+    /// The `/perception` messages it holds (none: no such channel).
+    perception: Option<u64>,
 }
 
 /// Read `path` (verified first: a missing, truncated or corrupt file is
@@ -113,7 +115,8 @@ fn read(path: &Path) -> Result<Recorded> {
     if worlds.is_empty() {
         bail!("{p} holds no world state (/world) to compare a replay with");
     }
-    Ok(Recorded { setup, worlds, faults, ending: report.ended })
+    let perception = report.channels.iter().find(|c| c.topic == "/perception").map(|c| c.messages);
+    Ok(Recorded { setup, worlds, faults, ending: report.ended, perception })
 }
 
 fn kills_text(kills: &[Kill]) -> String {
@@ -328,17 +331,19 @@ impl Drop for TempDir {
     }
 }
 
-/// Run `setup` again over `transport`, recorded to `out`.
-fn rerun(setup: &Setup, transport: Transport, fleet_id: Option<String>, out: &Path) -> Result<()> {
+/// Run `setup` again over `transport`, recorded to `out` (the perception
+/// slices too if `perception`).
+fn rerun(setup: &Setup, transport: Transport, fleet_id: Option<String>, out: &Path, perception: bool) -> Result<()> {
     match transport {
         Transport::InProcess => {
-            crate::record::run_recorded(Sim::new(setup.clone())?, out, Compression::None)?;
+            crate::record::run_recorded(Sim::new(setup.clone())?, out, Compression::None, perception)?;
         }
         Transport::Ipc => {
             let options = LaunchOptions {
                 fleet_id,
                 record: Recording::To(out.to_path_buf()),
                 compression: Compression::None,
+                record_perception: perception,
                 ..LaunchOptions::default()
             };
             let report = crate::launch::launch(setup, &options)?;
@@ -357,8 +362,21 @@ fn rerun(setup: &Setup, transport: Transport, fleet_id: Option<String>, out: &Pa
 /// Replay the recording `path` over `transport` (a fleet of processes
 /// named `fleet_id`, with `Ipc`) and compare it step by step.
 pub fn replay(path: &Path, transport: Transport, fleet_id: Option<String>) -> Result<Verdict> {
-    let recorded = read(path)?;
-    let mut setup = recorded.setup;
+    let dir = TempDir::new()?;
+    replay_into(&read(path)?, path, transport, fleet_id, &dir.0.join("replay.mcap"), false)
+}
+
+/// Replay `recorded` (read from `path`), recorded to `out` (the perception
+/// slices too if `perception`), and compare it step by step.
+fn replay_into(
+    recorded: &Recorded,
+    path: &Path,
+    transport: Transport,
+    fleet_id: Option<String>,
+    out: &Path,
+    perception: bool,
+) -> Result<Verdict> {
+    let mut setup = recorded.setup.clone();
     if !setup.own_agents.is_empty() {
         let own: Vec<String> =
             setup.own_agents.iter().map(|a| format!("robot {} ('{}')", a.robot, a.command)).collect();
@@ -387,10 +405,8 @@ pub fn replay(path: &Path, transport: Transport, fleet_id: Option<String>) -> Re
         f.late.retain(|l| l.step <= last);
     }
     setup.config.validate().with_context(|| format!("{}: the recorded faults are refused", path.display()))?;
-    let dir = TempDir::new()?;
-    let out = dir.0.join("replay.mcap");
-    rerun(&setup, transport, fleet_id, &out)?;
-    let replayed = read(&out).context("cannot read the replay's own recording")?;
+    rerun(&setup, transport, fleet_id, out, perception)?;
+    let replayed = read(out).context("cannot read the replay's own recording")?;
     Ok(Verdict {
         path: path.to_path_buf(),
         transport,
@@ -399,6 +415,82 @@ pub fn replay(path: &Path, transport: Transport, fleet_id: Option<String>) -> Re
         restart: setup.config.faults.restart && !setup.config.faults.kills.is_empty(),
         difference: first_difference(&recorded.worlds, &replayed.worlds, ended),
     })
+}
+
+/// What `fleet replay FILE --perception` made.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Derived {
+    /// The replay that derived the slices (it matched the recording).
+    #[serde(flatten)]
+    pub verdict: Verdict,
+    /// The new recording: everything `path` holds, plus `/perception`.
+    pub out: PathBuf,
+    /// The perception slices derived.
+    pub slices: u64,
+}
+
+impl Derived {
+    /// What `fleet replay --perception` prints.
+    pub fn summary(&self) -> String {
+        format!(
+            "{}\nderived {}: wrote {} (all of {}, plus /perception)",
+            self.verdict.summary(),
+            fleet_core::text::count(self.slices, "perception slice"),
+            self.out.display(),
+            self.verdict.path.display()
+        )
+    }
+}
+
+/// Where `fleet replay FILE --perception` writes by default: beside FILE,
+/// `NAME.perception.mcap` for `NAME.mcap`.
+pub fn derived_path(path: &Path) -> PathBuf {
+    let stem = path.file_stem().map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
+    path.with_file_name(format!("{stem}.perception.mcap"))
+}
+
+/// Derive the perception slices of the recording `path`: replay it over
+/// `transport` with the slices recorded, check that the replay matches the
+/// recording step for step, and write `out` (by default
+/// [`derived_path`]): a new recording holding everything `path` does plus
+/// the replay's `/perception`, message for message as a recording made
+/// with `--record-perception` holds it. Refused, before anything runs, when
+/// `out` exists, when `path` holds perception already, or when its run
+/// cannot be replayed (an agent of one's own, a failure no plan made).
+pub fn derive_perception(
+    path: &Path,
+    transport: Transport,
+    fleet_id: Option<String>,
+    out: Option<PathBuf>,
+) -> Result<Derived> {
+    let out = out.unwrap_or_else(|| derived_path(path));
+    if std::fs::symlink_metadata(&out).is_ok() {
+        bail!(
+            "{} exists already: the derived recording is written to a new file (remove it, or name another with --out)",
+            out.display()
+        );
+    }
+    let recorded = read(path)?;
+    if let Some(n) = recorded.perception {
+        bail!(
+            "{} holds its perception slices already (/perception, {}): there is nothing to derive",
+            path.display(),
+            fleet_core::text::count(n, "message")
+        );
+    }
+    let dir = TempDir::new()?;
+    let replayed = dir.0.join("replay.mcap");
+    let verdict = replay_into(&recorded, path, transport, fleet_id, &replayed, true)
+        .with_context(|| format!("cannot derive the perception of {}", path.display()))?;
+    if let Some(d) = &verdict.difference {
+        bail!(
+            "cannot derive the perception of {}: its replay differs from it, so the slices would not be the \
+             recorded run's ({d})",
+            path.display()
+        );
+    }
+    let slices = fleet_monitor::splice::add_channel(path, &replayed, "/perception", &out)?;
+    Ok(Derived { verdict, out, slices })
 }
 
 #[cfg(test)]

@@ -2,10 +2,13 @@
 //! and a restart replay equal, in-process and as a fleet; a recording
 //! altered in one robot's position in one step is caught there; a run in a
 //! world file replays from its recorded setup; files that cannot be
-//! replayed are refused, named.
+//! replayed are refused, named; the perception slices a recording leaves
+//! out are derived from it, message for message those a recording with
+//! `--record-perception` holds.
 
 use crate::harness::{Dir, assert_clean, fleet, fleet_bin, fleet_id};
 use serde_json::Value;
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
@@ -170,4 +173,119 @@ fn files_that_cannot_be_replayed_are_refused_named() {
     let (code, _, err) = replay(&own, &[]);
     assert_eq!(code, Some(1));
     assert!(err.contains(&format!("robot 1 ('{}') ran an agent of its own", &agent[2..])), "{err}");
+    // Nor can its perception be derived, and nothing is written.
+    let out = dir.path("own.perception.mcap");
+    let (code, _, err) = replay(&own, &["--perception"]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("cannot derive the perception of") && err.contains("ran an agent of its own"), "{err}");
+    assert!(!out.exists(), "a refused derivation writes nothing");
+}
+
+/// Every message of `topic` in `file`, in file order: (sequence, log time,
+/// publish time, bytes).
+fn channel(file: &Path, topic: &str) -> Vec<(u32, u64, u64, Vec<u8>)> {
+    let bytes = std::fs::read(file).unwrap();
+    let mut out = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic == topic {
+            out.push((m.sequence, m.log_time, m.publish_time, m.data.into_owned()));
+        }
+    }
+    out
+}
+
+/// Every topic of `file` but `except`, each with its messages in order.
+fn all_but(file: &Path, except: &str) -> BTreeMap<String, Vec<(u32, u64, u64, Vec<u8>)>> {
+    let bytes = std::fs::read(file).unwrap();
+    let mut out: BTreeMap<String, Vec<_>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != except {
+            let row = (m.sequence, m.log_time, m.publish_time, m.data.into_owned());
+            out.entry(m.channel.topic.clone()).or_default().push(row);
+        }
+    }
+    out
+}
+
+/// A fleet's lockstep run recorded as by default (no perception) and the
+/// same run recorded with `--record-perception`: the slices `fleet replay
+/// --perception` derives from the first are the second's, message for
+/// message (sequence, log and publish time, bytes), through a kill, a
+/// restart and a lossy radio; the derived file holds everything the first
+/// does as it was, verifies, and replays equal. Deriving again, deriving
+/// from a file that has its perception, and a bad --out are refused.
+#[test]
+fn perception_derived_from_a_recording_is_the_recorded_perception_message_for_message() {
+    let dir = Dir::new("derive");
+    let faults =
+        ["--robots", "3", "--work", "2", "--comm", "goal", "--drop-rate", "0.2", "--kill", "1@30", "--restart"];
+    let (plain, full) = (dir.path("plain.mcap"), dir.path("full.mcap"));
+    for (file, extra, name) in [(&plain, &[][..], "derive-plain"), (&full, &["--record-perception"][..], "derive-full")]
+    {
+        let id = fleet_id(name);
+        let mut args = vec!["run", "--json", "--fleet-id", &id, "--record", file.to_str().unwrap()];
+        args.extend_from_slice(&faults);
+        args.extend_from_slice(extra);
+        let v = fleet(&args, WATCHDOG).json();
+        assert_clean(&id);
+        assert_eq!(v["recording"]["gaps"], 0, "{v}");
+    }
+    let summary = mcap::Summary::read(&std::fs::read(&plain).unwrap()).unwrap().unwrap();
+    assert!(summary.channels.values().all(|c| c.topic != "/perception"), "no /perception channel by default");
+    assert!(std::fs::metadata(&plain).unwrap().len() < std::fs::metadata(&full).unwrap().len());
+
+    let derived = dir.path("derived.mcap");
+    let (code, out, err) = replay(&plain, &["--perception", "--out", derived.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    let recorded = channel(&full, "/perception");
+    assert!(recorded.len() > 3 * 60, "slices of every step: {}", recorded.len());
+    assert!(
+        out.ends_with(&format!(
+            "derived {} perception slices: wrote {} (all of {}, plus /perception)",
+            recorded.len(),
+            derived.display(),
+            plain.display()
+        )),
+        "{out}"
+    );
+    let got = channel(&derived, "/perception");
+    assert_eq!(got.len(), recorded.len());
+    for (k, (a, b)) in recorded.iter().zip(&got).enumerate() {
+        assert!(
+            a == b,
+            "slice {k} differs: recorded (seq {}, log {}, publish {}) {}, derived (seq {}, log {}, \
+            publish {}) {}",
+            a.0,
+            a.1,
+            a.2,
+            String::from_utf8_lossy(&a.3),
+            b.0,
+            b.1,
+            b.2,
+            String::from_utf8_lossy(&b.3)
+        );
+    }
+    assert!(all_but(&derived, "/perception") == all_but(&plain, "/perception"), "the rest is kept as it was");
+    let report = fleet_monitor::check::verify(&derived).unwrap();
+    let schema = report.channels.iter().find(|c| c.topic == "/perception").unwrap();
+    assert_eq!((schema.schema.as_str(), schema.messages), ("fleet.Perception", recorded.len() as u64));
+    let times: Vec<u64> =
+        mcap::MessageStream::new(&std::fs::read(&derived).unwrap()).unwrap().map(|m| m.unwrap().log_time).collect();
+    assert!(times.windows(2).all(|w| w[0] <= w[1]), "the derived file is in log-time order");
+    let (code, out, _) = replay(&derived, &[]);
+    assert_eq!(code, Some(0), "{out}");
+
+    for (file, args, says) in [
+        (&plain, vec!["--perception", "--out", derived.to_str().unwrap()], "exists already"),
+        (&full, vec!["--perception"], "holds its perception slices already (/perception, "),
+        (&derived, vec!["--perception", "--out", dir.path("again.mcap").to_str().unwrap()], "holds its perception"),
+    ] {
+        let (code, _, err) = replay(file, &args);
+        assert_eq!(code, Some(1), "{args:?}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    let (code, _, err) = replay(&plain, &["--out", "x.mcap"]);
+    assert_eq!(code, Some(2), "--out wants --perception: {err}");
 }
