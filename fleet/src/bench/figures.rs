@@ -100,8 +100,14 @@ pub struct RecordingFigure {
     pub pinned: bool,
     pub steps: u32,
     pub pairs: u32,
-    /// Median steps per second without and with the monitor.
+    /// Median steps per second without the monitor.
     pub off_steps_per_second: f64,
+    /// Median steps per second recorded as before the perception slices
+    /// were left out (`--record-perception`, JSON), and 1 - that / off: the
+    /// baseline this recording's cost is held against.
+    pub baseline_steps_per_second: f64,
+    pub baseline_cost: f64,
+    /// Median steps per second recorded as by default.
     pub on_steps_per_second: f64,
     /// 1 - on / off: the share of the step rate recording costs.
     pub cost: f64,
@@ -115,9 +121,11 @@ pub struct RecordingFigure {
     pub watched_cost: f64,
     /// Data messages the client received per round.
     pub watched_messages: u64,
-    /// Messages and bytes recorded per pair.
+    /// Messages and bytes recorded per round, by default and in the baseline.
     pub messages: u64,
     pub bytes: u64,
+    pub baseline_messages: u64,
+    pub baseline_bytes: u64,
 }
 
 #[derive(Debug, Serialize)]

@@ -315,6 +315,10 @@ pub fn in_process(
 enum Watch {
     /// Neither recorded nor served.
     Off,
+    /// Recorded as before the perception slices were left out
+    /// (`--record-perception`): the baseline of the recording's cost.
+    Baseline,
+    /// Recorded as by default (no perception slices).
     Recorded,
     /// Recorded and served live (`--live`), no client connected.
     Live,
@@ -322,8 +326,10 @@ enum Watch {
     Watched,
 }
 
-/// Alternate runs of one fleet size without recording, recorded, recorded
-/// with the live view served, and with it watched by a client: each round
+/// Alternate runs of one fleet size without recording, recorded with the
+/// perception slices (the baseline: `--record-perception`), recorded as by
+/// default, recorded with the live view served, and with it watched by a
+/// client: each round
 /// runs the same scenarios (seeds 1, 2, ... until `steps` steps are done)
 /// in each way in turn; a rate is the round's steps over the wall time of
 /// their step loops (start-up excluded, the recording's final catch-up
@@ -338,12 +344,14 @@ pub fn recording(
     let dir = std::env::temp_dir().join(format!("fleet-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let file = dir.join("bench.mcap");
-    const WAYS: [Watch; 4] = [Watch::Off, Watch::Recorded, Watch::Live, Watch::Watched];
-    let mut rates: [Vec<f64>; 4] = Default::default();
-    let (mut messages, mut bytes, mut done, mut seen) = (0, 0, 0, 0);
+    const WAYS: [Watch; 5] = [Watch::Off, Watch::Baseline, Watch::Recorded, Watch::Live, Watch::Watched];
+    let mut rates: [Vec<f64>; 5] = Default::default();
+    // Messages and bytes recorded, by default and in the baseline.
+    let (mut recorded, mut baseline) = ((0, 0), (0, 0));
+    let (mut done, mut seen) = (0, 0);
     let params = Params::builtin();
     for k in 0..pairs.max(1) {
-        let mut totals = [(0u64, 0f64); 4];
+        let mut totals = [(0u64, 0f64); 5];
         let mut seed = 1u64;
         while totals[0].0 < steps as u64 {
             let config = RunConfig::new(&params, Task::Forage, CommLevel::Goal, robots, 7, seed, 0);
@@ -358,6 +366,7 @@ pub fn recording(
                     pin: pinned,
                     record: if way == Watch::Off { Recording::Off } else { Recording::To(file.clone()) },
                     compression,
+                    record_perception: way == Watch::Baseline,
                     live: port.map(|p| std::net::SocketAddr::from(([127, 0, 0, 1], p))),
                     ..LaunchOptions::default()
                 };
@@ -368,9 +377,14 @@ pub fn recording(
                 let t = &mut totals[w];
                 t.0 += r.result.steps as u64;
                 t.1 += r.wall_seconds;
-                if let (Some(rec), Watch::Recorded) = (&r.recording, way) {
-                    messages += rec.messages.values().sum::<u64>();
-                    bytes += rec.bytes;
+                let into = match way {
+                    Watch::Recorded => Some(&mut recorded),
+                    Watch::Baseline => Some(&mut baseline),
+                    _ => None,
+                };
+                if let (Some(rec), Some((messages, bytes))) = (&r.recording, into) {
+                    *messages += rec.messages.values().sum::<u64>();
+                    *bytes += rec.bytes;
                 }
             }
             seed += 1;
@@ -381,7 +395,7 @@ pub fn recording(
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    let [off, on, live, watched] = rates.map(median);
+    let [off, base, on, live, watched] = rates.map(median);
     let n = pairs.max(1) as u64;
     let cost = |base: f64, with: f64| if base > 0.0 { 1.0 - with / base } else { 0.0 };
     Ok(RecordingFigure {
@@ -391,6 +405,8 @@ pub fn recording(
         steps: done as u32,
         pairs,
         off_steps_per_second: off,
+        baseline_steps_per_second: base,
+        baseline_cost: cost(off, base),
         on_steps_per_second: on,
         cost: cost(off, on),
         live_steps_per_second: live,
@@ -398,7 +414,9 @@ pub fn recording(
         live_cost: cost(on, live),
         watched_cost: cost(on, watched),
         watched_messages: seen / n,
-        messages: messages / n,
-        bytes: bytes / n,
+        messages: recorded.0 / n,
+        bytes: recorded.1 / n,
+        baseline_messages: baseline.0 / n,
+        baseline_bytes: baseline.1 / n,
     })
 }

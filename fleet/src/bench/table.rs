@@ -52,16 +52,19 @@ fn in_process(args: &BenchArgs, figures: &[InProcessFigure]) -> String {
 
 fn recording(args: &BenchArgs, figures: &[RecordingFigure]) -> String {
     let mut text = format!(
-        "recording ({}), lockstep fleets (forage, goal, work 7), median of {} off / recorded / live view / watched:\n",
+        "recording ({}), lockstep fleets (forage, goal, work 7), median of {} off / baseline / recorded / live view / watched:\n",
         args.fleet_compression,
         fleet_core::text::count(args.fleet_pairs as u64, "round")
     );
     text += &format!(
-        "{:>6} {:>9} {:>6} {:>12} {:>12} {:>7} {:>9} {:>9} {:>12} {:>7} {:>12} {:>7} {:>9}\n",
+        "{:>6} {:>9} {:>6} {:>12} {:>12} {:>7} {:>9} {:>12} {:>7} {:>9} {:>9} {:>12} {:>7} {:>12} {:>7} {:>9}\n",
         "robots",
         "placement",
         "steps",
         "off steps/s",
+        "base st/s",
+        "cost",
+        "base MB",
         "on steps/s",
         "cost",
         "messages",
@@ -74,11 +77,14 @@ fn recording(args: &BenchArgs, figures: &[RecordingFigure]) -> String {
     );
     for f in figures {
         text += &format!(
-            "{:>6} {:>9} {:>6} {:>12.0} {:>12.0} {:>6.1}% {:>9} {:>9.2} {:>12.0} {:>6.1}% {:>12.0} {:>6.1}% {:>9}\n",
+            "{:>6} {:>9} {:>6} {:>12.0} {:>12.0} {:>6.1}% {:>9.2} {:>12.0} {:>6.1}% {:>9} {:>9.2} {:>12.0} {:>6.1}% {:>12.0} {:>6.1}% {:>9}\n",
             f.robots,
             if f.pinned { "pinned" } else { "unpinned" },
             f.steps,
             f.off_steps_per_second,
+            f.baseline_steps_per_second,
+            100.0 * f.baseline_cost,
+            f.baseline_bytes as f64 / 1e6,
             f.on_steps_per_second,
             100.0 * f.cost,
             f.messages,
@@ -90,6 +96,8 @@ fn recording(args: &BenchArgs, figures: &[RecordingFigure]) -> String {
             f.watched_messages
         );
     }
+    text +=
+        "(base: recorded with --record-perception, as before the slices were left out; on: recorded as by default)\n";
     text += "(+live, +watch: what serving the live view, without a client and with one subscribed to every channel, adds beside recording alone)\n";
     text
 }
