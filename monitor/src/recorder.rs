@@ -14,6 +14,7 @@
 //! are written in, the summary).
 
 mod live;
+mod proto;
 mod records;
 mod scene;
 mod writer;
@@ -32,6 +33,61 @@ use scene::Scene;
 use serde::Serialize;
 use std::io::{Seek, Write};
 use writer::Channels;
+
+/// An encoding of a bulk channel's messages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Encoding {
+    /// The recorder's JSON writer (what recordings hold).
+    Json,
+    /// Protobuf through `prost`, the same fields under the same names.
+    Protobuf,
+}
+
+/// The bulk channels' messages (`/world`, `/commands`, `/radio`) in either
+/// encoding, each into a buffer reused from message to message: what
+/// `fleet bench --only recording` holds the two encodings against each
+/// other with.
+#[derive(Default)]
+pub struct Encodings {
+    records: Records,
+    proto: proto::Encoder,
+    out: Vec<u8>,
+}
+
+impl Encodings {
+    /// `/world`: the world after a step.
+    pub fn world(&mut self, e: Encoding, s: &WorldState) -> &[u8] {
+        match e {
+            Encoding::Json => self.records.world(&mut self.out, s),
+            Encoding::Protobuf => self.proto.world(&mut self.out, s),
+        }
+        &self.out
+    }
+
+    /// `/commands`: one motor command.
+    pub fn command(&mut self, e: Encoding, c: &Command) -> &[u8] {
+        match e {
+            Encoding::Json => records::command(&mut self.out, c),
+            Encoding::Protobuf => self.proto.command(&mut self.out, c),
+        }
+        &self.out
+    }
+
+    /// `/radio`: one message and its fates (delivered, dropped, out of range).
+    pub fn radio(&mut self, e: Encoding, m: &RadioMsg, read_step: Option<u32>, fates: [&[u32]; 3]) -> &[u8] {
+        match e {
+            Encoding::Json => records::radio(&mut self.out, m, read_step, fates[0], fates[1], fates[2]),
+            Encoding::Protobuf => self.proto.radio(&mut self.out, m, read_step, fates),
+        }
+        &self.out
+    }
+}
+
+/// The size of `data` compressed as the recorder compresses a chunk
+/// (zstd at its level), in bytes.
+pub fn zstd_len(data: &[u8]) -> std::io::Result<usize> {
+    Ok(zstd::bulk::compress(data, writer::ZSTD_LEVEL as i32)?.len())
+}
 
 /// Why a recording could not be written.
 #[derive(Debug, thiserror::Error)]

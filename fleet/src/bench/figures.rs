@@ -126,6 +126,24 @@ pub struct RecordingFigure {
     pub bytes: u64,
     pub baseline_messages: u64,
     pub baseline_bytes: u64,
+    /// The bulk channels' encodings held against each other, on messages
+    /// of an in-process run of the same size (unpinned rounds only).
+    pub encodings: Vec<EncodingFigure>,
+}
+
+/// One bulk channel's messages in JSON (the recorder's writer) and in
+/// protobuf (`prost`): encoding time and size, raw and zstd-compressed in
+/// chunks as the recorder compresses them.
+#[derive(Debug, Serialize)]
+pub struct EncodingFigure {
+    pub channel: String,
+    pub messages: u64,
+    pub json_ns_per_message: f64,
+    pub protobuf_ns_per_message: f64,
+    pub json_bytes: u64,
+    pub protobuf_bytes: u64,
+    pub json_zstd_bytes: u64,
+    pub protobuf_zstd_bytes: u64,
 }
 
 #[derive(Debug, Serialize)]

@@ -395,6 +395,7 @@ pub fn recording(
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
+    let encodings = if pinned { Vec::new() } else { encodings(robots, steps.min(ENCODING_STEPS))? };
     let [off, base, on, live, watched] = rates.map(median);
     let n = pairs.max(1) as u64;
     let cost = |base: f64, with: f64| if base > 0.0 { 1.0 - with / base } else { 0.0 };
@@ -418,5 +419,91 @@ pub fn recording(
         bytes: recorded.1 / n,
         baseline_messages: baseline.0 / n,
         baseline_bytes: baseline.1 / n,
+        encodings,
     })
+}
+
+/// Steps of the in-process run whose messages the encodings are measured on.
+const ENCODING_STEPS: u32 = 1000;
+/// Encode each channel's messages again until this much time has passed.
+const ENCODING_TIME: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// The bulk channels' messages of an in-process run.
+#[derive(Default)]
+struct Samples {
+    worlds: Vec<fleet_core::wire::WorldState>,
+    commands: Vec<fleet_core::wire::Command>,
+    radio: Vec<fleet_core::wire::RadioMsg>,
+}
+
+impl crate::sim::StepObserver for Samples {
+    fn radio(&mut self, m: &fleet_core::wire::RadioMsg) {
+        self.radio.push(*m);
+    }
+}
+
+/// `/world`, `/commands` and `/radio` of the first `steps` steps of the
+/// recording benchmark's first run with `robots` robots, each encoded in
+/// JSON and in protobuf: time per message and bytes, raw and after zstd. A
+/// radio message's fates are taken as delivered to every other robot (the
+/// most a message carries).
+fn encodings(robots: usize, steps: u32) -> Result<Vec<EncodingFigure>> {
+    use fleet_monitor::recorder::{Encoding, Encodings};
+    let params = Params::builtin();
+    let mut config = RunConfig::new(&params, Task::Forage, CommLevel::Goal, robots, 7, 1, 0);
+    config.max_steps = config.max_steps.min(steps);
+    let mut sim = Sim::new(Setup::new(config, params, &[])?)?;
+    let mut s = Samples::default();
+    let mut state = Box::new(fleet_core::wire::WorldState::EMPTY);
+    while !sim.finished() {
+        let step = sim.step_observed(&mut s).step;
+        s.commands.extend(sim.commands().iter().filter(|c| c.step == step));
+        fleet_arena::node::fill_world_state(sim.world(), &mut state);
+        s.worlds.push(*state);
+    }
+    let everyone: Vec<u32> = (0..robots as u32).collect();
+    let mut enc = Encodings::default();
+    let mut figure =
+        |channel: &str, n: usize, one: &mut dyn for<'a> FnMut(&'a mut Encodings, Encoding, usize) -> &'a [u8]| {
+            let mut sizes = [(0u64, 0u64); 2];
+            let mut ns = [0f64; 2];
+            for (k, e) in [Encoding::Json, Encoding::Protobuf].into_iter().enumerate() {
+                // The sizes: the messages one after another, in chunks of the recorder's size.
+                let mut chunk = Vec::new();
+                for i in 0..n {
+                    let bytes = one(&mut enc, e, i);
+                    sizes[k].0 += bytes.len() as u64;
+                    chunk.extend_from_slice(bytes);
+                    if chunk.len() >= 1 << 20 || i + 1 == n {
+                        sizes[k].1 += fleet_monitor::recorder::zstd_len(&chunk)? as u64;
+                        chunk.clear();
+                    }
+                }
+                let (start, mut done) = (Instant::now(), 0u64);
+                while start.elapsed() < ENCODING_TIME {
+                    for i in 0..n {
+                        std::hint::black_box(one(&mut enc, e, i).len());
+                    }
+                    done += n as u64;
+                }
+                ns[k] = start.elapsed().as_nanos() as f64 / done.max(1) as f64;
+            }
+            Ok::<_, anyhow::Error>(EncodingFigure {
+                channel: channel.into(),
+                messages: n as u64,
+                json_ns_per_message: ns[0],
+                protobuf_ns_per_message: ns[1],
+                json_bytes: sizes[0].0,
+                protobuf_bytes: sizes[1].0,
+                json_zstd_bytes: sizes[0].1,
+                protobuf_zstd_bytes: sizes[1].1,
+            })
+        };
+    let worlds = figure("/world", s.worlds.len(), &mut |enc, e, i| enc.world(e, &s.worlds[i]))?;
+    let commands = figure("/commands", s.commands.len(), &mut |enc, e, i| enc.command(e, &s.commands[i]))?;
+    let radio = figure("/radio", s.radio.len(), &mut |enc, e, i| {
+        let m = &s.radio[i];
+        enc.radio(e, m, Some(m.step + 1), [&everyone[..], &[], &[]])
+    })?;
+    Ok(vec![worlds, commands, radio])
 }

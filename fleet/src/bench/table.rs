@@ -96,6 +96,25 @@ fn recording(args: &BenchArgs, figures: &[RecordingFigure]) -> String {
             f.watched_messages
         );
     }
+    for f in figures.iter().filter(|f| !f.encodings.is_empty()) {
+        text += &format!(
+            "bulk channels' encodings, {} robots (an in-process run's messages):\n{:>10} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
+            f.robots, "channel", "messages", "json ns", "pb ns", "json KB", "pb KB", "json zKB", "pb zKB"
+        );
+        for e in &f.encodings {
+            text += &format!(
+                "{:>10} {:>8} {:>9.0} {:>9.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+                e.channel,
+                e.messages,
+                e.json_ns_per_message,
+                e.protobuf_ns_per_message,
+                e.json_bytes as f64 / 1e3,
+                e.protobuf_bytes as f64 / 1e3,
+                e.json_zstd_bytes as f64 / 1e3,
+                e.protobuf_zstd_bytes as f64 / 1e3
+            );
+        }
+    }
     text +=
         "(base: recorded with --record-perception, as before the slices were left out; on: recorded as by default)\n";
     text += "(+live, +watch: what serving the live view, without a client and with one subscribed to every channel, adds beside recording alone)\n";

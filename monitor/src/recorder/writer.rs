@@ -86,7 +86,7 @@ pub const DEFS: [&SchemaDef; N_TOPICS] =
 /// and a hand-off per chunk segment).
 const COMPRESSION_THREADS: u32 = 0;
 /// zstd level: 1, the fastest; recordings are JSON and compress well anyway.
-const ZSTD_LEVEL: u32 = 1;
+pub(super) const ZSTD_LEVEL: u32 = 1;
 /// Chunk size before compression.
 pub(crate) const CHUNK_SIZE: u64 = 1 << 20;
 
