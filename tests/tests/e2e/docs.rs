@@ -305,7 +305,7 @@ fn readme_recording_examples_are_real_output() {
     let _alone = crate::harness::exclusive();
     let dir = Dir::new("readme-recording");
     let size = "the size in bytes and the chunks are the machine's: wall-clock stamps, a chunk at least every second";
-    let steps: [(&str, &[Machine]); 5] = [
+    let steps: [(&str, &[Machine]); 6] = [
         (
             "fleet run --comm goal --robots 5 --work 7 --kill 1@100 --record runs/forage.mcap",
             &[FLEET_LINE, RECORDED_LINE],
@@ -315,6 +315,7 @@ fn readme_recording_examples_are_real_output() {
         ("fleet inspect runs/forage.mcap", &[Machine { starts_with: "", second: "bytes,", skip: &[0, 5], why: size }]),
         ("fleet plot runs/forage.mcap -o runs/forage.svg", &[]),
         ("fleet replay runs/forage.mcap", &[]),
+        ("fleet replay runs/forage.mcap --perception", &[]),
     ];
     for (c, machine) in steps {
         let shown = shown_output("README.md", c);
