@@ -181,9 +181,11 @@ fn files_that_cannot_be_replayed_are_refused_named() {
     assert!(!out.exists(), "a refused derivation writes nothing");
 }
 
-/// Every message of `topic` in `file`, in file order: (sequence, log time,
-/// publish time, bytes).
-fn channel(file: &Path, topic: &str) -> Vec<(u32, u64, u64, Vec<u8>)> {
+/// A message as a recording holds it: sequence, log time, publish time, bytes.
+type Row = (u32, u64, u64, Vec<u8>);
+
+/// Every message of `topic` in `file`, in file order.
+fn channel(file: &Path, topic: &str) -> Vec<Row> {
     let bytes = std::fs::read(file).unwrap();
     let mut out = Vec::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
@@ -196,9 +198,9 @@ fn channel(file: &Path, topic: &str) -> Vec<(u32, u64, u64, Vec<u8>)> {
 }
 
 /// Every topic of `file` but `except`, each with its messages in order.
-fn all_but(file: &Path, except: &str) -> BTreeMap<String, Vec<(u32, u64, u64, Vec<u8>)>> {
+fn all_but(file: &Path, except: &str) -> BTreeMap<String, Vec<Row>> {
     let bytes = std::fs::read(file).unwrap();
-    let mut out: BTreeMap<String, Vec<_>> = BTreeMap::new();
+    let mut out: BTreeMap<String, Vec<Row>> = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         if m.channel.topic != except {
