@@ -546,3 +546,84 @@ fn verify_inspect_and_plot_refuse_a_single_flipped_bit() {
         passed.join("\n")
     );
 }
+
+/// `ours` as `theirs` holds it: every field of `ours` is one of `theirs`
+/// (the official schema's, at `at`), with the same value.
+fn within(ours: &serde_json::Value, theirs: &serde_json::Value, at: &str) {
+    use serde_json::Value;
+    match (ours, theirs) {
+        (Value::Object(a), Value::Object(b)) => {
+            for (k, v) in a {
+                let t = b.get(k).unwrap_or_else(|| panic!("{at}.{k} is not a field of the official schema"));
+                within(v, t, &format!("{at}.{k}"));
+            }
+        }
+        (Value::Array(a), Value::Array(b)) => {
+            assert_eq!(a.len(), b.len(), "{at}: items");
+            for (i, (x, y)) in a.iter().zip(b).enumerate() {
+                within(x, y, &format!("{at}[{i}]"));
+            }
+        }
+        (Value::Number(a), Value::Number(b)) => assert_eq!(a.as_f64(), b.as_f64(), "{at}"),
+        _ => assert_eq!(ours, theirs, "{at}"),
+    }
+}
+
+/// The enumerations of a scene message (a line's and a deletion's `type`),
+/// written as numbers (as the JSON Schema of the well-known message has
+/// them), named as the SDK's JSON form names them: the official enums'
+/// names for those numbers (a number outside an enum has none).
+fn enum_names(v: &mut serde_json::Value) {
+    use foxglove::messages::{line_primitive, scene_entity_deletion};
+    let name = |list: &str, n: i64| -> &'static str {
+        let n = i32::try_from(n).unwrap();
+        match list {
+            "lines" => line_primitive::Type::try_from(n).map(|t| t.as_str_name()),
+            _ => scene_entity_deletion::Type::try_from(n).map(|t| t.as_str_name()),
+        }
+        .unwrap_or_else(|_| panic!("{n} is no {list} type of the official schema"))
+    };
+    match v {
+        serde_json::Value::Object(map) => {
+            for (k, item) in map.iter_mut() {
+                if let ("lines" | "deletions", serde_json::Value::Array(items)) = (k.as_str(), &mut *item) {
+                    for it in items.iter_mut() {
+                        if let Some(n) = it.get("type").and_then(|t| t.as_i64()) {
+                            it["type"] = name(k, n).into();
+                        }
+                    }
+                }
+                enum_names(item);
+            }
+        }
+        serde_json::Value::Array(items) => items.iter_mut().for_each(enum_names),
+        _ => {}
+    }
+}
+
+/// Foxglove's official `foxglove.SceneUpdate` (the Foxglove SDK's type for
+/// it) reads every scene message of a recording, and holds every field
+/// written, under its name, with its value: the scene opens in Foxglove's
+/// 3D panel with no set-up.
+#[test]
+fn every_scene_message_reads_as_foxgloves_own_scene_update() {
+    let dir = Temp::new("official");
+    let args = ["--task", "consume", "--comm", "goal", "--robots", "3", "--work", "2"];
+    let (_, bytes, _) = record(&dir, "scene.mcap", &args);
+    let mut read = BTreeMap::<String, u64>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if !m.channel.topic.starts_with("/scene") {
+            continue;
+        }
+        assert_eq!(m.channel.schema.as_ref().unwrap().name, "foxglove.SceneUpdate");
+        let mut ours: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        enum_names(&mut ours);
+        let official: foxglove::messages::SceneUpdate = serde_json::from_value(ours.clone())
+            .unwrap_or_else(|e| panic!("{} at {} ns is not a foxglove.SceneUpdate: {e}", m.channel.topic, m.log_time));
+        assert!(!official.entities.is_empty(), "{}", m.channel.topic);
+        within(&ours, &serde_json::to_value(&official).unwrap(), &m.channel.topic);
+        *read.entry(m.channel.topic.clone()).or_default() += 1;
+    }
+    assert_eq!(read.keys().collect::<Vec<_>>(), ["/scene", "/scene/attractors", "/scene/static"]);
+}
