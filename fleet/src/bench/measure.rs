@@ -374,6 +374,12 @@ pub fn recording(
                 let r = crate::launch::launch(&setup, &opts);
                 seen += watcher.map_or(0, |w| w.finish());
                 let r = r?;
+                // A run stopped before its first step (Ctrl-C) adds no steps: the
+                // round would never end.
+                if r.result.steps == 0 {
+                    let _ = std::fs::remove_dir_all(&dir);
+                    anyhow::bail!("a recording benchmark run was stopped before its first step");
+                }
                 let t = &mut totals[w];
                 t.0 += r.result.steps as u64;
                 t.1 += r.wall_seconds;
