@@ -12,6 +12,7 @@
 //! what is wrong in a chunk is named by chunk, though the data section's CRC
 //! covers the chunks too.
 
+use crate::decode::Decoder;
 use crate::recorder::CHUNK_SIZE;
 use fleet_core::text::count;
 use mcap::McapError;
@@ -195,8 +196,11 @@ fn le_u32(body: &[u8], at: usize) -> u32 {
 /// What the records of the data section say, gathered as they are read.
 #[derive(Default)]
 struct Contents {
-    /// The topic of every channel declared so far.
-    topics: BTreeMap<u16, String>,
+    /// The topic, message encoding and schema id of every channel declared so far.
+    topics: BTreeMap<u16, (String, String, u16)>,
+    /// Every schema declared so far: name, encoding, data.
+    schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
+    decoder: Decoder,
     /// Messages per channel.
     counts: BTreeMap<u16, u64>,
     setup: Option<Value>,
@@ -205,24 +209,31 @@ struct Contents {
 }
 
 impl Contents {
-    /// Take in one record of the data section, in a chunk or not: a channel
-    /// or a message (each decoding as JSON); other records say nothing here.
+    /// Take in one record of the data section, in a chunk or not: a schema,
+    /// a channel or a message (each decoding, by its channel's encoding and
+    /// schema, as a JSON value); other records say nothing here.
     fn take(&mut self, opcode: u8, body: &[u8]) -> Result<(), String> {
-        if opcode != op::CHANNEL && opcode != op::MESSAGE {
+        if opcode != op::CHANNEL && opcode != op::MESSAGE && opcode != op::SCHEMA {
             return Ok(());
         }
         match mcap::parse_record(opcode, body).map_err(|e| format!("a record cannot be read: {e}"))? {
+            Record::Schema { header, data } => {
+                self.schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
             Record::Channel(c) => {
-                self.topics.insert(c.id, c.topic);
+                self.topics.insert(c.id, (c.topic, c.message_encoding, c.schema_id));
             }
             Record::Message { header, data } => {
                 let id = header.channel_id;
-                let topic = self.topics.get(&id).ok_or_else(|| {
+                let (topic, encoding, schema_id) = self.topics.get(&id).ok_or_else(|| {
                     format!("a message is on channel {id}, which no channel record before it declares")
                 })?;
                 *self.counts.entry(id).or_default() += 1;
-                let value: Value =
-                    serde_json::from_slice(&data).map_err(|e| format!("a message on {topic} is not JSON: {e}"))?;
+                let schema = self.schemas.get(schema_id).map(|(n, e, d)| (*schema_id, n.as_str(), e.as_str(), &d[..]));
+                let value = self
+                    .decoder
+                    .decode(encoding, schema, &data)
+                    .map_err(|e| format!("a message on {topic} cannot be read: {e}"))?;
                 if topic == "/run" {
                     match value.get("kind").and_then(Value::as_str) {
                         Some("setup") => self.setup = value.get("setup").cloned(),

@@ -9,6 +9,7 @@
 //! runner.
 
 pub mod check;
+pub mod decode;
 mod json;
 pub mod live;
 pub mod node;

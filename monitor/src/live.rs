@@ -75,8 +75,8 @@ impl Channels {
             let (topic, def) = (TOPICS[t as usize], DEFS[t as usize]);
             let channel = ChannelBuilder::new(topic)
                 .context(ctx)
-                .message_encoding("json")
-                .schema(Schema::new(def.name, "jsonschema", def.text.as_bytes()))
+                .message_encoding(def.message_encoding())
+                .schema(Schema::new(def.schema_name(), def.schema_encoding(), def.schema_data()))
                 .build_raw()
                 .with_context(|| format!("cannot open the live channel {topic}"))?;
             by_topic[t as usize] = Some(channel);

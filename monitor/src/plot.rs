@@ -202,6 +202,8 @@ fn read(recording: &Path) -> Result<Picture, PlotError> {
     let mut tracks: Vec<Track> = Vec::new();
     let mut steps = 0;
     let stream = mcap::MessageStream::new(&bytes).map_err(|e| content(&e.to_string()))?;
+    // `/world` is protobuf (JSON in older recordings): read by its channel's encoding.
+    let mut decoder = crate::decode::Decoder::default();
     for m in stream {
         let m = m.map_err(|e| content(&e.to_string()))?;
         match m.channel.topic.as_str() {
@@ -213,7 +215,11 @@ fn read(recording: &Path) -> Result<Picture, PlotError> {
                 }
             }
             "/world" => {
-                let w: World = serde_json::from_slice(&m.data).map_err(|e| content(&format!("/world: {e}")))?;
+                let w: World = decoder
+                    .value(&m.channel, &m.data)
+                    .map_err(|e| e.to_string())
+                    .and_then(|v| serde_json::from_value(v).map_err(|e| e.to_string()))
+                    .map_err(|e| content(&format!("/world: {e}")))?;
                 steps = steps.max(w.step);
                 if tracks.is_empty() {
                     tracks = (0..w.robots.len()).map(|_| Track::default()).collect();

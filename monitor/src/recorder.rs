@@ -23,7 +23,7 @@ pub use live::Frames;
 pub use records::{FaultEvent, describe, fault_event};
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
-pub use writer::{Compression, DEFS, TOPICS, Tap, Topic, period_ns, write_options};
+pub use writer::{Compression, DEFS, Def, TOPICS, Tap, Topic, period_ns, write_options};
 
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
@@ -108,6 +108,8 @@ pub struct Recorder<W: Write + Seek> {
     /// The message being written, reused from message to message.
     json: Vec<u8>,
     records: Records,
+    /// The bulk channels' protobuf messages, reused.
+    proto: proto::Encoder,
     scene: Scene,
     /// `/perception` is recorded (`--record-perception`); otherwise it has
     /// no channel, and [`Recorder::perception`] writes nothing.
@@ -136,6 +138,7 @@ impl<W: Write + Seek> Recorder<W> {
             out: Channels::create(out, compression, setup, perception)?,
             json: Vec::new(),
             records: Records::default(),
+            proto: proto::Encoder::default(),
             scene: Scene::new(setup.config.robots),
             perception,
             slices: Vec::new(),
@@ -179,7 +182,7 @@ impl<W: Write + Seek> Recorder<W> {
     pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
         self.put_slices(Some(s.step))?;
         self.out.close(s.step)?;
-        self.records.world(&mut self.json, s);
+        self.proto.world(&mut self.json, s);
         self.put(Topic::World, s.step, s.step)?;
         let ts = self.out.time_ns(s.step);
         if self.scene.attractors(&mut self.json, s, ts) {
@@ -219,7 +222,7 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Record one motor command.
     pub fn command(&mut self, c: &Command) -> Result<(), RecordError> {
-        records::command(&mut self.json, c);
+        self.proto.command(&mut self.json, c);
         self.put(Topic::Commands, c.step, c.step)
     }
 
@@ -241,7 +244,7 @@ impl<W: Write + Seek> Recorder<W> {
         dropped: &[u32],
         out_of_range: &[u32],
     ) -> Result<(), RecordError> {
-        records::radio(&mut self.json, m, read_step, delivered, dropped, out_of_range);
+        self.proto.radio(&mut self.json, m, read_step, [delivered, dropped, out_of_range]);
         // Unread: logged at the end of the run, when that became certain.
         let log_step = read_step.unwrap_or_else(|| self.out.closed().map_or(m.step, |c| c.max(m.step)));
         self.put(Topic::Radio, log_step, m.step)

@@ -191,3 +191,194 @@ pub const RUN: SchemaDef = SchemaDef {
   }
 }"##,
 };
+
+/// The protobuf messages of the bulk channels (`/world`, `/commands`,
+/// `/radio`): package `fleet`, proto3, as a `FileDescriptorSet` that MCAP
+/// stores as each channel's schema (encoding `protobuf`, named after the
+/// channel's message). The fields are those of the JSON shapes above, under
+/// the same names; the messages are encoded by `recorder::proto`.
+pub mod protobuf {
+    use prost::Message;
+    use prost_types::OneofDescriptorProto;
+    use prost_types::field_descriptor_proto::{Label, Type};
+    use prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet};
+    use std::sync::OnceLock;
+
+    /// `/world`'s message.
+    pub const WORLD: &str = "fleet.WorldState";
+    /// `/commands`' message.
+    pub const COMMAND: &str = "fleet.Command";
+    /// `/radio`'s message.
+    pub const RADIO: &str = "fleet.Radio";
+
+    /// A field's type: a scalar, or a message of the package.
+    #[derive(Clone, Copy)]
+    enum Kind {
+        U32,
+        I32,
+        U64,
+        F32,
+        Bool,
+        Str,
+        Msg(&'static str),
+    }
+
+    /// How often a field occurs. `Optional` is proto3's `optional`: its
+    /// absence is told (the JSON writes null).
+    #[derive(Clone, Copy, PartialEq)]
+    enum Rule {
+        One,
+        Optional,
+        Repeated,
+    }
+
+    use Kind::*;
+    use Rule::*;
+
+    /// A field: its name, number, type and rule.
+    type Field = (&'static str, i32, Kind, Rule);
+
+    /// Every message: its name and its fields.
+    const MESSAGES: &[(&str, &[Field])] = &[
+        (
+            "Robot",
+            &[
+                ("id", 1, U32, One),
+                ("x", 2, F32, One),
+                ("y", 3, F32, One),
+                ("heading", 4, F32, One),
+                ("state", 5, Str, One),
+                ("failed", 6, Bool, One),
+                ("attached", 7, I32, One),
+            ],
+        ),
+        (
+            "Attractor",
+            &[
+                ("id", 1, U32, One),
+                ("x", 2, F32, One),
+                ("y", 3, F32, One),
+                ("mass", 4, F32, One),
+                ("active", 5, Bool, One),
+                ("carriers", 6, U32, One),
+            ],
+        ),
+        (
+            "WorldState",
+            &[
+                ("step", 1, U32, One),
+                ("digest", 2, Str, One),
+                ("completed", 3, Bool, One),
+                ("removed", 4, U32, One),
+                ("grazed", 5, U32, One),
+                ("grazable", 6, U32, One),
+                ("robots", 7, Msg("Robot"), Repeated),
+                ("attractors", 8, Msg("Attractor"), Repeated),
+            ],
+        ),
+        (
+            "CommandLatency",
+            &[("published", 1, U64, One), ("received", 2, U64, One), ("computed", 3, U64, One), ("sent", 4, U64, One)],
+        ),
+        (
+            "Command",
+            &[
+                ("step", 1, U32, One),
+                ("robot", 2, U32, One),
+                ("vx", 3, F32, One),
+                ("vy", 4, F32, One),
+                ("state", 5, Str, One),
+                ("target", 6, I32, One),
+                ("radio", 7, Bool, One),
+                ("latency", 8, Msg("CommandLatency"), One),
+            ],
+        ),
+        ("Xy", &[("x", 1, F32, One), ("y", 2, F32, One)]),
+        (
+            "Radio",
+            &[
+                ("step", 1, U32, One),
+                ("read_step", 2, U32, Optional),
+                ("sender", 3, U32, One),
+                ("x", 4, F32, One),
+                ("y", 5, F32, One),
+                ("busy", 6, Bool, One),
+                ("goal", 7, Msg("Xy"), Optional),
+                ("delivered", 8, U32, Repeated),
+                ("dropped", 9, U32, Repeated),
+                ("out_of_range", 10, U32, Repeated),
+            ],
+        ),
+    ];
+
+    fn message(name: &str, fields: &[Field]) -> DescriptorProto {
+        let mut oneofs = Vec::new();
+        let field = fields
+            .iter()
+            .map(|&(field, number, kind, rule)| {
+                let (ty, type_name) = match kind {
+                    U32 => (Type::Uint32, None),
+                    I32 => (Type::Int32, None),
+                    U64 => (Type::Uint64, None),
+                    F32 => (Type::Float, None),
+                    Bool => (Type::Bool, None),
+                    Str => (Type::String, None),
+                    Msg(m) => (Type::Message, Some(format!(".fleet.{m}"))),
+                };
+                // proto3 `optional`: a synthetic oneof of its own, after any real one.
+                let oneof_index = (rule == Optional).then(|| {
+                    oneofs.push(OneofDescriptorProto { name: Some(format!("_{field}")), options: None });
+                    oneofs.len() as i32 - 1
+                });
+                FieldDescriptorProto {
+                    name: Some(field.into()),
+                    number: Some(number),
+                    label: Some(if rule == Repeated { Label::Repeated } else { Label::Optional } as i32),
+                    r#type: Some(ty as i32),
+                    type_name,
+                    json_name: Some(json_name(field)),
+                    oneof_index,
+                    proto3_optional: (rule == Optional).then_some(true),
+                    ..Default::default()
+                }
+            })
+            .collect();
+        DescriptorProto { name: Some(name.into()), field, oneof_decl: oneofs, ..Default::default() }
+    }
+
+    /// protoc's JSON name of a field: lower camel case.
+    fn json_name(field: &str) -> String {
+        let mut out = String::new();
+        let mut upper = false;
+        for c in field.chars() {
+            match c {
+                '_' => upper = true,
+                c if upper => {
+                    out.extend(c.to_uppercase());
+                    upper = false;
+                }
+                c => out.push(c),
+            }
+        }
+        out
+    }
+
+    /// The file `fleet.proto`, package `fleet`, holding every message.
+    pub fn file() -> FileDescriptorSet {
+        FileDescriptorSet {
+            file: vec![FileDescriptorProto {
+                name: Some("fleet.proto".into()),
+                package: Some("fleet".into()),
+                message_type: MESSAGES.iter().map(|(name, fields)| message(name, fields)).collect(),
+                syntax: Some("proto3".into()),
+                ..Default::default()
+            }],
+        }
+    }
+
+    /// The serialized `FileDescriptorSet`: the schema data of every bulk channel.
+    pub fn descriptor() -> &'static [u8] {
+        static BYTES: OnceLock<Vec<u8>> = OnceLock::new();
+        BYTES.get_or_init(|| file().encode_to_vec())
+    }
+}

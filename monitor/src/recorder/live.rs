@@ -9,7 +9,8 @@
 //! broken trail), and the free attractors are drawn when they changed since
 //! the last frame.
 
-use super::records::{self, Records, describe};
+use super::proto;
+use super::records::{self, describe};
 use super::scene::{self, Scene, TRAIL_STEPS};
 use super::writer::{Topic, period_ns};
 use fleet_arena::scenario::Scenario;
@@ -19,7 +20,7 @@ use fleet_core::wire::{FleetEvent, WorldState};
 /// The frames of one run's live view.
 pub struct Frames {
     scene: Scene,
-    records: Records,
+    proto: proto::Encoder,
     json: Vec<u8>,
     period_ns: u64,
 }
@@ -29,7 +30,7 @@ impl Frames {
     pub fn new(setup: &Setup) -> Frames {
         Frames {
             scene: Scene::new(setup.config.robots),
-            records: Records::default(),
+            proto: proto::Encoder::default(),
             json: Vec::new(),
             period_ns: period_ns(setup),
         }
@@ -62,7 +63,7 @@ impl Frames {
     /// frame, then `/scene`.
     pub fn frame(&mut self, s: &WorldState, mut emit: impl FnMut(Topic, &[u8])) {
         let ts = self.time_ns(s.step);
-        self.records.world(&mut self.json, s);
+        self.proto.world(&mut self.json, s);
         emit(Topic::World, &self.json);
         if self.scene.attractors(&mut self.json, s, ts) {
             emit(Topic::SceneAttractors, &self.json);

@@ -290,4 +290,58 @@ mod tests {
             r.has_goal = 0;
         }
     }
+
+    /// Decoded through the `FileDescriptorSet` recordings carry (not these
+    /// structs), every message is exactly the JSON value its JSON record
+    /// parses to: the descriptor's names, numbers, types and optionality
+    /// are those of the messages encoded here.
+    #[test]
+    fn the_descriptor_reads_every_bulk_message_as_its_json_record() {
+        use crate::schema::protobuf::{COMMAND, RADIO, WORLD, descriptor};
+        let set = prost_types::FileDescriptorSet::decode(descriptor()).unwrap();
+        let file = &set.file[0];
+        assert_eq!((file.package(), file.syntax()), ("fleet", "proto3"));
+        // Every message type a field names is in the file.
+        for m in &file.message_type {
+            for f in m.field.iter().filter(|f| f.type_name.is_some()) {
+                let name = f.type_name().trim_start_matches(".fleet.");
+                assert!(file.message_type.iter().any(|t| t.name() == name), "{}.{}", m.name(), f.name());
+            }
+        }
+        let decoded = |name: &str, pb: &[u8]| crate::decode::protobuf(&set, name, pb).unwrap();
+
+        let mut s = WorldState::EMPTY;
+        (s.step, s.digest, s.n_robots, s.n_attractors, s.grazable) = (3, u64::MAX, 2, 2, 9);
+        s.robots[0] =
+            fleet_core::wire::RobotTruth { position: [0.1, -7.3], heading: [0.0, 1.0], attached: -1, ..s.robots[0] };
+        s.robots[1].failed = 1;
+        s.attractors[0].mass = 1e-7;
+        let (mut enc, mut recs, mut pb, mut js) = (Encoder::default(), Records::default(), Vec::new(), Vec::new());
+        for step in [0, 3] {
+            s.step = step;
+            enc.world(&mut pb, &s);
+            recs.world(&mut js, &s);
+            assert_eq!(decoded(WORLD, &pb), json(&js));
+        }
+        let mut c = Command::IDLE;
+        for (step, stamp) in [(0, 0), (5, 42)] {
+            (c.step, c.robot, c.velocity, c.target, c.t_published, c.t_sent) = (step, 1, [0.3, -1.0], -1, stamp, stamp);
+            enc.command(&mut pb, &c);
+            records::command(&mut js, &c);
+            assert_eq!(decoded(COMMAND, &pb), json(&js));
+        }
+        let mut r = RadioMsg { step: 2, sender: 0, position: [1.5, 0.0], busy: 1, ..Default::default() };
+        for (read, goal, fates) in [(None, 0, [&[][..], &[], &[]]), (Some(0), 1, [&[1, 2][..], &[0], &[7]])] {
+            (r.has_goal, r.goal) = (goal, [0.0, -2.5]);
+            enc.radio(&mut pb, &r, read, fates);
+            records::radio(&mut js, &r, read, fates[0], fates[1], fates[2]);
+            assert_eq!(decoded(RADIO, &pb), json(&js));
+        }
+        // A world state read as a radio message: its digest (a string) is
+        // where a radio message has its read step (a number).
+        enc.world(&mut pb, &s);
+        let wrong = crate::decode::protobuf(&set, RADIO, &pb).unwrap_err().to_string();
+        assert!(wrong.contains("read_step") && wrong.contains("wrong wire type"), "{wrong}");
+        assert!(crate::decode::protobuf(&set, "fleet.Nothing", &pb).is_err());
+    }
 }

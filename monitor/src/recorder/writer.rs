@@ -7,7 +7,7 @@
 //! [`super::records`]' and [`super::scene`]'s business.
 
 use super::RecordError;
-use crate::schema::{COMMAND, LATENCY, LOG, PERCEPTION, RADIO, RUN, SCENE_UPDATE, SchemaDef, WORLD};
+use crate::schema::{LATENCY, LOG, PERCEPTION, RUN, SCENE_UPDATE, SchemaDef, protobuf};
 use fleet_core::config::Setup;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -77,15 +77,71 @@ pub const TOPICS: [&str; N_TOPICS] = [
     "/radio",
     "/latency",
 ];
-/// The schema of each channel, in registration order.
-pub const DEFS: [&SchemaDef; N_TOPICS] =
-    [&RUN, &WORLD, &SCENE_UPDATE, &SCENE_UPDATE, &SCENE_UPDATE, &LOG, &PERCEPTION, &COMMAND, &RADIO, &LATENCY];
+/// How one channel's messages are encoded, with their schema.
+#[derive(Clone, Copy)]
+pub enum Def {
+    /// JSON, described by a JSON Schema.
+    Json(&'static SchemaDef),
+    /// Protobuf: the message of this name in [`protobuf::descriptor`].
+    Protobuf(&'static str),
+}
+
+impl Def {
+    /// The channel's message encoding.
+    pub fn message_encoding(self) -> &'static str {
+        match self {
+            Def::Json(_) => "json",
+            Def::Protobuf(_) => "protobuf",
+        }
+    }
+
+    /// The schema's name: its message type.
+    pub fn schema_name(self) -> &'static str {
+        match self {
+            Def::Json(def) => def.name,
+            Def::Protobuf(name) => name,
+        }
+    }
+
+    /// The schema's encoding.
+    pub fn schema_encoding(self) -> &'static str {
+        match self {
+            Def::Json(_) => "jsonschema",
+            Def::Protobuf(_) => "protobuf",
+        }
+    }
+
+    /// The schema's data: a JSON Schema's text, or a serialized `FileDescriptorSet`.
+    pub fn schema_data(self) -> &'static [u8] {
+        match self {
+            Def::Json(def) => def.text.as_bytes(),
+            Def::Protobuf(_) => protobuf::descriptor(),
+        }
+    }
+}
+
+/// The encoding and schema of each channel, in registration order: the bulk
+/// channels (`/world`, `/commands`, `/radio`) in protobuf, which costs less
+/// time and fewer bytes than JSON (`fleet bench --only recording` holds the
+/// two against each other), the rest in JSON.
+pub const DEFS: [Def; N_TOPICS] = [
+    Def::Json(&RUN),
+    Def::Protobuf(protobuf::WORLD),
+    Def::Json(&SCENE_UPDATE),
+    Def::Json(&SCENE_UPDATE),
+    Def::Json(&SCENE_UPDATE),
+    Def::Json(&LOG),
+    Def::Json(&PERCEPTION),
+    Def::Protobuf(protobuf::COMMAND),
+    Def::Protobuf(protobuf::RADIO),
+    Def::Json(&LATENCY),
+];
 
 /// zstd worker threads: none; the recorder compresses on its own thread
 /// (the machine's cores belong to the fleet, and a worker would cost a copy
 /// and a hand-off per chunk segment).
 const COMPRESSION_THREADS: u32 = 0;
-/// zstd level: 1, the fastest; recordings are JSON and compress well anyway.
+/// zstd level: 1, the fastest; recordings compress well anyway.
 pub(super) const ZSTD_LEVEL: u32 = 1;
 /// Chunk size before compression.
 pub(crate) const CHUNK_SIZE: u64 = 1 << 20;
@@ -167,8 +223,8 @@ impl<W: Write + Seek> Channels<W> {
             if k == Topic::Perception as usize && !perception {
                 continue;
             }
-            let schema = w.add_schema(def.name, "jsonschema", def.text.as_bytes())?;
-            channel_ids[k] = w.add_channel(schema, TOPICS[k], "json", &BTreeMap::new())?;
+            let schema = w.add_schema(def.schema_name(), def.schema_encoding(), def.schema_data())?;
+            channel_ids[k] = w.add_channel(schema, TOPICS[k], def.message_encoding(), &BTreeMap::new())?;
         }
         let period_ns = period_ns(setup);
         Ok(Channels {
