@@ -89,11 +89,16 @@ fn read(path: &Path) -> Result<Recorded> {
     setup.config.validate().with_context(|| format!("{p}: its run setup is refused"))?;
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {p}"))?;
     let (mut worlds, mut faults) = (BTreeMap::new(), Vec::new());
+    // `/world` is protobuf (JSON in recordings made before it was): read by its channel's encoding.
+    let mut decoder = fleet_monitor::decode::Decoder::default();
     for m in mcap::MessageStream::new(&bytes).with_context(|| format!("cannot read {p}"))? {
         let m = m.with_context(|| format!("cannot read {p}"))?;
         match m.channel.topic.as_str() {
             "/world" => {
-                let w: WorldRow = serde_json::from_slice(&m.data)
+                let w: WorldRow = decoder
+                    .value(&m.channel, &m.data)
+                    .map_err(anyhow::Error::from)
+                    .and_then(|v| Ok(serde_json::from_value(v)?))
                     .with_context(|| format!("{p}: a /world message cannot be read as a world state"))?;
                 worlds.insert(w.step, w);
             }

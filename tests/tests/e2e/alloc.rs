@@ -133,3 +133,56 @@ fn the_fleet_step_loops_do_not_allocate() {
         }
     }
 }
+
+/// The recorder's encoding of the bulk channels (`/world`, `/commands`,
+/// `/radio`, protobuf) reuses its messages and buffers: once they have grown
+/// to a run's messages (a first pass over them), encoding those messages
+/// again allocates nothing. (The monitor process is not among the step
+/// loops counted above: its MCAP writer grows its chunk and indexes.)
+#[test]
+fn encoding_the_bulk_channels_does_not_allocate() {
+    use fleet_core::wire::{Command, RadioMsg, WorldState};
+    use fleet_monitor::recorder::{Encoding, Encodings};
+    #[derive(Default)]
+    struct Radio(Vec<RadioMsg>);
+    impl fleet::sim::StepObserver for Radio {
+        fn radio(&mut self, m: &RadioMsg) {
+            self.0.push(*m);
+        }
+    }
+    let params = Params::builtin();
+    let mut config = RunConfig::new(&params, Task::Forage, CommLevel::Goal, 6, 5, 3, 0);
+    config.max_steps = 400;
+    let mut sim = Sim::new(Setup::new(config, params, &[]).unwrap()).unwrap();
+    let (mut worlds, mut commands, mut radio): (Vec<WorldState>, Vec<Command>, Radio) = Default::default();
+    let mut state = Box::new(WorldState::EMPTY);
+    while !sim.finished() {
+        let step = sim.step_observed(&mut radio).step;
+        commands.extend(sim.commands().iter().filter(|c| c.step == step));
+        fleet_arena::node::fill_world_state(sim.world(), &mut state);
+        worlds.push(*state);
+    }
+    assert!(worlds.len() > 100 && !radio.0.is_empty(), "{} steps, {} radio messages", worlds.len(), radio.0.len());
+    let fates: Vec<u32> = (0..6).collect();
+    let mut enc = Encodings::default();
+    let all = |enc: &mut Encodings| {
+        let mut bytes = 0;
+        for (w, m) in worlds.iter().zip(radio.0.iter().cycle()) {
+            bytes += enc.world(Encoding::Protobuf, w).len();
+            let k = m.sender as usize;
+            bytes += enc
+                .radio(Encoding::Protobuf, m, Some(m.step + 1), [&fates[..k], &fates[k..k + 1], &fates[k + 1..]])
+                .len();
+        }
+        for c in &commands {
+            bytes += enc.command(Encoding::Protobuf, c).len();
+        }
+        bytes
+    };
+    let first = all(&mut enc);
+    let before = allocations();
+    let again = all(&mut enc);
+    let during = allocations() - before;
+    assert_eq!(again, first, "the same messages, the same bytes");
+    assert_eq!(during, 0, "{during} allocations encoding {} steps again", worlds.len());
+}

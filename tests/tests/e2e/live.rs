@@ -10,6 +10,7 @@
 //! by the others, which no recording can tell.
 
 use crate::harness::{Dir, assert_clean, fleet, fleet_bin, fleet_id};
+use base64::Engine as _;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Read};
@@ -120,6 +121,10 @@ struct Client {
     ws: WebSocket<MaybeTlsStream<TcpStream>>,
     /// Topic to channel id, from the advertisements.
     channels: BTreeMap<String, u64>,
+    /// Topic to its advertised message encoding and schema (name, encoding, data).
+    schemas: BTreeMap<String, (String, String, String, Vec<u8>)>,
+    /// Reads the messages by their channel's encoding and schema.
+    decoder: fleet_monitor::decode::Decoder,
     /// Service name to id.
     services: BTreeMap<String, u64>,
     /// Subscription id to topic.
@@ -151,6 +156,8 @@ impl Client {
         let mut c = Client {
             ws,
             channels: BTreeMap::new(),
+            schemas: BTreeMap::new(),
+            decoder: Default::default(),
             services: BTreeMap::new(),
             subscriptions: BTreeMap::new(),
             capabilities: Vec::new(),
@@ -179,11 +186,16 @@ impl Client {
             Message::Text(t) => self.control(serde_json::from_str(t.as_str()).unwrap()),
             Message::Binary(b) => match b[0] {
                 // Message data: subscription id, log time, payload.
-                0x01 => Got::Data {
-                    topic: self.subscriptions[&u32_at(&b, 1)].clone(),
-                    log_time: u64_at(&b, 5),
-                    json: serde_json::from_slice(&b[13..]).expect("a JSON message"),
-                },
+                0x01 => {
+                    let topic = self.subscriptions[&u32_at(&b, 1)].clone();
+                    let (encoding, name, schema_encoding, schema) = &self.schemas[&topic];
+                    let id = self.channels[&topic] as u16;
+                    let json = self
+                        .decoder
+                        .decode(encoding, Some((id, name, schema_encoding, schema)), &b[13..])
+                        .unwrap_or_else(|e| panic!("a {encoding} message on {topic} cannot be read: {e}"));
+                    Got::Data { topic, log_time: u64_at(&b, 5), json }
+                }
                 0x02 => Got::Time(u64_at(&b, 1)),
                 // Service call response: service id, call id, encoding, payload.
                 0x03 => {
@@ -204,9 +216,26 @@ impl Client {
             }
             "advertise" => {
                 for ch in v["channels"].as_array().unwrap() {
-                    assert_eq!(ch["encoding"], "json", "{ch}");
-                    assert!(!ch["schema"].as_str().unwrap().is_empty(), "v1 advertises schemas inline: {ch}");
-                    self.channels.insert(ch["topic"].as_str().unwrap().into(), ch["id"].as_u64().unwrap());
+                    let topic = ch["topic"].as_str().unwrap();
+                    let schema = ch["schema"].as_str().unwrap();
+                    assert!(!schema.is_empty(), "v1 advertises schemas inline: {ch}");
+                    // The bulk channels in protobuf, their FileDescriptorSet in base64; the rest JSON.
+                    let protobuf = ["/world", "/radio", "/commands"].contains(&topic);
+                    let (encoding, schema_encoding) =
+                        if protobuf { ("protobuf", "protobuf") } else { ("json", "jsonschema") };
+                    assert_eq!(
+                        (ch["encoding"].as_str(), ch["schemaEncoding"].as_str()),
+                        (Some(encoding), Some(schema_encoding)),
+                        "{ch}"
+                    );
+                    let schema = if protobuf {
+                        base64::engine::general_purpose::STANDARD.decode(schema).expect("a base64 schema")
+                    } else {
+                        schema.as_bytes().to_vec()
+                    };
+                    let name = ch["schemaName"].as_str().unwrap().to_string();
+                    self.schemas.insert(topic.into(), (encoding.into(), name, schema_encoding.into(), schema));
+                    self.channels.insert(topic.into(), ch["id"].as_u64().unwrap());
                 }
             }
             "advertiseServices" => {

@@ -44,12 +44,18 @@ fn record(dir: &Temp, name: &str, args: &[&str]) -> (serde_json::Value, Vec<u8>,
 
 pub fn messages(bytes: &[u8]) -> BTreeMap<String, Vec<serde_json::Value>> {
     let mut by_topic: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
+    let mut decoder = fleet_monitor::decode::Decoder::default();
     for m in mcap::MessageStream::new(bytes).unwrap() {
         let m = m.unwrap();
-        by_topic.entry(m.channel.topic.clone()).or_default().push(serde_json::from_slice(&m.data).unwrap());
+        let v = decoder.value(&m.channel, &m.data).unwrap_or_else(|e| panic!("{}: {e}", m.channel.topic));
+        by_topic.entry(m.channel.topic.clone()).or_default().push(v);
     }
     by_topic
 }
+
+/// The channels whose messages are protobuf, each with its message's name.
+pub const PROTOBUF: [(&str, &str); 3] =
+    [("/world", "fleet.WorldState"), ("/commands", "fleet.Command"), ("/radio", "fleet.Radio")];
 
 #[test]
 fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
@@ -60,9 +66,32 @@ fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
     assert!(stats.chunk_count >= 1);
     for ch in summary.channels.values() {
         let schema = ch.schema.as_ref().unwrap_or_else(|| panic!("{} has no schema", ch.topic));
-        assert_eq!(schema.encoding, "jsonschema", "{}", ch.topic);
-        assert_eq!(ch.message_encoding, "json");
-        let _: serde_json::Value = serde_json::from_slice(&schema.data).expect("the schema is JSON");
+        if let Some((_, name)) = PROTOBUF.iter().find(|(t, _)| *t == ch.topic) {
+            // The schema Foxglove reads a protobuf channel by: the message's
+            // full name and a FileDescriptorSet that defines it.
+            assert_eq!(
+                (schema.encoding.as_str(), ch.message_encoding.as_str()),
+                ("protobuf", "protobuf"),
+                "{}",
+                ch.topic
+            );
+            assert_eq!(schema.name, *name);
+            let set = <prost_types::FileDescriptorSet as prost::Message>::decode(&schema.data[..]).unwrap();
+            let (package, message) = name.split_once('.').unwrap();
+            assert!(
+                set.file.iter().any(|f| f.package() == package && f.message_type.iter().any(|m| m.name() == message)),
+                "{name} is not in {}'s FileDescriptorSet",
+                ch.topic
+            );
+        } else {
+            assert_eq!(
+                (schema.encoding.as_str(), ch.message_encoding.as_str()),
+                ("jsonschema", "json"),
+                "{}",
+                ch.topic
+            );
+            let _: serde_json::Value = serde_json::from_slice(&schema.data).expect("the schema is JSON");
+        }
     }
     let names: BTreeMap<&str, &str> =
         summary.channels.values().map(|c| (c.topic.as_str(), c.schema.as_ref().unwrap().name.as_str())).collect();
@@ -100,9 +129,10 @@ fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
     // /scene/attractors (written when that changes), carried in /scene.
     let (mut active, mut free, mut carried_seen) = (usize::MAX, usize::MAX, false);
     let len = |v: &serde_json::Value| v.as_array().unwrap().len();
+    let mut decoder = fleet_monitor::decode::Decoder::default();
     for msg in mcap::MessageStream::new(&bytes).unwrap() {
         let msg = msg.unwrap();
-        let v: serde_json::Value = serde_json::from_slice(&msg.data).unwrap();
+        let v = decoder.value(&msg.channel, &msg.data).unwrap();
         match msg.channel.topic.as_str() {
             "/world" => active = v["attractors"].as_array().unwrap().iter().filter(|a| a["active"] == true).count(),
             "/scene/attractors" => free = len(&v["entities"][0]["spheres"]),
@@ -335,7 +365,7 @@ fn a_killed_monitor_leaves_a_readable_file_and_the_fleet_carries_on() {
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let Ok(m) = m else { break };
         if m.channel.topic == "/world" {
-            let w: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let w = fleet_monitor::decode::value(&m.channel, &m.data).unwrap();
             steps.push(w["step"].as_u64().unwrap());
         }
     }

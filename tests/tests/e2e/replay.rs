@@ -23,18 +23,51 @@ enum Edit {
 
 /// Copy the recording `from` to `to` with the `mcap` crate, message by
 /// message (schemas and channels with them), as `edit` says of each
-/// (given its topic and its JSON); untouched messages keep their bytes.
+/// (given its topic and its value). The protobuf channels come out JSON,
+/// with their JSON Schemas, as recordings were before the bulk channels
+/// were protobuf: a replay reads those too. Untouched JSON messages keep
+/// their bytes.
 fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, &Value) -> Edit) {
+    use fleet_monitor::schema::{COMMAND, RADIO, WORLD};
+    use std::borrow::Cow;
+    use std::sync::Arc;
     let bytes = std::fs::read(from).unwrap();
     let file = std::io::BufWriter::new(std::fs::File::create(to).unwrap());
     let mut w = mcap::Writer::new(file).unwrap();
+    let mut decoder = fleet_monitor::decode::Decoder::default();
+    // The JSON channel standing for each protobuf one, by the latter's id.
+    let mut json: BTreeMap<u16, Arc<mcap::Channel<'static>>> = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let mut m = m.unwrap();
-        let v: Value = serde_json::from_slice(&m.data).unwrap();
-        match edit(&m.channel.topic, &v) {
-            Edit::Keep => {}
-            Edit::Drop => continue,
-            Edit::Replace(v) => m.data = std::borrow::Cow::Owned(serde_json::to_vec(&v).unwrap()),
+        let v = decoder.value(&m.channel, &m.data).unwrap();
+        let edit = edit(&m.channel.topic, &v);
+        if matches!(edit, Edit::Drop) {
+            continue;
+        }
+        if m.channel.message_encoding == "protobuf" {
+            let c = &m.channel;
+            let twin = json.entry(c.id).or_insert_with(|| {
+                let name = &c.schema.as_ref().unwrap().name;
+                let def = [&WORLD, &COMMAND, &RADIO].into_iter().find(|d| d.name == name).unwrap();
+                let schema = mcap::Schema {
+                    id: 100 + c.id,
+                    name: def.name.into(),
+                    encoding: "jsonschema".into(),
+                    data: Cow::Borrowed(def.text.as_bytes()),
+                };
+                Arc::new(mcap::Channel {
+                    id: 100 + c.id,
+                    topic: c.topic.clone(),
+                    schema: Some(Arc::new(schema)),
+                    message_encoding: "json".into(),
+                    metadata: c.metadata.clone(),
+                })
+            });
+            m.channel = twin.clone();
+            m.data = Cow::Owned(serde_json::to_vec(&v).unwrap());
+        }
+        if let Edit::Replace(v) = edit {
+            m.data = Cow::Owned(serde_json::to_vec(&v).unwrap());
         }
         w.write(&m).unwrap();
     }
