@@ -306,7 +306,8 @@ fn check_chunk(k: usize, at: usize, record: &[u8], contents: &mut Contents) -> R
 /// order; every chunk's CRC over its decompressed records, and its
 /// decompressed size; the summary's CRC and the data section's (where the
 /// file has them); the summary's chunk indexes against the chunks' headers;
-/// every message decoding as JSON, on a channel with a schema; and the
+/// every message decoding by its channel's encoding and schema (JSON, or
+/// protobuf through its FileDescriptorSet); and the
 /// per-channel counts of the statistics equal to the messages there.
 pub fn verify(path: &Path) -> Result<Report, VerifyError> {
     let p = path.display().to_string();
@@ -521,7 +522,7 @@ impl Report {
             false => format!("no {what} CRC (the file has none)"),
         };
         format!(
-            "{}: ok: {} on {} in {}, {}; checked: every chunk's CRC and decompressed size, {}, {}, the chunk indexes, a schema for every channel, every message decoding as JSON, every channel's count against the statistics",
+            "{}: ok: {} on {} in {}, {}; checked: every chunk's CRC and decompressed size, {}, {}, the chunk indexes, a schema for every channel, every message decoding by its channel's encoding and schema, every channel's count against the statistics",
             self.path,
             count(self.messages, "message"),
             count(self.channels.len() as u64, "channel"),

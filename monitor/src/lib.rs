@@ -1,9 +1,11 @@
 //! Recordings of fleet runs: MCAP files that standard tools open.
 //!
-//! This crate owns the recording format: the channels and their JSON
-//! Schemas ([`schema`]), the writer over any `Write + Seek`
-//! ([`recorder::Recorder`]), and reading a recording back to verify and
-//! inspect it ([`check`]). [`recording::Recording`] is the step-by-step feed
+//! This crate owns the recording format: the channels and their schemas
+//! ([`schema`]: JSON Schemas, and a protobuf `FileDescriptorSet` for the
+//! bulk channels), the writer over any `Write + Seek`
+//! ([`recorder::Recorder`]), reading a recorded message back as a JSON
+//! value whatever its encoding ([`decode`]), and reading a recording back
+//! to verify and inspect it ([`check`]). [`recording::Recording`] is the step-by-step feed
 //! both runners use: the monitor process ([`node`]) feeds it from the
 //! fleet's iceoryx2 services, `fleet sim --record` from the in-process
 //! runner.

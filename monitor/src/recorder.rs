@@ -1,10 +1,11 @@
 //! Writing the channels of a recording into MCAP: chunked, compressed,
 //! indexed, with a summary, statistics and a schema for every channel.
 //!
-//! [`Recorder`] knows the channels and how each message is encoded (JSON,
-//! from typed structs, into one reused buffer: the messages of every step
-//! through [`crate::json`], which writes exactly what serde_json would, the
-//! run's setup and result through serde_json); what to record when is
+//! [`Recorder`] knows the channels and how each message is encoded, into
+//! one reused buffer: `/world`, `/commands` and `/radio` in protobuf
+//! (`proto`, through `prost`, every message reused), the other messages of
+//! every step in JSON through [`crate::json`], which writes exactly what
+//! serde_json would, and the run's setup and result through serde_json; what to record when is
 //! [`crate::recording::Recording`]'s business. Log time is simulation time:
 //! step times the step period.
 //!
@@ -37,9 +38,10 @@ use writer::Channels;
 /// An encoding of a bulk channel's messages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Encoding {
-    /// The recorder's JSON writer (what recordings hold).
+    /// The recorder's JSON writer (what these channels were before).
     Json,
-    /// Protobuf through `prost`, the same fields under the same names.
+    /// Protobuf through `prost`, the same fields under the same names
+    /// (what recordings hold).
     Protobuf,
 }
 

@@ -1,7 +1,12 @@
-//! The JSON Schemas of every channel a recording holds.
+//! The schemas of every channel a recording holds.
 //!
-//! Data channels use JSON encoding with JSON Schema (`jsonschema`), so any
-//! MCAP reader decodes them. The world is also published as
+//! The bulk channels (`/world`, `/commands`, `/radio`) are protobuf, their
+//! schema a `FileDescriptorSet` ([`protobuf`]); the others are JSON with a
+//! JSON Schema (`jsonschema`). Both are what Foxglove and other MCAP
+//! readers decode with no set-up. The JSON Schemas of the bulk channels
+//! ([`WORLD`], [`COMMAND`], [`RADIO`]) describe the same fields as their
+//! JSON shapes: what recordings made before the switch to protobuf hold,
+//! and what [`crate::decode`] reads any of them as. The world is also published as
 //! `foxglove.SceneUpdate` and events as `foxglove.Log`: Foxglove recognises
 //! those names and shows them in its 3D and Log panels. Their schemas here
 //! describe the subset of each well-known message that fleet writes, with the

@@ -1,6 +1,8 @@
 //! Protobuf encodings of the bulk channels (`/world`, `/commands`,
-//! `/radio`), with their schemas as a `FileDescriptorSet`, measured against
-//! the JSON writer ([`super::records`]) by [`measure`].
+//! `/radio`): what recordings hold; their schema, a `FileDescriptorSet`, is
+//! [`crate::schema::protobuf`]. `fleet bench --only recording` measures them
+//! against the JSON writer ([`super::records`]) through
+//! [`super::Encodings`].
 //!
 //! The messages hold the same fields as the JSON records, under the same
 //! names. Encoding reuses the messages' buffers (robots, attractors, their

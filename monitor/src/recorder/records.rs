@@ -1,7 +1,10 @@
 //! The JSON shapes of the recording's other channels, one record type per
 //! message: `/world`, `/perception`, `/commands`, `/latency`, `/radio`,
 //! `/events` (Foxglove's `Log`) and `/run`; their JSON Schemas are in
-//! [`crate::schema`].
+//! [`crate::schema`]. `/world`, `/commands` and `/radio` are recorded in
+//! protobuf ([`super::proto`]); their JSON shapes here are what the
+//! benchmark measures protobuf against, what recordings made before held,
+//! and what [`crate::decode`] reads the protobuf messages as.
 //!
 //! [`Records`] turns the fleet's wire messages into these records and
 //! encodes them, reusing its buffers from message to message so that
