@@ -1,10 +1,11 @@
 //! Writing the channels of a recording into MCAP: chunked, compressed,
 //! indexed, with a summary, statistics and a schema for every channel.
 //!
-//! [`Recorder`] knows the channels and how each message is encoded (JSON,
-//! from typed structs, into one reused buffer: the messages of every step
-//! through [`crate::json`], which writes exactly what serde_json would, the
-//! run's setup and result through serde_json); what to record when is
+//! [`Recorder`] knows the channels and how each message is encoded, into
+//! one reused buffer: `/world`, `/commands` and `/radio` in protobuf
+//! (`proto`, through `prost`, every message reused), the other messages of
+//! every step in JSON through [`crate::json`], which writes exactly what
+//! serde_json would, and the run's setup and result through serde_json; what to record when is
 //! [`crate::recording::Recording`]'s business. Log time is simulation time:
 //! step times the step period.
 //!
@@ -14,6 +15,7 @@
 //! are written in, the summary).
 
 mod live;
+mod proto;
 mod records;
 mod scene;
 mod writer;
@@ -22,7 +24,7 @@ pub use live::Frames;
 pub use records::{FaultEvent, describe, fault_event};
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
-pub use writer::{Compression, DEFS, TOPICS, Tap, Topic, period_ns};
+pub use writer::{Compression, DEFS, Def, TOPICS, Tap, Topic, period_ns, write_options};
 
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
@@ -32,6 +34,62 @@ use scene::Scene;
 use serde::Serialize;
 use std::io::{Seek, Write};
 use writer::Channels;
+
+/// An encoding of a bulk channel's messages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Encoding {
+    /// The recorder's JSON writer (what these channels were before).
+    Json,
+    /// Protobuf through `prost`, the same fields under the same names
+    /// (what recordings hold).
+    Protobuf,
+}
+
+/// The bulk channels' messages (`/world`, `/commands`, `/radio`) in either
+/// encoding, each into a buffer reused from message to message: what
+/// `fleet bench --only recording` holds the two encodings against each
+/// other with.
+#[derive(Default)]
+pub struct Encodings {
+    records: Records,
+    proto: proto::Encoder,
+    out: Vec<u8>,
+}
+
+impl Encodings {
+    /// `/world`: the world after a step.
+    pub fn world(&mut self, e: Encoding, s: &WorldState) -> &[u8] {
+        match e {
+            Encoding::Json => self.records.world(&mut self.out, s),
+            Encoding::Protobuf => self.proto.world(&mut self.out, s),
+        }
+        &self.out
+    }
+
+    /// `/commands`: one motor command.
+    pub fn command(&mut self, e: Encoding, c: &Command) -> &[u8] {
+        match e {
+            Encoding::Json => records::command(&mut self.out, c),
+            Encoding::Protobuf => self.proto.command(&mut self.out, c),
+        }
+        &self.out
+    }
+
+    /// `/radio`: one message and its fates (delivered, dropped, out of range).
+    pub fn radio(&mut self, e: Encoding, m: &RadioMsg, read_step: Option<u32>, fates: [&[u32]; 3]) -> &[u8] {
+        match e {
+            Encoding::Json => records::radio(&mut self.out, m, read_step, fates[0], fates[1], fates[2]),
+            Encoding::Protobuf => self.proto.radio(&mut self.out, m, read_step, fates),
+        }
+        &self.out
+    }
+}
+
+/// The size of `data` compressed as the recorder compresses a chunk
+/// (zstd at its level), in bytes.
+pub fn zstd_len(data: &[u8]) -> std::io::Result<usize> {
+    Ok(zstd::bulk::compress(data, writer::ZSTD_LEVEL as i32)?.len())
+}
 
 /// Why a recording could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -52,19 +110,41 @@ pub struct Recorder<W: Write + Seek> {
     /// The message being written, reused from message to message.
     json: Vec<u8>,
     records: Records,
+    /// The bulk channels' protobuf messages, reused.
+    proto: proto::Encoder,
     scene: Scene,
+    /// `/perception` is recorded (`--record-perception`); otherwise it has
+    /// no channel, and [`Recorder::perception`] writes nothing.
+    perception: bool,
+    /// Encoded slices of steps not closed yet: (step, robot, message). They
+    /// are written in step and robot order when their step closes, whatever
+    /// order they came in, so that a recording's `/perception` is the same
+    /// message for message (sequence numbers too) as one derived later.
+    slices: Vec<(u32, u32, Vec<u8>)>,
+    /// Buffers of written slices, for reuse.
+    spare: Vec<Vec<u8>>,
 }
 
 impl<W: Write + Seek> Recorder<W> {
     /// Start a recording of `setup` on `scenario`'s world: the channels, the
     /// setup (as metadata and as the first `/run` message) and the scene's
-    /// fixed part.
-    pub fn create(out: W, compression: Compression, setup: &Setup, scenario: &Scenario) -> Result<Self, RecordError> {
+    /// fixed part. `perception`: record the perception slices too.
+    pub fn create(
+        out: W,
+        compression: Compression,
+        setup: &Setup,
+        scenario: &Scenario,
+        perception: bool,
+    ) -> Result<Self, RecordError> {
         let mut r = Recorder {
-            out: Channels::create(out, compression, setup)?,
+            out: Channels::create(out, compression, setup, perception)?,
             json: Vec::new(),
             records: Records::default(),
+            proto: proto::Encoder::default(),
             scene: Scene::new(setup.config.robots),
+            perception,
+            slices: Vec::new(),
+            spare: Vec::new(),
         };
         #[derive(Serialize)]
         struct SetupBody<'a> {
@@ -102,8 +182,9 @@ impl<W: Write + Seek> Recorder<W> {
     /// step's trail segments (they fade after [`TRAIL_STEPS`]); and
     /// `/scene/attractors` if those lying free changed.
     pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
+        self.put_slices(Some(s.step))?;
         self.out.close(s.step)?;
-        self.records.world(&mut self.json, s);
+        self.proto.world(&mut self.json, s);
         self.put(Topic::World, s.step, s.step)?;
         let ts = self.out.time_ns(s.step);
         if self.scene.attractors(&mut self.json, s, ts) {
@@ -113,15 +194,37 @@ impl<W: Write + Seek> Recorder<W> {
         self.put(Topic::Scene, s.step, s.step)
     }
 
-    /// Record what one robot perceived in a step.
-    pub fn perception(&mut self, p: &Perception) -> Result<(), RecordError> {
-        self.records.perception(&mut self.json, p);
-        self.put(Topic::Perception, p.step, p.step)
+    /// Record what one robot perceived in a step (if `/perception` is
+    /// recorded): held until its step closes.
+    pub fn perception(&mut self, p: &Perception) {
+        if !self.perception {
+            return;
+        }
+        let mut data = self.spare.pop().unwrap_or_default();
+        self.records.perception(&mut data, p);
+        self.slices.push((p.step, p.robot, data));
+    }
+
+    /// Write the slices held for steps up to `step` (all: `None`), in step
+    /// and robot order.
+    fn put_slices(&mut self, step: Option<u32>) -> Result<(), RecordError> {
+        if self.slices.is_empty() {
+            return Ok(());
+        }
+        // Stable and in place; the slices of later steps go to the end.
+        let due = |s: u32| step.is_none_or(|t| s <= t);
+        self.slices.sort_by_key(|&(s, robot, _)| (!due(s), s, robot));
+        let n = self.slices.iter().take_while(|(s, _, _)| due(*s)).count();
+        for (s, _, data) in self.slices.drain(..n) {
+            self.out.put(Topic::Perception, s, s, &data)?;
+            self.spare.push(data);
+        }
+        Ok(())
     }
 
     /// Record one motor command.
     pub fn command(&mut self, c: &Command) -> Result<(), RecordError> {
-        records::command(&mut self.json, c);
+        self.proto.command(&mut self.json, c);
         self.put(Topic::Commands, c.step, c.step)
     }
 
@@ -143,7 +246,7 @@ impl<W: Write + Seek> Recorder<W> {
         dropped: &[u32],
         out_of_range: &[u32],
     ) -> Result<(), RecordError> {
-        records::radio(&mut self.json, m, read_step, delivered, dropped, out_of_range);
+        self.proto.radio(&mut self.json, m, read_step, [delivered, dropped, out_of_range]);
         // Unread: logged at the end of the run, when that became certain.
         let log_step = read_step.unwrap_or_else(|| self.out.closed().map_or(m.step, |c| c.max(m.step)));
         self.put(Topic::Radio, log_step, m.step)
@@ -169,11 +272,13 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Write every held message now (the run is over: no later world state comes).
     pub fn release_all(&mut self) -> Result<(), RecordError> {
+        self.put_slices(None)?;
         self.out.release(None)
     }
 
     /// Write what is held, the summary, and close the file.
-    pub fn finish(self) -> Result<Vec<(&'static str, u64)>, RecordError> {
+    pub fn finish(mut self) -> Result<Vec<(&'static str, u64)>, RecordError> {
+        self.put_slices(None)?;
         self.out.finish()
     }
 }

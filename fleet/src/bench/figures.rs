@@ -165,8 +165,14 @@ pub struct RecordingFigure {
     pub pinned: bool,
     pub steps: u32,
     pub pairs: u32,
-    /// Median steps per second without and with the monitor.
+    /// Median steps per second without the monitor.
     pub off_steps_per_second: f64,
+    /// Median steps per second recorded as before the perception slices
+    /// were left out (`--record-perception`, JSON), and 1 - that / off: the
+    /// baseline this recording's cost is held against.
+    pub baseline_steps_per_second: f64,
+    pub baseline_cost: f64,
+    /// Median steps per second recorded as by default.
     pub on_steps_per_second: f64,
     /// 1 - on / off: the share of the step rate recording costs.
     pub cost: f64,
@@ -180,9 +186,29 @@ pub struct RecordingFigure {
     pub watched_cost: f64,
     /// Data messages the client received per round.
     pub watched_messages: u64,
-    /// Messages and bytes recorded per pair.
+    /// Messages and bytes recorded per round, by default and in the baseline.
     pub messages: u64,
     pub bytes: u64,
+    pub baseline_messages: u64,
+    pub baseline_bytes: u64,
+    /// The bulk channels' encodings held against each other, on messages
+    /// of an in-process run of the same size (unpinned rounds only).
+    pub encodings: Vec<EncodingFigure>,
+}
+
+/// One bulk channel's messages in JSON (the recorder's writer) and in
+/// protobuf (`prost`): encoding time and size, raw and zstd-compressed in
+/// chunks as the recorder compresses them.
+#[derive(Debug, Serialize)]
+pub struct EncodingFigure {
+    pub channel: String,
+    pub messages: u64,
+    pub json_ns_per_message: f64,
+    pub protobuf_ns_per_message: f64,
+    pub json_bytes: u64,
+    pub protobuf_bytes: u64,
+    pub json_zstd_bytes: u64,
+    pub protobuf_zstd_bytes: u64,
 }
 
 #[derive(Debug, Serialize)]

@@ -418,6 +418,10 @@ pub fn in_process(
 enum Watch {
     /// Neither recorded nor served.
     Off,
+    /// Recorded as before the perception slices were left out
+    /// (`--record-perception`): the baseline of the recording's cost.
+    Baseline,
+    /// Recorded as by default (no perception slices).
     Recorded,
     /// Recorded and served live (`--live`), no client connected.
     Live,
@@ -425,8 +429,10 @@ enum Watch {
     Watched,
 }
 
-/// Alternate runs of one fleet size without recording, recorded, recorded
-/// with the live view served, and with it watched by a client: each round
+/// Alternate runs of one fleet size without recording, recorded with the
+/// perception slices (the baseline: `--record-perception`), recorded as by
+/// default, recorded with the live view served, and with it watched by a
+/// client: each round
 /// runs the same scenarios (seeds 1, 2, ... until `steps` steps are done)
 /// in each way in turn; a rate is the round's steps over the wall time of
 /// their step loops (start-up excluded, the recording's final catch-up
@@ -441,12 +447,14 @@ pub fn recording(
     let dir = std::env::temp_dir().join(format!("fleet-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let file = dir.join("bench.mcap");
-    const WAYS: [Watch; 4] = [Watch::Off, Watch::Recorded, Watch::Live, Watch::Watched];
-    let mut rates: [Vec<f64>; 4] = Default::default();
-    let (mut messages, mut bytes, mut done, mut seen) = (0, 0, 0, 0);
+    const WAYS: [Watch; 5] = [Watch::Off, Watch::Baseline, Watch::Recorded, Watch::Live, Watch::Watched];
+    let mut rates: [Vec<f64>; 5] = Default::default();
+    // Messages and bytes recorded, by default and in the baseline.
+    let (mut recorded, mut baseline) = ((0, 0), (0, 0));
+    let (mut done, mut seen) = (0, 0);
     let params = Params::builtin();
     for k in 0..pairs.max(1) {
-        let mut totals = [(0u64, 0f64); 4];
+        let mut totals = [(0u64, 0f64); 5];
         let mut seed = 1u64;
         while totals[0].0 < steps as u64 {
             let config = RunConfig::new(&params, Task::Forage, CommLevel::Goal, robots, 7, seed, 0);
@@ -461,6 +469,7 @@ pub fn recording(
                     pin: pinned,
                     record: if way == Watch::Off { Recording::Off } else { Recording::To(file.clone()) },
                     compression,
+                    record_perception: way == Watch::Baseline,
                     live: port.map(|p| std::net::SocketAddr::from(([127, 0, 0, 1], p))),
                     ..LaunchOptions::default()
                 };
@@ -468,12 +477,23 @@ pub fn recording(
                 let r = crate::launch::launch(&setup, &opts);
                 seen += watcher.map_or(0, |w| w.finish());
                 let r = r?;
+                // A run stopped before its first step (Ctrl-C) adds no steps: the
+                // round would never end.
+                if r.result.steps == 0 {
+                    let _ = std::fs::remove_dir_all(&dir);
+                    anyhow::bail!("a recording benchmark run was stopped before its first step");
+                }
                 let t = &mut totals[w];
                 t.0 += r.result.steps as u64;
                 t.1 += r.wall_seconds;
-                if let (Some(rec), Watch::Recorded) = (&r.recording, way) {
-                    messages += rec.messages.values().sum::<u64>();
-                    bytes += rec.bytes;
+                let into = match way {
+                    Watch::Recorded => Some(&mut recorded),
+                    Watch::Baseline => Some(&mut baseline),
+                    _ => None,
+                };
+                if let (Some(rec), Some((messages, bytes))) = (&r.recording, into) {
+                    *messages += rec.messages.values().sum::<u64>();
+                    *bytes += rec.bytes;
                 }
             }
             seed += 1;
@@ -484,7 +504,8 @@ pub fn recording(
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    let [off, on, live, watched] = rates.map(median);
+    let encodings = if pinned { Vec::new() } else { encodings(robots, steps.min(ENCODING_STEPS))? };
+    let [off, base, on, live, watched] = rates.map(median);
     let n = pairs.max(1) as u64;
     let cost = |base: f64, with: f64| if base > 0.0 { 1.0 - with / base } else { 0.0 };
     Ok(RecordingFigure {
@@ -494,6 +515,8 @@ pub fn recording(
         steps: done as u32,
         pairs,
         off_steps_per_second: off,
+        baseline_steps_per_second: base,
+        baseline_cost: cost(off, base),
         on_steps_per_second: on,
         cost: cost(off, on),
         live_steps_per_second: live,
@@ -501,8 +524,11 @@ pub fn recording(
         live_cost: cost(on, live),
         watched_cost: cost(on, watched),
         watched_messages: seen / n,
-        messages: messages / n,
-        bytes: bytes / n,
+        messages: recorded.0 / n,
+        bytes: recorded.1 / n,
+        baseline_messages: baseline.0 / n,
+        baseline_bytes: baseline.1 / n,
+        encodings,
     })
 }
 
@@ -542,4 +568,89 @@ pub fn depth_fleet(robots: usize, steps: u32) -> Result<DepthFleetFigure> {
         sockets,
         sockets_image,
     })
+}
+
+/// Steps of the in-process run whose messages the encodings are measured on.
+const ENCODING_STEPS: u32 = 1000;
+/// Encode each channel's messages again until this much time has passed.
+const ENCODING_TIME: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// The bulk channels' messages of an in-process run.
+#[derive(Default)]
+struct Samples {
+    worlds: Vec<fleet_core::wire::WorldState>,
+    commands: Vec<fleet_core::wire::Command>,
+    radio: Vec<fleet_core::wire::RadioMsg>,
+}
+
+impl crate::sim::StepObserver for Samples {
+    fn radio(&mut self, m: &fleet_core::wire::RadioMsg) {
+        self.radio.push(*m);
+    }
+}
+
+/// `/world`, `/commands` and `/radio` of the first `steps` steps of the
+/// recording benchmark's first run with `robots` robots, each encoded in
+/// JSON and in protobuf: time per message and bytes, raw and after zstd. A
+/// radio message's fates are taken as delivered to every other robot (the
+/// most a message carries).
+fn encodings(robots: usize, steps: u32) -> Result<Vec<EncodingFigure>> {
+    use fleet_monitor::recorder::{Encoding, Encodings};
+    let params = Params::builtin();
+    let mut config = RunConfig::new(&params, Task::Forage, CommLevel::Goal, robots, 7, 1, 0);
+    config.max_steps = config.max_steps.min(steps);
+    let mut sim = Sim::new(Setup::new(config, params, &[])?)?;
+    let mut s = Samples::default();
+    let mut state = Box::new(fleet_core::wire::WorldState::EMPTY);
+    while !sim.finished() {
+        let step = sim.step_observed(&mut s).step;
+        s.commands.extend(sim.commands().iter().filter(|c| c.step == step));
+        fleet_arena::node::fill_world_state(sim.world(), &mut state);
+        s.worlds.push(*state);
+    }
+    let everyone: Vec<u32> = (0..robots as u32).collect();
+    let mut enc = Encodings::default();
+    let mut figure =
+        |channel: &str, n: usize, one: &mut dyn for<'a> FnMut(&'a mut Encodings, Encoding, usize) -> &'a [u8]| {
+            let mut sizes = [(0u64, 0u64); 2];
+            let mut ns = [0f64; 2];
+            for (k, e) in [Encoding::Json, Encoding::Protobuf].into_iter().enumerate() {
+                // The sizes: the messages one after another, in chunks of the recorder's size.
+                let mut chunk = Vec::new();
+                for i in 0..n {
+                    let bytes = one(&mut enc, e, i);
+                    sizes[k].0 += bytes.len() as u64;
+                    chunk.extend_from_slice(bytes);
+                    if chunk.len() >= 1 << 20 || i + 1 == n {
+                        sizes[k].1 += fleet_monitor::recorder::zstd_len(&chunk)? as u64;
+                        chunk.clear();
+                    }
+                }
+                let (start, mut done) = (Instant::now(), 0u64);
+                while start.elapsed() < ENCODING_TIME {
+                    for i in 0..n {
+                        std::hint::black_box(one(&mut enc, e, i).len());
+                    }
+                    done += n as u64;
+                }
+                ns[k] = start.elapsed().as_nanos() as f64 / done.max(1) as f64;
+            }
+            Ok::<_, anyhow::Error>(EncodingFigure {
+                channel: channel.into(),
+                messages: n as u64,
+                json_ns_per_message: ns[0],
+                protobuf_ns_per_message: ns[1],
+                json_bytes: sizes[0].0,
+                protobuf_bytes: sizes[1].0,
+                json_zstd_bytes: sizes[0].1,
+                protobuf_zstd_bytes: sizes[1].1,
+            })
+        };
+    let worlds = figure("/world", s.worlds.len(), &mut |enc, e, i| enc.world(e, &s.worlds[i]))?;
+    let commands = figure("/commands", s.commands.len(), &mut |enc, e, i| enc.command(e, &s.commands[i]))?;
+    let radio = figure("/radio", s.radio.len(), &mut |enc, e, i| {
+        let m = &s.radio[i];
+        enc.radio(e, m, Some(m.step + 1), [&everyone[..], &[], &[]])
+    })?;
+    Ok(vec![worlds, commands, radio])
 }

@@ -44,12 +44,18 @@ fn record(dir: &Temp, name: &str, args: &[&str]) -> (serde_json::Value, Vec<u8>,
 
 pub fn messages(bytes: &[u8]) -> BTreeMap<String, Vec<serde_json::Value>> {
     let mut by_topic: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
+    let mut decoder = fleet_monitor::decode::Decoder::default();
     for m in mcap::MessageStream::new(bytes).unwrap() {
         let m = m.unwrap();
-        by_topic.entry(m.channel.topic.clone()).or_default().push(serde_json::from_slice(&m.data).unwrap());
+        let v = decoder.value(&m.channel, &m.data).unwrap_or_else(|e| panic!("{}: {e}", m.channel.topic));
+        by_topic.entry(m.channel.topic.clone()).or_default().push(v);
     }
     by_topic
 }
+
+/// The channels whose messages are protobuf, each with its message's name.
+pub const PROTOBUF: [(&str, &str); 3] =
+    [("/world", "fleet.WorldState"), ("/commands", "fleet.Command"), ("/radio", "fleet.Radio")];
 
 #[test]
 fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
@@ -60,9 +66,32 @@ fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
     assert!(stats.chunk_count >= 1);
     for ch in summary.channels.values() {
         let schema = ch.schema.as_ref().unwrap_or_else(|| panic!("{} has no schema", ch.topic));
-        assert_eq!(schema.encoding, "jsonschema", "{}", ch.topic);
-        assert_eq!(ch.message_encoding, "json");
-        let _: serde_json::Value = serde_json::from_slice(&schema.data).expect("the schema is JSON");
+        if let Some((_, name)) = PROTOBUF.iter().find(|(t, _)| *t == ch.topic) {
+            // The schema Foxglove reads a protobuf channel by: the message's
+            // full name and a FileDescriptorSet that defines it.
+            assert_eq!(
+                (schema.encoding.as_str(), ch.message_encoding.as_str()),
+                ("protobuf", "protobuf"),
+                "{}",
+                ch.topic
+            );
+            assert_eq!(schema.name, *name);
+            let set = <prost_types::FileDescriptorSet as prost::Message>::decode(&schema.data[..]).unwrap();
+            let (package, message) = name.split_once('.').unwrap();
+            assert!(
+                set.file.iter().any(|f| f.package() == package && f.message_type.iter().any(|m| m.name() == message)),
+                "{name} is not in {}'s FileDescriptorSet",
+                ch.topic
+            );
+        } else {
+            assert_eq!(
+                (schema.encoding.as_str(), ch.message_encoding.as_str()),
+                ("jsonschema", "json"),
+                "{}",
+                ch.topic
+            );
+            let _: serde_json::Value = serde_json::from_slice(&schema.data).expect("the schema is JSON");
+        }
     }
     let names: BTreeMap<&str, &str> =
         summary.channels.values().map(|c| (c.topic.as_str(), c.schema.as_ref().unwrap().name.as_str())).collect();
@@ -100,9 +129,10 @@ fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
     // /scene/attractors (written when that changes), carried in /scene.
     let (mut active, mut free, mut carried_seen) = (usize::MAX, usize::MAX, false);
     let len = |v: &serde_json::Value| v.as_array().unwrap().len();
+    let mut decoder = fleet_monitor::decode::Decoder::default();
     for msg in mcap::MessageStream::new(&bytes).unwrap() {
         let msg = msg.unwrap();
-        let v: serde_json::Value = serde_json::from_slice(&msg.data).unwrap();
+        let v = decoder.value(&msg.channel, &msg.data).unwrap();
         match msg.channel.topic.as_str() {
             "/world" => active = v["attractors"].as_array().unwrap().iter().filter(|a| a["active"] == true).count(),
             "/scene/attractors" => free = len(&v["entities"][0]["spheres"]),
@@ -249,13 +279,15 @@ fn a_fleet_run_records_what_fleet_sim_records() {
     ];
     for (k, args) in cases.iter().enumerate() {
         let id = fleet_id(&format!("same{k}"));
-        let (run, bytes) = run_recorded(&id, args);
+        // Perception too, to hold the fleet's slices against the in-process run's.
+        let (run, bytes) = run_recorded(&id, &[&args[..], &["--record-perception"]].concat());
         let hook = args.iter().position(|a| *a == "--monitor-poll-ms");
         let sim_args: Vec<&str> = args
             .iter()
             .enumerate()
             .filter(|(i, _)| hook.is_none_or(|h| *i != h && *i != h + 1))
             .map(|(_, a)| *a)
+            .chain(["--record-perception"])
             .collect();
         let (sim, sim_bytes, _) = record(&dir, &format!("sim{k}.mcap"), &sim_args);
         assert_eq!(run["digest"], sim["digest"], "{args:?}");
@@ -333,7 +365,7 @@ fn a_killed_monitor_leaves_a_readable_file_and_the_fleet_carries_on() {
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let Ok(m) = m else { break };
         if m.channel.topic == "/world" {
-            let w: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let w = fleet_monitor::decode::value(&m.channel, &m.data).unwrap();
             steps.push(w["step"].as_u64().unwrap());
         }
     }
@@ -543,4 +575,85 @@ fn verify_inspect_and_plot_refuse_a_single_flipped_bit() {
         passed.len(),
         passed.join("\n")
     );
+}
+
+/// `ours` as `theirs` holds it: every field of `ours` is one of `theirs`
+/// (the official schema's, at `at`), with the same value.
+fn within(ours: &serde_json::Value, theirs: &serde_json::Value, at: &str) {
+    use serde_json::Value;
+    match (ours, theirs) {
+        (Value::Object(a), Value::Object(b)) => {
+            for (k, v) in a {
+                let t = b.get(k).unwrap_or_else(|| panic!("{at}.{k} is not a field of the official schema"));
+                within(v, t, &format!("{at}.{k}"));
+            }
+        }
+        (Value::Array(a), Value::Array(b)) => {
+            assert_eq!(a.len(), b.len(), "{at}: items");
+            for (i, (x, y)) in a.iter().zip(b).enumerate() {
+                within(x, y, &format!("{at}[{i}]"));
+            }
+        }
+        (Value::Number(a), Value::Number(b)) => assert_eq!(a.as_f64(), b.as_f64(), "{at}"),
+        _ => assert_eq!(ours, theirs, "{at}"),
+    }
+}
+
+/// The enumerations of a scene message (a line's and a deletion's `type`),
+/// written as numbers (as the JSON Schema of the well-known message has
+/// them), named as the SDK's JSON form names them: the official enums'
+/// names for those numbers (a number outside an enum has none).
+fn enum_names(v: &mut serde_json::Value) {
+    use foxglove::messages::{line_primitive, scene_entity_deletion};
+    let name = |list: &str, n: i64| -> &'static str {
+        let n = i32::try_from(n).unwrap();
+        match list {
+            "lines" => line_primitive::Type::try_from(n).map(|t| t.as_str_name()),
+            _ => scene_entity_deletion::Type::try_from(n).map(|t| t.as_str_name()),
+        }
+        .unwrap_or_else(|_| panic!("{n} is no {list} type of the official schema"))
+    };
+    match v {
+        serde_json::Value::Object(map) => {
+            for (k, item) in map.iter_mut() {
+                if let ("lines" | "deletions", serde_json::Value::Array(items)) = (k.as_str(), &mut *item) {
+                    for it in items.iter_mut() {
+                        if let Some(n) = it.get("type").and_then(|t| t.as_i64()) {
+                            it["type"] = name(k, n).into();
+                        }
+                    }
+                }
+                enum_names(item);
+            }
+        }
+        serde_json::Value::Array(items) => items.iter_mut().for_each(enum_names),
+        _ => {}
+    }
+}
+
+/// Foxglove's official `foxglove.SceneUpdate` (the Foxglove SDK's type for
+/// it) reads every scene message of a recording, and holds every field
+/// written, under its name, with its value: the scene opens in Foxglove's
+/// 3D panel with no set-up.
+#[test]
+fn every_scene_message_reads_as_foxgloves_own_scene_update() {
+    let dir = Temp::new("official");
+    let args = ["--task", "consume", "--comm", "goal", "--robots", "3", "--work", "2"];
+    let (_, bytes, _) = record(&dir, "scene.mcap", &args);
+    let mut read = BTreeMap::<String, u64>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if !m.channel.topic.starts_with("/scene") {
+            continue;
+        }
+        assert_eq!(m.channel.schema.as_ref().unwrap().name, "foxglove.SceneUpdate");
+        let mut ours: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        enum_names(&mut ours);
+        let official: foxglove::messages::SceneUpdate = serde_json::from_value(ours.clone())
+            .unwrap_or_else(|e| panic!("{} at {} ns is not a foxglove.SceneUpdate: {e}", m.channel.topic, m.log_time));
+        assert!(!official.entities.is_empty(), "{}", m.channel.topic);
+        within(&ours, &serde_json::to_value(&official).unwrap(), &m.channel.topic);
+        *read.entry(m.channel.topic.clone()).or_default() += 1;
+    }
+    assert_eq!(read.keys().collect::<Vec<_>>(), ["/scene", "/scene/attractors", "/scene/static"]);
 }
