@@ -23,6 +23,7 @@ pub mod file;
 pub mod ipc;
 pub mod isolation;
 pub mod latency;
+pub mod mapping;
 pub mod num;
 pub mod params;
 pub mod process;

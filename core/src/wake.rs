@@ -26,11 +26,10 @@
 //! language, say) notifies after every command, as before.
 
 use crate::channels::ChannelError;
+use crate::mapping::Mapping;
 use std::fs::OpenOptions;
-use std::os::fd::AsRawFd;
 use std::os::unix::fs::OpenOptionsExt;
 use std::path::PathBuf;
-use std::ptr::NonNull;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Bytes the file holds: one cache line (only its first word is used).
@@ -58,7 +57,7 @@ impl Counted {
 
 /// The fleet's step count, mapped into this process.
 pub struct StepCount {
-    word: NonNull<AtomicU64>,
+    map: Mapping,
     /// The arena's: removed when it goes.
     path: Option<PathBuf>,
 }
@@ -89,23 +88,8 @@ impl StepCount {
         // Every opener sizes it: one that maps it before its maker has
         // would otherwise map past its end. Of the same size, a no-op.
         file.set_len(SIZE as u64).map_err(|e| shm_error("size", &path, e))?;
-        // SAFETY: a shared mapping of SIZE bytes of a file of at least that
-        // size; the mapping outlives the descriptor, which may then close.
-        let at = unsafe {
-            libc::mmap(
-                std::ptr::null_mut(),
-                SIZE,
-                libc::PROT_READ | libc::PROT_WRITE,
-                libc::MAP_SHARED,
-                file.as_raw_fd(),
-                0,
-            )
-        };
-        if at == libc::MAP_FAILED {
-            return Err(shm_error("map", &path, std::io::Error::last_os_error()));
-        }
-        let word = NonNull::new(at.cast::<AtomicU64>()).expect("mmap never maps at 0");
-        let count = StepCount { word, path: owner.then_some(path) };
+        let map = Mapping::of(&file, SIZE).map_err(|e| shm_error("map", &path, e))?;
+        let count = StepCount { map, path: owner.then_some(path) };
         if owner {
             count.arm(0, 0);
         }
@@ -113,9 +97,9 @@ impl StepCount {
     }
 
     fn word(&self) -> &AtomicU64 {
-        // SAFETY: mapped, page-aligned, for as long as self lives; every
-        // process uses the word only atomically.
-        unsafe { self.word.as_ref() }
+        // SAFETY: mapped, page-aligned, SIZE bytes, for as long as self
+        // lives; every process uses the word only atomically.
+        unsafe { self.map.base().cast::<AtomicU64>().as_ref() }
     }
 
     /// The arena, before step `step`'s slices go out: `expect` counting
@@ -152,8 +136,6 @@ impl StepCount {
 
 impl Drop for StepCount {
     fn drop(&mut self) {
-        // SAFETY: mapped by `open` with this size, and no reference to it outlives self.
-        unsafe { libc::munmap(self.word.as_ptr().cast(), SIZE) };
         if let Some(path) = &self.path {
             let _ = std::fs::remove_file(path);
         }

@@ -23,6 +23,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use fleet_core::channels;
 use fleet_core::latency::{Quantiles, now_ns};
+use fleet_core::mapping::Mapping;
 use fleet_core::process;
 use iceoryx2::prelude::*;
 use std::io::{Read, Write};
@@ -512,10 +513,7 @@ fn reap(mut child: std::process::Child) -> Result<()> {
 
 /// Two counters in a shared file, each on a cache line of its own: the
 /// ping (word 0) and the pong (word 1).
-struct Shared {
-    base: *mut libc::c_void,
-    _file: std::fs::File,
-}
+struct Shared(Mapping);
 
 /// The mapping's size: two cache lines.
 const SHARED_BYTES: usize = 128;
@@ -532,36 +530,14 @@ impl Shared {
         if create {
             file.set_len(SHARED_BYTES as u64)?;
         }
-        use std::os::fd::AsRawFd;
-        // SAFETY: a fresh shared mapping of the file's first bytes, which exist.
-        let base = unsafe {
-            libc::mmap(
-                std::ptr::null_mut(),
-                SHARED_BYTES,
-                libc::PROT_READ | libc::PROT_WRITE,
-                libc::MAP_SHARED,
-                file.as_raw_fd(),
-                0,
-            )
-        };
-        if base == libc::MAP_FAILED {
-            return Err(std::io::Error::last_os_error()).context("cannot map the shared file");
-        }
-        Ok(Shared { base, _file: file })
+        Ok(Shared(Mapping::of(&file, SHARED_BYTES).context("cannot map the shared file")?))
     }
 
     fn word(&self, k: usize) -> &AtomicU32 {
         // SAFETY: the mapping is page-aligned and SHARED_BYTES long, so word
         // k < 2 (at k * 64 bytes) is aligned and inside it; it lives as long
         // as `self`, and the other process only touches it atomically.
-        unsafe { &*(self.base.cast::<u8>().add(k * 64).cast::<AtomicU32>()) }
-    }
-}
-
-impl Drop for Shared {
-    fn drop(&mut self) {
-        // SAFETY: the mapping made in `map`, no longer borrowed.
-        unsafe { libc::munmap(self.base, SHARED_BYTES) };
+        unsafe { self.0.base().add(k * 64).cast::<AtomicU32>().as_ref() }
     }
 }
 
