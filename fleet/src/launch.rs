@@ -449,13 +449,7 @@ impl Fleet<'_> {
         if let Some((_, m)) = args.misbehave.iter().find(|(r, _)| *r == robot)
             && incarnation == 0
         {
-            let text = match m {
-                Misbehave::CrashAt(s) => format!("crash@{s}"),
-                Misbehave::HangAt(s) => format!("hang@{s}"),
-                Misbehave::Stubborn => "stubborn".to_string(),
-                Misbehave::Silent => "silent".to_string(),
-            };
-            cmd.args(["--misbehave", &text]);
+            cmd.args(["--misbehave", &m.to_string()]);
         }
         cmd
     }

@@ -15,19 +15,26 @@
 //! A gap is a message that should be there and is not: a world state out of
 //! sequence; in a step, a slice or (in lockstep) a command of a robot the
 //! world reports live; a radio message a command says was sent.
+//!
+//! A radio message no robot can have sent honestly is refused as the agents
+//! refuse it ([`RadioRing::accept`]), so that no sender takes another's
+//! place here either; the first refusal of each sender and reason is a note
+//! naming the sender, and [`Recording::finish`] notes how many there were.
 
 use crate::recorder::{Compression, RecordError, Recorder, describe};
-use fleet_agent::radio::{Fate, RadioRing, Receiver, fate};
+use fleet_agent::radio::{Fate, RadioRing, Receiver, Refusal, fate};
 use fleet_arena::outcome::{Outcome, result_of};
 use fleet_arena::scenario::Scenario;
 use fleet_core::channels::MONITOR_WINDOW;
 use fleet_core::config::Setup;
 use fleet_core::result::{FaultRecord, REJOINED, RunResult};
+use fleet_core::text::count;
 use fleet_core::wire::{
     Command, EventKind, FailReason, FleetEvent, MAX_COMM_DELAY, Perception, RadioMsg, StepLatency, WorldState,
 };
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
 /// Steps of per-robot bookkeeping kept: more than a lagging monitor can
@@ -91,6 +98,8 @@ pub struct Recording<W: Write + Seek> {
     gaps: u64,
     gap_notes: Vec<String>,
     fates: [Vec<u32>; 3],
+    /// Per (claimed sender, reason): radio messages refused.
+    refused: BTreeMap<(u32, Refusal), u64>,
 }
 
 fn unseen() -> u32 {
@@ -135,6 +144,7 @@ impl<W: Write + Seek> Recording<W> {
             gaps: 0,
             gap_notes: Vec::new(),
             fates: Default::default(),
+            refused: BTreeMap::new(),
         })
     }
 
@@ -224,23 +234,52 @@ impl<W: Write + Seek> Recording<W> {
     }
 
     /// One radio message, as sent; its fate is recorded when it is read.
+    /// One the radio refuses is not recorded: a note names its sender.
     pub fn radio(&mut self, m: &RadioMsg) -> Result<(), RecordError> {
-        let i = m.sender as usize;
-        if i < self.n {
-            let k = self.book(m.step, i);
-            self.radios[k] = m.step;
+        let next = self.closed.map_or(0, |c| c + 1);
+        let delay = self.setup.config.degradation.delay.min(MAX_COMM_DELAY);
+        match self.ring.accept(*m, self.n as u32, next, delay) {
+            Ok(()) => {}
+            // Sent after its readers' step was closed (real time only, where
+            // an agent may lag): its fates are unknown here. Once per sender
+            // and step, as long as the book remembers the step.
+            Err(Refusal::Past)
+                if !self.lockstep
+                    && m.step as usize + BOOK_STEPS > next as usize
+                    && self.radios[self.book(m.step, m.sender as usize)] != m.step =>
+            {
+                let k = self.book(m.step, m.sender as usize);
+                self.radios[k] = m.step;
+                return self.rec.radio(m, None, &[], &[], &[]);
+            }
+            Err(why) => return self.refuse(m, why),
         }
-        let read_at = m.step + 1 + self.setup.config.degradation_at(m.step + 1).delay;
-        if self.closed.is_some_and(|c| read_at <= c) {
-            // Sent after its readers' step was closed (real time only): its
-            // fates are unknown here.
-            return self.rec.radio(m, None, &[], &[], &[]);
-        }
-        if !self.ring.insert(*m) {
-            let (r, s) = (m.sender, m.step);
-            self.gap(|| format!("robot {r}'s radio message of step {s} (no room to hold it)"));
-        }
+        let k = self.book(m.step, m.sender as usize);
+        self.radios[k] = m.step;
         Ok(())
+    }
+
+    /// Count a refused radio message; the first of its sender and reason
+    /// is a note naming the sender.
+    fn refuse(&mut self, m: &RadioMsg, why: Refusal) -> Result<(), RecordError> {
+        let n = self.refused.entry((m.sender, why)).or_default();
+        *n += 1;
+        if *n > 1 {
+            return Ok(());
+        }
+        let at = self.closed.map_or(0, |c| c + 1);
+        let text = format!(
+            "{} sent a radio message the radio refuses (step {}, at step {at}): {}; later ones of it for that reason are counted at the end",
+            claimed(m.sender, self.n),
+            m.step,
+            why.describe()
+        );
+        self.note(at, &text)
+    }
+
+    /// Radio messages refused, per claimed sender and reason, in that order.
+    pub fn refused(&self) -> impl Iterator<Item = (u32, Refusal, u64)> + '_ {
+        self.refused.iter().map(|(&(sender, why), &n)| (sender, why, n))
     }
 
     /// The fleet profiles latency: every step has a latency sample, and a
@@ -370,6 +409,21 @@ impl<W: Write + Seek> Recording<W> {
     /// rebuilt from the recording, write the summary and close the file.
     pub fn finish(mut self) -> Result<RecordingSummary, RecordError> {
         self.rec.release_all()?;
+        let step = self.closed.unwrap_or(0);
+        let refused: Vec<String> = self
+            .refused()
+            .map(|(sender, why, n)| {
+                format!(
+                    "{} sent {} the radio refused: {}",
+                    claimed(sender, self.n),
+                    count(n, "radio message"),
+                    why.describe()
+                )
+            })
+            .collect();
+        for text in &refused {
+            self.note(step, text)?;
+        }
         let result = match self.closed {
             Some(end) => {
                 let delay = self.setup.config.degradation.delay.min(MAX_COMM_DELAY);
@@ -392,7 +446,6 @@ impl<W: Write + Seek> Recording<W> {
             recorder: &'static str,
             cut_short: &'a Option<String>,
         }
-        let step = self.closed.unwrap_or(0);
         let body =
             Body { result: &result, gaps: self.gaps, complete, recorder: self.source, cut_short: &self.cut_short };
         self.rec.run_record(step, "result", &body)?;
@@ -404,5 +457,14 @@ impl<W: Write + Seek> Recording<W> {
             complete,
             result,
         })
+    }
+}
+
+/// Who a radio message says sent it: robot `sender`, or, past the fleet's
+/// `n` robots, no robot.
+fn claimed(sender: u32, n: usize) -> String {
+    match sender as usize {
+        i if i < n => format!("robot {i}"),
+        _ => format!("a sender calling itself robot {sender} (no robot of this fleet)"),
     }
 }

@@ -71,7 +71,7 @@ use fleet_core::config::{Degradation, Setup};
 use fleet_core::latency::now_ns;
 use fleet_core::profile::DeviceProfile;
 use fleet_core::wake::StepCount;
-use fleet_core::wire::{Command, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
+use fleet_core::wire::{Command, Hello, MAX_COMM_DELAY, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
 use iceoryx2::prelude::Node;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -92,15 +92,39 @@ pub enum Misbehave {
     /// Open everything, then never announce itself: a start-up that does
     /// not end (only SIGKILL ends it).
     Silent,
+    /// Work normally, but send no radio message (the baseline of
+    /// [`Misbehave::PoisonRadio`]).
+    MuteRadio,
+    /// Work normally, but instead of its radio message send, every step,
+    /// messages no radio may take: steps near `u32::MAX`, a step read long
+    /// ago, senders that are no robot, positions and goals that are not
+    /// numbers (issue 31's radio poison).
+    PoisonRadio,
+}
+
+impl std::fmt::Display for Misbehave {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Misbehave::CrashAt(s) => write!(f, "crash@{s}"),
+            Misbehave::HangAt(s) => write!(f, "hang@{s}"),
+            Misbehave::Stubborn => f.write_str("stubborn"),
+            Misbehave::Silent => f.write_str("silent"),
+            Misbehave::MuteRadio => f.write_str("mute-radio"),
+            Misbehave::PoisonRadio => f.write_str("poison-radio"),
+        }
+    }
 }
 
 impl std::str::FromStr for Misbehave {
     type Err = String;
-    /// `crash@STEP`, `hang@STEP`, `stubborn` or `silent`.
+    /// `crash@STEP`, `hang@STEP`, `stubborn`, `silent`, `mute-radio` or
+    /// `poison-radio`.
     fn from_str(s: &str) -> Result<Misbehave, String> {
         match s {
             "stubborn" => return Ok(Misbehave::Stubborn),
             "silent" => return Ok(Misbehave::Silent),
+            "mute-radio" => return Ok(Misbehave::MuteRadio),
+            "poison-radio" => return Ok(Misbehave::PoisonRadio),
             _ => {}
         }
         let (what, step) = s.split_once('@').ok_or_else(|| format!("'{s}' is not crash@STEP or hang@STEP"))?;
@@ -463,9 +487,7 @@ impl<C: Control> Agent<C> {
             d.read(p.step)?;
         }
         let since = *self.since.get_or_insert(p.step);
-        while let Some(m) = self.ports.radio_in.receive().map_err(channels::failed("receive on the radio"))? {
-            let _ = self.ring.insert(*m.payload());
-        }
+        self.hear(p.step)?;
         let c = &self.setup.config;
         // The radio's conditions come with the slice: the arena's, which
         // the live view may change while the run goes on.
@@ -484,8 +506,17 @@ impl<C: Control> Agent<C> {
             out.command.t_received = t_received;
             out.command.t_computed = now_ns();
         }
-        if let Some(m) = out.message {
-            self.ports.radio_out.send_copy(m).map_err(channels::failed("send on the radio"))?;
+        match (out.message, self.args.misbehave) {
+            // Its command says no message went out: none did.
+            (_, Some(Misbehave::MuteRadio)) => out.command.radio = 0,
+            (_, Some(Misbehave::PoisonRadio)) => {
+                out.command.radio = 0;
+                self.poison(p.step)?;
+            }
+            (Some(m), _) => {
+                self.ports.radio_out.send_copy(m).map_err(channels::failed("send on the radio"))?;
+            }
+            (None, _) => {}
         }
         let cmd = self.ports.commands.loan_uninit().map_err(channels::failed("loan a command"))?;
         if latency {
@@ -494,6 +525,38 @@ impl<C: Control> Agent<C> {
         cmd.write_payload(out.command).send().map_err(channels::failed("send the command"))?;
         // Counted for the slice's step, whatever step the controller wrote.
         self.ports.command_sent(p.step, self.args.robot)?;
+        Ok(())
+    }
+
+    /// Take in what came over the radio before the slice of step `next`:
+    /// the ring refuses what no robot can have sent honestly (see
+    /// [`RadioRing::accept`]); a refused message is simply not heard (the
+    /// monitor names its sender).
+    fn hear(&mut self, next: u32) -> Result<()> {
+        let (robots, delay) = (self.setup.config.robots as u32, self.setup.config.degradation.delay);
+        while let Some(sample) = self.ports.radio_in.receive().map_err(channels::failed("receive on the radio"))? {
+            // Whether `sample`'s publisher is robot `sender` is checked
+            // beside this, by the sample's header.
+            let _ = self.ring.accept(*sample.payload(), robots, next, delay);
+        }
+        Ok(())
+    }
+
+    /// [`Misbehave::PoisonRadio`]: at step `t`, send what the radio must
+    /// refuse; a quarter of a ring's worth of steps near `u32::MAX` each
+    /// step, so that every four steps they would cover all of a ring.
+    fn poison(&mut self, t: u32) -> Result<()> {
+        let me = RadioMsg { step: t, sender: self.me.robot, busy: 1, has_goal: 1, ..RadioMsg::default() };
+        let robots = self.setup.config.robots as u32;
+        // Fewer than a subscriber's buffer holds of one publisher's samples.
+        let future = (0..16).map(|k| RadioMsg { step: u32::MAX - (16 * (t % 4) + k), ..me });
+        let long_ago = 2 * MAX_COMM_DELAY + 8;
+        let past = (t > long_ago).then(|| RadioMsg { step: t - long_ago, ..me });
+        let strangers = (0..40).map(|k| RadioMsg { sender: robots + k, ..me });
+        let not_numbers = [RadioMsg { position: [f32::NAN, 0.0], ..me }, RadioMsg { goal: [0.0, f32::INFINITY], ..me }];
+        for m in future.chain(past).chain(strangers).chain(not_numbers) {
+            self.ports.radio_out.send_copy(m).map_err(channels::failed("send on the radio"))?;
+        }
         Ok(())
     }
 

@@ -9,6 +9,17 @@
 //! at `t - 1 - delay` are read at `t`. [`RadioRing`] keeps that history for
 //! the in-process runner; the multi-process channel applies the same
 //! [`receive`] on the receiving side.
+//!
+//! A message that comes over the radio from another process enters a ring
+//! at one point, [`RadioRing::accept`], which refuses what no robot of the
+//! fleet can have sent honestly ([`Refusal`]): a sender that is no robot,
+//! a position or goal that is not a finite number, a step outside the
+//! window the delay allows at the receiver, a second message of one sender
+//! for one step. No message can then take another sender's place: each
+//! sender has one slot per step, and a step's slot is taken over only by a
+//! step the receiver will read after it. Whether the process that published
+//! a message is the robot it names is the receiving edge's to check, beside
+//! this one.
 
 use fleet_core::config::Degradation;
 use fleet_core::seed::drop_draw;
@@ -50,7 +61,8 @@ pub fn fate(seed: u64, deg: &Degradation, rx: &Receiver, msg: &RadioMsg) -> Fate
         return Fate::BeforeJoin;
     }
     let range = deg.range.min(rx.range);
-    if Vec2::from(msg.position).distance_squared(rx.position) > range * range {
+    // Written so that a position that is not a number is out of range.
+    if !(Vec2::from(msg.position).distance_squared(rx.position) <= range * range) {
         return Fate::OutOfRange;
     }
     if deg.drop_rate > 0.0 && drop_draw(seed, msg.step, msg.sender, rx.robot) < deg.drop_rate as f64 {
@@ -67,6 +79,40 @@ pub fn receive(seed: u64, deg: &Degradation, rx: &Receiver, published: &[RadioMs
     for m in published {
         if fate(seed, deg, rx, m) == Fate::Delivered {
             inbox.push(*m);
+        }
+    }
+}
+
+/// Why [`RadioRing::accept`] refused a message received from the radio.
+/// Each names what no honest sender does; the sender is the message's own
+/// `sender` field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Refusal {
+    /// Its sender is no robot of the fleet.
+    UnknownSender,
+    /// Its position or goal is not a finite number.
+    NotFinite,
+    /// Published at a step after any the receiver can read before its slot
+    /// comes round again (a step near `u32::MAX`, say).
+    Future,
+    /// Published at a step the receiver has read already: it is never heard.
+    Past,
+    /// A second message of its sender for one step: each sender has one.
+    OverShare,
+}
+
+impl Refusal {
+    pub const ALL: [Refusal; 5] =
+        [Refusal::UnknownSender, Refusal::NotFinite, Refusal::Future, Refusal::Past, Refusal::OverShare];
+
+    /// A clause: why a message was refused.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Refusal::UnknownSender => "its sender is no robot of the fleet",
+            Refusal::NotFinite => "its position or goal is not a finite number",
+            Refusal::Future => "its step lies beyond the steps the delay allows",
+            Refusal::Past => "its step was read already",
+            Refusal::OverShare => "its sender had sent its one message of that step",
         }
     }
 }
@@ -119,28 +165,48 @@ impl RadioRing {
         self.slots[k].push(msg);
     }
 
-    /// Record a message received from the radio, whatever its step: a newer
-    /// step takes over the slot of the step one ring length older, a message
-    /// older than the ring is dropped. Messages of one step are
-    /// kept in sender order, so that the order they arrived in never matters.
-    /// False if the message was dropped (too old, or its step full).
-    pub fn insert(&mut self, msg: RadioMsg) -> bool {
+    /// The steps a message may be accepted for when the next step read is
+    /// `next` with `delay`: from `next - 1 - delay` (read next) to the last
+    /// step whose slot does not hold one still to be read.
+    pub fn window(&self, next: u32, delay: u32) -> std::ops::RangeInclusive<u32> {
+        let first = next.saturating_sub(1 + delay);
+        first..=first.saturating_add(self.slots.len() as u32 - 1)
+    }
+
+    /// Take in a message received from the radio, in a fleet of `robots`,
+    /// when the next step read is `next` with `delay` (see
+    /// [`RadioRing::window`]): the one way in for what another process
+    /// sent. A step in the window takes over the slot of the older step it
+    /// shares, which is read already; each sender has one message a step;
+    /// messages of one step are kept in sender order, so that the order
+    /// they arrived in never matters.
+    pub fn accept(&mut self, msg: RadioMsg, robots: u32, next: u32, delay: u32) -> Result<(), Refusal> {
+        if msg.sender >= robots.min(MAX_ROBOTS as u32) {
+            return Err(Refusal::UnknownSender);
+        }
+        if !msg.position.iter().chain(&msg.goal).all(|v| v.is_finite()) {
+            return Err(Refusal::NotFinite);
+        }
+        let window = self.window(next, delay);
+        if msg.step < *window.start() {
+            return Err(Refusal::Past);
+        }
+        if msg.step > *window.end() {
+            return Err(Refusal::Future);
+        }
         let k = self.slot(msg.step);
         if self.steps[k] != msg.step {
-            if self.steps[k] != u32::MAX && self.steps[k] > msg.step {
-                return false;
-            }
             self.slots[k].clear();
             self.steps[k] = msg.step;
         }
         let slot = &mut self.slots[k];
-        if slot.len() < slot.capacity() {
-            let at = slot.partition_point(|m| m.sender < msg.sender);
-            slot.insert(at, msg);
-            true
-        } else {
-            false
+        let at = slot.partition_point(|m| m.sender < msg.sender);
+        // One message per sender, fewer senders than the slot holds.
+        if slot.get(at).is_some_and(|m| m.sender == msg.sender) || slot.len() == slot.capacity() {
+            return Err(Refusal::OverShare);
         }
+        slot.insert(at, msg);
+        Ok(())
     }
 
     /// The messages read at `step` with `delay`: those published at
@@ -218,17 +284,68 @@ mod tests {
     }
 
     #[test]
-    fn insert_orders_by_sender_and_replaces_old_steps() {
+    fn accept_orders_by_sender_and_replaces_old_steps() {
         let mut ring = RadioRing::new();
         for sender in [5, 1, 3] {
-            let _ = ring.insert(msg(7, sender, 0.0));
+            ring.accept(msg(7, sender, 0.0), 10, 8, 0).unwrap();
         }
         assert_eq!(ring.readable(8, 0).iter().map(|m| m.sender).collect::<Vec<_>>(), vec![1, 3, 5]);
-        let later = 7 + (MAX_COMM_DELAY + 2).next_power_of_two();
-        let _ = ring.insert(msg(later, 2, 0.0));
-        assert!(ring.readable(8, 0).is_empty(), "the slot now holds a newer step");
-        let _ = ring.insert(msg(7, 9, 0.0));
-        assert_eq!(ring.readable(later + 1, 0).len(), 1, "a message older than the ring is dropped");
+        let len = (MAX_COMM_DELAY + 2).next_power_of_two();
+        assert_eq!(ring.accept(msg(7 + len, 2, 0.0), 10, 8, 0), Err(Refusal::Future), "its slot is still to be read");
+        ring.accept(msg(7 + len, 2, 0.0), 10, 9, 0).unwrap();
+        assert!(ring.readable(8, 0).is_empty(), "once step 7 is read, a newer step takes its slot");
+        assert_eq!(ring.accept(msg(7, 9, 0.0), 10, 9, 0), Err(Refusal::Past));
+        assert_eq!(ring.readable(len + 8, 0).len(), 1);
+    }
+
+    #[test]
+    fn steps_near_the_end_of_time_take_no_slot() {
+        // The attack of issue 31: a ring's worth of steps near u32::MAX.
+        let mut ring = RadioRing::new();
+        for k in 0..64 {
+            assert_eq!(ring.accept(msg(u32::MAX - k, 3, 0.0), 4, 12, 2), Err(Refusal::Future));
+        }
+        for step in 9..=12 {
+            ring.accept(msg(step, 1, 0.0), 4, 12, 2).unwrap();
+        }
+        for step in 9..=12 {
+            assert_eq!(ring.readable(step + 3, 2).len(), 1, "step {step} is still there");
+        }
+        // The window ends before the slot of the next step read comes round.
+        let w = ring.window(12, 2);
+        assert_eq!((*w.start(), *w.end() as usize), (9, 9 + ring.slots.len() - 1));
+        assert_eq!(ring.window(0, 5), 0..=(ring.slots.len() as u32 - 1));
+    }
+
+    #[test]
+    fn each_sender_has_one_message_a_step() {
+        let mut ring = RadioRing::new();
+        ring.accept(msg(5, 2, 1.0), 4, 6, 0).unwrap();
+        for _ in 0..300 {
+            assert_eq!(ring.accept(msg(5, 2, 9.0), 4, 6, 0), Err(Refusal::OverShare));
+        }
+        for sender in 4..304 {
+            assert_eq!(ring.accept(msg(5, sender, 0.0), 4, 6, 0), Err(Refusal::UnknownSender));
+        }
+        for sender in [0, 1, 3] {
+            ring.accept(msg(5, sender, 0.0), 4, 6, 0).unwrap();
+        }
+        let heard: Vec<_> = ring.readable(6, 0).iter().map(|m| (m.sender, m.position[0])).collect();
+        assert_eq!(heard, vec![(0, 0.0), (1, 0.0), (2, 1.0), (3, 0.0)], "the first of sender 2 is kept");
+    }
+
+    #[test]
+    fn numbers_that_are_not_finite_are_refused_and_never_in_range() {
+        let mut ring = RadioRing::new();
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            let m = RadioMsg { position: [bad, 0.0], ..msg(1, 0, 0.0) };
+            assert_eq!(ring.accept(m, 4, 2, 0), Err(Refusal::NotFinite));
+            let m = RadioMsg { goal: [0.0, bad], has_goal: 1, ..msg(1, 0, 0.0) };
+            assert_eq!(ring.accept(m, 4, 2, 0), Err(Refusal::NotFinite));
+            let m = RadioMsg { position: [0.0, bad], ..msg(1, 0, 0.0) };
+            assert_eq!(fate(9, &Degradation::default(), &rx(1, 0.0), &m), Fate::OutOfRange);
+        }
+        assert!(ring.readable(2, 0).is_empty());
     }
 
     #[test]

@@ -115,7 +115,8 @@ pub struct LaunchArgs {
     #[arg(long, hide = true, default_value_t = DEFAULT_MONITOR_POLL_MS)]
     pub monitor_poll_ms: u64,
     /// Test hook: make robot R's agent misbehave (`R=crash@STEP`,
-    /// `R=hang@STEP`, `R=stubborn`, `R=silent`).
+    /// `R=hang@STEP`, `R=stubborn`, `R=silent`, `R=mute-radio`,
+    /// `R=poison-radio`).
     #[arg(long, hide = true, value_parser = parse_misbehave)]
     pub misbehave: Vec<(usize, Misbehave)>,
     /// Benchmark baseline: the built-in agents notify the arena after every

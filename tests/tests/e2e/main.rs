@@ -16,6 +16,7 @@ mod live;
 mod payload;
 mod progress;
 mod python_agent;
+mod radio;
 mod recording;
 mod replay;
 mod sim_cli;
