@@ -87,12 +87,12 @@ fn read(path: &Path) -> Result<Recorded> {
     let mut setup: Setup =
         serde_json::from_value(value).with_context(|| format!("{p}: its run setup cannot be read"))?;
     setup.config.validate().with_context(|| format!("{p}: its run setup is refused"))?;
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {p}"))?;
     let (mut worlds, mut faults) = (BTreeMap::new(), Vec::new());
     // `/world` is protobuf (JSON in recordings made before it was): read by its channel's encoding.
     let mut decoder = fleet_monitor::decode::Decoder::default();
-    for m in mcap::MessageStream::new(&bytes).with_context(|| format!("cannot read {p}"))? {
-        let m = m.with_context(|| format!("cannot read {p}"))?;
+    // Read as a stream, up to the last whole chunk of a file whose monitor died.
+    for m in fleet_monitor::read::Messages::of(path, !report.closed)? {
+        let m = m?;
         match m.channel.topic.as_str() {
             "/world" => {
                 let w: WorldRow = decoder
@@ -110,8 +110,24 @@ fn read(path: &Path) -> Result<Recorded> {
                 }
                 let line: Line = serde_json::from_slice(&m.data)
                     .with_context(|| format!("{p}: an /events message cannot be read as a log line"))?;
-                if line.name == "fleet" {
-                    faults.extend(fault_event(&line.message));
+                if line.name == "fleet"
+                    && let Some(e) = fault_event(&line.message)
+                {
+                    let robot = match e {
+                        FaultEvent::Killed { robot, .. }
+                        | FaultEvent::Rejoined { robot, .. }
+                        | FaultEvent::Failed { robot, .. }
+                        | FaultEvent::Late { robot, .. } => Some(robot),
+                        FaultEvent::DropRate { .. } | FaultEvent::Range { .. } => None,
+                    };
+                    if let Some(robot) = robot.filter(|&r| r >= setup.config.robots) {
+                        bail!(
+                            "{p}: its event '{}' names robot {robot}, but the recorded run has robots 0..{}",
+                            line.message,
+                            setup.config.robots
+                        );
+                    }
+                    faults.push(e);
                 }
             }
             _ => {}
@@ -396,7 +412,8 @@ fn replay_into(
     setup.config.faults = fault_plan(&setup.config.faults, &recorded.faults, last)
         .with_context(|| format!("{} cannot be replayed", path.display()))?;
     radio_changes(&mut setup.config, &recorded.faults);
-    let ended = !matches!(recorded.ending, None | Some(Ending::CutShort { .. }) | Some(Ending::Stopped { .. }));
+    let ended =
+        !matches!(recorded.ending, None | Some(Ending::CutShort { .. } | Ending::Stopped { .. } | Ending::Died { .. }));
     if !ended {
         // Stopped (from the live view, say) or cut short: nothing after
         // the last step recorded is compared, so none is run, and a fault

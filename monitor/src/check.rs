@@ -4,16 +4,23 @@
 //! (channels, counts, duration, the run's configuration, how it ended and
 //! its result).
 //!
-//! The file is read record by record with the `mcap` crate's
-//! [`LinearReader`]: each chunk's CRC is checked over its decompressed
-//! records before any of them is decoded, and the summary's CRC at the
-//! footer; then the summary's chunk indexes are held against the chunks'
+//! The file is opened as [`crate::read::open`] does (a regular file that
+//! starts with the MCAP magic) and read as a stream, record by record, with
+//! the `mcap` crate's [`LinearReader`], a bounded piece at a time: each
+//! chunk's CRC is checked over its decompressed records before any of them
+//! is decoded, and the summary's CRC at the footer; then the summary (read
+//! from the footer back) has its chunk indexes held against the chunks'
 //! headers, and a second pass checks the data section's CRC. In that order,
 //! what is wrong in a chunk is named by chunk, though the data section's CRC
 //! covers the chunks too.
+//!
+//! A file without its closing magic that ends before its data end (its
+//! recorder was killed: it ends at a chunk, or inside one) is checked up to
+//! its last whole chunk, and its report says where it ends
+//! ([`Ending::Died`]); one that ends later is refused as truncated.
 
 use crate::decode::Decoder;
-use crate::recorder::CHUNK_SIZE;
+use crate::read::{MAX_RECORD_BYTES, Opened};
 use fleet_core::text::count;
 use mcap::McapError;
 use mcap::records::{ChunkHeader, Record, op};
@@ -21,15 +28,15 @@ use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOp
 use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
+use std::io::Read;
 use std::path::Path;
 
 /// An MCAP record's opcode (1 byte) and body length (8 bytes), before its body.
 const RECORD_PREFIX: usize = 1 + 8;
-/// The most a chunk may hold decompressed, and so the longest record in one:
-/// far more than the recorder's chunks (closed once past `CHUNK_SIZE`, by at
-/// most one message), and a bound on what a flipped bit in a chunk's sizes
-/// makes the verifier allocate.
-const MAX_CHUNK_BYTES: u64 = 64 * CHUNK_SIZE;
+/// The most a chunk may hold decompressed, and so the longest record in one.
+const MAX_CHUNK_BYTES: u64 = MAX_RECORD_BYTES;
+/// The most the verifier asks of a file at once.
+const READ_PIECE: usize = 1 << 20;
 /// The offset of the summary CRC in the footer's body (after the summary's
 /// start and the summary offsets' start).
 const FOOTER_CRC_AT: usize = 8 + 8;
@@ -41,6 +48,8 @@ pub enum VerifyError {
     Io { path: String, error: std::io::Error },
     #[error("{path} is not an MCAP file: {what}")]
     NotMcap { path: String, what: &'static str },
+    #[error("{path} is not a regular file but {kind}: a recording is read from a file")]
+    NotAFile { path: String, kind: &'static str },
     #[error("{path} is truncated or was not closed: {what}")]
     Truncated { path: String, what: String },
     #[error("{path} is corrupt: {what}")]
@@ -73,6 +82,11 @@ pub struct Crcs {
 pub struct Report {
     pub path: String,
     pub bytes: u64,
+    /// The file was closed (data end, summary, footer, closing magic); if
+    /// not (its recorder was killed), what is reported is what it holds up
+    /// to `read_bytes`, the end of its last whole chunk.
+    pub closed: bool,
+    pub read_bytes: u64,
     pub messages: u64,
     pub chunks: u32,
     pub crcs: Crcs,
@@ -108,6 +122,12 @@ pub enum Ending {
     /// if it recorded no world state).
     CutShort {
         why: Option<String>,
+        step: Option<u64>,
+    },
+    /// The recorder died before it closed the file (a killed monitor): the
+    /// file ends at its last whole chunk, whose last world state is of
+    /// `step` (none if it holds none).
+    Died {
         step: Option<u64>,
     },
 }
@@ -146,6 +166,13 @@ impl Ending {
                     None => format!("{why}, before the first step (the recording holds none)"),
                 }
             }
+            Ending::Died { step } => {
+                let what = "the monitor died before closing the file, which is read up to its last whole chunk";
+                match step {
+                    Some(step) => format!("ends at step {step}: {what}"),
+                    None => format!("ends before its first step: {what}"),
+                }
+            }
         }
     }
 }
@@ -155,29 +182,28 @@ impl Ending {
 enum Halt {
     Mcap { error: McapError, at: usize },
     Found(String),
+    Io(std::io::Error),
 }
 
-/// Run `reader` over `bytes`, fed as it asks, and hand every record it
-/// yields to `on_record` with its opcode, its offset and its body; the
-/// records lie one after the other from offset `first`. Returns where the
-/// last one ends.
+/// Run `reader` over `input`, fed as it asks, a bounded piece at a time,
+/// and hand every record it yields to `on_record` with its opcode, its
+/// offset and its body; the records lie one after the other from offset
+/// `first`. Returns where the last one ends.
 fn drive(
     reader: &mut LinearReader,
-    bytes: &[u8],
+    input: &mut impl Read,
     first: usize,
     mut on_record: impl FnMut(u8, usize, &[u8]) -> Result<(), String>,
 ) -> Result<usize, Halt> {
-    let mut fed = 0;
     let mut at = first;
     while let Some(event) = reader.next_event() {
         match event {
             Err(error) => return Err(Halt::Mcap { error, at }),
             Ok(LinearReadEvent::ReadRequest(need)) => {
-                // Never more than is there: a corrupt length may ask for anything.
-                let n = need.min(bytes.len() - fed);
-                reader.insert(n)[..n].copy_from_slice(&bytes[fed..fed + n]);
+                // Never more at once than a piece: a corrupt length may ask for anything.
+                let buf = reader.insert(need.clamp(1, READ_PIECE));
+                let n = input.read(buf).map_err(Halt::Io)?;
                 reader.notify_read(n);
-                fed += n;
             }
             Ok(LinearReadEvent::Record { opcode, data }) => {
                 on_record(opcode, at, data).map_err(Halt::Found)?;
@@ -203,6 +229,10 @@ struct Contents {
     decoder: Decoder,
     /// Messages per channel.
     counts: BTreeMap<u16, u64>,
+    /// The first and last message's log time.
+    times: Option<(u64, u64)>,
+    /// The step of the last world state.
+    last_world: Option<u64>,
     setup: Option<Value>,
     /// The `/run` channel's result record.
     run_result: Option<Value>,
@@ -229,11 +259,16 @@ impl Contents {
                     format!("a message is on channel {id}, which no channel record before it declares")
                 })?;
                 *self.counts.entry(id).or_default() += 1;
+                let t = header.log_time;
+                self.times = Some(self.times.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
                 let schema = self.schemas.get(schema_id).map(|(n, e, d)| (*schema_id, n.as_str(), e.as_str(), &d[..]));
                 let value = self
                     .decoder
                     .decode(encoding, schema, &data)
                     .map_err(|e| format!("a message on {topic} cannot be read: {e}"))?;
+                if topic == "/world" {
+                    self.last_world = value.get("step").and_then(Value::as_u64).or(self.last_world);
+                }
                 if topic == "/run" {
                     match value.get("kind").and_then(Value::as_str) {
                         Some("setup") => self.setup = value.get("setup").cloned(),
@@ -253,8 +288,8 @@ impl Contents {
 /// records match the CRC (checked before any of them is decoded) and fill
 /// exactly the size its header gives; then take in its records. Returns its
 /// header.
-fn check_chunk(k: usize, at: usize, record: &[u8], contents: &mut Contents) -> Result<ChunkHeader, String> {
-    let header = match mcap::parse_record(op::CHUNK, &record[RECORD_PREFIX..]) {
+fn check_chunk(k: usize, at: usize, body: &[u8], contents: &mut Contents) -> Result<ChunkHeader, String> {
+    let header = match mcap::parse_record(op::CHUNK, body) {
         Ok(Record::Chunk { header, .. }) => header,
         Ok(other) => {
             return Err(format!("chunk {k} (at byte {at}) reads as a record of opcode {:#04x}", other.opcode()));
@@ -283,7 +318,10 @@ fn check_chunk(k: usize, at: usize, record: &[u8], contents: &mut Contents) -> R
         .with_prevalidate_chunk_crcs(true)
         .with_record_length_limit(MAX_CHUNK_BYTES as usize);
     let mut reader = LinearReader::new_with_options(options);
-    let end = drive(&mut reader, record, 0, |opcode, inner, body| {
+    let mut prefix = [op::CHUNK; RECORD_PREFIX];
+    prefix[1..].copy_from_slice(&(body.len() as u64).to_le_bytes());
+    let mut record = std::io::Cursor::new(prefix).chain(body);
+    let end = drive(&mut reader, &mut record, 0, |opcode, inner, body| {
         contents.take(opcode, body).map_err(|what| format!("{place}, at byte {inner} of its records: {what}"))
     })
     .map_err(|halt| match halt {
@@ -292,6 +330,7 @@ fn check_chunk(k: usize, at: usize, record: &[u8], contents: &mut Contents) -> R
             format!("{place} fails its CRC: saved {saved:#010x}, computed {calculated:#010x}")
         }
         Halt::Mcap { error, .. } => format!("{place} cannot be read: {error}"),
+        Halt::Io(error) => format!("{place} cannot be read: {error}"),
     })?;
     // The reader decompresses exactly `size` bytes (failing if the stream
     // holds fewer) and checks the CRC over them; the records must fill them.
@@ -308,31 +347,40 @@ fn check_chunk(k: usize, at: usize, record: &[u8], contents: &mut Contents) -> R
 /// file has them); the summary's chunk indexes against the chunks' headers;
 /// every message decoding by its channel's encoding and schema (JSON, or
 /// protobuf through its FileDescriptorSet); and the
-/// per-channel counts of the statistics equal to the messages there.
+/// per-channel counts of the statistics equal to the messages there. A file
+/// whose recorder died is checked up to its last whole chunk (see the
+/// module's docs). The file is read as a stream: what is held at once is
+/// a chunk and what the report gathers, never the file.
 pub fn verify(path: &Path) -> Result<Report, VerifyError> {
-    let p = path.display().to_string();
-    let buf = std::fs::read(path).map_err(|error| VerifyError::Io { path: p.clone(), error })?;
-    if buf.len() < mcap::MAGIC.len() || &buf[..mcap::MAGIC.len()] != mcap::MAGIC {
-        return Err(VerifyError::NotMcap { path: p, what: "the MCAP magic is missing at its start" });
-    }
-    if &buf[buf.len() - mcap::MAGIC.len()..] != mcap::MAGIC {
-        return Err(VerifyError::Truncated { path: p, what: "the closing MCAP magic is missing".into() });
-    }
+    let mut opened = crate::read::open(path)?;
+    let p = opened.path.clone();
     let corrupt = |what: String| VerifyError::Corrupt { path: p.clone(), what };
     // First every record and chunk, and the summary's CRC: what is wrong in
     // a chunk is found there, by chunk, before the data section's CRC (which
     // covers the chunks too) is checked.
     let mut walk = Walk::default();
-    walk.records(&buf).map_err(|halt| corrupt(walk.describe(halt)))?;
-    let summary = mcap::Summary::read(&buf)
-        .map_err(|e| corrupt(format!("its summary cannot be read: {e}")))?
+    let read = walk.records(&mut opened);
+    if !opened.ends_with_magic {
+        return match read {
+            // Killed before it closed the file: it ends at a chunk or in one.
+            Err(Halt::Mcap { error: McapError::UnexpectedEof, at })
+                if walk.summary_start.is_none() && !walk.chunks.is_empty() =>
+            {
+                Ok(walk.unclosed(opened, at as u64))
+            }
+            Err(Halt::Found(what)) => Err(corrupt(what)),
+            _ => Err(VerifyError::Truncated { path: p, what: "the closing MCAP magic is missing".into() }),
+        };
+    }
+    read.map_err(|halt| corrupt(walk.describe(halt)))?;
+    let summary = crate::read::summary(&mut opened)?
         .ok_or_else(|| VerifyError::Truncated { path: p.clone(), what: "it has no summary section".into() })?;
     let stats = summary.stats.clone().ok_or_else(|| corrupt("its summary has no statistics".into()))?;
     walk.against(&summary, &stats).map_err(corrupt)?;
     // Then the data section's CRC, over everything before the data end: what
     // it finds lies outside the chunks' records and headers (a message
     // index, the header, metadata).
-    let data_crc = data_section_crc(&buf).map_err(|halt| corrupt(walk.describe(halt)))?;
+    let data_crc = data_section_crc(&mut opened).map_err(|halt| corrupt(walk.describe(halt)))?;
     walk.counts(&summary, &stats).map_err(corrupt)?;
 
     let mut channels: Vec<ChannelReport> = summary
@@ -349,7 +397,9 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
     let contents = walk.contents;
     Ok(Report {
         path: p,
-        bytes: buf.len() as u64,
+        bytes: opened.len,
+        closed: true,
+        read_bytes: opened.len,
         messages: stats.message_count,
         chunks: stats.chunk_count,
         crcs: Crcs { chunks: walk.chunks.len() as u32, data_section: data_crc != 0, summary: walk.summary_crc != 0 },
@@ -375,15 +425,16 @@ struct Walk {
 }
 
 impl Walk {
-    /// Read every record of `buf`, each chunk checked ([`check_chunk`]),
+    /// Read every record of the file, each chunk checked ([`check_chunk`]),
     /// the summary's CRC validated.
-    fn records(&mut self, buf: &[u8]) -> Result<usize, Halt> {
+    fn records(&mut self, opened: &mut Opened) -> Result<usize, Halt> {
         let options = LinearReaderOptions::default()
             .with_emit_chunks(true)
             .with_validate_summary_section_crc(true)
             .with_check_finishes_after_end_magic(true)
-            .with_record_length_limit(buf.len());
-        drive(&mut LinearReader::new_with_options(options), buf, mcap::MAGIC.len(), |opcode, at, body| {
+            .with_record_length_limit(opened.len.min(MAX_RECORD_BYTES) as usize);
+        let file = &mut opened.file;
+        drive(&mut LinearReader::new_with_options(options), file, mcap::MAGIC.len(), |opcode, at, body| {
             let len = RECORD_PREFIX + body.len();
             match opcode {
                 _ if self.summary_start.is_some() => {
@@ -394,7 +445,7 @@ impl Walk {
                 }
                 op::CHUNK => {
                     let k = self.chunks.len() + 1;
-                    let header = check_chunk(k, at, &buf[at..at + len], &mut self.contents)?;
+                    let header = check_chunk(k, at, body, &mut self.contents)?;
                     self.chunks.insert(at as u64, (k, len as u64, header));
                     Ok(())
                 }
@@ -408,6 +459,39 @@ impl Walk {
                     .map_err(|what| format!("the record at byte {at} (in the data section): {what}")),
             }
         })
+    }
+
+    /// The report of a file whose recorder died, read up to byte `end` (the
+    /// end of its last whole record): what its chunks hold.
+    fn unclosed(self, opened: Opened, end: u64) -> Report {
+        let contents = self.contents;
+        let mut channels: Vec<ChannelReport> = contents
+            .topics
+            .iter()
+            .map(|(id, (topic, encoding, schema))| ChannelReport {
+                topic: topic.clone(),
+                schema: contents.schemas.get(schema).map(|s| s.0.clone()).unwrap_or_default(),
+                encoding: encoding.clone(),
+                messages: contents.counts.get(id).copied().unwrap_or(0),
+            })
+            .collect();
+        channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+        let (start, end_t) = contents.times.unwrap_or((0, 0));
+        Report {
+            path: opened.path,
+            bytes: opened.len,
+            closed: false,
+            read_bytes: end,
+            messages: contents.counts.values().sum(),
+            chunks: self.chunks.len() as u32,
+            crcs: Crcs { chunks: self.chunks.len() as u32, data_section: false, summary: false },
+            start_s: start as f64 / 1e9,
+            end_s: end_t as f64 / 1e9,
+            channels,
+            setup: contents.setup,
+            result: None,
+            ended: Some(Ending::Died { step: contents.last_world }),
+        }
     }
 
     fn section(&self, at: usize) -> &'static str {
@@ -436,9 +520,10 @@ impl Walk {
                 format!("the record at byte {at} ({}) runs past the end of the file", self.section(at))
             }
             Halt::Mcap { error: McapError::RecordTooLarge { opcode, len }, at } => format!(
-                "the record at byte {at} ({}, opcode {opcode:#04x}) claims {len} bytes, more than the file holds",
+                "the record at byte {at} ({}, opcode {opcode:#04x}) claims {len} bytes, more than the file holds or a record may be ({MAX_RECORD_BYTES} bytes)",
                 self.section(at)
             ),
+            Halt::Io(error) => format!("it cannot be read: {error}"),
             Halt::Mcap { error, at } => {
                 format!("the record at byte {at} ({}) cannot be read: {error}", self.section(at))
             }
@@ -498,14 +583,18 @@ impl Walk {
     }
 }
 
-/// Validate the data section's CRC; returns the saved CRC (0: none).
-fn data_section_crc(buf: &[u8]) -> Result<u32, Halt> {
+/// Validate the data section's CRC (a second pass over the file); returns
+/// the saved CRC (0: none).
+fn data_section_crc(opened: &mut Opened) -> Result<u32, Halt> {
+    use std::io::Seek;
     let mut data_crc = 0;
     let options = LinearReaderOptions::default()
         .with_emit_chunks(true)
         .with_validate_data_section_crc(true)
-        .with_record_length_limit(buf.len());
-    drive(&mut LinearReader::new_with_options(options), buf, mcap::MAGIC.len(), |opcode, _, body| {
+        .with_record_length_limit(opened.len.min(MAX_RECORD_BYTES) as usize);
+    opened.file.seek(std::io::SeekFrom::Start(0)).map_err(Halt::Io)?;
+    let file = &mut opened.file;
+    drive(&mut LinearReader::new_with_options(options), file, mcap::MAGIC.len(), |opcode, _, body| {
         if opcode == op::DATA_END {
             data_crc = le_u32(body, 0);
         }
@@ -517,6 +606,18 @@ fn data_section_crc(buf: &[u8]) -> Result<u32, Halt> {
 impl Report {
     /// What `fleet verify` prints: the counts, and what was checked.
     pub fn verdict(&self) -> String {
+        if !self.closed {
+            let ending = self.ended.as_ref().map_or(String::new(), Ending::describe);
+            return format!(
+                "{}: {ending} (byte {} of {}): {} on {} in {}; checked: every chunk's CRC and decompressed size, a schema for every channel, every message decoding by its channel's encoding and schema (no summary, statistics or data section CRC: the file was never closed)",
+                self.path,
+                self.read_bytes,
+                self.bytes,
+                count(self.messages, "message"),
+                count(self.channels.len() as u64, "channel"),
+                count(self.chunks as u64, "chunk"),
+            );
+        }
         let crc = |checked: bool, what: &str| match checked {
             true => format!("the {what}'s CRC"),
             false => format!("no {what} CRC (the file has none)"),

@@ -4,7 +4,8 @@
 //! ([`schema`]: JSON Schemas, and a protobuf `FileDescriptorSet` for the
 //! bulk channels), the writer over any `Write + Seek`
 //! ([`recorder::Recorder`]), reading a recorded message back as a JSON
-//! value whatever its encoding ([`decode`]), and reading a recording back
+//! value whatever its encoding ([`decode`]), opening and streaming a
+//! recording for every reader ([`read`]), and reading a recording back
 //! to verify and inspect it ([`check`]). [`recording::Recording`] is the step-by-step feed
 //! both runners use: the monitor process ([`node`]) feeds it from the
 //! fleet's iceoryx2 services, `fleet sim --record` from the in-process
@@ -16,6 +17,7 @@ mod json;
 pub mod live;
 pub mod node;
 pub mod plot;
+pub mod read;
 pub mod recorder;
 pub mod recording;
 pub mod schema;

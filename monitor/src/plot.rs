@@ -196,16 +196,15 @@ fn read(recording: &Path) -> Result<Picture, PlotError> {
         .flatten()
         .map(|s| s as f32);
 
-    let bytes = std::fs::read(recording).map_err(|e| content(&e.to_string()))?;
+    let stream = crate::read::Messages::of(recording, !report.closed)?;
     let mut obstacles: Vec<(f32, f32, f32)> = Vec::new();
     let mut start: Option<Vec<Attractor>> = None;
     let mut tracks: Vec<Track> = Vec::new();
     let mut steps = 0;
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| content(&e.to_string()))?;
     // `/world` is protobuf (JSON in older recordings): read by its channel's encoding.
     let mut decoder = crate::decode::Decoder::default();
     for m in stream {
-        let m = m.map_err(|e| content(&e.to_string()))?;
+        let m = m?;
         match m.channel.topic.as_str() {
             "/scene/static" if obstacles.is_empty() => {
                 let scene: Scene = serde_json::from_slice(&m.data).map_err(|e| content(&format!("/scene: {e}")))?;

@@ -10,9 +10,12 @@
 //! step and before the world state of its own step (as the recorder orders
 //! them).
 
+use crate::read::{MAX_RECORD_BYTES, Messages, Opened};
 use crate::recorder::{Compression, write_options};
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;
+use std::io::{Read, Seek, SeekFrom};
+use std::iter::Peekable;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -20,53 +23,72 @@ use std::sync::Arc;
 /// recorder's: `/perception` comes after `/events`).
 const AFTER: &str = "/events";
 
-/// The messages of `topic` in `path`, in file order.
-fn messages_of<'a>(bytes: &'a [u8], path: &Path, topic: &str) -> Result<Vec<mcap::Message<'a>>> {
-    let mut out = Vec::new();
-    for m in mcap::MessageStream::new(bytes).with_context(|| format!("cannot read {}", path.display()))? {
-        let m = m.with_context(|| format!("cannot read {}", path.display()))?;
-        if m.channel.topic == topic {
-            out.push(m);
-        }
+/// The metadata record `index` points at in `opened`.
+fn metadata(opened: &mut Opened, index: &mcap::records::MetadataIndex) -> Result<mcap::records::Metadata> {
+    let p = &opened.path;
+    if index.length > MAX_RECORD_BYTES || index.offset.saturating_add(index.length) > opened.len {
+        bail!("{p}: its summary indexes a metadata record of {} bytes at byte {}", index.length, index.offset);
     }
-    Ok(out)
+    let mut record = vec![0; index.length as usize];
+    opened.file.seek(SeekFrom::Start(index.offset)).with_context(|| format!("cannot read {p}"))?;
+    opened.file.read_exact(&mut record).with_context(|| format!("cannot read {p}"))?;
+    match record.split_first().map(|(&op, rest)| (op, rest.get(8..))) {
+        Some((mcap::records::op::METADATA, Some(body))) => {
+            match mcap::parse_record(mcap::records::op::METADATA, body) {
+                Ok(mcap::records::Record::Metadata(m)) => Ok(m),
+                _ => bail!("{p}: the metadata record at byte {} cannot be read", index.offset),
+            }
+        }
+        _ => bail!("{p}: there is no metadata record at byte {}", index.offset),
+    }
 }
 
 /// Write `out`: all of `original` plus channel `topic` of `donor`, zstd
 /// compressed. Returns how many messages were added. `out` must not exist
-/// (it is created new, never overwritten).
+/// (it is created new, never overwritten). Both files are read as streams,
+/// side by side.
 pub fn add_channel(original: &Path, donor: &Path, topic: &str, out: &Path) -> Result<u64> {
-    let bytes = std::fs::read(original).with_context(|| format!("cannot read {}", original.display()))?;
-    let donor_bytes = std::fs::read(donor).with_context(|| format!("cannot read {}", donor.display()))?;
-    let added = messages_of(&donor_bytes, donor, topic)?;
-    let summary = mcap::Summary::read(&bytes)
-        .with_context(|| format!("cannot read {}", original.display()))?
-        .with_context(|| format!("{} has no summary", original.display()))?;
+    let mut opened = crate::read::open(original)?;
+    let summary =
+        crate::read::summary(&mut opened)?.with_context(|| format!("{} has no summary", original.display()))?;
     if summary.channels.values().any(|c| c.topic == topic) {
         bail!("{} has a channel {topic} already", original.display());
     }
+    let metadata = summary.metadata_indexes.iter().map(|ix| metadata(&mut opened, ix)).collect::<Result<Vec<_>>>()?;
+    opened.file.seek(SeekFrom::Start(0)).with_context(|| format!("cannot read {}", original.display()))?;
+    let added = Messages::of(donor, false)?.filter(|m| m.as_ref().map_or(true, |m| m.channel.topic == topic));
     let file = std::fs::OpenOptions::new()
         .write(true)
         .create_new(true)
         .open(out)
         .with_context(|| format!("cannot create {}", out.display()))?;
-    let written = write(&bytes, &summary, &added, std::io::BufWriter::new(file));
+    let originals = Messages::new(opened, false);
+    let written = write(&metadata, &summary, originals, added.peekable(), std::io::BufWriter::new(file));
     if written.is_err() {
         let _ = std::fs::remove_file(out);
     }
     written.with_context(|| format!("cannot write {}", out.display()))
 }
 
+/// One message read, or why none could be.
+type Item = Result<mcap::Message<'static>, crate::check::VerifyError>;
+
 fn write<W: std::io::Write + std::io::Seek>(
-    bytes: &[u8],
+    metadata: &[mcap::records::Metadata],
     summary: &mcap::Summary,
-    added: &[mcap::Message<'_>],
+    originals: impl Iterator<Item = Item>,
+    mut next: Peekable<impl Iterator<Item = Item>>,
     to: W,
 ) -> Result<u64> {
     let mut w = write_options(Compression::Zstd).create(to)?;
-    for index in &summary.metadata_indexes {
-        w.write_metadata(&mcap::read::metadata(bytes, index)?)?;
+    for m in metadata {
+        w.write_metadata(m)?;
     }
+    // (A donor that cannot be read says so at its first message.)
+    let first_added = match next.peek() {
+        Some(Ok(m)) => Some(m.channel.clone()),
+        _ => None,
+    };
     // Channels in the original's order, the new one after AFTER (or last).
     let mut ids: BTreeMap<u16, u16> = BTreeMap::new();
     let mut added_id = None;
@@ -83,15 +105,14 @@ fn write<W: std::io::Write + std::io::Seek>(
     for (id, c) in channels {
         ids.insert(*id, add(&mut w, c)?);
         if c.topic == AFTER
-            && let Some(m) = added.first()
+            && let Some(first) = &first_added
         {
-            added_id = Some(add(&mut w, &m.channel)?);
+            added_id = Some(add(&mut w, first)?);
         }
     }
-    if let (None, Some(m)) = (added_id, added.first()) {
-        added_id = Some(add(&mut w, &m.channel)?);
+    if let (None, Some(first)) = (added_id, &first_added) {
+        added_id = Some(add(&mut w, first)?);
     }
-    let mut next = added.iter().peekable();
     let put = |w: &mut mcap::Writer<W>, m: &mcap::Message<'_>, channel_id: u16| {
         let header = mcap::records::MessageHeader {
             channel_id,
@@ -101,18 +122,26 @@ fn write<W: std::io::Write + std::io::Seek>(
         };
         w.write_to_known_channel(&header, &m.data)
     };
-    for m in mcap::MessageStream::new(bytes)? {
+    let mut added = 0;
+    for m in originals {
         let m = m?;
         // Before a later step's messages, and before its own step's world state.
         let world = m.channel.topic == "/world";
-        while let Some(a) = next.next_if(|a| a.log_time < m.log_time || (world && a.log_time == m.log_time)) {
-            put(&mut w, a, added_id.unwrap_or_default())?;
+        while let Some(a) = next
+            .next_if(|a| a.as_ref().map_or(true, |a| a.log_time < m.log_time || (world && a.log_time == m.log_time)))
+        {
+            put(&mut w, &a?, added_id.unwrap_or_default())?;
+            added += 1;
         }
-        put(&mut w, &m, ids[&m.channel.id])?;
+        let id = *ids
+            .get(&m.channel.id)
+            .with_context(|| format!("a message on channel {}, which the summary does not hold", m.channel.id))?;
+        put(&mut w, &m, id)?;
     }
     for a in next {
-        put(&mut w, a, added_id.unwrap_or_default())?;
+        put(&mut w, &a?, added_id.unwrap_or_default())?;
+        added += 1;
     }
     w.finish()?;
-    Ok(added.len() as u64)
+    Ok(added)
 }

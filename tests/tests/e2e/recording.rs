@@ -372,10 +372,73 @@ fn a_killed_monitor_leaves_a_readable_file_and_the_fleet_carries_on() {
     assert!(steps.len() > 100, "only {} world states readable", steps.len());
     assert_eq!(steps, (0..steps.len() as u64).collect::<Vec<_>>(), "world states in order from the start");
     assert!((steps.len() as u64) < v["steps"].as_u64().unwrap(), "the file ends before the run did");
-    let r = fleet(&["verify", p], Duration::from_secs(60));
-    assert_eq!(r.code, Some(1));
-    assert!(r.stderr.contains("truncated"), "{}", r.stderr);
     assert_clean(&id);
+    // Every reader of fleet's reads it up to its last whole chunk.
+    let last = *steps.last().unwrap();
+    let died = format!("ends at step {last}: the monitor died before closing the file");
+    let r = fleet(&["verify", p], Duration::from_secs(60));
+    r.ok();
+    assert!(r.stdout.starts_with(&format!("{p}: {died}")), "{}", r.stdout);
+    let j = fleet(&["verify", "--json", p], Duration::from_secs(60)).json();
+    assert_eq!(j["ended"], serde_json::json!({"how": "died", "step": last}), "{j}");
+    assert_eq!(j["closed"], false, "{j}");
+    assert!(j["read_bytes"].as_u64() <= j["bytes"].as_u64() && j["messages"].as_u64() > Some(100), "{j}");
+    let i = fleet(&["inspect", p], Duration::from_secs(60));
+    i.ok();
+    assert!(i.stdout.lines().any(|l| l.starts_with(&format!("ended: {died}"))), "{}", i.stdout);
+    let svg = dir.file("cut.svg");
+    let drawn = fleet(&["plot", p, "-o", svg.to_str().unwrap()], Duration::from_secs(60));
+    drawn.ok();
+    assert!(drawn.stdout.contains(&format!("(1 robot, {last} steps)")), "{}", drawn.stdout);
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"), "a picture");
+    let replayed = fleet(&["replay", p], Duration::from_secs(120));
+    replayed.ok();
+    assert!(replayed.stdout.trim().ends_with(&format!("all {last} steps match")), "{}", replayed.stdout);
+}
+
+/// What no reader takes: a file that is not a regular one (a FIFO, which
+/// must not block the reader, a device that never ends, a folder), and a
+/// 2 GB file that is not MCAP, refused after its first bytes: at most
+/// 64 MB of memory (`/usr/bin/time -f %M`, where the machine has it).
+#[test]
+fn readers_refuse_what_is_no_recording_without_reading_it() {
+    let dir = Temp::new("notafile");
+    let fifo = dir.file("fifo.mcap");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success());
+    let big = dir.file("big.mcap");
+    let f = std::fs::File::create(&big).unwrap();
+    f.set_len(2 << 30).unwrap();
+    drop(f);
+    let (fifo_s, big_s, dir_s) = (fifo.to_str().unwrap(), big.to_str().unwrap(), dir.0.to_str().unwrap());
+    let picture = dir.file("never.svg");
+    for (file, needle) in [
+        (fifo_s, "is not a regular file but a FIFO"),
+        ("/dev/zero", "is not a regular file but a character device"),
+        (dir_s, "is not a regular file but a directory"),
+        (big_s, "is not an MCAP file: the MCAP magic is missing at its start"),
+    ] {
+        for cmd in ["verify", "inspect", "plot", "replay"] {
+            let mut args = vec![cmd, file];
+            if cmd == "plot" {
+                args.extend(["-o", picture.to_str().unwrap()]);
+            }
+            let r = fleet(&args, Duration::from_secs(30));
+            assert_eq!(r.code, Some(1), "{cmd} {file}: {}", r.stderr);
+            assert!(r.stderr.contains(&format!("{file} {needle}")), "{cmd} {file}: {}", r.stderr);
+        }
+    }
+    if std::path::Path::new("/usr/bin/time").exists() {
+        let out = std::process::Command::new("/usr/bin/time")
+            .args(["-f", "%M"])
+            .arg(crate::harness::fleet_bin())
+            .args(["verify", big_s])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let kb: u64 = stderr.lines().last().and_then(|l| l.trim().parse().ok()).unwrap_or_else(|| panic!("{stderr}"));
+        assert!(kb < 64 * 1024, "verify of a 2 GB file held {kb} kB");
+    }
 }
 
 /// SIGKILL the arena of a recorded fleet in the middle of its run: the

@@ -193,6 +193,27 @@ fn files_that_cannot_be_replayed_are_refused_named() {
     assert_eq!(code, Some(1));
     assert!(err.contains("holds no run setup"), "{err}");
 
+    // A tampered event: robot 999's late command, in a fleet of two.
+    let tampered = dir.path("tampered.mcap");
+    let mut once = true;
+    rewrite(&good, &tampered, |topic, v| match topic {
+        "/events" if std::mem::take(&mut once) => {
+            let mut v = v.clone();
+            (v["name"], v["message"]) = ("fleet".into(), "robot 999's command for step 3 came late".into());
+            Edit::Replace(v)
+        }
+        _ => Edit::Keep,
+    });
+    let (code, _, err) = replay(&tampered, &[]);
+    assert_eq!(code, Some(1));
+    assert!(
+        err.contains(
+            "its event 'robot 999's command for step 3 came late' names robot 999, but the recorded run has robots 0..2"
+        ),
+        "{err}"
+    );
+    assert!(!err.contains("--kill"), "{err}");
+
     // A robot of a fleet ran an agent of its own: its recording says so,
     // and a replay (which would run the built-in controller) refuses it.
     let id = fleet_id("replay-own");
