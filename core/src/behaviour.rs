@@ -143,6 +143,10 @@ pub struct Cond {
 
 /// The most conditions one transition's `when` may list.
 pub const MAX_CONDS: usize = 4;
+/// The most states a behaviour may have: far more than a reactive robot
+/// needs (the shipped ones have five), and a bound on the work of reading
+/// a file, whose rules name states by name.
+pub const MAX_STATES: usize = 64;
 
 /// One transition: when every condition holds, go to state `to`.
 #[derive(Clone, Debug, PartialEq)]
@@ -564,6 +568,9 @@ impl Reader<'_> {
                 .map(|l| l.get_ref().parse::<CommLevel>().map_err(|e| self.error(l.span(), e)))
                 .collect::<Result<_, _>>()?,
         };
+        if let Some(extra) = doc.states.get_ref().keys().nth(MAX_STATES) {
+            return Err(self.error(extra.span(), format!("more than {MAX_STATES} states")));
+        }
         let names: Vec<&str> = doc.states.get_ref().keys().map(|k| k.get_ref().as_str()).collect();
         if names.is_empty() {
             return Err(self.error(doc.states.span(), "the behaviour has no state"));

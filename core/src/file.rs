@@ -1,6 +1,11 @@
 //! What the project's own TOML files (behaviours, worlds) share: an error
 //! that names the file, line and column; reading and parsing with it; and
 //! a per-process cache by path (a sweep's runs name their file by path).
+//!
+//! Such a file may come from anyone: [`read`] refuses one larger than
+//! [`MAX_FILE_BYTES`] (or not a regular file) before reading it, and
+//! [`Lines`] finds a line and column in time logarithmic in the file, so
+//! that naming where each of many entries was written stays linear.
 
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
@@ -26,6 +31,32 @@ impl At {
     }
 }
 
+/// Where lines begin in one text: line and column of many spans without
+/// reading the text from its start for each.
+pub struct Lines {
+    starts: Vec<usize>,
+}
+
+impl Lines {
+    pub fn new(text: &str) -> Lines {
+        let starts = std::iter::once(0).chain(text.match_indices('\n').map(|(i, _)| i + 1)).collect();
+        Lines { starts }
+    }
+
+    /// [`At::of`] `text` (the text these lines are of) and `span`.
+    pub fn at(&self, text: &str, span: Range<usize>) -> At {
+        let at = span.start.min(text.len());
+        let line = self.starts.partition_point(|&s| s <= at);
+        let begins = self.starts[line - 1];
+        let column = text.get(begins..at).map_or(at - begins, |l| l.chars().count()) + 1;
+        At { line, column }
+    }
+}
+
+/// The largest behaviour or world file read: far more than any needs (a
+/// world of 128 robots and 256 obstacles, commented, is some 30 kB).
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
 /// A file refused: where, and what is wrong (line and column 0: the file
 /// as a whole, one that cannot be read).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -48,14 +79,29 @@ impl FileError {
     }
 }
 
-/// The text of file `path`; `what` names the kind of file in the error.
+/// The text of file `path`, a regular file of at most [`MAX_FILE_BYTES`];
+/// `what` names the kind of file in the error.
 pub fn read(path: &Path, what: &str) -> Result<String, FileError> {
-    std::fs::read_to_string(path).map_err(|e| FileError {
-        origin: path.display().to_string(),
-        line: 0,
-        column: 0,
-        message: format!("cannot read the {what}: {e}"),
-    })
+    use std::io::Read;
+    let refuse = |message: String| FileError { origin: path.display().to_string(), line: 0, column: 0, message };
+    let cannot = |e: std::io::Error| refuse(format!("cannot read the {what}: {e}"));
+    let meta = std::fs::metadata(path).map_err(cannot)?;
+    if !meta.is_file() {
+        return Err(refuse(format!("the {what} is not a regular file")));
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(refuse(format!(
+            "the {what} holds {} bytes, more than the {MAX_FILE_BYTES} one may hold",
+            meta.len()
+        )));
+    }
+    let mut text = String::new();
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    file.take(MAX_FILE_BYTES + 1).read_to_string(&mut text).map_err(cannot)?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(refuse(format!("the {what} holds more than the {MAX_FILE_BYTES} bytes one may hold")));
+    }
+    Ok(text)
 }
 
 /// `text` parsed as TOML into `T`; `origin` names it in the error.

@@ -134,11 +134,21 @@ struct RobotDoc {
 struct Reader<'a> {
     text: &'a str,
     origin: &'a str,
+    lines: file::Lines,
 }
 
 impl Reader<'_> {
     fn at(&self, span: Range<usize>) -> At {
-        At::of(self.text, span)
+        self.lines.at(self.text, span)
+    }
+
+    /// Refuse `entries` if there are more than `max`, naming the first too
+    /// many: before any of them is read.
+    fn at_most<T>(&self, entries: &[Spanned<T>], max: usize, what: &str) -> Result<(), WorldFileError> {
+        match entries.get(max) {
+            Some(extra) => Err(self.error(extra.span(), format!("more than {max} {what}"))),
+            None => Ok(()),
+        }
     }
 
     fn error(&self, span: Range<usize>, message: impl Into<String>) -> WorldFileError {
@@ -209,10 +219,17 @@ impl WorldFile {
 
     /// Read world-file text; `origin` names it in errors. Refuses unknown
     /// keys, missing ones, values of the wrong kind, values that are not
-    /// finite, and lengths and masses that are not positive.
+    /// finite, lengths and masses that are not positive, and more robots,
+    /// obstacles or attractors than a run takes (before reading any). Takes
+    /// time linear in the text.
     pub fn parse(text: &str, origin: &str) -> Result<WorldFile, WorldFileError> {
-        let r = Reader { text, origin };
+        let r = Reader { text, origin, lines: file::Lines::new(text) };
         let doc: FileDoc = file::parse(text, origin)?;
+        r.at_most(doc.robots.get_ref(), MAX_ROBOTS, "robots")?;
+        r.at_most(&doc.obstacles, MAX_OBSTACLES, "obstacles")?;
+        if let Some(a) = &doc.attractors {
+            r.at_most(a.get_ref(), MAX_ATTRACTORS, "attractors")?;
+        }
         let obstacles = doc
             .obstacles
             .iter()
@@ -507,6 +524,57 @@ start = [33.0, 32.0]
 start = [31.0, 32.0]
 heading = [-1.0, 0.0]
 ";
+
+    /// 16,000 entries of each kind (the file fuzzer's 4.5 s): each refused
+    /// by its count, naming the first entry too many, in linear time; and
+    /// 16,000 entries' lines and columns found in linear time.
+    #[test]
+    fn many_entries_are_refused_by_their_count_in_linear_time() {
+        let head = "arena_size = 64\nhome = [32, 32]\n";
+        let one = [
+            ("robots", "[[robots]]\nstart = [33.0, 32.0]\n", MAX_ROBOTS),
+            ("obstacles", "[[obstacles]]\ncentre = [4.0, 4.0]\nradius = 1.0\n", MAX_OBSTACLES),
+            ("attractors", "[[attractors]]\nposition = [12.0, 50.0]\nmass = 5.0\n", MAX_ATTRACTORS),
+        ];
+        for (what, entry, max) in one {
+            let mut text = head.to_string() + &entry.repeat(16_000);
+            if what != "robots" {
+                text += one[0].1;
+            }
+            let started = std::time::Instant::now();
+            let e = WorldFile::parse(&text, "w.toml").unwrap_err();
+            let took = started.elapsed();
+            let line = 3 + max * entry.lines().count();
+            assert_eq!(e.to_string(), format!("w.toml:{line}:1: more than {max} {what}"));
+            // Quadratic, as before: seconds; linear: milliseconds.
+            assert!(took < std::time::Duration::from_secs(1), "{what}: {took:?}");
+        }
+        let text = "ab\n".repeat(16_000) + "é";
+        let lines = file::Lines::new(&text);
+        for k in 0..16_000 {
+            assert_eq!(lines.at(&text, 3 * k + 1..3 * k + 2), At { line: k + 1, column: 2 });
+        }
+        for at in [0, 1, 2, 3, 4, 47_999, 48_000, text.len(), text.len() + 5] {
+            assert_eq!(lines.at(&text, at..at), At::of(&text, at..at), "byte {at}");
+        }
+    }
+
+    #[test]
+    fn a_file_too_large_is_refused_before_it_is_read() {
+        let dir = std::env::temp_dir().join(format!("fleet-world-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let big = dir.join("big.toml");
+        let f = std::fs::File::create(&big).unwrap();
+        f.set_len(file::MAX_FILE_BYTES + 1).unwrap();
+        let e = WorldFile::from_file(&big).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("holds {} bytes, more than the {}", file::MAX_FILE_BYTES + 1, file::MAX_FILE_BYTES)),
+            "{e}"
+        );
+        let e = WorldFile::from_file(&dir).unwrap_err().to_string();
+        assert!(e.ends_with("the world file is not a regular file"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     fn refused(text: &str, task: Task) -> String {
         let e = match WorldFile::parse(text, "w.toml") {
