@@ -128,13 +128,22 @@ impl Obstacles {
 }
 
 /// `v` scaled down to length `max` if it is longer; zero for non-finite input.
+/// A vector whose squared length is past `f32::MAX` (a component past about
+/// 1.8e19) is scaled down first, so that it is capped too, not zeroed.
 #[inline]
 pub fn clamp_length(v: Vec2, max: f32) -> Vec2 {
     if !v.is_finite() {
         return Vec2::ZERO;
     }
     let l2 = v.length_squared();
-    if l2 > max * max { v * (max / l2.sqrt()) } else { v }
+    if l2 <= max * max {
+        v
+    } else if l2.is_finite() {
+        v * (max / l2.sqrt())
+    } else {
+        let u = v / v.abs().max_element();
+        u * (max / u.length())
+    }
 }
 
 /// Move a point from `p` by `v`, sliding along obstacle surfaces (grown by
@@ -301,6 +310,13 @@ mod tests {
         assert_eq!(clamp_length(Vec2::new(f32::NAN, 1.0), 2.0), Vec2::ZERO);
         assert_eq!(clamp_length(Vec2::new(3.0, 4.0), 2.0), Vec2::new(1.2, 1.6));
         assert_eq!(clamp_length(Vec2::new(0.3, 0.4), 2.0), Vec2::new(0.3, 0.4));
+        // Past ~1.8e19 the squared length overflows: still capped, not zeroed.
+        assert_eq!(clamp_length(Vec2::new(1e30, 0.0), 2.0), Vec2::new(2.0, 0.0));
+        assert_eq!(clamp_length(Vec2::new(0.0, -f32::MAX), 2.0), Vec2::new(0.0, -2.0));
+        let v = clamp_length(Vec2::new(3e19, 4e19), 2.0);
+        assert!((v - Vec2::new(1.2, 1.6)).length() < 1e-6, "{v}");
+        let v = clamp_length(Vec2::splat(f32::MAX), 2.0);
+        assert!((v.length() - 2.0).abs() < 1e-6 && v.x == v.y, "{v}");
     }
 
     #[test]

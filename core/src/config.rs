@@ -83,6 +83,10 @@ pub enum ConfigError {
     ProfileCount { given: usize, robots: usize },
     #[error("--kill names robot {robot}, but the fleet has robots 0..{robots}")]
     KillRobot { robot: usize, robots: usize },
+    #[error("a late command of robot {robot} at step {step} names a robot outside the fleet's 0..{robots}")]
+    LateRobot { robot: usize, step: u32, robots: usize },
+    #[error("a rejoin of robot {robot} at step {step} names a robot outside the fleet's 0..{robots}")]
+    RejoinRobot { robot: usize, step: u32, robots: usize },
     #[error("--kill at step {step} is past the end of the run (max steps {max_steps})")]
     KillStep { step: u32, max_steps: u32 },
     #[error("robot {robot} is killed at step {step} while it is still down from an earlier kill")]
@@ -272,11 +276,11 @@ impl FaultPlan {
         self.late.sort_by_key(|l| (l.step, l.robot));
         self.late.dedup();
         if let Some(l) = self.late.iter().find(|l| l.robot >= robots) {
-            return Err(ConfigError::KillRobot { robot: l.robot, robots });
+            return Err(ConfigError::LateRobot { robot: l.robot, step: l.step, robots });
         }
         for r in &self.rejoins {
             if r.robot >= robots {
-                return Err(ConfigError::KillRobot { robot: r.robot, robots });
+                return Err(ConfigError::RejoinRobot { robot: r.robot, step: r.step, robots });
             }
             if r.step > max_steps {
                 return Err(ConfigError::KillStep { step: r.step, max_steps });
