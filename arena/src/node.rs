@@ -43,12 +43,13 @@ use fleet_core::channels::{
     Role, SHUTDOWN_EVENT, Subscriber, TICK_EVENT, WaitMode, event_id, spin_until,
 };
 use fleet_core::config::{Kill, Setup};
+use fleet_core::identity::{Roster, Verdict};
 use fleet_core::latency::{LatencyReport, Profiler, now_ns};
 use fleet_core::result::RunResult;
 use fleet_core::wake::StepCount;
 use fleet_core::wire::{
-    AttractorTruth, Command, Control, ControlKind, EventKind, FailReason, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus,
-    PROTOCOL_VERSION, Perception, RobotStamps, RobotTruth, StepLatency, WorldState,
+    AgentRoster, AttractorTruth, Command, Control, ControlKind, EventKind, FailReason, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus,
+    PROTOCOL_VERSION, Perception, Port, RadioMsg, RobotStamps, RobotTruth, StepLatency, WorldState,
 };
 use iceoryx2::prelude::Node;
 use serde::{Deserialize, Serialize};
@@ -100,6 +101,10 @@ pub struct ArenaArgs {
 /// Room for the live view's controls of one step boundary, made before the
 /// first step (more grow it: they come from a person, not every step).
 const LIVE_CONTROLS: usize = 64;
+/// Foreign publishers named on the events (each once); past these the
+/// arena only counts their samples: a hostile agent that makes publisher
+/// after publisher does not flood the recording.
+const FOREIGN_NAMED: u32 = 32;
 /// How often a paused arena looks for its resumption.
 const PAUSE_POLL: Duration = Duration::from_millis(100);
 
@@ -142,6 +147,11 @@ pub struct ArenaReport {
     /// kept from notifying for a whole deadline, or a notification is lost).
     #[serde(default)]
     pub unwoken_steps: u64,
+    /// Commands and hellos dropped because they came from a process that
+    /// is not the agent the launcher started for the robot they name
+    /// ([`fleet_core::identity`]).
+    #[serde(default)]
+    pub foreign_samples: u64,
 }
 
 fn wall_ns() -> u64 {
@@ -157,6 +167,10 @@ struct ArenaPorts {
     hello: Subscriber<Hello>,
     control: Subscriber<Control>,
     world: Publisher<WorldState>,
+    /// Which process speaks for each robot, for the agents.
+    roster: Publisher<AgentRoster>,
+    /// The radio, only to name who sends in another's name.
+    radio: Subscriber<RadioMsg>,
     /// With `--latency`: each step's samples.
     latency: Option<Publisher<StepLatency>>,
     events: Publisher<FleetEvent>,
@@ -184,6 +198,8 @@ impl ArenaPorts {
         let hello = channels::subscriber(&channels::hello(&node, fleet)?)?;
         let control = channels::subscriber(&channels::control(&node, fleet)?)?;
         let world = channels::publisher(&channels::world(&node, fleet)?)?;
+        let roster = channels::publisher(&channels::roster(&node, fleet)?)?;
+        let radio = channels::subscriber(&channels::radio(&node, fleet)?)?;
         let latency = latency.then(|| channels::publisher(&channels::latency(&node, fleet)?)).transpose()?;
         let events = channels::publisher(&channels::fleet_events(&node, fleet)?)?;
         let tick = channels::notifier(&channels::tick(&node, fleet)?)?;
@@ -199,6 +215,8 @@ impl ArenaPorts {
             hello,
             control,
             world,
+            roster,
+            radio,
             latency,
             events,
             tick,
@@ -225,7 +243,7 @@ impl ArenaPorts {
             .slices
             .iter()
             .map(|p| p as &dyn UpdateConnections)
-            .chain([&self.world as &dyn UpdateConnections, &self.events])
+            .chain([&self.world as &dyn UpdateConnections, &self.events, &self.roster])
             .chain(self.latency.iter().map(|p| p as &dyn UpdateConnections))
             .collect();
         for p in publishers {
@@ -259,7 +277,11 @@ impl ArenaPorts {
         Ok(())
     }
 
-    /// Take every command, announcement and control message that has come.
+    /// Take every control message, announcement and command that has come
+    /// (controls first: they say which process is whose agent). Only the
+    /// launcher's side sends controls, and only a robot's own agent speaks
+    /// for it ([`fleet_core::identity`]): anything else is dropped, counted,
+    /// and named once per publisher.
     fn pump(
         &self,
         inputs: &mut Inputs,
@@ -269,9 +291,56 @@ impl ArenaPorts {
         args: &ArenaArgs,
     ) -> Result<(), ChannelError> {
         let n = inputs.fresh.len();
+        while let Some(s) = self.control.receive().map_err(channels::failed("receive a control message"))? {
+            let m = *s.payload();
+            let i = m.robot as usize;
+            if !inputs.roster.is_launcher_side(channels::publisher_pid(s.header().publisher_id())) {
+                inputs.foreign_controls += 1;
+                continue;
+            }
+            match ControlKind::try_from(m.kind) {
+                Ok(ControlKind::Killed) if i < n => inputs.killed[i] = true,
+                Ok(ControlKind::AgentExited) if i < n => inputs.exited[i] = true,
+                Ok(ControlKind::AgentStarted) if i < n => {
+                    inputs.roster.started(i, m.step, m.pid());
+                    self.publish_roster(&inputs.roster)?;
+                }
+                Ok(ControlKind::NoRestart) if i < n => {
+                    inputs.no_restart[i] = true;
+                    self.emit(EventKind::RestartsSpent, t, i, m.step, 0)?;
+                }
+                Ok(ControlKind::Stop) => inputs.stop = true,
+                Ok(ControlKind::MonitorExited) => inputs.monitor_exited = true,
+                // Applied at the next step boundary ([`Arena::apply_live`]).
+                Ok(ControlKind::Kill | ControlKind::Restart | ControlKind::SetDropRate | ControlKind::SetRange)
+                | Ok(ControlKind::Pause | ControlKind::Resume) => inputs.live.push(m),
+                _ => {}
+            }
+        }
+        while let Some(s) = self.hello.receive().map_err(channels::failed("receive a hello"))? {
+            let h = *s.payload();
+            let i = h.robot as usize;
+            if !self.speaks(inputs, &s, Port::Hello, t, h.robot, Some(h.incarnation))? {
+                continue;
+            }
+            if h.protocol != PROTOCOL_VERSION {
+                eprintln!(
+                    "arena: robot {i}'s agent speaks protocol {}, this arena {PROTOCOL_VERSION}; ignored",
+                    h.protocol
+                );
+                continue;
+            }
+            if i < n && inputs.announced[i].is_none_or(|k| h.incarnation > k) {
+                inputs.announced[i] = Some(h.incarnation);
+                inputs.counts[i] = h.counts();
+            }
+        }
         while let Some(s) = self.commands.receive().map_err(channels::failed("receive a command"))? {
             let cmd = *s.payload();
             let i = cmd.robot as usize;
+            if !self.speaks(inputs, &s, Port::Command, t, cmd.robot, None)? {
+                continue;
+            }
             if i < n && cmd.step == t && !world.robots()[i].failed && !inputs.fresh[i] {
                 // A late command replayed: the motors keep the last one.
                 if !faults.held(i, t) {
@@ -285,36 +354,52 @@ impl ArenaPorts {
                 inputs.late += 1;
             }
         }
-        while let Some(s) = self.hello.receive().map_err(channels::failed("receive a hello"))? {
-            let h = *s.payload();
-            let i = h.robot as usize;
-            if h.protocol != PROTOCOL_VERSION {
-                eprintln!(
-                    "arena: robot {i}'s agent speaks protocol {}, this arena {PROTOCOL_VERSION}; ignored",
-                    h.protocol
-                );
-                continue;
-            }
-            if i < n && inputs.announced[i].is_none_or(|k| h.incarnation > k) {
-                inputs.announced[i] = Some(h.incarnation);
-                inputs.counts[i] = h.counts();
-            }
-        }
-        while let Some(s) = self.control.receive().map_err(channels::failed("receive a control message"))? {
-            let m = *s.payload();
-            let i = m.robot as usize;
-            match ControlKind::try_from(m.kind) {
-                Ok(ControlKind::Killed) if i < n => inputs.killed[i] = true,
-                Ok(ControlKind::AgentExited) if i < n => inputs.exited[i] = true,
-                Ok(ControlKind::Stop) => inputs.stop = true,
-                Ok(ControlKind::MonitorExited) => inputs.monitor_exited = true,
-                // Applied at the next step boundary ([`Arena::apply_live`]).
-                Ok(ControlKind::Kill | ControlKind::Restart | ControlKind::SetDropRate | ControlKind::SetRange)
-                | Ok(ControlKind::Pause | ControlKind::Resume) => inputs.live.push(m),
-                _ => {}
-            }
+        while let Some(s) = self.radio.receive().map_err(channels::failed("receive on the radio"))? {
+            // The agents drop what is foreign; the arena names it.
+            let _ = self.speaks(inputs, &s, Port::Radio, t, s.payload().sender, None)?;
         }
         Ok(())
+    }
+
+    /// Tell the agents which process speaks for each robot.
+    fn publish_roster(&self, roster: &Roster) -> Result<(), ChannelError> {
+        // SAFETY: AgentRoster is plain numbers; all-zero bytes are a valid value.
+        let mut sample = unsafe { channels::loan_zeroed(&self.roster) }?;
+        roster.fill(sample.payload_mut());
+        sample.send().map_err(channels::failed("publish the roster"))?;
+        Ok(())
+    }
+
+    /// Does sample `s`, in `robot`'s name (and for `incarnation`, a
+    /// hello), come from that robot's agent? A foreign one is counted,
+    /// and its publisher named on the events the first time (up to
+    /// [`FOREIGN_NAMED`] publishers).
+    fn speaks<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
+        &self,
+        inputs: &mut Inputs,
+        s: &iceoryx2::sample::Sample<Ipc, T, ()>,
+        port: Port,
+        t: u32,
+        robot: u32,
+        incarnation: Option<u32>,
+    ) -> Result<bool, ChannelError> {
+        let id = s.header().publisher_id();
+        match inputs.roster.check(id.value(), channels::publisher_pid(id), robot, incarnation) {
+            Verdict::Accept => Ok(true),
+            Verdict::Drop => Ok(false),
+            Verdict::Foreign { pid, agent_of, first } => {
+                if first && inputs.foreign_named < FOREIGN_NAMED {
+                    inputs.foreign_named += 1;
+                    let who = match agent_of {
+                        Some(j) => format!("robot {j}'s agent (process {pid})"),
+                        None => format!("process {pid}, no agent of this fleet,"),
+                    };
+                    eprintln!("arena: {who} sent a {} in robot {robot}'s name; it and the rest from that publisher are dropped", port.name());
+                    self.emit(EventKind::Foreign, t, robot as usize, pid, port as u8)?;
+                }
+                Ok(false)
+            }
+        }
     }
 
     /// Wait for input up to `until` (on the one listener every input
@@ -362,6 +447,14 @@ struct Inputs {
     late: u64,
     /// The live view's controls not yet applied, in the order they came.
     live: Vec<Control>,
+    /// Which process is whose agent, and the verdict on every publisher.
+    roster: Roster,
+    /// Control messages from a process not on the launcher's side.
+    foreign_controls: u64,
+    /// Foreign publishers named so far.
+    foreign_named: u32,
+    /// Per robot: the launcher starts no more agents for it.
+    no_restart: Vec<bool>,
 }
 
 impl Inputs {
@@ -378,6 +471,10 @@ impl Inputs {
             stop: false,
             late: 0,
             live: Vec::with_capacity(LIVE_CONTROLS),
+            roster: Roster::new(n, fleet_core::process::parent()),
+            foreign_controls: 0,
+            foreign_named: 0,
+            no_restart: vec![false; n],
         }
     }
 }
@@ -411,8 +508,12 @@ struct Arena {
     stopped: bool,
     /// Paused from the live view.
     paused: bool,
+    /// The run is over: the last wait for the monitor is not cut short by a stop.
+    ending: bool,
     /// The kills among the plan's that the live view asked for.
     live_kills: Vec<Kill>,
+    /// Per robot: a restart asked from the live view, its agent not yet back.
+    restarting: Vec<bool>,
     /// Times [`Arena::collect`] waited for commands.
     wakeups: u64,
     /// Steps whose commands were all in when a wait ran out its deadline:
@@ -461,7 +562,9 @@ impl Arena {
             next_tick: Instant::now(),
             stopped: false,
             paused: false,
+            ending: false,
             live_kills: Vec::new(),
+            restarting: vec![false; n],
             wakeups: 0,
             unwoken: 0,
             allocations: fleet_core::alloc::LoopCount::from_env(),
@@ -477,6 +580,12 @@ impl Arena {
 
     fn robots(&self) -> usize {
         self.setup.config.robots
+    }
+
+    /// Will the launcher start no further agent for robot `i` (no
+    /// `--restart`, or its restarts are spent)?
+    fn gets_no_agent(&self, i: usize) -> bool {
+        !self.setup.config.faults.restart || self.inputs.no_restart[i]
     }
 
     fn pump(&mut self, t: u32) -> Result<()> {
@@ -509,7 +618,12 @@ impl Arena {
                 self.stopped = true;
                 break;
             }
-            if (0..n).all(|i| doomed[i] || self.inputs.announced[i].is_some()) || Instant::now() >= startup_end {
+            // An agent that exited before it announced itself (and gets no
+            // successor) is not waited for: it fails now, not at the timeout.
+            let settled = |a: &Arena, i: usize| {
+                doomed[i] || a.inputs.announced[i].is_some() || (a.inputs.exited[i] && a.gets_no_agent(i))
+            };
+            if (0..n).all(|i| settled(self, i)) || Instant::now() >= startup_end {
                 break;
             }
             if !self.wait(startup_end.min(Instant::now() + Duration::from_millis(100)))? {
@@ -521,7 +635,14 @@ impl Arena {
         let stopped = self.stopped;
         for i in (0..n).filter(|_| !stopped) {
             if !doomed[i] && self.inputs.announced[i].is_none() {
-                eprintln!("arena: robot {i}'s agent did not announce itself within {} s", self.args.startup_timeout);
+                match self.inputs.exited[i] {
+                    true => eprintln!("arena: robot {i}'s agent exited before it announced itself"),
+                    false => eprintln!(
+                        "arena: robot {i}'s agent did not announce itself within {} s",
+                        self.args.startup_timeout
+                    ),
+                }
+                self.inputs.exited[i] = false;
                 self.fail(i, 0, FailReason::NeverStarted)?;
             }
         }
@@ -548,6 +669,9 @@ impl Arena {
             && self.link.recorded.is_none_or(|r| r < t - MONITOR_WINDOW)
         {
             self.sync(Some(t - MONITOR_WINDOW), t)?;
+            if self.stopped {
+                return Ok(());
+            }
         }
         self.apply_kills(t)?;
         self.apply_rejoins(t)?;
@@ -578,6 +702,11 @@ impl Arena {
     /// it is resumed or stopped. Each is announced on the events; a control
     /// that no longer applies (a kill of a robot that is down, a restart of
     /// one that is up or comes back by itself) is said and let be.
+    ///
+    /// One kill and one restart per robot, whatever arrives: a kill of a
+    /// robot already to be killed before `t` (two clicks) is the same kill,
+    /// and a restart asked while the last one's agent has not yet rejoined
+    /// is the same restart. A stop ends a pause at once.
     fn apply_live(&mut self, t: u32) -> Result<()> {
         let n = self.robots();
         loop {
@@ -586,12 +715,19 @@ impl Arena {
                 let i = m.robot as usize;
                 let down = |a: &Arena| a.world.robots()[i].failed;
                 match ControlKind::try_from(m.kind) {
-                    Ok(ControlKind::Kill) if i < n && !down(self) => {
+                    Ok(ControlKind::Kill) if i < n && !down(self) && !self.kill_planned(i, t) => {
                         let kill = Kill { robot: i, step: t };
                         self.faults.add_kill(kill);
                         self.live_kills.push(kill);
                     }
-                    Ok(ControlKind::Restart) if i < n && down(self) && !self.faults.awaiting_rejoin(i, t) => {
+                    Ok(ControlKind::Restart)
+                        if i < n
+                            && down(self)
+                            && !self.faults.awaiting_rejoin(i, t)
+                            && !self.restarting[i]
+                            && !self.inputs.no_restart[i] =>
+                    {
+                        self.restarting[i] = true;
                         self.ports.emit(EventKind::RestartRequest, t, i, 0, 0)?;
                     }
                     Ok(ControlKind::SetDropRate) if (0.0..=1.0).contains(&m.value) => {
@@ -628,6 +764,11 @@ impl Arena {
         }
     }
 
+    /// Is robot `i` among the kills due at the start of step `t`?
+    fn kill_planned(&self, i: usize, t: u32) -> bool {
+        (0..).map_while(|k| self.faults.kill_due(t, k)).any(|kill| kill.robot == i)
+    }
+
     /// The planned kills of step `t`, carried out by the launcher once the
     /// monitor has everything the agent sent.
     fn apply_kills(&mut self, t: u32) -> Result<()> {
@@ -636,12 +777,15 @@ impl Arena {
             n += 1;
             let i = k.robot;
             self.sync(Some(t - 1), t)?;
+            if self.stopped {
+                return Ok(());
+            }
             self.inputs.killed[i] = false;
             let live = self.live_kills.contains(&k);
             self.ports.emit(EventKind::KillRequest, k.step, i, live as u32, 0)?;
             let until = Instant::now() + Duration::from_secs(self.args.kill_timeout);
             while !self.inputs.killed[i] && Instant::now() < until {
-                if !self.wait(until)? {
+                if !self.wait(until)? || self.inputs.stop {
                     self.stopped = true;
                     break;
                 }
@@ -662,20 +806,32 @@ impl Arena {
     /// then the unplanned ones: a failed robot whose agent announced a new
     /// incarnation.
     fn apply_rejoins(&mut self, t: u32) -> Result<()> {
+        if self.stopped {
+            return Ok(());
+        }
         let mut n = 0;
         while let Some(i) = self.faults.rejoin_due(t, n) {
             n += 1;
             let want = self.faults.incarnation(i) + 1;
             let until = Instant::now() + Duration::from_secs(self.args.startup_timeout);
-            while self.inputs.announced[i].is_none_or(|k| k < want) && Instant::now() < until {
-                if !self.wait(until)? {
+            // A stop ends the wait at once; so does the launcher's word
+            // that no agent comes (its restarts are spent).
+            while self.inputs.announced[i].is_none_or(|k| k < want)
+                && Instant::now() < until
+                && !self.inputs.no_restart[i]
+            {
+                if !self.wait(until)? || self.inputs.stop {
                     self.stopped = true;
                     break;
                 }
                 self.pump(t)?;
             }
+            if self.stopped {
+                return Ok(());
+            }
             match self.inputs.announced[i] {
                 Some(k) if k >= want => self.rejoin(i, t, k)?,
+                _ if self.inputs.no_restart[i] => {}
                 _ => eprintln!("arena: robot {i}'s restarted agent did not announce itself; it stays down"),
             }
         }
@@ -689,6 +845,7 @@ impl Arena {
 
     fn rejoin(&mut self, i: usize, t: u32, incarnation: u32) -> Result<()> {
         self.missed[i] = 0;
+        self.restarting[i] = false;
         self.faults.rejoin(&mut self.world, i, t, incarnation);
         self.ports.emit(EventKind::RobotRejoined, t, i, incarnation, 0)?;
         Ok(())
@@ -911,6 +1068,12 @@ impl Arena {
                 self.ports.emit(EventKind::MonitorLost, t, 0, 0, 0)?;
                 return Ok(());
             }
+            // A stop is honoured at once, except at the end, where the
+            // monitor still gets what there is (bounded as ever).
+            if self.inputs.stop && !self.ending {
+                self.stopped = true;
+                return Ok(());
+            }
             self.ports.tell_monitor(MONITOR_WAIT_EVENT)?;
             if !self.wait(Instant::now() + Duration::from_millis(50))? {
                 // Interrupted: the end still waits for the monitor, without a wake-up.
@@ -925,6 +1088,7 @@ impl Arena {
     fn finish(mut self, start: Instant) -> Result<ArenaReport> {
         let steps = self.world.step_count();
         let finished_kind = if self.stopped { EventKind::Stopped } else { EventKind::Finished };
+        self.ending = true;
         self.ports.emit(finished_kind, steps, 0, self.world.completed() as u32, 0)?;
         // The agents' last messages must reach the monitor before they exit.
         self.sync(Some(steps), steps)?;
@@ -940,6 +1104,7 @@ impl Arena {
             latency: self.profiler.map(|p| p.report()),
             wakeups: self.wakeups,
             unwoken_steps: self.unwoken,
+            foreign_samples: self.inputs.roster.foreign + self.inputs.foreign_controls,
         })
     }
 }

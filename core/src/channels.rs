@@ -17,10 +17,11 @@
 //! | `fleet/ID/depth/I` | pub-sub `DepthImage` (a profile with a depth camera) | arena | agent I |
 //! | `fleet/ID/command` | pub-sub `Command` | every agent | arena, monitor |
 //! | `fleet/ID/radio` | pub-sub `RadioMsg` | every agent | every agent, monitor |
-//! | `fleet/ID/hello` | pub-sub `Hello` | every agent | arena |
+//! | `fleet/ID/hello` | pub-sub `Hello` | every agent | arena, launcher |
+//! | `fleet/ID/roster` | pub-sub `AgentRoster` | arena | every agent |
 //! | `fleet/ID/world` | pub-sub `WorldState` | arena | monitor, launcher |
 //! | `fleet/ID/events` | pub-sub `FleetEvent` | arena | launcher, monitor |
-//! | `fleet/ID/control` | pub-sub `Control` | launcher | arena |
+//! | `fleet/ID/control` | pub-sub `Control` | launcher, monitor (the live view) | arena |
 //! | `fleet/ID/tick` | event | arena | every agent |
 //! | `fleet/ID/to-arena` | event | agents (id: robot; a counting agent only for a step's last command, [`crate::wake`]), launcher ([`CONTROL_EVENT`]) | arena |
 //! | `fleet/ID/latency` | pub-sub `StepLatency` (with `--latency`) | arena | monitor |
@@ -35,7 +36,7 @@
 
 use crate::isolation;
 use crate::wire::{
-    Command, Control, DepthImage, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus, PROTOCOL_VERSION, Perception, RadioMsg,
+    AgentRoster, Command, Control, DepthImage, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus, PROTOCOL_VERSION, Perception, RadioMsg,
     StepLatency, WorldState,
 };
 use iceoryx2::config::Config;
@@ -353,6 +354,13 @@ pub fn hello(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Hello>, ChannelErro
     )
 }
 
+/// Which process is whose agent, from the arena ([`AgentRoster`]): the
+/// latest is kept for an agent that starts later.
+pub fn roster(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<AgentRoster>, ChannelError> {
+    let spec = PubSubSpec { publishers: 2, subscribers: AGENT_PORTS + OTHER_PORTS, buffer: 4, history: 1 };
+    pubsub(node, fleet, "roster", spec)
+}
+
 /// The world state after every step.
 pub fn world(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<WorldState>, ChannelError> {
     let spec = PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: RECORDED_BUFFER, history: 0 };
@@ -364,9 +372,12 @@ pub fn fleet_events(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<FleetEvent>,
     pubsub(node, fleet, "events", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 1024, history: 0 })
 }
 
-/// The launcher's messages to the arena.
+/// The launcher's messages to the arena (and the live view's). The
+/// launcher says which process each agent is as it starts it, before the
+/// arena may have subscribed: a history of the start-up's worth of them.
 pub fn control(node: &Node<Ipc>, fleet: &str) -> Result<PubSub<Control>, ChannelError> {
-    pubsub(node, fleet, "control", PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 256, history: 0 })
+    let spec = PubSubSpec { publishers: 2, subscribers: OTHER_PORTS, buffer: 2 * MAX_ROBOTS, history: 2 * MAX_ROBOTS };
+    pubsub(node, fleet, "control", spec)
 }
 
 /// Arena to monitor: each step's latency samples, when profiling.
@@ -597,6 +608,16 @@ pub unsafe fn loan_zeroed<T: Debug + ZeroCopySend>(
 /// An event id as iceoryx2 wants it.
 pub fn event_id(id: usize) -> EventId {
     EventId::new(id)
+}
+
+/// The process that made the publisher of a sample (iceoryx2 0.10 makes
+/// a port's id from its maker's pid, its creation time and a counter,
+/// [`iceoryx2_bb_posix::unique_system_id::UniqueSystemId`]): who a sample
+/// comes from, read without a system call. A process that uses iceoryx2
+/// cannot make a port in another's name; one that writes into the shared
+/// memory itself can write anything (docs/runtime.md, "Trust").
+pub fn publisher_pid(id: iceoryx2::identifiers::UniquePublisherId) -> u32 {
+    iceoryx2_bb_posix::unique_system_id::UniqueSystemId::from(id.value()).pid().value() as u32
 }
 
 /// The state of one named node.

@@ -20,6 +20,7 @@ pub mod behaviour;
 pub mod channels;
 pub mod config;
 pub mod file;
+pub mod identity;
 pub mod ipc;
 pub mod isolation;
 pub mod latency;

@@ -14,10 +14,12 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped on every change to a payload's layout or meaning, or to the
-/// services processes talk over (6: the depth images of a profile with a
-/// depth camera, [`DepthImage`]; an agent's `Hello` says whether it counts
+/// services processes talk over (7: the arena publishes which process is
+/// whose agent, [`AgentRoster`], and names foreign samples,
+/// [`EventKind::Foreign`]; 6: the depth images of a profile with a depth
+/// camera, [`DepthImage`], and an agent's `Hello` says whether it counts
 /// its commands in the fleet's step count, [`crate::wake`]).
-pub const PROTOCOL_VERSION: u32 = 6;
+pub const PROTOCOL_VERSION: u32 = 7;
 
 /// Most robots in one fleet.
 pub const MAX_ROBOTS: usize = 128;
@@ -305,8 +307,14 @@ impl Command {
         target: NONE,
     };
 
+    /// The state the command reports: one no agent may report
+    /// ([`RobotState::Failed`], the arena's own, or a byte naming no
+    /// state) reads as wander.
     pub fn state(&self) -> RobotState {
-        RobotState::from_u8(self.state).unwrap_or(RobotState::Wander)
+        match RobotState::from_u8(self.state) {
+            Some(RobotState::Failed) | None => RobotState::Wander,
+            Some(s) => s,
+        }
     }
 }
 
@@ -437,6 +445,34 @@ wire_enum! {
         Paused = 13,
         /// The run resumes with `step`.
         Resumed = 14,
+        /// A sample in `robot`'s name came from a process that is not the
+        /// agent the launcher started for it (`value`: that process's pid;
+        /// `reason`: a [`Port`]); it and every later one of that publisher
+        /// are dropped. Said once per publisher.
+        Foreign = 15,
+        /// `robot`'s agent was restarted `value` times, the most
+        /// `--max-restarts` allows: it stays down.
+        RestartsSpent = 16,
+    }
+}
+
+wire_enum! {
+    /// Where a [`EventKind::Foreign`] sample came in.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Port {
+        Command = 0,
+        Hello = 1,
+        Radio = 2,
+    }
+}
+
+impl Port {
+    pub fn name(self) -> &'static str {
+        match self {
+            Port::Command => "command",
+            Port::Hello => "hello",
+            Port::Radio => "radio message",
+        }
     }
 }
 
@@ -514,6 +550,12 @@ wire_enum! {
         Pause = 8,
         /// From the live view: step on.
         Resume = 9,
+        /// The launcher started `robot`'s agent in incarnation `step`, as
+        /// process `value` (its `u32` bits; [`Control::pid`]), leader of a
+        /// session of its own: only that session speaks for the robot.
+        AgentStarted = 10,
+        /// The launcher starts no more agents for `robot` (`--max-restarts`).
+        NoRestart = 11,
     }
 }
 
@@ -530,6 +572,44 @@ pub struct Control {
     /// A [`ControlKind`].
     pub kind: u8,
     pub _pad: [u8; 3],
+}
+
+impl Control {
+    /// A control of `kind` about `robot`.
+    pub fn new(kind: ControlKind, robot: usize, step: u32, value: f32) -> Control {
+        Control { robot: robot as u32, step, value, kind: kind as u8, _pad: [0; 3] }
+    }
+
+    /// [`ControlKind::AgentStarted`]: robot `robot`'s agent of
+    /// `incarnation` is process `pid`.
+    pub fn agent_started(robot: usize, incarnation: u32, pid: u32) -> Control {
+        Control::new(ControlKind::AgentStarted, robot, incarnation, f32::from_bits(pid))
+    }
+
+    /// The pid of an [`ControlKind::AgentStarted`].
+    pub fn pid(&self) -> u32 {
+        self.value.to_bits()
+    }
+}
+
+/// Which process speaks for each robot ([`crate::identity`]), published by
+/// the arena whenever the launcher starts an agent (history 1: a new
+/// subscriber gets the latest): robot `i`'s agent is the session of
+/// process `session[i]` (0: none yet), in `incarnation[i]`. The agents
+/// drop radio messages from any other process in a robot's name.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("fleet.AgentRoster.v1")]
+pub struct AgentRoster {
+    pub n_robots: u32,
+    pub _pad: u32,
+    pub session: [u32; MAX_ROBOTS],
+    pub incarnation: [u32; MAX_ROBOTS],
+}
+
+impl AgentRoster {
+    pub const EMPTY: AgentRoster =
+        AgentRoster { n_robots: 0, _pad: 0, session: [0; MAX_ROBOTS], incarnation: [0; MAX_ROBOTS] };
 }
 
 /// An agent announcing itself to the arena.
@@ -685,6 +765,9 @@ mod tests {
         assert_eq!(RobotState::from_u8(200), None);
         assert_eq!(RobotState::try_from(8), Err(UnknownWireValue { what: "RobotState", value: 8 }));
         assert!(!RobotState::Follow.is_busy() && !RobotState::SeekGoal.is_busy());
+        let reported = |state: u8| Command { state, ..Command::IDLE }.state();
+        assert_eq!((reported(RobotState::Failed as u8), reported(200)), (RobotState::Wander, RobotState::Wander));
+        assert_eq!(reported(RobotState::Graze as u8), RobotState::Graze);
         assert!(RobotState::Acquire.is_busy() && RobotState::Graze.is_busy());
     }
 
@@ -700,7 +783,9 @@ mod tests {
         check(&EventKind::ALL, |v| v as u8);
         check(&FailReason::ALL, |v| v as u8);
         check(&ControlKind::ALL, |v| v as u8);
-        assert_eq!(ControlKind::try_from(10).unwrap_err().to_string(), "10 is not a ControlKind");
+        check(&Port::ALL, |v| v as u8);
+        assert_eq!(ControlKind::try_from(12).unwrap_err().to_string(), "12 is not a ControlKind");
+        assert_eq!(Control::agent_started(3, 2, 4_000_123).pid(), 4_000_123, "a pid survives the f32 field");
     }
 
     #[test]

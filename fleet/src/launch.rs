@@ -24,6 +24,7 @@ use fleet_arena::node::ArenaReport;
 use fleet_core::channels::{self, CONTROL_EVENT, Role, WaitMode, event_id};
 use fleet_core::config::Setup;
 use fleet_core::isolation;
+use fleet_core::process::Binding;
 use fleet_core::result::RunResult;
 use fleet_core::text::count;
 use fleet_core::wire::{Control, ControlKind, EventKind, FailReason, FleetEvent, Hello};
@@ -74,6 +75,10 @@ pub const DEFAULT_HANG_LIMIT: u32 = 10;
 pub const DEFAULT_STARTUP_TIMEOUT_SECS: u64 = 60;
 /// Default interval at which the monitor looks for new messages, in ms.
 pub const DEFAULT_MONITOR_POLL_MS: u64 = 5;
+/// Default agents started per robot after its first, at most (chosen: a
+/// run's planned kills rarely restart one robot more than a few times,
+/// and a storm of kills or crashes ends here instead of going on).
+pub const DEFAULT_MAX_RESTARTS: u32 = 10;
 
 /// How to run a fleet, beyond the run itself: what `fleet run`'s options
 /// give, and what a sweep or a benchmark sets in code.
@@ -92,6 +97,8 @@ pub struct LaunchOptions {
     pub pin: bool,
     /// The limit of every wait of the start-up, in seconds.
     pub startup_timeout: u64,
+    /// Agents started per robot after its first, at most.
+    pub max_restarts: u32,
     pub record: Recording,
     /// Latency profiling: every message stamped, quantiles reported.
     pub latency: bool,
@@ -125,6 +132,7 @@ impl Default for LaunchOptions {
             wait: WaitMode::Event,
             pin: false,
             startup_timeout: DEFAULT_STARTUP_TIMEOUT_SECS,
+            max_restarts: DEFAULT_MAX_RESTARTS,
             record: Recording::Default,
             latency: false,
             compression: Compression::Zstd,
@@ -165,6 +173,9 @@ pub struct LaunchReport {
     /// Steps whose commands were all in when the arena's wait for them ran
     /// out its deadline (a wake-up that never came).
     pub unwoken_steps: u64,
+    /// Commands, hellos and controls the arena dropped because they came
+    /// from a process not entitled to send them (docs/runtime.md, "Trust").
+    pub foreign_samples: u64,
 }
 
 /// What became of a run's recording.
@@ -252,6 +263,22 @@ struct Agent {
     incarnation: u32,
     /// Killed by the launcher on purpose (its exit is no news).
     killed: bool,
+    /// Its restarts are spent (`--max-restarts`), and this was said.
+    spent: bool,
+}
+
+/// Reap an agent that has exited (or SIGKILL it first, `kill`), then end
+/// every process of its session ([`fleet_core::process::kill_session`]):
+/// what it forked dies with it, and holds none of the fleet's files or
+/// the launcher's stderr after it.
+fn end_agent(mut child: Child, kill: bool) {
+    let session = child.id();
+    if kill {
+        fleet_core::process::kill_session(session);
+        let _ = child.kill();
+    }
+    let _ = child.wait();
+    fleet_core::process::kill_session(session);
 }
 
 /// Run one fleet to its end.
@@ -354,9 +381,8 @@ impl Agent {
     /// its node left in iceoryx2.
     fn kill(&mut self, fleet: &Fleet) {
         self.killed = true;
-        if let Some(mut child) = self.child.take() {
-            let _ = child.kill();
-            let _ = child.wait();
+        if let Some(child) = self.child.take() {
+            end_agent(child, true);
         }
         fleet.clean();
     }
@@ -405,8 +431,8 @@ impl Fleet<'_> {
 
     /// Start `cmd` bound to this launcher: it holds the fleet's claim and
     /// gets `on_launcher_death` if the launcher dies.
-    fn spawn(&self, cmd: &mut Command, on_launcher_death: libc::c_int, what: &str) -> Result<Child> {
-        fleet_core::process::supervised(cmd, self.claim.fd(), on_launcher_death);
+    fn spawn(&self, cmd: &mut Command, on_launcher_death: libc::c_int, binding: Binding, what: &str) -> Result<Child> {
+        fleet_core::process::supervised(cmd, self.claim.fd(), on_launcher_death, binding);
         cmd.spawn().with_context(|| format!("cannot start {what}"))
     }
 
@@ -425,8 +451,9 @@ impl Fleet<'_> {
             None => (self.builtin_agent(robot, incarnation), format!("the agent of robot {robot}")),
         };
         // An agent has nothing to save, and one that hangs or ignores
-        // SIGTERM must not outlive its launcher either.
-        let child = self.spawn(&mut cmd, libc::SIGKILL, &what)?;
+        // SIGTERM must not outlive its launcher either. A session of its
+        // own: it, and what it forks, speak for its robot alone, and end with it.
+        let child = self.spawn(&mut cmd, libc::SIGKILL, Binding::OwnSession, &what)?;
         if args.pin {
             pin(child.id(), 1 + robot);
         }
@@ -487,7 +514,7 @@ impl Fleet<'_> {
             cmd.arg("--record-perception");
         }
         // SIGTERM: the monitor closes its file before it exits.
-        self.spawn(&mut cmd, libc::SIGTERM, "the monitor")
+        self.spawn(&mut cmd, libc::SIGTERM, Binding::Shared, "the monitor")
     }
 
     /// Start the arena; `monitor`: one records the fleet (waited for), or
@@ -510,7 +537,7 @@ impl Fleet<'_> {
             cmd.arg("--latency");
         }
         // Its report would have no reader: the run ends with its launcher.
-        let child = self.spawn(&mut cmd, libc::SIGKILL, "the arena")?;
+        let child = self.spawn(&mut cmd, libc::SIGKILL, Binding::Shared, "the arena")?;
         if args.pin {
             pin(child.id(), 0);
         }
@@ -568,8 +595,10 @@ struct Processes {
 
 impl Drop for Processes {
     fn drop(&mut self) {
-        let agents = self.agents.iter_mut().filter_map(|a| a.child.take());
-        for mut child in self.arena.take().into_iter().chain(agents).chain(self.monitor.take()) {
+        for child in self.agents.iter_mut().filter_map(|a| a.child.take()) {
+            end_agent(child, true);
+        }
+        for mut child in self.arena.take().into_iter().chain(self.monitor.take()) {
             let _ = child.kill();
             let _ = child.wait();
         }
@@ -603,6 +632,7 @@ fn stopped_before_start(
         latency: None,
         arena_wakeups: 0,
         unwoken_steps: 0,
+        foreign_samples: 0,
     })
 }
 
@@ -638,19 +668,28 @@ impl Ports {
     }
 
     fn tell_arena(&self, kind: ControlKind, robot: usize) -> Result<()> {
-        self.control_out
-            .send_copy(Control { robot: robot as u32, step: 0, value: 0.0, kind: kind as u8, _pad: [0; 3] })
-            .map_err(|e| anyhow!("{e:?}"))?;
+        self.send(Control::new(kind, robot, 0, 0.0))
+    }
+
+    fn send(&self, control: Control) -> Result<()> {
+        self.control_out.send_copy(control).map_err(|e| anyhow!("{e:?}"))?;
         self.to_arena.notify_with_custom_event_id(event_id(CONTROL_EVENT)).map_err(|e| anyhow!("{e:?}"))?;
         Ok(())
     }
 
-    /// Note every announcement that has come: per robot, the latest
-    /// incarnation that announced itself.
-    fn hear(&self, announced: &mut [Option<u32>]) -> Result<()> {
+    /// Note every announcement that has come from the agent the launcher
+    /// started for its robot and incarnation (`started`: per robot, the
+    /// session and incarnation of the agent in charge): per robot, the
+    /// latest incarnation that announced itself. Any other is not the
+    /// launcher's to judge (the arena names it) and is let be.
+    fn hear(&self, announced: &mut [Option<u32>], started: &[Option<(u32, u32)>]) -> Result<()> {
         while let Some(h) = self.hellos.receive().map_err(|e| anyhow!("{e:?}"))? {
             let Hello { robot, incarnation, .. } = *h.payload();
+            let pid = channels::publisher_pid(h.header().publisher_id());
+            let session = fleet_core::process::lineage(pid).map(|l| l.session);
+            let own = started.get(robot as usize).copied().flatten() == session.map(|s| (s, incarnation));
             if let Some(latest) = announced.get_mut(robot as usize)
+                && own
                 && latest.is_none_or(|k| incarnation > k)
             {
                 *latest = Some(incarnation);
@@ -682,6 +721,9 @@ struct Supervisor<'a> {
     monitor_problem: Option<String>,
     /// Per robot, the latest incarnation that announced itself.
     announced: Vec<Option<u32>>,
+    /// Per robot: the session (the pid it was started as) and incarnation
+    /// of its agent in charge, as the arena is told.
+    sessions: Vec<Option<(u32, u32)>>,
     /// Why the launch fails (an agent command that did not start or join):
     /// the fleet is being stopped, and this is the error it ends with.
     failure: Option<anyhow::Error>,
@@ -723,6 +765,7 @@ fn supervise(
         finishing: false,
         monitor_problem: None,
         announced: vec![None; n],
+        sessions: vec![None; n],
         failure: None,
         progress,
     };
@@ -760,7 +803,7 @@ impl Supervisor<'_> {
         self.arena_out = Some(collect_stdout(&mut arena));
         self.procs.arena = Some(arena);
         for i in 0..self.setup.config.robots {
-            let mut agent = Agent { child: None, incarnation: 0, killed: true };
+            let mut agent = Agent { child: None, incarnation: 0, killed: true, spent: false };
             // Interrupted or failed: start no more; the arena is told to stop.
             if !channels::termination_requested() && self.failure.is_none() {
                 match self.start_agent(i) {
@@ -795,21 +838,21 @@ impl Supervisor<'_> {
     fn start_agent(&mut self, i: usize) -> Result<Agent> {
         let mut child = self.fleet.spawn_agent(i, 0)?;
         self.started += 1;
+        self.spawned(i, 0, child.id())?;
         if !self.setup.config.faults.kills.iter().any(|k| k.robot == i && k.step == 0) {
-            return Ok(Agent { child: Some(child), incarnation: 0, killed: false });
+            return Ok(Agent { child: Some(child), incarnation: 0, killed: false, spent: false });
         }
         let until = self.launched + Duration::from_secs(self.fleet.args.startup_timeout);
         let mut exited = None;
         while Instant::now() < until && !channels::termination_requested() {
             exited = child.try_wait()?;
-            self.ports.hear(&mut self.announced)?;
+            self.ports.hear(&mut self.announced, &self.sessions)?;
             if self.joined(i, 0) || exited.is_some() {
                 break;
             }
             std::thread::sleep(Duration::from_millis(2));
         }
-        let _ = child.kill();
-        let _ = child.wait();
+        end_agent(child, true);
         self.fleet.clean();
         if let Some(own) = self.fleet.args.agent_commands.of(i)
             && !self.joined(i, 0)
@@ -823,7 +866,7 @@ impl Supervisor<'_> {
                 }
             );
         }
-        Ok(Agent { child: None, incarnation: 0, killed: true })
+        Ok(Agent { child: None, incarnation: 0, killed: true, spent: false })
     }
 
     /// One round of the watch: wait for news (at most 50 ms), then act on
@@ -842,7 +885,7 @@ impl Supervisor<'_> {
             self.last_stop = Some(Instant::now());
         }
         self.on_events()?;
-        self.ports.hear(&mut self.announced)?;
+        self.ports.hear(&mut self.announced, &self.sessions)?;
         self.on_agent_exits()?;
         self.on_startup_timeout();
         self.on_monitor_exit()?;
@@ -928,14 +971,38 @@ impl Supervisor<'_> {
         Ok(())
     }
 
-    /// If `again` (`--restart`, say), start robot `i`'s next agent; one
-    /// that cannot start fails the launch.
+    /// Robot `i`'s agent of `incarnation` has started as `child`: only its
+    /// session speaks for the robot now, and the arena is told so.
+    fn spawned(&mut self, i: usize, incarnation: u32, pid: u32) -> Result<()> {
+        self.sessions[i] = Some((pid, incarnation));
+        self.ports.send(Control::agent_started(i, incarnation, pid))
+    }
+
+    /// If `again` (`--restart`, say), start robot `i`'s next agent, unless
+    /// it has had `--max-restarts` (the robot stays down, and the arena is
+    /// told); one that cannot start fails the launch.
     fn restart_if(&mut self, again: bool, i: usize) -> Result<()> {
-        if again && self.failure.is_none() {
-            match self.procs.agents[i].restart(&self.fleet, i) {
-                Ok(()) => self.started += 1,
-                Err(e) => self.fail(e),
+        if !again || self.failure.is_some() {
+            return Ok(());
+        }
+        let (done, max) = (self.procs.agents[i].incarnation, self.fleet.args.max_restarts);
+        if done >= max {
+            if !std::mem::replace(&mut self.procs.agents[i].spent, true) {
+                eprintln!(
+                    "fleet: robot {i}'s agent was restarted {done} times, the most --max-restarts {max} allows; the robot stays down"
+                );
+                self.ports.send(Control::new(ControlKind::NoRestart, i, done, 0.0))?;
             }
+            return Ok(());
+        }
+        match self.procs.agents[i].restart(&self.fleet, i) {
+            Ok(()) => {
+                self.started += 1;
+                let agent = &self.procs.agents[i];
+                let pid = agent.child.as_ref().map_or(0, Child::id);
+                self.spawned(i, agent.incarnation, pid)?;
+            }
+            Err(e) => self.fail(e),
         }
         Ok(())
     }
@@ -947,7 +1014,10 @@ impl Supervisor<'_> {
         for i in 0..self.procs.agents.len() {
             let a = &mut self.procs.agents[i];
             let Some(status) = a.child.as_mut().and_then(|c| c.try_wait().ok().flatten()) else { continue };
-            a.child = None;
+            // Whatever it forked goes with it.
+            if let Some(child) = a.child.take() {
+                end_agent(child, false);
+            }
             let (killed, incarnation) = (a.killed, a.incarnation);
             if let Some(own) = self.fleet.args.agent_commands.of(i)
                 && !killed
@@ -955,7 +1025,7 @@ impl Supervisor<'_> {
                 && !self.interrupted
             {
                 // Its announcement, if it made one, came before its exit.
-                self.ports.hear(&mut self.announced)?;
+                self.ports.hear(&mut self.announced, &self.sessions)?;
                 if !self.joined(i, incarnation) {
                     self.fail(anyhow!("{}", exited_before_joining(own, i, status)));
                     continue;
@@ -1008,8 +1078,16 @@ impl Supervisor<'_> {
     /// the arena's report.
     fn end(mut self, arena_status: std::process::ExitStatus) -> Result<LaunchReport> {
         let grace = Instant::now() + Duration::from_secs(AGENT_EXIT_GRACE_SECS);
-        for child in self.procs.agents.iter_mut().filter_map(|a| a.child.take()) {
-            exit_within(child, grace);
+        for (i, a) in self.procs.agents.iter_mut().enumerate() {
+            let Some(child) = a.child.take() else { continue };
+            let pid = child.id();
+            if !exit_within(child, grace) {
+                eprintln!(
+                    "fleet: robot {i}'s agent (process {pid}) did not exit within {AGENT_EXIT_GRACE_SECS} s of the run's end; killed"
+                );
+            }
+            // Whatever it forked goes with it.
+            fleet_core::process::kill_session(pid);
         }
         let recording = self.close_monitor();
         if let Some(failure) = self.failure.take() {
@@ -1047,6 +1125,7 @@ impl Supervisor<'_> {
             latency: report.latency,
             arena_wakeups: report.wakeups,
             unwoken_steps: report.unwoken_steps,
+            foreign_samples: report.foreign_samples,
         })
     }
 
@@ -1106,14 +1185,18 @@ fn never_joined(silent: &[(usize, &AgentCommand)], timeout: u64) -> String {
     )
 }
 
-/// Wait for `child` to exit until `grace`, then SIGKILL it; reap it either way.
-fn exit_within(mut child: Child, grace: Instant) {
+/// Wait for `child` to exit until `grace`, then SIGKILL it; reap it either
+/// way. Whether it exited by itself in time.
+fn exit_within(mut child: Child, grace: Instant) -> bool {
+    let mut in_time = true;
     while child.try_wait().ok().flatten().is_none() {
         if Instant::now() > grace {
             let _ = child.kill();
+            in_time = false;
             break;
         }
         std::thread::sleep(Duration::from_millis(10));
     }
     let _ = child.wait();
+    in_time
 }

@@ -71,7 +71,8 @@ use fleet_core::config::{Degradation, Setup};
 use fleet_core::latency::now_ns;
 use fleet_core::profile::DeviceProfile;
 use fleet_core::wake::StepCount;
-use fleet_core::wire::{Command, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
+use fleet_core::identity::{Roster, Verdict};
+use fleet_core::wire::{AgentRoster, Command, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
 use iceoryx2::prelude::Node;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -156,6 +157,8 @@ struct AgentPorts {
     commands: Publisher<Command>,
     radio_out: Publisher<RadioMsg>,
     radio_in: Subscriber<RadioMsg>,
+    /// Which process speaks for each robot, from the arena.
+    roster: Subscriber<AgentRoster>,
     hello: Publisher<Hello>,
     tick: Listener,
     to_arena: Notifier,
@@ -173,11 +176,12 @@ impl AgentPorts {
         let radio = channels::radio(&node, fleet)?;
         let radio_out = channels::publisher(&radio)?;
         let radio_in = channels::subscriber(&radio)?;
+        let roster = channels::subscriber(&channels::roster(&node, fleet)?)?;
         let hello = channels::publisher(&channels::hello(&node, fleet)?)?;
         let tick = channels::listener(&channels::tick(&node, fleet)?)?;
         let to_arena = channels::notifier(&channels::to_arena(&node, fleet)?)?;
         let count = counts.then(|| StepCount::open(fleet, false)).transpose()?;
-        Ok(AgentPorts { slices, commands, radio_out, radio_in, hello, tick, to_arena, count, _node: node })
+        Ok(AgentPorts { slices, commands, radio_out, radio_in, roster, hello, tick, to_arena, count, _node: node })
     }
 
     /// Connect the publishers to every subscriber there is now, and say
@@ -232,6 +236,8 @@ struct Agent<C> {
     controller: C,
     ring: RadioRing,
     inbox: Vec<RadioMsg>,
+    /// Who speaks for each robot on the radio ([`Agent::hear_radio`]).
+    senders: Senders,
     me: Hello,
     /// How often an idle agent asks after the arena.
     idle: Duration,
@@ -351,6 +357,7 @@ impl<C: Control> Agent<C> {
             controller,
             ring: RadioRing::new(),
             inbox: Vec::with_capacity(MAX_ROBOTS),
+            senders: Senders::new(c.robots, robot),
             me,
             idle: Duration::from_millis(args.liveness_ms.max(10)),
             next_check: now,
@@ -444,7 +451,7 @@ impl<C: Control> Agent<C> {
         // Only an idle agent asks after the arena: listing nodes is not free,
         // and a fleet that steps is alive.
         if check && self.last_slice.elapsed() >= self.idle && !self.stubborn() {
-            self.check_arena()?;
+            return self.check_arena();
         }
         Ok(true)
     }
@@ -463,9 +470,7 @@ impl<C: Control> Agent<C> {
             d.read(p.step)?;
         }
         let since = *self.since.get_or_insert(p.step);
-        while let Some(m) = self.ports.radio_in.receive().map_err(channels::failed("receive on the radio"))? {
-            let _ = self.ring.insert(*m.payload());
-        }
+        self.hear_radio()?;
         let c = &self.setup.config;
         // The radio's conditions come with the slice: the arena's, which
         // the live view may change while the run goes on.
@@ -497,23 +502,102 @@ impl<C: Control> Agent<C> {
         Ok(())
     }
 
-    /// Is the arena still there? An error naming it if not: dead, gone
-    /// after it was seen, or never there within `--startup-timeout`.
-    fn check_arena(&mut self) -> Result<()> {
+    /// Take what the radio has brought into the ring: only messages from
+    /// the process that speaks for their `sender` (the arena's roster,
+    /// [`fleet_core::identity`]); another's is dropped, and its publisher
+    /// named once. The roster is read after the radio: a message the
+    /// replaced agent sent before it was replaced counts, as in-process
+    /// (every message of the last step is in before this step's slice).
+    fn hear_radio(&mut self) -> Result<()> {
+        // An agent that starts late has a roster waiting (history 1).
+        if !self.senders.known {
+            self.take_roster()?;
+        }
+        while let Some(m) = self.ports.radio_in.receive().map_err(channels::failed("receive on the radio"))? {
+            let msg = *m.payload();
+            let id = m.header().publisher_id();
+            if self.senders.trusts(id.value(), channels::publisher_pid(id), msg.sender) {
+                let _ = self.ring.insert(msg);
+            }
+        }
+        self.take_roster()
+    }
+
+    fn take_roster(&mut self) -> Result<()> {
+        while let Some(r) = self.ports.roster.receive().map_err(channels::failed("receive the roster"))? {
+            let from = channels::publisher_pid(r.header().publisher_id());
+            self.senders.take(from, r.payload());
+        }
+        Ok(())
+    }
+
+    /// Is the arena still there? False if it has ended (it removed its
+    /// node: the run is over, and this agent missed the shutdown, which
+    /// iceoryx2 does not send to a listener that has not read the last
+    /// tick); an error naming it if it died, or was never there within
+    /// `--startup-timeout`.
+    fn check_arena(&mut self) -> Result<bool> {
         let (fleet, robot) = (self.args.fleet_id.as_str(), self.args.robot);
         match channels::liveness(fleet, Role::Arena)? {
             Liveness::Alive { .. } => self.seen_arena = true,
             Liveness::Dead => bail!("the arena of fleet '{fleet}' died; robot-agent {robot} exits"),
-            Liveness::Absent if self.seen_arena => {
-                bail!("the arena of fleet '{fleet}' is gone; robot-agent {robot} exits")
-            }
+            // An arena that failed says so itself, and the launcher reports it.
+            Liveness::Absent if self.seen_arena => return Ok(false),
             Liveness::Absent if self.started.elapsed() > Duration::from_secs(self.args.startup_timeout) => {
                 let timeout = self.args.startup_timeout;
                 bail!("no arena for fleet '{fleet}' after {timeout} s; robot-agent {robot} exits")
             }
             Liveness::Absent => {}
         }
-        Ok(())
+        Ok(true)
+    }
+}
+
+/// Who speaks for each robot on the radio: the arena's roster, taken only
+/// from the launcher's side (the arena; never an agent, which leads a
+/// session of its own). Until a roster has come (an agent started by hand,
+/// without a launcher) every message is taken.
+struct Senders {
+    roster: Roster,
+    robot: usize,
+    known: bool,
+    named: u32,
+}
+
+impl Senders {
+    fn new(robots: usize, robot: usize) -> Senders {
+        // The launcher started this agent's session: it is its leader's parent.
+        let launcher = fleet_core::process::lineage(std::process::id())
+            .and_then(|me| fleet_core::process::lineage(me.session))
+            .map_or(0, |leader| leader.parent);
+        Senders { roster: Roster::new(robots, launcher), robot, known: false, named: 0 }
+    }
+
+    fn take(&mut self, from: u32, roster: &AgentRoster) {
+        if self.roster.is_launcher_side(from) {
+            self.roster.take(roster);
+            self.known = true;
+        }
+    }
+
+    fn trusts(&mut self, id: u128, pid: u32, sender: u32) -> bool {
+        if !self.known {
+            return true;
+        }
+        match self.roster.check(id, pid, sender, None) {
+            Verdict::Accept => true,
+            Verdict::Drop => false,
+            Verdict::Foreign { pid, first, .. } => {
+                if first && self.named < 8 {
+                    self.named += 1;
+                    eprintln!(
+                        "robot-agent {}: process {pid} sent a radio message in robot {sender}'s name; it is not that robot's agent, and what it sends is dropped",
+                        self.robot
+                    );
+                }
+                false
+            }
+        }
     }
 }
 

@@ -3,7 +3,8 @@
 use crate::agent_command::{self, AgentCommand, AgentCommands};
 use crate::args::RunArgs;
 use crate::launch::{
-    DEFAULT_DEADLINE_MS, DEFAULT_HANG_LIMIT, DEFAULT_MONITOR_POLL_MS, DEFAULT_STARTUP_TIMEOUT_SECS, LaunchOptions,
+    DEFAULT_DEADLINE_MS, DEFAULT_HANG_LIMIT, DEFAULT_MAX_RESTARTS, DEFAULT_MONITOR_POLL_MS, DEFAULT_STARTUP_TIMEOUT_SECS,
+    LaunchOptions,
     Recording,
 };
 use crate::output::{EXIT_STOPPED, emit, exit_code};
@@ -60,6 +61,11 @@ pub struct LaunchArgs {
     /// monitor getting ready); at least 1.
     #[arg(long, default_value_t = DEFAULT_STARTUP_TIMEOUT_SECS, value_parser = clap::value_parser!(u64).range(1..))]
     pub startup_timeout: u64,
+    /// Agents started per robot after its first, at most: restarts after a
+    /// kill (--restart, planned or from the live view), a crash or a hang.
+    /// Past it the robot stays down, and the run says so.
+    #[arg(long, default_value_t = DEFAULT_MAX_RESTARTS)]
+    pub max_restarts: u32,
     /// Record the run to this MCAP file [default:
     /// runs/TASK-COMM-Nr-wWORK-seedSEED-runRUN-HASH.mcap].
     #[arg(long, value_name = "FILE", conflicts_with = "no_record")]
@@ -153,6 +159,7 @@ impl LaunchArgs {
             wait: self.wait,
             pin: self.pin,
             startup_timeout: self.startup_timeout,
+            max_restarts: self.max_restarts,
             record: match (&self.record, self.no_record) {
                 (_, true) => Recording::Off,
                 (Some(path), false) => Recording::To(path.clone()),

@@ -338,6 +338,14 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
         }
         Some(EventKind::Paused) => (2, format!("paused before step {s} ({LIVE})")),
         Some(EventKind::Resumed) => (2, format!("resumed at step {s} ({LIVE})")),
+        Some(EventKind::Foreign) => {
+            let port = fleet_core::wire::Port::from_u8(ev.reason).map_or("sample", fleet_core::wire::Port::name);
+            (4, format!("process {} sent a {port} in robot {r}'s name at step {s}: not its agent, dropped", ev.value))
+        }
+        Some(EventKind::RestartsSpent) => (
+            4,
+            format!("robot {r} stays down from step {s}: its agent was restarted {} times, the most --max-restarts allows", ev.value),
+        ),
         None => (3, format!("unknown event {} at step {s}", ev.kind)),
     }
 }
@@ -439,9 +447,13 @@ mod tests {
         assert_eq!(fault_event(&set), Some(FaultEvent::Range { step: 9, range: 7.25 }));
         let late = line(EventKind::LateCommand, 14, 2, 0, 0);
         assert_eq!(fault_event(&late), Some(FaultEvent::Late { robot: 2, step: 14 }), "{late}");
-        for other in [EventKind::RestartRequest, EventKind::Paused, EventKind::Resumed] {
+        for other in [EventKind::RestartRequest, EventKind::Paused, EventKind::Resumed, EventKind::RestartsSpent] {
             assert_eq!(fault_event(&line(other, 9, 1, 0, 0)), None, "{other:?}");
         }
+        // A foreign sample was dropped: the run is what it would have been without it.
+        let foreign = line(EventKind::Foreign, 12, 0, 4242, fleet_core::wire::Port::Command as u8);
+        assert_eq!(foreign, "process 4242 sent a command in robot 0's name at step 12: not its agent, dropped");
+        assert_eq!(fault_event(&foreign), None);
         let back = line(EventKind::RobotRejoined, 40, 1, 3, 0);
         assert_eq!(fault_event(&back), Some(FaultEvent::Rejoined { robot: 1, step: 40, incarnation: 3 }));
         let hung = line(EventKind::RobotFailed, 7, 0, 0, FailReason::Hung as u8);

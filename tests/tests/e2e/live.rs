@@ -465,3 +465,76 @@ fn a_live_view_without_a_recording_shows_at_most_30_frames_a_second_and_pauses()
     assert_eq!(code, Some(130), "stopped: {out}\n{err:?}");
     assert_clean(&id);
 }
+
+/// Two clicks on `kill` before the next step are one kill (issue 31): one
+/// agent restarted, one kill recorded, a stop honoured at once whatever the
+/// arena waits for, and the recording replays equal.
+#[test]
+fn a_double_kill_is_one_kill_and_a_stop_ends_the_fleet_at_once() {
+    let dir = Dir::new("live-double-kill");
+    let id = fleet_id("live-double-kill");
+    let file = dir.path("double.mcap");
+    let mut run = LiveRun::start(&[
+        "run",
+        "--fleet-id",
+        &id,
+        "--record",
+        file.to_str().unwrap(),
+        "--live",
+        "127.0.0.1:0",
+        "--rate",
+        "20",
+        "--robots",
+        "3",
+        "--work",
+        "3",
+        "--restart",
+        "--restart-delay",
+        "5",
+        "--json",
+    ]);
+    let mut c = Client::connect(run.port());
+    c.subscribe(&["/events", "/world"]);
+    c.until(Duration::from_secs(20), "a step", |g| match g {
+        Got::Data { topic, json, .. } if topic == "/world" => json["step"].as_u64().filter(|&s| s > 2),
+        _ => None,
+    });
+    // Both before the next step boundary (a step takes 50 ms).
+    let (first, second) = (c.call("kill", json!({"robot": 1})), c.call("kill", json!({"robot": 1})));
+    c.answer(first).unwrap();
+    let _ = c.answer(second);
+    c.event("robot 1 killed at step");
+    // Back after the restart delay (on main the second kill took the new
+    // agent too, and the arena waited out --startup-timeout for a third).
+    let rejoined = Instant::now() + Duration::from_secs(5);
+    let mut lines = Vec::new();
+    while Instant::now() < rejoined {
+        if let Got::Data { topic, json, .. } = c.next()
+            && topic == "/events"
+        {
+            lines.push(json["message"].as_str().unwrap_or_default().to_string());
+            if lines.last().is_some_and(|l| l.contains("robot 1 rejoined")) {
+                break;
+            }
+        }
+    }
+    let stop = c.call("stop", json!({}));
+    c.answer(stop).unwrap();
+    let asked = Instant::now();
+    let (code, out, err) = run.wait();
+    let took = asked.elapsed();
+    assert_eq!(code, Some(130), "stopped: {out}\n{err:?}");
+    assert!(took < Duration::from_secs(2), "the fleet stopped {took:?} after the stop: {err:?}");
+    let report: Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
+    assert_eq!(report["agents_started"], 4, "one restart: {report}");
+    assert!(lines.iter().any(|l| l.contains("robot 1 rejoined")), "{lines:?}\n{err:?}");
+    assert_clean(&id);
+    let kills = crate::recording::messages(&std::fs::read(&file).unwrap())["/events"]
+        .iter()
+        .filter(|e| e["message"].as_str().is_some_and(|m| m.starts_with("robot 1 killed at step")))
+        .count();
+    assert_eq!(kills, 1, "one kill recorded");
+    let r = fleet(&["replay", file.to_str().unwrap()], WATCHDOG);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.stdout, r.stderr);
+    assert!(r.stdout.contains("steps match"), "{}", r.stdout);
+}
