@@ -127,27 +127,35 @@ fn parse_stat(stat: &[u8]) -> Option<Lineage> {
 }
 
 /// SIGKILL every process of session `session` (an agent started with
-/// [`Binding::OwnSession`], whose pid it is): its process group at once,
-/// then any member that moved to a group of its own, found in `/proc`,
-/// again until none is left (a fork between two looks is caught by the
-/// next). Returns how many processes outside the group it killed. Only a
-/// process that starts a session of its own (`setsid`) leaves it: that
-/// one only a cgroup or a pid namespace around the agent would hold.
+/// [`Binding::OwnSession`], whose pid it is): [`kill_sessions`] of one.
 pub fn kill_session(session: u32) -> usize {
-    let Ok(group) = libc::pid_t::try_from(session) else { return 0 };
-    if group <= 1 {
-        return 0;
+    kill_sessions(&[session])
+}
+
+/// SIGKILL every process of these sessions: each one's process group at
+/// once, then any member that moved to a group of its own, found in
+/// `/proc` (one look for all), again until none is left (a fork between
+/// two looks is caught by the next). Returns how many processes outside
+/// the groups it killed. Only a process that starts a session of its own
+/// (`setsid`) leaves one: that one only a cgroup or a pid namespace
+/// around the agent would hold.
+pub fn kill_sessions(sessions: &[u32]) -> usize {
+    let sessions: Vec<u32> = sessions.iter().copied().filter(|&s| s > 1 && s <= i32::MAX as u32).collect();
+    for &group in &sessions {
+        // SAFETY: a plain system call; a group that is gone is ESRCH, harmless.
+        unsafe { libc::kill(-(group as libc::pid_t), libc::SIGKILL) };
     }
-    // SAFETY: a plain system call; a group that is gone is ESRCH, harmless.
-    unsafe { libc::kill(-group, libc::SIGKILL) };
     let mut strays = 0;
     for _ in 0..8 {
+        if sessions.is_empty() {
+            break;
+        }
         let members: Vec<u32> = std::fs::read_dir("/proc")
             .into_iter()
             .flatten()
             .flatten()
             .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
-            .filter(|&pid| lineage(pid).is_some_and(|l| l.session == session))
+            .filter(|&pid| lineage(pid).is_some_and(|l| sessions.contains(&l.session)))
             .collect();
         if members.is_empty() {
             break;

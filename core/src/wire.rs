@@ -794,6 +794,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<Command>(), 56);
         assert_eq!(std::mem::size_of::<RadioMsg>(), 28);
         assert_eq!(std::mem::size_of::<Hello>(), 20);
+        assert_eq!(std::mem::size_of::<AgentRoster>(), 8 + 8 * MAX_ROBOTS);
         assert!(std::mem::size_of::<Perception>() < 8 * 1024);
     }
 }

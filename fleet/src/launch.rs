@@ -595,9 +595,14 @@ struct Processes {
 
 impl Drop for Processes {
     fn drop(&mut self) {
-        for child in self.agents.iter_mut().filter_map(|a| a.child.take()) {
-            end_agent(child, true);
+        let agents: Vec<Child> = self.agents.iter_mut().filter_map(|a| a.child.take()).collect();
+        let sessions: Vec<u32> = agents.iter().map(Child::id).collect();
+        fleet_core::process::kill_sessions(&sessions);
+        for mut child in agents {
+            let _ = child.kill();
+            let _ = child.wait();
         }
+        fleet_core::process::kill_sessions(&sessions);
         for mut child in self.arena.take().into_iter().chain(self.monitor.take()) {
             let _ = child.kill();
             let _ = child.wait();
@@ -1078,6 +1083,7 @@ impl Supervisor<'_> {
     /// the arena's report.
     fn end(mut self, arena_status: std::process::ExitStatus) -> Result<LaunchReport> {
         let grace = Instant::now() + Duration::from_secs(AGENT_EXIT_GRACE_SECS);
+        let mut sessions = Vec::with_capacity(self.procs.agents.len());
         for (i, a) in self.procs.agents.iter_mut().enumerate() {
             let Some(child) = a.child.take() else { continue };
             let pid = child.id();
@@ -1086,9 +1092,10 @@ impl Supervisor<'_> {
                     "fleet: robot {i}'s agent (process {pid}) did not exit within {AGENT_EXIT_GRACE_SECS} s of the run's end; killed"
                 );
             }
-            // Whatever it forked goes with it.
-            fleet_core::process::kill_session(pid);
+            sessions.push(pid);
         }
+        // Whatever they forked goes with them.
+        fleet_core::process::kill_sessions(&sessions);
         let recording = self.close_monitor();
         if let Some(failure) = self.failure.take() {
             // A launch that failed leaves no recording.
