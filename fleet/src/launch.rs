@@ -27,7 +27,7 @@ use fleet_core::isolation;
 use fleet_core::result::RunResult;
 use fleet_core::text::count;
 use fleet_core::wire::{Control, ControlKind, EventKind, FailReason, FleetEvent, Hello};
-use fleet_monitor::node::MonitorReport;
+use fleet_monitor::node::{LiveView, MonitorReport};
 use fleet_monitor::recorder::Compression;
 use iceoryx2::prelude::*;
 use serde::Serialize;
@@ -110,6 +110,10 @@ pub struct LaunchOptions {
     /// Serve the fleet live over the Foxglove WebSocket protocol here (the
     /// monitor's server; `fleet run --live`).
     pub live: Option<std::net::SocketAddr>,
+    /// The live view may be served on an address other machines reach (`--live-expose`).
+    pub live_expose: bool,
+    /// Origins the live view lets in besides the apps' (`--live-origin`).
+    pub live_origins: Vec<String>,
     /// Show the run's progress on stderr ([`crate::progress::RunProgress`]:
     /// a real-time run always, a recorded lockstep run on a terminal).
     pub progress: bool,
@@ -134,6 +138,8 @@ impl Default for LaunchOptions {
             notify_every_command: false,
             agent_commands: AgentCommands::default(),
             live: None,
+            live_expose: false,
+            live_origins: Vec::new(),
             progress: false,
         }
     }
@@ -156,6 +162,9 @@ pub struct LaunchReport {
     pub agents_started: usize,
     /// The recording, unless `--no-record`.
     pub recording: Option<RecordingInfo>,
+    /// With `--live`: where it was served, and its services' token.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<LiveView>,
     /// With `--latency`: per stage and robot.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub latency: Option<fleet_core::latency::LatencyReport>,
@@ -469,9 +478,11 @@ impl Fleet<'_> {
         }
         if let Some(addr) = args.live {
             cmd.args(["--live", &addr.to_string()]);
-            // Where it serves is said with the progress (a benchmark's fleets keep quiet).
-            if !args.progress {
-                cmd.arg("--quiet");
+            if args.live_expose {
+                cmd.arg("--live-expose");
+            }
+            for origin in &args.live_origins {
+                cmd.args(["--live-origin", origin]);
             }
         }
         cmd.args(["--compression", &args.compression.to_string()])
@@ -600,6 +611,7 @@ fn stopped_before_start(
         steps_per_second: 0.0,
         agents_started,
         recording: None,
+        live: None,
         latency: None,
         arena_wakeups: 0,
         unwoken_steps: 0,
@@ -1011,7 +1023,7 @@ impl Supervisor<'_> {
         for child in self.procs.agents.iter_mut().filter_map(|a| a.child.take()) {
             exit_within(child, grace);
         }
-        let recording = self.close_monitor();
+        let (recording, live) = self.close_monitor();
         if let Some(failure) = self.failure.take() {
             // A launch that failed leaves no recording.
             if let Some(r) = &recording {
@@ -1024,7 +1036,7 @@ impl Supervisor<'_> {
         if !arena_status.success() && self.interrupted && !self.running {
             // Interrupted before its first step, it may fail in the middle of
             // making its services: the fleet was stopped during start-up.
-            return Ok(LaunchReport { recording, ..stopped_before_start(self.setup, id, args, self.started)? });
+            return Ok(LaunchReport { recording, live, ..stopped_before_start(self.setup, id, args, self.started)? });
         }
         if !arena_status.success() {
             bail!("the arena of fleet {id} failed ({arena_status}); see its message above");
@@ -1044,6 +1056,7 @@ impl Supervisor<'_> {
             steps_per_second: report.steps_per_second,
             agents_started: self.started,
             recording,
+            live,
             latency: report.latency,
             arena_wakeups: report.wakeups,
             unwoken_steps: report.unwoken_steps,
@@ -1052,16 +1065,19 @@ impl Supervisor<'_> {
 
     /// The monitor closes its file once it has recorded the end (or seen the
     /// arena go); one that does not within its grace is killed. What became
-    /// of the recording, unless there was none.
-    fn close_monitor(&mut self) -> Option<RecordingInfo> {
+    /// of the recording, unless there was none, and where the live view
+    /// was served, if it was.
+    fn close_monitor(&mut self) -> (Option<RecordingInfo>, Option<LiveView>) {
+        let live_of = |out: &str| out.lines().find_map(|l| serde_json::from_str::<LiveView>(l).ok());
         let Some(path) = self.record else {
             // A live view only: it ends with the run, and has nothing to put in place.
             if let Some(child) = self.procs.monitor.take() {
                 exit_within(child, Instant::now() + Duration::from_secs(MONITOR_EXIT_GRACE_SECS));
             }
-            return None;
+            let out = self.monitor_out.take().map(|r| r.join().unwrap_or_default()).unwrap_or_default();
+            return (None, live_of(&out));
         };
-        let reader = self.monitor_out.take()?;
+        let Some(reader) = self.monitor_out.take() else { return (None, None) };
         if let Some(mut child) = self.procs.monitor.take() {
             let until = Instant::now() + Duration::from_secs(MONITOR_EXIT_GRACE_SECS);
             while child.try_wait().ok().flatten().is_none() && Instant::now() < until {
@@ -1082,7 +1098,7 @@ impl Supervisor<'_> {
         self.procs.partial = None;
         let out = reader.join().unwrap_or_default();
         let report = out.lines().last().and_then(|l| serde_json::from_str::<MonitorReport>(l).ok());
-        Some(RecordingInfo::from_monitor(path, report, self.monitor_problem.take()))
+        (Some(RecordingInfo::from_monitor(path, report, self.monitor_problem.take())), live_of(&out))
     }
 }
 

@@ -26,9 +26,21 @@
 //! `/events`; a kill is carried out, recorded and replayed as a planned one.
 //! The answer says what was asked; `/events` says when it happened.
 //!
+//! **Who may**: every service steers the run, so each request carries the
+//! view's token (`"token": "…"`, 32 hex digits drawn from the system's
+//! random source when the view starts, printed with its address); one
+//! without it, or with another, is refused and changes nothing. Watching
+//! needs no token. The address the user names is served by [`gate`], which
+//! refuses a browser page of a foreign `Origin` before the SDK sees it.
+//! The token is a request field, not a part of the URL, because the SDK's
+//! server shows its handlers neither the URL nor the headers of the
+//! connection a request came on: only a field reaches the code that decides.
+//!
 //! Nothing here waits for a client: a slow or absent client loses frames
 //! (the SDK's backlog drops the oldest), never holds the monitor, and the
 //! monitor never holds a fleet it only watches.
+
+pub mod gate;
 
 use crate::recorder::{DEFS, Frames, TOPICS, Tap, Topic};
 use anyhow::{Context as _, Result, anyhow};
@@ -111,6 +123,8 @@ struct Shared {
     /// send them again.
     resend: AtomicBool,
     seen: Mutex<Seen>,
+    /// What every service request must carry.
+    token: String,
 }
 
 /// The recording's messages the live view shows as they are written: the
@@ -157,17 +171,28 @@ pub struct Live {
     /// The free attractors as last sent.
     attractors: Vec<u8>,
     plan: FaultPlan,
+    /// Where the gate serves (the port chosen, for port 0).
+    addr: SocketAddr,
 }
 
 impl Live {
-    /// Serve fleet `fleet` (of `setup`, on `scenario`'s world) at `addr`:
-    /// bound before this returns, or an error naming the address.
+    /// Serve fleet `fleet` (of `setup`, on `scenario`'s world) at `addr`,
+    /// to whom `access` lets in: bound before this returns, or an error
+    /// naming the address.
     pub fn serve(
         addr: SocketAddr,
+        access: gate::Access,
         fleet: &str,
         setup: &fleet_core::config::Setup,
         scenario: &fleet_arena::scenario::Scenario,
     ) -> Result<Live> {
+        if let Some(why) = gate::refuse_address(addr, access.expose) {
+            return Err(anyhow!(why));
+        }
+        let door = std::net::TcpListener::bind(addr)
+            .and_then(|l| l.set_nonblocking(true).map(|()| l))
+            .with_context(|| format!("cannot serve the live view on {addr}"))?;
+        let addr = door.local_addr().with_context(|| format!("cannot serve the live view on {addr}"))?;
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(1)
             .thread_name("live-view")
@@ -181,11 +206,12 @@ impl Live {
             frame_step: AtomicU32::new(NO_FRAME),
             resend: AtomicBool::new(false),
             seen: Mutex::new(Seen { down: vec![false; n], returning: vec![false; n], over: false }),
+            token: new_token()?,
         });
         let (tx, requests) = mpsc::channel();
         let server = WebSocketServer::new()
             .name(format!("fleet {fleet}"))
-            .bind(addr.ip().to_string(), addr.port())
+            .bind("127.0.0.1", 0)
             .context(&ctx)
             .tokio_runtime(runtime.handle())
             .capabilities([Capability::Time, Capability::Services])
@@ -193,7 +219,13 @@ impl Live {
             .services(services(&shared, n, &tx))
             .listener(Arc::new(Listener(shared.clone())))
             .start_blocking()
-            .map_err(|e| anyhow!("cannot serve the live view on {addr}: {e}"))?;
+            .map_err(|e| anyhow!("cannot start the live view's server on 127.0.0.1: {e}"))?;
+        let inner = SocketAddr::from(([127, 0, 0, 1], server.port()));
+        let door = {
+            let _in_runtime = runtime.enter();
+            tokio::net::TcpListener::from_std(door).with_context(|| format!("cannot serve the live view on {addr}"))?
+        };
+        runtime.spawn(gate::serve(door, inner, Arc::new(access)));
         let static_scene = Frames::static_scene(setup, scenario);
         shared.channels.log(Topic::StaticScene, 0, &static_scene);
         Ok(Live {
@@ -209,12 +241,18 @@ impl Live {
             static_scene,
             attractors: Vec::new(),
             plan: setup.config.faults.clone(),
+            addr,
         })
     }
 
     /// The address the view is served at (the port chosen, for port 0).
-    pub fn port(&self) -> u16 {
-        self.server.port()
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// What every service request must carry as `"token"`.
+    pub fn token(&self) -> &str {
+        &self.shared.token
     }
 
     /// The tap that shows the recording's events, radio and latency live.
@@ -300,10 +338,28 @@ impl Live {
     }
 }
 
-/// A request body: `{"robot": N}`, `{"rate": R}`, `{"range": FT}` or `{}`.
+/// 16 bytes of the system's random source, in hex.
+fn new_token() -> Result<String> {
+    use std::io::Read as _;
+    let mut bytes = [0u8; 16];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut bytes))
+        .context("cannot draw the live view's token from /dev/urandom")?;
+    Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Whether `given` is `token`, compared in a time that does not depend on
+/// where they differ.
+fn token_matches(given: &str, token: &str) -> bool {
+    given.len() == token.len() && given.bytes().zip(token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
+}
+
+/// A request body: `{"robot": N}`, `{"rate": R}`, `{"range": FT}` or `{}`,
+/// each with `"token"`.
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct Body {
+    token: Option<String>,
     robot: Option<i64>,
     rate: Option<f64>,
     range: Option<f64>,
@@ -335,9 +391,11 @@ fn request_schema(spec: &Spec) -> Schema {
         Some(_) => r#""range":{"type":"number","minimum":0,"description":"the radio's range, in feet"}"#,
         None => "",
     };
-    let required = spec.field.map_or(String::new(), |f| format!(r#","required":["{f}"]"#));
+    const TOKEN: &str = r#""token":{"type":"string","description":"the live view's token, as fleet run printed it"}"#;
+    let props = if props.is_empty() { TOKEN.to_string() } else { format!("{TOKEN},{props}") };
+    let required = spec.field.map_or(String::new(), |f| format!(r#","{f}""#));
     let text = format!(
-        r#"{{"title":"fleet.{}","description":"{}","type":"object","properties":{{{props}}}{required}}}"#,
+        r#"{{"title":"fleet.{}","description":"{}","type":"object","properties":{{{props}}},"required":["token"{required}]}}"#,
         spec.name, spec.doc
     );
     Schema::new(format!("fleet.{}", spec.name), "jsonschema", text.into_bytes())
@@ -371,6 +429,14 @@ fn accept(spec: &Spec, payload: &[u8], robots: usize, shared: &Shared) -> Result
     } else {
         serde_json::from_slice(payload).map_err(|e| format!("{}: the request is not valid: {e}", spec.name))?
     };
+    if !body.token.as_deref().is_some_and(|t| token_matches(t, &shared.token)) {
+        let why = if body.token.is_some() { "carries a wrong token" } else { "has no token" };
+        return Err(format!(
+            "{}: the request {why}; each request to the live view's services carries {{\"token\": \"…\"}}, \
+             as fleet run printed it",
+            spec.name
+        ));
+    }
     let seen = shared.seen.lock().unwrap_or_else(|p| p.into_inner());
     if seen.over {
         return Err("the run is over".into());
@@ -425,6 +491,17 @@ mod tests {
             frame_step: AtomicU32::new(NO_FRAME),
             resend: AtomicBool::new(false),
             seen: Mutex::new(Seen { down: vec![false; n], returning: vec![false; n], over: false }),
+            token: TOKEN.to_string(),
+        }
+    }
+
+    const TOKEN: &str = "0123456789abcdef0123456789abcdef";
+
+    /// `body` with the token added as its first field.
+    fn signed(body: &str) -> String {
+        match body.trim() {
+            "" | "{}" => format!(r#"{{"token":"{TOKEN}"}}"#),
+            b => b.replacen('{', &format!(r#"{{"token":"{TOKEN}","#), 1),
         }
     }
 
@@ -435,7 +512,7 @@ mod tests {
     #[test]
     fn requests_are_checked_against_what_was_seen() {
         let s = shared(3);
-        let ok = |name, body: &str| accept(spec(name), body.as_bytes(), 3, &s);
+        let ok = |name, body: &str| accept(spec(name), signed(body).as_bytes(), 3, &s);
         let (c, what) = ok("kill", r#"{"robot": 2}"#).unwrap();
         assert_eq!((c.kind, c.robot, what.as_str()), (ControlKind::Kill as u8, 2, "kill robot 2"));
         assert_eq!(ok("kill", r#"{"robot": 3}"#).unwrap_err(), "robot 3 is not one of the fleet's robots 0..3");
@@ -455,10 +532,38 @@ mod tests {
         assert!(ok("set_comm_range", r#"{"range": -2}"#).unwrap_err().contains("non-negative"));
         assert!(ok("set_comm_range", r#"{"range": 1e300}"#).is_err());
         for name in ["pause", "resume", "stop"] {
-            assert_eq!(ok(name, "").unwrap().1, name, "an empty request is {{}}");
+            assert_eq!(ok(name, "{}").unwrap().1, name);
         }
         s.seen.lock().unwrap().over = true;
         assert_eq!(ok("pause", "{}").unwrap_err(), "the run is over");
+    }
+
+    #[test]
+    fn every_service_wants_the_token() {
+        let s = shared(3);
+        for spec in &SPECS {
+            let body = match spec.field {
+                Some("robot") => r#"{"robot": 0"#,
+                Some("rate") => r#"{"rate": 0.5"#,
+                Some(_) => r#"{"range": 10"#,
+                None => "{",
+            };
+            let close = |extra: &str| {
+                let sep = if body == "{" || extra.is_empty() { "" } else { "," };
+                format!("{body}{sep}{extra}}}")
+            };
+            let none = accept(spec, close("").as_bytes(), 3, &s).unwrap_err();
+            assert!(none.contains("has no token"), "{}: {none}", spec.name);
+            let wrong = close(r#""token": "0123456789abcdef0123456789abcdee""#);
+            let e = accept(spec, wrong.as_bytes(), 3, &s).unwrap_err();
+            assert!(e.contains("wrong token") && !e.contains(TOKEN), "{}: {e}", spec.name);
+            assert!(accept(spec, b"", 3, &s).unwrap_err().contains("has no token"));
+            let right = close(&format!(r#""token": "{TOKEN}""#));
+            // Past the token, a request is checked as before (a restart of a robot that is up is refused).
+            let past = accept(spec, right.as_bytes(), 3, &s);
+            assert!(past.as_ref().map_or_else(|e| !e.contains("token"), |_| true), "{}: {past:?}", spec.name);
+        }
+        assert!(!token_matches("", TOKEN) && !token_matches(&TOKEN[1..], TOKEN) && token_matches(TOKEN, TOKEN));
     }
 
     #[test]
@@ -467,8 +572,10 @@ mod tests {
             let schema = request_schema(spec);
             let v: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
             assert_eq!(v["type"], "object", "{}", spec.name);
+            assert_eq!(v["required"][0], "token");
+            assert!(v["properties"]["token"].is_object());
             if let Some(field) = spec.field {
-                assert_eq!(v["required"][0], field);
+                assert_eq!(v["required"][1], field);
                 assert!(v["properties"][field].is_object());
             }
         }

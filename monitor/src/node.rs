@@ -58,12 +58,17 @@ pub struct MonitorArgs {
     #[arg(long, value_name = "FILE", required_unless_present = "live")]
     pub out: Option<PathBuf>,
     /// Serve the fleet live over the Foxglove WebSocket protocol at this
-    /// address (port 0: one the system picks; the address is printed).
+    /// address (port 0: one the system picks; the address and the services'
+    /// token are printed, on stderr and as a JSON line on stdout).
     #[arg(long, value_name = "ADDR")]
     pub live: Option<std::net::SocketAddr>,
-    /// Do not print where the live view is served.
-    #[arg(long)]
-    pub quiet: bool,
+    /// Serve the live view on an address that is not loopback.
+    #[arg(long, requires = "live")]
+    pub live_expose: bool,
+    /// Let browser pages of this origin connect to the live view, besides
+    /// the Foxglove and Lichtblick apps'.
+    #[arg(long, value_name = "ORIGIN", requires = "live")]
+    pub live_origin: Vec<String>,
     /// Chunk compression: zstd, lz4 or none.
     #[arg(long, default_value = "zstd")]
     pub compression: Compression,
@@ -116,6 +121,16 @@ fn lower_priority() {
     if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, LOW_NICE) } != 0 {
         eprintln!("monitor: cannot lower its priority; it records at normal priority");
     }
+}
+
+/// Where the live view is served, and the token its services take: one
+/// JSON line on stdout as soon as it serves (before [`MonitorReport`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LiveView {
+    /// `ws://HOST:PORT`, the port chosen.
+    pub url: String,
+    /// What every service request carries as `"token"`.
+    pub token: String,
 }
 
 /// What the monitor reports when it is done (one JSON line on stdout).
@@ -378,9 +393,17 @@ fn record(args: MonitorArgs, partial: Option<&Path>, state: &AtomicU8) -> Result
     // The launcher that started this monitor; a new parent means it died.
     let launcher = fleet_core::process::parent();
     // Bound first: an address in use fails the launch before the fleet runs.
-    let live = args.live.map(|addr| Live::serve(addr, fleet, &setup, &scenario)).transpose()?;
-    if let (Some(live), Some(addr), false) = (&live, args.live, args.quiet) {
-        eprintln!("monitor: live view of fleet {fleet} on ws://{}:{}", addr.ip(), live.port());
+    let access = crate::live::gate::Access { expose: args.live_expose, origins: args.live_origin.clone() };
+    let live = args.live.map(|addr| Live::serve(addr, access, fleet, &setup, &scenario)).transpose()?;
+    if let Some(live) = &live {
+        // Said even to a quiet launcher: without it nobody can connect.
+        let view = LiveView { url: format!("ws://{}", live.addr()), token: live.token().to_string() };
+        eprintln!("monitor: live view of fleet {fleet} on {}", view.url);
+        eprintln!(
+            "monitor: its services take \"token\": \"{}\" in every request (kill: {{\"token\": \"{}\", \"robot\": 0}}); watching needs none",
+            view.token, view.token
+        );
+        println!("{}", serde_json::to_string(&view).context("cannot encode the live view's address")?);
     }
     let (sink, compression) = match partial {
         Some(partial) => {

@@ -98,13 +98,25 @@ pub struct LaunchArgs {
     pub record_perception: bool,
     /// Serve the fleet live over the Foxglove WebSocket protocol while it
     /// runs, at ADDR (HOST:PORT, or a port on 127.0.0.1; port 0 picks a
-    /// free one; the address is printed), given bare the Foxglove app's
-    /// [default: 127.0.0.1:8765]. Channels as recorded, at most 30 frames a second;
-    /// services kill, restart, set_drop_rate, set_comm_range, pause,
-    /// resume and stop, applied at the next step boundary and recorded.
-    /// Works with and without a recording; with --rate a person can watch.
+    /// free one; the address is printed, even with -q), given bare the
+    /// Foxglove app's [default: 127.0.0.1:8765]. Channels as recorded, at
+    /// most 30 frames a second; services kill, restart, set_drop_rate,
+    /// set_comm_range, pause, resume and stop, applied at the next step
+    /// boundary and recorded, each taking the token printed with the
+    /// address. Browser pages are let in from the Foxglove and Lichtblick
+    /// apps and http://localhost:* only. Works with and without a
+    /// recording; with --rate a person can watch.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = DEFAULT_LIVE_ADDR, value_parser = parse_live)]
     pub live: Option<SocketAddr>,
+    /// Serve --live on an address other machines reach (0.0.0.0, a LAN
+    /// address): anyone who reaches it watches the fleet, and with the
+    /// token steers it. Without it such an address is refused.
+    #[arg(long, requires = "live")]
+    pub live_expose: bool,
+    /// Let browser pages of ORIGIN (as `https://host[:port]`) connect to
+    /// --live, besides the apps'; may be repeated.
+    #[arg(long, value_name = "ORIGIN", requires = "live", value_parser = parse_origin)]
+    pub live_origin: Vec<String>,
     /// No progress on stderr (a real-time run shows its step: a bar on a
     /// terminal, otherwise a line every 5 s; a recorded lockstep run a bar
     /// on a terminal).
@@ -137,6 +149,14 @@ fn parse_live(s: &str) -> Result<SocketAddr, String> {
     found.next().ok_or_else(|| format!("'{s}' names no address"))
 }
 
+/// `scheme://host[:port]`, as a browser sends it in `Origin`.
+fn parse_origin(s: &str) -> Result<String, String> {
+    match s.trim_end_matches('/').split_once("://") {
+        Some((scheme, host)) if !scheme.is_empty() && !host.is_empty() && !host.contains('/') => Ok(s.to_string()),
+        _ => Err(format!("'{s}' is not an origin (scheme://host[:port], as https://viewer.example.org)")),
+    }
+}
+
 fn parse_misbehave(s: &str) -> Result<(usize, Misbehave), String> {
     let (r, m) = s.split_once('=').ok_or_else(|| format!("'{s}' is not ROBOT=crash@STEP or ROBOT=hang@STEP"))?;
     Ok((r.parse().map_err(|_| format!("'{r}' is not a robot"))?, m.parse()?))
@@ -166,6 +186,8 @@ impl LaunchArgs {
             notify_every_command: self.notify_every_command,
             agent_commands: AgentCommands(self.agent_command.clone()),
             live: self.live,
+            live_expose: self.live_expose,
+            live_origins: self.live_origin.clone(),
             progress: !self.quiet,
         }
     }
@@ -173,6 +195,11 @@ impl LaunchArgs {
 
 /// Set the run up, launch it, print its report.
 pub fn run(args: RunCmd) -> Result<ExitCode> {
+    if let Some(addr) = args.launch.live
+        && let Some(why) = fleet_monitor::live::gate::refuse_address(addr, args.launch.live_expose)
+    {
+        anyhow::bail!("--live {addr}: {why}");
+    }
     let report = crate::launch::launch(&args.run.setup()?, &args.launch.options())?;
     if args.json {
         emit(&serde_json::to_string(&report).context("cannot encode the result")?)?;

@@ -4,6 +4,11 @@
 //! decodes scene updates and log lines, calls the services, and the steered
 //! run's recording then replays equal.
 //!
+//! The view obeys only its own: a browser page of a foreign origin is
+//! refused at the handshake, every service wants the token the launcher
+//! prints, and an address other machines reach is refused unless the user
+//! says `--live-expose`.
+//!
 //! The steered run is real time and without communication: a real-time
 //! command that comes late is recorded and replayed (the robot keeps its
 //! last command), but a late radio message may or may not have been heard
@@ -32,6 +37,8 @@ struct LiveRun {
     stderr: Vec<String>,
     stdout: Receiver<String>,
     started: Instant,
+    /// The services' token, once [`LiveRun::port`] read it.
+    token: Option<String>,
 }
 
 impl LiveRun {
@@ -57,20 +64,25 @@ impl LiveRun {
             let _ = out.read_to_string(&mut s);
             let _ = tx.send(s);
         });
-        LiveRun { child, lines, stderr: Vec::new(), stdout, started: Instant::now() }
+        LiveRun { child, lines, stderr: Vec::new(), stdout, started: Instant::now(), token: None }
     }
 
-    /// The port the monitor says it serves on.
+    /// The port the monitor says it serves on, and the token it says its
+    /// services take (the line after).
     fn port(&mut self) -> u16 {
         let until = Instant::now() + Duration::from_secs(30);
+        let mut port = None;
         while Instant::now() < until {
             let Ok(line) = self.lines.recv_timeout(Duration::from_millis(100)) else { continue };
             self.stderr.push(line.clone());
             if let Some((_, addr)) = line.split_once(" on ws://") {
-                return addr.rsplit_once(':').unwrap().1.parse().unwrap();
+                port = Some(addr.rsplit_once(':').unwrap().1.parse().unwrap());
+            } else if let (Some(p), Some((_, rest))) = (port, line.split_once("take \"token\": \"")) {
+                self.token = Some(rest.split('"').next().unwrap().to_string());
+                return p;
             }
         }
-        panic!("no live view address within 30 s; stderr: {:?}", self.stderr);
+        panic!("no live view address and token within 30 s; stderr: {:?}", self.stderr);
     }
 
     /// Wait for the end: exit code, stdout, and all of stderr.
@@ -131,6 +143,8 @@ struct Client {
     subscriptions: BTreeMap<u32, String>,
     capabilities: Vec<String>,
     next_call: u32,
+    /// Added to every call's request, if set.
+    token: Option<String>,
 }
 
 fn u32_at(b: &[u8], at: usize) -> u32 {
@@ -144,10 +158,21 @@ fn u64_at(b: &[u8], at: usize) -> u64 {
 impl Client {
     /// Connect, and read the server's info and advertisements until the
     /// channels and services the test needs are known.
-    fn connect(port: u16) -> Client {
+    fn connect(run: &mut LiveRun) -> Client {
+        let port = run.port();
+        let mut c = Client::open(port, None).expect("connect to the live view");
+        c.token = run.token.clone();
+        c
+    }
+
+    /// Connect as a page of `origin` would (none: as a program), without the token.
+    fn open(port: u16, origin: Option<&str>) -> Result<Client, tungstenite::Error> {
         let mut req = format!("ws://127.0.0.1:{port}").into_client_request().unwrap();
         req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
-        let (mut ws, response) = tungstenite::connect(req).expect("connect to the live view");
+        if let Some(o) = origin {
+            req.headers_mut().insert("Origin", o.parse().unwrap());
+        }
+        let (mut ws, response) = tungstenite::connect(req)?;
         let proto = response.headers().get("Sec-WebSocket-Protocol").map(|v| v.to_str().unwrap().to_string());
         assert_eq!(proto.as_deref(), Some("foxglove.sdk.v1"), "the server speaks the subprotocol asked for");
         if let MaybeTlsStream::Plain(s) = ws.get_mut() {
@@ -162,13 +187,14 @@ impl Client {
             subscriptions: BTreeMap::new(),
             capabilities: Vec::new(),
             next_call: 1,
+            token: None,
         };
         let until = Instant::now() + Duration::from_secs(20);
         while !(c.channels.contains_key("/events") && c.services.contains_key("stop") && !c.capabilities.is_empty()) {
             assert!(Instant::now() < until, "no advertisements within 20 s: {:?} {:?}", c.channels, c.services);
             c.next();
         }
-        c
+        Ok(c)
     }
 
     /// Read one message (none within the read timeout: `Other`).
@@ -267,7 +293,10 @@ impl Client {
     }
 
     /// Call service `name` with `request`; returns the call id.
-    fn call(&mut self, name: &str, request: Value) -> u32 {
+    fn call(&mut self, name: &str, mut request: Value) -> u32 {
+        if let Some(t) = &self.token {
+            request["token"] = json!(t);
+        }
         let call = self.next_call;
         self.next_call += 1;
         let mut b = vec![0x02];
@@ -334,7 +363,7 @@ fn a_foxglove_client_watches_a_fleet_kills_a_robot_and_the_steered_run_replays_e
         "--work",
         "2",
     ]);
-    let mut c = Client::connect(run.port());
+    let mut c = Client::connect(&mut run);
     for cap in ["\"services\"", "\"time\""] {
         assert!(c.capabilities.iter().any(|x| x == cap), "{cap} in {:?}", c.capabilities);
     }
@@ -418,7 +447,7 @@ fn a_live_view_without_a_recording_shows_at_most_30_frames_a_second_and_pauses()
         "--max-steps",
         "600",
     ]);
-    let mut c = Client::connect(run.port());
+    let mut c = Client::connect(&mut run);
     c.subscribe(&["/world", "/scene/static", "/events"]);
     // The fixed scene comes to a client that subscribes late.
     c.until(Duration::from_secs(10), "the fixed scene", |g| match g {
@@ -463,5 +492,87 @@ fn a_live_view_without_a_recording_shows_at_most_30_frames_a_second_and_pauses()
     c.answer(stop).unwrap();
     let (code, out, err) = run.wait();
     assert_eq!(code, Some(130), "stopped: {out}\n{err:?}");
+    assert_clean(&id);
+}
+
+#[test]
+fn a_foreign_origin_is_refused_and_steering_wants_the_token() {
+    let id = fleet_id("live-trust");
+    let mut run = LiveRun::start(&[
+        "run",
+        "--fleet-id",
+        &id,
+        "--no-record",
+        "--live",
+        "127.0.0.1:0",
+        "--rate",
+        "50",
+        "--task",
+        "forage",
+        "--robots",
+        "2",
+        "--max-steps",
+        "3000",
+        "-q",
+        "--json",
+    ]);
+    // Said although -q: without it nobody can connect.
+    let port = run.port();
+    let token = run.token.clone().expect("the token is printed");
+    assert_eq!(token.len(), 32, "{token}");
+
+    // A page of another site is refused at the handshake, with the reason.
+    match Client::open(port, Some("http://evil.example.com")) {
+        Err(tungstenite::Error::Http(r)) => {
+            assert_eq!(r.status(), 403);
+            let body = String::from_utf8_lossy(r.body().as_deref().unwrap_or_default()).to_string();
+            assert!(body.contains("origin http://evil.example.com may not connect"), "{body}");
+        }
+        Err(e) => panic!("refused otherwise than with 403: {e}"),
+        Ok(_) => panic!("a page of http://evil.example.com connected to the live view"),
+    }
+    // The web app watches without the token, and steers only with it.
+    let mut c = Client::open(port, Some("https://app.foxglove.dev")).expect("the Foxglove app connects");
+    c.subscribe(&["/world", "/events"]);
+    let world_step = |g: &Got| match g {
+        Got::Data { topic, json, .. } if topic == "/world" => json["step"].as_u64(),
+        _ => None,
+    };
+    let before = c.until(Duration::from_secs(10), "a world state", world_step);
+    for (request, why) in [(json!({}), "has no token"), (json!({"token": "0".repeat(32)}), "carries a wrong token")] {
+        for name in ["pause", "stop"] {
+            let call = c.call(name, request.clone());
+            let e = c.answer(call).unwrap_err();
+            assert!(e.starts_with(&format!("{name}: the request {why}")) && !e.contains(&token), "{e}");
+        }
+        let call = c.call("kill", json!({"robot": 0, "token": request.get("token")}));
+        assert!(c.answer(call).unwrap_err().contains("token"));
+    }
+    // Refused means nothing happened: the fleet steps on, nobody was killed.
+    let later = c.until(Duration::from_secs(10), "a later world state", |g| world_step(g).filter(|&s| s > before + 20));
+    assert!(later > before);
+    c.token = Some(token.clone());
+    let stop = c.call("stop", json!({}));
+    c.answer(stop).unwrap();
+    let (code, out, err) = run.wait();
+    assert_eq!(code, Some(130), "stopped: {out}\n{err:?}");
+    assert!(!err.iter().any(|l| l.contains("killed")), "{err:?}");
+    let report: Value = serde_json::from_str(out.trim()).expect("one JSON report");
+    assert_eq!(report["live"]["url"], format!("ws://127.0.0.1:{port}"));
+    assert_eq!(report["live"]["token"], token);
+    assert_clean(&id);
+}
+
+#[test]
+fn an_address_other_machines_reach_is_refused_without_live_expose() {
+    let id = fleet_id("live-expose");
+    let r = fleet(&["run", "--fleet-id", &id, "--no-record", "--live", "0.0.0.0:0", "--robots", "2"], WATCHDOG);
+    assert_ne!(r.code, Some(0), "{}\n{}", r.stdout, r.stderr);
+    assert!(r.stderr.contains("--live 0.0.0.0:0") && r.stderr.contains("--live-expose"), "{}", r.stderr);
+    assert!(r.stdout.is_empty(), "nothing ran: {}", r.stdout);
+    // A bad origin is named.
+    let r = fleet(&["run", "--fleet-id", &id, "--live", "0", "--live-origin", "evil.example.com"], WATCHDOG);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("'evil.example.com' is not an origin"), "{}", r.stderr);
     assert_clean(&id);
 }
