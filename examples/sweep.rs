@@ -61,6 +61,7 @@ fn run(grid: Grid, out: &Path) -> Result<SweepSummary> {
         params: Params::builtin(),
         out: out.to_path_buf(),
         shard: Shard::WHOLE,
+        slurm_first: None,
         transport: Transport::InProcess,
         jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
         fleet_id: "example".into(),

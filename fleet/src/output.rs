@@ -13,6 +13,9 @@ pub const EXIT_ALL_FAILED: u8 = 3;
 /// recording's in some step (an error, such as a file that cannot be
 /// replayed, is 1).
 pub const EXIT_DIFFERS: u8 = 4;
+/// The exit status of a `fleet report` of a folder with runs missing
+/// (without `--allow-partial`): the report is written, on partial data.
+pub const EXIT_PARTIAL: u8 = 5;
 /// The exit status of a `fleet run` stopped by Ctrl-C, SIGTERM or the live view (the
 /// convention for a process ended by SIGINT).
 pub const EXIT_STOPPED: u8 = 130;

@@ -8,12 +8,21 @@
 //! index is `k - 1` modulo `N`.
 //!
 //! The folder holds `sweep.json` (the grid and the parameter set; a resumed
-//! or sharded sweep must match it) and the records as JSON Lines, one file
-//! per shard (`runs.jsonl`, or `runs-K-of-N.jsonl`). A sweep started again
-//! skips every run already recorded in any of them; a record cut short by
-//! an interruption is dropped and run again. A folder of another sweep
+//! or sharded sweep must match it), for a sharded sweep `shards.json` (its
+//! number of shards, and the first task of the Slurm array that started
+//! it: [`Layout`]), and the records as JSON Lines, one file per shard
+//! (`runs.jsonl`, or `runs-K-of-N.jsonl`). A sweep started again skips
+//! every run already recorded in any of them; a record cut short by an
+//! interruption is dropped and run again. A folder of another sweep
 //! (another `sweep.json`, records without one, or a record that is not a
 //! run of the grid) is refused before anything in it is touched.
+//!
+//! Many processes write one folder at once (the tasks of an array job, on
+//! as many nodes): `sweep.json` and `shards.json` are made whole under a
+//! scratch name of the process's own and linked into place, so the first
+//! writer's stands and a later one reads it back and compares; each records
+//! file is written under an exclusive `flock`, which a second writer of the
+//! same shard waits for, and only under it is a cut last line removed.
 
 use crate::launch::{LaunchOptions, Recording};
 use crate::progress::{Kind, Progress};
@@ -624,11 +633,30 @@ impl FromStr for ShardArg {
 }
 
 impl ShardArg {
-    /// The share, with `auto` read from this process's environment.
-    pub fn resolve(self) -> Result<Shard, String> {
-        match self {
-            ShardArg::Given(s) => Ok(s),
-            ShardArg::Auto => Shard::from_scheduler(|name| std::env::var(name).ok()),
+    /// The share, with `auto` read from this process's environment and the
+    /// layout of the folder it writes to (`layout`: its `shards.json`, if
+    /// it has one; see [`Shard::from_array`]). Also the first task ID of a
+    /// Slurm array, for the folder's layout. Reads only.
+    pub fn resolve(self, layout: Option<&Layout>) -> Result<(Shard, Option<usize>), String> {
+        let (shard, first) = match self {
+            ShardArg::Given(s) => (s, None),
+            ShardArg::Auto => Shard::from_array(&Array::from_env(|name| std::env::var(name).ok())?, layout)?,
+        };
+        shard.fits(layout)?;
+        Ok((shard, first))
+    }
+}
+
+impl Shard {
+    /// Refuse a share of another split than the folder's (the whole, 1/1,
+    /// fits any: it runs whatever no shard recorded).
+    pub fn fits(self, layout: Option<&Layout>) -> Result<(), String> {
+        match layout {
+            Some(l) if self.n > 1 && self.n != l.shards => Err(format!(
+                "shard {self}: this folder's sweep is split into {} shards (its {LAYOUT}), not {}; give --shard K/{} (a whole sweep, 1/1, may still fill in what they left)",
+                l.shards, self.n, l.shards
+            )),
+            _ => Ok(()),
         }
     }
 }
@@ -638,52 +666,127 @@ impl ShardArg {
 /// job's `completions`; the job's manifest sets this to the same number).
 pub const K8S_SHARDS_VAR: &str = "FLEET_SHARDS";
 
-impl Shard {
-    /// The share of this task of an array job, from the scheduler's
-    /// variables (`env` looks one up):
-    ///
-    /// - Slurm (`sbatch --array=A-B`): `SLURM_ARRAY_TASK_ID` is the task,
-    ///   `SLURM_ARRAY_TASK_MIN` the first (0 if unset), `SLURM_ARRAY_TASK_COUNT`
-    ///   the number of tasks: K = ID - MIN + 1, N = COUNT. An array with a
-    ///   step (`--array=0-15:2`) or gaps cannot be mapped onto shards and is
-    ///   refused.
-    /// - A Kubernetes Indexed Job: `JOB_COMPLETION_INDEX` (0-based) and
-    ///   [`K8S_SHARDS_VAR`]: K = INDEX + 1, N = FLEET_SHARDS.
-    pub fn from_scheduler(env: impl Fn(&str) -> Option<String>) -> Result<Shard, String> {
+/// A sharded folder's `shards.json`: how many shards its sweep is split
+/// into, written by the first shard that starts (whole or not at all), so
+/// that a task resubmitted alone takes its share of that split and not of
+/// its own job, and a task of another split is refused.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Layout {
+    pub shards: usize,
+    /// The first task ID of the Slurm array that started the folder: task
+    /// ID `I` is shard `I - first + 1`, in whatever job it runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slurm_first: Option<usize>,
+}
+
+pub const LAYOUT: &str = "shards.json";
+
+impl Layout {
+    /// The layout of folder `dir`, if it has one.
+    pub fn read(dir: &Path) -> Result<Option<Layout>> {
+        let path = dir.join(LAYOUT);
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                Ok(Some(serde_json::from_str(&text).with_context(|| format!("{} is corrupt", path.display()))?))
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
+        }
+    }
+}
+
+/// What a batch scheduler tells a task of an array job.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Array {
+    /// Slurm: `SLURM_ARRAY_TASK_ID`, `_MIN` (0 if unset), `_MAX` (the
+    /// last task given `_COUNT`, if unset), `_COUNT` and `_STEP` (1 if unset).
+    Slurm { id: usize, min: usize, max: usize, count: usize, step: usize },
+    /// A Kubernetes Indexed Job: `JOB_COMPLETION_INDEX` and [`K8S_SHARDS_VAR`].
+    Kubernetes { index: usize, shards: usize },
+}
+
+impl Array {
+    /// The array this task is part of, from the scheduler's variables
+    /// (`env` looks one up).
+    pub fn from_env(env: impl Fn(&str) -> Option<String>) -> Result<Array, String> {
         let number = |name: &str| -> Result<Option<usize>, String> {
             env(name).map(|v| v.trim().parse::<usize>().map_err(|_| format!("{name}={v} is not a number"))).transpose()
         };
+        if let Some(id) = number("SLURM_ARRAY_TASK_ID")? {
+            let count = number("SLURM_ARRAY_TASK_COUNT")?
+                .ok_or("--shard auto: SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not")?;
+            let min = number("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let step = number("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1);
+            let max = number("SLURM_ARRAY_TASK_MAX")?.unwrap_or((min + count.max(1) - 1) * step.max(1));
+            return Ok(Array::Slurm { id, min, max, count, step });
+        }
+        if let Some(index) = number("JOB_COMPLETION_INDEX")? {
+            let shards = number(K8S_SHARDS_VAR)?.ok_or(format!(
+                "--shard auto: JOB_COMPLETION_INDEX is set but {K8S_SHARDS_VAR} (the job's completions) is not"
+            ))?;
+            return Ok(Array::Kubernetes { index, shards });
+        }
+        Err(format!(
+            "--shard auto: no batch scheduler's array variables are set (Slurm: SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT; a Kubernetes Indexed Job: JOB_COMPLETION_INDEX and {K8S_SHARDS_VAR}); give --shard K/N"
+        ))
+    }
+}
+
+impl Shard {
+    /// The share of a task of `array` in a folder of `layout` (none: a
+    /// folder no shard has started), and the first task ID of a Slurm
+    /// array that the folder's layout is to record:
+    ///
+    /// - Slurm, in a folder started by a Slurm array: task ID `I` is shard
+    ///   `I - first + 1` of the folder's `N`, whatever job it runs in (a task
+    ///   resubmitted alone, `sbatch --array=7`, is shard 8/16, not 1/1);
+    ///   an ID outside that array is refused.
+    /// - Slurm otherwise: K = ID - MIN + 1, N = COUNT, for an array without
+    ///   a step or gaps only (`--array=A-B`: MAX - MIN + 1 = COUNT): others
+    ///   are refused, with the command that works.
+    /// - Kubernetes: K = INDEX + 1, N = FLEET_SHARDS (an index ≥ N is refused).
+    pub fn from_array(array: &Array, layout: Option<&Layout>) -> Result<(Shard, Option<usize>), String> {
         let shard = |k: usize, n: usize, from: &str| -> Result<Shard, String> {
             if n == 0 || k == 0 || k > n {
                 return Err(format!("--shard auto: {from} gives shard {k} of {n}, outside 1..={n}"));
             }
             Ok(Shard { k, n })
         };
-        if let Some(id) = number("SLURM_ARRAY_TASK_ID")? {
-            let count = number("SLURM_ARRAY_TASK_COUNT")?
-                .ok_or("--shard auto: SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not")?;
-            if let Some(step) = number("SLURM_ARRAY_TASK_STEP")?.filter(|&s| s != 1) {
+        if let (Array::Slurm { id, .. }, Some(Layout { shards, slurm_first: Some(first) })) = (array, layout) {
+            let (id, first, shards) = (*id, *first, *shards);
+            let last = first + shards - 1;
+            if !(first..=last).contains(&id) {
                 return Err(format!(
-                    "--shard auto: a Slurm array with step {step} cannot be mapped onto shards; use --array=0-{}",
-                    count - 1
+                    "--shard auto: Slurm task {id} is outside the array {first}-{last} this folder's sweep was started with (its {LAYOUT}); resubmit tasks of that array (sbatch --array=K, or scontrol requeue JOBID_K), or give another --out"
                 ));
             }
-            let min = number("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
-            let k = id
-                .checked_sub(min)
-                .ok_or(format!("--shard auto: SLURM_ARRAY_TASK_ID={id} is below SLURM_ARRAY_TASK_MIN={min}"))?
-                + 1;
-            return shard(k, count, &format!("Slurm (task {id}, first {min}, {count} tasks)"));
+            let from = format!("Slurm task {id} of the folder's array {first}-{last}");
+            return Ok((shard(id - first + 1, shards, &from)?, Some(first)));
         }
-        if let Some(index) = number("JOB_COMPLETION_INDEX")? {
-            let n = number(K8S_SHARDS_VAR)?.ok_or(format!(
-                "--shard auto: JOB_COMPLETION_INDEX is set but {K8S_SHARDS_VAR} (the job's completions) is not"
-            ))?;
-            return shard(index + 1, n, &format!("Kubernetes (index {index}, {n} completions)"));
+        match *array {
+            Array::Slurm { id, min, max, count, step } => {
+                let whole = "submit the whole array as --array=A-B (each task then resumes its shard), or resume one task with scontrol requeue JOBID_K";
+                if step != 1 {
+                    return Err(format!(
+                        "--shard auto: a Slurm array with step {step} cannot be mapped onto shards; {whole}"
+                    ));
+                }
+                if max < min || max - min + 1 != count {
+                    return Err(format!(
+                        "--shard auto: a Slurm array with gaps (tasks {min} to {max}, {count} of them) cannot be mapped onto shards; {whole}"
+                    ));
+                }
+                let k = id
+                    .checked_sub(min)
+                    .ok_or(format!("--shard auto: SLURM_ARRAY_TASK_ID={id} is below SLURM_ARRAY_TASK_MIN={min}"))?
+                    + 1;
+                Ok((shard(k, count, &format!("Slurm (task {id}, first {min}, {count} tasks)"))?, Some(min)))
+            }
+            Array::Kubernetes { index, shards } => {
+                Ok((shard(index + 1, shards, &format!("Kubernetes (index {index}, {K8S_SHARDS_VAR}={shards})"))?, None))
+            }
         }
-        Err(format!(
-            "--shard auto: no batch scheduler's array variables are set (Slurm: SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT; a Kubernetes Indexed Job: JOB_COMPLETION_INDEX and {K8S_SHARDS_VAR}); give --shard K/N"
-        ))
     }
 }
 
@@ -777,6 +880,9 @@ pub struct SweepOptions {
     pub params: Params,
     pub out: PathBuf,
     pub shard: Shard,
+    /// With `--shard auto` under Slurm: the first task ID of the array,
+    /// which a folder's first shard records (see [`Layout`]).
+    pub slurm_first: Option<usize>,
     pub transport: Transport,
     /// Runs at a time.
     pub jobs: usize,
@@ -788,7 +894,7 @@ pub struct SweepOptions {
 }
 
 /// A value serialized as its text (`K/N` for a shard).
-fn as_text<T: fmt::Display, S: serde::Serializer>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+pub(crate) fn as_text<T: fmt::Display, S: serde::Serializer>(v: &T, s: S) -> Result<S::Ok, S::Error> {
     s.collect_str(v)
 }
 
@@ -920,8 +1026,6 @@ pub fn run_ipc(spec: &RunKey, params: Params, fleet_id: &str) -> Result<Record> 
 
 /// What a sweep folder already holds.
 struct Found {
-    /// Its records files, as [`read_records_files`].
-    files: Vec<(PathBuf, Vec<Record>, u64)>,
     /// The replicates of its `sweep.json`, where the grid given is that
     /// grid with more of them.
     grown_from: Option<u32>,
@@ -935,7 +1039,7 @@ struct Found {
 fn check_folder(dir: &Path, manifest: &Manifest, runs: &[RunKey]) -> Result<Found> {
     let mut grown_from = None;
     if !dir.exists() {
-        return Ok(Found { files: Vec::new(), grown_from });
+        return Ok(Found { grown_from });
     }
     let given = &manifest.grid.name;
     let files = read_records_files(dir)?;
@@ -984,7 +1088,7 @@ fn check_folder(dir: &Path, manifest: &Manifest, runs: &[RunKey]) -> Result<Foun
             );
         }
     }
-    Ok(Found { files, grown_from })
+    Ok(Found { grown_from })
 }
 
 /// Run a sweep (or what is left of it) into its folder.
@@ -1005,17 +1109,11 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
     let found = check_folder(&opts.out, &manifest, &all)?;
     let variants = Variants::of(&mine.iter().map(|(_, s)| *s).collect::<Vec<_>>(), &opts.params)?;
     let grown_from = found.grown_from;
-    let (records_path, done) = open_folder(opts, &manifest, found)?;
+    let (records_path, file, done) = open_folder(opts, &manifest, found)?;
     let pending: Vec<(usize, &RunKey)> = mine.iter().copied().filter(|(_, s)| !done.contains(&s.id())).collect();
     let skipped = mine.len() - pending.len();
-
-    let mut file = std::io::BufWriter::new(
-        std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&records_path)
-            .with_context(|| format!("cannot write {}", records_path.display()))?,
-    );
+    // Held (and its lock) until the sweep ends.
+    let mut file = std::io::BufWriter::new(file);
     let mut bar = Progress::new(Kind::Sweep, pending.len() as u64, opts.progress);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.jobs).build()?;
     let variants = &variants;
@@ -1094,40 +1192,145 @@ pub fn sweep(opts: &SweepOptions) -> Result<SweepSummary> {
 }
 
 /// Make the checked folder ready for this sweep's records: its `sweep.json`
-/// written (new, or grown to more replicates), this shard's records file
-/// cut back to its intact part. Returns that file and the keys of every
-/// run already recorded in any records file of the folder.
-fn open_folder(opts: &SweepOptions, manifest: &Manifest, found: Found) -> Result<(PathBuf, BTreeSet<String>)> {
+/// written (new, or grown to more replicates) and, for a shard, its
+/// `shards.json`; this shard's records file opened and locked (a second
+/// writer of the same shard, such as an array submitted twice, waits here
+/// for the first to end), and then, under the lock, cut back to its intact
+/// part. Returns that file and the keys of every run recorded in any
+/// records file of the folder, read under the lock.
+fn open_folder(
+    opts: &SweepOptions,
+    manifest: &Manifest,
+    found: Found,
+) -> Result<(PathBuf, std::fs::File, BTreeSet<String>)> {
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create sweep folder {}", opts.out.display()))?;
     let manifest_path = opts.out.join(MANIFEST);
-    if !manifest_path.exists() || found.grown_from.is_some() {
-        write_manifest(&manifest_path, manifest)?;
+    let text = serde_json::to_string_pretty(manifest)? + "\n";
+    if found.grown_from.is_some() {
+        replace_file(&manifest_path, &text)?;
+    } else if let Some(theirs) = create_file(&manifest_path, &text)?
+        && theirs != text
+    {
+        // Written by another sweep since the folder was checked.
+        let found = Manifest::read(&opts.out)?;
+        bail!(
+            "{} was started at the same moment by a sweep of another grid or parameter set (grid '{}' in its {MANIFEST}, grid '{}' given); give another --out",
+            opts.out.display(),
+            found.grid.name,
+            manifest.grid.name
+        );
+    }
+    if opts.shard.n > 1 {
+        let ours = Layout { shards: opts.shard.n, slurm_first: opts.slurm_first };
+        let path = opts.out.join(LAYOUT);
+        if let Some(theirs) = create_file(&path, &(serde_json::to_string(&ours)? + "\n"))? {
+            let theirs: Layout =
+                serde_json::from_str(&theirs).with_context(|| format!("{} is corrupt", path.display()))?;
+            let first_differs = matches!((theirs.slurm_first, ours.slurm_first), (Some(a), Some(b)) if a != b);
+            ensure!(
+                theirs.shards == ours.shards && !first_differs,
+                "{}: another array started this folder at the same moment, split into {} shards{}; this task's is {} shards{}: submit one array per folder",
+                path.display(),
+                theirs.shards,
+                theirs.slurm_first.map(|f| format!(" from Slurm task {f}")).unwrap_or_default(),
+                ours.shards,
+                ours.slurm_first.map(|f| format!(" from Slurm task {f}")).unwrap_or_default(),
+            );
+        }
     }
     let records_path = opts.out.join(opts.shard.file_name());
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .read(true)
+        .open(&records_path)
+        .with_context(|| format!("cannot write {}", records_path.display()))?;
+    lock(&file, &records_path)?;
+    // Under the lock: what is recorded now, and this file's cut last line removed.
     let mut done = BTreeSet::new();
-    for (path, records, intact) in found.files {
-        if path == records_path {
-            let f = std::fs::OpenOptions::new().write(true).open(&path)?;
-            f.set_len(intact).with_context(|| format!("cannot repair {}", path.display()))?;
+    for (path, records, intact) in read_records_files(&opts.out)? {
+        if path == records_path && file.metadata()?.len() > intact {
+            file.set_len(intact).with_context(|| format!("cannot repair {}", path.display()))?;
         }
         done.extend(records.iter().map(|r| r.key.id()));
     }
-    Ok((records_path, done))
+    Ok((records_path, file, done))
 }
 
-/// Write a folder's `sweep.json` whole or not at all (a sweep grown
-/// rewrites it): to a scratch file, then renamed over it.
-fn write_manifest(path: &Path, manifest: &Manifest) -> Result<()> {
-    let scratch = path.with_extension("json.part");
-    let text = serde_json::to_string_pretty(manifest)? + "\n";
+/// Take `file`'s exclusive lock (`flock`, which Linux also keeps on NFS),
+/// waiting for a sweep that holds it, and saying so.
+fn lock(file: &std::fs::File, path: &Path) -> Result<()> {
+    use std::os::fd::AsRawFd as _;
+    let fd = file.as_raw_fd();
+    // SAFETY: flock on a descriptor this function borrows.
+    if unsafe { libc::flock(fd, libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+        return Ok(());
+    }
+    let e = std::io::Error::last_os_error();
+    if e.raw_os_error() != Some(libc::EWOULDBLOCK) {
+        return Err(e).with_context(|| format!("cannot lock {}", path.display()));
+    }
+    eprintln!(
+        "fleet: another sweep writes {} (the same shard started twice?); waiting for it to end, then running what it left",
+        path.display()
+    );
+    loop {
+        // SAFETY: as above.
+        if unsafe { libc::flock(fd, libc::LOCK_EX) } == 0 {
+            return Ok(());
+        }
+        let e = std::io::Error::last_os_error();
+        if e.kind() != std::io::ErrorKind::Interrupted {
+            return Err(e).with_context(|| format!("cannot lock {}", path.display()));
+        }
+    }
+}
+
+/// A scratch name beside `path` that no other process or thread uses:
+/// `NAME.PID-N.part`.
+fn scratch_name(path: &Path) -> PathBuf {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(format!(".{}-{n}.part", std::process::id()));
+    path.with_file_name(name)
+}
+
+/// Create `path` holding `text`, whole or not at all (a scratch file
+/// linked into place). If another process made it first: `Some(its text)`.
+fn create_file(path: &Path, text: &str) -> Result<Option<String>> {
+    let scratch = scratch_name(path);
+    std::fs::write(&scratch, text).with_context(|| format!("cannot write {}", scratch.display()))?;
+    let linked = std::fs::hard_link(&scratch, path);
+    let _ = std::fs::remove_file(&scratch);
+    match linked {
+        Ok(()) => Ok(None),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+            Ok(Some(std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?))
+        }
+        Err(e) => Err(e).with_context(|| format!("cannot write {}", path.display())),
+    }
+}
+
+/// Replace `path` by `text` whole or not at all (a sweep grown rewrites
+/// its `sweep.json`): a scratch file renamed over it.
+fn replace_file(path: &Path, text: &str) -> Result<()> {
+    let scratch = scratch_name(path);
     std::fs::write(&scratch, text)
         .and_then(|_| std::fs::rename(&scratch, path))
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(&scratch);
+        })
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn slurm(id: usize, min: usize, max: usize, count: usize, step: usize) -> Array {
+        Array::Slurm { id, min, max, count, step }
+    }
 
     #[test]
     fn a_schedulers_array_gives_disjoint_shards_that_cover_the_grid() {
@@ -1140,15 +1343,16 @@ mod tests {
                 let vars = vec![
                     ("SLURM_ARRAY_TASK_ID", id.to_string()),
                     ("SLURM_ARRAY_TASK_MIN", "1".into()),
+                    ("SLURM_ARRAY_TASK_MAX", "4".into()),
                     ("SLURM_ARRAY_TASK_COUNT", "4".into()),
                 ];
-                Shard::from_scheduler(env(vars)).unwrap()
+                Shard::from_array(&Array::from_env(env(vars)).unwrap(), None).unwrap().0
             })
             .collect();
         let k8s: Vec<Shard> = (0..4)
             .map(|i| {
-                Shard::from_scheduler(env(vec![("JOB_COMPLETION_INDEX", i.to_string()), (K8S_SHARDS_VAR, "4".into())]))
-                    .unwrap()
+                let vars = vec![("JOB_COMPLETION_INDEX", i.to_string()), (K8S_SHARDS_VAR, "4".into())];
+                Shard::from_array(&Array::from_env(env(vars)).unwrap(), None).unwrap().0
             })
             .collect();
         assert_eq!(slurm, k8s);
@@ -1156,7 +1360,7 @@ mod tests {
             assert_eq!(slurm.iter().filter(|s| s.takes(run)).count(), 1, "run {run}");
         }
         let refused = |vars: Vec<(&'static str, String)>, needle: &str| {
-            let e = Shard::from_scheduler(env(vars)).unwrap_err();
+            let e = Array::from_env(env(vars)).and_then(|a| Shard::from_array(&a, None)).unwrap_err();
             assert!(e.contains(needle), "{e}");
         };
         refused(vec![], "no batch scheduler");
@@ -1172,8 +1376,56 @@ mod tests {
         );
         refused(vec![("JOB_COMPLETION_INDEX", "x".into())], "JOB_COMPLETION_INDEX=x");
         refused(vec![("JOB_COMPLETION_INDEX", "0".into())], K8S_SHARDS_VAR);
+        // FLEET_SHARDS below the job's completions: the indexes past it are refused.
+        refused(vec![("JOB_COMPLETION_INDEX", "8".into()), (K8S_SHARDS_VAR, "8".into())], "shard 9 of 8");
         assert_eq!("auto".parse::<ShardArg>(), Ok(ShardArg::Auto));
         assert_eq!("2/3".parse::<ShardArg>(), Ok(ShardArg::Given(Shard { k: 2, n: 3 })));
+    }
+
+    /// Every Slurm array tried on a real cluster: what each task gives in a
+    /// fresh folder, and in a folder an array 0-15 started.
+    #[test]
+    fn slurm_shards_come_from_the_array_that_started_the_folder() {
+        let fresh = |a: Array| Shard::from_array(&a, None);
+        let of16 = Layout { shards: 16, slurm_first: Some(0) };
+        let started = |a: Array| Shard::from_array(&a, Some(&of16));
+        let s = |k, n| Shard { k, n };
+        // Contiguous, from 0 and from elsewhere: K = ID - MIN + 1, the first ID recorded.
+        assert_eq!(fresh(slurm(0, 0, 15, 16, 1)), Ok((s(1, 16), Some(0))));
+        assert_eq!(fresh(slurm(15, 0, 15, 16, 1)), Ok((s(16, 16), Some(0))));
+        assert_eq!(fresh(slurm(7, 6, 8, 3, 1)), Ok((s(2, 3), Some(6))));
+        // A single index in a fresh folder is the whole; in a started one, its own shard.
+        assert_eq!(fresh(slurm(7, 7, 7, 1, 1)), Ok((s(1, 1), Some(7))));
+        assert_eq!(started(slurm(7, 7, 7, 1, 1)), Ok((s(8, 16), Some(0))));
+        // A list (--array=3,7): refused in a fresh folder, each its shard in a started one.
+        assert!(fresh(slurm(3, 3, 7, 2, 1)).unwrap_err().contains("with gaps (tasks 3 to 7, 2 of them)"));
+        assert_eq!(started(slurm(3, 3, 7, 2, 1)), Ok((s(4, 16), Some(0))));
+        assert_eq!(started(slurm(7, 3, 7, 2, 1)), Ok((s(8, 16), Some(0))));
+        // Gaps (--array=0,1,3) and a step (--array=0-6:2) in a fresh folder: refused, saying what works.
+        for a in [slurm(0, 0, 3, 3, 1), slurm(3, 0, 3, 3, 1), slurm(2, 0, 6, 4, 2)] {
+            let e = fresh(a).unwrap_err();
+            assert!(e.contains("--array=A-B") && e.contains("scontrol requeue"), "{e}");
+        }
+        // The whole array again: the same shards.
+        for id in 0..16 {
+            assert_eq!(started(slurm(id, 0, 15, 16, 1)).unwrap().0, s(id + 1, 16));
+        }
+        // A task outside the folder's array.
+        let e = started(slurm(16, 16, 16, 1, 1)).unwrap_err();
+        assert!(e.contains("Slurm task 16 is outside the array 0-15"), "{e}");
+        // A folder of an array from 4: task 7 is shard 4.
+        let from4 = Layout { shards: 4, slurm_first: Some(4) };
+        assert_eq!(Shard::from_array(&slurm(7, 7, 7, 1, 1), Some(&from4)), Ok((s(4, 4), Some(4))));
+        // A Kubernetes index in a folder of 16: its shard; FLEET_SHARDS otherwise is refused.
+        let k8s = |index, shards| {
+            let (shard, first) = Shard::from_array(&Array::Kubernetes { index, shards }, Some(&of16))?;
+            shard.fits(Some(&of16)).map(|()| (shard, first))
+        };
+        assert_eq!(k8s(3, 16), Ok((s(4, 16), None)));
+        assert!(k8s(3, 8).unwrap_err().contains("split into 16 shards"));
+        // Given: another N is refused, the whole is not.
+        assert!(ShardArg::Given(s(1, 4)).resolve(Some(&of16)).unwrap_err().contains("split into 16 shards"));
+        assert_eq!(ShardArg::Given(s(1, 1)).resolve(Some(&of16)), Ok((s(1, 1), None)));
     }
 
     const GRID: &str = r#"
@@ -1217,6 +1469,7 @@ work = [1]
             params: Params::builtin(),
             out: out.to_path_buf(),
             shard: Shard::WHOLE,
+            slurm_first: None,
             transport: Transport::InProcess,
             jobs: 1,
             fleet_id: "unused".into(),
@@ -1230,6 +1483,97 @@ work = [1]
             std::fs::read_dir(dir).unwrap().flatten().map(|e| (e.path(), std::fs::read(e.path()).unwrap())).collect();
         out.sort();
         out
+    }
+
+    /// The check and opening `sweep` does before its first run.
+    fn open(opts: &SweepOptions) -> Result<(PathBuf, std::fs::File, BTreeSet<String>)> {
+        let all = opts.grid.expand(&opts.params)?;
+        let manifest = Manifest { fleet_version: "t".into(), grid: opts.grid.clone(), params: opts.params.clone() };
+        let found = check_folder(&opts.out, &manifest, &all)?;
+        open_folder(opts, &manifest, found)
+    }
+
+    /// A record line of each run of `grid` (results made up: only keys count here).
+    fn lines(grid: &Grid) -> Vec<String> {
+        let runs = grid.expand(&Params::builtin()).unwrap();
+        let record = |key: RunKey| Record {
+            key,
+            steps: 1,
+            completed: true,
+            timed_out: false,
+            all_failed_at: None,
+            digest: "00".into(),
+        };
+        runs.into_iter().map(|k| serde_json::to_string(&record(k)).unwrap() + "\n").collect()
+    }
+
+    #[test]
+    fn a_second_writer_of_a_shard_waits_and_never_cuts_the_first_ones_records() {
+        let dir = std::env::temp_dir().join(format!("fleet-sweep-two-writers-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let grid = Grid::parse(&GRID.replace("runs = 1", "runs = 8"), "g.toml").unwrap();
+        let lines = lines(&grid);
+        let opts = options(&grid, &dir);
+        let (path, mut first, done) = open(&opts).unwrap();
+        assert!(done.is_empty());
+        use std::io::Write as _;
+        first.write_all(lines[0].as_bytes()).unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let second = {
+            let opts = opts.clone();
+            std::thread::spawn(move || {
+                let opened = open(&opts).map(|(_, _, done)| done);
+                tx.send(()).unwrap();
+                opened
+            })
+        };
+        // The second waits for the first, which goes on appending meanwhile,
+        // and ends in the middle of a line (as a killed sweep does).
+        assert!(rx.recv_timeout(std::time::Duration::from_millis(300)).is_err(), "the second writer did not wait");
+        for l in &lines[1..5] {
+            first.write_all(l.as_bytes()).unwrap();
+        }
+        first.write_all(&lines[5].as_bytes()[..20]).unwrap();
+        drop(first);
+        let done = second.join().unwrap().unwrap();
+        assert_eq!(done.len(), 5, "the second sees every whole record of the first");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), lines[..5].concat(), "only the cut line is removed");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn sixteen_shards_starting_at_once_make_one_folder() {
+        let root = std::env::temp_dir().join(format!("fleet-sweep-sixteen-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let grid = Grid::parse(&GRID.replace("runs = 1", "runs = 32"), "g.toml").unwrap();
+        let (mut failures, mut tries) = (Vec::new(), 0);
+        for t in 0..100 {
+            let dir = root.join(t.to_string());
+            let barrier = std::sync::Arc::new(std::sync::Barrier::new(16));
+            let handles: Vec<_> = (1..=16)
+                .map(|k| {
+                    let opts = SweepOptions { shard: Shard { k, n: 16 }, slurm_first: Some(0), ..options(&grid, &dir) };
+                    let barrier = barrier.clone();
+                    std::thread::spawn(move || {
+                        barrier.wait();
+                        open(&opts).map(|(path, _, _)| path)
+                    })
+                })
+                .collect();
+            for h in handles {
+                tries += 1;
+                if let Err(e) = h.join().unwrap() {
+                    failures.push(format!("{e:#}"));
+                }
+            }
+            let names: Vec<String> =
+                std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into()).collect();
+            assert_eq!(names.len(), 18, "sweep.json, shards.json and 16 records files, no scratch file: {names:?}");
+            assert_eq!(Layout::read(&dir).unwrap(), Some(Layout { shards: 16, slurm_first: Some(0) }));
+            Manifest::read(&dir).unwrap();
+        }
+        assert_eq!((tries, failures.len()), (1600, 0), "{failures:?}");
+        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]

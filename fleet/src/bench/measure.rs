@@ -325,6 +325,7 @@ pub fn sweep_bench(preset: &str) -> Result<SweepBench> {
             params: Params::builtin(),
             out: out.clone(),
             shard: Shard::WHOLE,
+            slurm_first: None,
             transport: Transport::InProcess,
             jobs,
             fleet_id: String::new(),

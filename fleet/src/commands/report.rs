@@ -1,6 +1,6 @@
 //! `fleet report`: a sweep folder's tables, figures and summaries.
 
-use crate::output::emit;
+use crate::output::{EXIT_PARTIAL, emit};
 use anyhow::Result;
 use clap::Args;
 use fleet_core::text::count;
@@ -20,6 +20,11 @@ pub struct ReportArgs {
     /// font for the text).
     #[arg(long)]
     pub png: bool,
+    /// Exit 0 although runs of the grid are missing (the report is written
+    /// either way, every figure and conclusion marked as on partial data;
+    /// without this such a report exits 5).
+    #[arg(long)]
+    pub allow_partial: bool,
 }
 
 /// Write the folder's report and print its summaries.
@@ -45,6 +50,22 @@ pub fn run(args: ReportArgs) -> Result<ExitCode> {
             count(written.figures as u64, "figure"),
             report.recorded
         ))?;
+    }
+    let missing = report.missing();
+    if missing > 0 && !args.allow_partial {
+        let shards: Vec<String> = report
+            .shards
+            .iter()
+            .filter(|s| s.missing > 0)
+            .map(|s| format!("shard {} misses {} of {}", s.shard, s.missing, s.expected))
+            .collect();
+        eprintln!(
+            "fleet report: {} of the grid's {} runs are missing ({}); the report is on partial data. Run the missing shards (the same fleet sweep command resumes each), or give --allow-partial",
+            missing,
+            report.expected,
+            if report.shards.len() > 1 { shards.join(", ") } else { format!("{} recorded", report.recorded) }
+        );
+        return Ok(ExitCode::from(EXIT_PARTIAL));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,7 +1,7 @@
 //! `fleet sweep`: a grid of runs, in-process on all cores or as fleets.
 
 use crate::output::emit;
-use crate::sweep::{Grid, ShardArg, SweepOptions, Transport};
+use crate::sweep::{Grid, Layout, ShardArg, SweepOptions, Transport};
 use anyhow::Result;
 use clap::Args;
 use fleet_core::params::Params;
@@ -33,8 +33,10 @@ pub struct SweepArgs {
     /// Run only the K-th of N disjoint shares of the grid (K/N, e.g. 2/3);
     /// the report merges the shards found in the folder. `auto`: the share
     /// of this task of a batch scheduler's array job (Slurm:
-    /// SLURM_ARRAY_TASK_ID, _MIN and _COUNT; a Kubernetes Indexed Job:
-    /// JOB_COMPLETION_INDEX and FLEET_SHARDS).
+    /// SLURM_ARRAY_TASK_ID, _MIN, _MAX, _COUNT and _STEP, an array A-B
+    /// without gaps or step; a task resubmitted alone keeps its share of
+    /// the array that started the folder, as shards.json records it; a
+    /// Kubernetes Indexed Job: JOB_COMPLETION_INDEX and FLEET_SHARDS).
     #[arg(long, value_name = "K/N|auto", default_value = "1/1")]
     pub shard: ShardArg,
     /// in-process, or ipc: every run as a real fleet of processes (slow;
@@ -97,11 +99,13 @@ pub fn run(args: SweepArgs) -> Result<ExitCode> {
         |j| j as usize,
     );
     let out = args.out.unwrap_or_else(|| PathBuf::from("results").join(&grid.name));
+    let (shard, slurm_first) = args.shard.resolve(Layout::read(&out)?.as_ref()).map_err(anyhow::Error::msg)?;
     let opts = SweepOptions {
         grid,
         params,
         out,
-        shard: args.shard.resolve().map_err(anyhow::Error::msg)?,
+        shard,
+        slurm_first,
         transport: args.transport,
         jobs,
         fleet_id: args.fleet_id.unwrap_or_else(|| format!("s{}", std::process::id())),

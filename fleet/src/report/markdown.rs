@@ -26,7 +26,10 @@ impl Report {
             s += &self.panel_markdown(p, figs);
         }
         s += &self.curves_markdown(figs);
-        s
+        match self.partial_note() {
+            None => s,
+            Some(note) => mark_partial(&s, &note),
+        }
     }
 
     /// The title, what the folder holds, and the definitions.
@@ -172,5 +175,37 @@ impl Report {
             let _ = writeln!(s, "| {i} | {} |", row.join(" | "));
         }
         s
+    }
+}
+
+/// `md` with every figure, and the conclusions' table, marked as computed
+/// on partial data (`note`).
+fn mark_partial(md: &str, note: &str) -> String {
+    let mut out = String::with_capacity(md.len() + 4096);
+    let mut in_conclusions = false;
+    for line in md.lines() {
+        let conclusions_header = line.starts_with("| | the paper's conclusion |");
+        if conclusions_header && !in_conclusions {
+            let _ = writeln!(out, "**On {note}**: a conclusion may turn when the missing runs are in.\n");
+        }
+        in_conclusions = conclusions_header || (in_conclusions && line.starts_with('|'));
+        out += line;
+        if line.contains("](figures/") {
+            let _ = write!(out, " *({note})*");
+        }
+        out += "\n";
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn partial_data_marks_every_figure_and_the_conclusions() {
+        let md = "intro\n\n![a](figures/a.svg) ![b](figures/b.svg)\n\n| | the paper's conclusion | here |\n| --- | --- | --- |\n| (a) | x | holds |\n\nafter\n";
+        let out = super::mark_partial(md, "partial data: 1 of 2 runs");
+        assert_eq!(out.matches("*(partial data: 1 of 2 runs)*").count(), 1, "{out}");
+        assert!(out.contains("**On partial data: 1 of 2 runs**: a conclusion may turn"), "{out}");
+        assert!(out.find("**On partial").unwrap() < out.find("| | the paper's").unwrap());
     }
 }

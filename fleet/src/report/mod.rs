@@ -61,6 +61,10 @@ pub struct Report {
     pub description: String,
     pub expected: usize,
     pub recorded: usize,
+    /// Per shard of the folder's split (its `shards.json`, or the shards
+    /// its records files name; the whole, without either): runs expected
+    /// and recorded.
+    pub shards: Vec<ShardCount>,
     /// The base seed of the protocol (replicate 0).
     pub base_seed: u64,
     pub panels: Vec<Panel>,
@@ -72,6 +76,48 @@ pub struct Report {
     pub replicates: Vec<Headline>,
     /// The variants' headlines, for a grid whose studies change parameters.
     pub sensitivity: Option<Sensitivity>,
+}
+
+/// What one shard of a folder holds.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct ShardCount {
+    #[serde(serialize_with = "crate::sweep::as_text")]
+    pub shard: crate::sweep::Shard,
+    pub expected: usize,
+    pub recorded: usize,
+    pub missing: usize,
+}
+
+/// The runs each shard of the folder's split should hold and does: the
+/// split of `layout`, else the one its records files name (`runs-K-of-N`),
+/// else the whole.
+fn shard_counts(dir: &Path, expected: &[RunKey], runs: &BTreeMap<String, Record>) -> Result<Vec<ShardCount>> {
+    let from_files = || -> Result<Option<usize>> {
+        let mut n = None;
+        for e in std::fs::read_dir(dir).with_context(|| format!("cannot read sweep folder {}", dir.display()))? {
+            let name = e?.file_name();
+            let name = name.to_string_lossy();
+            let of =
+                name.strip_prefix("runs-").and_then(|r| r.strip_suffix(".jsonl")).and_then(|r| r.split_once("-of-"));
+            if let Some(found) = of.and_then(|(_, n)| n.parse::<usize>().ok()) {
+                n = Some(n.map_or(found, |m: usize| m.max(found)));
+            }
+        }
+        Ok(n)
+    };
+    let n = match crate::sweep::Layout::read(dir)? {
+        Some(l) => l.shards,
+        None => from_files()?.unwrap_or(1),
+    };
+    Ok((1..=n)
+        .map(|k| {
+            let shard = crate::sweep::Shard { k, n };
+            let mine: Vec<&RunKey> =
+                expected.iter().enumerate().filter(|(i, _)| shard.takes(*i)).map(|(_, r)| r).collect();
+            let recorded = mine.iter().filter(|r| runs.contains_key(&r.id())).count();
+            ShardCount { shard, expected: mine.len(), recorded, missing: mine.len() - recorded }
+        })
+        .collect())
 }
 
 /// Where `x` is in `v`, pushed at the end if it was not there yet.
@@ -274,6 +320,7 @@ impl Report {
             Ok(Headline::of(&figures(grid, studies, params, 0, &cells)?.0))
         })?;
         let drop_check = drop_check(&runs);
+        let shards = shard_counts(dir, &expected, &runs)?;
         Ok(Report {
             dir: dir.to_path_buf(),
             params: params.clone(),
@@ -282,6 +329,7 @@ impl Report {
             base_seed: grid.seed,
             expected: expected.len(),
             recorded: runs.len(),
+            shards,
             panels,
             curves,
             drop_check,
@@ -294,12 +342,43 @@ impl Report {
     /// The summaries, as `fleet report --json` prints them: the headline
     /// ([`crate::report::summary::json`]) and, for a grid with variants,
     /// `sensitivity` ([`Sensitivity::json`]).
+    ///
+    /// It says `recorded` and `missing`; on partial data (runs missing) it
+    /// also has `partial: true`, each shard's `expected`, `recorded` and
+    /// `missing` (`shards`), and every conclusion `partial: true`, so that
+    /// a complete folder's report is the same however it was sharded.
     pub fn json(&self) -> serde_json::Value {
-        let mut out = crate::report::summary::json(&self.headline, &self.replicates);
+        let mut out = serde_json::Map::new();
+        out.insert("recorded".into(), self.recorded.into());
+        out.insert("missing".into(), self.missing().into());
+        if self.missing() > 0 {
+            out.insert("partial".into(), true.into());
+            out.insert("shards".into(), serde_json::to_value(&self.shards).expect("shard counts serialize"));
+        }
+        out.extend(crate::report::summary::json(&self.headline, &self.replicates));
+        if self.missing() > 0
+            && let Some(cs) = out.get_mut("conclusions").and_then(|c| c.as_array_mut())
+        {
+            for c in cs {
+                c["partial"] = true.into();
+            }
+        }
         if let Some(s) = &self.sensitivity {
             out.insert("sensitivity".into(), s.json());
         }
         out.into()
+    }
+
+    /// "partial data: R of E runs", for what is computed on a folder with
+    /// runs missing (none for a whole one).
+    pub fn partial_note(&self) -> Option<String> {
+        (self.missing() > 0).then(|| {
+            format!(
+                "partial data: {} of {} runs",
+                crate::report::format::thousands(self.recorded),
+                crate::report::format::thousands(self.expected)
+            )
+        })
     }
 
     /// The summary tables, in Markdown: ours beside the paper's.

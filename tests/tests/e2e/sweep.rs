@@ -109,7 +109,12 @@ fn shards_merged_give_the_report_of_the_whole() {
     // index 2 of a Kubernetes Indexed Job of 3 completions.
     let envs: [&[(&str, &str)]; 3] = [
         &[],
-        &[("SLURM_ARRAY_TASK_ID", "7"), ("SLURM_ARRAY_TASK_MIN", "6"), ("SLURM_ARRAY_TASK_COUNT", "3")],
+        &[
+            ("SLURM_ARRAY_TASK_ID", "7"),
+            ("SLURM_ARRAY_TASK_MIN", "6"),
+            ("SLURM_ARRAY_TASK_MAX", "8"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+        ],
         &[("JOB_COMPLETION_INDEX", "2"), ("FLEET_SHARDS", "3")],
     ];
     for k in 1..=3 {
@@ -138,9 +143,54 @@ fn shards_merged_give_the_report_of_the_whole() {
     let one = Dir::new("one-shard");
     std::fs::copy(shards.path("sweep.json"), one.path("sweep.json")).unwrap();
     std::fs::copy(shards.path("runs-2-of-3.jsonl"), one.path("runs-2-of-3.jsonl")).unwrap();
-    let r = fleet(&["report", one.s()], WATCHDOG);
+    let r = fleet(&["report", one.s(), "--allow-partial"], WATCHDOG);
     r.ok();
     assert!(r.stdout.contains("128 runs of the grid are missing"), "{}", r.stdout);
+    // Without --allow-partial it is written all the same, and fails; --json counts per shard.
+    let r = fleet(&["report", one.s(), "--json"], WATCHDOG);
+    assert_eq!(r.code, Some(5), "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains("128 of the grid's 192 runs are missing (shard 1/3 misses 64 of 64, shard 3/3 misses 64 of 64)"),
+        "{}",
+        r.stderr
+    );
+    let j: serde_json::Value = serde_json::from_str(r.stdout.trim()).unwrap();
+    assert_eq!(
+        (j["recorded"].as_u64(), j["missing"].as_u64(), j["partial"].as_bool()),
+        (Some(64), Some(128), Some(true))
+    );
+    let shard2 = serde_json::json!({"shard": "2/3", "expected": 64, "recorded": 64, "missing": 0});
+    assert_eq!(j["shards"][1], shard2);
+    assert!(j["conclusions"].as_array().unwrap().iter().all(|c| c["partial"] == true));
+    let md = std::fs::read_to_string(one.path("REPORT.md")).unwrap();
+    assert!(md.contains("*(partial data: 64 of 192 runs)*"), "every figure is marked");
+    // The whole folder's report has no such marks.
+    assert!(!std::fs::read_to_string(shards.path("REPORT.md")).unwrap().contains("partial data"));
+}
+
+/// A folder missing 1,000 runs: `missing: 1000` and a failing exit.
+#[test]
+fn a_report_of_a_folder_missing_runs_counts_them_and_fails() {
+    // Sweeps take both cores.
+    let _alone = crate::harness::exclusive();
+    // 16 cells of 80 runs: 1,280.
+    let big = Dir::new("missing-1000-big");
+    let file = grid(&big, &CELLS.replace("runs = 12", "runs = 80"));
+    sweep(&["--grid", &file, "--out", big.s()]);
+    let path = big.path("runs.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines.len() > 1000, "{}", lines.len());
+    std::fs::write(&path, lines[1000..].iter().map(|l| format!("{l}\n")).collect::<String>()).unwrap();
+    let r = fleet(&["report", big.s(), "--json"], WATCHDOG);
+    assert_eq!(r.code, Some(5), "{}", r.stderr);
+    let j: serde_json::Value = serde_json::from_str(r.stdout.trim()).unwrap();
+    assert_eq!(j["missing"], 1000);
+    assert_eq!(j["recorded"].as_u64(), Some(lines.len() as u64 - 1000));
+    assert_eq!(j["shards"][0]["missing"], 1000);
+    let r = fleet(&["report", big.s(), "--json", "--allow-partial"], WATCHDOG);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
 }
 
 #[test]
