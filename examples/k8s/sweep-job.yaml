@@ -1,8 +1,12 @@
 # The paper's whole study as a Kubernetes Indexed Job: 16 pods, each running
 # its own share of the grid (fleet reads JOB_COMPLETION_INDEX, which
-# Kubernetes sets, and FLEET_SHARDS, which must equal `completions`), all
-# writing to one shared volume, each to its own records file.
+# Kubernetes sets, and FLEET_SHARDS, which must equal `completions`: a pod
+# whose index is FLEET_SHARDS or more is refused, and a FLEET_SHARDS above
+# `completions` leaves shards unrun, which `fleet report` then names and
+# fails on), all writing to one shared volume, each to its own records file.
 #
+#   # the image: built from a release build by examples/k8s/Containerfile
+#   docker build -f examples/k8s/Containerfile -t fleet:0.1.0 target/release
 #   kubectl apply -f examples/k8s/sweep-job.yaml
 #   # afterwards, on the volume: fleet report /results/paper
 apiVersion: batch/v1
@@ -19,10 +23,10 @@ spec:
       restartPolicy: OnFailure
       containers:
         - name: sweep
-          # An image with the fleet binary on its PATH (build it from this
-          # repository: cargo build --release).
-          image: fleet:latest
-          command: ["fleet", "sweep", "--preset", "paper", "--out", "/results/paper", "--shard", "auto", "--jobs", "4"]
+          # The image of examples/k8s/Containerfile (pushed to a registry
+          # the cluster pulls from: name it here).
+          image: fleet:0.1.0
+          command: ["/usr/local/bin/fleet", "sweep", "--preset", "paper", "--out", "/results/paper", "--shard", "auto", "--jobs", "4"]
           env:
             - name: FLEET_SHARDS
               value: "16"

@@ -1,24 +1,44 @@
 #!/bin/bash
 # The paper's whole study as a Slurm array job: 16 tasks, each running its
-# own share of the grid (fleet reads the share from SLURM_ARRAY_TASK_ID,
-# SLURM_ARRAY_TASK_MIN and SLURM_ARRAY_TASK_COUNT), all appending to one
-# folder on a shared file system, each to its own records file.
+# own share of the grid, all appending to one folder on a shared file
+# system, each to its own records file (runs-K-of-16.jsonl, written under
+# a lock). Submit from the folder the results go under:
 #
-#   sbatch examples/slurm/sweep.sbatch          # submit
-#   fleet report results/paper                  # afterwards: merge and report
+#   J=$(sbatch --parsable examples/slurm/sweep.sbatch)
+#   sbatch --dependency=afterok:$J --wrap "fleet report results/paper"
 #
-# The array must have no step (--array=A-B): task IDs map onto shards 1..N.
+# The second job merges the shards once every task has ended well. A task
+# that failed or was cut short resumes where it stopped: scontrol requeue
+# ${J}_7 (or sbatch --array=7 examples/slurm/sweep.sbatch: task 7 keeps
+# its share, shard 8 of 16, which the folder's shards.json records). The
+# array must be A-B without a step or gaps when it starts a folder.
+#
+# It reads, all settable at submission (sbatch --export=ALL,FLEET=...):
+#   FLEET  the fleet binary [default: fleet on PATH, else target/release/fleet
+#          under the folder sbatch was called from]; every task runs the same
+#          build (a shared path; examples/README.md says how to build one for old compute nodes)
+#   OUT    the sweep folder [default: results/paper]
+#   SLURM_CPUS_PER_TASK  runs at a time [default: 1, when --cpus-per-task
+#          is not given]
+# Options on the sbatch command line override the #SBATCH lines below,
+# e.g. sbatch --array=0-3 --cpus-per-task=8 examples/slurm/sweep.sbatch.
 #SBATCH --job-name=fleet-paper
 #SBATCH --array=0-15
-#SBATCH --cpus-per-task=4
+#SBATCH --cpus-per-task=2
 #SBATCH --time=00:30:00
-#SBATCH --output=fleet-paper-%a.log
+#SBATCH --output=fleet-paper-%A_%a.log
 set -euo pipefail
 
-# Every task runs the same build of fleet (a shared path, or a container).
-FLEET=${FLEET:-fleet}
+if [ -z "${FLEET:-}" ]; then
+    if command -v fleet >/dev/null; then
+        FLEET=fleet
+    elif [ -x "${SLURM_SUBMIT_DIR:-.}/target/release/fleet" ]; then
+        FLEET=${SLURM_SUBMIT_DIR:-.}/target/release/fleet
+    else
+        echo "sweep.sbatch: no fleet binary: put fleet on PATH, or submit with sbatch --export=ALL,FLEET=/path/to/fleet" >&2
+        exit 2
+    fi
+fi
 OUT=${OUT:-results/paper}
 
-# An interrupted task resumes where it stopped when resubmitted
-# (sbatch --array=7 examples/slurm/sweep.sbatch).
-"$FLEET" sweep --preset paper --out "$OUT" --shard auto --jobs "$SLURM_CPUS_PER_TASK"
+"$FLEET" sweep --preset paper --out "$OUT" --shard auto --jobs "${SLURM_CPUS_PER_TASK:-1}"
