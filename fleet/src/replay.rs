@@ -318,21 +318,31 @@ impl Verdict {
 }
 
 /// A private folder for the replay's own recording (`mkdtemp`, mode
-/// 0700), removed when dropped.
-struct TempDir(PathBuf);
+/// 0700), removed when dropped. It is named as a fleet's setup folder,
+/// `fleet.replayPID.XXXXXX`, under a claim of `replayPID` held while the
+/// replay lives: a killed replay's folder goes with the clean-up of dead
+/// fleets that the next fleet command runs (this one runs it first).
+struct TempDir {
+    path: PathBuf,
+    _claim: fleet_core::isolation::Claim,
+}
 
 impl TempDir {
     fn new() -> Result<TempDir> {
-        let template = std::env::temp_dir().join("fleet-replay.");
+        fleet_core::isolation::sweep_dead();
+        let id = format!("replay{}", std::process::id());
+        let claim = fleet_core::isolation::Claim::take(&id, std::time::Duration::ZERO)
+            .context("cannot claim the replay's scratch folder")?;
+        let template = std::env::temp_dir().join(fleet_core::isolation::prefix(&id));
         let dir = fleet_core::process::private_dir(&template)
             .with_context(|| format!("cannot create a folder {}XXXXXX", template.display()))?;
-        Ok(TempDir(dir))
+        Ok(TempDir { path: dir, _claim: claim })
     }
 }
 
 impl Drop for TempDir {
     fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
+        let _ = std::fs::remove_dir_all(&self.path);
     }
 }
 
@@ -368,7 +378,7 @@ fn rerun(setup: &Setup, transport: Transport, fleet_id: Option<String>, out: &Pa
 /// named `fleet_id`, with `Ipc`) and compare it step by step.
 pub fn replay(path: &Path, transport: Transport, fleet_id: Option<String>) -> Result<Verdict> {
     let dir = TempDir::new()?;
-    replay_into(&read(path)?, path, transport, fleet_id, &dir.0.join("replay.mcap"), false)
+    replay_into(&read(path)?, path, transport, fleet_id, &dir.path.join("replay.mcap"), false)
 }
 
 /// Replay `recorded` (read from `path`), recorded to `out` (the perception
@@ -484,7 +494,7 @@ pub fn derive_perception(
         );
     }
     let dir = TempDir::new()?;
-    let replayed = dir.0.join("replay.mcap");
+    let replayed = dir.path.join("replay.mcap");
     let verdict = replay_into(&recorded, path, transport, fleet_id, &replayed, true)
         .with_context(|| format!("cannot derive the perception of {}", path.display()))?;
     if let Some(d) = &verdict.difference {

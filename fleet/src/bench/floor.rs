@@ -308,6 +308,17 @@ pub(super) fn spawn_peer(
     if let Some((bytes, reads)) = payload {
         cmd.args(["--payload", &bytes.to_string(), "--payload-reads", reads.name()]);
     }
+    // It dies with the benchmark, however that ends.
+    // SAFETY: only prctl runs between fork and exec.
+    unsafe {
+        use std::os::unix::process::CommandExt as _;
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong, 0, 0, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
     let mut child = cmd.stdin(Stdio::null()).stdout(Stdio::null()).spawn().context("cannot start the floor peer")?;
     if let Err(e) = process::pin(child.id(), &[cpu]) {
         let _ = child.kill();
@@ -429,7 +440,7 @@ struct TempFile(PathBuf);
 
 impl TempFile {
     fn new(suffix: &str) -> TempFile {
-        let f = TempFile(std::env::temp_dir().join(format!("fleet-floor-{}.{suffix}", std::process::id())));
+        let f = TempFile(super::scratch::path(&format!("floor.{suffix}")));
         let _ = std::fs::remove_file(&f.0);
         f
     }

@@ -318,7 +318,7 @@ pub fn sweep_bench(preset: &str) -> Result<SweepBench> {
     let grid = Grid::load(Some(preset), None)?;
     let cores = fleet_core::process::cores();
     let time = |jobs: usize| -> Result<SweepFigure> {
-        let out = std::env::temp_dir().join(format!("fleet-bench-sweep-{}-{jobs}", std::process::id()));
+        let out = super::scratch::path(&format!("sweep-{jobs}"));
         let _ = std::fs::remove_dir_all(&out);
         let opts = SweepOptions {
             grid: grid.clone(),

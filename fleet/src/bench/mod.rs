@@ -25,6 +25,7 @@ pub mod figures;
 pub mod floor;
 pub mod measure;
 pub mod payload;
+pub mod scratch;
 pub mod table;
 pub mod uds;
 pub mod watcher;
@@ -37,7 +38,10 @@ use std::process::ExitCode;
 
 /// Measure the parts asked for and print them, as tables or one JSON object.
 pub fn run(args: BenchArgs) -> Result<ExitCode> {
-    let figures = measure::all(&args)?;
+    let scratch = scratch::Scratch::take()?;
+    let figures = measure::all(&args);
+    drop(scratch);
+    let figures = figures?;
     if args.json {
         emit(&serde_json::to_string_pretty(&figures)?)?;
     } else {

@@ -113,3 +113,74 @@ fn a_depth_fleet_carries_its_images_intact_and_runs_the_same_run() {
         assert_eq!(v[key], baseline[key], "{key}: with the camera and without");
     }
 }
+
+/// `fleet bench`'s files: what of process `pid`'s the temporary folder holds.
+fn bench_files(pid: u32) -> Vec<String> {
+    let ours = [format!("fleet.bench{pid}."), format!("fleet-floor-{pid}."), format!("fleet-bench-sweep-{pid}-")];
+    std::fs::read_dir(std::env::temp_dir())
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        .filter(|n| ours.iter().any(|o| n.starts_with(o.as_str())))
+        .collect()
+}
+
+/// The processes whose parent is `pid`.
+fn children(pid: u32) -> Vec<u32> {
+    crate::harness::processes_whose("stat", "")
+        .into_iter()
+        .filter(|&c| {
+            let stat = std::fs::read_to_string(format!("/proc/{c}/stat")).unwrap_or_default();
+            stat.rsplit(')').next().and_then(|r| r.split_whitespace().nth(1)).and_then(|p| p.parse::<u32>().ok())
+                == Some(pid)
+        })
+        .collect()
+}
+
+/// A long floor measurement: its peers and socket live for seconds.
+const LONG_BENCH: [&str; 7] = ["bench", "--only", "payload", "--payload-sizes", "64", "--floor-count", "50000000"];
+
+#[test]
+fn a_bench_ends_within_2_s_of_sigterm_and_a_killed_one_leaves_nothing_to_the_next_command() {
+    let _alone = exclusive();
+    let b = start(&LONG_BENCH, Duration::from_secs(60));
+    let pid = b.pid();
+    let mut peers = Vec::new();
+    let started = crate::harness::eventually(Duration::from_secs(10), || {
+        peers = children(pid);
+        !peers.is_empty()
+    });
+    assert!(started, "the bench started no peer within 10 s");
+    assert!(!bench_files(pid).is_empty(), "the bench keeps its files in its folder");
+    crate::harness::signal(pid, "TERM");
+    let t = std::time::Instant::now();
+    let r = b.wait();
+    assert!(t.elapsed() < Duration::from_secs(2), "SIGTERM ended the bench after {:?}", t.elapsed());
+    assert_eq!(r.code, Some(130), "{}", r.stderr);
+    assert!(peers.iter().all(|&p| !crate::harness::alive(p)), "a peer outlived the bench: {peers:?}");
+    assert_eq!(bench_files(pid), Vec::<String>::new());
+
+    // SIGKILL at moments spread over its start and its measurement.
+    for delay_ms in [150, 400, 700, 1000, 1500] {
+        let b = start(&LONG_BENCH, Duration::from_secs(60));
+        let pid = b.pid();
+        std::thread::sleep(Duration::from_millis(delay_ms));
+        let peers = children(pid);
+        crate::harness::signal(pid, "KILL");
+        let _ = b.wait();
+        std::thread::sleep(Duration::from_millis(300));
+        assert!(
+            peers.iter().all(|&p| !crate::harness::alive(p)),
+            "killed at {delay_ms} ms: a peer lives on: {peers:?}"
+        );
+        // The next fleet command clears what it left.
+        let id = fleet_id("after-bench");
+        let r = fleet(
+            &["run", "--fleet-id", &id, "--robots", "1", "--max-steps", "5", "--no-record"],
+            Duration::from_secs(60),
+        );
+        assert_eq!(r.code, Some(0), "{}", r.stderr);
+        assert_clean(&id);
+        assert_eq!(bench_files(pid), Vec::<String>::new(), "killed at {delay_ms} ms");
+    }
+}
