@@ -108,7 +108,11 @@ fn read(path: &Path) -> Result<Recorded> {
                     name: String,
                     message: String,
                 }
-                let line: Line = serde_json::from_slice(&m.data)
+                // foxglove.Log in protobuf (JSON in older recordings): read by the channel's encoding.
+                let line: Line = decoder
+                    .value(&m.channel, &m.data)
+                    .map_err(anyhow::Error::from)
+                    .and_then(|v| Ok(serde_json::from_value(v)?))
                     .with_context(|| format!("{p}: an /events message cannot be read as a log line"))?;
                 if line.name == "fleet" {
                     faults.extend(fault_event(&line.message));

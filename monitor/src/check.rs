@@ -51,8 +51,12 @@ pub enum VerifyError {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ChannelReport {
     pub topic: String,
+    /// The schema's name (its message type).
     pub schema: String,
+    /// The messages' encoding (`json`, `protobuf`).
     pub encoding: String,
+    /// The schema's encoding (`jsonschema`, `protobuf`).
+    pub schema_encoding: String,
     pub messages: u64,
 }
 
@@ -342,6 +346,7 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
             topic: c.topic.clone(),
             schema: c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
             encoding: c.message_encoding.clone(),
+            schema_encoding: c.schema.as_ref().map(|s| s.encoding.clone()).unwrap_or_default(),
             messages: walk.contents.counts.get(&c.id).copied().unwrap_or(0),
         })
         .collect();
@@ -530,7 +535,15 @@ impl Report {
             count(self.bytes, "byte"),
             crc(self.crcs.data_section, "data section"),
             crc(self.crcs.summary, "summary"),
-        )
+        ) + &self.schemas()
+    }
+
+    /// The line naming each channel's schema and its encoding:
+    /// `schemas: /commands fleet.Command (protobuf), ...`.
+    fn schemas(&self) -> String {
+        let each: Vec<String> =
+            self.channels.iter().map(|c| format!("{} {} ({})", c.topic, c.schema, c.schema_encoding)).collect();
+        format!("\nschemas: {}", each.join(", "))
     }
 
     /// What `fleet inspect` prints.
@@ -546,7 +559,10 @@ impl Report {
         );
         for c in &self.channels {
             let word = if c.messages == 1 { "message " } else { "messages" };
-            s += &format!("  {:18} {:22} {:>8} {word} ({})\n", c.topic, c.schema, c.messages, c.encoding);
+            s += &format!(
+                "  {:18} {:22} {:>8} {word} ({}, schema {})\n",
+                c.topic, c.schema, c.messages, c.encoding, c.schema_encoding
+            );
         }
         if let Some(cfg) = self.setup.as_ref().and_then(|v| v.get("config")) {
             s += &format!("\nconfiguration: {cfg}\n");

@@ -202,13 +202,17 @@ fn read(recording: &Path) -> Result<Picture, PlotError> {
     let mut tracks: Vec<Track> = Vec::new();
     let mut steps = 0;
     let stream = mcap::MessageStream::new(&bytes).map_err(|e| content(&e.to_string()))?;
-    // `/world` is protobuf (JSON in older recordings): read by its channel's encoding.
+    // `/world` and the scene are protobuf (JSON in older recordings): read by their channel's encoding.
     let mut decoder = crate::decode::Decoder::default();
     for m in stream {
         let m = m.map_err(|e| content(&e.to_string()))?;
         match m.channel.topic.as_str() {
             "/scene/static" if obstacles.is_empty() => {
-                let scene: Scene = serde_json::from_slice(&m.data).map_err(|e| content(&format!("/scene: {e}")))?;
+                let scene: Scene = decoder
+                    .value(&m.channel, &m.data)
+                    .map_err(|e| e.to_string())
+                    .and_then(|v| serde_json::from_value(v).map_err(|e| e.to_string()))
+                    .map_err(|e| content(&format!("/scene/static: {e}")))?;
                 for e in scene.entities.iter().filter(|e| e.id == "obstacles") {
                     obstacles
                         .extend(e.cylinders.iter().map(|c| (c.pose.position.x, c.pose.position.y, c.size.x / 2.0)));

@@ -3,8 +3,10 @@
 //!
 //! [`Recorder`] knows the channels and how each message is encoded, into
 //! one reused buffer: `/world`, `/commands` and `/radio` in protobuf
-//! (`proto`, through `prost`, every message reused), the other messages of
-//! every step in JSON through [`crate::json`], which writes exactly what
+//! (`proto`, through `prost`, every message reused), the scene and
+//! `/events` as the Foxglove SDK's own `foxglove.SceneUpdate` and
+//! `foxglove.Log` in protobuf (`scene`, `records`), `/latency` and
+//! `/perception` in JSON through [`crate::json`], which writes exactly what
 //! serde_json would, and the run's setup and result through serde_json; what to record when is
 //! [`crate::recording::Recording`]'s business. Log time is simulation time:
 //! step times the step period.
@@ -24,7 +26,7 @@ pub use live::Frames;
 pub use records::{FaultEvent, describe, fault_event};
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
-pub use writer::{Compression, DEFS, Def, TOPICS, Tap, Topic, period_ns, write_options};
+pub use writer::{Compression, DEFS, Def, Sdk, TOPICS, Tap, Topic, period_ns, write_options};
 
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;

@@ -1,83 +1,27 @@
-//! The schemas of every channel a recording holds.
+//! The schemas of fleet's own channels.
 //!
 //! The bulk channels (`/world`, `/commands`, `/radio`) are protobuf, their
-//! schema a `FileDescriptorSet` ([`protobuf`]); the others are JSON with a
-//! JSON Schema (`jsonschema`). Both are what Foxglove and other MCAP
-//! readers decode with no set-up. The JSON Schemas of the bulk channels
-//! ([`WORLD`], [`COMMAND`], [`RADIO`]) describe the same fields as their
-//! JSON shapes: what recordings made before the switch to protobuf hold,
-//! and what [`crate::decode`] reads any of them as. The world is also published as
-//! `foxglove.SceneUpdate` and events as `foxglove.Log`: Foxglove recognises
-//! those names and shows them in its 3D and Log panels. Their schemas here
-//! describe the subset of each well-known message that fleet writes, with the
-//! field names and types of the well-known definitions.
+//! schema a `FileDescriptorSet` ([`protobuf`]); `/run`, `/latency` and
+//! `/perception` are JSON with a JSON Schema (`jsonschema`). Both are what
+//! Foxglove and other MCAP readers decode with no set-up. The JSON Schemas
+//! of the bulk channels ([`WORLD`], [`COMMAND`], [`RADIO`]) describe the
+//! same fields as their JSON shapes: what recordings made before the switch
+//! to protobuf hold, and what [`crate::decode`] reads any of them as.
+//!
+//! The scene (`foxglove.SceneUpdate`) and `/events` (`foxglove.Log`) are
+//! the Foxglove SDK's own types with the SDK's schemas
+//! ([`crate::recorder::Sdk`]): nothing of them is written here.
+//!
+//! Every JSON Schema here is self-contained, in the shape the open-source
+//! Foxglove and Lichtblick apps parse: no `$ref`, every array with `items`,
+//! every object with `properties`, one type per field (a value that may be
+//! absent says so in its description; JSON null is read as absent).
 
 /// Name and schema text of one channel's message type.
 pub struct SchemaDef {
     pub name: &'static str,
     pub text: &'static str,
 }
-
-/// `foxglove.SceneUpdate`: entities with spheres, cylinders, lines and texts.
-pub const SCENE_UPDATE: SchemaDef = SchemaDef {
-    name: "foxglove.SceneUpdate",
-    text: r##"{
-  "title": "foxglove.SceneUpdate",
-  "description": "An update to the entities displayed in a 3D scene",
-  "$comment": "The subset of the well-known foxglove.SceneUpdate that fleet writes",
-  "type": "object",
-  "$defs": {
-    "time": {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
-    "vector3": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}},
-    "point3": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}},
-    "quaternion": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}},
-    "pose": {"type": "object", "properties": {"position": {"$ref": "#/$defs/vector3"}, "orientation": {"$ref": "#/$defs/quaternion"}}},
-    "color": {"type": "object", "properties": {"r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}},
-    "sphere": {"type": "object", "properties": {"pose": {"$ref": "#/$defs/pose"}, "size": {"$ref": "#/$defs/vector3"}, "color": {"$ref": "#/$defs/color"}}},
-    "cylinder": {"type": "object", "properties": {"pose": {"$ref": "#/$defs/pose"}, "size": {"$ref": "#/$defs/vector3"}, "bottom_scale": {"type": "number"}, "top_scale": {"type": "number"}, "color": {"$ref": "#/$defs/color"}}},
-    "line": {"type": "object", "properties": {
-      "type": {"type": "integer", "description": "0 line strip, 1 line loop, 2 line list"},
-      "pose": {"$ref": "#/$defs/pose"}, "thickness": {"type": "number"}, "scale_invariant": {"type": "boolean"},
-      "points": {"type": "array", "items": {"$ref": "#/$defs/point3"}},
-      "color": {"$ref": "#/$defs/color"}, "colors": {"type": "array", "items": {"$ref": "#/$defs/color"}},
-      "indices": {"type": "array", "items": {"type": "integer"}}}},
-    "text": {"type": "object", "properties": {"pose": {"$ref": "#/$defs/pose"}, "billboard": {"type": "boolean"}, "font_size": {"type": "number"}, "scale_invariant": {"type": "boolean"}, "color": {"$ref": "#/$defs/color"}, "text": {"type": "string"}}},
-    "entity": {"type": "object", "properties": {
-      "timestamp": {"$ref": "#/$defs/time"}, "frame_id": {"type": "string"}, "id": {"type": "string"},
-      "lifetime": {"$ref": "#/$defs/time"}, "frame_locked": {"type": "boolean"},
-      "metadata": {"type": "array", "items": {"type": "object", "properties": {"key": {"type": "string"}, "value": {"type": "string"}}}},
-      "arrows": {"type": "array"}, "cubes": {"type": "array"},
-      "spheres": {"type": "array", "items": {"$ref": "#/$defs/sphere"}},
-      "cylinders": {"type": "array", "items": {"$ref": "#/$defs/cylinder"}},
-      "lines": {"type": "array", "items": {"$ref": "#/$defs/line"}},
-      "triangles": {"type": "array"},
-      "texts": {"type": "array", "items": {"$ref": "#/$defs/text"}},
-      "models": {"type": "array"}}}
-  },
-  "properties": {
-    "deletions": {"type": "array", "items": {"type": "object", "properties": {"timestamp": {"$ref": "#/$defs/time"}, "type": {"type": "integer"}, "id": {"type": "string"}}}},
-    "entities": {"type": "array", "items": {"$ref": "#/$defs/entity"}}
-  }
-}"##,
-};
-
-/// `foxglove.Log`: one line of the Log panel.
-pub const LOG: SchemaDef = SchemaDef {
-    name: "foxglove.Log",
-    text: r##"{
-  "title": "foxglove.Log",
-  "description": "A log message",
-  "type": "object",
-  "properties": {
-    "timestamp": {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
-    "level": {"type": "integer", "description": "1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
-    "message": {"type": "string"},
-    "name": {"type": "string"},
-    "file": {"type": "string"},
-    "line": {"type": "integer", "minimum": 0}
-  }
-}"##,
-};
 
 /// `fleet.WorldState`: every robot and attractor after a step.
 pub const WORLD: SchemaDef = SchemaDef {
@@ -168,10 +112,10 @@ pub const RADIO: SchemaDef = SchemaDef {
   "type": "object",
   "properties": {
     "step": {"type": "integer", "description": "the step it was sent in"},
-    "read_step": {"type": ["integer", "null"], "description": "the step it was read in; null if the run ended first"},
+    "read_step": {"type": "integer", "description": "the step it was read in; null (absent) if the run ended first"},
     "sender": {"type": "integer"},
     "x": {"type": "number"}, "y": {"type": "number"},
-    "busy": {"type": "boolean"}, "goal": {"type": ["object", "null"], "properties": {"x": {"type": "number"}, "y": {"type": "number"}}},
+    "busy": {"type": "boolean"}, "goal": {"type": "object", "description": "the goal's position, if one was sent; null (absent) if not", "properties": {"x": {"type": "number"}, "y": {"type": "number"}}},
     "delivered": {"type": "array", "items": {"type": "integer"}},
     "dropped": {"type": "array", "items": {"type": "integer"}},
     "out_of_range": {"type": "array", "items": {"type": "integer"}}
@@ -187,12 +131,15 @@ pub const RUN: SchemaDef = SchemaDef {
   "type": "object",
   "properties": {
     "kind": {"type": "string", "enum": ["setup", "result"]},
-    "setup": {"type": "object"},
-    "result": {"type": "object"},
+    "setup": {"type": "object", "description": "kind setup: the run's setup, as the recording's metadata fleet.setup holds it", "properties": {
+      "config": {"type": "object", "description": "the run's configuration: task, communication, robots, work, seed, ...", "properties": {}},
+      "params": {"type": "object", "description": "the parameter set (params/model.toml)", "properties": {}}}},
+    "result": {"type": "object", "description": "kind result: the run's result, as fleet sim --json prints it", "properties": {
+      "steps": {"type": "integer"}, "completed": {"type": "boolean"}, "digest": {"type": "string"}}},
     "gaps": {"type": "integer", "description": "messages the recorder found missing"},
     "complete": {"type": "boolean", "description": "the run's end was recorded"},
     "recorder": {"type": "string", "description": "monitor (multi-process) or sim (in-process)"},
-    "cut_short": {"type": ["string", "null"], "description": "why the recorder stopped before the run's end"}
+    "cut_short": {"type": "string", "description": "why the recorder stopped before the run's end; null (absent) if it did not"}
   }
 }"##,
 };
@@ -385,5 +332,70 @@ pub mod protobuf {
     pub fn descriptor() -> &'static [u8] {
         static BYTES: OnceLock<Vec<u8>> = OnceLock::new();
         BYTES.get_or_init(|| file().encode_to_vec())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::recorder::{DEFS, Def, TOPICS};
+    use serde_json::Value;
+
+    /// What the open-source Foxglove/Lichtblick schema parser cannot read in
+    /// `s` (at `path`), or nothing.
+    fn unreadable(s: &Value, path: &str, found: &mut Vec<String>) {
+        let Some(o) = s.as_object() else { return };
+        for key in ["$ref", "$defs", "definitions", "oneOf", "anyOf", "allOf"] {
+            if o.contains_key(key) {
+                found.push(format!("{path}: {key}"));
+            }
+        }
+        match o.get("type") {
+            Some(Value::String(t)) if t == "array" => match o.get("items") {
+                Some(items) => unreadable(items, &format!("{path}[]"), found),
+                None => found.push(format!("{path}: an array without items")),
+            },
+            Some(Value::String(t)) if t == "object" => match o.get("properties").and_then(Value::as_object) {
+                Some(props) => {
+                    for (k, v) in props {
+                        unreadable(v, &format!("{path}.{k}"), found);
+                    }
+                }
+                None => found.push(format!("{path}: an object without properties")),
+            },
+            Some(Value::String(_)) => {}
+            Some(other) => found.push(format!("{path}: type {other} is not one type")),
+            None => found.push(format!("{path}: no type")),
+        }
+    }
+
+    #[test]
+    fn every_json_schema_a_recording_writes_is_self_contained_with_one_type_per_field() {
+        let mut json = 0;
+        for (topic, def) in TOPICS.iter().zip(DEFS) {
+            if let Def::Json(d) = def {
+                let v: Value = serde_json::from_str(d.text).unwrap_or_else(|e| panic!("{topic}: {e}"));
+                let mut found = Vec::new();
+                unreadable(&v, topic, &mut found);
+                assert!(found.is_empty(), "{topic} ({}): {found:?}", d.name);
+                json += 1;
+            }
+        }
+        assert_eq!(json, 3, "/run, /latency and /perception are JSON");
+        // The JSON shapes of the bulk channels (what older recordings hold) too.
+        for d in [&super::WORLD, &super::COMMAND, &super::RADIO] {
+            let mut found = Vec::new();
+            unreadable(&serde_json::from_str(d.text).unwrap(), d.name, &mut found);
+            assert!(found.is_empty(), "{}: {found:?}", d.name);
+        }
+    }
+
+    #[test]
+    fn the_checker_finds_what_the_apps_cannot_parse() {
+        let bad = serde_json::json!({"type": "object", "$defs": {}, "properties": {
+            "a": {"type": "array"}, "o": {"type": "object"}, "t": {"type": ["string", "null"]},
+            "r": {"$ref": "#/$defs/x"}}});
+        let mut found = Vec::new();
+        unreadable(&bad, "x", &mut found);
+        assert_eq!(found.len(), 6, "{found:?}");
     }
 }

@@ -1,7 +1,7 @@
 //! The JSON shapes of the recording's other channels, one record type per
-//! message: `/world`, `/perception`, `/commands`, `/latency`, `/radio`,
-//! `/events` (Foxglove's `Log`) and `/run`; their JSON Schemas are in
-//! [`crate::schema`]. `/world`, `/commands` and `/radio` are recorded in
+//! message: `/world`, `/perception`, `/commands`, `/latency`, `/radio`
+//! and `/run`; their JSON Schemas are in [`crate::schema`]. `/events` is
+//! the Foxglove SDK's own `foxglove.Log` in protobuf ([`log`]). `/world`, `/commands` and `/radio` are recorded in
 //! protobuf ([`super::proto`]); their JSON shapes here are what the
 //! benchmark measures protobuf against, what recordings made before held,
 //! and what [`crate::decode`] reads the protobuf messages as.
@@ -12,21 +12,10 @@
 //! shapes are in [`super::scene`]; writing messages is [`super::writer`]'s
 //! business.
 
-use super::scene::Time;
+use super::scene::timestamp;
 use crate::json::{self, json_object};
 use fleet_core::wire::{Command, FleetEvent, Perception, RadioMsg, RobotState, StepLatency, WorldState};
 use serde::Serialize;
-
-#[cfg_attr(test, derive(Serialize))]
-struct Log<'a> {
-    timestamp: Time,
-    level: u8,
-    message: &'a str,
-    name: &'a str,
-    file: &'static str,
-    line: u32,
-}
-json_object!(Log<'a> { timestamp, level, message, name, file, line });
 
 #[cfg_attr(test, derive(Serialize))]
 struct RobotRecord {
@@ -302,8 +291,17 @@ pub(super) fn radio(
 
 /// Encode a log line (`/events`) at `ns` into `o`.
 pub(super) fn log(o: &mut Vec<u8>, ns: u64, level: u8, source: &str, message: &str) {
-    let log = Log { timestamp: Time::ns(ns), level, message, name: source, file: "", line: 0 };
-    json::encode(o, &log);
+    use prost::Message;
+    let log = foxglove::schemas::Log {
+        timestamp: Some(timestamp(ns)),
+        level: i32::from(level),
+        message: message.into(),
+        name: source.into(),
+        ..Default::default()
+    };
+    o.clear();
+    // A Vec grows as needed: encoding into one cannot fail.
+    let _ = log.encode(o);
 }
 
 /// The log line of a fleet event: level and text.
@@ -461,9 +459,6 @@ mod tests {
             id in -1i32..20,
             flag in any::<bool>(),
         ) {
-            let ts = Time::ns(k as u64 * 100_000_000 + 7);
-            same(&Log { timestamp: ts, level: 3, message: "robot 2 failed at step 9: \"killed\"", name: "monitor", file: "", line: 0 });
-
             let robots = [RobotRecord { id: 3, x: f[0], y: f[1], heading: f[2], state: "acquire", failed: flag, attached: id }];
             let attractors =
                 [AttractorRecord { id: 0, x: f[3], y: f[4], mass: f[5], active: !flag, carriers: k % 3 }];

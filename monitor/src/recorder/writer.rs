@@ -7,7 +7,7 @@
 //! [`super::records`]' and [`super::scene`]'s business.
 
 use super::RecordError;
-use crate::schema::{LATENCY, LOG, PERCEPTION, RUN, SCENE_UPDATE, SchemaDef, protobuf};
+use crate::schema::{LATENCY, PERCEPTION, RUN, SchemaDef, protobuf};
 use fleet_core::config::Setup;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -84,6 +84,36 @@ pub enum Def {
     Json(&'static SchemaDef),
     /// Protobuf: the message of this name in [`protobuf::descriptor`].
     Protobuf(&'static str),
+    /// Protobuf: a message type of the Foxglove SDK (`foxglove::schemas`),
+    /// with the SDK's own schema (its `FileDescriptorSet`).
+    Foxglove(Sdk),
+}
+
+/// The Foxglove SDK's message types a recording holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sdk {
+    /// `foxglove.SceneUpdate`: the scene topics.
+    SceneUpdate,
+    /// `foxglove.Log`: `/events`.
+    Log,
+}
+
+impl Sdk {
+    /// The SDK's schema of this type.
+    pub fn schema(self) -> &'static foxglove::Schema {
+        use foxglove::Encode;
+        use foxglove::schemas::{Log, SceneUpdate};
+        static SCHEMAS: std::sync::OnceLock<[foxglove::Schema; 2]> = std::sync::OnceLock::new();
+        let [scene, log] = SCHEMAS.get_or_init(|| {
+            // Every message type of the SDK has a schema.
+            let missing = || foxglove::Schema::new("", "", Vec::new());
+            [SceneUpdate::get_schema().unwrap_or_else(missing), Log::get_schema().unwrap_or_else(missing)]
+        });
+        match self {
+            Sdk::SceneUpdate => scene,
+            Sdk::Log => log,
+        }
+    }
 }
 
 impl Def {
@@ -91,7 +121,7 @@ impl Def {
     pub fn message_encoding(self) -> &'static str {
         match self {
             Def::Json(_) => "json",
-            Def::Protobuf(_) => "protobuf",
+            Def::Protobuf(_) | Def::Foxglove(_) => "protobuf",
         }
     }
 
@@ -100,6 +130,7 @@ impl Def {
         match self {
             Def::Json(def) => def.name,
             Def::Protobuf(name) => name,
+            Def::Foxglove(t) => &t.schema().name,
         }
     }
 
@@ -108,6 +139,7 @@ impl Def {
         match self {
             Def::Json(_) => "jsonschema",
             Def::Protobuf(_) => "protobuf",
+            Def::Foxglove(t) => &t.schema().encoding,
         }
     }
 
@@ -116,6 +148,7 @@ impl Def {
         match self {
             Def::Json(def) => def.text.as_bytes(),
             Def::Protobuf(_) => protobuf::descriptor(),
+            Def::Foxglove(t) => &t.schema().data,
         }
     }
 }
@@ -123,14 +156,16 @@ impl Def {
 /// The encoding and schema of each channel, in registration order: the bulk
 /// channels (`/world`, `/commands`, `/radio`) in protobuf, which costs less
 /// time and fewer bytes than JSON (`fleet bench --only recording` holds the
-/// two against each other), the rest in JSON.
+/// two against each other); the scene and `/events` as the Foxglove SDK's
+/// own types, in protobuf with the SDK's schemas, which every
+/// Foxglove-compatible app reads; the rest in JSON.
 pub const DEFS: [Def; N_TOPICS] = [
     Def::Json(&RUN),
     Def::Protobuf(protobuf::WORLD),
-    Def::Json(&SCENE_UPDATE),
-    Def::Json(&SCENE_UPDATE),
-    Def::Json(&SCENE_UPDATE),
-    Def::Json(&LOG),
+    Def::Foxglove(Sdk::SceneUpdate),
+    Def::Foxglove(Sdk::SceneUpdate),
+    Def::Foxglove(Sdk::SceneUpdate),
+    Def::Foxglove(Sdk::Log),
     Def::Json(&PERCEPTION),
     Def::Protobuf(protobuf::COMMAND),
     Def::Protobuf(protobuf::RADIO),

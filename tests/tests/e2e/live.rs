@@ -219,8 +219,10 @@ impl Client {
                     let topic = ch["topic"].as_str().unwrap();
                     let schema = ch["schema"].as_str().unwrap();
                     assert!(!schema.is_empty(), "v1 advertises schemas inline: {ch}");
-                    // The bulk channels in protobuf, their FileDescriptorSet in base64; the rest JSON.
-                    let protobuf = ["/world", "/radio", "/commands"].contains(&topic);
+                    // The bulk channels, the scene and /events in protobuf, their
+                    // FileDescriptorSet in base64; the rest JSON.
+                    let protobuf = ["/world", "/radio", "/commands", "/scene", "/scene/static", "/scene/attractors", "/events"]
+                        .contains(&topic);
                     let (encoding, schema_encoding) =
                         if protobuf { ("protobuf", "protobuf") } else { ("json", "jsonschema") };
                     assert_eq!(

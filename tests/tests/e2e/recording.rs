@@ -53,9 +53,17 @@ pub fn messages(bytes: &[u8]) -> BTreeMap<String, Vec<serde_json::Value>> {
     by_topic
 }
 
-/// The channels whose messages are protobuf, each with its message's name.
-pub const PROTOBUF: [(&str, &str); 3] =
-    [("/world", "fleet.WorldState"), ("/commands", "fleet.Command"), ("/radio", "fleet.Radio")];
+/// The channels whose messages are protobuf, each with its message's name:
+/// fleet's bulk channels, and the Foxglove SDK's own types.
+pub const PROTOBUF: [(&str, &str); 7] = [
+    ("/world", "fleet.WorldState"),
+    ("/commands", "fleet.Command"),
+    ("/radio", "fleet.Radio"),
+    ("/scene/static", "foxglove.SceneUpdate"),
+    ("/scene/attractors", "foxglove.SceneUpdate"),
+    ("/scene", "foxglove.SceneUpdate"),
+    ("/events", "foxglove.Log"),
+];
 
 #[test]
 fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
@@ -577,83 +585,70 @@ fn verify_inspect_and_plot_refuse_a_single_flipped_bit() {
     );
 }
 
-/// `ours` as `theirs` holds it: every field of `ours` is one of `theirs`
-/// (the official schema's, at `at`), with the same value.
-fn within(ours: &serde_json::Value, theirs: &serde_json::Value, at: &str) {
-    use serde_json::Value;
-    match (ours, theirs) {
-        (Value::Object(a), Value::Object(b)) => {
-            for (k, v) in a {
-                let t = b.get(k).unwrap_or_else(|| panic!("{at}.{k} is not a field of the official schema"));
-                within(v, t, &format!("{at}.{k}"));
-            }
-        }
-        (Value::Array(a), Value::Array(b)) => {
-            assert_eq!(a.len(), b.len(), "{at}: items");
-            for (i, (x, y)) in a.iter().zip(b).enumerate() {
-                within(x, y, &format!("{at}[{i}]"));
-            }
-        }
-        (Value::Number(a), Value::Number(b)) => assert_eq!(a.as_f64(), b.as_f64(), "{at}"),
-        _ => assert_eq!(ours, theirs, "{at}"),
-    }
-}
-
-/// The enumerations of a scene message (a line's and a deletion's `type`),
-/// written as numbers (as the JSON Schema of the well-known message has
-/// them), named as the SDK's JSON form names them: the official enums'
-/// names for those numbers (a number outside an enum has none).
-fn enum_names(v: &mut serde_json::Value) {
-    use foxglove::messages::{line_primitive, scene_entity_deletion};
-    let name = |list: &str, n: i64| -> &'static str {
-        let n = i32::try_from(n).unwrap();
-        match list {
-            "lines" => line_primitive::Type::try_from(n).map(|t| t.as_str_name()),
-            _ => scene_entity_deletion::Type::try_from(n).map(|t| t.as_str_name()),
-        }
-        .unwrap_or_else(|_| panic!("{n} is no {list} type of the official schema"))
-    };
-    match v {
-        serde_json::Value::Object(map) => {
-            for (k, item) in map.iter_mut() {
-                if let ("lines" | "deletions", serde_json::Value::Array(items)) = (k.as_str(), &mut *item) {
-                    for it in items.iter_mut() {
-                        if let Some(n) = it.get("type").and_then(|t| t.as_i64()) {
-                            it["type"] = name(k, n).into();
-                        }
-                    }
-                }
-                enum_names(item);
-            }
-        }
-        serde_json::Value::Array(items) => items.iter_mut().for_each(enum_names),
-        _ => {}
-    }
-}
-
-/// Foxglove's official `foxglove.SceneUpdate` (the Foxglove SDK's type for
-/// it) reads every scene message of a recording, and holds every field
-/// written, under its name, with its value: the scene opens in Foxglove's
-/// 3D panel with no set-up.
+/// Every scene message of a recording is the Foxglove SDK's own
+/// `foxglove.SceneUpdate`, in protobuf, with the SDK's schema byte for
+/// byte, and every entity is drawn in the arena's frame; `/events` is the
+/// SDK's `foxglove.Log` the same way.
 #[test]
-fn every_scene_message_reads_as_foxgloves_own_scene_update() {
+fn every_scene_and_log_message_is_the_foxglove_sdks_own_type() {
+    use foxglove::Encode;
+    use foxglove::messages::{Log, SceneUpdate};
+    use prost::Message;
     let dir = Temp::new("official");
     let args = ["--task", "consume", "--comm", "goal", "--robots", "3", "--work", "2"];
     let (_, bytes, _) = record(&dir, "scene.mcap", &args);
     let mut read = BTreeMap::<String, u64>::new();
+    let (scene, log) = (SceneUpdate::get_schema().unwrap(), Log::get_schema().unwrap());
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
-        if !m.channel.topic.starts_with("/scene") {
-            continue;
+        let topic = m.channel.topic.as_str();
+        let want = match topic {
+            t if t.starts_with("/scene") => &scene,
+            "/events" => &log,
+            _ => continue,
+        };
+        let schema = m.channel.schema.as_ref().unwrap();
+        assert_eq!(
+            (schema.name.as_str(), schema.encoding.as_str(), &schema.data[..], m.channel.message_encoding.as_str()),
+            (want.name.as_str(), want.encoding.as_str(), &want.data[..], "protobuf"),
+            "{topic}"
+        );
+        if topic == "/events" {
+            let line = Log::decode(&m.data[..]).unwrap_or_else(|e| panic!("{topic} at {} ns: {e}", m.log_time));
+            assert!(!line.message.is_empty() && line.level > 0, "{line:?}");
+        } else {
+            let update =
+                SceneUpdate::decode(&m.data[..]).unwrap_or_else(|e| panic!("{topic} at {} ns: {e}", m.log_time));
+            assert!(!update.entities.is_empty(), "{topic}");
+            assert!(update.entities.iter().all(|e| e.frame_id == "arena"), "{topic}");
         }
-        assert_eq!(m.channel.schema.as_ref().unwrap().name, "foxglove.SceneUpdate");
-        let mut ours: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        enum_names(&mut ours);
-        let official: foxglove::messages::SceneUpdate = serde_json::from_value(ours.clone())
-            .unwrap_or_else(|e| panic!("{} at {} ns is not a foxglove.SceneUpdate: {e}", m.channel.topic, m.log_time));
-        assert!(!official.entities.is_empty(), "{}", m.channel.topic);
-        within(&ours, &serde_json::to_value(&official).unwrap(), &m.channel.topic);
-        *read.entry(m.channel.topic.clone()).or_default() += 1;
+        *read.entry(topic.to_string()).or_default() += 1;
     }
-    assert_eq!(read.keys().collect::<Vec<_>>(), ["/scene", "/scene/attractors", "/scene/static"]);
+    assert_eq!(read.keys().collect::<Vec<_>>(), ["/events", "/scene", "/scene/attractors", "/scene/static"]);
+}
+
+/// A recording made before the scene and `/events` were the Foxglove SDK's
+/// protobuf types (all JSON but the bulk channels: `fleet run --robots 2
+/// --work 1 --seed 2 --kill 1@30` at commit 4b05011, kept in `tests/data/`)
+/// still verifies, inspects, plots and replays.
+#[test]
+fn a_recording_from_before_the_sdk_scene_still_verifies_inspects_plots_and_replays() {
+    let dir = Temp::new("old-json-scene");
+    let old = dir.file("old.mcap");
+    std::fs::copy(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/json-scene-4b05011.mcap"), &old).unwrap();
+    let old = old.to_str().unwrap();
+    let watchdog = Duration::from_secs(60);
+    let verified = fleet(&["verify", old], watchdog).ok().stdout.clone();
+    assert!(verified.contains(": ok: 400 messages on 9 channels"), "{verified}");
+    assert!(verified.contains("/scene foxglove.SceneUpdate (jsonschema)"), "{verified}");
+    assert!(verified.contains("/events foxglove.Log (jsonschema)"), "{verified}");
+    let inspected = fleet(&["inspect", old], watchdog).ok().stdout.clone();
+    assert!(inspected.contains("ended: completed after 120 steps"), "{inspected}");
+    let svg = dir.file("old.svg");
+    let plotted = fleet(&["plot", old, "-o", svg.to_str().unwrap()], watchdog).ok().stdout.clone();
+    assert!(plotted.contains("(2 robots, 120 steps)"), "{plotted}");
+    let picture = std::fs::read_to_string(&svg).unwrap();
+    assert!(picture.matches("<circle").count() > 30, "the obstacles of /scene/static are drawn");
+    let replayed = fleet(&["replay", old], watchdog).ok().stdout.clone();
+    assert!(replayed.contains("with kills 1@30: all 120 steps match"), "{replayed}");
 }
