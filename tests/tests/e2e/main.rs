@@ -22,4 +22,5 @@ mod sim_cli;
 mod sim_core;
 mod structure;
 mod sweep;
+mod viewer;
 mod worlds;

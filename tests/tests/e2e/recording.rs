@@ -182,7 +182,8 @@ fn a_killed_robot_appears_as_a_fault_event() {
     assert!(lines.contains(&"robot 2 killed at step 20 (planned)"), "{lines:?}");
     let warn = m["/events"].iter().find(|e| e["message"] == "robot 2 killed at step 20 (planned)").unwrap();
     assert_eq!(warn["level"], 3);
-    assert_eq!(warn["timestamp"]["sec"], 2, "step 20 is 2 s of simulation time");
+    // foxglove.Log's timestamp is a google.protobuf.Timestamp in the SDK's schema.
+    assert_eq!(warn["timestamp"]["seconds"], 2, "step 20 is 2 s of simulation time");
     let failed = m["/world"].iter().find(|w| w["step"] == 20).unwrap();
     assert_eq!(failed["robots"][2]["state"], "failed");
 }

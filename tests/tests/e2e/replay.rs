@@ -23,10 +23,11 @@ enum Edit {
 
 /// Copy the recording `from` to `to` with the `mcap` crate, message by
 /// message (schemas and channels with them), as `edit` says of each
-/// (given its topic and its value). The protobuf channels come out JSON,
-/// with their JSON Schemas, as recordings were before the bulk channels
-/// were protobuf: a replay reads those too. Untouched JSON messages keep
-/// their bytes.
+/// (given its topic and its value). fleet's protobuf channels come out
+/// JSON, with their JSON Schemas, as recordings were before the bulk
+/// channels were protobuf: a replay reads those too. Untouched JSON
+/// messages, and the Foxglove SDK's (the scene, `/events`), keep their
+/// bytes.
 fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, &Value) -> Edit) {
     use fleet_monitor::schema::{COMMAND, RADIO, WORLD};
     use std::borrow::Cow;
@@ -44,7 +45,8 @@ fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, &Value) -> Edit) {
         if matches!(edit, Edit::Drop) {
             continue;
         }
-        if m.channel.message_encoding == "protobuf" {
+        let sdk = m.channel.schema.as_ref().is_some_and(|s| s.name.starts_with("foxglove."));
+        if m.channel.message_encoding == "protobuf" && !sdk {
             let c = &m.channel;
             let twin = json.entry(c.id).or_insert_with(|| {
                 let name = &c.schema.as_ref().unwrap().name;
