@@ -24,4 +24,5 @@ mod sim_core;
 mod structure;
 mod sweep;
 mod trust;
+mod viewer;
 mod worlds;
