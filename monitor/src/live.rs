@@ -345,7 +345,8 @@ fn new_token() -> Result<String> {
     std::fs::File::open("/dev/urandom")
         .and_then(|mut f| f.read_exact(&mut bytes))
         .context("cannot draw the live view's token from /dev/urandom")?;
-    Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
+    const HEX: &[u8; 16] = b"0123456789abcdef";
+    Ok(bytes.iter().flat_map(|b| [HEX[(b >> 4) as usize] as char, HEX[(b & 15) as usize] as char]).collect())
 }
 
 /// Whether `given` is `token`, compared in a time that does not depend on
@@ -564,6 +565,11 @@ mod tests {
             assert!(past.as_ref().map_or_else(|e| !e.contains("token"), |_| true), "{}: {past:?}", spec.name);
         }
         assert!(!token_matches("", TOKEN) && !token_matches(&TOKEN[1..], TOKEN) && token_matches(TOKEN, TOKEN));
+        let (a, b) = (new_token().unwrap(), new_token().unwrap());
+        assert!(
+            a.len() == 32 && a.bytes().all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase()) && a != b,
+            "{a} {b}"
+        );
     }
 
     #[test]
