@@ -221,8 +221,9 @@ impl Client {
                     assert!(!schema.is_empty(), "v1 advertises schemas inline: {ch}");
                     // The bulk channels, the scene and /events in protobuf, their
                     // FileDescriptorSet in base64; the rest JSON.
-                    let protobuf = ["/world", "/radio", "/commands", "/scene", "/scene/static", "/scene/attractors", "/events"]
-                        .contains(&topic);
+                    let protobuf =
+                        ["/world", "/radio", "/commands", "/scene", "/scene/static", "/scene/attractors", "/events"]
+                            .contains(&topic);
                     let (encoding, schema_encoding) =
                         if protobuf { ("protobuf", "protobuf") } else { ("json", "jsonschema") };
                     assert_eq!(

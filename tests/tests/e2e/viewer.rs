@@ -164,7 +164,9 @@ fn serve(conn: TcpStream, app: &Path, data: &[(String, PathBuf)]) -> std::io::Re
         let path = target.split(['?', '#']).next().unwrap_or("/");
         let file = match path {
             "/layout.json" => Some(repo().join("docs/foxglove/fleet-layout.json")),
-            p if p.starts_with("/data/") => data.iter().find(|(n, _)| p == format!("/data/{n}")).map(|(_, f)| f.clone()),
+            p if p.starts_with("/data/") => {
+                data.iter().find(|(n, _)| p == format!("/data/{n}")).map(|(_, f)| f.clone())
+            }
             p if !p.contains("..") => Some(app.join(p.trim_start_matches('/'))),
             _ => None,
         };
@@ -184,7 +186,11 @@ fn serve(conn: TcpStream, app: &Path, data: &[(String, PathBuf)]) -> std::io::Re
             _ => "application/octet-stream",
         };
         let total = body.len();
-        let (status, lo, hi) = match range.as_deref().and_then(|r| r.strip_prefix("bytes=")).and_then(|r| r.split_once('-')) {
+        let (status, lo, hi) = match range
+            .as_deref()
+            .and_then(|r| r.strip_prefix("bytes="))
+            .and_then(|r| r.split_once('-'))
+        {
             Some((a, b)) => {
                 let (lo, hi) = match (a.parse::<usize>().ok(), b.parse::<usize>().ok()) {
                     (Some(lo), Some(hi)) => (lo, hi.min(total.saturating_sub(1))),
@@ -193,7 +199,9 @@ fn serve(conn: TcpStream, app: &Path, data: &[(String, PathBuf)]) -> std::io::Re
                     (None, None) => (1, 0),
                 };
                 if lo > hi || lo >= total {
-                    let head = format!("HTTP/1.1 416 Range Not Satisfiable\r\nContent-Range: bytes */{total}\r\nContent-Length: 0\r\n\r\n");
+                    let head = format!(
+                        "HTTP/1.1 416 Range Not Satisfiable\r\nContent-Range: bytes */{total}\r\nContent-Length: 0\r\n\r\n"
+                    );
                     out.write_all(head.as_bytes())?;
                     continue;
                 }
@@ -652,7 +660,11 @@ fn assert_no_problem_and_every_channel(shown: &Shown, browser: &Browser, channel
     );
     for (topic, schema) in channels {
         let listed = shown.text.lines().any(|l| l.trim() == topic);
-        assert!(listed && shown.text.contains(schema.as_str()), "{what}: {topic} ({schema}) not listed:\n{}", shown.text);
+        assert!(
+            listed && shown.text.contains(schema.as_str()),
+            "{what}: {topic} ({schema}) not listed:\n{}",
+            shown.text
+        );
     }
 }
 
@@ -824,7 +836,10 @@ fn a_live_fleet_opens_in_foxglove_studio_on_the_shipped_layout_with_no_problem_a
     let thrown: Vec<&String> = browser
         .log
         .iter()
-        .filter(|l| l.starts_with("EXCEPTION") && !(l.contains("While searching datatypes for \"fleet.") && l.contains("_Request\"")))
+        .filter(|l| {
+            l.starts_with("EXCEPTION")
+                && !(l.contains("While searching datatypes for \"fleet.") && l.contains("_Request\""))
+        })
         .collect();
     assert!(thrown.is_empty(), "the app threw: {thrown:#?}");
     // Robot 1 died at step 20, two seconds in: it is drawn red, among the obstacles.
