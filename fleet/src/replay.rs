@@ -91,7 +91,7 @@ fn read(path: &Path) -> Result<Recorded> {
     // `/world` is protobuf (JSON in recordings made before it was): read by its channel's encoding.
     let mut decoder = fleet_monitor::decode::Decoder::default();
     // Read as a stream, up to the last whole chunk of a file whose monitor died.
-    for m in fleet_monitor::read::Messages::of(path, !report.closed)? {
+    for m in fleet_monitor::read::Messages::of(path, (!report.closed).then_some(report.read_bytes))? {
         let m = m?;
         match m.channel.topic.as_str() {
             "/world" => {

@@ -362,8 +362,9 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
     let read = walk.records(&mut opened);
     if !opened.ends_with_magic {
         return match read {
-            // Killed before it closed the file: it ends at a chunk or in one.
-            Err(Halt::Mcap { error: McapError::UnexpectedEof, at })
+            // Killed before it closed the file: it ends at a chunk or in one
+            // (whose length the writer had yet to fill in: u64::MAX).
+            Err(Halt::Mcap { error: McapError::UnexpectedEof | McapError::RecordTooLarge { .. }, at })
                 if walk.summary_start.is_none() && !walk.chunks.is_empty() =>
             {
                 Ok(walk.unclosed(opened, at as u64))

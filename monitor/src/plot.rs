@@ -196,7 +196,7 @@ fn read(recording: &Path) -> Result<Picture, PlotError> {
         .flatten()
         .map(|s| s as f32);
 
-    let stream = crate::read::Messages::of(recording, !report.closed)?;
+    let stream = crate::read::Messages::of(recording, (!report.closed).then_some(report.read_bytes))?;
     let mut obstacles: Vec<(f32, f32, f32)> = Vec::new();
     let mut start: Option<Vec<Attractor>> = None;
     let mut tracks: Vec<Track> = Vec::new();

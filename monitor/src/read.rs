@@ -13,9 +13,10 @@
 //! longer than [`MAX_RECORD_BYTES`] is taken in. [`summary`] reads the
 //! summary section from the footer back, without the data before it.
 //!
-//! A recording whose recorder was killed ends at a chunk or inside one, with
-//! no data end, summary or closing magic: a reader told so (`cut`) reads it
-//! up to its last whole chunk and stops there without an error.
+//! A recording whose recorder was killed ends at a chunk or inside one (whose
+//! length the writer had yet to fill in), with no data end, summary or
+//! closing magic: a reader told where its last whole chunk ends reads it
+//! that far and stops there without an error.
 
 use crate::check::VerifyError;
 use crate::recorder::CHUNK_SIZE;
@@ -93,23 +94,25 @@ pub fn open(path: &Path) -> Result<Opened, VerifyError> {
 }
 
 /// The messages of a recording in file order, read as a stream (see the
-/// module's docs). With `cut`, the file's end before its data end is the
-/// end of the messages, not an error.
+/// module's docs). With `until` (a file whose recorder died: the end of its
+/// last whole chunk, as [`crate::check::verify`] finds it), the file is
+/// read that far, and its end there is the end of the messages.
 pub struct Messages {
     reader: MessageReader,
     file: File,
     path: String,
-    cut: bool,
+    until: Option<u64>,
+    fed: u64,
     done: bool,
 }
 
 impl Messages {
     /// The messages of `path` (opened as [`open`] does).
-    pub fn of(path: &Path, cut: bool) -> Result<Messages, VerifyError> {
-        Ok(Messages::new(open(path)?, cut))
+    pub fn of(path: &Path, until: Option<u64>) -> Result<Messages, VerifyError> {
+        Ok(Messages::new(open(path)?, until))
     }
 
-    pub fn new(opened: Opened, cut: bool) -> Messages {
+    pub fn new(opened: Opened, until: Option<u64>) -> Messages {
         let options = LinearReaderOptions::default()
             .with_prevalidate_chunk_crcs(true)
             .with_validate_chunk_crcs(true)
@@ -118,7 +121,8 @@ impl Messages {
             reader: MessageReader::new_with_options(options),
             file: opened.file,
             path: opened.path,
-            cut,
+            until,
+            fed: 0,
             done: false,
         }
     }
@@ -139,9 +143,13 @@ impl Iterator for Messages {
                     return None;
                 }
                 Some(Ok(MessageReadEvent::ReadRequest(want))) => {
-                    let buf = self.reader.insert(want.clamp(1, READ_PIECE));
+                    let room = self.until.map_or(u64::MAX, |u| u.saturating_sub(self.fed));
+                    let buf = self.reader.insert(want.clamp(1, READ_PIECE).min(room as usize));
                     match self.file.read(buf) {
-                        Ok(n) => self.reader.notify_read(n),
+                        Ok(n) => {
+                            self.fed += n as u64;
+                            self.reader.notify_read(n);
+                        }
                         Err(error) => {
                             self.done = true;
                             return Some(Err(VerifyError::Io { path: self.path.clone(), error }));
@@ -149,7 +157,8 @@ impl Iterator for Messages {
                     }
                 }
                 Some(Ok(MessageReadEvent::Message(m))) => return Some(Ok(m)),
-                Some(Err(McapError::UnexpectedEof)) if self.cut => {
+                // Read up to the end of the last whole chunk.
+                Some(Err(McapError::UnexpectedEof)) if self.until.is_some() => {
                     self.done = true;
                     return None;
                 }

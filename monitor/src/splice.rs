@@ -56,13 +56,13 @@ pub fn add_channel(original: &Path, donor: &Path, topic: &str, out: &Path) -> Re
     }
     let metadata = summary.metadata_indexes.iter().map(|ix| metadata(&mut opened, ix)).collect::<Result<Vec<_>>>()?;
     opened.file.seek(SeekFrom::Start(0)).with_context(|| format!("cannot read {}", original.display()))?;
-    let added = Messages::of(donor, false)?.filter(|m| m.as_ref().map_or(true, |m| m.channel.topic == topic));
+    let added = Messages::of(donor, None)?.filter(|m| m.as_ref().map_or(true, |m| m.channel.topic == topic));
     let file = std::fs::OpenOptions::new()
         .write(true)
         .create_new(true)
         .open(out)
         .with_context(|| format!("cannot create {}", out.display()))?;
-    let originals = Messages::new(opened, false);
+    let originals = Messages::new(opened, None);
     let written = write(&metadata, &summary, originals, added.peekable(), std::io::BufWriter::new(file));
     if written.is_err() {
         let _ = std::fs::remove_file(out);

@@ -61,8 +61,9 @@ pub fn fate(seed: u64, deg: &Degradation, rx: &Receiver, msg: &RadioMsg) -> Fate
         return Fate::BeforeJoin;
     }
     let range = deg.range.min(rx.range);
-    // Written so that a position that is not a number is out of range.
-    if !(Vec2::from(msg.position).distance_squared(rx.position) <= range * range) {
+    let d2 = Vec2::from(msg.position).distance_squared(rx.position);
+    // A position that is not a number is out of range.
+    if d2.is_nan() || d2 > range * range {
         return Fate::OutOfRange;
     }
     if deg.drop_rate > 0.0 && drop_draw(seed, msg.step, msg.sender, rx.robot) < deg.drop_rate as f64 {

@@ -399,7 +399,7 @@ fn a_killed_monitor_leaves_a_readable_file_and_the_fleet_carries_on() {
 /// What no reader takes: a file that is not a regular one (a FIFO, which
 /// must not block the reader, a device that never ends, a folder), and a
 /// 2 GB file that is not MCAP, refused after its first bytes: at most
-/// 64 MB of memory (`/usr/bin/time -f %M`, where the machine has it).
+/// 64 MB of memory (its peak resident size, `/usr/bin/time -f %M`'s).
 #[test]
 fn readers_refuse_what_is_no_recording_without_reading_it() {
     let dir = Temp::new("notafile");
@@ -428,17 +428,19 @@ fn readers_refuse_what_is_no_recording_without_reading_it() {
             assert!(r.stderr.contains(&format!("{file} {needle}")), "{cmd} {file}: {}", r.stderr);
         }
     }
-    if std::path::Path::new("/usr/bin/time").exists() {
-        let out = std::process::Command::new("/usr/bin/time")
-            .args(["-f", "%M"])
-            .arg(crate::harness::fleet_bin())
-            .args(["verify", big_s])
-            .output()
-            .unwrap();
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        let kb: u64 = stderr.lines().last().and_then(|l| l.trim().parse().ok()).unwrap_or_else(|| panic!("{stderr}"));
-        assert!(kb < 64 * 1024, "verify of a 2 GB file held {kb} kB");
-    }
+    // Its peak resident memory, as `/usr/bin/time -f %M` reports it: the
+    // child's `ru_maxrss` (kB).
+    let child = std::process::Command::new(crate::harness::fleet_bin())
+        .args(["verify", big_s])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let (mut status, mut usage) = (0, unsafe { std::mem::zeroed::<libc::rusage>() });
+    let waited = unsafe { libc::wait4(child.id() as i32, &mut status, 0, &mut usage) };
+    assert_eq!(waited, child.id() as i32);
+    assert!(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 1, "verify of the 2 GB file: status {status}");
+    let kb = usage.ru_maxrss;
+    assert!(kb > 0 && kb < 64 * 1024, "verify of a 2 GB file held {kb} kB");
 }
 
 /// SIGKILL the arena of a recorded fleet in the middle of its run: the
