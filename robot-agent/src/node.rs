@@ -551,7 +551,7 @@ impl<C: Control> Agent<C> {
         // Fewer than a subscriber's buffer holds of one publisher's samples.
         let future = (0..16).map(|k| RadioMsg { step: u32::MAX - (16 * (t % 4) + k), ..me });
         let long_ago = 2 * MAX_COMM_DELAY + 8;
-        let past = (t > long_ago).then(|| RadioMsg { step: t - long_ago, ..me });
+        let past = t.checked_sub(long_ago).filter(|&s| s > 0).map(|step| RadioMsg { step, ..me });
         let strangers = (0..40).map(|k| RadioMsg { sender: robots + k, ..me });
         let not_numbers = [RadioMsg { position: [f32::NAN, 0.0], ..me }, RadioMsg { goal: [0.0, f32::INFINITY], ..me }];
         for m in future.chain(past).chain(strangers).chain(not_numbers) {

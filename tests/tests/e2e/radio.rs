@@ -55,9 +55,6 @@ fn a_poisoning_agent_leaves_the_others_radio_as_a_silent_one_does_and_is_named()
         notes.iter().any(|n| n.contains("calling itself robot 4 (no robot of this fleet)")),
         "the senders that are no robot are named as such: {notes:#?}"
     );
-    let refused = |n: &&&str| n.contains("the radio refuse");
-    assert!(
-        !silent["/events"].iter().filter_map(|e| e["message"].as_str()).any(|n| refused(&&n)),
-        "a silent agent is refused nothing"
-    );
+    let silent_notes: Vec<&str> = silent["/events"].iter().filter_map(|e| e["message"].as_str()).collect();
+    assert!(!silent_notes.iter().any(|n| n.contains("the radio refuse")), "a silent agent is refused nothing");
 }
