@@ -785,13 +785,17 @@ impl Arena {
             self.ports.emit(EventKind::KillRequest, k.step, i, live as u32, 0)?;
             let until = Instant::now() + Duration::from_secs(self.args.kill_timeout);
             while !self.inputs.killed[i] && Instant::now() < until {
-                if !self.wait(until)? || self.inputs.stop {
+                if !self.wait(until)? {
                     self.stopped = true;
                     break;
                 }
                 self.pump(t)?;
+                if self.inputs.stop {
+                    self.stopped = true;
+                    break;
+                }
             }
-            if !self.inputs.killed[i] {
+            if !self.inputs.killed[i] && !self.stopped {
                 eprintln!("arena: the launcher did not confirm the kill of robot {i}; the robot is stopped regardless");
             }
             // A robot already down (it died on its own) still counts as killed by the plan.
@@ -820,11 +824,15 @@ impl Arena {
                 && Instant::now() < until
                 && !self.inputs.no_restart[i]
             {
-                if !self.wait(until)? || self.inputs.stop {
+                if !self.wait(until)? {
                     self.stopped = true;
                     break;
                 }
                 self.pump(t)?;
+                if self.inputs.stop {
+                    self.stopped = true;
+                    break;
+                }
             }
             if self.stopped {
                 return Ok(());
@@ -846,6 +854,12 @@ impl Arena {
     fn rejoin(&mut self, i: usize, t: u32, incarnation: u32) -> Result<()> {
         self.missed[i] = 0;
         self.restarting[i] = false;
+        // The new agent has subscribed to the roster by now: hand it the
+        // latest (iceoryx2 delivers a publisher's history only when it looks).
+        use iceoryx2::port::update_connections::UpdateConnections;
+        if let Err(e) = self.ports.roster.update_connections() {
+            eprintln!("arena: robot {i}'s new agent may not get the roster: {e:?}");
+        }
         self.faults.rejoin(&mut self.world, i, t, incarnation);
         self.ports.emit(EventKind::RobotRejoined, t, i, incarnation, 0)?;
         Ok(())

@@ -890,6 +890,13 @@ impl Supervisor<'_> {
             self.last_stop = Some(Instant::now());
         }
         self.on_events()?;
+        // iceoryx2 hands a publisher's history (the agents' starts) to a
+        // subscriber that came later only when the publisher looks: an
+        // arena that subscribed after them gets them here.
+        if !self.running {
+            use iceoryx2::port::update_connections::UpdateConnections;
+            let _ = self.ports.control_out.update_connections();
+        }
         self.ports.hear(&mut self.announced, &self.sessions)?;
         self.on_agent_exits()?;
         self.on_startup_timeout();
