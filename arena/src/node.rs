@@ -48,8 +48,8 @@ use fleet_core::latency::{LatencyReport, Profiler, now_ns};
 use fleet_core::result::RunResult;
 use fleet_core::wake::StepCount;
 use fleet_core::wire::{
-    AgentRoster, AttractorTruth, Command, Control, ControlKind, EventKind, FailReason, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus,
-    PROTOCOL_VERSION, Perception, Port, RadioMsg, RobotStamps, RobotTruth, StepLatency, WorldState,
+    AgentRoster, AttractorTruth, Command, Control, ControlKind, EventKind, FailReason, FleetEvent, Hello, MAX_ROBOTS,
+    MonitorStatus, PROTOCOL_VERSION, Perception, Port, RadioMsg, RobotStamps, RobotTruth, StepLatency, WorldState,
 };
 use iceoryx2::prelude::Node;
 use serde::{Deserialize, Serialize};
@@ -394,7 +394,10 @@ impl ArenaPorts {
                         Some(j) => format!("robot {j}'s agent (process {pid})"),
                         None => format!("process {pid}, no agent of this fleet,"),
                     };
-                    eprintln!("arena: {who} sent a {} in robot {robot}'s name; it and the rest from that publisher are dropped", port.name());
+                    eprintln!(
+                        "arena: {who} sent a {} in robot {robot}'s name; it and the rest from that publisher are dropped",
+                        port.name()
+                    );
                     self.emit(EventKind::Foreign, t, robot as usize, pid, port as u8)?;
                 }
                 Ok(false)

@@ -36,8 +36,8 @@
 
 use crate::isolation;
 use crate::wire::{
-    AgentRoster, Command, Control, DepthImage, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus, PROTOCOL_VERSION, Perception, RadioMsg,
-    StepLatency, WorldState,
+    AgentRoster, Command, Control, DepthImage, FleetEvent, Hello, MAX_ROBOTS, MonitorStatus, PROTOCOL_VERSION,
+    Perception, RadioMsg, StepLatency, WorldState,
 };
 use iceoryx2::config::Config;
 use iceoryx2::node::NodeView;

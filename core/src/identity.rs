@@ -49,7 +49,11 @@ pub enum Verdict {
     /// Dropped and counted; `first`: the first such sample of its
     /// publisher, to be named (process `pid`; `agent_of`: the robot whose
     /// agent sent it, if it is one).
-    Foreign { pid: u32, agent_of: Option<u32>, first: bool },
+    Foreign {
+        pid: u32,
+        agent_of: Option<u32>,
+        first: bool,
+    },
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -173,8 +177,11 @@ impl Roster {
         // Gone: an agent that has ended, or a stranger that has.
         let Some(l) = lineage(pid) else { return (Speaker::Former, 0) };
         let s = l.session;
-        if let Some((robot, k)) =
-            self.current.iter().enumerate().find_map(|(r, c)| c.filter(|(session, _)| *session == s).map(|(_, k)| (r, k)))
+        if let Some((robot, k)) = self
+            .current
+            .iter()
+            .enumerate()
+            .find_map(|(r, c)| c.filter(|(session, _)| *session == s).map(|(_, k)| (r, k)))
         {
             return (Speaker::Agent { robot: robot as u32, incarnation: k }, s);
         }

@@ -118,7 +118,9 @@ fn parse_stat(stat: &[u8]) -> Option<Lineage> {
         return None;
     }
     let number = |f: &[u8]| -> Option<u32> {
-        f.iter().try_fold(0u32, |acc, &b| b.is_ascii_digit().then(|| acc.checked_mul(10)?.checked_add((b - b'0') as u32))?)
+        f.iter().try_fold(0u32, |acc, &b| {
+            b.is_ascii_digit().then(|| acc.checked_mul(10)?.checked_add((b - b'0') as u32))?
+        })
     };
     let parent = number(fields.next()?)?;
     let _group = fields.next()?;

@@ -68,10 +68,10 @@ use fleet_core::channels::{
     event_id, spin_until,
 };
 use fleet_core::config::{Degradation, Setup};
+use fleet_core::identity::{Roster, Verdict};
 use fleet_core::latency::now_ns;
 use fleet_core::profile::DeviceProfile;
 use fleet_core::wake::StepCount;
-use fleet_core::identity::{Roster, Verdict};
 use fleet_core::wire::{AgentRoster, Command, Hello, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
 use iceoryx2::prelude::Node;
 use std::path::PathBuf;

@@ -3,9 +3,8 @@
 use crate::agent_command::{self, AgentCommand, AgentCommands};
 use crate::args::RunArgs;
 use crate::launch::{
-    DEFAULT_DEADLINE_MS, DEFAULT_HANG_LIMIT, DEFAULT_MAX_RESTARTS, DEFAULT_MONITOR_POLL_MS, DEFAULT_STARTUP_TIMEOUT_SECS,
-    LaunchOptions,
-    Recording,
+    DEFAULT_DEADLINE_MS, DEFAULT_HANG_LIMIT, DEFAULT_MAX_RESTARTS, DEFAULT_MONITOR_POLL_MS,
+    DEFAULT_STARTUP_TIMEOUT_SECS, LaunchOptions, Recording,
 };
 use crate::output::{EXIT_STOPPED, emit, exit_code};
 use anyhow::{Context, Result};

@@ -344,7 +344,10 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
         }
         Some(EventKind::RestartsSpent) => (
             4,
-            format!("robot {r} stays down from step {s}: its agent was restarted {} times, the most --max-restarts allows", ev.value),
+            format!(
+                "robot {r} stays down from step {s}: its agent was restarted {} times, the most --max-restarts allows",
+                ev.value
+            ),
         ),
         None => (3, format!("unknown event {} at step {s}", ev.kind)),
     }

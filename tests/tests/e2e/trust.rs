@@ -59,12 +59,14 @@ fn a_spoofed_hello_brings_no_robot_back_and_the_spoofer_is_named() {
     // Robot 2 is killed and restarted at step 40 while robot 1's agent
     // announces itself as robot 2, a newer incarnation every step.
     let plan = ["--kill", "2@30", "--restart", "--restart-delay", "10"];
-    let honest = run(&fleet_id("hello-honest"), &[&SMALL[..], &plan, &["--agent-command", &hostile(1, "die@100000")]].concat());
+    let honest =
+        run(&fleet_id("hello-honest"), &[&SMALL[..], &plan, &["--agent-command", &hostile(1, "die@100000")]].concat());
     let id = fleet_id("hello-spoof");
     let spoof = run(&id, &[&SMALL[..], &plan, &["--agent-command", &hostile(1, "hello-as:2@5")]].concat());
     assert_eq!(spoof.report["agents_started"], 4, "one restart, as planned: {}", spoof.report);
     assert_eq!(spoof.report["digest"], honest.report["digest"], "the run is the honest run");
-    let faults: Vec<&str> = spoof.report["faults"].as_array().unwrap().iter().map(|f| f["event"].as_str().unwrap()).collect();
+    let faults: Vec<&str> =
+        spoof.report["faults"].as_array().unwrap().iter().map(|f| f["event"].as_str().unwrap()).collect();
     assert_eq!(faults, ["killed", "rejoined"], "{}", spoof.report);
     let pid = hostile_pid(&spoof.stderr);
     let named = format!("process {pid} sent a hello in robot 2's name");
@@ -74,7 +76,8 @@ fn a_spoofed_hello_brings_no_robot_back_and_the_spoofer_is_named() {
 
 #[test]
 fn an_agent_cannot_drive_another_robot() {
-    let honest = run(&fleet_id("drive-honest"), &[&SMALL[..], &["--agent-command", &hostile(1, "die@100000")]].concat());
+    let honest =
+        run(&fleet_id("drive-honest"), &[&SMALL[..], &["--agent-command", &hostile(1, "die@100000")]].concat());
     let id = fleet_id("drive-other");
     let taken = run(&id, &[&SMALL[..], &["--agent-command", &hostile(1, "command-as:0@5")]].concat());
     assert_eq!(taken.report["digest"], honest.report["digest"], "robot 0 went its own way");
@@ -87,7 +90,8 @@ fn an_agent_cannot_drive_another_robot() {
 
 #[test]
 fn a_radio_message_in_another_robots_name_is_dropped() {
-    let honest = run(&fleet_id("radio-honest"), &[&SMALL[..], &["--agent-command", &hostile(1, "die@100000")]].concat());
+    let honest =
+        run(&fleet_id("radio-honest"), &[&SMALL[..], &["--agent-command", &hostile(1, "die@100000")]].concat());
     let id = fleet_id("radio-spoof");
     let spoof = run(&id, &[&SMALL[..], &["--agent-command", &hostile(1, "radio-as:0@5")]].concat());
     assert_eq!(spoof.report["digest"], honest.report["digest"], "nobody followed the spoofer");
@@ -102,7 +106,8 @@ fn holders(id: &str) -> Vec<(u32, String)> {
     let prefix = fleet_core::isolation::prefix(id);
     let claim = format!("/fleets/{id}.lock");
     let mut found = Vec::new();
-    for pid in std::fs::read_dir("/proc").unwrap().flatten().filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok()) {
+    for pid in std::fs::read_dir("/proc").unwrap().flatten().filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+    {
         for fd in std::fs::read_dir(format!("/proc/{pid}/fd")).into_iter().flatten().flatten() {
             let Ok(target) = std::fs::read_link(fd.path()) else { continue };
             let target = target.to_string_lossy().into_owned();
