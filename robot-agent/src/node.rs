@@ -72,7 +72,9 @@ use fleet_core::identity::{Roster, Verdict};
 use fleet_core::latency::now_ns;
 use fleet_core::profile::DeviceProfile;
 use fleet_core::wake::StepCount;
-use fleet_core::wire::{AgentRoster, Command, Hello, MAX_COMM_DELAY, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg};
+use fleet_core::wire::{
+    AgentRoster, Command, Hello, MAX_COMM_DELAY, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg,
+};
 use iceoryx2::prelude::Node;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
