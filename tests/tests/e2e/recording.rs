@@ -439,6 +439,7 @@ fn readers_refuse_what_is_no_recording_without_reading_it() {
     }
     // Its peak resident memory, as `/usr/bin/time -f %M` reports it: the
     // child's `ru_maxrss` (kB).
+    #[expect(clippy::zombie_processes, reason = "reaped by wait4 below, which also reads its rusage")]
     let child = std::process::Command::new(crate::harness::fleet_bin())
         .args(["verify", big_s])
         .stderr(std::process::Stdio::null())
