@@ -556,7 +556,7 @@ fn a_double_kill_is_one_kill_and_a_stop_ends_the_fleet_at_once() {
     let (code, out, err) = run.wait();
     let took = asked.elapsed();
     assert_eq!(code, Some(130), "stopped: {out}\n{err:?}");
-    assert!(took < Duration::from_secs(2), "the fleet stopped {took:?} after the stop: {err:?}");
+    assert!(took < Duration::from_secs(1), "the fleet stopped {took:?} after the stop: {err:?}");
     let report: Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
     assert_eq!(report["agents_started"], 4, "one restart: {report}");
     assert!(lines.iter().any(|l| l.contains("robot 1 rejoined")), "{lines:?}\n{err:?}");

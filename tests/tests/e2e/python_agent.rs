@@ -16,7 +16,8 @@
 use crate::harness::{fleet, fleet_id, fleet_processes, run_json, run_recorded, sim_json};
 use fleet_core::channels::{self, Role};
 use fleet_core::wire::{
-    AttractorSeen, Command, Hello, NONE, ObstacleSeen, PROTOCOL_VERSION, Perception, RadioMsg, RobotSeen, RobotState,
+    AgentRoster, AttractorSeen, Command, Hello, NONE, ObstacleSeen, PROTOCOL_VERSION, Perception, RadioMsg, RobotSeen,
+    RobotState,
 };
 use iceoryx2::prelude::PortFactory;
 use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
@@ -174,6 +175,14 @@ fn rust_layouts() -> Vec<Layout> {
     ]
 }
 
+/// Every payload of docs/wire.md: an agent's, and the roster, which the
+/// Python agent does not read yet (the built-in agent does).
+fn doc_layouts() -> Vec<Layout> {
+    let mut all = rust_layouts();
+    all.push(layout!(AgentRoster = AgentRoster::EMPTY; n_robots, _pad, session, incarnation));
+    all
+}
+
 /// The lists above name every field: in order, they tile their struct with
 /// no gap as wide as its alignment (a field left out would leave one).
 #[test]
@@ -291,6 +300,7 @@ fn rust_services(test: &str) -> BTreeMap<String, Settings> {
         out.insert("command".into(), pubsub(&channels::commands(&node, &fleet).unwrap()));
         out.insert("radio".into(), pubsub(&channels::radio(&node, &fleet).unwrap()));
         out.insert("hello".into(), pubsub(&channels::hello(&node, &fleet).unwrap()));
+        out.insert("roster".into(), pubsub(&channels::roster(&node, &fleet).unwrap()));
         out.insert("tick".into(), event(&channels::tick(&node, &fleet).unwrap()));
         out.insert("to-arena".into(), event(&channels::to_arena(&node, &fleet).unwrap()));
     }
@@ -305,7 +315,10 @@ fn the_python_services_match_the_rust_services() {
     let py = python_layout();
     let structures = &py["structures"];
     let services = py["services"].as_object().unwrap();
-    let rust = rust_services("py-services");
+    let mut rust = rust_services("py-services");
+    // The Python agent does not read the roster yet: it hears the radio of
+    // every publisher (docs/runtime.md, "Trust").
+    rust.remove("roster");
     assert_eq!(services.keys().collect::<Vec<_>>(), rust.keys().collect::<Vec<_>>(), "wire.py's services");
     let n = |v: &Value| v.as_u64().map(|x| x as usize);
     for (name, want) in &rust {
@@ -348,7 +361,7 @@ fn table_after(text: &str, from: usize, header: &str) -> Vec<Vec<String>> {
 fn the_wire_doc_matches_the_rust_layout() {
     let doc = std::fs::read_to_string(repo().join("docs/wire.md")).unwrap();
     let words = doc.split_whitespace().collect::<Vec<_>>().join(" ");
-    for l in rust_layouts() {
+    for l in doc_layouts() {
         let heading = format!("### `{}`: `{}`, {} bytes, alignment {}\n", l.name, l.type_name, l.size, l.align);
         let at = doc.find(&heading).unwrap_or_else(|| panic!("docs/wire.md has no heading {heading:?}"));
         let rows = table_after(&doc, at, "| offset | size | field | type | meaning |");
@@ -372,7 +385,7 @@ fn the_wire_doc_matches_the_rust_layout() {
         assert_eq!(kind, want.kind, "{name}: kind");
         assert_eq!(r[2].is_empty(), want.payload.is_none(), "{name}: payload");
         if let Some((type_name, _, _)) = &want.payload {
-            let layout = rust_layouts().into_iter().find(|l| l.name == r[2]).expect("a payload of the doc");
+            let layout = doc_layouts().into_iter().find(|l| l.name == r[2]).expect("a payload of the doc");
             assert_eq!(&layout.type_name, type_name, "{name}: payload");
         }
         assert_eq!((num(3), num(4)), (Some(want.publishers), Some(want.subscribers)), "{name}: ports");

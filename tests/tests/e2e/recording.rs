@@ -407,8 +407,8 @@ fn a_killed_monitor_leaves_a_readable_file_and_the_fleet_carries_on() {
 
 /// What no reader takes: a file that is not a regular one (a FIFO, which
 /// must not block the reader, a device that never ends, a folder), and a
-/// 2 GB file that is not MCAP, refused after its first bytes: at most
-/// 64 MB of memory (its peak resident size, `/usr/bin/time -f %M`'s).
+/// 2 GB file that is not MCAP, refused after its first bytes, within 64 MB
+/// of memory.
 #[test]
 fn readers_refuse_what_is_no_recording_without_reading_it() {
     let dir = Temp::new("notafile");
@@ -437,20 +437,25 @@ fn readers_refuse_what_is_no_recording_without_reading_it() {
             assert!(r.stderr.contains(&format!("{file} {needle}")), "{cmd} {file}: {}", r.stderr);
         }
     }
-    // Its peak resident memory, as `/usr/bin/time -f %M` reports it: the
-    // child's `ru_maxrss` (kB).
-    #[expect(clippy::zombie_processes, reason = "reaped by wait4 below, which also reads its rusage")]
-    let child = std::process::Command::new(crate::harness::fleet_bin())
-        .args(["verify", big_s])
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let (mut status, mut usage) = (0, unsafe { std::mem::zeroed::<libc::rusage>() });
-    let waited = unsafe { libc::wait4(child.id() as i32, &mut status, 0, &mut usage) };
-    assert_eq!(waited, child.id() as i32);
-    assert!(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 1, "verify of the 2 GB file: status {status}");
-    let kb = usage.ru_maxrss;
-    assert!(kb > 0 && kb < 64 * 1024, "verify of a 2 GB file held {kb} kB");
+    // At most 64 MB: verify runs with its data (heap and private
+    // writable mappings) limited to that, so reading the file into memory
+    // fails it, where the refusal does not. Not the child's `ru_maxrss`:
+    // Linux carries the forking test process's peak resident size into it
+    // across the exec, whatever the child uses.
+    use std::os::unix::process::CommandExt;
+    let mut verify = std::process::Command::new(crate::harness::fleet_bin());
+    verify.args(["verify", big_s]);
+    // SAFETY: setrlimit is async-signal-safe; nothing else runs between fork and exec.
+    unsafe {
+        verify.pre_exec(|| {
+            let limit = libc::rlimit { rlim_cur: 64 << 20, rlim_max: 64 << 20 };
+            if libc::setrlimit(libc::RLIMIT_DATA, &limit) == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
+        });
+    }
+    let out = verify.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "verify of the 2 GB file within 64 MB: {:?} {err}", out.status);
+    assert!(err.contains("is not an MCAP file"), "{err}");
 }
 
 /// SIGKILL the arena of a recorded fleet in the middle of its run: the

@@ -69,7 +69,16 @@ fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, &Value) -> Edit) {
             m.data = Cow::Owned(serde_json::to_vec(&v).unwrap());
         }
         if let Edit::Replace(v) = edit {
-            m.data = Cow::Owned(serde_json::to_vec(&v).unwrap());
+            m.data = Cow::Owned(if sdk {
+                // The SDK's `Log`: its text fields replaced, in its protobuf.
+                assert_eq!(m.channel.schema.as_ref().unwrap().name, "foxglove.Log", "only /events is edited");
+                let mut log = <foxglove::schemas::Log as prost::Message>::decode(&m.data[..]).unwrap();
+                log.name = v["name"].as_str().unwrap().to_string();
+                log.message = v["message"].as_str().unwrap().to_string();
+                prost::Message::encode_to_vec(&log)
+            } else {
+                serde_json::to_vec(&v).unwrap()
+            });
         }
         w.write(&m).unwrap();
     }
