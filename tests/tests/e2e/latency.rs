@@ -161,8 +161,15 @@ fn the_socket_transport_runs_the_same_run_as_iceoryx2() {
         assert_eq!(f["iceoryx2_every"]["digest"], f["iceoryx2"]["digest"], "{f}");
         assert!(f["every_ratio"].as_f64().unwrap() > 0.0, "{f}");
         for fleet in ["iceoryx2", "iceoryx2_every"] {
-            assert!(f[fleet]["wakeups_per_step"].as_f64().unwrap() > 0.0, "{fleet}: {f}");
+            assert!(f[fleet]["wakeups_per_step"].as_f64().unwrap() >= 0.0, "{fleet}: {f}");
         }
+    }
+    // The arena waits only for a command not yet in: one robot may answer
+    // before the arena looks in all of a short run's steps (seen under a
+    // full suite's load), but not every fleet of every cell.
+    for fleet in ["iceoryx2", "iceoryx2_every"] {
+        let woken: f64 = figures.iter().map(|f| f[fleet]["wakeups_per_step"].as_f64().unwrap()).sum();
+        assert!(woken > 0.0, "{fleet}: no cell's arena ever waited: {figures:?}");
     }
     // 3 robots over 1, unpinned and pinned.
     let scaling = v["scaling"].as_array().unwrap();
