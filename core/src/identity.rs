@@ -36,6 +36,9 @@ pub enum Speaker {
     /// A process in a session the launcher started whose start it has not
     /// told yet: looked at again at its next sample.
     Unknown,
+    /// The launcher, or a process it started in its own session (the
+    /// arena, the monitor): it speaks for the fleet, never for a robot.
+    Launcher,
     /// Anything else.
     Foreign,
 }
@@ -162,7 +165,7 @@ impl Roster {
             }
             Speaker::Former | Speaker::Unknown => return Verdict::Drop,
             Speaker::Agent { robot: r, .. } => Some(r),
-            Speaker::Foreign => None,
+            Speaker::Foreign | Speaker::Launcher => None,
         };
         self.foreign += 1;
         let first = match slot {
@@ -172,11 +175,30 @@ impl Roster {
         Verdict::Foreign { pid, agent_of, first }
     }
 
+    /// Whether publisher `id`, made by process `pid`, is on the
+    /// launcher's side ([`Roster::is_launcher_side`]): what only the arena
+    /// (or the monitor) publishes is taken from it alone. The verdict is
+    /// kept like any other: a sample costs a lookup.
+    pub fn from_launcher_side(&mut self, id: u128, pid: u32) -> bool {
+        let speaker = match self.find(id) {
+            Some(k) => self.table[k].speaker,
+            None => {
+                let (speaker, session) = self.judge(pid);
+                self.remember(id, session, speaker);
+                speaker
+            }
+        };
+        speaker == Speaker::Launcher
+    }
+
     /// What process `pid` is, and its session.
     fn judge(&self, pid: u32) -> (Speaker, u32) {
         // Gone: an agent that has ended, or a stranger that has.
         let Some(l) = lineage(pid) else { return (Speaker::Former, 0) };
         let s = l.session;
+        if pid == self.launcher || (l.parent == self.launcher && s == self.launcher_session) {
+            return (Speaker::Launcher, s);
+        }
         if let Some((robot, k)) = self
             .current
             .iter()
@@ -235,15 +257,43 @@ impl Roster {
 mod tests {
     use super::*;
 
-    /// This test process as an agent: its session is its own session.
-    fn me() -> (u32, u32) {
-        let pid = std::process::id();
-        (pid, lineage(pid).unwrap().session)
+    /// An agent as the launcher starts one: a child leading a session of
+    /// its own. (Not this test process: under a container's process
+    /// namespace its session can be one whose leader is outside, read as 0.)
+    struct Agent(std::process::Child);
+
+    impl Agent {
+        fn start() -> Agent {
+            use std::os::unix::process::CommandExt;
+            let mut cmd = std::process::Command::new("sleep");
+            cmd.arg("30");
+            // SAFETY: setsid is async-signal-safe and allocates nothing.
+            unsafe {
+                cmd.pre_exec(|| if libc::setsid() < 0 { Err(std::io::Error::last_os_error()) } else { Ok(()) });
+            }
+            Agent(cmd.spawn().expect("start sleep"))
+        }
+
+        /// Its pid, and its session (the same: it leads it).
+        fn ids(&self) -> (u32, u32) {
+            let pid = self.0.id();
+            let session = lineage(pid).expect("the agent runs").session;
+            assert_eq!(session, pid, "a session leader");
+            (pid, session)
+        }
+    }
+
+    impl Drop for Agent {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
     }
 
     #[test]
     fn only_the_agent_started_for_a_robot_speaks_for_it() {
-        let (pid, session) = me();
+        let agent = Agent::start();
+        let (pid, session) = agent.ids();
         let mut roster = Roster::new(3, crate::process::parent());
         // Not yet told (and not a session the launcher started): foreign.
         assert_eq!(roster.check(11, pid, 1, None), Verdict::Foreign { pid, agent_of: None, first: true });
@@ -264,7 +314,8 @@ mod tests {
 
     #[test]
     fn a_roster_read_back_is_the_same_roster() {
-        let (pid, session) = me();
+        let agent = Agent::start();
+        let (pid, session) = agent.ids();
         let mut arena = Roster::new(3, crate::process::parent());
         arena.started(2, 1, session);
         let mut out = Box::new(AgentRoster::EMPTY);
@@ -278,13 +329,31 @@ mod tests {
 
     #[test]
     fn a_full_table_starts_afresh_and_keeps_judging() {
-        let (pid, session) = me();
+        let agent = Agent::start();
+        let (pid, session) = agent.ids();
         let mut roster = Roster::new(1, crate::process::parent());
         roster.started(0, 0, session);
         for id in 1..(2 * TABLE as u128) {
             assert_eq!(roster.check(id, pid, 0, None), Verdict::Accept);
         }
         assert!(roster.used <= TABLE * 3 / 4);
+    }
+
+    #[test]
+    fn only_the_launchers_side_publishes_for_the_fleet() {
+        let agent = Agent::start();
+        let (pid, _) = agent.ids();
+        let mut roster = Roster::new(1, std::process::id());
+        assert!(roster.from_launcher_side(21, std::process::id()));
+        assert!(roster.from_launcher_side(21, 0), "the verdict is kept per publisher");
+        assert!(!roster.from_launcher_side(22, pid), "an agent leads a session of its own");
+        roster.started(0, 0, pid);
+        assert!(!roster.from_launcher_side(23, pid), "nor once it is a robot's agent");
+        assert_eq!(roster.check(23, pid, 0, None), Verdict::Accept);
+        assert_eq!(
+            roster.check(21, std::process::id(), 0, None),
+            Verdict::Foreign { pid: std::process::id(), agent_of: None, first: true }
+        );
     }
 
     #[test]

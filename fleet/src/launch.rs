@@ -960,9 +960,15 @@ impl Supervisor<'_> {
 
     /// Carry out what the arena asks and notes: planned kills, hung agents
     /// (killed, and restarted with `--restart`), its start and its end.
+    /// Only the arena's events count: another process of the fleet's user
+    /// can make an events port too (docs/runtime.md, "Trust").
     fn on_events(&mut self) -> Result<()> {
         let n = self.setup.config.robots;
+        let arena = self.procs.arena.as_ref().map(Child::id);
         while let Some(sample) = self.ports.events_in.receive().map_err(|e| anyhow!("{e:?}"))? {
+            if Some(channels::publisher_pid(sample.header().publisher_id())) != arena {
+                continue;
+            }
             let ev = *sample.payload();
             let i = ev.robot as usize;
             match EventKind::from_u8(ev.kind) {

@@ -16,6 +16,7 @@ pub mod decode;
 mod json;
 pub mod live;
 pub mod node;
+mod origins;
 pub mod plot;
 pub mod read;
 pub mod recorder;

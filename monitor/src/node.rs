@@ -21,6 +21,7 @@
 //! and prints one JSON line: where the file is, the counts, the gaps.
 
 use crate::live::Live;
+use crate::origins::Origins;
 use crate::recorder::Compression;
 use crate::recording::{Recording, RecordingSummary};
 use anyhow::{Context, Result};
@@ -31,7 +32,9 @@ use fleet_core::channels::{
     Subscriber, event_id,
 };
 use fleet_core::config::Setup;
-use fleet_core::wire::{Command, Control, FleetEvent, MonitorStatus, Perception, RadioMsg, StepLatency, WorldState};
+use fleet_core::wire::{
+    AgentRoster, Command, Control, FleetEvent, MonitorStatus, Perception, RadioMsg, StepLatency, WorldState,
+};
 use iceoryx2::prelude::Node;
 use serde::{Deserialize, Serialize};
 use std::io::BufWriter;
@@ -259,6 +262,9 @@ struct Ports {
     events_in: Subscriber<FleetEvent>,
     commands_in: Subscriber<Command>,
     radio_in: Subscriber<RadioMsg>,
+    /// Who speaks for each robot, from the arena: what is recorded of
+    /// commands and radio messages ([`Origins`]).
+    roster_in: Subscriber<AgentRoster>,
     latency_in: Option<Subscriber<StepLatency>>,
     slices_in: Vec<Subscriber<Perception>>,
     status_out: Publisher<MonitorStatus>,
@@ -277,6 +283,7 @@ impl Ports {
             events_in: channels::subscriber(&channels::fleet_events(node, fleet)?)?,
             commands_in: channels::subscriber(&channels::commands(node, fleet)?)?,
             radio_in: channels::subscriber(&channels::radio(node, fleet)?)?,
+            roster_in: channels::subscriber(&channels::roster(node, fleet)?)?,
             latency_in,
             slices_in: (0..robots)
                 .map(|i| channels::subscriber(&channels::perception(node, fleet, i)?))
@@ -319,17 +326,34 @@ impl Ports {
     /// world states first (into `worlds`), then everything else, which then
     /// holds every message published before those world states, then the
     /// world states. The live view, if any, picks its frame's step before
-    /// anything is fed, and sees every event. Returns how many messages came.
-    fn take(&self, rec: &mut Rec, worlds: &mut Vec<WorldState>, mut live: Option<&mut Live>) -> Result<usize> {
+    /// anything is fed, and sees every event. Only what the arena and each
+    /// robot's agent sent is taken ([`Origins`]); the roster first, which
+    /// the arena publishes before an agent it names can send anything.
+    /// Returns how many messages came.
+    fn take(
+        &self,
+        rec: &mut Rec,
+        worlds: &mut Vec<WorldState>,
+        origins: &mut Origins,
+        mut live: Option<&mut Live>,
+    ) -> Result<usize> {
         worlds.clear();
+        while let Some(s) = self.roster_in.receive().map_err(channels::failed("receive the roster"))? {
+            origins.roster(s.header().publisher_id(), s.payload());
+        }
         while let Some(s) = self.world_in.receive().map_err(channels::failed("receive a world state"))? {
-            worlds.push(*s.payload());
+            if origins.from_arena(s.header().publisher_id(), "world state") {
+                worlds.push(*s.payload());
+            }
         }
         if let Some(live) = live.as_deref_mut() {
             live.pick(worlds, Instant::now());
         }
         let mut got = worlds.len();
         while let Some(s) = self.events_in.receive().map_err(channels::failed("receive an event"))? {
+            if !origins.from_arena(s.header().publisher_id(), "fleet event") {
+                continue;
+            }
             rec.event(s.payload())?;
             if let Some(live) = live.as_deref_mut() {
                 live.event(s.payload());
@@ -338,20 +362,32 @@ impl Ports {
         }
         for sub in &self.slices_in {
             while let Some(s) = sub.receive().map_err(channels::failed("receive a slice"))? {
+                if !origins.from_arena(s.header().publisher_id(), "perception slice") {
+                    continue;
+                }
                 rec.perception(s.payload())?;
                 got += 1;
             }
         }
         while let Some(s) = self.radio_in.receive().map_err(channels::failed("receive a radio message"))? {
+            if !origins.from_agent(s.header().publisher_id(), s.payload().sender, "radio message") {
+                continue;
+            }
             rec.radio(s.payload())?;
             got += 1;
         }
         while let Some(s) = self.commands_in.receive().map_err(channels::failed("receive a command"))? {
+            if !origins.from_agent(s.header().publisher_id(), s.payload().robot, "command") {
+                continue;
+            }
             rec.command(s.payload())?;
             got += 1;
         }
         if let Some(sub) = &self.latency_in {
             while let Some(s) = sub.receive().map_err(channels::failed("receive latency samples"))? {
+                if !origins.from_arena(s.header().publisher_id(), "latency sample") {
+                    continue;
+                }
                 rec.latency(s.payload())?;
                 got += 1;
             }
@@ -431,6 +467,7 @@ fn record(args: MonitorArgs, partial: Option<&Path>, state: &AtomicU8) -> Result
         ports,
         rec,
         live,
+        origins: Origins::new(setup.config.robots, launcher),
         launcher,
         started: now,
         seen_arena: false,
@@ -465,6 +502,8 @@ struct Monitor {
     rec: Rec,
     /// With `--live`.
     live: Option<Live>,
+    /// Whose samples are recorded.
+    origins: Origins,
     /// The launcher that started this monitor.
     launcher: u32,
     /// The world states of the round (reused).
@@ -495,7 +534,7 @@ impl Monitor {
             // The launcher was killed, and the fleet with it: close the file now.
             return Ok(ControlFlow::Break(Some("the launcher died".to_string())));
         }
-        let got = self.ports.take(&mut self.rec, &mut self.worlds, self.live.as_mut())?;
+        let got = self.ports.take(&mut self.rec, &mut self.worlds, &mut self.origins, self.live.as_mut())?;
         if let Some(live) = &mut self.live {
             live.show(Instant::now(), self.rec.ended());
             self.ports.forward(live)?;

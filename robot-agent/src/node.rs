@@ -457,10 +457,14 @@ impl<C: Control> Agent<C> {
             self.next_announce = Some(now + ANNOUNCE_INTERVAL);
             self.ports.announce(self.me)?;
         }
+        // A slice is taken only from the arena: the roster says whose side it is on.
+        if !self.senders.known {
+            self.take_roster()?;
+        }
         while let Some(sample) = self.ports.slices.receive().map_err(channels::failed("receive a slice"))? {
             let t_received = if self.args.latency { now_ns() } else { 0 };
             let p = sample.payload();
-            if p.step <= self.last_step {
+            if p.step <= self.last_step || !self.senders.from_arena(sample.header().publisher_id()) {
                 continue;
             }
             if !self.seen_slice {
@@ -619,6 +623,8 @@ struct Senders {
     robot: usize,
     known: bool,
     named: u32,
+    /// Strangers named in the arena's place.
+    strangers: [u128; 8],
 }
 
 impl Senders {
@@ -627,7 +633,7 @@ impl Senders {
         let launcher = fleet_core::process::lineage(std::process::id())
             .and_then(|me| fleet_core::process::lineage(me.session))
             .map_or(0, |leader| leader.parent);
-        Senders { roster: Roster::new(robots, launcher), robot, known: false, named: 0 }
+        Senders { roster: Roster::new(robots, launcher), robot, known: false, named: 0, strangers: [0; 8] }
     }
 
     fn take(&mut self, from: u32, roster: &AgentRoster) {
@@ -635,6 +641,25 @@ impl Senders {
             self.roster.take(roster);
             self.known = true;
         }
+    }
+
+    /// Whether a slice from publisher `id` is the arena's: another process
+    /// of the fleet's user can make a port on this robot's slices too, and
+    /// one slice far ahead would make the agent deaf to the arena's.
+    fn from_arena(&mut self, id: iceoryx2::identifiers::UniquePublisherId) -> bool {
+        let pid = channels::publisher_pid(id);
+        if !self.known || self.roster.from_launcher_side(id.value(), pid) {
+            return true;
+        }
+        if self.named < 8 && !self.strangers.contains(&id.value()) {
+            self.strangers[self.named as usize] = id.value();
+            self.named += 1;
+            eprintln!(
+                "robot-agent {}: process {pid} sent a perception slice in the arena's place; it and the rest from that publisher are dropped",
+                self.robot
+            );
+        }
+        false
     }
 
     fn trusts(&mut self, id: u128, pid: u32, sender: u32) -> bool {

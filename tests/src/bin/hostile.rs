@@ -10,6 +10,9 @@
 //!   name for the step, sent before its own (an impersonation);
 //! - `radio-as:R@T`: from step T on, every step, a radio message in robot
 //!   R's name;
+//! - `arena-as:R@T`: from step T on, every step, what only the arena
+//!   publishes: robot R's perception slice for a step far ahead, a kill
+//!   request for robot R, and a world state;
 //! - `fork`: at its first step it forks a child that runs no program and
 //!   never ends, holding everything the agent holds;
 //! - `fuzz:SEED@T`: at step T, 1,000 payloads drawn from ChaCha8(SEED)
@@ -26,7 +29,7 @@ use fleet_agent::controller::{Brain, Control, Output};
 use fleet_agent::node::{AgentArgs, main_with_controller};
 use fleet_core::channels::{self, Publisher, Role};
 use fleet_core::config::Setup;
-use fleet_core::wire::{Command, Hello, PROTOCOL_VERSION, Perception, RadioMsg};
+use fleet_core::wire::{Command, EventKind, FleetEvent, Hello, PROTOCOL_VERSION, Perception, RadioMsg, WorldState};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 
@@ -44,6 +47,7 @@ enum Mode {
     HelloAs { robot: u32, from: u32 },
     CommandAs { robot: u32, from: u32 },
     RadioAs { robot: u32, from: u32 },
+    ArenaAs { robot: u32, from: u32 },
     Fork,
     Fuzz { seed: u64, at: u32 },
     Die { at: u32 },
@@ -64,6 +68,7 @@ impl std::str::FromStr for Mode {
             "hello-as" => Mode::HelloAs { robot: robot()?, from: at },
             "command-as" => Mode::CommandAs { robot: robot()?, from: at },
             "radio-as" => Mode::RadioAs { robot: robot()?, from: at },
+            "arena-as" => Mode::ArenaAs { robot: robot()?, from: at },
             "fuzz" => Mode::Fuzz { seed: arg.parse().map_err(|_| bad())?, at },
             "die" => Mode::Die { at },
             _ => return Err(bad()),
@@ -77,16 +82,33 @@ struct Wire {
     commands: Publisher<Command>,
     hello: Publisher<Hello>,
     radio: Publisher<RadioMsg>,
+    /// With `arena-as`: the arena's ports, a second publisher on each.
+    arena: Option<ArenaWire>,
     _node: iceoryx2::prelude::Node<channels::Ipc>,
 }
 
+struct ArenaWire {
+    slices: Publisher<Perception>,
+    events: Publisher<FleetEvent>,
+    world: Publisher<WorldState>,
+}
+
 impl Wire {
-    fn open(fleet: &str, robot: usize) -> Result<Wire> {
+    fn open(fleet: &str, robot: usize, mode: Mode) -> Result<Wire> {
         let node = channels::node(fleet, Role::Agent(robot))?;
+        let arena = match mode {
+            Mode::ArenaAs { robot: r, .. } => Some(ArenaWire {
+                slices: channels::publisher(&channels::perception(&node, fleet, r as usize)?)?,
+                events: channels::publisher(&channels::fleet_events(&node, fleet)?)?,
+                world: channels::publisher(&channels::world(&node, fleet)?)?,
+            }),
+            _ => None,
+        };
         Ok(Wire {
             commands: channels::publisher(&channels::commands(&node, fleet)?)?,
             hello: channels::publisher(&channels::hello(&node, fleet)?)?,
             radio: channels::publisher(&channels::radio(&node, fleet)?)?,
+            arena,
             _node: node,
         })
     }
@@ -188,6 +210,16 @@ impl Control for Hostile {
                 let m = RadioMsg { step: t, sender: robot, position: [0.0, 0.0], busy: 1, ..RadioMsg::default() };
                 let _ = self.wire.radio.send_copy(m);
             }
+            Mode::ArenaAs { robot, from } if t >= from => {
+                if let Some(w) = &self.wire.arena {
+                    let mut slice = *p;
+                    slice.robot = robot;
+                    slice.step = t + 1000;
+                    let _ = w.slices.send_copy(slice);
+                    let _ = w.events.send_copy(FleetEvent::new(EventKind::KillRequest, t, robot as usize, 0, 0));
+                    let _ = w.world.send_copy(WorldState { step: t, ..WorldState::EMPTY });
+                }
+            }
             Mode::Fork if !self.forked => {
                 self.forked = true;
                 // SAFETY: the child makes only async-signal-safe calls (pause).
@@ -213,7 +245,7 @@ fn make(mode: Mode, fleet: String) -> impl FnOnce(&Setup, usize, u32) -> Result<
         Ok(Hostile {
             brain: Brain::for_robot(setup, robot, incarnation),
             mode,
-            wire: Wire::open(&fleet, robot).context("cannot open the hostile's own ports")?,
+            wire: Wire::open(&fleet, robot, mode).context("cannot open the hostile's own ports")?,
             robot: robot as u32,
             robots: setup.config.robots as u32,
             forked: false,

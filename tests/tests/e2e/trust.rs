@@ -86,6 +86,15 @@ fn an_agent_cannot_drive_another_robot() {
     let named = format!("process {pid} sent a command in robot 0's name at step 5: not its agent, dropped");
     assert!(taken.events.iter().any(|l| l == &named), "{named} in {:?}", taken.events);
     assert!(taken.stderr.contains(&format!("robot 1's agent (process {pid}) sent a command in robot 0's name")));
+    // The recording holds what the fleet did: not one of its commands.
+    assert_eq!(
+        taken.report["recording"]["messages"]["/commands"], honest.report["recording"]["messages"]["/commands"],
+        "{}",
+        taken.report
+    );
+    assert!(taken.stderr.contains(&format!(
+        "monitor: robot 1's agent (process {pid}) sent a command in robot 0's name; it is not recorded"
+    )));
 }
 
 #[test]
@@ -98,6 +107,41 @@ fn a_radio_message_in_another_robots_name_is_dropped() {
     let pid = hostile_pid(&spoof.stderr);
     let named = format!("process {pid} sent a radio message in robot 0's name");
     assert!(spoof.events.iter().any(|l| l.contains(&named)), "{named} in {:?}", spoof.events);
+    assert_eq!(
+        spoof.report["recording"]["messages"]["/radio"], honest.report["recording"]["messages"]["/radio"],
+        "the recording holds no spoofed message: {}",
+        spoof.report
+    );
+    assert!(
+        spoof
+            .stderr
+            .contains(&format!("monitor: robot 1's agent (process {pid}) sent a radio message in robot 0's name"))
+    );
+}
+
+#[test]
+fn what_only_the_arena_publishes_is_taken_from_the_arena_alone() {
+    let honest =
+        run(&fleet_id("arena-honest"), &[&SMALL[..], &["--agent-command", &hostile(1, "die@100000")]].concat());
+    let id = fleet_id("arena-spoof");
+    // Robot 1's agent publishes robot 0's slices far ahead, kill requests
+    // for robot 0 and world states, every step from step 5.
+    let spoof = run(&id, &[&SMALL[..], &["--agent-command", &hostile(1, "arena-as:0@5")]].concat());
+    assert_eq!(spoof.report["digest"], honest.report["digest"], "robot 0 heard only the arena: {}", spoof.report);
+    assert_eq!(spoof.report["steps"], honest.report["steps"]);
+    assert_eq!(spoof.report["agents_started"], honest.report["agents_started"], "nobody was killed: {}", spoof.report);
+    assert_eq!(spoof.report["faults"], honest.report["faults"]);
+    assert_eq!(
+        spoof.report["recording"]["messages"], honest.report["recording"]["messages"],
+        "the recording holds nothing of it"
+    );
+    let pid = hostile_pid(&spoof.stderr);
+    for said in [
+        format!("robot-agent 0: process {pid} sent a perception slice in the arena's place"),
+        format!("monitor: process {pid}, not the arena, sent a world state; it is not recorded"),
+    ] {
+        assert!(spoof.stderr.contains(&said), "{said} in {}", spoof.stderr);
+    }
 }
 
 /// Processes holding a descriptor of a file of fleet `id` (its iceoryx2
