@@ -338,6 +338,7 @@ impl Ports {
         mut live: Option<&mut Live>,
     ) -> Result<usize> {
         worlds.clear();
+        let robots = self.slices_in.len();
         while let Some(s) = self.roster_in.receive().map_err(channels::failed("receive the roster"))? {
             origins.roster(s.header().publisher_id(), s.payload());
         }
@@ -370,7 +371,10 @@ impl Ports {
             }
         }
         while let Some(s) = self.radio_in.receive().map_err(channels::failed("receive a radio message"))? {
-            if !origins.from_agent(s.header().publisher_id(), s.payload().sender, "radio message") {
+            // A sender that is no robot is the radio's to refuse, and the
+            // recording's to say (`Recording::radio`).
+            let sender = s.payload().sender;
+            if (sender as usize) < robots && !origins.from_agent(s.header().publisher_id(), sender, "radio message") {
                 continue;
             }
             rec.radio(s.payload())?;
