@@ -22,7 +22,7 @@
 
 use anyhow::{Result, bail};
 use clap::Parser;
-use fleet_agent::controller::{Control, Output};
+use fleet_agent::control::{Control, Output};
 use fleet_agent::node::{AgentArgs, main_with_controller};
 use fleet_agent::schemas::{Noise, avoid_static_obstacle, effective_sphere, unit};
 use fleet_core::config::{Setup, Task};

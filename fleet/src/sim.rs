@@ -9,7 +9,8 @@
 //! construction nothing allocates.
 
 use anyhow::{Context, Result};
-use fleet_agent::controller::{Brain, Control};
+use fleet_agent::brain::Brain;
+use fleet_agent::control::Control;
 use fleet_agent::radio::{RadioRing, Receiver, receive};
 use fleet_arena::faults::Faults;
 use fleet_arena::outcome::{over, run_result, scenario_of};

@@ -20,6 +20,7 @@
 //! ([`Ending::Died`]); one that ends later is refused as truncated.
 
 use crate::decode::Decoder;
+pub use crate::read::VerifyError;
 use crate::read::{MAX_RECORD_BYTES, Opened};
 use fleet_core::text::count;
 use mcap::McapError;
@@ -40,21 +41,6 @@ const READ_PIECE: usize = 1 << 20;
 /// The offset of the summary CRC in the footer's body (after the summary's
 /// start and the summary offsets' start).
 const FOOTER_CRC_AT: usize = 8 + 8;
-
-/// Why a recording failed verification.
-#[derive(Debug, thiserror::Error)]
-pub enum VerifyError {
-    #[error("cannot read {path}: {error}")]
-    Io { path: String, error: std::io::Error },
-    #[error("{path} is not an MCAP file: {what}")]
-    NotMcap { path: String, what: &'static str },
-    #[error("{path} is not a regular file but {kind}: a recording is read from a file")]
-    NotAFile { path: String, kind: &'static str },
-    #[error("{path} is truncated or was not closed: {what}")]
-    Truncated { path: String, what: String },
-    #[error("{path} is corrupt: {what}")]
-    Corrupt { path: String, what: String },
-}
 
 /// One channel of a verified recording.
 #[derive(Clone, Debug, PartialEq, Serialize)]

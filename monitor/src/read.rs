@@ -18,7 +18,6 @@
 //! closing magic: a reader told where its last whole chunk ends reads it
 //! that far and stops there without an error.
 
-use crate::check::VerifyError;
 use crate::recorder::CHUNK_SIZE;
 use mcap::McapError;
 use mcap::sans_io::LinearReaderOptions;
@@ -27,6 +26,21 @@ use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryRead
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
+
+/// Why a recording failed verification.
+#[derive(Debug, thiserror::Error)]
+pub enum VerifyError {
+    #[error("cannot read {path}: {error}")]
+    Io { path: String, error: std::io::Error },
+    #[error("{path} is not an MCAP file: {what}")]
+    NotMcap { path: String, what: &'static str },
+    #[error("{path} is not a regular file but {kind}: a recording is read from a file")]
+    NotAFile { path: String, kind: &'static str },
+    #[error("{path} is truncated or was not closed: {what}")]
+    Truncated { path: String, what: String },
+    #[error("{path} is corrupt: {what}")]
+    Corrupt { path: String, what: String },
+}
 
 /// The longest record a reader takes in, and so the most a chunk may hold
 /// decompressed: far more than the recorder's chunks (closed once past

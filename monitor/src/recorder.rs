@@ -26,7 +26,7 @@ pub use live::Frames;
 pub use records::{FaultEvent, describe, fault_event};
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
-pub use writer::{Compression, DEFS, Def, Sdk, TOPICS, Tap, Topic, period_ns, write_options};
+pub use writer::{Compression, DEFS, Def, RecordError, Sdk, TOPICS, Tap, Topic, period_ns, write_options};
 
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
@@ -91,15 +91,6 @@ impl Encodings {
 /// (zstd at its level), in bytes.
 pub fn zstd_len(data: &[u8]) -> std::io::Result<usize> {
     Ok(zstd::bulk::compress(data, writer::ZSTD_LEVEL as i32)?.len())
-}
-
-/// Why a recording could not be written.
-#[derive(Debug, thiserror::Error)]
-pub enum RecordError {
-    #[error("cannot write the recording: {0}")]
-    Mcap(#[from] mcap::McapError),
-    #[error("cannot encode a message: {0}")]
-    Json(#[from] serde_json::Error),
 }
 
 /// An MCAP recording being written.

@@ -8,15 +8,15 @@
 //! no clock and no environment; its only randomness is the noise generator it
 //! owns, seeded from the run's seed, the run index and the robot's id.
 
-use crate::graze::{GrazeView, Patches};
-use crate::schemas::{Noise, avoid_perceived_obstacles, avoid_static_obstacle, move_to_goal, probe};
-use fleet_core::config::{CommLevel, Setup, Task};
-use fleet_core::params::{Params, SphereFrom};
-use fleet_core::profile::{DeviceProfile, PerceptionKind};
+use crate::control::{Control, Device, MAX_TRANSITIONS, Output, broadcast, capped};
+use crate::schemas::{Noise, move_to_goal, probe};
+use crate::senses::Senses;
+use fleet_core::config::{CommLevel, Task};
+use fleet_core::params::Params;
+use fleet_core::profile::DeviceProfile;
 use fleet_core::seed::robot_noise;
-use fleet_core::wire::{Command, NONE, Perception, RadioMsg, RobotState};
+use fleet_core::wire::{NONE, Perception, RadioMsg, RobotState};
 use glam::Vec2;
-use std::cell::{Cell, OnceCell};
 
 /// What the robot is doing, with what it needs to remember.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -56,18 +56,12 @@ impl Mode {
     }
 }
 
-/// The parameter values the controller uses, read once from the parameter
-/// set and the robot's device profile.
+/// The schema gains and task values the controller uses besides its
+/// [`Device`]'s, read once from the parameter set.
 #[derive(Clone, Copy, Debug)]
 struct Gains {
-    max_velocity: f32,
-    clearance: f32,
-    attractor_range: f32,
     obstacle_gain: f32,
     obstacle_sphere: f32,
-    sphere_from: SphereFrom,
-    obstacle_margin: f32,
-    inside: f32,
     robot_sphere: f32,
     robot_wander: f32,
     robot_acquire: f32,
@@ -79,67 +73,10 @@ struct Gains {
     persist_wander: u32,
     noise_busy: f32,
     persist_busy: u32,
-    graze_half_swath: f32,
-    /// Side of an ungrazed area, in cells (`task.graze_area_cells`).
-    graze_area: usize,
     graze_enter: f32,
     graze_exit: f32,
-    arrival: f32,
     /// The state bit published while following (`task.follower_state_bit`).
     follower_bit: u8,
-}
-
-/// This step's output: the command for the arena, and the radio message
-/// (none at communication level `none`, and none from a robot with no goal
-/// at level `goal`).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Output {
-    pub command: Command,
-    pub message: Option<RadioMsg>,
-}
-
-/// What every robot controller is to the node loop and the in-process
-/// runner: one perceive-decide-act cycle per step. The built-in
-/// [`Controller`] is one; a Rust agent of one's own implements it and runs
-/// in the node loop of [`crate::node`].
-pub trait Control {
-    /// This step's command and radio message, from the robot's perception
-    /// slice `p` and the messages it heard (`inbox`, those of the step
-    /// before, already filtered by [`crate::radio`]).
-    fn tick(&mut self, p: &Perception, inbox: &[RadioMsg]) -> Output;
-}
-
-/// The controller a run's robots use: the built-in one, or the behaviour
-/// file of the run's configuration (`--behaviour`).
-#[derive(Debug)]
-pub enum Brain {
-    Builtin(Controller),
-    Behaviour(crate::fsa::Fsa),
-}
-
-impl Brain {
-    /// Robot `robot`'s controller in the run `setup` describes, in its
-    /// `incarnation` (0 first, then 1, 2, ... for restarts: each draws a
-    /// fresh noise stream).
-    pub fn for_robot(setup: &Setup, robot: usize, incarnation: u32) -> Brain {
-        let c = &setup.config;
-        let noise = robot_noise(c.seed, c.run, robot as u32, incarnation);
-        let (profile, params) = (&setup.profiles[robot], &setup.params);
-        match &c.behaviour {
-            None => Brain::Builtin(Controller::with_noise_seed(robot as u32, c.task, c.comm, noise, profile, params)),
-            Some(b) => Brain::Behaviour(crate::fsa::Fsa::new(robot as u32, b, c.comm, noise, profile, params)),
-        }
-    }
-}
-
-impl Control for Brain {
-    #[inline]
-    fn tick(&mut self, p: &Perception, inbox: &[RadioMsg]) -> Output {
-        match self {
-            Brain::Builtin(c) => c.tick(p, inbox),
-            Brain::Behaviour(f) => f.tick(p, inbox),
-        }
-    }
 }
 
 impl Control for Controller {
@@ -154,31 +91,11 @@ pub struct Controller {
     id: u32,
     task: Task,
     comm: CommLevel,
-    sonar: bool,
+    device: Device,
     gains: Gains,
     noise: Noise,
     mode: Mode,
 }
-
-/// What one tick has worked out about its slice, shared by the transition
-/// rules and the schemas so that nothing is computed twice.
-struct Senses<'a> {
-    graze: Option<&'a GrazeView<'a>>,
-    /// The window's squares of ungrazed cells (areas wider than one cell),
-    /// worked out when first asked for.
-    patches: &'a OnceCell<Patches>,
-    ahead: &'a Cell<Option<bool>>,
-}
-
-impl Senses<'_> {
-    fn patches(&self, view: &GrazeView, side: usize) -> &Patches {
-        self.patches.get_or_init(|| Patches::new(view, side))
-    }
-}
-
-/// A wander-state safety net: passes of the transition rules per tick, so
-/// that chains like graze -> wander -> acquire -> graze settle in one step.
-pub(crate) const MAX_TRANSITIONS: usize = 4;
 
 impl Controller {
     /// The controller of robot `id` in a run with base seed `seed` and
@@ -209,14 +126,8 @@ impl Controller {
         let s = &params.schema;
         let t = &params.task;
         let gains = Gains {
-            max_velocity: profile.max_velocity,
-            clearance: profile.clearance,
-            attractor_range: profile.attractor_range,
             obstacle_gain: s.obstacle_gain.value,
             obstacle_sphere: s.obstacle_sphere.value,
-            sphere_from: params.obstacle_sphere_from(),
-            obstacle_margin: s.obstacle_min_margin.value,
-            inside: s.inside_magnitude.value,
             robot_sphere: s.robot_sphere.value,
             robot_wander: s.robot_gain_wander.value,
             robot_acquire: s.robot_gain_acquire.value,
@@ -228,18 +139,15 @@ impl Controller {
             persist_wander: s.noise_persistence_wander.value,
             noise_busy: s.noise_gain_busy.value,
             persist_busy: s.noise_persistence_busy.value,
-            graze_half_swath: t.graze_swath.value / 2.0,
-            graze_area: t.graze_area_cells.value as usize,
             graze_enter: t.graze_enter_distance.value,
             graze_exit: t.graze_exit_radius.value,
-            arrival: t.goal_arrival_distance.value,
             follower_bit: t.follower_state_bit.value as u8,
         };
         Controller {
             id,
             task,
             comm,
-            sonar: profile.perception == PerceptionKind::Sonar24,
+            device: Device::new(profile, params),
             gains,
             noise: Noise::new(noise_seed),
             mode: Mode::Wander,
@@ -256,51 +164,33 @@ impl Controller {
 
     /// One perceive-decide-act cycle.
     pub fn tick(&mut self, p: &Perception, inbox: &[RadioMsg]) -> Output {
-        let pos = Vec2::from(p.position);
-        let graze = GrazeView::new(p);
-        let ahead = Cell::new(None);
-        let patches = OnceCell::new();
-        let senses = Senses { graze: graze.as_ref(), patches: &patches, ahead: &ahead };
+        let senses = Senses::new(p, inbox);
         for _ in 0..MAX_TRANSITIONS {
-            let next = self.next_mode(p, pos, &senses, inbox);
+            let next = self.next_mode(&senses);
             if next == self.mode {
                 break;
             }
             self.mode = next;
         }
-        let velocity = self.velocity(p, pos, &senses);
+        let velocity = self.velocity(&senses);
         let state = self.mode.state();
-        let command = Command {
-            t_published: p.t_published,
-            t_received: 0,
-            t_computed: 0,
-            t_sent: 0,
-            step: p.step,
-            robot: self.id,
-            velocity: velocity.into(),
-            state: state as u8,
-            radio: 0,
-            _pad: [0; 2],
-            target: if let Mode::AcquireAttractor(k) = self.mode { k } else { NONE },
-        };
-        let message = self.message(p, pos, state);
-        Output { command: Command { radio: message.is_some() as u8, ..command }, message }
+        let target = if let Mode::AcquireAttractor(k) = self.mode { k } else { NONE };
+        Output::new(p, self.id, velocity, state, target, self.message(&senses, state))
     }
 
     /// The work this robot perceives itself, nearest first: an attractor
     /// (Forage, Consume) or an ungrazed area (Graze).
-    fn perceived_work(&self, p: &Perception, pos: Vec2, senses: &Senses) -> Option<Mode> {
+    fn perceived_work(&self, s: &Senses) -> Option<Mode> {
         match self.task {
-            Task::Graze => senses.graze.and_then(|view| self.nearest_area(view, pos, senses)).map(Mode::AcquireArea),
-            Task::Forage | Task::Consume => nearest_attractor(p, pos).map(Mode::AcquireAttractor),
+            Task::Graze => s.nearest_area(&self.device).map(Mode::AcquireArea),
+            Task::Forage | Task::Consume => s.nearest_attractor().map(Mode::AcquireAttractor),
         }
     }
 
     /// One pass of the transition rules from the current mode.
-    fn next_mode(&self, p: &Perception, pos: Vec2, senses: &Senses, inbox: &[RadioMsg]) -> Mode {
-        let g = &self.gains;
-        let graze = senses.graze;
-        if p.attached != NONE {
+    fn next_mode(&self, s: &Senses) -> Mode {
+        let (g, d) = (&self.gains, &self.device);
+        if s.p.attached != NONE {
             return match self.task {
                 Task::Consume => Mode::Consume,
                 _ => Mode::Deliver,
@@ -308,102 +198,45 @@ impl Controller {
         }
         match self.mode {
             Mode::Deliver | Mode::Consume => Mode::Wander,
-            Mode::Wander => {
-                self.perceived_work(p, pos, senses).or_else(|| self.heard_work(pos, inbox)).unwrap_or(Mode::Wander)
+            Mode::Wander => self.perceived_work(s).or_else(|| self.heard_work(s)).unwrap_or(Mode::Wander),
+            Mode::Follow { leader, .. } => {
+                self.perceived_work(s).unwrap_or_else(|| s.track_leader(Some(leader)).map_or(Mode::Wander, follow))
             }
-            Mode::Follow { leader, .. } => self.perceived_work(p, pos, senses).unwrap_or_else(|| {
-                let heard = inbox.iter().find(|m| m.sender == leader && m.busy == 1);
-                match heard {
-                    Some(m) => Mode::Follow { leader, at: m.position.into() },
-                    None => nearest_busy(inbox, pos).map_or(Mode::Wander, follow),
-                }
+            Mode::SeekGoal { sender, goal } => self.perceived_work(s).unwrap_or_else(|| {
+                let goal = s.track_goal(sender, goal);
+                if s.pos.distance(goal) <= d.arrival { Mode::Wander } else { Mode::SeekGoal { sender, goal } }
             }),
-            Mode::SeekGoal { sender, goal } => self.perceived_work(p, pos, senses).unwrap_or_else(|| {
-                let goal =
-                    inbox.iter().find(|m| m.sender == sender && m.has_goal == 1).map_or(goal, |m| Vec2::from(m.goal));
-                if pos.distance(goal) <= g.arrival { Mode::Wander } else { Mode::SeekGoal { sender, goal } }
-            }),
-            Mode::AcquireAttractor(k) => {
-                if p.attractors().iter().any(|a| a.id == k) {
-                    Mode::AcquireAttractor(k)
-                } else {
-                    nearest_attractor(p, pos).map_or(Mode::Wander, Mode::AcquireAttractor)
-                }
-            }
-            Mode::AcquireArea(area) => {
-                let Some(view) = graze else { return Mode::Wander };
-                let target = if self.area_intact(view, area, senses) {
-                    Some(area)
-                } else {
-                    self.nearest_area(view, pos, senses)
-                };
-                match target {
-                    Some(c) if pos.distance(c) <= g.graze_enter => Mode::Graze,
-                    Some(c) => Mode::AcquireArea(c),
-                    None => Mode::Wander,
-                }
-            }
+            Mode::AcquireAttractor(k) => s.track_attractor(Some(k)).map_or(Mode::Wander, Mode::AcquireAttractor),
+            Mode::AcquireArea(area) => match s.track_area(Some(area), d) {
+                Some(c) if s.pos.distance(c) <= g.graze_enter => Mode::Graze,
+                Some(c) => Mode::AcquireArea(c),
+                None => Mode::Wander,
+            },
             Mode::Graze => {
-                let Some(view) = graze else { return Mode::Wander };
-                if self.ungrazed_ahead(p, pos, senses) || view.any_within(pos, g.graze_exit) {
-                    Mode::Graze
-                } else {
-                    Mode::Wander
-                }
+                let Some(view) = &s.graze else { return Mode::Wander };
+                if s.ahead(d) || view.any_within(s.pos, g.graze_exit) { Mode::Graze } else { Mode::Wander }
             }
         }
-    }
-
-    /// Centre of the nearest ungrazed area: the nearest ungrazed cell, or
-    /// the nearest square of `graze_area` cells a side all ungrazed.
-    fn nearest_area(&self, view: &GrazeView, pos: Vec2, senses: &Senses) -> Option<Vec2> {
-        match self.gains.graze_area {
-            1 => view.nearest(pos),
-            side => senses.patches(view, side).nearest(pos),
-        }
-    }
-
-    /// Is the area centred at `centre` still all ungrazed (and seen)?
-    fn area_intact(&self, view: &GrazeView, centre: Vec2, senses: &Senses) -> bool {
-        match self.gains.graze_area {
-            1 => view.ungrazed_at(centre),
-            side => senses.patches(view, side).whole_at(centre),
-        }
-    }
-
-    /// Does ungrazed ground lie ahead within the swath? Asked at most once a tick.
-    fn ungrazed_ahead(&self, p: &Perception, pos: Vec2, senses: &Senses) -> bool {
-        if let Some(known) = senses.ahead.get() {
-            return known;
-        }
-        let g = &self.gains;
-        let ahead = senses
-            .graze
-            .is_some_and(|v| v.any_ahead(pos, Vec2::from(p.heading), g.graze_half_swath, g.attractor_range));
-        senses.ahead.set(Some(ahead));
-        ahead
     }
 
     /// What a wandering robot makes of what it heard.
-    fn heard_work(&self, pos: Vec2, inbox: &[RadioMsg]) -> Option<Mode> {
+    fn heard_work(&self, s: &Senses) -> Option<Mode> {
         match self.comm {
             CommLevel::None => None,
-            CommLevel::State => nearest_busy(inbox, pos).map(follow),
-            CommLevel::Goal => {
-                nearest_goal(inbox, pos, self.gains.arrival).map(|(sender, goal)| Mode::SeekGoal { sender, goal })
-            }
+            CommLevel::State => s.nearest_busy().map(follow),
+            CommLevel::Goal => s.nearest_goal(&self.device).map(|(sender, goal)| Mode::SeekGoal { sender, goal }),
         }
     }
 
     /// The summed, capped schema vector times the maximum velocity.
-    fn velocity(&mut self, p: &Perception, pos: Vec2, senses: &Senses) -> Vec2 {
-        let g = self.gains;
+    fn velocity(&mut self, s: &Senses) -> Vec2 {
+        let (g, d) = (self.gains, self.device);
+        let (p, pos) = (s.p, s.pos);
         let (goal, robot_gain, noise_gain, persistence, probing) = match self.mode {
             Mode::Consume => return Vec2::ZERO,
             Mode::Wander => (None, g.robot_wander, g.noise_wander, g.persist_wander, false),
             Mode::AcquireAttractor(k) => {
-                let at = p.attractors().iter().find(|a| a.id == k).map(|a| Vec2::from(a.position));
-                (at, g.robot_acquire, g.noise_busy, g.persist_busy, false)
+                (s.attractor_position(k), g.robot_acquire, g.noise_busy, g.persist_busy, false)
             }
             Mode::AcquireArea(c) => (Some(c), g.robot_acquire, g.noise_busy, g.persist_busy, false),
             Mode::Follow { at, .. } => (Some(at), g.robot_acquire, g.noise_busy, g.persist_busy, false),
@@ -416,93 +249,34 @@ impl Controller {
             sum += move_to_goal(pos, goal, g.goal);
         }
         if probing {
-            sum += probe(Vec2::from(p.heading), g.probe, self.ungrazed_ahead(p, pos, senses));
+            sum += probe(Vec2::from(p.heading), g.probe, s.ahead(&d));
         }
         sum += self.obstacle_repulsion(p, pos);
         for r in p.robots() {
-            sum += avoid_static_obstacle(pos, r.position.into(), 0.0, g.robot_sphere, robot_gain, g.inside, 0.0);
+            sum += d.robot_repulsion(pos, r.position, g.robot_sphere, robot_gain);
         }
-        if sum.length_squared() > 1.0 {
-            sum = sum.normalize();
-        }
-        sum * g.max_velocity
+        capped(sum, d.max_velocity)
     }
 
     fn obstacle_repulsion(&self, p: &Perception, pos: Vec2) -> Vec2 {
-        let g = &self.gains;
-        let sphere = (g.obstacle_sphere, g.obstacle_margin, g.sphere_from);
-        avoid_perceived_obstacles(p, pos, self.sonar, g.clearance, sphere, g.obstacle_gain, g.inside)
+        self.device.obstacle_repulsion(p, pos, self.gains.obstacle_sphere, self.gains.obstacle_gain)
     }
 
     /// This step's radio message, by communication level.
-    fn message(&self, p: &Perception, pos: Vec2, state: RobotState) -> Option<RadioMsg> {
-        let base = RadioMsg { step: p.step, sender: self.id, position: pos.into(), ..RadioMsg::default() };
-        match self.comm {
-            CommLevel::None => None,
-            CommLevel::State => {
-                let busy = match self.mode {
-                    Mode::Follow { .. } => self.gains.follower_bit,
-                    _ => state.is_busy() as u8,
-                };
-                Some(RadioMsg { busy, ..base })
-            }
-            CommLevel::Goal => {
-                let goal = match self.mode {
-                    Mode::AcquireAttractor(k) => attractor_position(p, k),
-                    Mode::Deliver | Mode::Consume => attractor_position(p, p.attached),
-                    Mode::AcquireArea(c) => Some(c),
-                    Mode::Graze => Some(pos),
-                    Mode::Wander | Mode::Follow { .. } | Mode::SeekGoal { .. } => None,
-                }?;
-                Some(RadioMsg { busy: 1, has_goal: 1, goal: goal.into(), ..base })
-            }
-        }
+    fn message(&self, s: &Senses, state: RobotState) -> Option<RadioMsg> {
+        let busy = || match self.mode {
+            Mode::Follow { .. } => self.gains.follower_bit,
+            _ => state.is_busy() as u8,
+        };
+        let goal = || match self.mode {
+            Mode::AcquireAttractor(k) => s.attractor_position(k),
+            Mode::Deliver | Mode::Consume => s.attractor_position(s.p.attached),
+            Mode::AcquireArea(c) => Some(c),
+            Mode::Graze => Some(s.pos),
+            Mode::Wander | Mode::Follow { .. } | Mode::SeekGoal { .. } => None,
+        };
+        broadcast(self.comm, s.p, self.id, busy, goal)
     }
-}
-
-pub(crate) fn attractor_position(p: &Perception, id: i32) -> Option<Vec2> {
-    p.attractors().iter().find(|a| a.id == id).map(|a| Vec2::from(a.position))
-}
-
-/// The nearest perceived attractor (ties by id).
-pub(crate) fn nearest_attractor(p: &Perception, pos: Vec2) -> Option<i32> {
-    p.attractors()
-        .iter()
-        .min_by(|a, b| {
-            let da = Vec2::from(a.position).distance_squared(pos);
-            let db = Vec2::from(b.position).distance_squared(pos);
-            da.total_cmp(&db).then(a.id.cmp(&b.id))
-        })
-        .map(|a| a.id)
-}
-
-/// Goal communication: the nearest goal heard farther than `arrival` (one
-/// within it is where this robot already stands and found nothing: not
-/// worth heading for), with its sender (ties by sender).
-pub(crate) fn nearest_goal(inbox: &[RadioMsg], pos: Vec2, arrival: f32) -> Option<(u32, Vec2)> {
-    let arrival2 = arrival * arrival;
-    inbox
-        .iter()
-        .filter(|m| m.has_goal == 1 && Vec2::from(m.goal).distance_squared(pos) > arrival2)
-        .min_by(|a, b| {
-            let da = Vec2::from(a.goal).distance_squared(pos);
-            let db = Vec2::from(b.goal).distance_squared(pos);
-            da.total_cmp(&db).then(a.sender.cmp(&b.sender))
-        })
-        .map(|m| (m.sender, m.goal.into()))
-}
-
-/// State communication: follow the nearest busy robot heard (ties by id).
-pub(crate) fn nearest_busy(inbox: &[RadioMsg], pos: Vec2) -> Option<(u32, Vec2)> {
-    inbox
-        .iter()
-        .filter(|m| m.busy == 1)
-        .min_by(|a, b| {
-            let da = Vec2::from(a.position).distance_squared(pos);
-            let db = Vec2::from(b.position).distance_squared(pos);
-            da.total_cmp(&db).then(a.sender.cmp(&b.sender))
-        })
-        .map(|m| (m.sender, m.position.into()))
 }
 
 fn follow((leader, at): (u32, Vec2)) -> Mode {

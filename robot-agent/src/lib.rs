@@ -1,10 +1,12 @@
 //! The reactive, schema-based controller of one robot.
 //!
 //! This crate owns the motor schemas ([`schemas`]), the task state machines
-//! and communication levels ([`controller`]), the graze-window queries
-//! ([`graze`]) and the communication model as a pure function ([`radio`]).
-//! It owns no world and no transport: the robot-agent process and the
-//! in-process runner both call [`controller::Controller::tick`] with a
+//! and communication levels ([`controller`]), the behaviour files'
+//! interpreter ([`fsa`]), what every controller is and emits ([`control`]),
+//! the choice between the two built-in ones ([`brain`]), the graze-window
+//! queries ([`graze`]) and the communication model as a pure function
+//! ([`radio`]). It owns no world and no transport: the robot-agent process
+//! and the in-process runner both call [`control::Control::tick`] with a
 //! perception slice and the messages heard.
 //!
 //! ```
@@ -25,6 +27,8 @@
 //! assert_eq!(out.message.unwrap().busy, 0);
 //! ```
 
+pub mod brain;
+pub mod control;
 pub mod controller;
 pub mod depth;
 pub mod fsa;
@@ -32,3 +36,4 @@ pub mod graze;
 pub mod node;
 pub mod radio;
 pub mod schemas;
+mod senses;

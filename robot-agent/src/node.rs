@@ -35,7 +35,7 @@
 //!
 //! ```no_run
 //! use clap::Parser;
-//! use fleet_agent::controller::{Control, Output};
+//! use fleet_agent::control::{Control, Output};
 //! use fleet_agent::node::{AgentArgs, main_with_controller};
 //! use fleet_core::wire::{Command, Perception, RadioMsg};
 //!
@@ -59,7 +59,8 @@
 //! }
 //! ```
 
-use crate::controller::{Brain, Control};
+use crate::brain::Brain;
+use crate::control::Control;
 use crate::radio::{RadioRing, Receiver, receive};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -304,7 +305,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
 /// A controller is a plain value, ticked here as the loop ticks it:
 ///
 /// ```
-/// use fleet_agent::controller::{Control, Output};
+/// use fleet_agent::control::{Control, Output};
 /// use fleet_core::wire::{Command, Perception, RadioMsg, RobotState};
 ///
 /// /// Heads straight for home, whatever is in the way.

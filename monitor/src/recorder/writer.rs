@@ -6,11 +6,19 @@
 //! [`Channels`] writes messages already encoded; what they hold is
 //! [`super::records`]' and [`super::scene`]'s business.
 
-use super::RecordError;
 use crate::schema::{LATENCY, PERCEPTION, RUN, SchemaDef, protobuf};
 use fleet_core::config::Setup;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
+
+/// Why a recording could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("cannot write the recording: {0}")]
+    Mcap(#[from] mcap::McapError),
+    #[error("cannot encode a message: {0}")]
+    Json(#[from] serde_json::Error),
+}
 
 /// Chunk compression of a recording.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

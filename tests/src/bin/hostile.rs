@@ -22,7 +22,8 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use fleet_agent::controller::{Brain, Control, Output};
+use fleet_agent::brain::Brain;
+use fleet_agent::control::{Control, Output};
 use fleet_agent::node::{AgentArgs, main_with_controller};
 use fleet_core::channels::{self, Publisher, Role};
 use fleet_core::config::Setup;

@@ -494,7 +494,8 @@ fn the_python_agent_refuses_a_run_it_does_not_implement() {
 /// (`baseline`) and one of sonar (`drv1`).
 #[test]
 fn the_python_controller_moves_as_the_built_in_one() {
-    use fleet_agent::controller::{Brain, Control};
+    use fleet_agent::brain::Brain;
+    use fleet_agent::control::Control;
     use fleet_core::config::{CommLevel, RunConfig, Setup, Task};
     use fleet_core::params::Params;
 

@@ -1,7 +1,8 @@
 //! The shape of the code stays as docs/runtime.md's "Code layout" says:
-//! no function of the fleet's crates longer than [`LONGEST_FUNCTION`]
-//! lines, and no import circle among the modules of `fleet/src` and
-//! `core/src`.
+//! no function of the workspace's crates longer than [`LONGEST_FUNCTION`]
+//! lines (the test suites under `tests/tests` left out: their tables of
+//! cases are data), and no import circle among the modules of any crate
+//! of the workspace (each member the root `Cargo.toml` lists).
 //!
 //! Both checks read the sources as rustfmt writes them: a function runs
 //! from its `fn` line to the first line after it that is its indentation
@@ -19,6 +20,17 @@ const LONGEST_FUNCTION: usize = 120;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The workspace's members, as the root `Cargo.toml` lists them.
+fn members() -> Vec<String> {
+    let text = std::fs::read_to_string(repo().join("Cargo.toml")).unwrap();
+    let start = text.find("members = [").expect("the workspace lists its members") + "members = [".len();
+    let list = &text[start..start + text[start..].find(']').unwrap()];
+    let members: Vec<String> =
+        list.split(',').map(|m| m.trim().trim_matches('"').to_string()).filter(|m| !m.is_empty()).collect();
+    assert!(members.len() >= 5 && members.iter().all(|m| repo().join(m).join("Cargo.toml").is_file()), "{members:?}");
+    members
 }
 
 /// Every `.rs` file under `dir`, sorted.
@@ -81,8 +93,9 @@ fn long_functions(text: &str, limit: usize) -> Vec<(String, usize, usize)> {
 #[test]
 fn no_function_is_longer_than_the_limit() {
     let mut long = Vec::new();
-    for krate in ["arena", "robot-agent", "monitor", "fleet", "core"] {
-        for file in sources(&repo().join(krate)) {
+    let suites = repo().join("tests").join("tests");
+    for krate in members() {
+        for file in sources(&repo().join(krate)).into_iter().filter(|f| !f.starts_with(&suites)) {
             let text = std::fs::read_to_string(&file).unwrap();
             for (name, line, n) in long_functions(&text, LONGEST_FUNCTION) {
                 long.push(format!("{}:{line} {name}: {n} lines", file.strip_prefix(repo()).unwrap().display()));
@@ -217,13 +230,21 @@ fn circle(graph: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
 }
 
 #[test]
-fn the_modules_of_fleet_and_core_import_in_one_direction() {
-    for krate in ["fleet", "core"] {
-        let graph = import_graph(&repo().join(krate).join("src"));
-        assert!(graph.len() > 5, "{krate}: too few modules found: {graph:?}");
+fn the_modules_of_every_crate_import_in_one_direction() {
+    let mut checked = BTreeMap::new();
+    for krate in members() {
+        let src = repo().join(&krate).join("src");
+        if !src.is_dir() {
+            continue;
+        }
+        let graph = import_graph(&src);
         if let Some(c) = circle(&graph) {
             panic!("{krate}/src has an import circle: {}", c.join(" -> "));
         }
+        checked.insert(krate, graph.len());
+    }
+    for krate in ["core", "arena", "robot-agent", "monitor", "fleet"] {
+        assert!(checked.get(krate).is_some_and(|&n| n > 5), "{krate}: too few modules found: {checked:?}");
     }
 }
 
