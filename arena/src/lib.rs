@@ -3,8 +3,9 @@
 //! This crate owns the scenario ([`scenario`]), the physics of motion
 //! ([`geometry`]), the graze grid ([`grid`]), the world with its task rules
 //! and perception slices ([`world`]) and the trajectory digest ([`digest`]);
-//! and what both runners share of a run: its fault bookkeeping ([`faults`])
-//! and how it ends and is reported ([`outcome`]). It owns no controller (that is `fleet-agent`) and no transport: the arena
+//! and what both runners share of a run: its fault bookkeeping ([`faults`]),
+//! the transport-free part of its step ([`step`]) and how it ends and is
+//! reported ([`outcome`]). It owns no controller (that is `fleet-agent`) and no transport: the arena
 //! process and the in-process runner both drive [`world::World`] directly.
 //!
 //! ```
@@ -34,4 +35,5 @@ pub mod grid;
 pub mod node;
 pub mod outcome;
 pub mod scenario;
+pub mod step;
 pub mod world;

@@ -35,6 +35,7 @@
 use crate::faults::Faults;
 use crate::outcome::{over, run_result, scenario_of};
 use crate::scenario::Scenario;
+use crate::step::{self, FaultSteps, Restart};
 use crate::world::World;
 use anyhow::{Context, Result};
 use clap::Args;
@@ -48,8 +49,8 @@ use fleet_core::latency::{LatencyReport, Profiler, now_ns};
 use fleet_core::result::RunResult;
 use fleet_core::wake::StepCount;
 use fleet_core::wire::{
-    AgentRoster, AttractorTruth, Command, Control, ControlKind, EventKind, FailReason, FleetEvent, Hello, MAX_ROBOTS,
-    MonitorStatus, PROTOCOL_VERSION, Perception, Port, RadioMsg, RobotStamps, RobotTruth, StepLatency, WorldState,
+    AgentRoster, Command, Control, ControlKind, EventKind, FailReason, FleetEvent, Hello, MonitorStatus,
+    PROTOCOL_VERSION, Perception, Port, RadioMsg, RobotStamps, StepLatency, WorldState,
 };
 use iceoryx2::prelude::Node;
 use serde::{Deserialize, Serialize};
@@ -272,7 +273,7 @@ impl ArenaPorts {
     fn publish_world(&self, world: &World) -> Result<(), ChannelError> {
         // SAFETY: WorldState is plain numbers; all-zero bytes are a valid value.
         let mut state = unsafe { channels::loan_zeroed(&self.world) }?;
-        fill_world_state(world, state.payload_mut());
+        world.fill_state(state.payload_mut());
         state.send().map_err(channels::failed("publish the world state"))?;
         Ok(())
     }
@@ -342,10 +343,7 @@ impl ArenaPorts {
                 continue;
             }
             if i < n && cmd.step == t && !world.robots()[i].failed && !inputs.fresh[i] {
-                // A late command replayed: the motors keep the last one.
-                if !faults.held(i, t) {
-                    inputs.commands[i] = cmd;
-                }
+                step::take_command(faults, i, t, &mut inputs.commands, cmd);
                 inputs.fresh[i] = true;
                 if args.latency {
                     inputs.arrived[i] = now_ns();
@@ -676,8 +674,9 @@ impl Arena {
                 return Ok(());
             }
         }
-        self.apply_kills(t)?;
-        self.apply_rejoins(t)?;
+        if step::faults_due(self, t)? && !self.stopped {
+            self.unplanned_rejoins(t)?;
+        }
         if self.stopped {
             return Ok(());
         }
@@ -772,99 +771,32 @@ impl Arena {
         (0..).map_while(|k| self.faults.kill_due(t, k)).any(|kill| kill.robot == i)
     }
 
-    /// The planned kills of step `t`, carried out by the launcher once the
-    /// monitor has everything the agent sent.
-    fn apply_kills(&mut self, t: u32) -> Result<()> {
-        let mut n = 0;
-        while let Some(k) = self.faults.kill_due(t, n) {
-            n += 1;
-            let i = k.robot;
-            self.sync(Some(t - 1), t)?;
-            if self.stopped {
-                return Ok(());
+    /// Wait until `done` or `until`, taking what comes meanwhile; a stop
+    /// ends the wait at once.
+    fn wait_while(&mut self, until: Instant, t: u32, done: impl Fn(&Arena) -> bool) -> Result<()> {
+        while !done(self) && Instant::now() < until {
+            if !self.wait(until)? {
+                self.stopped = true;
+                break;
             }
-            self.inputs.killed[i] = false;
-            let live = self.live_kills.contains(&k);
-            self.ports.emit(EventKind::KillRequest, k.step, i, live as u32, 0)?;
-            let until = Instant::now() + Duration::from_secs(self.args.kill_timeout);
-            while !self.inputs.killed[i] && Instant::now() < until {
-                if !self.wait(until)? {
-                    self.stopped = true;
-                    break;
-                }
-                self.pump(t)?;
-                if self.inputs.stop {
-                    self.stopped = true;
-                    break;
-                }
-            }
-            if !self.inputs.killed[i] && !self.stopped {
-                eprintln!("arena: the launcher did not confirm the kill of robot {i}; the robot is stopped regardless");
-            }
-            // A robot already down (it died on its own) still counts as killed by the plan.
-            if self.faults.kill(&mut self.world, &k) {
-                self.ports.emit(EventKind::RobotFailed, t, i, 0, FailReason::Killed as u8)?;
+            self.pump(t)?;
+            if self.inputs.stop {
+                self.stopped = true;
+                break;
             }
         }
         Ok(())
     }
 
-    /// The planned rejoins of step `t` (waiting for each restarted agent),
-    /// then the unplanned ones: a failed robot whose agent announced a new
-    /// incarnation.
-    fn apply_rejoins(&mut self, t: u32) -> Result<()> {
-        if self.stopped {
-            return Ok(());
-        }
-        let mut n = 0;
-        while let Some(i) = self.faults.rejoin_due(t, n) {
-            n += 1;
-            let want = self.faults.incarnation(i) + 1;
-            let until = Instant::now() + Duration::from_secs(self.args.startup_timeout);
-            // A stop ends the wait at once; so does the launcher's word
-            // that no agent comes (its restarts are spent).
-            while self.inputs.announced[i].is_none_or(|k| k < want)
-                && Instant::now() < until
-                && !self.inputs.no_restart[i]
-            {
-                if !self.wait(until)? {
-                    self.stopped = true;
-                    break;
-                }
-                self.pump(t)?;
-                if self.inputs.stop {
-                    self.stopped = true;
-                    break;
-                }
-            }
-            if self.stopped {
-                return Ok(());
-            }
-            match self.inputs.announced[i] {
-                Some(k) if k >= want => self.rejoin(i, t, k)?,
-                _ if self.inputs.no_restart[i] => {}
-                _ => eprintln!("arena: robot {i}'s restarted agent did not announce itself; it stays down"),
-            }
-        }
+    /// The unplanned rejoins of step `t`: a failed robot whose agent
+    /// announced a new incarnation (the launcher restarted a crashed or
+    /// hung one).
+    fn unplanned_rejoins(&mut self, t: u32) -> Result<()> {
         for i in 0..self.robots() {
             if let Some(k) = self.faults.came_back(&self.world, i, t, self.inputs.announced[i]) {
-                self.rejoin(i, t, k)?;
+                step::rejoin(self, i, t, k)?;
             }
         }
-        Ok(())
-    }
-
-    fn rejoin(&mut self, i: usize, t: u32, incarnation: u32) -> Result<()> {
-        self.missed[i] = 0;
-        self.restarting[i] = false;
-        // The new agent has subscribed to the roster by now: hand it the
-        // latest (iceoryx2 delivers a publisher's history only when it looks).
-        use iceoryx2::port::update_connections::UpdateConnections;
-        if let Err(e) = self.ports.roster.update_connections() {
-            eprintln!("arena: robot {i}'s new agent may not get the roster: {e:?}");
-        }
-        self.faults.rejoin(&mut self.world, i, t, incarnation);
-        self.ports.emit(EventKind::RobotRejoined, t, i, incarnation, 0)?;
         Ok(())
     }
 
@@ -888,8 +820,7 @@ impl Arena {
             // SAFETY: Perception is plain numbers; all-zero bytes are a valid value.
             let mut slice = unsafe { channels::loan_zeroed(publisher) }?;
             let p: &mut Perception = slice.payload_mut();
-            self.world.perceive(i, p);
-            (p.radio_drop_rate, p.radio_range) = (radio.drop_rate, radio.range);
+            step::slice(&self.world, i, &radio, p);
             if self.args.latency {
                 p.t_published = now_ns();
             }
@@ -1146,6 +1077,76 @@ impl MonitorLink {
     }
 }
 
+/// The arena's part of a step's faults: the launcher carries out a kill
+/// once the monitor has everything the agent sent, a restarted agent is
+/// waited for until it announces itself, and each is said on the events.
+impl FaultSteps for Arena {
+    type Error = anyhow::Error;
+
+    fn state(&mut self) -> (&mut Faults, &mut World) {
+        (&mut self.faults, &mut self.world)
+    }
+
+    fn stopped(&self) -> bool {
+        self.stopped
+    }
+
+    fn kill(&mut self, k: &Kill, t: u32) -> Result<bool> {
+        let i = k.robot;
+        self.sync(Some(t - 1), t)?;
+        if self.stopped {
+            return Ok(false);
+        }
+        self.inputs.killed[i] = false;
+        let live = self.live_kills.contains(k);
+        self.ports.emit(EventKind::KillRequest, k.step, i, live as u32, 0)?;
+        let until = Instant::now() + Duration::from_secs(self.args.kill_timeout);
+        self.wait_while(until, t, |a| a.inputs.killed[i])?;
+        if !self.inputs.killed[i] && !self.stopped {
+            eprintln!("arena: the launcher did not confirm the kill of robot {i}; the robot is stopped regardless");
+        }
+        Ok(true)
+    }
+
+    fn killed(&mut self, k: &Kill, t: u32, failed: bool) -> Result<()> {
+        if failed {
+            self.ports.emit(EventKind::RobotFailed, t, k.robot, 0, FailReason::Killed as u8)?;
+        }
+        Ok(())
+    }
+
+    fn restarted(&mut self, i: usize, t: u32, want: u32) -> Result<Restart> {
+        let until = Instant::now() + Duration::from_secs(self.args.startup_timeout);
+        // A stop ends the wait at once; so does the launcher's word
+        // that no agent comes (its restarts are spent).
+        self.wait_while(until, t, |a| a.inputs.announced[i].is_some_and(|k| k >= want) || a.inputs.no_restart[i])?;
+        if self.stopped {
+            return Ok(Restart::Stopped);
+        }
+        Ok(match self.inputs.announced[i] {
+            Some(k) if k >= want => Restart::Joined(k),
+            _ if self.inputs.no_restart[i] => Restart::Absent,
+            _ => {
+                eprintln!("arena: robot {i}'s restarted agent did not announce itself; it stays down");
+                Restart::Absent
+            }
+        })
+    }
+
+    fn rejoined(&mut self, i: usize, t: u32, incarnation: u32) -> Result<()> {
+        self.missed[i] = 0;
+        self.restarting[i] = false;
+        // The new agent has subscribed to the roster by now: hand it the
+        // latest (iceoryx2 delivers a publisher's history only when it looks).
+        use iceoryx2::port::update_connections::UpdateConnections;
+        if let Err(e) = self.ports.roster.update_connections() {
+            eprintln!("arena: robot {i}'s new agent may not get the roster: {e:?}");
+        }
+        self.ports.emit(EventKind::RobotRejoined, t, i, incarnation, 0)?;
+        Ok(())
+    }
+}
+
 /// Why a monitor that has not made progress since `last_progress` is let
 /// go, if it is (`need`: as in [`Arena::sync`]).
 fn monitor_gone(fleet: &str, need: Option<u32>, last_progress: Instant, patience: Duration) -> Result<Option<String>> {
@@ -1160,39 +1161,6 @@ fn monitor_gone(fleet: &str, need: Option<u32>, last_progress: Instant, patience
         }),
         Liveness::Alive { .. } => None,
     })
-}
-
-/// Copy the world into a world-state payload.
-pub fn fill_world_state(world: &World, out: &mut WorldState) {
-    out.digest = world.digest();
-    out.step = world.step_count();
-    out.n_robots = world.robots().len().min(MAX_ROBOTS) as u32;
-    out.completed = world.completed() as u8;
-    out.removed = world.removed();
-    if let Some(g) = world.grid() {
-        out.grazed = g.grazed();
-        out.grazable = g.grazable();
-    }
-    for (slot, r) in out.robots.iter_mut().zip(world.robots()) {
-        *slot = RobotTruth {
-            position: r.position.into(),
-            heading: r.heading.into(),
-            state: r.state as u8,
-            failed: r.failed as u8,
-            _pad: [0; 2],
-            attached: r.attached,
-        };
-    }
-    out.n_attractors = world.attractors().len().min(out.attractors.len()) as u32;
-    for (slot, a) in out.attractors.iter_mut().zip(world.attractors()) {
-        *slot = AttractorTruth {
-            position: a.position.into(),
-            mass: a.mass,
-            active: a.active as u8,
-            _pad: [0; 3],
-            carriers: a.carriers,
-        };
-    }
 }
 
 /// The thin `main` of the `arena` binary and of `fleet arena`: run, print

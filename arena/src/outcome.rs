@@ -136,7 +136,6 @@ pub fn result_of(setup: &Setup, scenario: &Scenario, o: Outcome, faults: &[Fault
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::node::fill_world_state;
     use fleet_core::config::{CommLevel, Kill, RunConfig};
     use fleet_core::params::Params;
 
@@ -167,10 +166,10 @@ mod tests {
 
         // The world and the state it publishes say the same.
         let mut state = Box::new(WorldState::EMPTY);
-        fill_world_state(&world, &mut state);
+        world.fill_state(&mut state);
         assert!(Outcome::of_world(&world).all_failed && Outcome::of_state(&state).all_failed);
         world.restore_robot(1);
-        fill_world_state(&world, &mut state);
+        world.fill_state(&mut state);
         assert!(!Outcome::of_world(&world).all_failed && !Outcome::of_state(&state).all_failed);
         world.fail_robot(1);
         assert!(!Outcome::of_state(&WorldState::EMPTY).all_failed, "no robots is not all failed");

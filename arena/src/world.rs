@@ -14,8 +14,8 @@ use fleet_core::config::{Setup, Task};
 use fleet_core::params::Params;
 use fleet_core::profile::{DeviceProfile, PerceptionKind};
 use fleet_core::wire::{
-    AttractorSeen, Command, MAX_ATTRACTORS, MAX_OBSTACLES, MAX_ROBOTS, NONE, ObstacleSeen, Perception, RobotSeen,
-    RobotState, SONAR_RAYS,
+    AttractorSeen, AttractorTruth, Command, MAX_ATTRACTORS, MAX_OBSTACLES, MAX_ROBOTS, NONE, ObstacleSeen, Perception,
+    RobotSeen, RobotState, RobotTruth, SONAR_RAYS, WorldState,
 };
 use glam::Vec2;
 use std::f32::consts::TAU;
@@ -284,6 +284,41 @@ impl World {
     pub fn coverage(&self) -> f32 {
         self.grid.as_ref().map_or(0.0, GrazeGrid::coverage)
     }
+    /// Copy the world into a world-state payload: what the arena publishes
+    /// on `/world` each step, and what every recorder and check of a run
+    /// reads of it.
+    pub fn fill_state(&self, out: &mut WorldState) {
+        out.digest = self.digest();
+        out.step = self.step_count();
+        out.n_robots = self.robots().len().min(MAX_ROBOTS) as u32;
+        out.completed = self.completed() as u8;
+        out.removed = self.removed();
+        if let Some(g) = self.grid() {
+            out.grazed = g.grazed();
+            out.grazable = g.grazable();
+        }
+        for (slot, r) in out.robots.iter_mut().zip(self.robots()) {
+            *slot = RobotTruth {
+                position: r.position.into(),
+                heading: r.heading.into(),
+                state: r.state as u8,
+                failed: r.failed as u8,
+                _pad: [0; 2],
+                attached: r.attached,
+            };
+        }
+        out.n_attractors = self.attractors().len().min(out.attractors.len()) as u32;
+        for (slot, a) in out.attractors.iter_mut().zip(self.attractors()) {
+            *slot = AttractorTruth {
+                position: a.position.into(),
+                mass: a.mass,
+                active: a.active as u8,
+                _pad: [0; 3],
+                carriers: a.carriers,
+            };
+        }
+    }
+
     /// The trajectory digest: every robot's position and state at every step.
     pub fn digest(&self) -> u64 {
         self.digest.value()

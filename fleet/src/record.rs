@@ -3,7 +3,6 @@
 
 use crate::sim::{FaultRecord, REJOINED, Sim, StepObserver};
 use anyhow::{Context, Result};
-use fleet_arena::node::fill_world_state;
 use fleet_core::result::RunResult;
 use fleet_core::wire::{EventKind, FailReason, FleetEvent, Perception, RadioMsg, WorldState};
 use fleet_monitor::recorder::{Compression, RecordError};
@@ -66,7 +65,7 @@ pub fn run_recorded(
     let mut rec = Recording::create(out, compression, sim.setup(), sim.scenario(), true, "sim", perception)?;
     let mut state = Box::new(WorldState::EMPTY);
     rec.event(&FleetEvent::new(EventKind::Started, 0, 0, sim.setup().config.robots as u32, 0))?;
-    fill_world_state(sim.world(), &mut state);
+    sim.world().fill_state(&mut state);
     rec.world(&state)?;
     while !sim.finished() {
         let mut feed = Feed { rec: &mut rec, error: None };
@@ -79,7 +78,7 @@ pub fn run_recorded(
                 rec.command(c)?;
             }
         }
-        fill_world_state(sim.world(), &mut state);
+        sim.world().fill_state(&mut state);
         rec.world(&state)?;
     }
     let result = sim.result();

@@ -15,10 +15,13 @@ use fleet_agent::radio::{RadioRing, Receiver, receive};
 use fleet_arena::faults::Faults;
 use fleet_arena::outcome::{over, run_result, scenario_of};
 use fleet_arena::scenario::Scenario;
+use fleet_arena::step::{self, FaultSteps, Restart};
 use fleet_arena::world::{StepOutcome, World};
+use fleet_core::config::Kill;
 pub use fleet_core::config::Setup;
 pub use fleet_core::result::{FaultRecord, REJOINED, RunResult};
 use fleet_core::wire::{Command, MAX_ROBOTS, Perception, RadioMsg};
+use std::convert::Infallible;
 
 /// What a caller can watch inside a step (for recordings): every slice as
 /// a robot perceives it, every radio message as it is sent, every fault as
@@ -98,24 +101,10 @@ impl Sim {
         self.faults.records()
     }
 
-    /// The planned faults due at the start of step `t`: kills (from step 0,
-    /// start-up, on) and rejoins of restarted agents.
+    /// The planned faults due at the start of step `t` ([`step::faults_due`]):
+    /// carried out at once, a restarted robot's controller built afresh.
     fn apply_faults(&mut self, t: u32, obs: &mut impl StepObserver) {
-        let mut n = 0;
-        while let Some(k) = self.faults.kill_due(t, n) {
-            n += 1;
-            self.faults.kill(&mut self.world, &k);
-            obs.fault(self.faults.latest(), t, self.faults.incarnation(k.robot));
-        }
-        let mut n = 0;
-        while let Some(robot) = self.faults.rejoin_due(t, n) {
-            n += 1;
-            let incarnation = self.faults.incarnation(robot) + 1;
-            self.controllers[robot] = Brain::for_robot(&self.setup, robot, incarnation);
-            self.since[robot] = t;
-            self.faults.rejoin(&mut self.world, robot, t, incarnation);
-            obs.fault(self.faults.latest(), t, incarnation);
-        }
+        let Ok(_) = step::faults_due(&mut InProcess { sim: self, obs }, t);
     }
 
     pub fn world(&self) -> &World {
@@ -150,22 +139,13 @@ impl Sim {
             if self.world.robots()[i].failed {
                 continue;
             }
-            self.world.perceive(i, &mut self.slice);
-            (self.slice.radio_drop_rate, self.slice.radio_range) = (deg.drop_rate, deg.range);
+            step::slice(&self.world, i, &deg, &mut self.slice);
             obs.slice(&self.slice);
             let heard = self.ring.readable(t, deg.delay);
-            let rx = Receiver {
-                robot: i as u32,
-                position: self.slice.position.into(),
-                range: self.setup.profiles[i].comm_range,
-                since: self.since[i],
-            };
+            let rx = Receiver::of(&self.setup, i, self.slice.position, self.since[i]);
             receive(c.seed, &deg, &rx, heard, &mut self.inbox);
             let out = ctl.tick(&self.slice, &self.inbox);
-            // A late command (a real-time run replayed): the motors keep the last one.
-            if !self.faults.held(i, t) {
-                self.commands[i] = out.command;
-            }
+            step::take_command(&self.faults, i, t, &mut self.commands, out.command);
             if let Some(m) = out.message {
                 obs.radio(&m);
                 self.ring.push(m);
@@ -185,6 +165,46 @@ impl Sim {
     /// The result so far.
     pub fn result(&self) -> RunResult {
         run_result(&self.setup, &self.scenario, &self.world, self.faults.records())
+    }
+}
+
+/// The in-process runner's part of a step's faults: a kill is carried out
+/// at once, a restarted agent is there when it is due, and `obs` sees each.
+struct InProcess<'a, O> {
+    sim: &'a mut Sim,
+    obs: &'a mut O,
+}
+
+impl<O: StepObserver> FaultSteps for InProcess<'_, O> {
+    type Error = Infallible;
+
+    fn state(&mut self) -> (&mut Faults, &mut World) {
+        (&mut self.sim.faults, &mut self.sim.world)
+    }
+
+    fn stopped(&self) -> bool {
+        false
+    }
+
+    fn kill(&mut self, _: &Kill, _: u32) -> Result<bool, Infallible> {
+        Ok(true)
+    }
+
+    fn killed(&mut self, k: &Kill, t: u32, _: bool) -> Result<(), Infallible> {
+        let f = &self.sim.faults;
+        self.obs.fault(f.latest(), t, f.incarnation(k.robot));
+        Ok(())
+    }
+
+    fn restarted(&mut self, robot: usize, t: u32, want: u32) -> Result<Restart, Infallible> {
+        self.sim.controllers[robot] = Brain::for_robot(&self.sim.setup, robot, want);
+        self.sim.since[robot] = t;
+        Ok(Restart::Joined(want))
+    }
+
+    fn rejoined(&mut self, _: usize, t: u32, incarnation: u32) -> Result<(), Infallible> {
+        self.obs.fault(self.sim.faults.latest(), t, incarnation);
+        Ok(())
     }
 }
 

@@ -32,7 +32,6 @@ use fleet_core::text::count;
 use fleet_core::wire::{
     Command, EventKind, FailReason, FleetEvent, MAX_COMM_DELAY, Perception, RadioMsg, StepLatency, WorldState,
 };
-use glam::Vec2;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -376,12 +375,7 @@ impl<W: Write + Seek> Recording<W> {
                 if step != t {
                     continue;
                 }
-                let rx = Receiver {
-                    robot: i as u32,
-                    position: Vec2::from(position),
-                    range: self.setup.profiles[i].comm_range,
-                    since: self.since(i, t),
-                };
+                let rx = Receiver::of(&self.setup, i, position, self.since(i, t));
                 match fate(c.seed, &deg, &rx, m) {
                     Fate::Delivered => self.fates[0].push(i as u32),
                     Fate::Dropped => self.fates[1].push(i as u32),

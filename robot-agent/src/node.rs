@@ -71,7 +71,6 @@ use fleet_core::channels::{
 use fleet_core::config::{Degradation, Setup};
 use fleet_core::identity::{Roster, Verdict};
 use fleet_core::latency::now_ns;
-use fleet_core::profile::DeviceProfile;
 use fleet_core::wake::StepCount;
 use fleet_core::wire::{
     AgentRoster, Command, Hello, MAX_COMM_DELAY, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg,
@@ -419,10 +418,6 @@ impl<C: Control> Agent<C> {
         channels::termination_requested() && !self.stubborn()
     }
 
-    fn profile(&self) -> &DeviceProfile {
-        &self.setup.profiles[self.args.robot]
-    }
-
     /// One turn of the loop: wait for a tick (or the next check), answer
     /// every new slice, ask after the arena when idle. False: the agent ends.
     fn turn(&mut self) -> Result<bool> {
@@ -502,12 +497,7 @@ impl<C: Control> Agent<C> {
         // The radio's conditions come with the slice: the arena's, which
         // the live view may change while the run goes on.
         let deg = Degradation { drop_rate: p.radio_drop_rate, range: p.radio_range, delay: c.degradation.delay };
-        let rx = Receiver {
-            robot: self.args.robot as u32,
-            position: p.position.into(),
-            range: self.profile().comm_range,
-            since,
-        };
+        let rx = Receiver::of(&self.setup, self.args.robot, p.position, since);
         receive(c.seed, &deg, &rx, self.ring.readable(p.step, deg.delay), &mut self.inbox);
         let mut out = self.controller.tick(p, &self.inbox);
         let latency = self.args.latency;

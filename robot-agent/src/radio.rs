@@ -21,7 +21,7 @@
 //! a message is the robot it names is the receiving edge's to check, beside
 //! this one.
 
-use fleet_core::config::Degradation;
+use fleet_core::config::{Degradation, Setup};
 use fleet_core::seed::drop_draw;
 use fleet_core::wire::{MAX_COMM_DELAY, MAX_ROBOTS, RadioMsg};
 use glam::Vec2;
@@ -49,6 +49,17 @@ pub struct Receiver {
     pub position: Vec2,
     pub range: f32,
     pub since: u32,
+}
+
+impl Receiver {
+    /// Robot `robot` of the run `setup` describes, standing at `position`
+    /// (its slice's), its radio's range its device profile's, hearing what
+    /// was sent from step `since` on: how every runner and the recorder
+    /// name a receiver.
+    #[inline]
+    pub fn of(setup: &Setup, robot: usize, position: [f32; 2], since: u32) -> Receiver {
+        Receiver { robot: robot as u32, position: position.into(), range: setup.profiles[robot].comm_range, since }
+    }
 }
 
 /// The fate of `msg` at the receiver.

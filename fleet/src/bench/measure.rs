@@ -606,7 +606,7 @@ fn encodings(robots: usize, steps: u32) -> Result<Vec<EncodingFigure>> {
     while !sim.finished() {
         let step = sim.step_observed(&mut s).step;
         s.commands.extend(sim.commands().iter().filter(|c| c.step == step));
-        fleet_arena::node::fill_world_state(sim.world(), &mut state);
+        sim.world().fill_state(&mut state);
         s.worlds.push(*state);
     }
     let everyone: Vec<u32> = (0..robots as u32).collect();

@@ -22,7 +22,8 @@ use anyhow::{Context, Result, anyhow, bail, ensure};
 use clap::Args;
 use fleet_agent::brain::Brain;
 use fleet_agent::control::Control;
-use fleet_arena::outcome::scenario_of;
+use fleet_arena::outcome::{over, scenario_of};
+use fleet_arena::step;
 use fleet_arena::world::World;
 use fleet_core::latency::{Quantiles, now_ns};
 use fleet_core::wire::{AttractorSeen, Command, DepthImage, ObstacleSeen, Perception, RobotSeen};
@@ -262,8 +263,9 @@ fn run_in(dir: &crate::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) 
     let mut h = fleet_core::latency::histogram();
     let (mut bytes, mut slices) = (0u64, 0u64);
     let start = std::time::Instant::now();
-    while !world.completed() && world.step_count() < setup.config.max_steps {
+    while !over(&world, &setup.config) {
         let t0 = now_ns();
+        let radio = setup.config.degradation_at(world.step_count() + 1);
         for (i, s) in streams.iter_mut().enumerate() {
             if cameras[i] {
                 fleet_arena::depth::image(&world, i, &mut image);
@@ -273,7 +275,7 @@ fn run_in(dir: &crate::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) 
                 send(s, &b)?;
                 out = b;
             }
-            world.perceive(i, &mut p);
+            step::slice(&world, i, &radio, &mut p);
             out.clear();
             let b = postcard::to_extend(&Slice::of(&p), std::mem::take(&mut out)).map_err(|e| anyhow!("{e}"))?;
             send(s, &b)?;

@@ -163,7 +163,7 @@ fn encoding_the_bulk_channels_does_not_allocate() {
     while !sim.finished() {
         let step = sim.step_observed(&mut radio).step;
         commands.extend(sim.commands().iter().filter(|c| c.step == step));
-        fleet_arena::node::fill_world_state(sim.world(), &mut state);
+        sim.world().fill_state(&mut state);
         worlds.push(*state);
     }
     assert!(worlds.len() > 100 && !radio.0.is_empty(), "{} steps, {} radio messages", worlds.len(), radio.0.len());
