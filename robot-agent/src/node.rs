@@ -35,7 +35,7 @@
 //!
 //! ```no_run
 //! use clap::Parser;
-//! use fleet_agent::controller::{Control, Output};
+//! use fleet_agent::control::{Control, Output};
 //! use fleet_agent::node::{AgentArgs, main_with_controller};
 //! use fleet_core::wire::{Command, Perception, RadioMsg};
 //!
@@ -59,7 +59,8 @@
 //! }
 //! ```
 
-use crate::controller::{Brain, Control};
+use crate::brain::Brain;
+use crate::control::Control;
 use crate::radio::{RadioRing, Receiver, receive};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -70,7 +71,6 @@ use fleet_core::channels::{
 use fleet_core::config::{Degradation, Setup};
 use fleet_core::identity::{Roster, Verdict};
 use fleet_core::latency::now_ns;
-use fleet_core::profile::DeviceProfile;
 use fleet_core::wake::StepCount;
 use fleet_core::wire::{
     AgentRoster, Command, Hello, MAX_COMM_DELAY, MAX_ROBOTS, PROTOCOL_VERSION, Perception, RadioMsg,
@@ -304,7 +304,7 @@ pub fn run(args: AgentArgs) -> Result<()> {
 /// A controller is a plain value, ticked here as the loop ticks it:
 ///
 /// ```
-/// use fleet_agent::controller::{Control, Output};
+/// use fleet_agent::control::{Control, Output};
 /// use fleet_core::wire::{Command, Perception, RadioMsg, RobotState};
 ///
 /// /// Heads straight for home, whatever is in the way.
@@ -418,10 +418,6 @@ impl<C: Control> Agent<C> {
         channels::termination_requested() && !self.stubborn()
     }
 
-    fn profile(&self) -> &DeviceProfile {
-        &self.setup.profiles[self.args.robot]
-    }
-
     /// One turn of the loop: wait for a tick (or the next check), answer
     /// every new slice, ask after the arena when idle. False: the agent ends.
     fn turn(&mut self) -> Result<bool> {
@@ -505,12 +501,7 @@ impl<C: Control> Agent<C> {
         // The radio's conditions come with the slice: the arena's, which
         // the live view may change while the run goes on.
         let deg = Degradation { drop_rate: p.radio_drop_rate, range: p.radio_range, delay: c.degradation.delay };
-        let rx = Receiver {
-            robot: self.args.robot as u32,
-            position: p.position.into(),
-            range: self.profile().comm_range,
-            since,
-        };
+        let rx = Receiver::of(&self.setup, self.args.robot, p.position, since);
         receive(c.seed, &deg, &rx, self.ring.readable(p.step, deg.delay), &mut self.inbox);
         let mut out = self.controller.tick(p, &self.inbox);
         let latency = self.args.latency;
