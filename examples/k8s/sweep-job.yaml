@@ -5,8 +5,10 @@
 # `completions` leaves shards unrun, which `fleet report` then names and
 # fails on), all writing to one shared volume, each to its own records file.
 #
-#   # the image: built from a release build by examples/k8s/Containerfile
-#   docker build -f examples/k8s/Containerfile -t fleet:0.1.0 target/release
+#   # the image: the binary for older systems (glibc 2.28) on Debian 12,
+#   # built by podman or docker (examples/k8s/Containerfile says how)
+#   bash examples/k8s/image.sh fleet:0.1.0
+#   podman push fleet:0.1.0 REGISTRY/fleet:0.1.0   # and name it below
 #   kubectl apply -f examples/k8s/sweep-job.yaml
 #   # afterwards, on the volume: fleet report /results/paper
 apiVersion: batch/v1
@@ -23,7 +25,7 @@ spec:
       restartPolicy: OnFailure
       containers:
         - name: sweep
-          # The image of examples/k8s/Containerfile (pushed to a registry
+          # The image examples/k8s/image.sh builds (pushed to a registry
           # the cluster pulls from: name it here).
           image: fleet:0.1.0
           command: ["/usr/local/bin/fleet", "sweep", "--preset", "paper", "--out", "/results/paper", "--shard", "auto", "--jobs", "4"]

@@ -16,7 +16,12 @@
 # It reads, all settable at submission (sbatch --export=ALL,FLEET=...):
 #   FLEET  the fleet binary [default: fleet on PATH, else target/release/fleet
 #          under the folder sbatch was called from]; every task runs the same
-#          build (a shared path; examples/README.md says how to build one for old compute nodes)
+#          build (a shared path). A plain release build needs the build
+#          machine's glibc; for compute nodes with an older one (RHEL/Rocky 8:
+#          2.28, Ubuntu 20.04: 2.31), bash examples/old-glibc/build.sh builds
+#          one against glibc 2.28 and prints its path,
+#          target/old-glibc/x86_64-unknown-linux-gnu/release/fleet: submit
+#          with FLEET set to it (a copy on the shared file system)
 #   OUT    the sweep folder [default: results/paper]
 #   SLURM_CPUS_PER_TASK  runs at a time [default: 1, when --cpus-per-task
 #          is not given]
