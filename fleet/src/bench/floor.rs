@@ -308,13 +308,18 @@ pub(super) fn spawn_peer(
     if let Some((bytes, reads)) = payload {
         cmd.args(["--payload", &bytes.to_string(), "--payload-reads", reads.name()]);
     }
-    // It dies with the benchmark, however that ends.
-    // SAFETY: only prctl runs between fork and exec.
+    // It dies with the benchmark, however that ends; one forked just before
+    // the benchmark died (whose death signal was asked too late) exits at once.
+    let bench = std::process::id() as libc::pid_t;
+    // SAFETY: only prctl, getppid and _exit run between fork and exec.
     unsafe {
         use std::os::unix::process::CommandExt as _;
-        cmd.pre_exec(|| {
+        cmd.pre_exec(move || {
             if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong, 0, 0, 0) != 0 {
                 return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() != bench {
+                libc::_exit(1);
             }
             Ok(())
         });

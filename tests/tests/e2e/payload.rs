@@ -141,7 +141,7 @@ fn children(pid: u32) -> Vec<u32> {
 const LONG_BENCH: [&str; 7] = ["bench", "--only", "payload", "--payload-sizes", "64", "--floor-count", "50000000"];
 
 #[test]
-fn a_bench_ends_within_2_s_of_sigterm_and_a_killed_one_leaves_nothing_to_the_next_command() {
+fn a_bench_ends_within_2_s_of_sigterm_and_leaves_nothing() {
     let _alone = exclusive();
     let b = start(&LONG_BENCH, Duration::from_secs(60));
     let pid = b.pid();
@@ -159,28 +159,66 @@ fn a_bench_ends_within_2_s_of_sigterm_and_a_killed_one_leaves_nothing_to_the_nex
     assert_eq!(r.code, Some(130), "{}", r.stderr);
     assert!(peers.iter().all(|&p| !crate::harness::alive(p)), "a peer outlived the bench: {peers:?}");
     assert_eq!(bench_files(pid), Vec::<String>::new());
+}
 
-    // SIGKILL at moments spread over its start and its measurement.
-    for delay_ms in [150, 400, 700, 1000, 1500] {
+/// The payload benchmark's peers of benchmark `pid` (`fleet floor-peer --id
+/// payPID`), found by their command line: also one started after a look at
+/// the benchmark's children.
+fn payload_peers(pid: u32) -> Vec<u32> {
+    crate::harness::processes_whose("cmdline", &format!("\0floor-peer\0--id\0pay{pid}\0"))
+}
+
+/// The moments (ms after the start) at which the test below kills a bench:
+/// 10 drawn from ChaCha8 seeded with `seed`, over its start and its
+/// measurement (the peers start after about half a second).
+fn kill_moments(seed: u64) -> Vec<u64> {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
+    (0..10).map(|_| rng.random_range(0..2500)).collect()
+}
+
+#[test]
+fn kill_moments_are_the_seeds() {
+    assert_eq!(kill_moments(30), kill_moments(30));
+    assert_ne!(kill_moments(30), kill_moments(31));
+    assert!(kill_moments(30).iter().all(|&ms| ms < 2500));
+}
+
+/// SIGKILL at 10 random moments (seed FLEET_TEST_KILL_SEED, 30 unless set:
+/// the seed and the moments are printed, so a failure replays): no process
+/// lives on, and the next fleet command leaves none of its files.
+#[test]
+fn a_bench_killed_at_10_random_moments_leaves_no_process_and_no_file() {
+    let _alone = exclusive();
+    let seed = std::env::var("FLEET_TEST_KILL_SEED").map_or(30, |s| s.parse().expect("FLEET_TEST_KILL_SEED: a number"));
+    let moments = kill_moments(seed);
+    eprintln!("fleet bench killed at {moments:?} ms (FLEET_TEST_KILL_SEED={seed})");
+    for delay_ms in moments {
+        let at = format!("killed at {delay_ms} ms (FLEET_TEST_KILL_SEED={seed})");
         let b = start(&LONG_BENCH, Duration::from_secs(60));
         let pid = b.pid();
         std::thread::sleep(Duration::from_millis(delay_ms));
-        let peers = children(pid);
+        let mut peers = children(pid);
         crate::harness::signal(pid, "KILL");
         let _ = b.wait();
-        std::thread::sleep(Duration::from_millis(300));
-        assert!(
-            peers.iter().all(|&p| !crate::harness::alive(p)),
-            "killed at {delay_ms} ms: a peer lives on: {peers:?}"
-        );
+        // Every peer it started, also one forked in the instant before the kill.
+        peers.extend(payload_peers(pid));
+        let gone = crate::harness::eventually(Duration::from_secs(10), || {
+            peers.iter().all(|&p| !crate::harness::alive(p)) && payload_peers(pid).is_empty()
+        });
+        assert!(gone, "{at}: a peer lives on: {peers:?} {:?}", payload_peers(pid));
         // The next fleet command clears what it left.
         let id = fleet_id("after-bench");
         let r = fleet(
             &["run", "--fleet-id", &id, "--robots", "1", "--max-steps", "5", "--no-record"],
             Duration::from_secs(60),
         );
-        assert_eq!(r.code, Some(0), "{}", r.stderr);
+        assert_eq!(r.code, Some(0), "{at}: {}", r.stderr);
         assert_clean(&id);
-        assert_eq!(bench_files(pid), Vec::<String>::new(), "killed at {delay_ms} ms");
+        for own in [format!("bench{pid}"), format!("pay{pid}")] {
+            let files = fleet_core::isolation::files(&own);
+            assert!(files.is_empty(), "{at}: {own}'s files are left: {files:?}");
+        }
+        assert_eq!(bench_files(pid), Vec::<String>::new(), "{at}");
     }
 }

@@ -4,7 +4,8 @@
 //! world file replays from its recorded setup; files that cannot be
 //! replayed are refused, named; the perception slices a recording leaves
 //! out are derived from it, message for message those a recording with
-//! `--record-perception` holds.
+//! `--record-perception` holds; a replay SIGKILLed mid-way leaves no
+//! folder once the next fleet command has run.
 
 use crate::harness::{Dir, assert_clean, fleet, fleet_bin, fleet_id};
 use serde_json::Value;
@@ -355,4 +356,59 @@ fn perception_derived_from_a_recording_is_the_recorded_perception_message_for_me
     }
     let (code, _, err) = replay(&plain, &["--out", "x.mcap"]);
     assert_eq!(code, Some(2), "--out wants --perception: {err}");
+}
+
+/// The replay scratch folders of process `pid` (`fleet.replayPID.XXXXXX`
+/// in the temporary folder).
+fn replay_folders(pid: u32) -> Vec<std::path::PathBuf> {
+    let prefix = format!("fleet.replay{pid}.");
+    let mut found: Vec<_> = std::fs::read_dir(std::env::temp_dir())
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_str().is_some_and(|n| n.starts_with(&prefix)))
+        .map(|e| e.path())
+        .collect();
+    found.sort();
+    found
+}
+
+/// A `fleet replay` SIGKILLed while it writes its own recording leaves its
+/// folder (nothing of it can run then), which the next fleet command
+/// removes: a `fleet run`, and another `fleet replay`.
+#[test]
+fn a_killed_replay_leaves_no_folder_once_the_next_fleet_command_has_run() {
+    let dir = Dir::new("replay-killed");
+    let file = dir.path("long.mcap");
+    // Long enough that its replay records for seconds.
+    let r = fleet(
+        &["sim", "--robots", "5", "--work", "7", "--max-steps", "8000", "--record", file.to_str().unwrap()],
+        WATCHDOG,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let next_run = fleet_id("after-replay");
+    let next_commands: [Vec<&str>; 2] = [
+        vec!["run", "--fleet-id", &next_run, "--robots", "1", "--max-steps", "5", "--no-record"],
+        vec!["replay", file.to_str().unwrap()],
+    ];
+    for next in next_commands {
+        let replaying = crate::harness::start(&["replay", file.to_str().unwrap()], WATCHDOG);
+        let pid = replaying.pid();
+        // Mid-way: its folder made and its recording begun.
+        let begun = crate::harness::eventually(Duration::from_secs(60), || {
+            replay_folders(pid).iter().any(|d| {
+                std::fs::read_dir(d).into_iter().flatten().flatten().any(|f| f.metadata().is_ok_and(|m| m.len() > 0))
+            })
+        });
+        assert!(begun, "the replay made no folder with a recording in it within 60 s");
+        crate::harness::signal(pid, "KILL");
+        let killed = replaying.wait();
+        assert_eq!(killed.code, None, "the replay ended before it was killed: {}", killed.stdout);
+        assert_eq!(replay_folders(pid).len(), 1, "the killed replay's folder is there until the next command");
+        let r = fleet(&next, WATCHDOG);
+        assert_eq!(r.code, Some(0), "{next:?}: {}\n{}", r.stdout, r.stderr);
+        assert_eq!(replay_folders(pid), Vec::<std::path::PathBuf>::new(), "after {next:?}");
+        let files = fleet_core::isolation::files(&format!("replay{pid}"));
+        assert!(files.is_empty(), "after {next:?}: replay{pid}'s files are left: {files:?}");
+    }
+    assert_clean(&next_run);
 }
