@@ -30,7 +30,7 @@ objdump -T "$BIN" >"$WORK/symbols"
 highest=$(grep -o 'GLIBC_[0-9][0-9.]*' "$WORK/symbols" | sed 's/^GLIBC_//' | sort -u -V | tail -n 1)
 [ -n "$highest" ] || fail "objdump -T $BIN lists no GLIBC_ symbol version"
 if [ "$(printf '%s\n%s\n' "$highest" "$MAX" | sort -V | tail -n 1)" != "$MAX" ]; then
-    fail "$BIN needs glibc $highest (above $MAX), for: $(grep -F "GLIBC_$highest " "$WORK/symbols" | awk '{print $NF}' | sort -u | tr '\n' ' ')"
+    fail "$BIN needs glibc $highest (above $MAX), for: $(grep -F "(GLIBC_$highest)" "$WORK/symbols" | awk '{print $NF}' | sort -u | tr '\n' ' ')"
 fi
 echo "check.sh: $BIN needs glibc $highest at most (limit $MAX)"
 
@@ -65,7 +65,7 @@ echo "check.sh: fleet run of 3 robots: $steps steps, digest $digest, as fleet si
 
 # 4. Nothing left: no process of the fleet, no segment, socket or claim.
 left=$(grep -l -a -e "--fleet-id" /proc/[0-9]*/cmdline 2>/dev/null | while read -r f; do
-    tr '\0' ' ' <"$f" | grep -q -e "--fleet-id $ID " && echo "${f%/cmdline}"
+    tr '\0' ' ' 2>/dev/null <"$f" | grep -q -e "--fleet-id $ID " && echo "${f%/cmdline}"
 done || true)
 [ -z "$left" ] || fail "fleet $ID left processes: $left"
 files=$({ find /dev/shm /tmp/iceoryx2 -name "*fleet.$ID.*" -o -name "$ID.lock"; find /tmp -maxdepth 1 -name "fleet.$ID.*"; } 2>/dev/null || true)

@@ -198,9 +198,17 @@ pub(super) fn time_link(link: &mut impl Link, count: u32, answer: impl Fn(u64) -
         }
     }
     while link.pong(Duration::from_millis(20))?.is_some() {}
+    let stale = answer(1);
     timed(count, |t0| {
         link.ping(t0)?;
-        let back = link.pong(Duration::from_secs(10))?.ok_or_else(|| anyhow!("the floor peer went silent"))?;
+        let back = loop {
+            let back = link.pong(Duration::from_secs(10))?.ok_or_else(|| anyhow!("the floor peer went silent"))?;
+            // A warm-up ping's answer later than the drain waited (a loaded
+            // machine) is not this ping's: wait on for this one's.
+            if back != stale || answer(t0) == stale {
+                break back;
+            }
+        };
         if back != answer(t0) {
             bail!("the floor peer answered {back}, not {}", answer(t0));
         }
