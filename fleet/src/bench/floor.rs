@@ -198,9 +198,17 @@ pub(super) fn time_link(link: &mut impl Link, count: u32, answer: impl Fn(u64) -
         }
     }
     while link.pong(Duration::from_millis(20))?.is_some() {}
+    let stale = answer(1);
     timed(count, |t0| {
         link.ping(t0)?;
-        let back = link.pong(Duration::from_secs(10))?.ok_or_else(|| anyhow!("the floor peer went silent"))?;
+        let back = loop {
+            let back = link.pong(Duration::from_secs(10))?.ok_or_else(|| anyhow!("the floor peer went silent"))?;
+            // A warm-up ping's answer later than the drain waited (a loaded
+            // machine) is not this ping's: wait on for this one's.
+            if back != stale || answer(t0) == stale {
+                break back;
+            }
+        };
         if back != answer(t0) {
             bail!("the floor peer answered {back}, not {}", answer(t0));
         }
@@ -308,13 +316,18 @@ pub(super) fn spawn_peer(
     if let Some((bytes, reads)) = payload {
         cmd.args(["--payload", &bytes.to_string(), "--payload-reads", reads.name()]);
     }
-    // It dies with the benchmark, however that ends.
-    // SAFETY: only prctl runs between fork and exec.
+    // It dies with the benchmark, however that ends; one forked just before
+    // the benchmark died (whose death signal was asked too late) exits at once.
+    let bench = std::process::id() as libc::pid_t;
+    // SAFETY: only prctl, getppid and _exit run between fork and exec.
     unsafe {
         use std::os::unix::process::CommandExt as _;
-        cmd.pre_exec(|| {
+        cmd.pre_exec(move || {
             if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong, 0, 0, 0) != 0 {
                 return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() != bench {
+                libc::_exit(1);
             }
             Ok(())
         });
