@@ -667,8 +667,8 @@ fn worlds(bytes: &[u8]) -> Vec<Vec<Robot>> {
             robots
                 .iter()
                 .map(|r| Robot {
-                    x: r["position"][0].as_f64().unwrap(),
-                    y: r["position"][1].as_f64().unwrap(),
+                    x: r["x"].as_f64().unwrap(),
+                    y: r["y"].as_f64().unwrap(),
                     state: r["state"].as_str().unwrap().to_string(),
                     failed: r["failed"] == true,
                 })
