@@ -179,7 +179,7 @@ impl Roster {
     /// launcher's side ([`Roster::is_launcher_side`]): what only the arena
     /// (or the monitor) publishes is taken from it alone. The verdict is
     /// kept like any other: a sample costs a lookup.
-    pub fn from_launcher_side(&mut self, id: u128, pid: u32) -> bool {
+    pub fn is_launcher_side_publisher(&mut self, id: u128, pid: u32) -> bool {
         let speaker = match self.find(id) {
             Some(k) => self.table[k].speaker,
             None => {
@@ -344,11 +344,11 @@ mod tests {
         let agent = Agent::start();
         let (pid, _) = agent.ids();
         let mut roster = Roster::new(1, std::process::id());
-        assert!(roster.from_launcher_side(21, std::process::id()));
-        assert!(roster.from_launcher_side(21, 0), "the verdict is kept per publisher");
-        assert!(!roster.from_launcher_side(22, pid), "an agent leads a session of its own");
+        assert!(roster.is_launcher_side_publisher(21, std::process::id()));
+        assert!(roster.is_launcher_side_publisher(21, 0), "the verdict is kept per publisher");
+        assert!(!roster.is_launcher_side_publisher(22, pid), "an agent leads a session of its own");
         roster.started(0, 0, pid);
-        assert!(!roster.from_launcher_side(23, pid), "nor once it is a robot's agent");
+        assert!(!roster.is_launcher_side_publisher(23, pid), "nor once it is a robot's agent");
         assert_eq!(roster.check(23, pid, 0, None), Verdict::Accept);
         assert_eq!(
             roster.check(21, std::process::id(), 0, None),

@@ -343,7 +343,7 @@ impl Ports {
             origins.roster(s.header().publisher_id(), s.payload());
         }
         while let Some(s) = self.world_in.receive().map_err(channels::failed("receive a world state"))? {
-            if origins.from_arena(s.header().publisher_id(), "world state") {
+            if origins.arena_sent(s.header().publisher_id(), "world state") {
                 worlds.push(*s.payload());
             }
         }
@@ -352,7 +352,7 @@ impl Ports {
         }
         let mut got = worlds.len();
         while let Some(s) = self.events_in.receive().map_err(channels::failed("receive an event"))? {
-            if !origins.from_arena(s.header().publisher_id(), "fleet event") {
+            if !origins.arena_sent(s.header().publisher_id(), "fleet event") {
                 continue;
             }
             rec.event(s.payload())?;
@@ -363,7 +363,7 @@ impl Ports {
         }
         for sub in &self.slices_in {
             while let Some(s) = sub.receive().map_err(channels::failed("receive a slice"))? {
-                if !origins.from_arena(s.header().publisher_id(), "perception slice") {
+                if !origins.arena_sent(s.header().publisher_id(), "perception slice") {
                     continue;
                 }
                 rec.perception(s.payload())?;
@@ -374,14 +374,14 @@ impl Ports {
             // A sender that is no robot is the radio's to refuse, and the
             // recording's to say (`Recording::radio`).
             let sender = s.payload().sender;
-            if (sender as usize) < robots && !origins.from_agent(s.header().publisher_id(), sender, "radio message") {
+            if (sender as usize) < robots && !origins.agent_sent(s.header().publisher_id(), sender, "radio message") {
                 continue;
             }
             rec.radio(s.payload())?;
             got += 1;
         }
         while let Some(s) = self.commands_in.receive().map_err(channels::failed("receive a command"))? {
-            if !origins.from_agent(s.header().publisher_id(), s.payload().robot, "command") {
+            if !origins.agent_sent(s.header().publisher_id(), s.payload().robot, "command") {
                 continue;
             }
             rec.command(s.payload())?;
@@ -389,7 +389,7 @@ impl Ports {
         }
         if let Some(sub) = &self.latency_in {
             while let Some(s) = sub.receive().map_err(channels::failed("receive latency samples"))? {
-                if !origins.from_arena(s.header().publisher_id(), "latency sample") {
+                if !origins.arena_sent(s.header().publisher_id(), "latency sample") {
                     continue;
                 }
                 rec.latency(s.payload())?;

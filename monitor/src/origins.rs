@@ -36,16 +36,16 @@ impl Origins {
 
     /// A roster sample: taken if the arena published it.
     pub fn roster(&mut self, id: UniquePublisherId, roster: &AgentRoster) {
-        if self.from_arena(id, "roster") {
+        if self.arena_sent(id, "roster") {
             self.roster.take(roster);
         }
     }
 
     /// Whether a sample of `what` from publisher `id` is the arena's (the
-    /// launcher's side: [`Roster::from_launcher_side`]).
-    pub fn from_arena(&mut self, id: UniquePublisherId, what: &str) -> bool {
+    /// launcher's side: [`Roster::is_launcher_side_publisher`]).
+    pub fn arena_sent(&mut self, id: UniquePublisherId, what: &str) -> bool {
         let pid = channels::publisher_pid(id);
-        if self.roster.from_launcher_side(id.value(), pid) {
+        if self.roster.is_launcher_side_publisher(id.value(), pid) {
             return true;
         }
         self.foreign += 1;
@@ -60,7 +60,7 @@ impl Origins {
     /// Whether a sample of `what` in `robot`'s name from publisher `id` is
     /// from that robot's agent in charge. A replaced agent's late samples
     /// are dropped without a word, as the arena drops them.
-    pub fn from_agent(&mut self, id: UniquePublisherId, robot: u32, what: &str) -> bool {
+    pub fn agent_sent(&mut self, id: UniquePublisherId, robot: u32, what: &str) -> bool {
         match self.roster.check(id.value(), channels::publisher_pid(id), robot, None) {
             Verdict::Accept => true,
             Verdict::Drop => false,

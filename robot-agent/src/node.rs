@@ -460,7 +460,7 @@ impl<C: Control> Agent<C> {
         while let Some(sample) = self.ports.slices.receive().map_err(channels::failed("receive a slice"))? {
             let t_received = if self.args.latency { now_ns() } else { 0 };
             let p = sample.payload();
-            if p.step <= self.last_step || !self.senders.from_arena(sample.header().publisher_id()) {
+            if p.step <= self.last_step || !self.senders.arena_sent(sample.header().publisher_id()) {
                 continue;
             }
             if !self.seen_slice {
@@ -637,9 +637,9 @@ impl Senders {
     /// Whether a slice from publisher `id` is the arena's: another process
     /// of the fleet's user can make a port on this robot's slices too, and
     /// one slice far ahead would make the agent deaf to the arena's.
-    fn from_arena(&mut self, id: iceoryx2::identifiers::UniquePublisherId) -> bool {
+    fn arena_sent(&mut self, id: iceoryx2::identifiers::UniquePublisherId) -> bool {
         let pid = channels::publisher_pid(id);
-        if !self.known || self.roster.from_launcher_side(id.value(), pid) {
+        if !self.known || self.roster.is_launcher_side_publisher(id.value(), pid) {
             return true;
         }
         if self.named < 8 && !self.strangers.contains(&id.value()) {

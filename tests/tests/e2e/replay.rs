@@ -290,16 +290,31 @@ fn perception_derived_from_a_recording_is_the_recorded_perception_message_for_me
     let faults =
         ["--robots", "3", "--work", "2", "--comm", "goal", "--drop-rate", "0.2", "--kill", "1@30", "--restart"];
     let (plain, full) = (dir.path("plain.mcap"), dir.path("full.mcap"));
-    for (file, extra, name) in [(&plain, &[][..], "derive-plain"), (&full, &["--record-perception"][..], "derive-full")]
-    {
-        let id = fleet_id(name);
-        let mut args = vec!["run", "--json", "--fleet-id", &id, "--record", file.to_str().unwrap()];
-        args.extend_from_slice(&faults);
-        args.extend_from_slice(extra);
-        let v = fleet(&args, WATCHDOG).json();
-        assert_clean(&id);
-        assert_eq!(v["recording"]["gaps"], 0, "{v}");
+    // The two must be the same run. A command that misses the step's
+    // deadline (a loaded machine) is held and the runs part: such a pair
+    // says nothing about deriving, and is made again (at most twice more).
+    let mut reports = Vec::new();
+    for attempt in 0..3 {
+        reports.clear();
+        for (file, extra, name) in
+            [(&plain, &[][..], "derive-plain"), (&full, &["--record-perception"][..], "derive-full")]
+        {
+            let id = fleet_id(&format!("{name}-{attempt}"));
+            let mut args = vec!["run", "--json", "--fleet-id", &id, "--record", file.to_str().unwrap()];
+            args.extend_from_slice(&faults);
+            args.extend_from_slice(extra);
+            let v = fleet(&args, WATCHDOG).json();
+            assert_clean(&id);
+            assert_eq!(v["recording"]["gaps"], 0, "{v}");
+            reports.push(v);
+        }
+        let held = |v: &serde_json::Value| v["missed_deadlines"].as_u64().unwrap_or(0) > 0;
+        if reports[0]["digest"] == reports[1]["digest"] || !reports.iter().any(held) {
+            break;
+        }
+        eprintln!("attempt {attempt}: a deadline was missed and the runs parted; again");
     }
+    assert_eq!(reports[0]["digest"], reports[1]["digest"], "the same run twice: {} {}", reports[0], reports[1]);
     let summary = mcap::Summary::read(&std::fs::read(&plain).unwrap()).unwrap().unwrap();
     assert!(summary.channels.values().all(|c| c.topic != "/perception"), "no /perception channel by default");
     assert!(std::fs::metadata(&plain).unwrap().len() < std::fs::metadata(&full).unwrap().len());
