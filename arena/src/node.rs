@@ -384,7 +384,7 @@ impl ArenaPorts {
         let id = s.header().publisher_id();
         match inputs.roster.check(id.value(), channels::publisher_pid(id), robot, incarnation) {
             Verdict::Accept => Ok(true),
-            Verdict::Drop => Ok(false),
+            Verdict::Drop | Verdict::Untold => Ok(false),
             Verdict::Foreign { pid, agent_of, first } => {
                 if first && inputs.foreign_named < FOREIGN_NAMED {
                     inputs.foreign_named += 1;

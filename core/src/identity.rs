@@ -47,8 +47,12 @@ pub enum Speaker {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Verdict {
     Accept,
-    /// Late, or not yet known: dropped without a word.
+    /// Late: dropped without a word.
     Drop,
+    /// From a session the launcher started that no roster taken so far
+    /// names: an agent starting. Dropped without a word, unless a roster
+    /// waiting to be read names it (read it, and ask again).
+    Untold,
     /// Dropped and counted; `first`: the first such sample of its
     /// publisher, to be named (process `pid`; `agent_of`: the robot whose
     /// agent sent it, if it is one).
@@ -163,7 +167,8 @@ impl Roster {
             Speaker::Agent { robot: r, incarnation: k } if r == robot && incarnation.is_none_or(|i| i == k) => {
                 return Verdict::Accept;
             }
-            Speaker::Former | Speaker::Unknown => return Verdict::Drop,
+            Speaker::Former => return Verdict::Drop,
+            Speaker::Unknown => return Verdict::Untold,
             Speaker::Agent { robot: r, .. } => Some(r),
             Speaker::Foreign | Speaker::Launcher => None,
         };

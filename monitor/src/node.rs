@@ -322,6 +322,30 @@ impl Ports {
         Ok(())
     }
 
+    fn take_roster(&self, origins: &mut Origins) -> Result<()> {
+        while let Some(s) = self.roster_in.receive().map_err(channels::failed("receive the roster"))? {
+            origins.roster(s.header().publisher_id(), s.payload());
+        }
+        Ok(())
+    }
+
+    /// [`Origins::agent_sent`], with the roster taken again for an agent
+    /// starting: the arena publishes the roster that names it before that
+    /// agent can send anything, but it may have come after this round's look.
+    fn agent_sent(
+        &self,
+        origins: &mut Origins,
+        id: iceoryx2::identifiers::UniquePublisherId,
+        robot: u32,
+        what: &str,
+    ) -> Result<bool> {
+        if let Some(ok) = origins.agent_sent(id, robot, what) {
+            return Ok(ok);
+        }
+        self.take_roster(origins)?;
+        Ok(origins.agent_sent(id, robot, what).unwrap_or(false))
+    }
+
     /// Take everything that has arrived and feed it in step order: the
     /// world states first (into `worlds`), then everything else, which then
     /// holds every message published before those world states, then the
@@ -339,9 +363,7 @@ impl Ports {
     ) -> Result<usize> {
         worlds.clear();
         let robots = self.slices_in.len();
-        while let Some(s) = self.roster_in.receive().map_err(channels::failed("receive the roster"))? {
-            origins.roster(s.header().publisher_id(), s.payload());
-        }
+        self.take_roster(origins)?;
         while let Some(s) = self.world_in.receive().map_err(channels::failed("receive a world state"))? {
             if origins.arena_sent(s.header().publisher_id(), "world state") {
                 worlds.push(*s.payload());
@@ -374,14 +396,16 @@ impl Ports {
             // A sender that is no robot is the radio's to refuse, and the
             // recording's to say (`Recording::radio`).
             let sender = s.payload().sender;
-            if (sender as usize) < robots && !origins.agent_sent(s.header().publisher_id(), sender, "radio message") {
+            if (sender as usize) < robots
+                && !self.agent_sent(origins, s.header().publisher_id(), sender, "radio message")?
+            {
                 continue;
             }
             rec.radio(s.payload())?;
             got += 1;
         }
         while let Some(s) = self.commands_in.receive().map_err(channels::failed("receive a command"))? {
-            if !origins.agent_sent(s.header().publisher_id(), s.payload().robot, "command") {
+            if !self.agent_sent(origins, s.header().publisher_id(), s.payload().robot, "command")? {
                 continue;
             }
             rec.command(s.payload())?;

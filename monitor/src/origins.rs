@@ -59,11 +59,14 @@ impl Origins {
 
     /// Whether a sample of `what` in `robot`'s name from publisher `id` is
     /// from that robot's agent in charge. A replaced agent's late samples
-    /// are dropped without a word, as the arena drops them.
-    pub fn agent_sent(&mut self, id: UniquePublisherId, robot: u32, what: &str) -> bool {
-        match self.roster.check(id.value(), channels::publisher_pid(id), robot, None) {
+    /// are dropped without a word, as the arena drops them. None: from an
+    /// agent starting that no roster taken so far names (the roster that
+    /// does may be waiting: take it, and ask again).
+    pub fn agent_sent(&mut self, id: UniquePublisherId, robot: u32, what: &str) -> Option<bool> {
+        Some(match self.roster.check(id.value(), channels::publisher_pid(id), robot, None) {
             Verdict::Accept => true,
             Verdict::Drop => false,
+            Verdict::Untold => return None,
             Verdict::Foreign { pid, agent_of, first } => {
                 self.foreign += 1;
                 if first {
@@ -71,7 +74,7 @@ impl Origins {
                 }
                 false
             }
-        }
+        })
     }
 
     fn name(&mut self, pid: u32, what: &str, robot: Option<(u32, Option<u32>)>) {

@@ -550,7 +550,17 @@ impl<C: Control> Agent<C> {
         while let Some(m) = self.ports.radio_in.receive().map_err(channels::failed("receive on the radio"))? {
             let msg = *m.payload();
             let id = m.header().publisher_id();
-            if self.senders.trusts(id.value(), channels::publisher_pid(id), msg.sender) {
+            let pid = channels::publisher_pid(id);
+            let trusted = match self.senders.trusts(id.value(), pid, msg.sender) {
+                Some(ok) => ok,
+                // A new agent whose roster has come after this look began:
+                // the arena publishes it before that agent can send.
+                None => {
+                    self.take_roster()?;
+                    self.senders.trusts(id.value(), pid, msg.sender).unwrap_or(false)
+                }
+            };
+            if trusted {
                 let _ = self.ring.accept(msg, robots, next, delay);
             }
         }
@@ -653,13 +663,17 @@ impl Senders {
         false
     }
 
-    fn trusts(&mut self, id: u128, pid: u32, sender: u32) -> bool {
+    /// Whether a radio message in `sender`'s name from publisher `id`
+    /// (process `pid`) is heard; None: from an agent starting that the
+    /// roster taken so far does not name.
+    fn trusts(&mut self, id: u128, pid: u32, sender: u32) -> Option<bool> {
         if !self.known {
-            return true;
+            return Some(true);
         }
-        match self.roster.check(id, pid, sender, None) {
+        Some(match self.roster.check(id, pid, sender, None) {
             Verdict::Accept => true,
             Verdict::Drop => false,
+            Verdict::Untold => return None,
             Verdict::Foreign { pid, first, .. } => {
                 if first && self.named < 8 {
                     self.named += 1;
@@ -670,7 +684,7 @@ impl Senders {
                 }
                 false
             }
-        }
+        })
     }
 }
 
