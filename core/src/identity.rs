@@ -156,13 +156,7 @@ impl Roster {
     /// The verdict on a sample in `robot`'s name (a `Hello` also names its
     /// `incarnation`) from publisher `id`, made by process `pid`.
     pub fn check(&mut self, id: u128, pid: u32, robot: u32, incarnation: Option<u32>) -> Verdict {
-        let (speaker, slot) = match self.find(id) {
-            Some(k) => (self.table[k].speaker, Some(k)),
-            None => {
-                let (speaker, session) = self.judge(pid);
-                (speaker, self.remember(id, session, speaker))
-            }
-        };
+        let (speaker, slot) = self.lookup(id, pid);
         let agent_of = match speaker {
             Speaker::Agent { robot: r, incarnation: k } if r == robot && incarnation.is_none_or(|i| i == k) => {
                 return Verdict::Accept;
@@ -172,28 +166,45 @@ impl Roster {
             Speaker::Agent { robot: r, .. } => Some(r),
             Speaker::Foreign | Speaker::Launcher => None,
         };
+        self.foreign_sample(pid, agent_of, slot)
+    }
+
+    /// The verdict on a sample of what only the launcher's side (the
+    /// arena, the monitor) publishes, from publisher `id` made by process
+    /// `pid`: accepted from that side alone ([`Roster::is_launcher_side`]),
+    /// kept like any other verdict, and a stranger's first sample is
+    /// `first` once, as in [`Roster::check`].
+    pub fn check_fleet(&mut self, id: u128, pid: u32) -> Verdict {
+        let (speaker, slot) = self.lookup(id, pid);
+        let agent_of = match speaker {
+            Speaker::Launcher => return Verdict::Accept,
+            Speaker::Former => return Verdict::Drop,
+            Speaker::Agent { robot, .. } => Some(robot),
+            Speaker::Unknown | Speaker::Foreign => None,
+        };
+        self.foreign_sample(pid, agent_of, slot)
+    }
+
+    /// The kept verdict on publisher `id`, or one made now (and kept,
+    /// unless it is to be made again).
+    fn lookup(&mut self, id: u128, pid: u32) -> (Speaker, Option<usize>) {
+        match self.find(id) {
+            Some(k) => (self.table[k].speaker, Some(k)),
+            None => {
+                let (speaker, session) = self.judge(pid);
+                (speaker, self.remember(id, session, speaker))
+            }
+        }
+    }
+
+    /// Count a foreign sample; `first` the first time for its publisher.
+    fn foreign_sample(&mut self, pid: u32, agent_of: Option<u32>, slot: Option<usize>) -> Verdict {
         self.foreign += 1;
         let first = match slot {
             Some(k) => !std::mem::replace(&mut self.table[k].named, true),
             None => true,
         };
         Verdict::Foreign { pid, agent_of, first }
-    }
-
-    /// Whether publisher `id`, made by process `pid`, is on the
-    /// launcher's side ([`Roster::is_launcher_side`]): what only the arena
-    /// (or the monitor) publishes is taken from it alone. The verdict is
-    /// kept like any other: a sample costs a lookup.
-    pub fn is_launcher_side_publisher(&mut self, id: u128, pid: u32) -> bool {
-        let speaker = match self.find(id) {
-            Some(k) => self.table[k].speaker,
-            None => {
-                let (speaker, session) = self.judge(pid);
-                self.remember(id, session, speaker);
-                speaker
-            }
-        };
-        speaker == Speaker::Launcher
     }
 
     /// What process `pid` is, and its session.
@@ -349,11 +360,19 @@ mod tests {
         let agent = Agent::start();
         let (pid, _) = agent.ids();
         let mut roster = Roster::new(1, std::process::id());
-        assert!(roster.is_launcher_side_publisher(21, std::process::id()));
-        assert!(roster.is_launcher_side_publisher(21, 0), "the verdict is kept per publisher");
-        assert!(!roster.is_launcher_side_publisher(22, pid), "an agent leads a session of its own");
+        assert_eq!(roster.check_fleet(21, std::process::id()), Verdict::Accept);
+        assert_eq!(roster.check_fleet(21, 0), Verdict::Accept, "the verdict is kept per publisher");
+        let stranger = Verdict::Foreign { pid, agent_of: None, first: true };
+        assert_eq!(roster.check_fleet(22, pid), stranger, "an agent leads a session of its own");
+        // Not yet told: an agent starting, judged again at its next sample.
         roster.started(0, 0, pid);
-        assert!(!roster.is_launcher_side_publisher(23, pid), "nor once it is a robot's agent");
+        assert_eq!(
+            roster.check_fleet(23, pid),
+            Verdict::Foreign { pid, agent_of: Some(0), first: true },
+            "nor its agent"
+        );
+        let again = Verdict::Foreign { pid, agent_of: Some(0), first: false };
+        assert_eq!(roster.check_fleet(23, pid), again, "named once");
         assert_eq!(roster.check(23, pid, 0, None), Verdict::Accept);
         assert_eq!(
             roster.check(21, std::process::id(), 0, None),

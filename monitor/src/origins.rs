@@ -20,18 +20,13 @@ const NAMED: u32 = 8;
 
 pub struct Origins {
     roster: Roster,
-    /// The last strangers in the arena's place, named already.
-    strangers: [u128; 8],
-    next: usize,
     named: u32,
-    /// Samples dropped: from neither the arena nor the robot's agent.
-    pub foreign: u64,
 }
 
 impl Origins {
     /// For a fleet of `robots`, started by process `launcher`.
     pub fn new(robots: usize, launcher: u32) -> Origins {
-        Origins { roster: Roster::new(robots, launcher), strangers: [0; 8], next: 0, named: 0, foreign: 0 }
+        Origins { roster: Roster::new(robots, launcher), named: 0 }
     }
 
     /// A roster sample: taken if the arena published it.
@@ -42,19 +37,16 @@ impl Origins {
     }
 
     /// Whether a sample of `what` from publisher `id` is the arena's (the
-    /// launcher's side: [`Roster::is_launcher_side_publisher`]).
+    /// launcher's side: [`Roster::check_fleet`]).
     pub fn arena_sent(&mut self, id: UniquePublisherId, what: &str) -> bool {
-        let pid = channels::publisher_pid(id);
-        if self.roster.is_launcher_side_publisher(id.value(), pid) {
-            return true;
+        match self.roster.check_fleet(id.value(), channels::publisher_pid(id)) {
+            Verdict::Accept => true,
+            Verdict::Foreign { pid, first: true, .. } => {
+                self.name(pid, what, None);
+                false
+            }
+            _ => false,
         }
-        self.foreign += 1;
-        if self.strangers.iter().all(|&k| k != id.value()) {
-            self.strangers[self.next] = id.value();
-            self.next = (self.next + 1) % self.strangers.len();
-            self.name(pid, what, None);
-        }
-        false
     }
 
     /// Whether a sample of `what` in `robot`'s name from publisher `id` is
@@ -68,7 +60,6 @@ impl Origins {
             Verdict::Drop => false,
             Verdict::Untold => return None,
             Verdict::Foreign { pid, agent_of, first } => {
-                self.foreign += 1;
                 if first {
                     self.name(pid, what, Some((robot, agent_of)));
                 }

@@ -624,8 +624,6 @@ struct Senders {
     robot: usize,
     known: bool,
     named: u32,
-    /// Strangers named in the arena's place.
-    strangers: [u128; 8],
 }
 
 impl Senders {
@@ -634,7 +632,7 @@ impl Senders {
         let launcher = fleet_core::process::lineage(std::process::id())
             .and_then(|me| fleet_core::process::lineage(me.session))
             .map_or(0, |leader| leader.parent);
-        Senders { roster: Roster::new(robots, launcher), robot, known: false, named: 0, strangers: [0; 8] }
+        Senders { roster: Roster::new(robots, launcher), robot, known: false, named: 0 }
     }
 
     fn take(&mut self, from: u32, roster: &AgentRoster) {
@@ -648,12 +646,16 @@ impl Senders {
     /// of the fleet's user can make a port on this robot's slices too, and
     /// one slice far ahead would make the agent deaf to the arena's.
     fn arena_sent(&mut self, id: iceoryx2::identifiers::UniquePublisherId) -> bool {
-        let pid = channels::publisher_pid(id);
-        if !self.known || self.roster.is_launcher_side_publisher(id.value(), pid) {
+        if !self.known {
             return true;
         }
-        if self.named < 8 && !self.strangers.contains(&id.value()) {
-            self.strangers[self.named as usize] = id.value();
+        let verdict = self.roster.check_fleet(id.value(), channels::publisher_pid(id));
+        if verdict == Verdict::Accept {
+            return true;
+        }
+        if let Verdict::Foreign { pid, first: true, .. } = verdict
+            && self.named < 8
+        {
             self.named += 1;
             eprintln!(
                 "robot-agent {}: process {pid} sent a perception slice in the arena's place; it and the rest from that publisher are dropped",
