@@ -249,7 +249,9 @@ impl ArenaPorts {
             .collect();
         for p in publishers {
             if let Err(e) = p.update_connections() {
-                eprintln!("arena: a publisher could not connect to all its subscribers before the first step: {e:?}");
+                fleet_core::say!(
+                    "arena: a publisher could not connect to all its subscribers before the first step: {e:?}"
+                );
             }
         }
     }
@@ -325,7 +327,7 @@ impl ArenaPorts {
                 continue;
             }
             if h.protocol != PROTOCOL_VERSION {
-                eprintln!(
+                fleet_core::say!(
                     "arena: robot {i}'s agent speaks protocol {}, this arena {PROTOCOL_VERSION}; ignored",
                     h.protocol
                 );
@@ -392,7 +394,7 @@ impl ArenaPorts {
                         Some(j) => format!("robot {j}'s agent (process {pid})"),
                         None => format!("process {pid}, no agent of this fleet,"),
                     };
-                    eprintln!(
+                    fleet_core::say!(
                         "arena: {who} sent a {} in robot {robot}'s name; it and the rest from that publisher are dropped",
                         port.name()
                     );
@@ -637,8 +639,8 @@ impl Arena {
         for i in (0..n).filter(|_| !stopped) {
             if !doomed[i] && self.inputs.announced[i].is_none() {
                 match self.inputs.exited[i] {
-                    true => eprintln!("arena: robot {i}'s agent exited before it announced itself"),
-                    false => eprintln!(
+                    true => fleet_core::say!("arena: robot {i}'s agent exited before it announced itself"),
+                    false => fleet_core::say!(
                         "arena: robot {i}'s agent did not announce itself within {} s",
                         self.args.startup_timeout
                     ),
@@ -751,7 +753,7 @@ impl Arena {
                         self.next_tick = Instant::now();
                     }
                     Ok(ControlKind::Pause | ControlKind::Resume) => {}
-                    _ => eprintln!("arena: a live control ({m:?}) does not apply before step {t}; ignored"),
+                    _ => fleet_core::say!("arena: a live control ({m:?}) does not apply before step {t}; ignored"),
                 }
             }
             self.inputs.live.clear();
@@ -1011,7 +1013,7 @@ impl Arena {
                 None
             };
             if let Some(why) = why {
-                eprintln!("arena: the monitor {why}; the run goes on unrecorded");
+                fleet_core::say!("arena: the monitor {why}; the run goes on unrecorded");
                 self.link.lost = true;
                 self.ports.emit(EventKind::MonitorLost, t, 0, 0, 0)?;
                 return Ok(());
@@ -1103,7 +1105,9 @@ impl FaultSteps for Arena {
         let until = Instant::now() + Duration::from_secs(self.args.kill_timeout);
         self.wait_while(until, t, |a| a.inputs.killed[i])?;
         if !self.inputs.killed[i] && !self.stopped {
-            eprintln!("arena: the launcher did not confirm the kill of robot {i}; the robot is stopped regardless");
+            fleet_core::say!(
+                "arena: the launcher did not confirm the kill of robot {i}; the robot is stopped regardless"
+            );
         }
         Ok(true)
     }
@@ -1127,7 +1131,7 @@ impl FaultSteps for Arena {
             Some(k) if k >= want => Restart::Joined(k),
             _ if self.inputs.no_restart[i] => Restart::Absent,
             _ => {
-                eprintln!("arena: robot {i}'s restarted agent did not announce itself; it stays down");
+                fleet_core::say!("arena: robot {i}'s restarted agent did not announce itself; it stays down");
                 Restart::Absent
             }
         })
@@ -1140,7 +1144,7 @@ impl FaultSteps for Arena {
         // latest (iceoryx2 delivers a publisher's history only when it looks).
         use iceoryx2::port::update_connections::UpdateConnections;
         if let Err(e) = self.ports.roster.update_connections() {
-            eprintln!("arena: robot {i}'s new agent may not get the roster: {e:?}");
+            fleet_core::say!("arena: robot {i}'s new agent may not get the roster: {e:?}");
         }
         self.ports.emit(EventKind::RobotRejoined, t, i, incarnation, 0)?;
         Ok(())

@@ -52,7 +52,7 @@ fn start_trace(dir: &std::path::Path) {
             let _ = TRACE_FILE.try_with(|t| *t.borrow_mut() = Some(f));
             let _ = TRACE.try_with(|c| c.set(true));
         }
-        Err(e) => eprintln!("cannot trace allocations into {}: {e}", path.display()),
+        Err(e) => crate::say!("cannot trace allocations into {}: {e}", path.display()),
     }
     let _ = TRACING.try_with(|t| t.set(false));
 }

@@ -195,14 +195,14 @@ pub fn exit_with<R: Serialize>(role: &str, result: anyhow::Result<Option<R>>) ->
                 // A launcher that died leaves no reader: say so, do not panic.
                 let line = serde_json::to_string(&r).expect("a report serializes");
                 if let Err(e) = writeln!(std::io::stdout().lock(), "{line}") {
-                    eprintln!("{role}: cannot hand its report to the launcher ({e}); exits");
+                    crate::say!("{role}: cannot hand its report to the launcher ({e}); exits");
                     return ExitCode::FAILURE;
                 }
             }
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("error: {role}: {e:#}");
+            crate::say!("error: {role}: {e:#}");
             ExitCode::FAILURE
         }
     }

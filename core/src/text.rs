@@ -1,5 +1,33 @@
-//! How the fleet's messages write counts: in plain English, `1 robot`,
-//! `3 robots`, `1 process`, `2 processes`.
+//! How the fleet's messages are written: counts in plain English (`1 robot`,
+//! `3 robots`, `1 process`, `2 processes`), and each line on stderr in one
+//! piece.
+//!
+//! Every process of a fleet writes to the stderr its launcher gave it, one
+//! pipe or terminal for all. Rust's stderr is unbuffered, so `eprintln!`
+//! hands the kernel each piece of its format on its own, and a line of the
+//! monitor's could be cut by a line of an agent's written at the same time.
+//! [`say!`](crate::say) formats the whole line first and writes it with one
+//! call, which the kernel keeps whole on a pipe up to `PIPE_BUF` (4096)
+//! bytes.
+
+use std::io::Write;
+
+/// Write `line` and a newline to stderr with one call (see the module).
+/// An error writing to stderr has nowhere to be told and is dropped.
+pub fn say_line(line: std::fmt::Arguments) {
+    let mut text = line.to_string();
+    text.push('\n');
+    let _ = std::io::stderr().lock().write_all(text.as_bytes());
+}
+
+/// `eprintln!` that writes its line with one call, so that no other
+/// process's line can cut it: see [`text`](crate::text).
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {
+        $crate::text::say_line(format_args!($($arg)*))
+    };
+}
 
 /// `n` and `noun`, the noun in the plural unless `n` is 1.
 pub fn count(n: u64, noun: &str) -> String {

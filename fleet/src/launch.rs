@@ -326,7 +326,7 @@ pub fn launch(setup: &Setup, args: &LaunchOptions) -> Result<LaunchReport> {
     }
     let swept = isolation::sweep_dead();
     if !swept.is_empty() {
-        eprintln!("fleet: removed what {} dead fleet(s) left in iceoryx2: {}", swept.len(), swept.join(", "));
+        fleet_core::say!("fleet: removed what {} dead fleet(s) left in iceoryx2: {}", swept.len(), swept.join(", "));
     }
     let patience = CLAIM_PATIENCE.min(Duration::from_secs(args.startup_timeout));
     let claim = isolation::Claim::take(&fleet, patience)?;
@@ -555,12 +555,12 @@ impl Fleet<'_> {
     fn clean(&self) {
         match channels::cleanup_dead_nodes(self.id, CLEANUP_PATIENCE) {
             Ok(Some(_)) => {}
-            Ok(None) => eprintln!(
+            Ok(None) => fleet_core::say!(
                 "fleet: iceoryx2's clean-up of fleet {}'s dead nodes did not end within {} s; the run goes on, and the fleet's files are removed after it",
                 self.id,
                 CLEANUP_PATIENCE.as_secs()
             ),
-            Err(e) => eprintln!("fleet: cannot clean up fleet {}'s dead nodes: {e}", self.id),
+            Err(e) => fleet_core::say!("fleet: cannot clean up fleet {}'s dead nodes: {e}", self.id),
         }
     }
 }
@@ -582,7 +582,7 @@ fn pin(pid: u32, k: usize) {
     use fleet_core::process::{allowed_cpus, placement};
     let pinned = allowed_cpus().and_then(|cpus| fleet_core::process::pin(pid, &[placement(&cpus, k)?]));
     if let Err(e) = pinned {
-        eprintln!("fleet: cannot pin process {pid} ({e}); it runs unpinned");
+        fleet_core::say!("fleet: cannot pin process {pid} ({e}); it runs unpinned");
     }
 }
 
@@ -1012,7 +1012,7 @@ impl Supervisor<'_> {
         let (done, max) = (self.procs.agents[i].incarnation, self.fleet.args.max_restarts);
         if done >= max {
             if !std::mem::replace(&mut self.procs.agents[i].spent, true) {
-                eprintln!(
+                fleet_core::say!(
                     "fleet: robot {i}'s agent was restarted {done} times, the most --max-restarts {max} allows; the robot stays down"
                 );
                 self.ports.send(Control::new(ControlKind::NoRestart, i, done, 0.0))?;
@@ -1081,7 +1081,7 @@ impl Supervisor<'_> {
             }
             let problem =
                 format!("the monitor died during the run ({status}); the file ends at its last complete chunk");
-            eprintln!("fleet: {problem}");
+            fleet_core::say!("fleet: {problem}");
             self.monitor_problem = Some(problem);
             self.publish_partial();
             self.fleet.clean();
@@ -1107,7 +1107,7 @@ impl Supervisor<'_> {
             let Some(child) = a.child.take() else { continue };
             let pid = child.id();
             if !exit_within(child, grace) {
-                eprintln!(
+                fleet_core::say!(
                     "fleet: robot {i}'s agent (process {pid}) did not exit within {AGENT_EXIT_GRACE_SECS} s of the run's end; killed"
                 );
             }

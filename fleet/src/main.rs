@@ -9,7 +9,7 @@ fn main() -> ExitCode {
     match fleet::cli::main() {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            fleet_core::say!("error: {e:#}");
             ExitCode::FAILURE
         }
     }

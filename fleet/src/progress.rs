@@ -137,7 +137,7 @@ impl Progress {
         if due {
             let text = self.line(false);
             if let Out::Lines { sink, last, shown } = &mut self.out {
-                let _ = writeln!(sink, "{text}");
+                let _ = sink.write_all(format!("{text}\n").as_bytes()); // one piece: see fleet_core::text
                 *last = Instant::now();
                 *shown = pct / LINE_PERCENT;
             }
@@ -155,7 +155,7 @@ impl Progress {
             Out::Lines { mut sink, shown, .. } => {
                 let said = self.kind == Kind::Sweep && (self.total == 0 || shown * LINE_PERCENT >= 100);
                 if !said {
-                    let _ = writeln!(sink, "{text}");
+                    let _ = sink.write_all(format!("{text}\n").as_bytes()); // one piece: see fleet_core::text
                 }
             }
             Out::Hidden => {}

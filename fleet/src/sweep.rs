@@ -1270,7 +1270,7 @@ fn lock(file: &std::fs::File, path: &Path) -> Result<()> {
     if e.raw_os_error() != Some(libc::EWOULDBLOCK) {
         return Err(e).with_context(|| format!("cannot lock {}", path.display()));
     }
-    eprintln!(
+    fleet_core::say!(
         "fleet: another sweep writes {} (the same shard started twice?); waiting for it to end, then running what it left",
         path.display()
     );

@@ -122,7 +122,7 @@ const LOW_NICE: i32 = 10;
 fn lower_priority() {
     // SAFETY: a plain system call on this process.
     if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, LOW_NICE) } != 0 {
-        eprintln!("monitor: cannot lower its priority; it records at normal priority");
+        fleet_core::say!("monitor: cannot lower its priority; it records at normal priority");
     }
 }
 
@@ -201,7 +201,10 @@ fn watch_launcher(parent: u32, files: Option<(PathBuf, PathBuf)>, state: std::sy
             }
             (_, None) => {}
         }
-        eprintln!("monitor: its launcher died and it did not finish within {} ms; exits", ORPHAN_GRACE.as_millis());
+        fleet_core::say!(
+            "monitor: its launcher died and it did not finish within {} ms; exits",
+            ORPHAN_GRACE.as_millis()
+        );
         // SAFETY: ends the process at once, as a signal would; the main
         // thread may be stuck and must not run destructors beside this.
         unsafe { libc::_exit(1) };
@@ -462,10 +465,11 @@ fn record(args: MonitorArgs, partial: Option<&Path>, state: &AtomicU8) -> Result
     if let Some(live) = &live {
         // Said even to a quiet launcher: without it nobody can connect.
         let view = LiveView { url: format!("ws://{}", live.addr()), token: live.token().to_string() };
-        eprintln!("monitor: live view of fleet {fleet} on {}", view.url);
-        eprintln!(
+        fleet_core::say!("monitor: live view of fleet {fleet} on {}", view.url);
+        fleet_core::say!(
             "monitor: its services take \"token\": \"{}\" in every request (kill: {{\"token\": \"{}\", \"robot\": 0}}); watching needs none",
-            view.token, view.token
+            view.token,
+            view.token
         );
         println!("{}", serde_json::to_string(&view).context("cannot encode the live view's address")?);
     }

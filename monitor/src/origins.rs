@@ -78,6 +78,6 @@ impl Origins {
             Some((r, Some(j))) => format!("robot {j}'s agent (process {pid}) sent a {what} in robot {r}'s name"),
             Some((r, None)) => format!("process {pid}, no agent of this fleet, sent a {what} in robot {r}'s name"),
         };
-        eprintln!("monitor: {who}; it is not recorded, nor the rest from that publisher");
+        fleet_core::say!("monitor: {who}; it is not recorded, nor the rest from that publisher");
     }
 }

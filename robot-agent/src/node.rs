@@ -224,7 +224,9 @@ impl AgentPorts {
         ];
         for (p, what) in ports {
             if let Err(e) = p.update_connections() {
-                eprintln!("robot-agent {robot}: its {what} publisher could not connect to every subscriber: {e:?}");
+                fleet_core::say!(
+                    "robot-agent {robot}: its {what} publisher could not connect to every subscriber: {e:?}"
+                );
             }
         }
     }
@@ -657,7 +659,7 @@ impl Senders {
             && self.named < 8
         {
             self.named += 1;
-            eprintln!(
+            fleet_core::say!(
                 "robot-agent {}: process {pid} sent a perception slice in the arena's place; it and the rest from that publisher are dropped",
                 self.robot
             );
@@ -679,7 +681,7 @@ impl Senders {
             Verdict::Foreign { pid, first, .. } => {
                 if first && self.named < 8 {
                     self.named += 1;
-                    eprintln!(
+                    fleet_core::say!(
                         "robot-agent {}: process {pid} sent a radio message in robot {sender}'s name; it is not that robot's agent, and what it sends is dropped",
                         self.robot
                     );

@@ -45,7 +45,7 @@ impl Scratch {
                 // A fleet being measured sees the request too, and stops; then the folder goes.
                 std::thread::sleep(Duration::from_millis(800));
                 remove();
-                eprintln!("fleet bench: stopped");
+                fleet_core::say!("fleet bench: stopped");
                 std::process::exit(i32::from(crate::output::EXIT_STOPPED));
             })
             .context("cannot start the benchmark's signal watcher")?;

@@ -59,7 +59,7 @@ pub fn run(args: ReportArgs) -> Result<ExitCode> {
             .filter(|s| s.missing > 0)
             .map(|s| format!("shard {} misses {} of {}", s.shard, s.missing, s.expected))
             .collect();
-        eprintln!(
+        fleet_core::say!(
             "fleet report: {} of the grid's {} runs are missing ({}); the report is on partial data. Run the missing shards (the same fleet sweep command resumes each), or give --allow-partial",
             missing,
             report.expected,

@@ -50,12 +50,12 @@ pub fn run(args: SimArgs) -> Result<ExitCode> {
         let starts: Vec<_> = sim.world().robots().iter().map(|r| (r.position, r.heading)).collect();
         let text = sim.scenario().world_file_text(&sim.setup().params, &starts);
         std::fs::write(path, text).with_context(|| format!("cannot write the world file {}", path.display()))?;
-        eprintln!("wrote the world to {}", path.display());
+        fleet_core::say!("wrote the world to {}", path.display());
     }
     let result = match &args.record {
         Some(path) => {
             let (result, summary) = crate::record::run_recorded(sim, path, args.compression, args.record_perception)?;
-            eprintln!("recorded {} to {}", fleet_core::text::count(summary.total(), "message"), path.display());
+            fleet_core::say!("recorded {} to {}", fleet_core::text::count(summary.total(), "message"), path.display());
             result
         }
         None => sim.run(),

@@ -256,7 +256,7 @@ fn make(mode: Mode, fleet: String) -> impl FnOnce(&Setup, usize, u32) -> Result<
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    eprintln!("hostile: process {}", std::process::id());
+    fleet_core::say!("hostile: process {}", std::process::id());
     let fleet = cli.args.fleet_id.clone();
     main_with_controller(cli.args, make(cli.mode, fleet))
 }

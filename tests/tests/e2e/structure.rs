@@ -271,3 +271,24 @@ fn the_circle_check_finds_a_circle() {
         ]
     );
 }
+
+/// Every process of a fleet writes to one stderr, and `eprintln!` writes a
+/// line in pieces that another process's line can cut (a CI run read
+/// "monitor: … sent a world staterobot-agent 0: …"): the product's code
+/// writes its lines with `fleet_core::say!`, in one piece.
+#[test]
+fn every_line_on_stderr_is_written_in_one_piece() {
+    let suites = repo().join("tests").join("tests");
+    let mut found = Vec::new();
+    for krate in members() {
+        for file in sources(&repo().join(krate)).into_iter().filter(|f| !f.starts_with(&suites)) {
+            let code = code_of(&std::fs::read_to_string(&file).unwrap());
+            for (n, line) in
+                code.lines().enumerate().filter(|(_, l)| l.contains("eprintln!(") || l.contains("eprint!("))
+            {
+                found.push(format!("{}: {}: {}", file.strip_prefix(repo()).unwrap().display(), n + 1, line.trim()));
+            }
+        }
+    }
+    assert!(found.is_empty(), "lines written in pieces (use fleet_core::say!):\n{}", found.join("\n"));
+}
