@@ -2,12 +2,16 @@
 //! which incarnation of its agent each robot runs, and the fault records of
 //! the result. The in-process runner and the arena process both keep it
 //! here, so that both mark the same robots failed at the same steps and
-//! report the same faults. It owns no transport and no clock: how a kill is
-//! carried out (at once in-process; by the launcher, confirmed, across
-//! processes) and how a restarted agent is noticed is the runner's.
+//! report the same faults. Each fault it takes is given back as a typed
+//! [`Fault`] (step, robot, incarnation, who asked): what the arena
+//! publishes, the in-process runner shows its recorder, and a recording
+//! holds. It owns no transport and no clock: how a kill is carried out (at
+//! once in-process; by the launcher, confirmed, across processes) and how a
+//! restarted agent is noticed is the runner's.
 
 use crate::world::World;
 use fleet_core::config::{FaultPlan, Kill};
+use fleet_core::fault::{Fault, Source};
 use fleet_core::result::{FaultRecord, REJOINED};
 use fleet_core::wire::FailReason;
 
@@ -19,6 +23,8 @@ pub struct Faults {
     /// a restarted agent announced).
     incarnation: Vec<u32>,
     records: Vec<FaultRecord>,
+    /// The kills asked from the live view ([`Faults::add_kill`]).
+    live: Vec<Kill>,
 }
 
 impl Faults {
@@ -29,6 +35,7 @@ impl Faults {
             incarnation: vec![0; robots],
             // Every planned kill, and its rejoin: no allocation while stepping.
             records: Vec::with_capacity(2 * plan.kills.len()),
+            live: Vec::new(),
         }
     }
 
@@ -62,6 +69,24 @@ impl Faults {
     pub fn add_kill(&mut self, k: Kill) {
         let at = self.plan.kills.partition_point(|e| (e.step, e.robot) <= (k.step, k.robot));
         self.plan.kills.insert(at, k);
+        self.live.push(k);
+    }
+
+    /// The kill `k` as it is asked, before it is carried out: of the
+    /// robot's current agent, planned or asked from the live view.
+    pub fn kill_asked(&self, k: &Kill) -> Fault {
+        let source = if self.live.contains(k) { Source::Live } else { Source::Planned };
+        Fault::Kill { step: k.step, robot: k.robot as u32, incarnation: self.incarnation[k.robot], source }
+    }
+
+    /// A restart of robot `robot`'s agent asked from the live view before step `t`.
+    pub fn restart_asked(&self, robot: usize, t: u32) -> Fault {
+        Fault::Restart { step: t, robot: robot as u32, incarnation: self.incarnation[robot], source: Source::Live }
+    }
+
+    /// Robot `robot`'s command for step `t` came late (a real-time run's).
+    pub fn late(&self, robot: usize, t: u32) -> Fault {
+        Fault::Late { step: t, robot: robot as u32, incarnation: self.incarnation[robot], source: Source::Arena }
     }
 
     /// Is `robot` down from a planned kill and due to come back after step `t`?
@@ -79,40 +104,41 @@ impl Faults {
         &self.records
     }
 
-    /// The last fault recorded.
-    ///
-    /// # Panics
-    /// If none is.
-    pub fn latest(&self) -> &FaultRecord {
-        self.records.last().expect("a fault was recorded")
-    }
-
-    /// Carry out planned kill `k` in `world`: it is recorded as killed at
-    /// its planned step even if the robot was down already (it died on its
-    /// own). Returns whether the robot was up, that is, fails now.
-    pub fn kill(&mut self, world: &mut World, k: &Kill) -> bool {
+    /// Carry out planned kill `k` in `world` at the start of step `t`: it
+    /// is recorded as killed at its planned step even if the robot was down
+    /// already (it died on its own). The robot's failure, if it was up and
+    /// fails now.
+    pub fn kill(&mut self, world: &mut World, k: &Kill, t: u32) -> Option<Fault> {
         self.records.push(FaultRecord { robot: k.robot, step: k.step, event: FailReason::Killed.name().into() });
         let up = !world.robots()[k.robot].failed;
         world.fail_robot(k.robot);
-        up
+        let source = self.kill_asked(k).source();
+        up.then(|| self.failure(k.robot, t, FailReason::Killed, source))
     }
 
-    /// Mark robot `robot` failed from `step` on for `reason`, unless it is
-    /// down already. Returns whether it fails now.
-    pub fn fail(&mut self, world: &mut World, robot: usize, step: u32, reason: FailReason) -> bool {
+    fn failure(&self, robot: usize, step: u32, cause: FailReason, source: Source) -> Fault {
+        Fault::Failed { step, robot: robot as u32, incarnation: self.incarnation[robot], cause, source }
+    }
+
+    /// Mark robot `robot` failed from `step` on for `reason` (found by the
+    /// arena), unless it is down already. The failure, if it fails now.
+    pub fn fail(&mut self, world: &mut World, robot: usize, step: u32, reason: FailReason) -> Option<Fault> {
         if world.robots()[robot].failed {
-            return false;
+            return None;
         }
         world.fail_robot(robot);
         self.records.push(FaultRecord { robot, step, event: reason.name().into() });
-        true
+        Some(self.failure(robot, step, reason, Source::Arena))
     }
 
-    /// Bring robot `robot` back at `step`, its agent running `incarnation`.
-    pub fn rejoin(&mut self, world: &mut World, robot: usize, step: u32, incarnation: u32) {
+    /// Bring robot `robot` back at `step`, its agent running `incarnation`
+    /// (restarted as `source` asked: the plan, the live view, or by the
+    /// launcher after the agent died or hung).
+    pub fn rejoin(&mut self, world: &mut World, robot: usize, step: u32, incarnation: u32, source: Source) -> Fault {
         world.restore_robot(robot);
         self.incarnation[robot] = incarnation;
         self.records.push(FaultRecord { robot, step, event: REJOINED.into() });
+        Fault::Rejoined { step, robot: robot as u32, incarnation, source }
     }
 
     /// The incarnation in which robot `robot`'s agent came back unplanned
@@ -163,10 +189,20 @@ mod tests {
     #[test]
     fn a_kill_is_recorded_even_when_the_robot_is_down_and_a_failure_only_when_it_is_up() {
         let (mut world, mut faults) = world_and_faults();
-        assert!(faults.fail(&mut world, 1, 1, FailReason::Died));
-        assert!(!faults.fail(&mut world, 1, 2, FailReason::Hung), "down already");
-        assert!(!faults.kill(&mut world, &Kill { robot: 1, step: 1 }), "down already, killed all the same");
-        assert!(faults.kill(&mut world, &Kill { robot: 0, step: 0 }));
+        let died = Fault::Failed { step: 1, robot: 1, incarnation: 0, cause: FailReason::Died, source: Source::Arena };
+        assert_eq!(faults.fail(&mut world, 1, 1, FailReason::Died), Some(died));
+        assert_eq!(faults.fail(&mut world, 1, 2, FailReason::Hung), None, "down already");
+        let kill = Kill { robot: 1, step: 1 };
+        let asked = Fault::Kill { step: 1, robot: 1, incarnation: 0, source: Source::Planned };
+        assert_eq!(faults.kill_asked(&kill), asked);
+        assert_eq!(faults.kill(&mut world, &kill, 1), None, "down already, killed all the same");
+        let killed =
+            Fault::Failed { step: 1, robot: 0, incarnation: 0, cause: FailReason::Killed, source: Source::Planned };
+        assert_eq!(
+            faults.kill(&mut world, &Kill { robot: 0, step: 0 }, 1),
+            Some(killed),
+            "at the step it takes effect"
+        );
         let events: Vec<_> = faults.records().iter().map(|f| (f.robot, f.step, f.event.as_str())).collect();
         assert_eq!(events, vec![(1, 1, "died"), (1, 1, "killed"), (0, 0, "killed")]);
         assert!(world.all_failed());
@@ -175,9 +211,16 @@ mod tests {
         // announces itself earlier does not bring it back.
         assert_eq!(faults.came_back(&world, 1, 5, Some(1)), None);
         assert_eq!(faults.came_back(&world, 1, 11, Some(1)), Some(1));
-        faults.rejoin(&mut world, 1, 11, 1);
-        assert_eq!((faults.incarnation(1), faults.latest().event.as_str()), (1, REJOINED));
+        let back = faults.rejoin(&mut world, 1, 11, 1, Source::Planned);
+        assert_eq!(back, Fault::Rejoined { step: 11, robot: 1, incarnation: 1, source: Source::Planned });
+        assert_eq!((faults.incarnation(1), faults.records().last().unwrap().event.as_str()), (1, REJOINED));
+        assert_eq!(faults.late(1, 12), Fault::Late { step: 12, robot: 1, incarnation: 1, source: Source::Arena });
         assert!(!world.robots()[1].failed);
         assert_eq!(faults.came_back(&world, 1, 12, Some(2)), None, "it is up");
+        // A kill asked from the live view says so, and so does its failure.
+        let live = Kill { robot: 1, step: 14 };
+        faults.add_kill(live);
+        assert_eq!(faults.kill_asked(&live), Fault::Kill { step: 14, robot: 1, incarnation: 1, source: Source::Live });
+        assert_eq!(faults.kill(&mut world, &live, 14).map(|f| f.source()), Some(Source::Live));
     }
 }

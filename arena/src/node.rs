@@ -44,6 +44,7 @@ use fleet_core::channels::{
     Role, SHUTDOWN_EVENT, Subscriber, TICK_EVENT, WaitMode, event_id, spin_until,
 };
 use fleet_core::config::{Kill, Setup};
+use fleet_core::fault::{Fault, Source};
 use fleet_core::identity::{Roster, Verdict};
 use fleet_core::latency::{LatencyReport, Profiler, now_ns};
 use fleet_core::result::RunResult;
@@ -258,7 +259,16 @@ impl ArenaPorts {
 
     /// Publish an event, and tell the launcher.
     fn emit(&self, kind: EventKind, step: u32, robot: usize, value: u32, reason: u8) -> Result<(), ChannelError> {
-        let ev = FleetEvent { wall_ns: wall_ns(), ..FleetEvent::new(kind, step, robot, value, reason) };
+        self.publish(FleetEvent::new(kind, step, robot, value, reason))
+    }
+
+    /// Publish a fault (its wire form), and tell the launcher.
+    fn fault(&self, f: &Fault) -> Result<(), ChannelError> {
+        self.publish(f.event())
+    }
+
+    fn publish(&self, ev: FleetEvent) -> Result<(), ChannelError> {
+        let ev = FleetEvent { wall_ns: wall_ns(), ..ev };
         self.events.send_copy(ev).map_err(channels::failed("publish an event"))?;
         self.launcher.notify().map_err(channels::failed("notify the launcher"))?;
         Ok(())
@@ -513,8 +523,6 @@ struct Arena {
     paused: bool,
     /// The run is over: the last wait for the monitor is not cut short by a stop.
     ending: bool,
-    /// The kills among the plan's that the live view asked for.
-    live_kills: Vec<Kill>,
     /// Per robot: a restart asked from the live view, its agent not yet back.
     restarting: Vec<bool>,
     /// Times [`Arena::collect`] waited for commands.
@@ -566,7 +574,6 @@ impl Arena {
             stopped: false,
             paused: false,
             ending: false,
-            live_kills: Vec::new(),
             restarting: vec![false; n],
             wakeups: 0,
             unwoken: 0,
@@ -601,8 +608,8 @@ impl Arena {
 
     /// Mark robot `i` failed from `step` on, unless it is down already.
     fn fail(&mut self, i: usize, step: u32, reason: FailReason) -> Result<()> {
-        if self.faults.fail(&mut self.world, i, step, reason) {
-            self.ports.emit(EventKind::RobotFailed, step, i, 0, reason as u8)?;
+        if let Some(failed) = self.faults.fail(&mut self.world, i, step, reason) {
+            self.ports.fault(&failed)?;
         }
         Ok(())
     }
@@ -720,9 +727,7 @@ impl Arena {
                 let down = |a: &Arena| a.world.robots()[i].failed;
                 match ControlKind::try_from(m.kind) {
                     Ok(ControlKind::Kill) if i < n && !down(self) && !self.kill_planned(i, t) => {
-                        let kill = Kill { robot: i, step: t };
-                        self.faults.add_kill(kill);
-                        self.live_kills.push(kill);
+                        self.faults.add_kill(Kill { robot: i, step: t });
                     }
                     Ok(ControlKind::Restart)
                         if i < n
@@ -732,23 +737,23 @@ impl Arena {
                             && !self.inputs.no_restart[i] =>
                     {
                         self.restarting[i] = true;
-                        self.ports.emit(EventKind::RestartRequest, t, i, 0, 0)?;
+                        self.ports.fault(&self.faults.restart_asked(i, t))?;
                     }
                     Ok(ControlKind::SetDropRate) if (0.0..=1.0).contains(&m.value) => {
                         self.setup.config.drop_rate_from(t, m.value);
-                        self.ports.emit(EventKind::DropRateSet, t, 0, m.value.to_bits(), 0)?;
+                        self.ports.fault(&Fault::DropRate { step: t, rate: m.value, source: Source::Live })?;
                     }
                     Ok(ControlKind::SetRange) if m.value.is_finite() && m.value >= 0.0 => {
                         self.setup.config.range_from(t, m.value);
-                        self.ports.emit(EventKind::RangeSet, t, 0, m.value.to_bits(), 0)?;
+                        self.ports.fault(&Fault::Range { step: t, range: m.value, source: Source::Live })?;
                     }
                     Ok(ControlKind::Pause) if !self.paused => {
                         self.paused = true;
-                        self.ports.emit(EventKind::Paused, t, 0, 0, 0)?;
+                        self.ports.fault(&Fault::Pause { step: t, source: Source::Live })?;
                     }
                     Ok(ControlKind::Resume) if self.paused => {
                         self.paused = false;
-                        self.ports.emit(EventKind::Resumed, t, 0, 0, 0)?;
+                        self.ports.fault(&Fault::Resume { step: t, source: Source::Live })?;
                         // Real time starts its clock again.
                         self.next_tick = Instant::now();
                     }
@@ -796,7 +801,9 @@ impl Arena {
     fn unplanned_rejoins(&mut self, t: u32) -> Result<()> {
         for i in 0..self.robots() {
             if let Some(k) = self.faults.came_back(&self.world, i, t, self.inputs.announced[i]) {
-                step::rejoin(self, i, t, k)?;
+                // Asked from the live view, or restarted by the launcher after a death or a hang.
+                let source = if self.restarting[i] { Source::Live } else { Source::Arena };
+                step::rejoin(self, i, t, k, source)?;
             }
         }
         Ok(())
@@ -944,7 +951,7 @@ impl Arena {
                 if let Some(p) = self.profiler.as_mut() {
                     p.missed(i);
                 }
-                self.ports.emit(EventKind::LateCommand, t, i, 0, 0)?;
+                self.ports.fault(&self.faults.late(i, t))?;
             }
         }
         Ok(())
@@ -1037,9 +1044,11 @@ impl Arena {
     /// to exit, and report.
     fn finish(mut self, start: Instant) -> Result<ArenaReport> {
         let steps = self.world.step_count();
-        let finished_kind = if self.stopped { EventKind::Stopped } else { EventKind::Finished };
         self.ending = true;
-        self.ports.emit(finished_kind, steps, 0, self.world.completed() as u32, 0)?;
+        match self.stopped {
+            true => self.ports.fault(&Fault::Stop { step: steps, source: Source::Launcher })?,
+            false => self.ports.emit(EventKind::Finished, steps, 0, self.world.completed() as u32, 0)?,
+        }
         // The agents' last messages must reach the monitor before they exit.
         self.sync(Some(steps), steps)?;
         let _ = self.ports.tick.notify_with_custom_event_id(event_id(SHUTDOWN_EVENT));
@@ -1093,15 +1102,14 @@ impl FaultSteps for Arena {
         self.stopped
     }
 
-    fn kill(&mut self, k: &Kill, t: u32) -> Result<bool> {
+    fn kill(&mut self, k: &Kill, t: u32, asked: &Fault) -> Result<bool> {
         let i = k.robot;
         self.sync(Some(t - 1), t)?;
         if self.stopped {
             return Ok(false);
         }
         self.inputs.killed[i] = false;
-        let live = self.live_kills.contains(k);
-        self.ports.emit(EventKind::KillRequest, k.step, i, live as u32, 0)?;
+        self.ports.fault(asked)?;
         let until = Instant::now() + Duration::from_secs(self.args.kill_timeout);
         self.wait_while(until, t, |a| a.inputs.killed[i])?;
         if !self.inputs.killed[i] && !self.stopped {
@@ -1112,9 +1120,9 @@ impl FaultSteps for Arena {
         Ok(true)
     }
 
-    fn killed(&mut self, k: &Kill, t: u32, failed: bool) -> Result<()> {
-        if failed {
-            self.ports.emit(EventKind::RobotFailed, t, k.robot, 0, FailReason::Killed as u8)?;
+    fn killed(&mut self, _: &Kill, _: u32, failed: Option<&Fault>) -> Result<()> {
+        if let Some(failed) = failed {
+            self.ports.fault(failed)?;
         }
         Ok(())
     }
@@ -1137,7 +1145,7 @@ impl FaultSteps for Arena {
         })
     }
 
-    fn rejoined(&mut self, i: usize, t: u32, incarnation: u32) -> Result<()> {
+    fn rejoined(&mut self, i: usize, rejoined: &Fault) -> Result<()> {
         self.missed[i] = 0;
         self.restarting[i] = false;
         // The new agent has subscribed to the roster by now: hand it the
@@ -1146,7 +1154,7 @@ impl FaultSteps for Arena {
         if let Err(e) = self.ports.roster.update_connections() {
             fleet_core::say!("arena: robot {i}'s new agent may not get the roster: {e:?}");
         }
-        self.ports.emit(EventKind::RobotRejoined, t, i, incarnation, 0)?;
+        self.ports.fault(rejoined)?;
         Ok(())
     }
 }

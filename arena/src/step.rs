@@ -10,11 +10,13 @@
 //! restarted agents due back); every live robot's slice ([`slice`]); the
 //! robots' answers ([`take_command`]); [`World::step`]. What is the
 //! runner's own (how a kill is carried out, how a restarted agent is
-//! waited for, what is told of each fault) is a [`FaultSteps`].
+//! waited for, how each fault is told) is a [`FaultSteps`]; what is told
+//! of each is the typed [`Fault`] the bookkeeping gives back.
 
 use crate::faults::Faults;
 use crate::world::World;
 use fleet_core::config::{Degradation, Kill};
+use fleet_core::fault::{Fault, Source};
 use fleet_core::wire::{Command, Perception};
 
 /// Robot `robot`'s perception slice of the step about to be taken, into
@@ -55,15 +57,17 @@ pub trait FaultSteps {
     /// Has the run been stopped?
     fn stopped(&self) -> bool;
     /// Carry out planned kill `k` at the start of step `t`, before it is
-    /// recorded. False: the run was stopped first, and the kill is not.
-    fn kill(&mut self, k: &Kill, t: u32) -> Result<bool, Self::Error>;
-    /// Kill `k` is recorded; `failed`: the robot was up, and fails now.
-    fn killed(&mut self, k: &Kill, t: u32, failed: bool) -> Result<(), Self::Error>;
+    /// recorded; `asked` is the kill as it is told. False: the run was
+    /// stopped first, and the kill is not.
+    fn kill(&mut self, k: &Kill, t: u32, asked: &Fault) -> Result<bool, Self::Error>;
+    /// Kill `k` is recorded; `failed`: the robot's failure, if it was up
+    /// and fails now.
+    fn killed(&mut self, k: &Kill, t: u32, failed: Option<&Fault>) -> Result<(), Self::Error>;
     /// Robot `robot`'s restarted agent, due back at step `t` in incarnation
     /// `want` (or a later one).
     fn restarted(&mut self, robot: usize, t: u32, want: u32) -> Result<Restart, Self::Error>;
-    /// Robot `robot` is back from step `t` on, its agent in `incarnation`.
-    fn rejoined(&mut self, robot: usize, t: u32, incarnation: u32) -> Result<(), Self::Error>;
+    /// Robot `robot` is back (`rejoined`: from which step, in which incarnation).
+    fn rejoined(&mut self, robot: usize, rejoined: &Fault) -> Result<(), Self::Error>;
 }
 
 /// The planned faults due at the start of step `t`, in their order: kills
@@ -73,13 +77,14 @@ pub fn faults_due<R: FaultSteps>(r: &mut R, t: u32) -> Result<bool, R::Error> {
     let mut n = 0;
     while let Some(k) = r.state().0.kill_due(t, n) {
         n += 1;
-        if !r.kill(&k, t)? {
+        let asked = r.state().0.kill_asked(&k);
+        if !r.kill(&k, t, &asked)? {
             return Ok(false);
         }
         let (faults, world) = r.state();
         // A robot already down (it died on its own) still counts as killed by the plan.
-        let failed = faults.kill(world, &k);
-        r.killed(&k, t, failed)?;
+        let failed = faults.kill(world, &k, t);
+        r.killed(&k, t, failed.as_ref())?;
     }
     if r.stopped() {
         return Ok(false);
@@ -89,7 +94,7 @@ pub fn faults_due<R: FaultSteps>(r: &mut R, t: u32) -> Result<bool, R::Error> {
         n += 1;
         let want = r.state().0.incarnation(robot) + 1;
         match r.restarted(robot, t, want)? {
-            Restart::Joined(incarnation) => rejoin(r, robot, t, incarnation)?,
+            Restart::Joined(incarnation) => rejoin(r, robot, t, incarnation, Source::Planned)?,
             Restart::Absent => {}
             Restart::Stopped => return Ok(false),
         }
@@ -97,9 +102,16 @@ pub fn faults_due<R: FaultSteps>(r: &mut R, t: u32) -> Result<bool, R::Error> {
     Ok(true)
 }
 
-/// Bring robot `robot` back at step `t`, its agent in `incarnation`.
-pub fn rejoin<R: FaultSteps>(r: &mut R, robot: usize, t: u32, incarnation: u32) -> Result<(), R::Error> {
+/// Bring robot `robot` back at step `t`, its agent in `incarnation`
+/// (restarted as `source` asked).
+pub fn rejoin<R: FaultSteps>(
+    r: &mut R,
+    robot: usize,
+    t: u32,
+    incarnation: u32,
+    source: Source,
+) -> Result<(), R::Error> {
     let (faults, world) = r.state();
-    faults.rejoin(world, robot, t, incarnation);
-    r.rejoined(robot, t, incarnation)
+    let back = faults.rejoin(world, robot, t, incarnation, source);
+    r.rejoined(robot, &back)
 }

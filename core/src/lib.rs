@@ -19,6 +19,7 @@ pub mod alloc;
 pub mod behaviour;
 pub mod channels;
 pub mod config;
+pub mod fault;
 pub mod file;
 pub mod identity;
 pub mod ipc;

@@ -14,12 +14,14 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped on every change to a payload's layout or meaning, or to the
-/// services processes talk over (7: the arena publishes which process is
+/// services processes talk over (8: a [`FleetEvent`] says who asked for a
+/// fault, [`FleetEvent::source`], and a robot's fault carries the
+/// incarnation of its agent, [`crate::fault::Fault`]; 7: the arena publishes which process is
 /// whose agent, [`AgentRoster`], and names foreign samples,
 /// [`EventKind::Foreign`]; 6: the depth images of a profile with a depth
 /// camera, [`DepthImage`], and an agent's `Hello` says whether it counts
 /// its commands in the fleet's step count, [`crate::wake`]).
-pub const PROTOCOL_VERSION: u32 = 7;
+pub const PROTOCOL_VERSION: u32 = 8;
 
 /// Most robots in one fleet.
 pub const MAX_ROBOTS: usize = 128;
@@ -89,6 +91,8 @@ macro_rules! wire_enum {
         }
     };
 }
+
+pub(crate) use wire_enum;
 
 wire_enum! {
     /// A robot's behavioural state, as reported in its command. The paper's
@@ -416,9 +420,12 @@ wire_enum! {
         Started = 0,
         /// An agent announced itself (`value`: its incarnation).
         AgentReady = 1,
-        /// The arena asks the launcher to kill `robot`'s agent now (a planned fault).
+        /// The arena asks the launcher to kill `robot`'s agent now (a planned
+        /// fault, or one asked from the live view: `source`; `value`: the
+        /// incarnation killed; `step`: the kill's planned step, 0 for start-up).
         KillRequest = 2,
-        /// `robot` is marked failed from `step` on (`reason`: a [`FailReason`]).
+        /// `robot` is marked failed from `step` on (`reason`: a [`FailReason`];
+        /// `value`: its agent's incarnation).
         RobotFailed = 3,
         /// `robot` rejoined in wander at `step` (`value`: the incarnation).
         RobotRejoined = 4,
@@ -433,7 +440,8 @@ wire_enum! {
         /// The monitor died or stopped answering; the run goes on unrecorded.
         MonitorLost = 9,
         /// The arena asks the launcher to start `robot`'s next agent (a
-        /// restart asked from the live view); it rejoins once announced.
+        /// restart asked from the live view); it rejoins once announced
+        /// (`value`: the incarnation that is down).
         RestartRequest = 10,
         /// From `step` on the radio drops messages at rate `value` (the
         /// `f32` bits), as asked from the live view.
@@ -502,10 +510,11 @@ impl FailReason {
     }
 }
 
-/// A lifecycle or fault event, published by the arena.
+/// A lifecycle or fault event, published by the arena. A fault's event is
+/// the wire form of a [`crate::fault::Fault`], which reads it back whole.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("fleet.FleetEvent.v2")]
+#[type_name("fleet.FleetEvent.v3")]
 pub struct FleetEvent {
     /// Wall clock (ns since the Unix epoch) when it happened.
     pub wall_ns: u64,
@@ -516,13 +525,16 @@ pub struct FleetEvent {
     pub kind: u8,
     /// A [`FailReason`] for [`EventKind::RobotFailed`].
     pub reason: u8,
-    pub _pad: [u8; 2],
+    /// Who asked for a fault: a [`crate::fault::Source`] (0, planned, for
+    /// the events that are no fault).
+    pub source: u8,
+    pub _pad: u8,
 }
 
 impl FleetEvent {
     /// An event of `kind` at `step` (no wall clock: set `wall_ns` where one is read).
     pub fn new(kind: EventKind, step: u32, robot: usize, value: u32, reason: u8) -> FleetEvent {
-        FleetEvent { wall_ns: 0, step, robot: robot as u32, value, kind: kind as u8, reason, _pad: [0; 2] }
+        FleetEvent { wall_ns: 0, step, robot: robot as u32, value, kind: kind as u8, reason, source: 0, _pad: 0 }
     }
 }
 
@@ -794,6 +806,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<Command>(), 56);
         assert_eq!(std::mem::size_of::<RadioMsg>(), 28);
         assert_eq!(std::mem::size_of::<Hello>(), 20);
+        assert_eq!(std::mem::size_of::<FleetEvent>(), 24);
         assert_eq!(std::mem::size_of::<AgentRoster>(), 8 + 8 * MAX_ROBOTS);
         assert!(std::mem::size_of::<Perception>() < 8 * 1024);
     }

@@ -22,7 +22,7 @@ import json
 # Bumped on every change to a payload's layout or meaning, or to the
 # services (core/src/wire.rs PROTOCOL_VERSION). Services carry it as the
 # attribute `fleet-protocol`, and the agent's Hello carries it too.
-PROTOCOL_VERSION = 7
+PROTOCOL_VERSION = 8
 PROTOCOL_ATTRIBUTE = "fleet-protocol"
 
 MAX_ROBOTS = 128

@@ -1,10 +1,11 @@
 //! Recording an in-process run (`fleet sim --record`) through the same
 //! [`Recording`] feed the monitor process uses, so both record a run alike.
 
-use crate::sim::{FaultRecord, REJOINED, Sim, StepObserver};
+use crate::sim::{Sim, StepObserver};
 use anyhow::{Context, Result};
+use fleet_core::fault::Fault;
 use fleet_core::result::RunResult;
-use fleet_core::wire::{EventKind, FailReason, FleetEvent, Perception, RadioMsg, WorldState};
+use fleet_core::wire::{EventKind, FleetEvent, Perception, RadioMsg, WorldState};
 use fleet_monitor::recorder::{Compression, RecordError};
 use fleet_monitor::recording::{Recording, RecordingSummary};
 use std::fs::File;
@@ -36,15 +37,9 @@ impl<W: Write + Seek> StepObserver for Feed<'_, W> {
         let r = self.rec.radio(m);
         self.keep(r);
     }
-    fn fault(&mut self, f: &FaultRecord, step: u32, incarnation: u32) {
-        // The events the arena publishes for the same fault.
-        let r = if f.event == REJOINED {
-            self.rec.event(&FleetEvent::new(EventKind::RobotRejoined, step, f.robot, incarnation, 0))
-        } else {
-            self.rec.event(&FleetEvent::new(EventKind::KillRequest, f.step, f.robot, 0, 0)).and_then(|()| {
-                self.rec.event(&FleetEvent::new(EventKind::RobotFailed, step, f.robot, 0, FailReason::Killed as u8))
-            })
-        };
+    fn fault(&mut self, f: &Fault) {
+        // As the arena publishes it: its wire form.
+        let r = self.rec.event(&f.event());
         self.keep(r);
     }
 }

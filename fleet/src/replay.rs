@@ -2,7 +2,7 @@
 //! its recorded faults, and every step's world held against the recorded one.
 //!
 //! This module owns what a replay reads from a recording (the setup of the
-//! `/run` channel, the world states of `/world`, the faults of `/events`),
+//! `/run` channel, the world states of `/world`, the faults of `/faults`),
 //! the fault plan it builds from them, and the comparison. The run itself
 //! is [`crate::sim`]'s (in-process) or [`crate::launch`]'s (a fleet of
 //! processes); either records the replay to a temporary MCAP file, through
@@ -12,9 +12,11 @@
 //! the task's counters and the world's digest (which covers what `/world`
 //! does not spell out).
 //!
-//! The fault plan comes from the recorded events, not from the setup: a
-//! planned kill's line (`robot R killed at step S (planned)`) is a kill, a
-//! rejoin's line a restart after the kill before it. Where the setup plans
+//! The fault plan comes from the recorded faults, not from the setup: the
+//! typed values of `/faults` (`fleet_core::fault::Fault`), or, in a
+//! recording made before that channel, what [`fleet_monitor::legacy`]
+//! reads from the words of its `/events` lines. A planned kill is a kill,
+//! a rejoin a restart after the kill before it. Where the setup plans
 //! kills too, the two must agree on every kill due within the recorded
 //! steps. A failure that no plan made (an agent that died, hung or never
 //! started) and an agent of one's own (`--agent-command`, which the setup
@@ -26,8 +28,10 @@ use crate::sim::Sim;
 use crate::sweep::Transport;
 use anyhow::{Context, Result, bail};
 use fleet_core::config::{FaultPlan, Kill, Late, Rejoin, RunConfig, Setup};
+use fleet_core::fault::{Fault, Source};
+use fleet_core::wire::FailReason;
 use fleet_monitor::check::Ending;
-use fleet_monitor::recorder::{Compression, FaultEvent, fault_event};
+use fleet_monitor::recorder::Compression;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -70,8 +74,8 @@ struct Recorded {
     setup: Setup,
     /// By step.
     worlds: BTreeMap<u32, WorldRow>,
-    /// The fault lines of `/events`, in order.
-    faults: Vec<FaultEvent>,
+    /// The recorded faults, in order.
+    faults: Vec<Fault>,
     /// How the run ended, as recorded.
     ending: Option<Ending>,
     /// The `/perception` messages it holds (none: no such channel).
@@ -87,7 +91,9 @@ fn read(path: &Path) -> Result<Recorded> {
     let mut setup: Setup =
         serde_json::from_value(value).with_context(|| format!("{p}: its run setup cannot be read"))?;
     setup.config.validate().with_context(|| format!("{p}: its run setup is refused"))?;
-    let (mut worlds, mut faults) = (BTreeMap::new(), Vec::new());
+    let (mut worlds, mut faults, mut legacy) = (BTreeMap::new(), Vec::new(), Vec::new());
+    // Typed on `/faults`; a recording made before that channel tells them in words only.
+    let typed = report.channels.iter().any(|c| c.topic == "/faults");
     // `/world` is protobuf (JSON in recordings made before it was): read by its channel's encoding.
     let mut decoder = fleet_monitor::decode::Decoder::default();
     // Read as a stream, up to the last whole chunk of a file whose monitor died.
@@ -102,7 +108,15 @@ fn read(path: &Path) -> Result<Recorded> {
                     .with_context(|| format!("{p}: a /world message cannot be read as a world state"))?;
                 worlds.insert(w.step, w);
             }
-            "/events" => {
+            "/faults" => {
+                let f: Fault = decoder
+                    .value(&m.channel, &m.data)
+                    .map_err(anyhow::Error::from)
+                    .and_then(|v| Ok(serde_json::from_value(v)?))
+                    .with_context(|| format!("{p}: a /faults message cannot be read as a fault"))?;
+                faults.push((f, None));
+            }
+            "/events" if !typed => {
                 #[derive(Deserialize)]
                 struct Line {
                     name: String,
@@ -114,24 +128,8 @@ fn read(path: &Path) -> Result<Recorded> {
                     .map_err(anyhow::Error::from)
                     .and_then(|v| Ok(serde_json::from_value(v)?))
                     .with_context(|| format!("{p}: an /events message cannot be read as a log line"))?;
-                if line.name == "fleet"
-                    && let Some(e) = fault_event(&line.message)
-                {
-                    let robot = match e {
-                        FaultEvent::Killed { robot, .. }
-                        | FaultEvent::Rejoined { robot, .. }
-                        | FaultEvent::Failed { robot, .. }
-                        | FaultEvent::Late { robot, .. } => Some(robot),
-                        FaultEvent::DropRate { .. } | FaultEvent::Range { .. } => None,
-                    };
-                    if let Some(robot) = robot.filter(|&r| r >= setup.config.robots) {
-                        bail!(
-                            "{p}: its event '{}' names robot {robot}, but the recorded run has robots 0..{}",
-                            line.message,
-                            setup.config.robots
-                        );
-                    }
-                    faults.push(e);
+                if let Some(f) = fleet_monitor::legacy::read_line(&line.name, &line.message) {
+                    legacy.push((f, Some(line.message)));
                 }
             }
             _ => {}
@@ -140,6 +138,17 @@ fn read(path: &Path) -> Result<Recorded> {
     if worlds.is_empty() {
         bail!("{p} holds no world state (/world) to compare a replay with");
     }
+    faults.append(&mut legacy);
+    for (f, line) in &faults {
+        if let Some(robot) = f.robot().filter(|&r| r >= setup.config.robots) {
+            let told = line.as_ref().map_or_else(
+                || format!("fault '{}'", serde_json::to_string(f).unwrap_or_default()),
+                |line| format!("event '{line}'"),
+            );
+            bail!("{p}: its {told} names robot {robot}, but the recorded run has robots 0..{}", setup.config.robots);
+        }
+    }
+    let faults = faults.into_iter().map(|(f, _)| f).collect();
     let perception = report.channels.iter().find(|c| c.topic == "/perception").map(|c| c.messages);
     Ok(Recorded { setup, worlds, faults, ending: report.ended, perception })
 }
@@ -156,18 +165,24 @@ fn kills_text(kills: &[Kill]) -> String {
 /// setup's plan for the steps recorded (up to `last`). A rejoin the restart
 /// rule does not give (a restart asked from the live view, or after a kill
 /// the plan does not restart) is planned at its own step.
-fn fault_plan(planned: &FaultPlan, events: &[FaultEvent], last: u32) -> Result<FaultPlan> {
+fn fault_plan(planned: &FaultPlan, faults: &[Fault], last: u32) -> Result<FaultPlan> {
     let (mut kills, mut live, mut rejoins, mut late) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for e in events {
-        match e {
-            FaultEvent::Killed { robot, step, live: false } => kills.push(Kill { robot: *robot, step: *step }),
-            FaultEvent::Killed { robot, step, live: true } => live.push(Kill { robot: *robot, step: *step }),
-            FaultEvent::Rejoined { robot, step, .. } => rejoins.push(Rejoin { robot: *robot, step: *step }),
-            FaultEvent::Failed { robot, step, why } => bail!(
-                "robot {robot} failed at step {step} ({why}) without a planned kill: a replay cannot reproduce that"
+    for f in faults {
+        match *f {
+            Fault::Kill { robot, step, source, .. } => {
+                let kill = Kill { robot: robot as usize, step };
+                if source == Source::Live { live.push(kill) } else { kills.push(kill) }
+            }
+            Fault::Rejoined { robot, step, .. } => rejoins.push(Rejoin { robot: robot as usize, step }),
+            // A planned kill's failure: the kill says it.
+            Fault::Failed { cause: FailReason::Killed, .. } => {}
+            Fault::Failed { robot, step, cause, .. } => bail!(
+                "robot {robot} failed at step {step} ({}) without a planned kill: a replay cannot reproduce that",
+                cause.name()
             ),
-            FaultEvent::Late { robot, step } => late.push(Late { robot: *robot, step: *step }),
-            FaultEvent::DropRate { .. } | FaultEvent::Range { .. } => {}
+            Fault::Late { robot, step, .. } => late.push(Late { robot: robot as usize, step }),
+            Fault::Restart { .. } | Fault::DropRate { .. } | Fault::Range { .. } => {}
+            Fault::Pause { .. } | Fault::Resume { .. } | Fault::Stop { .. } => {}
         }
     }
     kills.sort_by_key(|k| (k.step, k.robot));
@@ -194,11 +209,11 @@ fn fault_plan(planned: &FaultPlan, events: &[FaultEvent], last: u32) -> Result<F
 }
 
 /// The radio's changes from the live view, as recorded, put into `config`.
-fn radio_changes(config: &mut RunConfig, events: &[FaultEvent]) {
-    for e in events {
-        match *e {
-            FaultEvent::DropRate { step, rate } => config.drop_rate_from(step, rate),
-            FaultEvent::Range { step, range } => config.range_from(step, range),
+fn radio_changes(config: &mut RunConfig, faults: &[Fault]) {
+    for f in faults {
+        match *f {
+            Fault::DropRate { step, rate, .. } => config.drop_rate_from(step, rate),
+            Fault::Range { step, range, .. } => config.range_from(step, range),
             _ => {}
         }
     }
@@ -544,10 +559,20 @@ mod tests {
         }
     }
 
+    fn killed(robot: u32, step: u32, live: bool) -> Fault {
+        let source = if live { Source::Live } else { Source::Planned };
+        Fault::Kill { robot, step, incarnation: 0, source }
+    }
+
+    fn rejoined(robot: u32, step: u32) -> Fault {
+        Fault::Rejoined { robot, step, incarnation: 1, source: Source::Planned }
+    }
+
     #[test]
-    fn the_plan_comes_from_the_recorded_events_and_must_agree_with_the_setups() {
-        let killed = |robot, step, live| FaultEvent::Killed { robot, step, live };
-        let events = [killed(1, 30, false), FaultEvent::Rejoined { robot: 1, step: 40, incarnation: 1 }];
+    fn the_plan_comes_from_the_recorded_faults_and_must_agree_with_the_setups() {
+        let failed =
+            Fault::Failed { step: 31, robot: 1, incarnation: 0, cause: FailReason::Killed, source: Source::Planned };
+        let events = [killed(1, 30, false), failed, rejoined(1, 40)];
         let planned = plan(&[(1, 30)], true);
         assert_eq!(fault_plan(&planned, &events, 500).unwrap(), planned);
         // A kill after the recording's end never happened.
@@ -556,15 +581,16 @@ mod tests {
         assert!(e.contains("recorded planned kills (1@30) disagree with the setup's fault plan (0@30)"), "{e}");
         // Steered from the live view: its kills join the plan, and a rejoin
         // the rule does not give is planned at its own step.
-        let steered = [killed(1, 30, true), FaultEvent::Rejoined { robot: 1, step: 47, incarnation: 1 }];
+        let steered = [killed(1, 30, true), rejoined(1, 47)];
         let p = fault_plan(&plan(&[], false), &steered, 500).unwrap();
         assert_eq!((p.kills.clone(), p.rejoins.clone()), (planned.kills.clone(), vec![Rejoin { robot: 1, step: 47 }]));
         assert_eq!(p.rejoins_at(47).collect::<Vec<_>>(), vec![1]);
-        let late = [events[0].clone(), FaultEvent::Rejoined { robot: 1, step: 45, incarnation: 1 }];
+        let late = [events[0], rejoined(1, 45)];
         assert_eq!(fault_plan(&planned, &late, 500).unwrap().rejoins, vec![Rejoin { robot: 1, step: 45 }]);
         let e = fault_plan(&plan(&[], false), &steered[1..], 500).unwrap_err().to_string();
         assert!(e.contains("no recorded kill comes before it"), "{e}");
-        let hung = [FaultEvent::Failed { robot: 2, step: 7, why: "hung".into() }];
+        let hung =
+            [Fault::Failed { robot: 2, step: 7, incarnation: 0, cause: FailReason::Hung, source: Source::Arena }];
         assert!(fault_plan(&plan(&[], false), &hung, 500).unwrap_err().to_string().contains("robot 2 failed"));
     }
 

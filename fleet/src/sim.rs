@@ -19,18 +19,19 @@ use fleet_arena::step::{self, FaultSteps, Restart};
 use fleet_arena::world::{StepOutcome, World};
 use fleet_core::config::Kill;
 pub use fleet_core::config::Setup;
+use fleet_core::fault::Fault;
 pub use fleet_core::result::{FaultRecord, REJOINED, RunResult};
 use fleet_core::wire::{Command, MAX_ROBOTS, Perception, RadioMsg};
 use std::convert::Infallible;
 
 /// What a caller can watch inside a step (for recordings): every slice as
 /// a robot perceives it, every radio message as it is sent, every fault as
-/// it is applied (`step`: the step it takes effect in). The no-op `()` is
-/// what plain runs use; it compiles away.
+/// the fault bookkeeping gives it back (the arena publishes the same). The
+/// no-op `()` is what plain runs use; it compiles away.
 pub trait StepObserver {
     fn slice(&mut self, _p: &Perception) {}
     fn radio(&mut self, _m: &RadioMsg) {}
-    fn fault(&mut self, _f: &FaultRecord, _step: u32, _incarnation: u32) {}
+    fn fault(&mut self, _f: &Fault) {}
 }
 
 impl StepObserver for () {}
@@ -186,13 +187,15 @@ impl<O: StepObserver> FaultSteps for InProcess<'_, O> {
         false
     }
 
-    fn kill(&mut self, _: &Kill, _: u32) -> Result<bool, Infallible> {
+    fn kill(&mut self, _: &Kill, _: u32, asked: &Fault) -> Result<bool, Infallible> {
+        self.obs.fault(asked);
         Ok(true)
     }
 
-    fn killed(&mut self, k: &Kill, t: u32, _: bool) -> Result<(), Infallible> {
-        let f = &self.sim.faults;
-        self.obs.fault(f.latest(), t, f.incarnation(k.robot));
+    fn killed(&mut self, _: &Kill, _: u32, failed: Option<&Fault>) -> Result<(), Infallible> {
+        if let Some(failed) = failed {
+            self.obs.fault(failed);
+        }
         Ok(())
     }
 
@@ -202,8 +205,8 @@ impl<O: StepObserver> FaultSteps for InProcess<'_, O> {
         Ok(Restart::Joined(want))
     }
 
-    fn rejoined(&mut self, _: usize, t: u32, incarnation: u32) -> Result<(), Infallible> {
-        self.obs.fault(self.sim.faults.latest(), t, incarnation);
+    fn rejoined(&mut self, _: usize, rejoined: &Fault) -> Result<(), Infallible> {
+        self.obs.fault(rejoined);
         Ok(())
     }
 }

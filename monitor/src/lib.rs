@@ -6,7 +6,9 @@
 //! ([`recorder::Recorder`]), reading a recorded message back as a JSON
 //! value whatever its encoding ([`decode`]), opening and streaming a
 //! recording for every reader ([`read`]), and reading a recording back
-//! to verify and inspect it ([`check`]). [`recording::Recording`] is the step-by-step feed
+//! to verify and inspect it ([`check`]), and the faults of recordings made
+//! before they were recorded typed, from their words ([`legacy`]).
+//! [`recording::Recording`] is the step-by-step feed
 //! both runners use: the monitor process ([`node`]) feeds it from the
 //! fleet's iceoryx2 services, `fleet sim --record` from the in-process
 //! runner.
@@ -14,6 +16,7 @@
 pub mod check;
 pub mod decode;
 mod json;
+pub mod legacy;
 pub mod live;
 pub mod node;
 mod origins;

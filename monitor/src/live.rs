@@ -5,7 +5,7 @@
 //!
 //! **Channels**: those of the recording, with its encodings and schemas:
 //! `/scene/static`, `/scene/attractors`, `/scene`, `/world`, `/events`,
-//! `/radio` and `/latency`. Events come as they happen (a recording writes
+//! `/faults`, `/radio` and `/latency`. Events and faults come as they happen (a recording writes
 //! them with their step; a paused run shows its pause at once). The world is shown
 //! in frames, at most [`FRAMES_PER_SECOND`] a second, each the latest world
 //! state the monitor has (so a lockstep fleet stepping thousands of times a
@@ -61,7 +61,7 @@ use std::time::{Duration, Instant};
 pub const FRAMES_PER_SECOND: u32 = 30;
 
 /// The topics served live, in [`TOPICS`]' order.
-const LIVE_TOPICS: [Topic; 7] = [
+const LIVE_TOPICS: [Topic; 8] = [
     Topic::World,
     Topic::StaticScene,
     Topic::SceneAttractors,
@@ -69,6 +69,7 @@ const LIVE_TOPICS: [Topic; 7] = [
     Topic::Events,
     Topic::Radio,
     Topic::Latency,
+    Topic::Faults,
 ];
 
 /// No frame step yet ([`Shared::frame_step`]).
@@ -281,6 +282,10 @@ impl Live {
     /// requests against.
     pub fn event(&mut self, ev: &FleetEvent) {
         self.shared.channels.log(Topic::Events, ev.step, self.frames.event(ev));
+        if let Some(f) = fleet_core::fault::Fault::of(ev) {
+            // As recorded: the value the arena published, typed.
+            self.shared.channels.log(Topic::Faults, f.step(), serde_json::to_string(&f).unwrap_or_default().as_bytes());
+        }
         let mut seen = self.shared.seen.lock().unwrap_or_else(|p| p.into_inner());
         let i = ev.robot as usize;
         match EventKind::from_u8(ev.kind) {

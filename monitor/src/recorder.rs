@@ -7,7 +7,8 @@
 //! `/events` as the Foxglove SDK's own `foxglove.SceneUpdate` and
 //! `foxglove.Log` in protobuf (`scene`, `records`), `/latency` and
 //! `/perception` in JSON through [`crate::json`], which writes exactly what
-//! serde_json would, and the run's setup and result through serde_json; what to record when is
+//! serde_json would, and the run's setup and result and its faults
+//! (`/faults`, a few a run) through serde_json; what to record when is
 //! [`crate::recording::Recording`]'s business. Log time is simulation time:
 //! step times the step period.
 //!
@@ -23,13 +24,14 @@ mod scene;
 mod writer;
 
 pub use live::Frames;
-pub use records::{FaultEvent, describe, fault_event};
+pub use records::describe;
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
 pub use writer::{Compression, DEFS, Def, RecordError, Sdk, TOPICS, Tap, Topic, period_ns, write_options};
 
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
+use fleet_core::fault::Fault;
 use fleet_core::wire::{Command, Perception, RadioMsg, StepLatency, WorldState};
 use records::Records;
 use scene::Scene;
@@ -250,6 +252,12 @@ impl<W: Write + Seek> Recorder<W> {
     pub fn log(&mut self, step: u32, level: u8, source: &str, message: &str) -> Result<(), RecordError> {
         records::log(&mut self.json, self.out.time_ns(step), level, source, message);
         self.put(Topic::Events, step, step)
+    }
+
+    /// Record a fault as typed data (`/faults`), at the step it takes effect in.
+    pub fn fault(&mut self, f: &Fault) -> Result<(), RecordError> {
+        records::fault(&mut self.json, f)?;
+        self.put(Topic::Faults, f.step(), f.step())
     }
 
     /// Close the current chunk and write it out, so that a reader of a file

@@ -27,6 +27,7 @@ use fleet_arena::outcome::{Outcome, result_of};
 use fleet_arena::scenario::Scenario;
 use fleet_core::channels::MONITOR_WINDOW;
 use fleet_core::config::Setup;
+use fleet_core::fault::Fault;
 use fleet_core::result::{FaultRecord, REJOINED, RunResult};
 use fleet_core::text::count;
 use fleet_core::wire::{
@@ -178,29 +179,32 @@ impl<W: Write + Seek> Recording<W> {
         self.ended
     }
 
-    /// A lifecycle or fault event.
+    /// A lifecycle or fault event: its line on `/events`, and a fault's
+    /// typed value ([`Fault::of`] the event) on `/faults`.
     pub fn event(&mut self, ev: &FleetEvent) -> Result<(), RecordError> {
         let (level, text) = describe(ev);
         self.rec.log(ev.step, level, "fleet", &text)?;
-        let i = ev.robot as usize;
-        let reason = FailReason::try_from(ev.reason);
-        match EventKind::try_from(ev.kind) {
+        if EventKind::from_u8(ev.kind) == Some(EventKind::Finished) {
+            self.ended = true;
+        }
+        let Some(fault) = Fault::of(ev) else { return Ok(()) };
+        self.rec.fault(&fault)?;
+        let robot = fault.robot().filter(|&i| i < self.n);
+        let record = |robot, step, event: &str| FaultRecord { robot, step, event: event.into() };
+        match (fault, robot) {
             // A planned kill counts as one even if the robot was down already.
-            Ok(EventKind::KillRequest) if i < self.n => {
-                self.faults.push(FaultRecord { robot: i, step: ev.step, event: FailReason::Killed.name().into() })
+            (Fault::Kill { step, .. }, Some(i)) => self.faults.push(record(i, step, FailReason::Killed.name())),
+            (Fault::Failed { step, cause, .. }, Some(i)) if cause != FailReason::Killed => {
+                self.faults.push(record(i, step, cause.name()))
             }
-            Ok(EventKind::RobotFailed) if i < self.n && reason != Ok(FailReason::Killed) => {
-                let why = reason.map_or("failed", FailReason::name);
-                self.faults.push(FaultRecord { robot: i, step: ev.step, event: why.into() });
+            (Fault::Rejoined { step, .. }, Some(i)) => {
+                self.faults.push(record(i, step, REJOINED));
+                self.rejoins[i].push(step);
             }
-            Ok(EventKind::RobotRejoined) if i < self.n => {
-                self.faults.push(FaultRecord { robot: i, step: ev.step, event: REJOINED.into() });
-                self.rejoins[i].push(ev.step);
-            }
-            Ok(EventKind::Finished | EventKind::Stopped) => self.ended = true,
+            (Fault::Stop { .. }, _) => self.ended = true,
             // The radio's fates from then on follow the live view's change.
-            Ok(EventKind::DropRateSet) => self.setup.config.drop_rate_from(ev.step, f32::from_bits(ev.value)),
-            Ok(EventKind::RangeSet) => self.setup.config.range_from(ev.step, f32::from_bits(ev.value)),
+            (Fault::DropRate { step, rate, .. }, _) => self.setup.config.drop_rate_from(step, rate),
+            (Fault::Range { step, range, .. }, _) => self.setup.config.range_from(step, range),
             _ => {}
         }
         Ok(())

@@ -1,8 +1,8 @@
 //! The schemas of fleet's own channels.
 //!
 //! The bulk channels (`/world`, `/commands`, `/radio`) are protobuf, their
-//! schema a `FileDescriptorSet` ([`protobuf`]); `/run`, `/latency` and
-//! `/perception` are JSON with a JSON Schema (`jsonschema`). Both are what
+//! schema a `FileDescriptorSet` ([`protobuf`]); `/run`, `/faults`,
+//! `/latency` and `/perception` are JSON with a JSON Schema (`jsonschema`). Both are what
 //! Foxglove and other MCAP readers decode with no set-up. The JSON Schemas
 //! of the bulk channels ([`WORLD`], [`COMMAND`], [`RADIO`]) describe the
 //! same fields as their JSON shapes: what recordings made before the switch
@@ -119,6 +119,28 @@ pub const RADIO: SchemaDef = SchemaDef {
     "delivered": {"type": "array", "items": {"type": "integer"}},
     "dropped": {"type": "array", "items": {"type": "integer"}},
     "out_of_range": {"type": "array", "items": {"type": "integer"}}
+  }
+}"##,
+};
+
+/// `fleet.Fault`: one fault of the run, or a change to its conditions, as
+/// typed data (`fleet_core::fault::Fault` in JSON): what `fleet replay`
+/// builds a run's fault plan from. `/events` tells the same in words.
+pub const FAULTS: SchemaDef = SchemaDef {
+    name: "fleet.Fault",
+    text: r##"{
+  "title": "fleet.Fault",
+  "description": "A fault or a change to the run's conditions, from the step it takes effect in",
+  "type": "object",
+  "properties": {
+    "fault": {"type": "string", "enum": ["kill", "failed", "restart", "rejoined", "late", "drop_rate", "range", "pause", "resume", "stop"]},
+    "step": {"type": "integer", "description": "the step it takes effect in; a kill's: its planned step, 0 for start-up"},
+    "robot": {"type": "integer", "description": "kill, failed, restart, rejoined, late: the robot"},
+    "incarnation": {"type": "integer", "description": "kill, failed, restart, rejoined, late: the robot's agent (0: its first)"},
+    "cause": {"type": "string", "enum": ["killed", "died", "hung", "never_started"], "description": "failed: why"},
+    "rate": {"type": "number", "description": "drop_rate: the radio's drop rate from then on, 0-1"},
+    "range": {"type": "number", "description": "range: the radio's range from then on, in feet"},
+    "source": {"type": "string", "enum": ["planned", "live", "arena", "launcher"], "description": "who asked for it (the fault plan, the live view, the launcher's side) or found it (the arena)"}
   }
 }"##,
 };
@@ -380,7 +402,7 @@ mod tests {
                 json += 1;
             }
         }
-        assert_eq!(json, 3, "/run, /latency and /perception are JSON");
+        assert_eq!(json, 4, "/run, /faults, /latency and /perception are JSON");
         // The JSON shapes of the bulk channels (what older recordings hold) too.
         for d in [&super::WORLD, &super::COMMAND, &super::RADIO] {
             let mut found = Vec::new();

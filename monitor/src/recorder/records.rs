@@ -1,7 +1,8 @@
 //! The JSON shapes of the recording's other channels, one record type per
 //! message: `/world`, `/perception`, `/commands`, `/latency`, `/radio`
 //! and `/run`; their JSON Schemas are in [`crate::schema`]. `/events` is
-//! the Foxglove SDK's own `foxglove.Log` in protobuf ([`log`]). `/world`, `/commands` and `/radio` are recorded in
+//! the Foxglove SDK's own `foxglove.Log` in protobuf ([`log`]), its words
+//! [`describe`]'s; `/faults` is `fleet_core::fault::Fault` in JSON ([`fault`]). `/world`, `/commands` and `/radio` are recorded in
 //! protobuf ([`super::proto`]); their JSON shapes here are what the
 //! benchmark measures protobuf against, what recordings made before held,
 //! and what [`crate::decode`] reads the protobuf messages as.
@@ -311,7 +312,10 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
     match EventKind::from_u8(ev.kind) {
         Some(EventKind::Started) => (2, format!("started with {}", fleet_core::text::count(ev.value as u64, "robot"))),
         Some(EventKind::AgentReady) => (2, format!("robot {r}'s agent is ready (incarnation {})", ev.value)),
-        Some(EventKind::KillRequest) => (3, format!("robot {r} killed at step {s} ({})", origin(ev.value == 1))),
+        Some(EventKind::KillRequest) => {
+            let live = ev.source == fleet_core::fault::Source::Live as u8;
+            (3, format!("robot {r} killed at step {s} ({})", if live { LIVE } else { "planned" }))
+        }
         Some(EventKind::RobotFailed) => {
             let why = FailReason::from_u8(ev.reason).map_or("failed", FailReason::name);
             (if why == "killed" { 3 } else { 4 }, format!("robot {r} failed at step {s}: {why}"))
@@ -351,70 +355,13 @@ pub fn describe(ev: &FleetEvent) -> (u8, String) {
     }
 }
 
-/// Who asked for a fault, as its line says.
+/// Who asked for a change, as its line says.
 const LIVE: &str = "live view";
-const PLANNED: &str = "planned";
 
-fn origin(live: bool) -> &'static str {
-    if live { LIVE } else { PLANNED }
-}
-
-/// A fault as its `/events` line tells it ([`describe`]'s words read
-/// back): what `fleet replay` builds a run's fault plan from.
-#[derive(Clone, Debug, PartialEq)]
-pub enum FaultEvent {
-    /// A planned kill of `robot` at `step` (its planned step: 0 is
-    /// start-up), or one asked from the live view (`live`).
-    Killed { robot: usize, step: u32, live: bool },
-    /// `robot`'s restarted agent rejoined at `step`.
-    Rejoined { robot: usize, step: u32, incarnation: u32 },
-    /// `robot` failed at `step` for a reason other than a planned kill
-    /// (`why`: died, hung, never_started).
-    Failed { robot: usize, step: u32, why: String },
-    /// `robot`'s command for `step` came after the step was applied (real time).
-    Late { robot: usize, step: u32 },
-    /// From `step` on the radio drops at `rate` (set from the live view).
-    DropRate { step: u32, rate: f32 },
-    /// From `step` on the radio's range is `range` feet (set from the live view).
-    Range { step: u32, range: f32 },
-}
-
-/// The fault an `/events` line written by [`describe`] tells, if it tells one.
-pub fn fault_event(line: &str) -> Option<FaultEvent> {
-    let live = format!(" ({LIVE})");
-    let from = |what: &str, unit: &str| {
-        let (value, step) = line.strip_prefix(what)?.strip_suffix(live.as_str())?.split_once(" from step ")?;
-        Some((step.parse::<u32>().ok()?, value.strip_suffix(unit)?.parse::<f32>().ok()?))
-    };
-    if let Some((step, rate)) = from("drop rate set to ", "") {
-        return Some(FaultEvent::DropRate { step, rate });
-    }
-    if let Some((step, range)) = from("radio range set to ", " ft") {
-        return Some(FaultEvent::Range { step, range });
-    }
-    let rest = line.strip_prefix("robot ")?;
-    if let Some((robot, step)) = rest.strip_suffix(" came late").and_then(|r| r.split_once("'s command for step ")) {
-        return Some(FaultEvent::Late { robot: robot.parse().ok()?, step: step.parse().ok()? });
-    }
-    let (robot, rest) = rest.split_once(' ')?;
-    let robot = robot.parse().ok()?;
-    let number = |s: &str| s.parse::<u32>().ok();
-    if let Some(rest) = rest.strip_prefix("killed at step ") {
-        let (step, by) = rest.strip_suffix(')')?.split_once(" (")?;
-        return Some(FaultEvent::Killed { robot, step: number(step)?, live: by == LIVE });
-    }
-    if let Some(rest) = rest.strip_prefix("rejoined at step ") {
-        let (step, k) = rest.split_once(" (incarnation ")?;
-        return Some(FaultEvent::Rejoined { robot, step: number(step)?, incarnation: number(k.strip_suffix(')')?)? });
-    }
-    let (step, why) = rest.strip_prefix("failed at step ")?.split_once(": ")?;
-    let step = number(step)?;
-    // A planned kill's failure: the kill's own line says it.
-    (why != fleet_core::wire::FailReason::Killed.name()).then(|| FaultEvent::Failed {
-        robot,
-        step,
-        why: why.to_string(),
-    })
+/// Encode a fault (`/faults`) into `o`, through serde_json: a run has few.
+pub(super) fn fault(o: &mut Vec<u8>, f: &fleet_core::fault::Fault) -> serde_json::Result<()> {
+    o.clear();
+    serde_json::to_writer(o, f)
 }
 
 /// Encode a `/run` message, `{"kind": KIND, ...body}`, into `o` (through
@@ -429,42 +376,6 @@ mod tests {
     use super::*;
     use crate::json::same;
     use proptest::prelude::*;
-
-    #[test]
-    fn fault_lines_read_back_as_the_events_they_tell() {
-        use fleet_core::wire::{EventKind, FailReason};
-        let line = |kind, step, robot, value, reason| describe(&FleetEvent::new(kind, step, robot, value, reason)).1;
-        let killed = line(EventKind::KillRequest, 0, 2, 0, 0);
-        assert_eq!(fault_event(&killed), Some(FaultEvent::Killed { robot: 2, step: 0, live: false }));
-        let killed = line(EventKind::KillRequest, 31, 1, 1, 0);
-        assert_eq!(killed, "robot 1 killed at step 31 (live view)");
-        assert_eq!(fault_event(&killed), Some(FaultEvent::Killed { robot: 1, step: 31, live: true }));
-        for rate in [0.0f32, 0.1, 0.35, 1.0] {
-            let set = line(EventKind::DropRateSet, 12, 0, rate.to_bits(), 0);
-            assert_eq!(fault_event(&set), Some(FaultEvent::DropRate { step: 12, rate }), "{set}");
-        }
-        let set = line(EventKind::RangeSet, 9, 0, 7.25f32.to_bits(), 0);
-        assert_eq!(set, "radio range set to 7.25 ft from step 9 (live view)");
-        assert_eq!(fault_event(&set), Some(FaultEvent::Range { step: 9, range: 7.25 }));
-        let late = line(EventKind::LateCommand, 14, 2, 0, 0);
-        assert_eq!(fault_event(&late), Some(FaultEvent::Late { robot: 2, step: 14 }), "{late}");
-        for other in [EventKind::RestartRequest, EventKind::Paused, EventKind::Resumed, EventKind::RestartsSpent] {
-            assert_eq!(fault_event(&line(other, 9, 1, 0, 0)), None, "{other:?}");
-        }
-        // A foreign sample was dropped: the run is what it would have been without it.
-        let foreign = line(EventKind::Foreign, 12, 0, 4242, fleet_core::wire::Port::Command as u8);
-        assert_eq!(foreign, "process 4242 sent a command in robot 0's name at step 12: not its agent, dropped");
-        assert_eq!(fault_event(&foreign), None);
-        let back = line(EventKind::RobotRejoined, 40, 1, 3, 0);
-        assert_eq!(fault_event(&back), Some(FaultEvent::Rejoined { robot: 1, step: 40, incarnation: 3 }));
-        let hung = line(EventKind::RobotFailed, 7, 0, 0, FailReason::Hung as u8);
-        assert_eq!(fault_event(&hung), Some(FaultEvent::Failed { robot: 0, step: 7, why: "hung".into() }));
-        let kill_failure = line(EventKind::RobotFailed, 7, 0, 0, FailReason::Killed as u8);
-        assert_eq!(fault_event(&kill_failure), None, "told by the kill's own line");
-        for other in [line(EventKind::Started, 0, 0, 3, 0), line(EventKind::DeadlineMissed, 5, 1, 2, 0)] {
-            assert_eq!(fault_event(&other), None, "{other}");
-        }
-    }
 
     proptest! {
         #[test]

@@ -6,7 +6,7 @@
 //! [`Channels`] writes messages already encoded; what they hold is
 //! [`super::records`]' and [`super::scene`]'s business.
 
-use crate::schema::{LATENCY, PERCEPTION, RUN, SchemaDef, protobuf};
+use crate::schema::{FAULTS, LATENCY, PERCEPTION, RUN, SchemaDef, protobuf};
 use fleet_core::config::Setup;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -63,9 +63,10 @@ pub enum Topic {
     Commands = 7,
     Radio = 8,
     Latency = 9,
+    Faults = 10,
 }
 
-const N_TOPICS: usize = 10;
+const N_TOPICS: usize = 11;
 
 /// The channels of a recording, in registration order. The scene comes in
 /// three topics: its fixed part (obstacles, home base, border), written
@@ -84,6 +85,7 @@ pub const TOPICS: [&str; N_TOPICS] = [
     "/commands",
     "/radio",
     "/latency",
+    "/faults",
 ];
 /// How one channel's messages are encoded, with their schema.
 #[derive(Clone, Copy)]
@@ -178,6 +180,7 @@ pub const DEFS: [Def; N_TOPICS] = [
     Def::Protobuf(protobuf::COMMAND),
     Def::Protobuf(protobuf::RADIO),
     Def::Json(&LATENCY),
+    Def::Json(&FAULTS),
 ];
 
 /// zstd worker threads: none; the recorder compresses on its own thread

@@ -370,13 +370,13 @@ fn a_foxglove_client_watches_a_fleet_kills_a_robot_and_the_steered_run_replays_e
     for cap in ["\"services\"", "\"time\""] {
         assert!(c.capabilities.iter().any(|x| x == cap), "{cap} in {:?}", c.capabilities);
     }
-    for topic in ["/scene", "/scene/attractors", "/scene/static", "/events", "/world", "/radio"] {
+    for topic in ["/scene", "/scene/attractors", "/scene/static", "/events", "/faults", "/world", "/radio"] {
         assert!(c.channels.contains_key(topic), "{topic} is served");
     }
     for s in ["kill", "restart", "set_drop_rate", "set_comm_range", "pause", "resume", "stop"] {
         assert!(c.services.contains_key(s), "service {s} is offered");
     }
-    c.subscribe(&["/scene", "/events"]);
+    c.subscribe(&["/scene", "/events", "/faults"]);
     // A scene update: the robots, one sphere each, at the frame's time.
     let (robots, at) = c.until(Duration::from_secs(20), "scene update", |g| match g {
         Got::Data { topic, json, log_time } if topic == "/scene" => {
@@ -407,6 +407,16 @@ fn a_foxglove_client_watches_a_fleet_kills_a_robot_and_the_steered_run_replays_e
     assert!(c.answer(kill).unwrap()["accepted"].as_str().unwrap().starts_with("kill robot 1"));
     let line = c.event("robot 1 killed at step");
     assert!(line.ends_with("(live view)"), "{line}");
+    // The same kill, typed, as it is recorded.
+    let kill = c.until(Duration::from_secs(10), "the kill on /faults", |g| match g {
+        Got::Data { topic, json, .. } if topic == "/faults" && json["fault"] == "kill" => Some(json.clone()),
+        _ => None,
+    });
+    assert_eq!(
+        (&kill["robot"], &kill["incarnation"], &kill["source"]),
+        (&json!(1), &json!(0), &json!("live")),
+        "{kill}"
+    );
     let again = c.call("kill", json!({"robot": 1}));
     assert_eq!(c.answer(again), Err("robot 1 is down already".into()));
     let restart = c.call("restart", json!({"robot": 1}));
@@ -418,7 +428,16 @@ fn a_foxglove_client_watches_a_fleet_kills_a_robot_and_the_steered_run_replays_e
     assert_eq!(code, Some(130), "stopped: {out}\n{err:?}");
     assert_clean(&id);
 
-    // The recording holds the whole plan: the replay is the run, step for step.
+    // The recording holds the whole plan, typed, each change as asked from
+    // the live view, the stop as the launcher's: the replay is the run, step for step.
+    let faults = crate::recording::messages(&std::fs::read(&file).unwrap())["/faults"].clone();
+    let told: Vec<(&str, &str)> =
+        faults.iter().map(|f| (f["fault"].as_str().unwrap(), f["source"].as_str().unwrap())).collect();
+    let want = [("drop_rate", "live"), ("range", "live"), ("kill", "live"), ("failed", "live")];
+    assert_eq!(told[..4], want, "{faults:?}");
+    assert_eq!(told[4..], [("restart", "live"), ("rejoined", "live"), ("stop", "launcher")], "{faults:?}");
+    assert_eq!((faults[0]["rate"].as_f64(), faults[1]["range"].as_f64()), (Some(0.25), Some(12.5)));
+    assert_eq!((&faults[5]["robot"], &faults[5]["incarnation"]), (&json!(1), &json!(1)), "{faults:?}");
     let r = fleet(&["replay", file.to_str().unwrap()], WATCHDOG);
     assert_eq!(r.code, Some(0), "{}\n{}", r.stdout, r.stderr);
     assert!(r.stdout.contains("with kills 1@") && r.stdout.contains("steps match"), "{}", r.stdout);

@@ -173,11 +173,20 @@ fn a_recording_holds_every_channel_with_a_schema_and_the_run() {
     assert!(i.stdout.lines().any(|l| l == ended), "inspect does not say {ended:?}: {}", i.stdout);
 }
 
+/// A kill is a line on `/events` for people, and typed on `/faults`: the
+/// kill asked, then the robot's failure.
 #[test]
-fn a_killed_robot_appears_as_a_fault_event() {
+fn a_killed_robot_appears_on_events_and_as_typed_faults() {
     let dir = Temp::new("kill");
     let (_, bytes, _) = record(&dir, "kill.mcap", &["--robots", "3", "--work", "2", "--kill", "2@20"]);
     let m = messages(&bytes);
+    assert_eq!(
+        m["/faults"],
+        [
+            serde_json::json!({"fault": "kill", "step": 20, "robot": 2, "incarnation": 0, "source": "planned"}),
+            serde_json::json!({"fault": "failed", "step": 20, "robot": 2, "incarnation": 0, "cause": "killed", "source": "planned"}),
+        ]
+    );
     let lines: Vec<&str> = m["/events"].iter().map(|e| e["message"].as_str().unwrap()).collect();
     assert!(lines.contains(&"robot 2 killed at step 20 (planned)"), "{lines:?}");
     let warn = m["/events"].iter().find(|e| e["message"] == "robot 2 killed at step 20 (planned)").unwrap();
@@ -301,9 +310,17 @@ fn a_fleet_run_records_what_fleet_sim_records() {
         let (sim, sim_bytes, _) = record(&dir, &format!("sim{k}.mcap"), &sim_args);
         assert_eq!(run["digest"], sim["digest"], "{args:?}");
         let (a, b) = (messages(&bytes), messages(&sim_bytes));
-        for topic in
-            ["/world", "/scene/static", "/scene/attractors", "/scene", "/perception", "/commands", "/radio", "/events"]
-        {
+        for topic in [
+            "/world",
+            "/scene/static",
+            "/scene/attractors",
+            "/scene",
+            "/perception",
+            "/commands",
+            "/radio",
+            "/events",
+            "/faults",
+        ] {
             let (x, y) = (sorted(&a, topic), sorted(&b, topic));
             assert_eq!(x.len(), y.len(), "{args:?}: {topic} counts");
             assert!(x == y, "{args:?}: {topic} differs");
@@ -323,8 +340,8 @@ fn a_fleet_run_records_what_fleet_sim_records() {
     }
 }
 
-/// Faults of a real fleet are log lines of the recording: a planned kill,
-/// and an agent that crashes by itself.
+/// Faults of a real fleet are log lines of the recording, and typed on
+/// `/faults`: a planned kill, and an agent that crashes by itself.
 #[test]
 fn a_fleet_run_records_its_faults_as_events() {
     let id = fleet_id("recfault");
@@ -338,6 +355,17 @@ fn a_fleet_run_records_its_faults_as_events() {
     assert_eq!(died.map(|d| d.1), Some(4), "{events:?}");
     assert_eq!(run["faults"][1]["event"], "died");
     let step = run["faults"][1]["step"].as_u64().unwrap();
+    let faults = &m["/faults"];
+    assert_eq!(
+        faults[0],
+        serde_json::json!({"fault": "kill", "step": 30, "robot": 1, "incarnation": 0, "source": "planned"})
+    );
+    assert_eq!(faults[1]["fault"], "failed", "{faults:?}");
+    let death = faults.iter().find(|f| f["cause"] == "died").unwrap_or_else(|| panic!("{faults:?}"));
+    assert_eq!(
+        *death,
+        serde_json::json!({"fault": "failed", "step": step, "robot": 2, "incarnation": 0, "cause": "died", "source": "arena"})
+    );
     let world = m["/world"].iter().find(|w| w["step"] == step).unwrap();
     assert_eq!(world["robots"][2]["failed"], true);
     assert_eq!(world["robots"][1]["state"], "failed");

@@ -198,33 +198,53 @@ fn files_that_cannot_be_replayed_are_refused_named() {
     assert!(err.contains("is not an MCAP file"), "{err}");
 
     let good = dir.path("good.mcap");
-    fleet(&["sim", "--record", good.to_str().unwrap(), "--robots", "2", "--work", "1"], WATCHDOG).ok();
+    fleet(&["sim", "--record", good.to_str().unwrap(), "--robots", "2", "--work", "1", "--kill", "0@5"], WATCHDOG).ok();
     let bare = dir.path("bare.mcap");
     rewrite(&good, &bare, |topic, v| if topic == "/run" && v["kind"] == "setup" { Edit::Drop } else { Edit::Keep });
     let (code, _, err) = replay(&bare, &[]);
     assert_eq!(code, Some(1));
     assert!(err.contains("holds no run setup"), "{err}");
 
-    // A tampered event: robot 999's late command, in a fleet of two.
+    // A tampered fault: robot 999's late command, in a fleet of two.
     let tampered = dir.path("tampered.mcap");
+    let late = r#"{"fault":"late","step":3,"robot":999,"incarnation":0,"source":"arena"}"#;
     let mut once = true;
-    rewrite(&good, &tampered, |topic, v| match topic {
-        "/events" if std::mem::take(&mut once) => {
+    rewrite(&good, &tampered, |topic, _| match topic {
+        "/faults" if std::mem::take(&mut once) => Edit::Replace(serde_json::from_str(late).unwrap()),
+        _ => Edit::Keep,
+    });
+    assert!(!once, "the recording holds a fault");
+    let (code, _, err) = replay(&tampered, &[]);
+    assert_eq!(code, Some(1));
+    let names = "names robot 999, but the recorded run has robots 0..2";
+    assert!(err.contains(&format!("its fault '{late}' {names}")), "{err}");
+    assert!(!err.contains("--kill"), "{err}");
+    // A fault of no kind the schema has is refused, named.
+    let unknown = dir.path("unknown.mcap");
+    let mut once = true;
+    rewrite(&good, &unknown, |topic, _| match topic {
+        "/faults" if std::mem::take(&mut once) => {
+            Edit::Replace(serde_json::json!({"fault": "meteor", "step": 3, "source": "arena"}))
+        }
+        _ => Edit::Keep,
+    });
+    let (code, _, err) = replay(&unknown, &[]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("a /faults message cannot be read as a fault") && err.contains("meteor"), "{err}");
+    // In a recording from before /faults, the event's words are what is refused.
+    let old = dir.path("old.mcap");
+    let mut once = true;
+    rewrite(&old_recording("sim"), &old, |topic, v| match topic {
+        "/events" if v["message"].as_str().is_some_and(|m| m.contains("killed")) && std::mem::take(&mut once) => {
             let mut v = v.clone();
-            (v["name"], v["message"]) = ("fleet".into(), "robot 999's command for step 3 came late".into());
+            v["message"] = "robot 999's command for step 3 came late".into();
             Edit::Replace(v)
         }
         _ => Edit::Keep,
     });
-    let (code, _, err) = replay(&tampered, &[]);
+    let (code, _, err) = replay(&old, &[]);
     assert_eq!(code, Some(1));
-    assert!(
-        err.contains(
-            "its event 'robot 999's command for step 3 came late' names robot 999, but the recorded run has robots 0..2"
-        ),
-        "{err}"
-    );
-    assert!(!err.contains("--kill"), "{err}");
+    assert!(err.contains(&format!("its event 'robot 999's command for step 3 came late' {names}")), "{err}");
 
     // A robot of a fleet ran an agent of its own: its recording says so,
     // and a replay (which would run the built-in controller) refuses it.
@@ -245,6 +265,78 @@ fn files_that_cannot_be_replayed_are_refused_named() {
     assert_eq!(code, Some(1));
     assert!(err.contains("cannot derive the perception of") && err.contains("ran an agent of its own"), "{err}");
     assert!(!out.exists(), "a refused derivation writes nothing");
+}
+
+/// A recording made before faults were recorded typed (no `/faults`: its
+/// faults are the words of its `/events` lines), committed in `tests/data/`
+/// and made at commit d080e8a: `run` by `fleet run --robots 3 --work 1
+/// --seed 3 --kill 1@20 --kill 2@0 --restart --restart-delay 8 --max-steps
+/// 150`, `sim` by `fleet sim --robots 2 --work 1 --seed 4 --kill 0@15 --kill
+/// 1@0 --restart --restart-delay 6 --max-steps 80`, and `live` by the test
+/// `live::a_foxglove_client_watches_a_fleet_kills_a_robot_and_the_steered_run_replays_equal`
+/// (a drop rate and a range set, a kill and a restart asked from the live
+/// view, then a stop).
+fn old_recording(which: &str) -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("data/text-faults-d080e8a-{which}.mcap"))
+}
+
+/// The recordings from before `/faults` replay equal, their faults read
+/// from their words by the legacy reader: planned kills at start-up and
+/// later with restarts, in-process and as a fleet, and a run steered from
+/// the live view.
+#[test]
+fn recordings_from_before_typed_faults_replay_equal() {
+    for (which, faults, steps) in [
+        ("run", " with kills 2@0, 1@20, restarted", 150),
+        ("sim", " with kills 1@0, 0@15, restarted", 80),
+        ("live", " with kills 1@5", 6),
+    ] {
+        let file = old_recording(which);
+        let bytes = std::fs::read(&file).unwrap();
+        assert!(!crate::recording::messages(&bytes).contains_key("/faults"), "{which} is from before /faults");
+        let (code, out, err) = replay(&file, &[]);
+        assert_eq!(code, Some(0), "{which}: {out}\n{err}");
+        assert_eq!(out, format!("{}: replayed in-process{faults}: all {steps} steps match", file.display()), "{which}");
+    }
+    let id = fleet_id("replay-old-ipc");
+    let (code, out, err) = replay(&old_recording("run"), &["--transport", "ipc", "--fleet-id", &id]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.ends_with("as a fleet of processes with kills 2@0, 1@20, restarted: all 150 steps match"), "{out}");
+    assert_clean(&id);
+}
+
+/// Rewording every line of a new recording's `/events` changes nothing of
+/// its replay: its faults are read from `/faults`, typed.
+#[test]
+fn a_recording_whose_event_lines_are_all_reworded_replays_equal() {
+    let dir = Dir::new("replay-reworded");
+    let (file, reworded) = (dir.path("run.mcap"), dir.path("reworded.mcap"));
+    let args = ["sim", "--json", "--record", file.to_str().unwrap(), "--robots", "3", "--work", "2"];
+    let faults = ["--kill", "1@30", "--kill", "2@0", "--restart"];
+    let v = fleet(&[&args[..], &faults].concat(), WATCHDOG).json();
+    let steps = v["steps"].as_u64().unwrap();
+    assert_eq!(v["faults"].as_array().unwrap().len(), 4, "two kills, two rejoins: {v}");
+    let mut lines = 0;
+    rewrite(&file, &reworded, |topic, v| match topic {
+        "/events" => {
+            lines += 1;
+            let mut v = v.clone();
+            v["message"] = format!("line {lines}, in other words").into();
+            Edit::Replace(v)
+        }
+        _ => Edit::Keep,
+    });
+    let m = crate::recording::messages(&std::fs::read(&reworded).unwrap());
+    let words: Vec<&str> = m["/events"].iter().map(|e| e["message"].as_str().unwrap()).collect();
+    assert!(lines >= 6 && words.iter().all(|w| w.ends_with("in other words")), "{words:?}");
+    assert_eq!(
+        m["/faults"].len(),
+        6,
+        "two kills, the failure of the robot that was up, two rejoins: {:?}",
+        m["/faults"]
+    );
+    let head = format!("{}: replayed in-process with kills 2@0, 1@30, restarted", reworded.display());
+    assert_eq!(replay(&reworded, &[]), (Some(0), format!("{head}: all {steps} steps match"), String::new()));
 }
 
 /// A message as a recording holds it: sequence, log time, publish time, bytes.

@@ -821,6 +821,7 @@ fn a_live_fleet_opens_in_foxglove_studio_on_the_shipped_layout_with_no_problem_a
         ("/events", "foxglove.Log"),
         ("/radio", "fleet.Radio"),
         ("/latency", "fleet.StepLatency"),
+        ("/faults", "fleet.Fault"),
     ]
     .iter()
     .map(|(t, s)| (t.to_string(), s.to_string()))
