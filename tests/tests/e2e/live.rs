@@ -435,9 +435,13 @@ fn a_foxglove_client_watches_a_fleet_kills_a_robot_and_the_steered_run_replays_e
         faults.iter().map(|f| (f["fault"].as_str().unwrap(), f["source"].as_str().unwrap())).collect();
     let want = [("drop_rate", "live"), ("range", "live"), ("kill", "live"), ("failed", "live")];
     assert_eq!(told[..4], want, "{faults:?}");
-    assert_eq!(told[4..], [("restart", "live"), ("rejoined", "live"), ("stop", "launcher")], "{faults:?}");
+    // The stop is of the last step finished; the rejoin may be of the step it cut short.
+    let mut last = told[4..].to_vec();
+    last.sort();
+    assert_eq!(last, [("rejoined", "live"), ("restart", "live"), ("stop", "launcher")], "{faults:?}");
     assert_eq!((faults[0]["rate"].as_f64(), faults[1]["range"].as_f64()), (Some(0.25), Some(12.5)));
-    assert_eq!((&faults[5]["robot"], &faults[5]["incarnation"]), (&json!(1), &json!(1)), "{faults:?}");
+    let back = faults.iter().find(|f| f["fault"] == "rejoined").unwrap();
+    assert_eq!((&back["robot"], &back["incarnation"]), (&json!(1), &json!(1)), "{faults:?}");
     let r = fleet(&["replay", file.to_str().unwrap()], WATCHDOG);
     assert_eq!(r.code, Some(0), "{}\n{}", r.stdout, r.stderr);
     assert!(r.stdout.contains("with kills 1@") && r.stdout.contains("steps match"), "{}", r.stdout);
