@@ -49,13 +49,13 @@ pub enum Command {
     Bench(crate::bench::BenchArgs),
     /// Check a recording: magic, records, the CRCs of every chunk, the summary and
     /// the data section, chunk sizes and indexes, schemas, counts.
-    Verify(commands::recording::FileArgs),
+    Verify(commands::verify::FileArgs),
     /// Show a recording's channels, counts, duration, configuration, how the
     /// run ended and its result.
-    Inspect(commands::recording::FileArgs),
+    Inspect(commands::verify::FileArgs),
     /// Draw a recording's run from above: obstacles, attractors, home base,
     /// each robot's path (dashed while wandering), as SVG or PNG.
-    Plot(commands::recording::PlotArgs),
+    Plot(commands::plot::PlotArgs),
     /// Run a recording's setup again, with the faults it recorded, and
     /// compare every step's world with the recorded one: print the first
     /// step that differs (and in what), or that all steps match.
@@ -86,9 +86,9 @@ pub fn main() -> Result<ExitCode> {
         Command::Sweep(args) => commands::sweep::run(args),
         Command::Report(args) => commands::report::run(args),
         Command::Bench(args) => crate::bench::run(args),
-        Command::Verify(args) => commands::recording::verify(args),
-        Command::Inspect(args) => commands::recording::inspect(args),
-        Command::Plot(args) => commands::recording::plot(args),
+        Command::Verify(args) => commands::verify::run(args),
+        Command::Inspect(args) => commands::inspect::run(args),
+        Command::Plot(args) => commands::plot::run(args),
         Command::Replay(args) => commands::replay::run(args),
         Command::Arena(args) => Ok(fleet_arena::node::main_with(args)),
         Command::RobotAgent(args) => Ok(fleet_agent::node::main_with(args)),

@@ -1,9 +1,12 @@
 //! The subcommands' bodies: one module, and one `run`, per command (the
-//! recording's readers, `verify`, `inspect` and `plot`, share one).
+//! recording's readers `verify` and `inspect` take the same arguments,
+//! `verify::FileArgs`).
 
-pub mod recording;
+pub mod inspect;
+pub mod plot;
 pub mod replay;
 pub mod report;
 pub mod run;
 pub mod sim;
 pub mod sweep;
+pub mod verify;

@@ -1,4 +1,4 @@
-//! `fleet verify`, `fleet inspect`, `fleet plot`: a recording read back.
+//! `fleet plot`: a recording's run drawn from above, as SVG or PNG.
 
 use crate::output::emit;
 use anyhow::{Context, Result};
@@ -6,15 +6,6 @@ use clap::Args;
 use fleet_core::text::count;
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-#[derive(Args, Debug)]
-pub struct FileArgs {
-    /// An MCAP recording.
-    pub file: PathBuf,
-    /// Print one JSON object.
-    #[arg(long)]
-    pub json: bool,
-}
 
 #[derive(Args, Debug)]
 pub struct PlotArgs {
@@ -28,23 +19,8 @@ pub struct PlotArgs {
     pub size: u32,
 }
 
-/// Check the file and print the verdict.
-pub fn verify(args: FileArgs) -> Result<ExitCode> {
-    let report = fleet_monitor::check::verify(&args.file)?;
-    emit(&if args.json { serde_json::to_string(&report)? } else { report.verdict() })?;
-    Ok(ExitCode::SUCCESS)
-}
-
-/// Print what the file holds.
-pub fn inspect(args: FileArgs) -> Result<ExitCode> {
-    let report = fleet_monitor::check::verify(&args.file)
-        .with_context(|| format!("{} cannot be inspected", args.file.display()))?;
-    emit(&if args.json { serde_json::to_string(&report)? } else { report.inspection() })?;
-    Ok(ExitCode::SUCCESS)
-}
-
 /// Draw the run and say where the picture is.
-pub fn plot(args: PlotArgs) -> Result<ExitCode> {
+pub fn run(args: PlotArgs) -> Result<ExitCode> {
     let drawn = fleet_monitor::plot::plot(&args.file, &args.out, args.size)
         .with_context(|| format!("{} cannot be plotted", args.file.display()))?;
     let (robots, steps) = (count(drawn.robots as u64, "robot"), count(drawn.steps as u64, "step"));
