@@ -27,29 +27,22 @@ pub mod recording;
 pub mod schema;
 pub mod splice;
 
-use fleet_core::config::Setup;
 use std::path::{Path, PathBuf};
-
-/// Where `fleet run` records by default: under `runs/`, named after the
-/// configuration and seed, plus 8 hex digits of a hash of the whole setup,
-/// so that runs that differ in anything else (radio, faults, parameters,
-/// profiles) never overwrite each other while a rerun of the same setup,
-/// which gives the same run, replaces its recording.
-pub fn default_path(setup: &Setup) -> PathBuf {
-    let c = &setup.config;
-    let words: Vec<u64> = setup.to_json().bytes().map(u64::from).collect();
-    let hash = fleet_core::seed::derive(&words) as u32;
-    PathBuf::from("runs")
-        .join(format!("{}-{}-{}r-w{}-seed{}-run{}-{hash:08x}.mcap", c.task, c.comm, c.robots, c.work, c.seed, c.run))
-}
 
 /// Where fleet `fleet`'s monitor writes a recording bound for `target`
 /// while it runs: a hidden file of that fleet beside the target, renamed
-/// onto it once closed ([`publish`]). Two fleets bound for one target never
+/// onto it once closed ([`publish`]; where a recording goes is the
+/// launcher's policy, `fleet/src/launch/target.rs`). Two fleets bound for one target never
 /// write into one file; each rename leaves a whole recording in place.
 pub fn partial_path(target: &Path, fleet: &str) -> PathBuf {
     let name = target.file_name().map_or_else(|| "recording".into(), |n| n.to_string_lossy().into_owned());
     target.with_file_name(format!(".{name}.{fleet}.partial"))
+}
+
+/// Create (or empty) the partial file `path`, refusing to follow a link.
+pub fn open_partial(path: &Path) -> std::io::Result<std::fs::File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    std::fs::OpenOptions::new().write(true).create(true).truncate(true).custom_flags(libc::O_NOFOLLOW).open(path)
 }
 
 /// Why a recording's target cannot take a recording.
@@ -59,32 +52,6 @@ pub enum TargetError {
     NotAFile { path: String },
     #[error("cannot record to {path}: {error}")]
     Io { path: String, error: std::io::Error },
-}
-
-/// Check that `target` can take a recording of fleet `fleet`, before
-/// anything starts: its folder exists (it is made if missing) and takes a
-/// new file, and the target is a regular file or does not exist (a device
-/// such as `/dev/full`, a folder or a fifo is refused: a recording is
-/// renamed onto its target, never written through it).
-pub fn check_target(target: &Path, fleet: &str) -> Result<(), TargetError> {
-    let io = |error| TargetError::Io { path: target.display().to_string(), error };
-    if let Ok(m) = std::fs::metadata(target)
-        && !m.is_file()
-    {
-        return Err(TargetError::NotAFile { path: target.display().to_string() });
-    }
-    if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(io)?;
-    }
-    let probe = partial_path(target, fleet);
-    open_partial(&probe).map_err(io)?;
-    std::fs::remove_file(&probe).map_err(io)
-}
-
-/// Create (or empty) the partial file `path`, refusing to follow a link.
-pub fn open_partial(path: &Path) -> std::io::Result<std::fs::File> {
-    use std::os::unix::fs::OpenOptionsExt;
-    std::fs::OpenOptions::new().write(true).create(true).truncate(true).custom_flags(libc::O_NOFOLLOW).open(path)
 }
 
 /// Put the closed recording `partial` in place at `target` (an atomic

@@ -16,6 +16,11 @@
 //! that cannot start, exits before it joins (announces itself) or does not
 //! join within `--startup-timeout` fails the launch, named, and the fleet is
 //! stopped as by Ctrl-C.
+//!
+//! Where the recording goes (the default name, the target's checks) is
+//! [`target`]'s.
+
+pub mod target;
 
 use crate::agent_command::{AgentCommand, AgentCommands};
 use anyhow::{Context, Result, anyhow, bail};
@@ -318,11 +323,11 @@ pub fn launch(setup: &Setup, args: &LaunchOptions) -> Result<LaunchReport> {
     let record = match &args.record {
         Recording::Off => None,
         Recording::To(p) => Some(p.clone()),
-        Recording::Default => Some(fleet_monitor::default_path(setup)),
+        Recording::Default => Some(target::default_path(setup)),
     };
     if let Some(path) = &record {
         // Fail before anything starts if the file cannot be written.
-        fleet_monitor::check_target(path, &fleet)?;
+        target::check_target(path, &fleet)?;
     }
     let swept = isolation::sweep_dead();
     if !swept.is_empty() {
