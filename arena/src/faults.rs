@@ -11,7 +11,7 @@
 
 use crate::world::World;
 use fleet_core::config::{FaultPlan, Kill};
-use fleet_core::fault::{Fault, Source};
+use fleet_core::fault::{Fault, FaultKind, Source};
 use fleet_core::result::{FaultRecord, REJOINED};
 use fleet_core::wire::FailReason;
 
@@ -76,17 +76,20 @@ impl Faults {
     /// robot's current agent, planned or asked from the live view.
     pub fn kill_asked(&self, k: &Kill) -> Fault {
         let source = if self.live.contains(k) { Source::Live } else { Source::Planned };
-        Fault::Kill { step: k.step, robot: k.robot as u32, incarnation: self.incarnation[k.robot], source }
+        let kind = FaultKind::Kill { robot: k.robot as u32, incarnation: self.incarnation[k.robot] };
+        Fault { step: k.step, source, kind }
     }
 
     /// A restart of robot `robot`'s agent asked from the live view before step `t`.
     pub fn restart_asked(&self, robot: usize, t: u32) -> Fault {
-        Fault::Restart { step: t, robot: robot as u32, incarnation: self.incarnation[robot], source: Source::Live }
+        let kind = FaultKind::Restart { robot: robot as u32, incarnation: self.incarnation[robot] };
+        Fault { step: t, source: Source::Live, kind }
     }
 
     /// Robot `robot`'s command for step `t` came late (a real-time run's).
     pub fn late(&self, robot: usize, t: u32) -> Fault {
-        Fault::Late { step: t, robot: robot as u32, incarnation: self.incarnation[robot], source: Source::Arena }
+        let kind = FaultKind::Late { robot: robot as u32, incarnation: self.incarnation[robot] };
+        Fault { step: t, source: Source::Arena, kind }
     }
 
     /// Is `robot` down from a planned kill and due to come back after step `t`?
@@ -112,12 +115,13 @@ impl Faults {
         self.records.push(FaultRecord { robot: k.robot, step: k.step, event: FailReason::Killed.name().into() });
         let up = !world.robots()[k.robot].failed;
         world.fail_robot(k.robot);
-        let source = self.kill_asked(k).source();
+        let source = self.kill_asked(k).source;
         up.then(|| self.failure(k.robot, t, FailReason::Killed, source))
     }
 
     fn failure(&self, robot: usize, step: u32, cause: FailReason, source: Source) -> Fault {
-        Fault::Failed { step, robot: robot as u32, incarnation: self.incarnation[robot], cause, source }
+        let kind = FaultKind::Failed { robot: robot as u32, incarnation: self.incarnation[robot], cause };
+        Fault { step, source, kind }
     }
 
     /// Mark robot `robot` failed from `step` on for `reason` (found by the
@@ -138,7 +142,7 @@ impl Faults {
         world.restore_robot(robot);
         self.incarnation[robot] = incarnation;
         self.records.push(FaultRecord { robot, step, event: REJOINED.into() });
-        Fault::Rejoined { step, robot: robot as u32, incarnation, source }
+        Fault { step, source, kind: FaultKind::Rejoined { robot: robot as u32, incarnation } }
     }
 
     /// The incarnation in which robot `robot`'s agent came back unplanned
@@ -189,15 +193,20 @@ mod tests {
     #[test]
     fn a_kill_is_recorded_even_when_the_robot_is_down_and_a_failure_only_when_it_is_up() {
         let (mut world, mut faults) = world_and_faults();
-        let died = Fault::Failed { step: 1, robot: 1, incarnation: 0, cause: FailReason::Died, source: Source::Arena };
+        let (robot, incarnation) = (1, 0);
+        let died = Fault {
+            step: 1,
+            source: Source::Arena,
+            kind: FaultKind::Failed { robot, incarnation, cause: FailReason::Died },
+        };
         assert_eq!(faults.fail(&mut world, 1, 1, FailReason::Died), Some(died));
         assert_eq!(faults.fail(&mut world, 1, 2, FailReason::Hung), None, "down already");
         let kill = Kill { robot: 1, step: 1 };
-        let asked = Fault::Kill { step: 1, robot: 1, incarnation: 0, source: Source::Planned };
+        let asked = Fault { step: 1, source: Source::Planned, kind: FaultKind::Kill { robot, incarnation } };
         assert_eq!(faults.kill_asked(&kill), asked);
         assert_eq!(faults.kill(&mut world, &kill, 1), None, "down already, killed all the same");
-        let killed =
-            Fault::Failed { step: 1, robot: 0, incarnation: 0, cause: FailReason::Killed, source: Source::Planned };
+        let kind = FaultKind::Failed { robot: 0, incarnation, cause: FailReason::Killed };
+        let killed = Fault { step: 1, source: Source::Planned, kind };
         assert_eq!(
             faults.kill(&mut world, &Kill { robot: 0, step: 0 }, 1),
             Some(killed),
@@ -212,15 +221,22 @@ mod tests {
         assert_eq!(faults.came_back(&world, 1, 5, Some(1)), None);
         assert_eq!(faults.came_back(&world, 1, 11, Some(1)), Some(1));
         let back = faults.rejoin(&mut world, 1, 11, 1, Source::Planned);
-        assert_eq!(back, Fault::Rejoined { step: 11, robot: 1, incarnation: 1, source: Source::Planned });
+        let incarnation = 1;
+        assert_eq!(back, Fault { step: 11, source: Source::Planned, kind: FaultKind::Rejoined { robot, incarnation } });
         assert_eq!((faults.incarnation(1), faults.records().last().unwrap().event.as_str()), (1, REJOINED));
-        assert_eq!(faults.late(1, 12), Fault::Late { step: 12, robot: 1, incarnation: 1, source: Source::Arena });
+        assert_eq!(
+            faults.late(1, 12),
+            Fault { step: 12, source: Source::Arena, kind: FaultKind::Late { robot, incarnation } }
+        );
         assert!(!world.robots()[1].failed);
         assert_eq!(faults.came_back(&world, 1, 12, Some(2)), None, "it is up");
         // A kill asked from the live view says so, and so does its failure.
         let live = Kill { robot: 1, step: 14 };
         faults.add_kill(live);
-        assert_eq!(faults.kill_asked(&live), Fault::Kill { step: 14, robot: 1, incarnation: 1, source: Source::Live });
-        assert_eq!(faults.kill(&mut world, &live, 14).map(|f| f.source()), Some(Source::Live));
+        assert_eq!(
+            faults.kill_asked(&live),
+            Fault { step: 14, source: Source::Live, kind: FaultKind::Kill { robot, incarnation } }
+        );
+        assert_eq!(faults.kill(&mut world, &live, 14).map(|f| f.source), Some(Source::Live));
     }
 }

@@ -44,7 +44,7 @@ use fleet_core::channels::{
     Role, SHUTDOWN_EVENT, Subscriber, TICK_EVENT, WaitMode, event_id, spin_until,
 };
 use fleet_core::config::{Kill, Setup};
-use fleet_core::fault::{Fault, Source};
+use fleet_core::fault::{Fault, FaultKind, Source};
 use fleet_core::identity::{Roster, Verdict};
 use fleet_core::latency::{LatencyReport, Profiler, now_ns};
 use fleet_core::result::RunResult;
@@ -741,19 +741,27 @@ impl Arena {
                     }
                     Ok(ControlKind::SetDropRate) if (0.0..=1.0).contains(&m.value) => {
                         self.setup.config.drop_rate_from(t, m.value);
-                        self.ports.fault(&Fault::DropRate { step: t, rate: m.value, source: Source::Live })?;
+                        self.ports.fault(&Fault {
+                            step: t,
+                            source: Source::Live,
+                            kind: FaultKind::DropRate { rate: m.value },
+                        })?;
                     }
                     Ok(ControlKind::SetRange) if m.value.is_finite() && m.value >= 0.0 => {
                         self.setup.config.range_from(t, m.value);
-                        self.ports.fault(&Fault::Range { step: t, range: m.value, source: Source::Live })?;
+                        self.ports.fault(&Fault {
+                            step: t,
+                            source: Source::Live,
+                            kind: FaultKind::Range { range: m.value },
+                        })?;
                     }
                     Ok(ControlKind::Pause) if !self.paused => {
                         self.paused = true;
-                        self.ports.fault(&Fault::Pause { step: t, source: Source::Live })?;
+                        self.ports.fault(&Fault { step: t, source: Source::Live, kind: FaultKind::Pause })?;
                     }
                     Ok(ControlKind::Resume) if self.paused => {
                         self.paused = false;
-                        self.ports.fault(&Fault::Resume { step: t, source: Source::Live })?;
+                        self.ports.fault(&Fault { step: t, source: Source::Live, kind: FaultKind::Resume })?;
                         // Real time starts its clock again.
                         self.next_tick = Instant::now();
                     }
@@ -1046,7 +1054,7 @@ impl Arena {
         let steps = self.world.step_count();
         self.ending = true;
         match self.stopped {
-            true => self.ports.fault(&Fault::Stop { step: steps, source: Source::Launcher })?,
+            true => self.ports.fault(&Fault { step: steps, source: Source::Launcher, kind: FaultKind::Stop })?,
             false => self.ports.emit(EventKind::Finished, steps, 0, self.world.completed() as u32, 0)?,
         }
         // The agents' last messages must reach the monitor before they exit.

@@ -28,7 +28,7 @@ use crate::sim::Sim;
 use crate::sweep::Transport;
 use anyhow::{Context, Result, bail};
 use fleet_core::config::{FaultPlan, Kill, Late, Rejoin, RunConfig, Setup};
-use fleet_core::fault::{Fault, Source};
+use fleet_core::fault::{Fault, FaultKind, Source};
 use fleet_core::wire::FailReason;
 use fleet_monitor::check::Ending;
 use fleet_monitor::recorder::Compression;
@@ -167,22 +167,22 @@ fn kills_text(kills: &[Kill]) -> String {
 /// the plan does not restart) is planned at its own step.
 fn fault_plan(planned: &FaultPlan, faults: &[Fault], last: u32) -> Result<FaultPlan> {
     let (mut kills, mut live, mut rejoins, mut late) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for f in faults {
-        match *f {
-            Fault::Kill { robot, step, source, .. } => {
+    for &Fault { step, source, kind } in faults {
+        match kind {
+            FaultKind::Kill { robot, .. } => {
                 let kill = Kill { robot: robot as usize, step };
                 if source == Source::Live { live.push(kill) } else { kills.push(kill) }
             }
-            Fault::Rejoined { robot, step, .. } => rejoins.push(Rejoin { robot: robot as usize, step }),
+            FaultKind::Rejoined { robot, .. } => rejoins.push(Rejoin { robot: robot as usize, step }),
             // A planned kill's failure: the kill says it.
-            Fault::Failed { cause: FailReason::Killed, .. } => {}
-            Fault::Failed { robot, step, cause, .. } => bail!(
+            FaultKind::Failed { cause: FailReason::Killed, .. } => {}
+            FaultKind::Failed { robot, cause, .. } => bail!(
                 "robot {robot} failed at step {step} ({}) without a planned kill: a replay cannot reproduce that",
                 cause.name()
             ),
-            Fault::Late { robot, step, .. } => late.push(Late { robot: robot as usize, step }),
-            Fault::Restart { .. } | Fault::DropRate { .. } | Fault::Range { .. } => {}
-            Fault::Pause { .. } | Fault::Resume { .. } | Fault::Stop { .. } => {}
+            FaultKind::Late { robot, .. } => late.push(Late { robot: robot as usize, step }),
+            FaultKind::Restart { .. } | FaultKind::DropRate { .. } | FaultKind::Range { .. } => {}
+            FaultKind::Pause | FaultKind::Resume | FaultKind::Stop => {}
         }
     }
     kills.sort_by_key(|k| (k.step, k.robot));
@@ -210,10 +210,10 @@ fn fault_plan(planned: &FaultPlan, faults: &[Fault], last: u32) -> Result<FaultP
 
 /// The radio's changes from the live view, as recorded, put into `config`.
 fn radio_changes(config: &mut RunConfig, faults: &[Fault]) {
-    for f in faults {
-        match *f {
-            Fault::DropRate { step, rate, .. } => config.drop_rate_from(step, rate),
-            Fault::Range { step, range, .. } => config.range_from(step, range),
+    for &Fault { step, kind, .. } in faults {
+        match kind {
+            FaultKind::DropRate { rate } => config.drop_rate_from(step, rate),
+            FaultKind::Range { range } => config.range_from(step, range),
             _ => {}
         }
     }
@@ -561,17 +561,17 @@ mod tests {
 
     fn killed(robot: u32, step: u32, live: bool) -> Fault {
         let source = if live { Source::Live } else { Source::Planned };
-        Fault::Kill { robot, step, incarnation: 0, source }
+        Fault { step, source, kind: FaultKind::Kill { robot, incarnation: 0 } }
     }
 
     fn rejoined(robot: u32, step: u32) -> Fault {
-        Fault::Rejoined { robot, step, incarnation: 1, source: Source::Planned }
+        Fault { step, source: Source::Planned, kind: FaultKind::Rejoined { robot, incarnation: 1 } }
     }
 
     #[test]
     fn the_plan_comes_from_the_recorded_faults_and_must_agree_with_the_setups() {
-        let failed =
-            Fault::Failed { step: 31, robot: 1, incarnation: 0, cause: FailReason::Killed, source: Source::Planned };
+        let kind = FaultKind::Failed { robot: 1, incarnation: 0, cause: FailReason::Killed };
+        let failed = Fault { step: 31, source: Source::Planned, kind };
         let events = [killed(1, 30, false), failed, rejoined(1, 40)];
         let planned = plan(&[(1, 30)], true);
         assert_eq!(fault_plan(&planned, &events, 500).unwrap(), planned);
@@ -589,8 +589,8 @@ mod tests {
         assert_eq!(fault_plan(&planned, &late, 500).unwrap().rejoins, vec![Rejoin { robot: 1, step: 45 }]);
         let e = fault_plan(&plan(&[], false), &steered[1..], 500).unwrap_err().to_string();
         assert!(e.contains("no recorded kill comes before it"), "{e}");
-        let hung =
-            [Fault::Failed { robot: 2, step: 7, incarnation: 0, cause: FailReason::Hung, source: Source::Arena }];
+        let kind = FaultKind::Failed { robot: 2, incarnation: 0, cause: FailReason::Hung };
+        let hung = [Fault { step: 7, source: Source::Arena, kind }];
         assert!(fault_plan(&plan(&[], false), &hung, 500).unwrap_err().to_string().contains("robot 2 failed"));
     }
 

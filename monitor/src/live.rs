@@ -284,7 +284,7 @@ impl Live {
         self.shared.channels.log(Topic::Events, ev.step, self.frames.event(ev));
         if let Some(f) = fleet_core::fault::Fault::of(ev) {
             // As recorded: the value the arena published, typed.
-            self.shared.channels.log(Topic::Faults, f.step(), serde_json::to_string(&f).unwrap_or_default().as_bytes());
+            self.shared.channels.log(Topic::Faults, f.step, serde_json::to_string(&f).unwrap_or_default().as_bytes());
         }
         let mut seen = self.shared.seen.lock().unwrap_or_else(|p| p.into_inner());
         let i = ev.robot as usize;

@@ -257,7 +257,7 @@ impl<W: Write + Seek> Recorder<W> {
     /// Record a fault as typed data (`/faults`), at the step it takes effect in.
     pub fn fault(&mut self, f: &Fault) -> Result<(), RecordError> {
         records::fault(&mut self.json, f)?;
-        self.put(Topic::Faults, f.step(), f.step())
+        self.put(Topic::Faults, f.step, f.step)
     }
 
     /// Close the current chunk and write it out, so that a reader of a file

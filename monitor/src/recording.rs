@@ -27,7 +27,7 @@ use fleet_arena::outcome::{Outcome, result_of};
 use fleet_arena::scenario::Scenario;
 use fleet_core::channels::MONITOR_WINDOW;
 use fleet_core::config::Setup;
-use fleet_core::fault::Fault;
+use fleet_core::fault::{Fault, FaultKind};
 use fleet_core::result::{FaultRecord, REJOINED, RunResult};
 use fleet_core::text::count;
 use fleet_core::wire::{
@@ -191,20 +191,21 @@ impl<W: Write + Seek> Recording<W> {
         self.rec.fault(&fault)?;
         let robot = fault.robot().filter(|&i| i < self.n);
         let record = |robot, step, event: &str| FaultRecord { robot, step, event: event.into() };
-        match (fault, robot) {
+        let step = fault.step;
+        match (fault.kind, robot) {
             // A planned kill counts as one even if the robot was down already.
-            (Fault::Kill { step, .. }, Some(i)) => self.faults.push(record(i, step, FailReason::Killed.name())),
-            (Fault::Failed { step, cause, .. }, Some(i)) if cause != FailReason::Killed => {
+            (FaultKind::Kill { .. }, Some(i)) => self.faults.push(record(i, step, FailReason::Killed.name())),
+            (FaultKind::Failed { cause, .. }, Some(i)) if cause != FailReason::Killed => {
                 self.faults.push(record(i, step, cause.name()))
             }
-            (Fault::Rejoined { step, .. }, Some(i)) => {
+            (FaultKind::Rejoined { .. }, Some(i)) => {
                 self.faults.push(record(i, step, REJOINED));
                 self.rejoins[i].push(step);
             }
-            (Fault::Stop { .. }, _) => self.ended = true,
+            (FaultKind::Stop, _) => self.ended = true,
             // The radio's fates from then on follow the live view's change.
-            (Fault::DropRate { step, rate, .. }, _) => self.setup.config.drop_rate_from(step, rate),
-            (Fault::Range { step, range, .. }, _) => self.setup.config.range_from(step, range),
+            (FaultKind::DropRate { rate }, _) => self.setup.config.drop_rate_from(step, rate),
+            (FaultKind::Range { range }, _) => self.setup.config.range_from(step, range),
             _ => {}
         }
         Ok(())
