@@ -1,6 +1,6 @@
 //! One step as every runner takes it, whatever carries its messages: the
-//! in-process `Sim` (`fleet/src/sim.rs`), the arena process
-//! ([`crate::node`]) and the socket benchmark (`fleet/src/bench/uds.rs`)
+//! in-process `Sim` (`runner/src/sim.rs`), the arena process
+//! ([`crate::node`]) and the socket benchmark (`bench/src/uds.rs`)
 //! call these, so that they agree on the faults due at the step's start
 //! and their order, on the radio conditions each slice carries, and on the
 //! late command a robot's motors hold on to. The world state published

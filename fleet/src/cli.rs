@@ -46,7 +46,7 @@ pub enum Command {
     /// Measure: in-process robot-steps per second, a sweep's wall time,
     /// recording's cost, the machine's floor, lockstep step times, and
     /// iceoryx2 against Unix sockets; a table, or one JSON object.
-    Bench(crate::bench::BenchArgs),
+    Bench(fleet_bench::BenchArgs),
     /// Check a recording: magic, records, the CRCs of every chunk, the summary and
     /// the data section, chunk sizes and indexes, schemas, counts.
     Verify(commands::verify::FileArgs),
@@ -72,10 +72,10 @@ pub enum Command {
     Monitor(fleet_monitor::node::MonitorArgs),
     /// Process role: the echoing peer of `fleet bench`'s floor measurement.
     #[command(hide = true)]
-    FloorPeer(crate::bench::floor::PeerArgs),
+    FloorPeer(fleet_bench::floor::PeerArgs),
     /// Process role: one agent of `fleet bench`'s Unix-socket fleet.
     #[command(hide = true)]
-    UdsAgent(crate::bench::uds::AgentArgs),
+    UdsAgent(fleet_bench::uds::AgentArgs),
 }
 
 /// Parse the command line and run it.
@@ -85,7 +85,7 @@ pub fn main() -> Result<ExitCode> {
         Command::Sim(args) => commands::sim::run(args),
         Command::Sweep(args) => commands::sweep::run(args),
         Command::Report(args) => commands::report::run(args),
-        Command::Bench(args) => crate::bench::run(args),
+        Command::Bench(args) => commands::bench::run(args),
         Command::Verify(args) => commands::verify::run(args),
         Command::Inspect(args) => commands::inspect::run(args),
         Command::Plot(args) => commands::plot::run(args),
@@ -95,13 +95,13 @@ pub fn main() -> Result<ExitCode> {
         Command::Monitor(args) => Ok(fleet_monitor::node::main_with(args)),
         Command::FloorPeer(args) => {
             match args.payload {
-                Some(bytes) => crate::bench::payload::peer(&args, bytes)?,
-                None => crate::bench::floor::peer(args)?,
+                Some(bytes) => fleet_bench::payload::peer(&args, bytes)?,
+                None => fleet_bench::floor::peer(args)?,
             }
             Ok(ExitCode::SUCCESS)
         }
         Command::UdsAgent(args) => {
-            crate::bench::uds::agent(args)?;
+            fleet_bench::uds::agent(args)?;
             Ok(ExitCode::SUCCESS)
         }
     }

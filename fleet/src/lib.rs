@@ -1,7 +1,9 @@
 //! fleet as a library: one run in-process ([`sim`]), a fleet of processes
 //! ([`launch`], with programs of one's own as agents: [`agent_command`]), a grid of runs ([`sweep`]) and its report ([`report`]),
-//! a recording's run again ([`replay`]), progress on stderr ([`progress`]),
-//! the benchmarks ([`bench`]) and the command line ([`cli`], [`commands`]).
+//! a recording's run again ([`replay`]), progress on stderr ([`progress`])
+//! and the command line ([`cli`], [`commands`]). The runners ([`sim`],
+//! [`launch`], [`agent_command`], [`progress`], [`output`]) are
+//! `fleet-runner`'s, re-exported here; the benchmarks are `fleet-bench`'s.
 //!
 //! ```
 //! use fleet::sim::{Setup, Sim};
@@ -14,17 +16,13 @@
 //! assert!(result.steps > 0);
 //! ```
 
-pub mod agent_command;
 pub mod args;
-pub mod bench;
 pub mod cli;
 pub mod commands;
-pub mod launch;
-pub mod output;
-pub mod progress;
 pub mod record;
 pub mod replay;
 pub mod report;
-pub mod sim;
 pub mod sweep;
 pub mod trap;
+
+pub use fleet_runner::{agent_command, launch, output, progress, sim};

@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 /// Where fleet `fleet`'s monitor writes a recording bound for `target`
 /// while it runs: a hidden file of that fleet beside the target, renamed
 /// onto it once closed ([`publish`]; where a recording goes is the
-/// launcher's policy, `fleet/src/launch/target.rs`). Two fleets bound for one target never
+/// launcher's policy, `runner/src/launch/target.rs`). Two fleets bound for one target never
 /// write into one file; each rename leaves a whole recording in place.
 pub fn partial_path(target: &Path, fleet: &str) -> PathBuf {
     let name = target.file_name().map_or_else(|| "recording".into(), |n| n.to_string_lossy().into_owned());

@@ -2,6 +2,7 @@
 //! recording's readers `verify` and `inspect` take the same arguments,
 //! `verify::FileArgs`).
 
+pub mod bench;
 pub mod inspect;
 pub mod plot;
 pub mod replay;

@@ -243,7 +243,7 @@ fn the_modules_of_every_crate_import_in_one_direction() {
         }
         checked.insert(krate, graph.len());
     }
-    for krate in ["core", "arena", "robot-agent", "monitor", "fleet"] {
+    for krate in ["core", "arena", "robot-agent", "monitor", "runner", "bench", "fleet"] {
         assert!(checked.get(krate).is_some_and(|&n| n > 5), "{krate}: too few modules found: {checked:?}");
     }
 }

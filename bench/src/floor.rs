@@ -10,7 +10,7 @@
 //! listener, as the fleet's processes do. `socket` and `socket-busy`: the
 //! same ping over a Unix stream socket, each side blocking in `read` or
 //! polling non-blocking reads: the floor of the transport the socket
-//! benchmark compares with ([`crate::bench::uds`]). `futex`: a counter in shared
+//! benchmark compares with ([`crate::uds`]). `futex`: a counter in shared
 //! memory, each side blocking on a futex, the least a blocking wake-up can
 //! cost.
 //!

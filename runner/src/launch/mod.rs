@@ -121,15 +121,15 @@ pub fn launch(setup: &Setup, args: &LaunchOptions) -> Result<LaunchReport> {
 /// named after the fleet (`fleet.ID.XXXXXX` in the temporary folder) so
 /// that the next launcher removes it if this one is killed, and removed
 /// when the run is over.
-pub(crate) struct RunDir {
-    pub(crate) dir: PathBuf,
+pub struct RunDir {
+    pub dir: PathBuf,
     /// The setup file.
-    pub(crate) setup: PathBuf,
+    pub setup: PathBuf,
 }
 
 impl RunDir {
     /// A fresh folder for the run of the fleet `claim` holds.
-    pub(crate) fn new(claim: &isolation::Claim, setup: &Setup) -> Result<RunDir> {
+    pub fn new(claim: &isolation::Claim, setup: &Setup) -> Result<RunDir> {
         use std::io::Write;
         use std::os::unix::fs::OpenOptionsExt;
         let template = std::env::temp_dir().join(isolation::prefix(claim.fleet()));

@@ -16,8 +16,7 @@
 //! serialized with postcard), which its agent deserializes into its own
 //! `DepthImage` and checks against its checksum.
 
-use crate::bench::figures::{Stepping, UdsFigure};
-use crate::sim::Setup;
+use crate::figures::{Stepping, UdsFigure};
 use anyhow::{Context, Result, anyhow, bail, ensure};
 use clap::Args;
 use fleet_agent::brain::Brain;
@@ -27,6 +26,7 @@ use fleet_arena::step;
 use fleet_arena::world::World;
 use fleet_core::latency::{Quantiles, now_ns};
 use fleet_core::wire::{AttractorSeen, Command, DepthImage, ObstacleSeen, Perception, RobotSeen};
+use fleet_runner::sim::Setup;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::io::{Read, Write};
@@ -206,7 +206,7 @@ impl Drop for Agents {
 pub fn lockstep(setup: &Setup, pinned: bool) -> Result<UdsFigure> {
     // Claimed as a fleet is, so that no launcher's sweep takes its folder for a dead fleet's.
     let claim = fleet_core::isolation::Claim::take(&format!("uds{}", std::process::id()), Duration::ZERO)?;
-    let dir = crate::launch::RunDir::new(&claim, setup)?;
+    let dir = fleet_runner::launch::RunDir::new(&claim, setup)?;
     let cpus = fleet_core::process::allowed_cpus()?;
     let result = run_in(&dir, setup, pinned.then_some(cpus.as_slice()));
     if pinned {
@@ -215,7 +215,7 @@ pub fn lockstep(setup: &Setup, pinned: bool) -> Result<UdsFigure> {
     result
 }
 
-fn run_in(dir: &crate::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) -> Result<UdsFigure> {
+fn run_in(dir: &fleet_runner::launch::RunDir, setup: &Setup, pin_to: Option<&[usize]>) -> Result<UdsFigure> {
     let n = setup.config.robots;
     let socket = dir.dir.join("arena.sock");
     let setup_path = &dir.setup;

@@ -46,7 +46,7 @@ impl Scratch {
                 std::thread::sleep(Duration::from_millis(800));
                 remove();
                 fleet_core::say!("fleet bench: stopped");
-                std::process::exit(i32::from(crate::output::EXIT_STOPPED));
+                std::process::exit(i32::from(fleet_runner::output::EXIT_STOPPED));
             })
             .context("cannot start the benchmark's signal watcher")?;
         Ok(Scratch { _claim: claim })

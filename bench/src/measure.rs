@@ -5,16 +5,16 @@
 use super::args::{BenchArgs, Reads, Section};
 use super::figures::*;
 use super::floor::FloorMode;
-use crate::launch::{LaunchOptions, Recording};
-use crate::progress::{Kind, Progress, Ticking};
-use crate::sim::{Setup, Sim};
-use crate::sweep::{Grid, Shard, SweepOptions, Transport};
+use crate::Host;
 use anyhow::{Result, anyhow, bail, ensure};
 use fleet_core::behaviour::Behaviour;
 use fleet_core::channels::WaitMode;
 use fleet_core::config::{CommLevel, RunConfig, Task};
 use fleet_core::params::Params;
 use fleet_core::text::count;
+use fleet_runner::launch::{LaunchOptions, Recording};
+use fleet_runner::progress::{Kind, Progress, Ticking};
+use fleet_runner::sim::{Setup, Sim};
 use std::time::Instant;
 
 /// How a benchmark's agents wake the arena.
@@ -142,14 +142,14 @@ pub fn plan(args: &BenchArgs) -> Vec<Measurement> {
 }
 
 /// Every part `args` asks for ([`plan`]), measured in the suite's order,
-/// with its progress on stderr unless `--quiet` ([`crate::progress`]).
-pub fn all(args: &BenchArgs) -> Result<Figures> {
+/// with its progress on stderr unless `--quiet` ([`fleet_runner::progress`]).
+pub fn all(args: &BenchArgs, host: &Host) -> Result<Figures> {
     let plan = plan(args);
     let progress = Ticking::new(Progress::new(Kind::Bench, plan.len() as u64, !args.quiet));
     let mut f = Figures::default();
     for (k, &m) in plan.iter().enumerate() {
         progress.begin(k as u64, &m.to_string());
-        measure(args, m, &mut f)?;
+        measure(args, host, m, &mut f)?;
     }
     progress.finish(plan.len() as u64);
     f.scaling = scaling(&f.sockets);
@@ -158,7 +158,7 @@ pub fn all(args: &BenchArgs) -> Result<Figures> {
 
 /// Measure `m`, adding its figure to `f` (a lockstep figure is set
 /// against the floor measured before it).
-fn measure(args: &BenchArgs, m: Measurement, f: &mut Figures) -> Result<()> {
+fn measure(args: &BenchArgs, host: &Host, m: Measurement, f: &mut Figures) -> Result<()> {
     match m {
         Measurement::InProcess { task, comm } => {
             f.in_process.push(in_process(task, comm, args.robots, args.work, args.runs, args.repeat)?)
@@ -166,7 +166,7 @@ fn measure(args: &BenchArgs, m: Measurement, f: &mut Figures) -> Result<()> {
         Measurement::Recording { robots, pinned } => {
             f.recording.push(recording(robots, args.fleet_steps, args.fleet_pairs, args.fleet_compression, pinned)?)
         }
-        Measurement::Sweep => f.sweep = Some(sweep_bench(&args.sweep_preset)?),
+        Measurement::Sweep => f.sweep = Some(sweep_bench(&args.sweep_preset, host)?),
         Measurement::Floor(mode) => {
             f.floor.push(FloorFigure { mode, round_trip: super::floor::round_trip(mode, args.floor_count)? })
         }
@@ -232,7 +232,7 @@ pub fn lockstep(
         notify_every_command: notify == Notify::Every,
         ..LaunchOptions::default()
     };
-    let r = crate::launch::launch(setup, &opts)?;
+    let r = fleet_runner::launch::launch(setup, &opts)?;
     let latency = r.latency.ok_or_else(|| anyhow!("a profiled fleet reported no latency"))?;
     Ok(LockstepFigure {
         run: Stepping {
@@ -313,35 +313,15 @@ pub fn scaling(sockets: &[SocketsFigure]) -> Vec<ScalingFigure> {
 }
 
 /// Run the whole preset into fresh temporary folders, one job, then one
-/// per core.
-pub fn sweep_bench(preset: &str) -> Result<SweepBench> {
-    let grid = Grid::load(Some(preset), None)?;
+/// per core (the sweep itself is the `fleet` crate's: [`Host::sweep`]).
+pub fn sweep_bench(preset: &str, host: &Host) -> Result<SweepBench> {
     let cores = fleet_core::process::cores();
     let time = |jobs: usize| -> Result<SweepFigure> {
         let out = super::scratch::path(&format!("sweep-{jobs}"));
         let _ = std::fs::remove_dir_all(&out);
-        let opts = SweepOptions {
-            grid: grid.clone(),
-            params: Params::builtin(),
-            out: out.clone(),
-            shard: Shard::WHOLE,
-            slurm_first: None,
-            transport: Transport::InProcess,
-            jobs,
-            fleet_id: String::new(),
-            progress: false,
-        };
-        let s = crate::sweep::sweep(&opts);
+        let s = (host.sweep)(preset, jobs, &out);
         let _ = std::fs::remove_dir_all(&out);
-        let s = s?;
-        Ok(SweepFigure {
-            preset: preset.into(),
-            jobs,
-            runs: s.ran,
-            robot_steps: s.robot_steps,
-            seconds: s.seconds,
-            robot_steps_per_second: s.robot_steps_per_second,
-        })
+        s
     };
     let one = time(1)?;
     let all = time(cores)?;
@@ -475,7 +455,7 @@ pub fn recording(
                     ..LaunchOptions::default()
                 };
                 let watcher = port.filter(|_| way == Watch::Watched).map(super::watcher::Watcher::start);
-                let r = crate::launch::launch(&setup, &opts);
+                let r = fleet_runner::launch::launch(&setup, &opts);
                 seen += watcher.map_or(0, |w| w.finish());
                 let r = r?;
                 // A run stopped before its first step (Ctrl-C) adds no steps: the
@@ -538,7 +518,7 @@ pub fn recording(
 /// same run (the camera changes nothing the controller sees).
 pub fn depth_fleet(robots: usize, steps: u32) -> Result<DepthFleetFigure> {
     let plain = bench_run(robots, CommLevel::None, steps)?;
-    let camera = crate::sim::Setup::new(plain.config.clone(), plain.params.clone(), &["depth64".to_string()])?;
+    let camera = fleet_runner::sim::Setup::new(plain.config.clone(), plain.params.clone(), &["depth64".to_string()])?;
     let wait = WaitMode::Event;
     let iceoryx2 = lockstep(&plain, wait, false, None, Notify::Last)?;
     let iceoryx2_image = lockstep(&camera, wait, false, None, Notify::Last)?;
@@ -584,7 +564,7 @@ struct Samples {
     radio: Vec<fleet_core::wire::RadioMsg>,
 }
 
-impl crate::sim::StepObserver for Samples {
+impl fleet_runner::sim::StepObserver for Samples {
     fn radio(&mut self, m: &fleet_core::wire::RadioMsg) {
         self.radio.push(*m);
     }
