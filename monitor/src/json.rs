@@ -102,6 +102,13 @@ impl ToJson for str {
     }
 }
 
+impl ToJson for String {
+    #[inline]
+    fn to_json(&self, o: &mut Vec<u8>) {
+        self.as_str().to_json(o)
+    }
+}
+
 impl<T: ToJson + ?Sized> ToJson for &T {
     #[inline]
     fn to_json(&self, o: &mut Vec<u8>) {

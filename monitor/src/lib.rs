@@ -18,6 +18,7 @@ pub mod decode;
 mod json;
 pub mod legacy;
 pub mod live;
+pub mod messages;
 pub mod node;
 mod origins;
 pub mod plot;

@@ -3,7 +3,7 @@
 //!
 //! [`Recorder`] knows the channels and how each message is encoded, into
 //! one reused buffer: `/world`, `/commands` and `/radio` in protobuf
-//! (`proto`, through `prost`, every message reused), the scene and
+//! ([`crate::messages`], through `prost`, every message reused), the scene and
 //! `/events` as the Foxglove SDK's own `foxglove.SceneUpdate` and
 //! `foxglove.Log` in protobuf (`scene`, `records`), `/latency` and
 //! `/perception` in JSON through [`crate::json`], which writes exactly what
@@ -18,7 +18,6 @@
 //! are written in, the summary).
 
 mod live;
-mod proto;
 mod records;
 mod scene;
 mod writer;
@@ -33,6 +32,7 @@ use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
 use fleet_core::fault::Fault;
 use fleet_core::wire::{Command, Perception, RadioMsg, StepLatency, WorldState};
+use crate::messages::{self, Encoder};
 use records::Records;
 use scene::Scene;
 use serde::Serialize;
@@ -55,36 +55,34 @@ pub enum Encoding {
 /// other with.
 #[derive(Default)]
 pub struct Encodings {
-    records: Records,
-    proto: proto::Encoder,
+    enc: Encoder,
     out: Vec<u8>,
+}
+
+/// Write `m` into `o` in `e`.
+fn encode<M: prost::Message + crate::json::ToJson>(e: Encoding, m: &M, o: &mut Vec<u8>) {
+    match e {
+        Encoding::Json => messages::json(m, o),
+        Encoding::Protobuf => messages::protobuf(m, o),
+    }
 }
 
 impl Encodings {
     /// `/world`: the world after a step.
     pub fn world(&mut self, e: Encoding, s: &WorldState) -> &[u8] {
-        match e {
-            Encoding::Json => self.records.world(&mut self.out, s),
-            Encoding::Protobuf => self.proto.world(&mut self.out, s),
-        }
+        encode(e, self.enc.world(s), &mut self.out);
         &self.out
     }
 
     /// `/commands`: one motor command.
     pub fn command(&mut self, e: Encoding, c: &Command) -> &[u8] {
-        match e {
-            Encoding::Json => records::command(&mut self.out, c),
-            Encoding::Protobuf => self.proto.command(&mut self.out, c),
-        }
+        encode(e, self.enc.command(c), &mut self.out);
         &self.out
     }
 
     /// `/radio`: one message and its fates (delivered, dropped, out of range).
     pub fn radio(&mut self, e: Encoding, m: &RadioMsg, read_step: Option<u32>, fates: [&[u32]; 3]) -> &[u8] {
-        match e {
-            Encoding::Json => records::radio(&mut self.out, m, read_step, fates[0], fates[1], fates[2]),
-            Encoding::Protobuf => self.proto.radio(&mut self.out, m, read_step, fates),
-        }
+        encode(e, self.enc.radio(m, read_step, fates), &mut self.out);
         &self.out
     }
 }
@@ -106,7 +104,7 @@ pub struct Recorder<W: Write + Seek> {
     json: Vec<u8>,
     records: Records,
     /// The bulk channels' protobuf messages, reused.
-    proto: proto::Encoder,
+    proto: Encoder,
     scene: Scene,
     /// `/perception` is recorded (`--record-perception`); otherwise it has
     /// no channel, and [`Recorder::perception`] writes nothing.
@@ -135,7 +133,7 @@ impl<W: Write + Seek> Recorder<W> {
             out: Channels::create(out, compression, setup, perception)?,
             json: Vec::new(),
             records: Records::default(),
-            proto: proto::Encoder::default(),
+            proto: Encoder::default(),
             scene: Scene::new(setup.config.robots),
             perception,
             slices: Vec::new(),
@@ -179,7 +177,7 @@ impl<W: Write + Seek> Recorder<W> {
     pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
         self.put_slices(Some(s.step))?;
         self.out.close(s.step)?;
-        self.proto.world(&mut self.json, s);
+        messages::protobuf(self.proto.world(s), &mut self.json);
         self.put(Topic::World, s.step, s.step)?;
         let ts = self.out.time_ns(s.step);
         if self.scene.attractors(&mut self.json, s, ts) {
@@ -219,7 +217,7 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Record one motor command.
     pub fn command(&mut self, c: &Command) -> Result<(), RecordError> {
-        self.proto.command(&mut self.json, c);
+        messages::protobuf(self.proto.command(c), &mut self.json);
         self.put(Topic::Commands, c.step, c.step)
     }
 
@@ -241,7 +239,7 @@ impl<W: Write + Seek> Recorder<W> {
         dropped: &[u32],
         out_of_range: &[u32],
     ) -> Result<(), RecordError> {
-        self.proto.radio(&mut self.json, m, read_step, [delivered, dropped, out_of_range]);
+        messages::protobuf(self.proto.radio(m, read_step, [delivered, dropped, out_of_range]), &mut self.json);
         // Unread: logged at the end of the run, when that became certain.
         let log_step = read_step.unwrap_or_else(|| self.out.closed().map_or(m.step, |c| c.max(m.step)));
         self.put(Topic::Radio, log_step, m.step)

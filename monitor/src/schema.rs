@@ -1,12 +1,12 @@
 //! The schemas of fleet's own channels.
 //!
 //! The bulk channels (`/world`, `/commands`, `/radio`) are protobuf, their
-//! schema a `FileDescriptorSet` ([`protobuf`]); `/run`, `/faults`,
+//! schema a `FileDescriptorSet` ([`protobuf`]) built from the messages'
+//! one definition ([`crate::messages`]); `/run`, `/faults`,
 //! `/latency` and `/perception` are JSON with a JSON Schema (`jsonschema`). Both are what
 //! Foxglove and other MCAP readers decode with no set-up. The JSON Schemas
-//! of the bulk channels ([`WORLD`], [`COMMAND`], [`RADIO`]) describe the
-//! same fields as their JSON shapes: what recordings made before the switch
-//! to protobuf hold, and what [`crate::decode`] reads any of them as.
+//! of the bulk channels' JSON form ([`bulk_json_schema`], what recordings
+//! made before the switch to protobuf hold) come from the same definition.
 //!
 //! The scene (`foxglove.SceneUpdate`) and `/events` (`foxglove.Log`) are
 //! the Foxglove SDK's own types with the SDK's schemas
@@ -23,47 +23,7 @@ pub struct SchemaDef {
     pub text: &'static str,
 }
 
-/// `fleet.WorldState`: every robot and attractor after a step.
-pub const WORLD: SchemaDef = SchemaDef {
-    name: "fleet.WorldState",
-    text: r##"{
-  "title": "fleet.WorldState",
-  "description": "Ground truth after a step (step 0: the start)",
-  "type": "object",
-  "properties": {
-    "step": {"type": "integer"},
-    "digest": {"type": "string", "description": "trajectory digest so far, 16 hex digits"},
-    "completed": {"type": "boolean"},
-    "removed": {"type": "integer", "description": "attractors delivered or consumed"},
-    "grazed": {"type": "integer"}, "grazable": {"type": "integer"},
-    "robots": {"type": "array", "items": {"type": "object", "properties": {
-      "id": {"type": "integer"}, "x": {"type": "number"}, "y": {"type": "number"},
-      "heading": {"type": "number", "description": "radians"},
-      "state": {"type": "string"}, "failed": {"type": "boolean"}, "attached": {"type": "integer"}}}},
-    "attractors": {"type": "array", "items": {"type": "object", "properties": {
-      "id": {"type": "integer"}, "x": {"type": "number"}, "y": {"type": "number"}, "mass": {"type": "number"},
-      "active": {"type": "boolean"}, "carriers": {"type": "integer"}}}}
-  }
-}"##,
-};
 
-/// `fleet.Command`: one robot's motor command.
-pub const COMMAND: SchemaDef = SchemaDef {
-    name: "fleet.Command",
-    text: r##"{
-  "title": "fleet.Command",
-  "type": "object",
-  "properties": {
-    "step": {"type": "integer"}, "robot": {"type": "integer"},
-    "vx": {"type": "number"}, "vy": {"type": "number"},
-    "state": {"type": "string"}, "target": {"type": "integer"},
-    "radio": {"type": "boolean", "description": "a radio message was sent this step"},
-    "latency": {"type": "object", "description": "monotonic ns, when profiling", "properties": {
-      "published": {"type": "integer"}, "received": {"type": "integer"},
-      "computed": {"type": "integer"}, "sent": {"type": "integer"}}}
-  }
-}"##,
-};
 
 /// `fleet.StepLatency`: one step's latency samples (`fleet run --latency`).
 pub const LATENCY: SchemaDef = SchemaDef {
@@ -104,24 +64,6 @@ pub const PERCEPTION: SchemaDef = SchemaDef {
 }"##,
 };
 
-/// `fleet.Radio`: one message sent, with its fate at every receiver.
-pub const RADIO: SchemaDef = SchemaDef {
-    name: "fleet.Radio",
-    text: r##"{
-  "title": "fleet.Radio",
-  "type": "object",
-  "properties": {
-    "step": {"type": "integer", "description": "the step it was sent in"},
-    "read_step": {"type": "integer", "description": "the step it was read in; null (absent) if the run ended first"},
-    "sender": {"type": "integer"},
-    "x": {"type": "number"}, "y": {"type": "number"},
-    "busy": {"type": "boolean"}, "goal": {"type": "object", "description": "the goal's position, if one was sent; null (absent) if not", "properties": {"x": {"type": "number"}, "y": {"type": "number"}}},
-    "delivered": {"type": "array", "items": {"type": "integer"}},
-    "dropped": {"type": "array", "items": {"type": "integer"}},
-    "out_of_range": {"type": "array", "items": {"type": "integer"}}
-  }
-}"##,
-};
 
 /// `fleet.Fault`: one fault of the run, or a change to its conditions, as
 /// typed data (`fleet_core::fault::Fault` in JSON): what `fleet replay`
@@ -186,8 +128,8 @@ pub mod protobuf {
     pub const RADIO: &str = "fleet.Radio";
 
     /// A field's type: a scalar, or a message of the package.
-    #[derive(Clone, Copy)]
-    enum Kind {
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub enum Kind {
         U32,
         I32,
         U64,
@@ -199,8 +141,8 @@ pub mod protobuf {
 
     /// How often a field occurs. `Optional` is proto3's `optional`: its
     /// absence is told (the JSON writes null).
-    #[derive(Clone, Copy, PartialEq)]
-    enum Rule {
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub enum Rule {
         One,
         Optional,
         Repeated,
@@ -210,80 +152,10 @@ pub mod protobuf {
     use Rule::*;
 
     /// A field: its name, number, type and rule.
-    type Field = (&'static str, i32, Kind, Rule);
+    pub type Field = (&'static str, i32, Kind, Rule);
 
-    /// Every message: its name and its fields.
-    const MESSAGES: &[(&str, &[Field])] = &[
-        (
-            "Robot",
-            &[
-                ("id", 1, U32, One),
-                ("x", 2, F32, One),
-                ("y", 3, F32, One),
-                ("heading", 4, F32, One),
-                ("state", 5, Str, One),
-                ("failed", 6, Bool, One),
-                ("attached", 7, I32, One),
-            ],
-        ),
-        (
-            "Attractor",
-            &[
-                ("id", 1, U32, One),
-                ("x", 2, F32, One),
-                ("y", 3, F32, One),
-                ("mass", 4, F32, One),
-                ("active", 5, Bool, One),
-                ("carriers", 6, U32, One),
-            ],
-        ),
-        (
-            "WorldState",
-            &[
-                ("step", 1, U32, One),
-                ("digest", 2, Str, One),
-                ("completed", 3, Bool, One),
-                ("removed", 4, U32, One),
-                ("grazed", 5, U32, One),
-                ("grazable", 6, U32, One),
-                ("robots", 7, Msg("Robot"), Repeated),
-                ("attractors", 8, Msg("Attractor"), Repeated),
-            ],
-        ),
-        (
-            "CommandLatency",
-            &[("published", 1, U64, One), ("received", 2, U64, One), ("computed", 3, U64, One), ("sent", 4, U64, One)],
-        ),
-        (
-            "Command",
-            &[
-                ("step", 1, U32, One),
-                ("robot", 2, U32, One),
-                ("vx", 3, F32, One),
-                ("vy", 4, F32, One),
-                ("state", 5, Str, One),
-                ("target", 6, I32, One),
-                ("radio", 7, Bool, One),
-                ("latency", 8, Msg("CommandLatency"), One),
-            ],
-        ),
-        ("Xy", &[("x", 1, F32, One), ("y", 2, F32, One)]),
-        (
-            "Radio",
-            &[
-                ("step", 1, U32, One),
-                ("read_step", 2, U32, Optional),
-                ("sender", 3, U32, One),
-                ("x", 4, F32, One),
-                ("y", 5, F32, One),
-                ("busy", 6, Bool, One),
-                ("goal", 7, Msg("Xy"), Optional),
-                ("delivered", 8, U32, Repeated),
-                ("dropped", 9, U32, Repeated),
-                ("out_of_range", 10, U32, Repeated),
-            ],
-        ),
-    ];
+    /// Every message: its name and its fields, as [`crate::messages`] defines them.
+    pub use crate::messages::MESSAGES;
 
     fn message(name: &str, fields: &[Field]) -> DescriptorProto {
         let mut oneofs = Vec::new();
@@ -357,6 +229,40 @@ pub mod protobuf {
     }
 }
 
+/// The JSON Schema of a bulk channel's JSON form (what recordings made
+/// before these channels were protobuf hold), for its message `name`
+/// (`fleet.WorldState`, `fleet.Command`, `fleet.Radio`; none for another),
+/// from the messages' one definition: every field with its JSON type, a
+/// message field as an object of its own fields, a repeated one as an
+/// array. A field that may be absent is written null (or left out).
+pub fn bulk_json_schema(name: &str) -> Option<String> {
+    use protobuf::{Kind, MESSAGES};
+    use serde_json::{Map, Value, json};
+    fn object(fields: &[protobuf::Field]) -> Value {
+        let mut properties = Map::new();
+        for &(field, _, kind, rule) in fields {
+            let one = match kind {
+                Kind::U32 | Kind::I32 | Kind::U64 => json!({"type": "integer"}),
+                Kind::F32 => json!({"type": "number"}),
+                Kind::Bool => json!({"type": "boolean"}),
+                Kind::Str => json!({"type": "string"}),
+                Kind::Msg(m) => MESSAGES.iter().find(|(n, _)| *n == m).map_or(json!({}), |(_, f)| object(f)),
+            };
+            let value = match rule {
+                protobuf::Rule::Repeated => json!({"type": "array", "items": one}),
+                _ => one,
+            };
+            properties.insert(field.to_string(), value);
+        }
+        json!({"type": "object", "properties": properties})
+    }
+    let short = name.strip_prefix("fleet.")?;
+    let (_, fields) = MESSAGES.iter().find(|(n, _)| *n == short)?;
+    let mut schema = object(fields);
+    schema["title"] = Value::from(name);
+    Some(schema.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use crate::recorder::{DEFS, Def, TOPICS};
@@ -404,11 +310,13 @@ mod tests {
         }
         assert_eq!(json, 4, "/run, /faults, /latency and /perception are JSON");
         // The JSON shapes of the bulk channels (what older recordings hold) too.
-        for d in [&super::WORLD, &super::COMMAND, &super::RADIO] {
+        use super::protobuf::{COMMAND, RADIO, WORLD};
+        for name in [WORLD, COMMAND, RADIO] {
             let mut found = Vec::new();
-            unreadable(&serde_json::from_str(d.text).unwrap(), d.name, &mut found);
-            assert!(found.is_empty(), "{}: {found:?}", d.name);
+            unreadable(&serde_json::from_str(&super::bulk_json_schema(name).unwrap()).unwrap(), name, &mut found);
+            assert!(found.is_empty(), "{name}: {found:?}");
         }
+        assert_eq!(super::bulk_json_schema("fleet.Run"), None);
     }
 
     #[test]

@@ -9,7 +9,7 @@
 //! broken trail), and the free attractors are drawn when they changed since
 //! the last frame.
 
-use super::proto;
+use crate::messages::{self, Encoder};
 use super::records::{self, describe};
 use super::scene::{self, Scene, TRAIL_STEPS};
 use super::writer::{Topic, period_ns};
@@ -20,7 +20,7 @@ use fleet_core::wire::{FleetEvent, WorldState};
 /// The frames of one run's live view.
 pub struct Frames {
     scene: Scene,
-    proto: proto::Encoder,
+    proto: Encoder,
     json: Vec<u8>,
     period_ns: u64,
 }
@@ -30,7 +30,7 @@ impl Frames {
     pub fn new(setup: &Setup) -> Frames {
         Frames {
             scene: Scene::new(setup.config.robots),
-            proto: proto::Encoder::default(),
+            proto: Encoder::default(),
             json: Vec::new(),
             period_ns: period_ns(setup),
         }
@@ -63,7 +63,7 @@ impl Frames {
     /// frame, then `/scene`.
     pub fn frame(&mut self, s: &WorldState, mut emit: impl FnMut(Topic, &[u8])) {
         let ts = self.time_ns(s.step);
-        self.proto.world(&mut self.json, s);
+        messages::protobuf(self.proto.world(s), &mut self.json);
         emit(Topic::World, &self.json);
         if self.scene.attractors(&mut self.json, s, ts) {
             emit(Topic::SceneAttractors, &self.json);

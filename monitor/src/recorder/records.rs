@@ -1,11 +1,10 @@
-//! The JSON shapes of the recording's other channels, one record type per
-//! message: `/world`, `/perception`, `/commands`, `/latency`, `/radio`
-//! and `/run`; their JSON Schemas are in [`crate::schema`]. `/events` is
-//! the Foxglove SDK's own `foxglove.Log` in protobuf ([`log`]), its words
-//! [`describe`]'s; `/faults` is `fleet_core::fault::Fault` in JSON ([`fault`]). `/world`, `/commands` and `/radio` are recorded in
-//! protobuf ([`super::proto`]); their JSON shapes here are what the
-//! benchmark measures protobuf against, what recordings made before held,
-//! and what [`crate::decode`] reads the protobuf messages as.
+//! The JSON shapes of the recording's JSON channels, one record type per
+//! message: `/perception`, `/latency` and `/run`; their JSON Schemas are
+//! in [`crate::schema`]. `/events` is the Foxglove SDK's own
+//! `foxglove.Log` in protobuf ([`log`]), its words [`describe`]'s;
+//! `/faults` is `fleet_core::fault::Fault` in JSON ([`fault`]). `/world`,
+//! `/commands` and `/radio` are [`crate::messages`]' (protobuf, or their
+//! JSON form).
 //!
 //! [`Records`] turns the fleet's wire messages into these records and
 //! encodes them, reusing its buffers from message to message so that
@@ -15,68 +14,8 @@
 
 use super::scene::timestamp;
 use crate::json::{self, json_object};
-use fleet_core::wire::{Command, FleetEvent, Perception, RadioMsg, RobotState, StepLatency, WorldState};
+use fleet_core::wire::{FleetEvent, Perception, StepLatency};
 use serde::Serialize;
-
-#[cfg_attr(test, derive(Serialize))]
-struct RobotRecord {
-    id: usize,
-    x: f32,
-    y: f32,
-    heading: f32,
-    state: &'static str,
-    failed: bool,
-    attached: i32,
-}
-json_object!(RobotRecord { id, x, y, heading, state, failed, attached });
-
-#[cfg_attr(test, derive(Serialize))]
-struct AttractorRecord {
-    id: usize,
-    x: f32,
-    y: f32,
-    mass: f32,
-    active: bool,
-    carriers: u32,
-}
-json_object!(AttractorRecord { id, x, y, mass, active, carriers });
-
-#[cfg_attr(test, derive(Serialize))]
-struct WorldRecord<'a> {
-    step: u32,
-    digest: &'a str,
-    completed: bool,
-    removed: u32,
-    grazed: u32,
-    grazable: u32,
-    robots: &'a [RobotRecord],
-    attractors: &'a [AttractorRecord],
-}
-json_object!(WorldRecord<'a> { step, digest, completed, removed, grazed, grazable, robots, attractors });
-
-#[cfg_attr(test, derive(Serialize))]
-struct Latency {
-    published: u64,
-    received: u64,
-    computed: u64,
-    sent: u64,
-}
-json_object!(Latency { published, received, computed, sent });
-
-#[cfg_attr(test, derive(Serialize))]
-struct CommandRecord {
-    step: u32,
-    robot: u32,
-    vx: f32,
-    vy: f32,
-    state: &'static str,
-    target: i32,
-    radio: bool,
-    /// Monotonic timestamps (ns) when latency profiling was on.
-    #[cfg_attr(test, serde(skip_serializing_if = "Option::is_none"))]
-    latency: Option<Latency>,
-}
-json_object!(CommandRecord { step, robot, vx, vy, state, target, radio } skip_none { latency });
 
 #[cfg_attr(test, derive(Serialize))]
 struct RobotLatencyRecord {
@@ -98,13 +37,6 @@ struct LatencyRecord<'a> {
 json_object!(LatencyRecord<'a> { step, step_us, robots });
 
 #[cfg_attr(test, derive(Serialize))]
-struct Xy {
-    x: f32,
-    y: f32,
-}
-json_object!(Xy { x, y });
-
-#[cfg_attr(test, derive(Serialize))]
 struct PerceptionRecord<'a> {
     step: u32,
     robot: u32,
@@ -122,22 +54,6 @@ struct PerceptionRecord<'a> {
 }
 json_object!(PerceptionRecord<'a> { step, robot, x, y, heading, attached, obstacles, attractors, robots, sonar, ungrazed });
 
-#[cfg_attr(test, derive(Serialize))]
-struct RadioRecord<'a> {
-    step: u32,
-    /// The step its receivers read it in; null if the run ended first.
-    read_step: Option<u32>,
-    sender: u32,
-    x: f32,
-    y: f32,
-    busy: bool,
-    goal: Option<Xy>,
-    delivered: &'a [u32],
-    dropped: &'a [u32],
-    out_of_range: &'a [u32],
-}
-json_object!(RadioRecord<'a> { step, read_step, sender, x, y, busy, goal, delivered, dropped, out_of_range });
-
 #[derive(Serialize)]
 struct RunRecord<'a, T: Serialize> {
     kind: &'static str,
@@ -149,56 +65,11 @@ struct RunRecord<'a, T: Serialize> {
 #[derive(Default)]
 pub(super) struct Records {
     latencies: Vec<RobotLatencyRecord>,
-    robots: Vec<RobotRecord>,
-    attractors: Vec<AttractorRecord>,
     seen_attractors: Vec<i32>,
     seen_robots: Vec<u32>,
-    /// The world state's digest, in hex.
-    digest: String,
 }
 
 impl Records {
-    /// Encode the world after a step (`/world`) into `o`.
-    pub(super) fn world(&mut self, o: &mut Vec<u8>, s: &WorldState) {
-        self.robots.clear();
-        for (i, r) in s.robots[..s.n_robots as usize].iter().enumerate() {
-            self.robots.push(RobotRecord {
-                id: i,
-                x: r.position[0],
-                y: r.position[1],
-                heading: r.heading[1].atan2(r.heading[0]),
-                state: RobotState::from_u8(r.state).unwrap_or(RobotState::Wander).name(),
-                failed: r.failed == 1,
-                attached: r.attached,
-            });
-        }
-        self.attractors.clear();
-        for (i, a) in s.attractors[..s.n_attractors as usize].iter().enumerate() {
-            self.attractors.push(AttractorRecord {
-                id: i,
-                x: a.position[0],
-                y: a.position[1],
-                mass: a.mass,
-                active: a.active == 1,
-                carriers: a.carriers,
-            });
-        }
-        self.digest.clear();
-        use std::fmt::Write as _;
-        let _ = write!(self.digest, "{:016x}", s.digest);
-        let world = WorldRecord {
-            step: s.step,
-            digest: &self.digest,
-            completed: s.completed == 1,
-            removed: s.removed,
-            grazed: s.grazed,
-            grazable: s.grazable,
-            robots: &self.robots,
-            attractors: &self.attractors,
-        };
-        json::encode(o, &world);
-    }
-
     /// Encode what one robot perceived in a step (`/perception`) into `o`.
     pub(super) fn perception(&mut self, o: &mut Vec<u8>, p: &Perception) {
         self.seen_attractors.clear();
@@ -242,52 +113,6 @@ impl Records {
             LatencyRecord { step: l.step, step_us: us(l.t_applied.saturating_sub(l.t_begin)), robots: &self.latencies };
         json::encode(o, &rec);
     }
-}
-
-/// Encode one motor command (`/commands`) into `o`.
-pub(super) fn command(o: &mut Vec<u8>, c: &Command) {
-    let latency = (c.t_published != 0).then_some(Latency {
-        published: c.t_published,
-        received: c.t_received,
-        computed: c.t_computed,
-        sent: c.t_sent,
-    });
-    let rec = CommandRecord {
-        step: c.step,
-        robot: c.robot,
-        vx: c.velocity[0],
-        vy: c.velocity[1],
-        state: c.state().name(),
-        target: c.target,
-        radio: c.radio == 1,
-        latency,
-    };
-    json::encode(o, &rec);
-}
-
-/// Encode one radio message and what became of it at every receiver
-/// (`/radio`) into `o`.
-pub(super) fn radio(
-    o: &mut Vec<u8>,
-    m: &RadioMsg,
-    read_step: Option<u32>,
-    delivered: &[u32],
-    dropped: &[u32],
-    out_of_range: &[u32],
-) {
-    let rec = RadioRecord {
-        step: m.step,
-        read_step,
-        sender: m.sender,
-        x: m.position[0],
-        y: m.position[1],
-        busy: m.busy == 1,
-        goal: (m.has_goal == 1).then_some(Xy { x: m.goal[0], y: m.goal[1] }),
-        delivered,
-        dropped,
-        out_of_range,
-    };
-    json::encode(o, &rec);
 }
 
 /// Encode a log line (`/events`) at `ns` into `o`.
@@ -383,26 +208,7 @@ mod tests {
             f in proptest::array::uniform8(-100.0f32..100.0),
             k in any::<u32>(),
             id in -1i32..20,
-            flag in any::<bool>(),
         ) {
-            let robots = [RobotRecord { id: 3, x: f[0], y: f[1], heading: f[2], state: "acquire", failed: flag, attached: id }];
-            let attractors =
-                [AttractorRecord { id: 0, x: f[3], y: f[4], mass: f[5], active: !flag, carriers: k % 3 }];
-            same(&WorldRecord {
-                step: k,
-                digest: "00ff00ff00ff00ff",
-                completed: flag,
-                removed: k % 7,
-                grazed: k,
-                grazable: k / 2,
-                robots: &robots,
-                attractors: &attractors,
-            });
-            for latency in [None, Some(Latency { published: k as u64, received: 2, computed: u64::MAX, sent: 0 })] {
-                same(&CommandRecord {
-                    step: k, robot: 4, vx: f[6], vy: f[7], state: "deliver", target: id, radio: flag, latency,
-                });
-            }
             let samples = [RobotLatencyRecord {
                 robot: 1, perception_us: f[0] as f64, compute_us: 0.125, command_us: 1e-7, round_trip_us: k as f64,
             }];
@@ -420,20 +226,6 @@ mod tests {
                 sonar: &f,
                 ungrazed: k % 100,
             });
-            for (read_step, goal) in [(Some(k), Some(Xy { x: f[3], y: f[4] })), (None, None)] {
-                same(&RadioRecord {
-                    step: k,
-                    read_step,
-                    sender: 1,
-                    x: f[5],
-                    y: f[6],
-                    busy: flag,
-                    goal,
-                    delivered: &[0, 2],
-                    dropped: &[],
-                    out_of_range: &[k],
-                });
-            }
         }
     }
 }

@@ -30,7 +30,6 @@ enum Edit {
 /// messages, and the Foxglove SDK's (the scene, `/events`), keep their
 /// bytes.
 fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, &Value) -> Edit) {
-    use fleet_monitor::schema::{COMMAND, RADIO, WORLD};
     use std::borrow::Cow;
     use std::sync::Arc;
     let bytes = std::fs::read(from).unwrap();
@@ -51,12 +50,12 @@ fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, &Value) -> Edit) {
             let c = &m.channel;
             let twin = json.entry(c.id).or_insert_with(|| {
                 let name = &c.schema.as_ref().unwrap().name;
-                let def = [&WORLD, &COMMAND, &RADIO].into_iter().find(|d| d.name == name).unwrap();
+                let text = fleet_monitor::schema::bulk_json_schema(name).unwrap();
                 let schema = mcap::Schema {
                     id: 100 + c.id,
-                    name: def.name.into(),
+                    name: name.clone(),
                     encoding: "jsonschema".into(),
-                    data: Cow::Borrowed(def.text.as_bytes()),
+                    data: Cow::Owned(text.into_bytes()),
                 };
                 Arc::new(mcap::Channel {
                     id: 100 + c.id,
