@@ -31,49 +31,17 @@ use fleet_core::config::{FaultPlan, Kill, Late, Rejoin, RunConfig, Setup};
 use fleet_core::fault::{Fault, Source};
 use fleet_core::wire::FailReason;
 use fleet_monitor::check::Ending;
+use fleet_monitor::recorded::{RecordedFault, World};
 use fleet_monitor::recorder::Compression;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-/// One robot in a `/world` message.
-#[derive(Clone, Debug, PartialEq, Deserialize)]
-struct RobotRow {
-    x: f32,
-    y: f32,
-    heading: f32,
-    state: String,
-    failed: bool,
-    attached: i32,
-}
-
-/// One attractor in a `/world` message.
-#[derive(Clone, Debug, PartialEq, Deserialize)]
-struct AttractorRow {
-    x: f32,
-    y: f32,
-    mass: f32,
-    active: bool,
-    carriers: u32,
-}
-
-/// One `/world` message: the world after a step.
-#[derive(Clone, Debug, PartialEq, Deserialize)]
-struct WorldRow {
-    step: u32,
-    digest: String,
-    completed: bool,
-    removed: u32,
-    grazed: u32,
-    robots: Vec<RobotRow>,
-    attractors: Vec<AttractorRow>,
-}
 
 /// What a replay reads from a recording.
 struct Recorded {
     setup: Setup,
     /// By step.
-    worlds: BTreeMap<u32, WorldRow>,
+    worlds: BTreeMap<u32, World>,
     /// The recorded faults, in order.
     faults: Vec<Fault>,
     /// How the run ended, as recorded.
@@ -82,75 +50,34 @@ struct Recorded {
     perception: Option<u64>,
 }
 
-/// Read `path` (verified first: a missing, truncated or corrupt file is
-/// refused with the verifier's words) for a replay.
+/// Read `path` through the recording reader ([`fleet_monitor::recorded`]:
+/// verified first, a missing, truncated or corrupt file refused with the
+/// verifier's words) for a replay.
 fn read(path: &Path) -> Result<Recorded> {
-    let report = fleet_monitor::check::verify(path)?;
+    let mut r = fleet_monitor::recorded::read(path)?;
     let p = path.display();
-    let value = report.setup.with_context(|| format!("{p} holds no run setup (no `setup` record on /run)"))?;
-    let mut setup: Setup =
-        serde_json::from_value(value).with_context(|| format!("{p}: its run setup cannot be read"))?;
-    setup.config.validate().with_context(|| format!("{p}: its run setup is refused"))?;
-    let (mut worlds, mut faults, mut legacy) = (BTreeMap::new(), Vec::new(), Vec::new());
-    // Typed on `/faults`; a recording made before that channel tells them in words only.
-    let typed = report.channels.iter().any(|c| c.topic == "/faults");
-    // `/world` is protobuf (JSON in recordings made before it was): read by its channel's encoding.
-    let mut decoder = fleet_monitor::decode::Decoder::default();
-    // Read as a stream, up to the last whole chunk of a file whose monitor died.
-    for m in fleet_monitor::read::Messages::of(path, (!report.closed).then_some(report.read_bytes))? {
-        let m = m?;
-        match m.channel.topic.as_str() {
-            "/world" => {
-                let w: WorldRow = decoder
-                    .value(&m.channel, &m.data)
-                    .map_err(anyhow::Error::from)
-                    .and_then(|v| Ok(serde_json::from_value(v)?))
-                    .with_context(|| format!("{p}: a /world message cannot be read as a world state"))?;
-                worlds.insert(w.step, w);
-            }
-            "/faults" => {
-                let f: Fault = decoder
-                    .value(&m.channel, &m.data)
-                    .map_err(anyhow::Error::from)
-                    .and_then(|v| Ok(serde_json::from_value(v)?))
-                    .with_context(|| format!("{p}: a /faults message cannot be read as a fault"))?;
-                faults.push((f, None));
-            }
-            "/events" if !typed => {
-                #[derive(Deserialize)]
-                struct Line {
-                    name: String,
-                    message: String,
-                }
-                // foxglove.Log in protobuf (JSON in older recordings): read by the channel's encoding.
-                let line: Line = decoder
-                    .value(&m.channel, &m.data)
-                    .map_err(anyhow::Error::from)
-                    .and_then(|v| Ok(serde_json::from_value(v)?))
-                    .with_context(|| format!("{p}: an /events message cannot be read as a log line"))?;
-                if let Some(f) = fleet_monitor::legacy::read_line(&line.name, &line.message) {
-                    legacy.push((f, Some(line.message)));
-                }
-            }
-            _ => {}
-        }
-    }
-    if worlds.is_empty() {
+    r.setup.config.validate().with_context(|| format!("{p}: its run setup is refused"))?;
+    if r.worlds.is_empty() {
         bail!("{p} holds no world state (/world) to compare a replay with");
     }
-    faults.append(&mut legacy);
-    for (f, line) in &faults {
-        if let Some(robot) = f.robot().filter(|&r| r >= setup.config.robots) {
+    let robots = r.setup.config.robots;
+    for RecordedFault { fault, line } in &r.faults {
+        if let Some(robot) = fault.robot().filter(|&n| n >= robots) {
             let told = line.as_ref().map_or_else(
-                || format!("fault '{}'", serde_json::to_string(f).unwrap_or_default()),
+                || format!("fault '{}'", serde_json::to_string(fault).unwrap_or_default()),
                 |line| format!("event '{line}'"),
             );
-            bail!("{p}: its {told} names robot {robot}, but the recorded run has robots 0..{}", setup.config.robots);
+            bail!("{p}: its {told} names robot {robot}, but the recorded run has robots 0..{robots}");
         }
     }
-    let faults = faults.into_iter().map(|(f, _)| f).collect();
-    let perception = report.channels.iter().find(|c| c.topic == "/perception").map(|c| c.messages);
-    Ok(Recorded { setup, worlds, faults, ending: report.ended, perception })
+    let perception = r.perception();
+    Ok(Recorded {
+        worlds: r.worlds.into_iter().map(|w| (w.step, w)).collect(),
+        faults: r.faults.into_iter().map(|f| f.fault).collect(),
+        ending: r.report.ended,
+        perception,
+        setup: r.setup,
+    })
 }
 
 fn kills_text(kills: &[Kill]) -> String {
@@ -241,8 +168,25 @@ fn xy(x: f32, y: f32) -> String {
     format!("({x}, {y})")
 }
 
-/// The first difference between two world states of one step.
-fn differ(step: u32, rec: &WorldRow, rep: &WorldRow) -> Option<Difference> {
+/// The first of two lists of a message's fields (name, value) that
+/// differs, among those `named` does not name: a field added to `/world`
+/// is compared with no change here.
+fn other_field(
+    named: &[&str],
+    a: Vec<(&'static str, String)>,
+    b: Vec<(&'static str, String)>,
+) -> Option<(String, String, String)> {
+    let b: BTreeMap<&str, String> = b.into_iter().collect();
+    a.into_iter()
+        .filter(|(name, _)| !named.contains(name))
+        .find(|(name, x)| b.get(name) != Some(x))
+        .map(|(name, x)| (name.replace('_', " "), x, b.get(name).cloned().unwrap_or_default()))
+}
+
+/// The first difference between two world states of one step: the fields
+/// named here first, under their names, then any other field of `/world`'s
+/// messages ([`World::scalars`]).
+fn differ(step: u32, rec: &World, rep: &World) -> Option<Difference> {
     let at = |robot, what: String, recorded: String, replayed: String| {
         Some(Difference { step, robot, what, recorded, replayed })
     };
@@ -255,6 +199,10 @@ fn differ(step: u32, rec: &WorldRow, rep: &WorldRow) -> Option<Difference> {
             ("attached attractor", a.attached.to_string(), b.attached.to_string()),
         ];
         if let Some((what, x, y)) = fields.into_iter().find(|(_, x, y)| x != y) {
+            return at(Some(i), format!("robot {i}'s {what}"), x, y);
+        }
+        let named = ["x", "y", "heading", "state", "failed", "attached"];
+        if let Some((what, x, y)) = other_field(&named, a.scalars(), b.scalars()) {
             return at(Some(i), format!("robot {i}'s {what}"), x, y);
         }
     }
@@ -271,6 +219,10 @@ fn differ(step: u32, rec: &WorldRow, rep: &WorldRow) -> Option<Difference> {
         if let Some((what, x, y)) = fields.into_iter().find(|(_, x, y)| x != y) {
             return at(None, format!("attractor {i}'s {what}"), x, y);
         }
+        let named = ["x", "y", "mass", "active", "carriers"];
+        if let Some((what, x, y)) = other_field(&named, a.scalars(), b.scalars()) {
+            return at(None, format!("attractor {i}'s {what}"), x, y);
+        }
     }
     let task = [
         ("attractors", rec.attractors.len().to_string(), rep.attractors.len().to_string()),
@@ -279,16 +231,20 @@ fn differ(step: u32, rec: &WorldRow, rep: &WorldRow) -> Option<Difference> {
         ("completion", rec.completed.to_string(), rep.completed.to_string()),
         ("world digest", rec.digest.clone(), rep.digest.clone()),
     ];
-    let (what, x, y) = task.into_iter().find(|(_, x, y)| x != y)?;
-    at(None, what.into(), x, y)
+    if let Some((what, x, y)) = task.into_iter().find(|(_, x, y)| x != y) {
+        return at(None, what.into(), x, y);
+    }
+    let named = ["removed", "grazed", "completed", "digest"];
+    let (what, x, y) = other_field(&named, rec.scalars(), rep.scalars())?;
+    at(None, what, x, y)
 }
 
 /// The first difference between a recording's world states and a
 /// replay's; a recording of a run that ended (not one cut short or
 /// stopped) must also end where the replay does.
 fn first_difference(
-    recorded: &BTreeMap<u32, WorldRow>,
-    replayed: &BTreeMap<u32, WorldRow>,
+    recorded: &BTreeMap<u32, World>,
+    replayed: &BTreeMap<u32, World>,
     ended: bool,
 ) -> Option<Difference> {
     let (rec_last, rep_last) = (last_step(recorded), last_step(replayed));
@@ -312,7 +268,7 @@ fn first_difference(
     (ended && rep_last > rec_last).then(|| length(rec_last + 1))
 }
 
-fn last_step(worlds: &BTreeMap<u32, WorldRow>) -> u32 {
+fn last_step(worlds: &BTreeMap<u32, World>) -> u32 {
     worlds.keys().next_back().copied().unwrap_or(0)
 }
 
@@ -594,23 +550,25 @@ mod tests {
         assert!(fault_plan(&plan(&[], false), &hung, 500).unwrap_err().to_string().contains("robot 2 failed"));
     }
 
-    fn world(step: u32, x: f32) -> WorldRow {
-        let robot = RobotRow { x, y: 2.0, heading: 0.5, state: "wander".into(), failed: false, attached: -1 };
-        let attractor = AttractorRow { x: 3.0, y: 4.0, mass: 2.0, active: true, carriers: 0 };
-        WorldRow {
+    fn world(step: u32, x: f32) -> World {
+        use fleet_monitor::messages::{Attractor, Robot};
+        let robot = Robot { x, y: 2.0, heading: 0.5, state: "wander".into(), failed: false, attached: -1, id: 0 };
+        let attractor = Attractor { x: 3.0, y: 4.0, mass: 2.0, active: true, carriers: 0, id: 0 };
+        World {
             step,
             digest: "00".into(),
             completed: false,
             removed: 0,
             grazed: 0,
-            robots: vec![robot.clone(), robot],
+            grazable: 9,
+            robots: vec![robot.clone(), Robot { id: 1, ..robot }],
             attractors: vec![attractor],
         }
     }
 
     #[test]
     fn the_first_difference_names_its_step_robot_and_values() {
-        let rec: BTreeMap<u32, WorldRow> = (0..5).map(|s| (s, world(s, 1.0))).collect();
+        let rec: BTreeMap<u32, World> = (0..5).map(|s| (s, world(s, 1.0))).collect();
         assert_eq!(first_difference(&rec, &rec, true), None);
         let mut rep = rec.clone();
         rep.get_mut(&3).unwrap().robots[1].x = 1.5;
@@ -621,6 +579,14 @@ mod tests {
         let mut rep = rec.clone();
         rep.get_mut(&2).unwrap().attractors[0].carriers = 1;
         assert_eq!(first_difference(&rec, &rep, true).unwrap().what, "attractor 0's carriers");
+        // A field the comparison does not name is compared all the same, under its name.
+        let mut rep = rec.clone();
+        rep.get_mut(&1).unwrap().grazable = 8;
+        let d = first_difference(&rec, &rep, true).unwrap();
+        assert_eq!(d.to_string(), "step 1 differs: grazable: recorded 9, replayed 8");
+        let mut rep = rec.clone();
+        rep.get_mut(&2).unwrap().robots[1].id = 7;
+        assert_eq!(first_difference(&rec, &rep, true).unwrap().what, "robot 1's id");
         // A replay that goes on past a recorded end differs; past a cut-short one it does not.
         let mut longer = rec.clone();
         longer.insert(5, world(5, 1.0));

@@ -22,6 +22,7 @@
 use crate::decode::Decoder;
 pub use crate::read::VerifyError;
 use crate::read::{MAX_RECORD_BYTES, Opened};
+use crate::recorded::{RunMessage, Typed};
 use fleet_core::text::count;
 use mcap::McapError;
 use mcap::records::{ChunkHeader, Record, op};
@@ -126,18 +127,15 @@ impl Ending {
     /// Read from the `/run` channel's result record: `complete` says the
     /// run's end is recorded, `result` holds the outcome and the steps,
     /// `cut_short` the recorder's reason.
-    fn of(record: &Value) -> Ending {
-        let result = record.get("result").filter(|r| !r.is_null());
+    fn of(result: Option<&Value>, complete: bool, cut_short: Option<&str>) -> Ending {
+        let result = result.filter(|r| !r.is_null());
         let flag = |key: &str| result.and_then(|r| r.get(key)).and_then(Value::as_bool) == Some(true);
         let steps = result.and_then(|r| r.get("steps")).and_then(Value::as_u64);
-        match (record.get("complete").and_then(Value::as_bool) == Some(true), steps) {
+        match (complete, steps) {
             (true, Some(steps)) if flag("completed") => Ending::Completed { steps },
             (true, Some(steps)) if flag("timed_out") => Ending::TimedOut { steps },
             (true, Some(steps)) => Ending::Stopped { steps },
-            _ => Ending::CutShort {
-                why: record.get("cut_short").and_then(Value::as_str).map(str::to_string),
-                step: steps,
-            },
+            _ => Ending::CutShort { why: cut_short.map(str::to_string), step: steps },
         }
     }
 
@@ -225,7 +223,7 @@ struct Contents {
     last_world: Option<u64>,
     setup: Option<Value>,
     /// The `/run` channel's result record.
-    run_result: Option<Value>,
+    run_result: Option<RunMessage>,
 }
 
 impl Contents {
@@ -252,19 +250,18 @@ impl Contents {
                 let t = header.log_time;
                 self.times = Some(self.times.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
                 let schema = self.schemas.get(schema_id).map(|(n, e, d)| (*schema_id, n.as_str(), e.as_str(), &d[..]));
-                let value = self
-                    .decoder
+                self.decoder
                     .decode(encoding, schema, &data)
                     .map_err(|e| format!("a message on {topic} cannot be read: {e}"))?;
-                if topic == "/world" {
-                    self.last_world = value.get("step").and_then(Value::as_u64).or(self.last_world);
+                // fleet's `/run` and `/world` as their types ([`crate::recorded`]).
+                if topic != "/run" && topic != "/world" {
+                    return Ok(());
                 }
-                if topic == "/run" {
-                    match value.get("kind").and_then(Value::as_str) {
-                        Some("setup") => self.setup = value.get("setup").cloned(),
-                        Some("result") => self.run_result = Some(value),
-                        _ => {}
-                    }
+                match crate::recorded::decode(topic, encoding, &data)? {
+                    Typed::World(w) => self.last_world = Some(w.step.into()),
+                    Typed::Run(RunMessage::Setup { setup }) => self.setup = Some(setup),
+                    Typed::Run(run @ RunMessage::Result { .. }) => self.run_result = Some(run),
+                    _ => {}
                 }
             }
             _ => {}
@@ -399,8 +396,17 @@ pub fn verify(path: &Path) -> Result<Report, VerifyError> {
         end_s: stats.message_end_time as f64 / 1e9,
         channels,
         setup: contents.setup,
-        result: contents.run_result.as_ref().and_then(|r| r.get("result")).cloned(),
-        ended: contents.run_result.as_ref().map(Ending::of),
+        result: match &contents.run_result {
+            // Recorded as null when the run ended before its first step.
+            Some(RunMessage::Result { result, .. }) => Some(result.clone().unwrap_or(Value::Null)),
+            _ => None,
+        },
+        ended: match &contents.run_result {
+            Some(RunMessage::Result { result, complete, cut_short, .. }) => {
+                Some(Ending::of(result.as_ref(), *complete, cut_short.as_deref()))
+            }
+            _ => None,
+        },
     })
 }
 

@@ -139,6 +139,13 @@ impl<T: ToJson> ToJson for [T] {
     }
 }
 
+impl<T: ToJson> ToJson for Vec<T> {
+    #[inline]
+    fn to_json(&self, o: &mut Vec<u8>) {
+        self.as_slice().to_json(o)
+    }
+}
+
 impl<T: ToJson, const N: usize> ToJson for [T; N] {
     #[inline]
     fn to_json(&self, o: &mut Vec<u8>) {

@@ -23,6 +23,7 @@ pub mod node;
 mod origins;
 pub mod plot;
 pub mod read;
+pub mod recorded;
 pub mod recorder;
 pub mod recording;
 pub mod schema;

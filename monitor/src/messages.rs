@@ -27,22 +27,46 @@ use prost::Message;
 
 /// The Rust type of a protobuf scalar.
 macro_rules! scalar {
-    (uint32) => { u32 };
-    (int32) => { i32 };
-    (uint64) => { u64 };
-    (float) => { f32 };
-    (bool) => { bool };
-    (string) => { String };
+    (uint32) => {
+        u32
+    };
+    (int32) => {
+        i32
+    };
+    (uint64) => {
+        u64
+    };
+    (float) => {
+        f32
+    };
+    (bool) => {
+        bool
+    };
+    (string) => {
+        String
+    };
 }
 
 /// The descriptor's [`Kind`] of a protobuf scalar.
 macro_rules! kind {
-    (uint32) => { Kind::U32 };
-    (int32) => { Kind::I32 };
-    (uint64) => { Kind::U64 };
-    (float) => { Kind::F32 };
-    (bool) => { Kind::Bool };
-    (string) => { Kind::Str };
+    (uint32) => {
+        Kind::U32
+    };
+    (int32) => {
+        Kind::I32
+    };
+    (uint64) => {
+        Kind::U64
+    };
+    (float) => {
+        Kind::F32
+    };
+    (bool) => {
+        Kind::Bool
+    };
+    (string) => {
+        Kind::Str
+    };
 }
 
 /// One message, field by field: `name: TYPE = NUMBER`, TYPE a protobuf
@@ -360,7 +384,10 @@ mod tests {
             s.n_robots = n;
             let w = enc.world(&s);
             same(w);
-            assert_eq!((w.robots.len(), w.digest.as_str(), w.attractors[1].carriers), (n as usize, "0000000000000abc", 2));
+            assert_eq!(
+                (w.robots.len(), w.digest.as_str(), w.attractors[1].carriers),
+                (n as usize, "0000000000000abc", 2)
+            );
         }
         let mut c = Command::IDLE;
         (c.step, c.robot, c.velocity, c.state, c.target, c.radio) = (4, 2, [0.5, -0.25], 3, 6, 1);

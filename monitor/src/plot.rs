@@ -13,13 +13,15 @@
 //! picture is drawn as SVG; a PNG is that SVG rasterised with the system's
 //! fonts (plotters' bitmap backend has no fonts of its own here).
 
-use crate::check::{VerifyError, verify};
+use crate::check::VerifyError;
+use crate::messages::{Attractor, World};
+use crate::recorded::ReadError;
+use fleet_core::task::Task;
 use fleet_core::text::count;
 use fleet_core::wire::RobotState;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use serde::Deserialize;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -46,57 +48,6 @@ pub struct Drawn {
     pub out: PathBuf,
     pub robots: usize,
     pub steps: u32,
-}
-
-#[derive(Deserialize)]
-struct Xyz {
-    x: f32,
-    y: f32,
-}
-
-#[derive(Deserialize)]
-struct Pose {
-    position: Xyz,
-}
-
-#[derive(Deserialize)]
-struct Cylinder {
-    pose: Pose,
-    size: Xyz,
-}
-
-#[derive(Deserialize)]
-struct Entity {
-    id: String,
-    #[serde(default)]
-    cylinders: Vec<Cylinder>,
-}
-
-#[derive(Deserialize)]
-struct Scene {
-    entities: Vec<Entity>,
-}
-
-#[derive(Deserialize)]
-struct Robot {
-    x: f32,
-    y: f32,
-    state: String,
-    failed: bool,
-}
-
-#[derive(Deserialize)]
-struct Attractor {
-    x: f32,
-    y: f32,
-    mass: f32,
-}
-
-#[derive(Deserialize)]
-struct World {
-    step: u32,
-    robots: Vec<Robot>,
-    attractors: Vec<Attractor>,
 }
 
 /// How a path segment is drawn: the state the robot was in at its end.
@@ -179,75 +130,37 @@ pub fn plot(recording: &Path, out: &Path, size: u32) -> Result<Drawn, PlotError>
     Ok(drawn)
 }
 
-/// Read what the picture shows from a verified recording.
+/// Read what the picture shows from a recording ([`crate::recorded`]:
+/// verified first).
 fn read(recording: &Path) -> Result<Picture, PlotError> {
-    let report = verify(recording)?;
+    let recorded = crate::recorded::read(recording).map_err(|e| match e {
+        ReadError::Recording(e) => PlotError::Recording(e),
+        ReadError::Content { path, what } => PlotError::Content { path, what },
+    })?;
     let p = recording.display().to_string();
     let content = |what: &str| PlotError::Content { path: p.clone(), what: what.to_string() };
-    let setup = report.setup.as_ref().ok_or_else(|| content("it holds no run setup"))?;
-    let world_param = |name: &str| setup["params"]["world"][name]["value"].clone();
-    let arena = world_param("arena_size").as_f64().ok_or_else(|| content("its setup has no arena size"))? as f32;
-    let home = world_param("home");
-    let home = (home[0].as_f64().unwrap_or(0.0) as f32, home[1].as_f64().unwrap_or(0.0) as f32);
-    let home_r = world_param("home_radius").as_f64().unwrap_or(0.0) as f32;
-    let config = &setup["config"];
-    let swath = (config["task"] == "graze")
-        .then(|| setup["params"]["task"]["graze_swath"]["value"].as_f64())
-        .flatten()
-        .map(|s| s as f32);
-
-    let stream = crate::read::Messages::of(recording, (!report.closed).then_some(report.read_bytes))?;
-    let mut obstacles: Vec<(f32, f32, f32)> = Vec::new();
-    let mut start: Option<Vec<Attractor>> = None;
+    let (config, world, task) = (&recorded.setup.config, &recorded.setup.params.world, &recorded.setup.params.task);
+    let swath = (config.task == Task::Graze).then_some(task.graze_swath.value);
     let mut tracks: Vec<Track> = Vec::new();
     let mut steps = 0;
-    // `/world` and the scene are protobuf (JSON in older recordings): read by their channel's encoding.
-    let mut decoder = crate::decode::Decoder::default();
-    for m in stream {
-        let m = m?;
-        match m.channel.topic.as_str() {
-            "/scene/static" if obstacles.is_empty() => {
-                let scene: Scene = decoder
-                    .value(&m.channel, &m.data)
-                    .map_err(|e| e.to_string())
-                    .and_then(|v| serde_json::from_value(v).map_err(|e| e.to_string()))
-                    .map_err(|e| content(&format!("/scene/static: {e}")))?;
-                for e in scene.entities.iter().filter(|e| e.id == "obstacles") {
-                    obstacles
-                        .extend(e.cylinders.iter().map(|c| (c.pose.position.x, c.pose.position.y, c.size.x / 2.0)));
-                }
-            }
-            "/world" => {
-                let w: World = decoder
-                    .value(&m.channel, &m.data)
-                    .map_err(|e| e.to_string())
-                    .and_then(|v| serde_json::from_value(v).map_err(|e| e.to_string()))
-                    .map_err(|e| content(&format!("/world: {e}")))?;
-                steps = steps.max(w.step);
-                if tracks.is_empty() {
-                    tracks = (0..w.robots.len()).map(|_| Track::default()).collect();
-                }
-                follow(&mut tracks, &w);
-                if start.is_none() {
-                    start = Some(w.attractors);
-                }
-            }
-            _ => {}
+    for w in &recorded.worlds {
+        steps = steps.max(w.step);
+        if tracks.is_empty() {
+            tracks = (0..w.robots.len()).map(|_| Track::default()).collect();
         }
+        follow(&mut tracks, w);
     }
-    if tracks.is_empty() {
-        return Err(content("it holds no world state"));
-    }
-    let faults = report.result.as_ref().and_then(|r| r["faults"].as_array().cloned()).unwrap_or_default();
+    let Some(first) = recorded.worlds.first() else { return Err(content("it holds no world state")) };
+    let faults = recorded.report.result.as_ref().and_then(|r| r["faults"].as_array().cloned()).unwrap_or_default();
     name_marks(&mut tracks, &faults);
     Ok(Picture {
-        title: title(config, tracks.len(), steps),
-        arena,
-        home,
-        home_r,
+        title: title(config.task.name(), config.comm.name(), config.work, config.seed, tracks.len(), steps),
+        arena: world.arena_size.value,
+        home: (world.home.value[0], world.home.value[1]),
+        home_r: world.home_radius.value,
         swath,
-        obstacles,
-        attractors: start.unwrap_or_default(),
+        obstacles: recorded.obstacles,
+        attractors: first.attractors.clone(),
         tracks,
         steps,
     })
@@ -302,17 +215,14 @@ fn name_marks(tracks: &mut [Track], faults: &[Value]) {
 }
 
 /// "Forage, goal communication: 5 robots, work 7, seed 1, 823 steps".
-fn title(config: &Value, robots: usize, steps: u32) -> String {
-    let task = config["task"].as_str().unwrap_or("run");
+fn title(task: &str, comm: &str, work: u32, seed: u64, robots: usize, steps: u32) -> String {
     let mut task_name: Vec<char> = task.chars().collect();
     if let Some(c) = task_name.first_mut() {
         *c = c.to_ascii_uppercase();
     }
     let task_name: String = task_name.into_iter().collect();
-    let comm = config["comm"].as_str().map(|c| format!(", {c} communication")).unwrap_or_default();
-    let work = config["work"].as_u64().map(|w| format!(", work {w}")).unwrap_or_default();
-    let seed = config["seed"].as_u64().map(|s| format!(", seed {s}")).unwrap_or_default();
-    format!("{task_name}{comm}: {}{work}{seed}, {}", count(robots as u64, "robot"), count(steps as u64, "step"))
+    let (robots, steps) = (count(robots as u64, "robot"), count(steps as u64, "step"));
+    format!("{task_name}, {comm} communication: {robots}, work {work}, seed {seed}, {steps}")
 }
 
 /// Axis ticks from 0 to the arena's side at a round step (8 ft in the
@@ -613,15 +523,14 @@ mod tests {
             marks: vec![mark(3, (40.0, 36.0), false, "killed"), mark(5, (41.0, 36.0), true, "rejoined")],
             down: false,
         };
-        let config = serde_json::json!({"task": "graze", "comm": "goal", "work": 5, "seed": 7});
         Picture {
-            title: title(&config, 2, 9),
+            title: title("graze", "goal", 5, 7, 2, 9),
             arena: 64.0,
             home: (32.0, 32.0),
             home_r: 2.0,
             swath: Some(1.0),
             obstacles: vec![(10.0, 10.0, 3.0)],
-            attractors: vec![Attractor { x: 5.0, y: 50.0, mass: 2.0 }],
+            attractors: vec![Attractor { x: 5.0, y: 50.0, mass: 2.0, ..Attractor::default() }],
             tracks: vec![a, b],
             steps: 9,
         }
@@ -694,8 +603,14 @@ mod tests {
     fn a_killed_robot_leaves_a_mark_where_it_went_down_and_where_it_rejoined() {
         let w = |step, failed: bool, x: f32| World {
             step,
-            robots: vec![Robot { x, y: 1.0, state: if failed { "failed" } else { "wander" }.into(), failed }],
-            attractors: vec![],
+            robots: vec![crate::messages::Robot {
+                x,
+                y: 1.0,
+                state: if failed { "failed" } else { "wander" }.into(),
+                failed,
+                ..Default::default()
+            }],
+            ..World::default()
         };
         let mut tracks = vec![Track::default()];
         for (step, failed, x) in [(0, false, 1.0), (1, false, 2.0), (2, true, 2.5), (3, true, 2.5), (4, false, 9.0)] {

@@ -18,21 +18,23 @@
 //! are written in, the summary).
 
 mod live;
+#[cfg(test)]
+mod one_definition;
 mod records;
 mod scene;
 mod writer;
 
 pub use live::Frames;
-pub use records::describe;
+pub use records::{LatencyRecord, RobotLatencyRecord, RunMessage, describe};
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
 pub use writer::{Compression, DEFS, Def, RecordError, Sdk, TOPICS, Tap, Topic, period_ns, write_options};
 
+use crate::messages::{self, Encoder};
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
 use fleet_core::fault::Fault;
 use fleet_core::wire::{Command, Perception, RadioMsg, StepLatency, WorldState};
-use crate::messages::{self, Encoder};
 use records::Records;
 use scene::Scene;
 use serde::Serialize;
@@ -139,11 +141,7 @@ impl<W: Write + Seek> Recorder<W> {
             slices: Vec::new(),
             spare: Vec::new(),
         };
-        #[derive(Serialize)]
-        struct SetupBody<'a> {
-            setup: &'a Setup,
-        }
-        r.run_record(0, "setup", &SetupBody { setup })?;
+        r.run_message(0, &RunMessage::<&Setup, ()>::Setup { setup })?;
         scene::encode_static(&mut r.json, setup, scenario);
         r.out.put(Topic::StaticScene, 0, 0, &r.json)?;
         Ok(r)
@@ -164,9 +162,13 @@ impl<W: Write + Seek> Recorder<W> {
         self.out.put(topic, log_step, publish_step, &self.json)
     }
 
-    /// A `/run` message: `{"kind": KIND, ...body}`.
-    pub fn run_record<T: Serialize>(&mut self, step: u32, kind: &'static str, body: &T) -> Result<(), RecordError> {
-        records::run(&mut self.json, kind, body)?;
+    /// A `/run` message: the setup or the result.
+    pub fn run_message<S: Serialize, R: Serialize>(
+        &mut self,
+        step: u32,
+        m: &RunMessage<S, R>,
+    ) -> Result<(), RecordError> {
+        records::run(&mut self.json, m)?;
         self.put(Topic::Run, step, step)
     }
 

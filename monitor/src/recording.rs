@@ -21,7 +21,7 @@
 //! place here either; the first refusal of each sender and reason is a note
 //! naming the sender, and [`Recording::finish`] notes how many there were.
 
-use crate::recorder::{Compression, RecordError, Recorder, describe};
+use crate::recorder::{Compression, RecordError, Recorder, RunMessage, describe};
 use fleet_agent::radio::{Fate, RadioRing, Receiver, Refusal, fate};
 use fleet_arena::outcome::{Outcome, result_of};
 use fleet_arena::scenario::Scenario;
@@ -436,17 +436,10 @@ impl<W: Write + Seek> Recording<W> {
             None => None,
         };
         let complete = self.ended && result.is_some();
-        #[derive(Serialize)]
-        struct Body<'a> {
-            result: &'a Option<RunResult>,
-            gaps: u64,
-            complete: bool,
-            recorder: &'static str,
-            cut_short: &'a Option<String>,
-        }
+        let (gaps, recorder, cut_short) = (self.gaps, self.source.to_string(), self.cut_short.clone());
         let body =
-            Body { result: &result, gaps: self.gaps, complete, recorder: self.source, cut_short: &self.cut_short };
-        self.rec.run_record(step, "result", &body)?;
+            RunMessage::<(), &RunResult>::Result { result: result.as_ref(), gaps, complete, recorder, cut_short };
+        self.rec.run_message(step, &body)?;
         let counts = self.rec.finish()?;
         Ok(RecordingSummary {
             messages: counts.into_iter().map(|(t, n)| (t.to_string(), n)).collect(),

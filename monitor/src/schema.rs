@@ -23,8 +23,6 @@ pub struct SchemaDef {
     pub text: &'static str,
 }
 
-
-
 /// `fleet.StepLatency`: one step's latency samples (`fleet run --latency`).
 pub const LATENCY: SchemaDef = SchemaDef {
     name: "fleet.StepLatency",
@@ -63,7 +61,6 @@ pub const PERCEPTION: SchemaDef = SchemaDef {
   }
 }"##,
 };
-
 
 /// `fleet.Fault`: one fault of the run, or a change to its conditions, as
 /// typed data (`fleet_core::fault::Fault` in JSON): what `fleet replay`

@@ -9,10 +9,10 @@
 //! broken trail), and the free attractors are drawn when they changed since
 //! the last frame.
 
-use crate::messages::{self, Encoder};
 use super::records::{self, describe};
 use super::scene::{self, Scene, TRAIL_STEPS};
 use super::writer::{Topic, period_ns};
+use crate::messages::{self, Encoder};
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
 use fleet_core::wire::{FleetEvent, WorldState};

@@ -17,24 +17,29 @@ use crate::json::{self, json_object};
 use fleet_core::wire::{FleetEvent, Perception, StepLatency};
 use serde::Serialize;
 
+/// One robot's latencies in a step, in microseconds.
+#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize)]
 #[cfg_attr(test, derive(Serialize))]
-struct RobotLatencyRecord {
-    robot: usize,
-    perception_us: f64,
-    compute_us: f64,
-    command_us: f64,
-    round_trip_us: f64,
+pub struct RobotLatencyRecord {
+    pub robot: usize,
+    pub perception_us: f64,
+    pub compute_us: f64,
+    pub command_us: f64,
+    pub round_trip_us: f64,
 }
 json_object!(RobotLatencyRecord { robot, perception_us, compute_us, command_us, round_trip_us });
 
+/// `/latency`: one lockstep step's latencies, as written and as read back
+/// ([`crate::recorded`]).
+#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize)]
 #[cfg_attr(test, derive(Serialize))]
-struct LatencyRecord<'a> {
-    step: u32,
-    step_us: f64,
+pub struct LatencyRecord {
+    pub step: u32,
+    pub step_us: f64,
     /// The robots that answered in the step.
-    robots: &'a [RobotLatencyRecord],
+    pub robots: Vec<RobotLatencyRecord>,
 }
-json_object!(LatencyRecord<'a> { step, step_us, robots });
+json_object!(LatencyRecord { step, step_us, robots });
 
 #[cfg_attr(test, derive(Serialize))]
 struct PerceptionRecord<'a> {
@@ -54,17 +59,42 @@ struct PerceptionRecord<'a> {
 }
 json_object!(PerceptionRecord<'a> { step, robot, x, y, heading, attached, obstacles, attractors, robots, sonar, ungrazed });
 
-#[derive(Serialize)]
-struct RunRecord<'a, T: Serialize> {
-    kind: &'static str,
-    #[serde(flatten)]
-    body: &'a T,
+/// `/run`: the run's setup (its first message) and its result (its
+/// last), as the recorder writes them (`S`: the setup, `R`: the result)
+/// and as [`crate::recorded`] reads them back (both as JSON values).
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum RunMessage<S = serde_json::Value, R = serde_json::Value> {
+    /// The run's setup, as the recording's metadata `fleet.setup` holds it.
+    Setup { setup: S },
+    /// The run's result (none if it ended before its first step), as
+    /// `fleet sim --json` prints it.
+    Result {
+        #[serde(default)]
+        result: Option<R>,
+        /// Messages the recorder found missing.
+        #[serde(default)]
+        gaps: u64,
+        /// The run's end was recorded.
+        #[serde(default)]
+        complete: bool,
+        /// `monitor` (multi-process) or `sim` (in-process).
+        #[serde(default)]
+        recorder: String,
+        /// Why the recorder stopped before the run's end.
+        #[serde(default)]
+        cut_short: Option<String>,
+    },
+    /// A kind of no release's (read, and passed over).
+    #[serde(other)]
+    Other,
 }
 
 /// Buffers reused from message to message.
 #[derive(Default)]
 pub(super) struct Records {
-    latencies: Vec<RobotLatencyRecord>,
+    /// The `/latency` record, reused.
+    latency: LatencyRecord,
     seen_attractors: Vec<i32>,
     seen_robots: Vec<u32>,
 }
@@ -97,10 +127,12 @@ impl Records {
     /// Encode one step's latency samples (`/latency`) into `o`.
     pub(super) fn latency(&mut self, o: &mut Vec<u8>, l: &StepLatency) {
         let us = |ns: u64| ns as f64 / 1000.0;
-        self.latencies.clear();
+        let rec = &mut self.latency;
+        (rec.step, rec.step_us) = (l.step, us(l.t_applied.saturating_sub(l.t_begin)));
+        rec.robots.clear();
         for (robot, stamps) in l.robots.iter().enumerate().take(l.n_robots as usize) {
             if let Some([perception, compute, command, round_trip]) = stamps.stages() {
-                self.latencies.push(RobotLatencyRecord {
+                rec.robots.push(RobotLatencyRecord {
                     robot,
                     perception_us: us(perception),
                     compute_us: us(compute),
@@ -109,9 +141,7 @@ impl Records {
                 });
             }
         }
-        let rec =
-            LatencyRecord { step: l.step, step_us: us(l.t_applied.saturating_sub(l.t_begin)), robots: &self.latencies };
-        json::encode(o, &rec);
+        json::encode(o, &*rec);
     }
 }
 
@@ -189,11 +219,11 @@ pub(super) fn fault(o: &mut Vec<u8>, f: &fleet_core::fault::Fault) -> serde_json
     serde_json::to_writer(o, f)
 }
 
-/// Encode a `/run` message, `{"kind": KIND, ...body}`, into `o` (through
-/// serde_json: it is written twice a run).
-pub(super) fn run<T: Serialize>(o: &mut Vec<u8>, kind: &'static str, body: &T) -> serde_json::Result<()> {
+/// Encode a `/run` message into `o` (through serde_json: it is written
+/// twice a run).
+pub(super) fn run<S: Serialize, R: Serialize>(o: &mut Vec<u8>, m: &RunMessage<S, R>) -> serde_json::Result<()> {
     o.clear();
-    serde_json::to_writer(o, &RunRecord { kind, body })
+    serde_json::to_writer(o, m)
 }
 
 #[cfg(test)]
@@ -212,7 +242,7 @@ mod tests {
             let samples = [RobotLatencyRecord {
                 robot: 1, perception_us: f[0] as f64, compute_us: 0.125, command_us: 1e-7, round_trip_us: k as f64,
             }];
-            same(&LatencyRecord { step: k, step_us: f[1] as f64 * 3.0, robots: &samples });
+            same(&LatencyRecord { step: k, step_us: f[1] as f64 * 3.0, robots: samples.to_vec() });
             same(&PerceptionRecord {
                 step: k,
                 robot: 2,
