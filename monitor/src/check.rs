@@ -22,7 +22,7 @@
 use crate::decode::Decoder;
 pub use crate::read::VerifyError;
 use crate::read::{MAX_RECORD_BYTES, Opened};
-use crate::recorded::{RunMessage, Typed};
+use crate::typed::{RunMessage, Typed};
 use fleet_core::text::count;
 use mcap::McapError;
 use mcap::records::{ChunkHeader, Record, op};
@@ -253,11 +253,11 @@ impl Contents {
                 self.decoder
                     .decode(encoding, schema, &data)
                     .map_err(|e| format!("a message on {topic} cannot be read: {e}"))?;
-                // fleet's `/run` and `/world` as their types ([`crate::recorded`]).
+                // fleet's `/run` and `/world` as their types ([`crate::typed`]).
                 if topic != "/run" && topic != "/world" {
                     return Ok(());
                 }
-                match crate::recorded::decode(topic, encoding, &data)? {
+                match crate::typed::decode(topic, encoding, &data)? {
                     Typed::World(w) => self.last_world = Some(w.step.into()),
                     Typed::Run(RunMessage::Setup { setup }) => self.setup = Some(setup),
                     Typed::Run(run @ RunMessage::Result { .. }) => self.run_result = Some(run),

@@ -28,6 +28,7 @@ pub mod recorder;
 pub mod recording;
 pub mod schema;
 pub mod splice;
+pub mod typed;
 
 use std::path::{Path, PathBuf};
 

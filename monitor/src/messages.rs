@@ -21,9 +21,32 @@
 //! grown an encoding does not allocate.
 
 use crate::json::ToJson;
-use crate::schema::protobuf::{Field, Kind, Rule};
 use fleet_core::wire::{Command, RadioMsg, RobotState, WorldState};
 use prost::Message;
+
+/// A field's type: a scalar, or a message of the package.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kind {
+    U32,
+    I32,
+    U64,
+    F32,
+    Bool,
+    Str,
+    Msg(&'static str),
+}
+
+/// How often a field occurs. `Optional` is proto3's `optional`: its
+/// absence is told (the JSON writes null).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Rule {
+    One,
+    Optional,
+    Repeated,
+}
+
+/// A field: its name, number, type and rule.
+pub type Field = (&'static str, i32, Kind, Rule);
 
 /// The Rust type of a protobuf scalar.
 macro_rules! scalar {
@@ -404,6 +427,25 @@ mod tests {
             same(m);
             assert_eq!((m.read_step, &m.delivered[..], m.goal.is_some()), (read, fates[0], r.has_goal == 1));
             r.has_goal = 0;
+        }
+    }
+
+    proptest::proptest! {
+        /// Any value of every field is written as serde_json writes it.
+        #[test]
+        fn any_values_are_written_as_serde_json_writes_them(
+            f in proptest::array::uniform6(-100.0f32..100.0),
+            k in proptest::prelude::any::<u32>(),
+            flag in proptest::prelude::any::<bool>(),
+        ) {
+            let robot = Robot { id: k, x: f[0], y: f[1], heading: f[2], state: "acquire".into(), failed: flag, attached: -1 };
+            let attractor = Attractor { id: 0, x: f[3], y: f[4], mass: f[5], active: !flag, carriers: k % 3 };
+            let digest = "00ff00ff00ff00ff".into();
+            same(&World { step: k, digest, completed: flag, removed: k % 7, grazed: k, grazable: k / 2, robots: vec![robot], attractors: vec![attractor] });
+            let latency = flag.then_some(CommandLatency { published: k.into(), received: 2, computed: u64::MAX, sent: 0 });
+            same(&CommandMsg { step: k, robot: 4, vx: f[0], vy: f[1], state: "deliver".into(), target: -1, radio: flag, latency });
+            let goal = flag.then_some(Xy { x: f[2], y: f[3] });
+            same(&Radio { step: k, read_step: flag.then_some(k), sender: 1, x: f[4], y: f[5], busy: flag, goal, delivered: vec![0, 2], dropped: vec![], out_of_range: vec![k] });
         }
     }
 

@@ -28,7 +28,7 @@ pub use live::Frames;
 pub use records::{LatencyRecord, RobotLatencyRecord, RunMessage, describe};
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
-pub use writer::{Compression, DEFS, Def, RecordError, Sdk, TOPICS, Tap, Topic, period_ns, write_options};
+pub use writer::{CHANNELS, Compression, DEFS, Def, RecordError, Sdk, TOPICS, Tap, Topic, period_ns, write_options};
 
 use crate::messages::{self, Encoder};
 use fleet_arena::scenario::Scenario;

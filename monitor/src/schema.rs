@@ -124,32 +124,9 @@ pub mod protobuf {
     /// `/radio`'s message.
     pub const RADIO: &str = "fleet.Radio";
 
-    /// A field's type: a scalar, or a message of the package.
-    #[derive(Clone, Copy, Debug, PartialEq)]
-    pub enum Kind {
-        U32,
-        I32,
-        U64,
-        F32,
-        Bool,
-        Str,
-        Msg(&'static str),
-    }
-
-    /// How often a field occurs. `Optional` is proto3's `optional`: its
-    /// absence is told (the JSON writes null).
-    #[derive(Clone, Copy, Debug, PartialEq)]
-    pub enum Rule {
-        One,
-        Optional,
-        Repeated,
-    }
-
+    pub use crate::messages::{Field, Kind, Rule};
     use Kind::*;
     use Rule::*;
-
-    /// A field: its name, number, type and rule.
-    pub type Field = (&'static str, i32, Kind, Rule);
 
     /// Every message: its name and its fields, as [`crate::messages`] defines them.
     pub use crate::messages::MESSAGES;

@@ -1,6 +1,6 @@
 //! Every channel of fleet's own is one definition: its schema (the
 //! protobuf descriptor recordings carry, or its JSON Schema), what the
-//! recorder encodes, and what the recording reader ([`crate::recorded`])
+//! recorder encodes, and what the recording reader ([`crate::typed`])
 //! reads back hold the same fields, compared here channel by channel from
 //! the channel list ([`super::DEFS`]), with samples that fill every field.
 //!
@@ -17,7 +17,7 @@
 use super::records::{self, Records, RunMessage};
 use super::{DEFS, Def, Sdk, TOPICS};
 use crate::messages::{self, Encoder, MESSAGES};
-use crate::recorded::{Typed, decode};
+use crate::typed::{Typed, decode};
 use fleet_core::fault::{Fault, Source};
 use fleet_core::wire::{Command, FailReason, Perception, RadioMsg, StepLatency, WorldState};
 use prost::Message;

@@ -68,25 +68,49 @@ pub enum Topic {
 
 const N_TOPICS: usize = 11;
 
-/// The channels of a recording, in registration order. The scene comes in
+/// The channels of a recording, in registration order, one row each: its
+/// [`Topic`], its name, and how its messages are encoded with their schema
+/// ([`Def`]). [`TOPICS`] and [`DEFS`] are its columns.
+///
+/// The bulk channels (`/world`, `/commands`, `/radio`) are protobuf, which
+/// costs less time and fewer bytes than JSON (`fleet bench --only recording`
+/// holds the two against each other), their messages defined once in
+/// [`crate::messages`]; the scene and `/events` are the Foxglove SDK's own
+/// types, in protobuf with the SDK's schemas, which every
+/// Foxglove-compatible app reads; the rest are JSON. The scene comes in
 /// three topics: its fixed part (obstacles, home base, border), written
 /// once; the attractors lying free, written when they change; and, written
 /// every step, the robots, the attractors being carried or consumed (they
-/// move or shrink every step) and the step's trail segments. A player that seeks shows the
-/// last message of each topic, so all three stay in view wherever one seeks.
-pub const TOPICS: [&str; N_TOPICS] = [
-    "/run",
-    "/world",
-    "/scene/static",
-    "/scene/attractors",
-    "/scene",
-    "/events",
-    "/perception",
-    "/commands",
-    "/radio",
-    "/latency",
-    "/faults",
+/// move or shrink every step) and the step's trail segments. A player that
+/// seeks shows the last message of each topic, so all three stay in view
+/// wherever one seeks.
+pub const CHANNELS: [(Topic, &str, Def); N_TOPICS] = [
+    (Topic::Run, "/run", Def::Json(&RUN)),
+    (Topic::World, "/world", Def::Protobuf(protobuf::WORLD)),
+    (Topic::StaticScene, "/scene/static", Def::Foxglove(Sdk::SceneUpdate)),
+    (Topic::SceneAttractors, "/scene/attractors", Def::Foxglove(Sdk::SceneUpdate)),
+    (Topic::Scene, "/scene", Def::Foxglove(Sdk::SceneUpdate)),
+    (Topic::Events, "/events", Def::Foxglove(Sdk::Log)),
+    (Topic::Perception, "/perception", Def::Json(&PERCEPTION)),
+    (Topic::Commands, "/commands", Def::Protobuf(protobuf::COMMAND)),
+    (Topic::Radio, "/radio", Def::Protobuf(protobuf::RADIO)),
+    (Topic::Latency, "/latency", Def::Json(&LATENCY)),
+    (Topic::Faults, "/faults", Def::Json(&FAULTS)),
 ];
+
+/// The channels' names, in registration order ([`CHANNELS`]' second column).
+pub const TOPICS: [&str; N_TOPICS] = {
+    let mut topics = [""; N_TOPICS];
+    let mut k = 0;
+    while k < N_TOPICS {
+        // Each row's topic is its place: `Topic as usize` indexes the table.
+        assert!(CHANNELS[k].0 as usize == k, "CHANNELS is in Topic's order");
+        topics[k] = CHANNELS[k].1;
+        k += 1;
+    }
+    topics
+};
+
 /// How one channel's messages are encoded, with their schema.
 #[derive(Clone, Copy)]
 pub enum Def {
@@ -163,25 +187,17 @@ impl Def {
     }
 }
 
-/// The encoding and schema of each channel, in registration order: the bulk
-/// channels (`/world`, `/commands`, `/radio`) in protobuf, which costs less
-/// time and fewer bytes than JSON (`fleet bench --only recording` holds the
-/// two against each other); the scene and `/events` as the Foxglove SDK's
-/// own types, in protobuf with the SDK's schemas, which every
-/// Foxglove-compatible app reads; the rest in JSON.
-pub const DEFS: [Def; N_TOPICS] = [
-    Def::Json(&RUN),
-    Def::Protobuf(protobuf::WORLD),
-    Def::Foxglove(Sdk::SceneUpdate),
-    Def::Foxglove(Sdk::SceneUpdate),
-    Def::Foxglove(Sdk::SceneUpdate),
-    Def::Foxglove(Sdk::Log),
-    Def::Json(&PERCEPTION),
-    Def::Protobuf(protobuf::COMMAND),
-    Def::Protobuf(protobuf::RADIO),
-    Def::Json(&LATENCY),
-    Def::Json(&FAULTS),
-];
+/// The encoding and schema of each channel, in registration order
+/// ([`CHANNELS`]' third column).
+pub const DEFS: [Def; N_TOPICS] = {
+    let mut defs = [Def::Protobuf(""); N_TOPICS];
+    let mut k = 0;
+    while k < N_TOPICS {
+        defs[k] = CHANNELS[k].2;
+        k += 1;
+    }
+    defs
+};
 
 /// zstd worker threads: none; the recorder compresses on its own thread
 /// (the machine's cores belong to the fleet, and a worker would cost a copy
