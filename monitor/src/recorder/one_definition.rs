@@ -211,7 +211,11 @@ fn every_channel_is_one_definition() {
                 for (pb, js, written) in protobuf_samples(topic) {
                     // The encoder's output read through the descriptor, not the struct.
                     let generic = crate::decode::protobuf(&set, name, &pb).unwrap();
-                    assert_eq!(paths(&[generic.clone()]), described, "{topic}: the encoder and the descriptor");
+                    assert_eq!(
+                        paths(std::slice::from_ref(&generic)),
+                        described,
+                        "{topic}: the encoder and the descriptor"
+                    );
                     assert_eq!(paths(&[parse(&js)]), described, "{topic}: the JSON form and the descriptor");
                     assert_eq!(json_schema, described, "{topic}: the JSON Schema and the descriptor");
                     assert_eq!(generic, parse(&js), "{topic}: protobuf and JSON hold the same values");
