@@ -102,6 +102,13 @@ impl ToJson for str {
     }
 }
 
+impl ToJson for String {
+    #[inline]
+    fn to_json(&self, o: &mut Vec<u8>) {
+        self.as_str().to_json(o)
+    }
+}
+
 impl<T: ToJson + ?Sized> ToJson for &T {
     #[inline]
     fn to_json(&self, o: &mut Vec<u8>) {
@@ -129,6 +136,13 @@ impl<T: ToJson> ToJson for [T] {
             v.to_json(o);
         }
         o.push(b']');
+    }
+}
+
+impl<T: ToJson> ToJson for Vec<T> {
+    #[inline]
+    fn to_json(&self, o: &mut Vec<u8>) {
+        self.as_slice().to_json(o)
     }
 }
 

@@ -18,14 +18,17 @@ pub mod decode;
 mod json;
 pub mod legacy;
 pub mod live;
+pub mod messages;
 pub mod node;
 mod origins;
 pub mod plot;
 pub mod read;
+pub mod recorded;
 pub mod recorder;
 pub mod recording;
 pub mod schema;
 pub mod splice;
+pub mod typed;
 
 use std::path::{Path, PathBuf};
 

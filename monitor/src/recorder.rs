@@ -3,7 +3,7 @@
 //!
 //! [`Recorder`] knows the channels and how each message is encoded, into
 //! one reused buffer: `/world`, `/commands` and `/radio` in protobuf
-//! (`proto`, through `prost`, every message reused), the scene and
+//! ([`crate::messages`], through `prost`, every message reused), the scene and
 //! `/events` as the Foxglove SDK's own `foxglove.SceneUpdate` and
 //! `foxglove.Log` in protobuf (`scene`, `records`), `/latency` and
 //! `/perception` in JSON through [`crate::json`], which writes exactly what
@@ -18,17 +18,19 @@
 //! are written in, the summary).
 
 mod live;
-mod proto;
+#[cfg(test)]
+mod one_definition;
 mod records;
 mod scene;
 mod writer;
 
 pub use live::Frames;
-pub use records::describe;
+pub use records::{LatencyRecord, RobotLatencyRecord, RunMessage, describe};
 pub use scene::{TRAIL_STEPS, state_rgb};
 pub(crate) use writer::CHUNK_SIZE;
-pub use writer::{Compression, DEFS, Def, RecordError, Sdk, TOPICS, Tap, Topic, period_ns, write_options};
+pub use writer::{CHANNELS, Compression, DEFS, Def, RecordError, Sdk, TOPICS, Tap, Topic, period_ns, write_options};
 
+use crate::messages::{self, Encoder};
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
 use fleet_core::fault::Fault;
@@ -55,36 +57,34 @@ pub enum Encoding {
 /// other with.
 #[derive(Default)]
 pub struct Encodings {
-    records: Records,
-    proto: proto::Encoder,
+    enc: Encoder,
     out: Vec<u8>,
+}
+
+/// Write `m` into `o` in `e`.
+fn encode<M: prost::Message + crate::json::ToJson>(e: Encoding, m: &M, o: &mut Vec<u8>) {
+    match e {
+        Encoding::Json => messages::json(m, o),
+        Encoding::Protobuf => messages::protobuf(m, o),
+    }
 }
 
 impl Encodings {
     /// `/world`: the world after a step.
     pub fn world(&mut self, e: Encoding, s: &WorldState) -> &[u8] {
-        match e {
-            Encoding::Json => self.records.world(&mut self.out, s),
-            Encoding::Protobuf => self.proto.world(&mut self.out, s),
-        }
+        encode(e, self.enc.world(s), &mut self.out);
         &self.out
     }
 
     /// `/commands`: one motor command.
     pub fn command(&mut self, e: Encoding, c: &Command) -> &[u8] {
-        match e {
-            Encoding::Json => records::command(&mut self.out, c),
-            Encoding::Protobuf => self.proto.command(&mut self.out, c),
-        }
+        encode(e, self.enc.command(c), &mut self.out);
         &self.out
     }
 
     /// `/radio`: one message and its fates (delivered, dropped, out of range).
     pub fn radio(&mut self, e: Encoding, m: &RadioMsg, read_step: Option<u32>, fates: [&[u32]; 3]) -> &[u8] {
-        match e {
-            Encoding::Json => records::radio(&mut self.out, m, read_step, fates[0], fates[1], fates[2]),
-            Encoding::Protobuf => self.proto.radio(&mut self.out, m, read_step, fates),
-        }
+        encode(e, self.enc.radio(m, read_step, fates), &mut self.out);
         &self.out
     }
 }
@@ -106,7 +106,7 @@ pub struct Recorder<W: Write + Seek> {
     json: Vec<u8>,
     records: Records,
     /// The bulk channels' protobuf messages, reused.
-    proto: proto::Encoder,
+    proto: Encoder,
     scene: Scene,
     /// `/perception` is recorded (`--record-perception`); otherwise it has
     /// no channel, and [`Recorder::perception`] writes nothing.
@@ -135,17 +135,13 @@ impl<W: Write + Seek> Recorder<W> {
             out: Channels::create(out, compression, setup, perception)?,
             json: Vec::new(),
             records: Records::default(),
-            proto: proto::Encoder::default(),
+            proto: Encoder::default(),
             scene: Scene::new(setup.config.robots),
             perception,
             slices: Vec::new(),
             spare: Vec::new(),
         };
-        #[derive(Serialize)]
-        struct SetupBody<'a> {
-            setup: &'a Setup,
-        }
-        r.run_record(0, "setup", &SetupBody { setup })?;
+        r.run_message(0, &RunMessage::<&Setup, ()>::Setup { setup })?;
         scene::encode_static(&mut r.json, setup, scenario);
         r.out.put(Topic::StaticScene, 0, 0, &r.json)?;
         Ok(r)
@@ -166,9 +162,13 @@ impl<W: Write + Seek> Recorder<W> {
         self.out.put(topic, log_step, publish_step, &self.json)
     }
 
-    /// A `/run` message: `{"kind": KIND, ...body}`.
-    pub fn run_record<T: Serialize>(&mut self, step: u32, kind: &'static str, body: &T) -> Result<(), RecordError> {
-        records::run(&mut self.json, kind, body)?;
+    /// A `/run` message: the setup or the result.
+    pub fn run_message<S: Serialize, R: Serialize>(
+        &mut self,
+        step: u32,
+        m: &RunMessage<S, R>,
+    ) -> Result<(), RecordError> {
+        records::run(&mut self.json, m)?;
         self.put(Topic::Run, step, step)
     }
 
@@ -179,7 +179,7 @@ impl<W: Write + Seek> Recorder<W> {
     pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
         self.put_slices(Some(s.step))?;
         self.out.close(s.step)?;
-        self.proto.world(&mut self.json, s);
+        messages::protobuf(self.proto.world(s), &mut self.json);
         self.put(Topic::World, s.step, s.step)?;
         let ts = self.out.time_ns(s.step);
         if self.scene.attractors(&mut self.json, s, ts) {
@@ -219,7 +219,7 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Record one motor command.
     pub fn command(&mut self, c: &Command) -> Result<(), RecordError> {
-        self.proto.command(&mut self.json, c);
+        messages::protobuf(self.proto.command(c), &mut self.json);
         self.put(Topic::Commands, c.step, c.step)
     }
 
@@ -241,7 +241,7 @@ impl<W: Write + Seek> Recorder<W> {
         dropped: &[u32],
         out_of_range: &[u32],
     ) -> Result<(), RecordError> {
-        self.proto.radio(&mut self.json, m, read_step, [delivered, dropped, out_of_range]);
+        messages::protobuf(self.proto.radio(m, read_step, [delivered, dropped, out_of_range]), &mut self.json);
         // Unread: logged at the end of the run, when that became certain.
         let log_step = read_step.unwrap_or_else(|| self.out.closed().map_or(m.step, |c| c.max(m.step)));
         self.put(Topic::Radio, log_step, m.step)
