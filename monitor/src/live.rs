@@ -4,16 +4,20 @@
 //! steers it.
 //!
 //! **Channels**: those of the recording, with its encodings and schemas:
-//! `/scene/static`, `/scene/attractors`, `/scene`, `/world`, `/events`,
-//! `/faults`, `/radio` and `/latency`. Events and faults come as they happen (a recording writes
+//! `/scene/static`, `/scene/attractors`, `/scene`, the trail's levels
+//! `/scene/trail/1`, ..., `/tf`, `/world`, `/events`, `/faults`, `/radio`
+//! and `/latency`. Events and faults come as they happen (a recording writes
 //! them with their step; a paused run shows its pause at once). The world is shown
 //! in frames, at most [`FRAMES_PER_SECOND`] a second, each the latest world
 //! state the monitor has (so a lockstep fleet stepping thousands of times a
 //! second is shown as it is now, and a real-time fleet at 30 Hz or less
 //! frame by frame); a frame's `/radio` and `/latency` are its step's. The
 //! server broadcasts each frame's simulation time, so Foxglove's timeline
-//! follows the run. A client that subscribes to the fixed scene or the free
-//! attractors gets them at once.
+//! follows the run. The SDK's server keeps no message for a client that
+//! comes later (nothing is latched), so a client that subscribes to the
+//! fixed scene, the free attractors, the frame or a trail level gets them
+//! again at once: the last message of each, so that it sees the robots'
+//! whole trails so far.
 //!
 //! **Services** (Foxglove's Service Call panel calls them, JSON in and
 //! out): `kill` and `restart` (`{"robot": N}`), `set_drop_rate`
@@ -42,7 +46,7 @@
 
 pub mod gate;
 
-use crate::recorder::{DEFS, Frames, TOPICS, Tap, Topic};
+use crate::recorder::{DEFS, Frames, Sent, TOPICS, TRAIL_DEF, TRAIL_TOPICS, Tap, Topic};
 use anyhow::{Context as _, Result, anyhow};
 use fleet_core::config::FaultPlan;
 use fleet_core::wire::{Control, ControlKind, EventKind, FleetEvent, WorldState};
@@ -61,7 +65,7 @@ use std::time::{Duration, Instant};
 pub const FRAMES_PER_SECOND: u32 = 30;
 
 /// The topics served live, in [`TOPICS`]' order.
-const LIVE_TOPICS: [Topic; 8] = [
+const LIVE_TOPICS: [Topic; 9] = [
     Topic::World,
     Topic::StaticScene,
     Topic::SceneAttractors,
@@ -70,6 +74,7 @@ const LIVE_TOPICS: [Topic; 8] = [
     Topic::Radio,
     Topic::Latency,
     Topic::Faults,
+    Topic::Tf,
 ];
 
 /// No frame step yet ([`Shared::frame_step`]).
@@ -78,28 +83,42 @@ const NO_FRAME: u32 = u32::MAX;
 /// The live channels, by topic.
 struct Channels {
     by_topic: Vec<Option<Arc<RawChannel>>>,
+    /// The trail's levels 1 and up (index level - 1).
+    trails: Vec<Arc<RawChannel>>,
     period_ns: u64,
 }
 
 impl Channels {
-    fn open(ctx: &Arc<Context>, period_ns: u64) -> Result<Channels> {
-        let mut by_topic = vec![None; TOPICS.len()];
-        for t in LIVE_TOPICS {
-            let (topic, def) = (TOPICS[t as usize], DEFS[t as usize]);
-            let channel = ChannelBuilder::new(topic)
+    fn open(ctx: &Arc<Context>, period_ns: u64, trail_topics: usize) -> Result<Channels> {
+        let open = |topic: &str, def: crate::recorder::Def| {
+            ChannelBuilder::new(topic)
                 .context(ctx)
                 .message_encoding(def.message_encoding())
                 .schema(Schema::new(def.schema_name(), def.schema_encoding(), def.schema_data()))
                 .build_raw()
-                .with_context(|| format!("cannot open the live channel {topic}"))?;
-            by_topic[t as usize] = Some(channel);
+                .with_context(|| format!("cannot open the live channel {topic}"))
+        };
+        let mut by_topic = vec![None; TOPICS.len()];
+        for t in LIVE_TOPICS {
+            by_topic[t as usize] = Some(open(TOPICS[t as usize], DEFS[t as usize])?);
         }
-        Ok(Channels { by_topic, period_ns })
+        let trails = TRAIL_TOPICS[..trail_topics.min(TRAIL_TOPICS.len())]
+            .iter()
+            .map(|topic| open(topic, TRAIL_DEF))
+            .collect::<Result<_>>()?;
+        Ok(Channels { by_topic, trails, period_ns })
     }
 
     /// Send `data` on `topic`'s channel, logged at `step`'s simulation time.
     fn log(&self, topic: Topic, step: u32, data: &[u8]) {
         if let Some(Some(ch)) = self.by_topic.get(topic as usize) {
+            ch.log_with_meta(data, PartialMetadata { log_time: Some(step as u64 * self.period_ns) });
+        }
+    }
+
+    /// Send `data` on trail level `level`'s channel (1 and up), logged at `step`'s time.
+    fn log_trail(&self, level: usize, step: u32, data: &[u8]) {
+        if let Some(ch) = level.checked_sub(1).and_then(|k| self.trails.get(k)) {
             ch.log_with_meta(data, PartialMetadata { log_time: Some(step as u64 * self.period_ns) });
         }
     }
@@ -142,12 +161,14 @@ impl Tap for LiveTap {
     }
 }
 
-/// Sends the fixed scene and free attractors again when a client subscribes to them.
+/// Sends the fixed scene, the free attractors, the frame and the trail's
+/// levels again when a client subscribes to one of them.
 struct Listener(Arc<Shared>);
 
 impl ServerListener for Listener {
     fn on_subscribe(&self, _client: Client, channel: ChannelView) {
-        if matches!(channel.topic(), "/scene/static" | "/scene/attractors") {
+        let t = channel.topic();
+        if matches!(t, "/scene/static" | "/scene/attractors" | "/tf") || t.starts_with("/scene/trail/") {
             self.0.resend.store(true, Ordering::Relaxed);
         }
     }
@@ -169,6 +190,8 @@ pub struct Live {
     latest: Box<WorldState>,
     pending: bool,
     static_scene: Vec<u8>,
+    /// The arena's frame (`/tf`).
+    frame_transform: Vec<u8>,
     /// The free attractors as last sent.
     attractors: Vec<u8>,
     plan: FaultPlan,
@@ -203,7 +226,11 @@ impl Live {
         let ctx = Context::new();
         let n = setup.config.robots;
         let shared = Arc::new(Shared {
-            channels: Channels::open(&ctx, crate::recorder::period_ns(setup))?,
+            channels: Channels::open(
+                &ctx,
+                crate::recorder::period_ns(setup),
+                crate::recorder::topics_for(setup.config.max_steps),
+            )?,
             frame_step: AtomicU32::new(NO_FRAME),
             resend: AtomicBool::new(false),
             seen: Mutex::new(Seen { down: vec![false; n], returning: vec![false; n], over: false }),
@@ -229,6 +256,8 @@ impl Live {
         runtime.spawn(gate::serve(door, inner, Arc::new(access)));
         let static_scene = Frames::static_scene(setup, scenario);
         shared.channels.log(Topic::StaticScene, 0, &static_scene);
+        let frame_transform = Frames::frame_transform(setup);
+        shared.channels.log(Topic::Tf, 0, &frame_transform);
         Ok(Live {
             shared,
             server,
@@ -240,6 +269,7 @@ impl Live {
             latest: Box::new(WorldState::EMPTY),
             pending: false,
             static_scene,
+            frame_transform,
             attractors: Vec::new(),
             plan: setup.config.faults.clone(),
             addr,
@@ -310,8 +340,12 @@ impl Live {
         let ch = &self.shared.channels;
         if self.shared.resend.swap(false, Ordering::Relaxed) {
             ch.log(Topic::StaticScene, 0, &self.static_scene);
+            ch.log(Topic::Tf, 0, &self.frame_transform);
             if !self.attractors.is_empty() {
                 ch.log(Topic::SceneAttractors, 0, &self.attractors);
+            }
+            for (level, step, data) in self.frames.trail_last() {
+                ch.log_trail(level, step, data);
             }
         }
         if !(self.due(now) || ended) {
@@ -323,12 +357,15 @@ impl Live {
         let s = &*self.latest;
         self.last_frame = Some(now);
         let attractors = &mut self.attractors;
-        self.frames.frame(s, |topic, data| {
-            if topic == Topic::SceneAttractors {
-                attractors.clear();
-                attractors.extend_from_slice(data);
+        self.frames.frame(s, |sent, data| match sent {
+            Sent::Topic(topic) => {
+                if topic == Topic::SceneAttractors {
+                    attractors.clear();
+                    attractors.extend_from_slice(data);
+                }
+                ch.log(topic, s.step, data);
             }
-            ch.log(topic, s.step, data);
+            Sent::Trail(level) => ch.log_trail(level, s.step, data),
         });
         self.server.broadcast_time(self.frames.time_ns(s.step));
         let mut seen = self.shared.seen.lock().unwrap_or_else(|p| p.into_inner());
@@ -493,7 +530,7 @@ mod tests {
 
     fn shared(n: usize) -> Shared {
         Shared {
-            channels: Channels { by_topic: Vec::new(), period_ns: 100_000_000 },
+            channels: Channels { by_topic: Vec::new(), trails: Vec::new(), period_ns: 100_000_000 },
             frame_step: AtomicU32::new(NO_FRAME),
             resend: AtomicBool::new(false),
             seen: Mutex::new(Seen { down: vec![false; n], returning: vec![false; n], over: false }),

@@ -141,17 +141,18 @@ struct Picture {
 }
 
 /// Distinct colours for robot paths (the states are told apart by the
-/// dashes). None is near [`ATTRACTOR`] or the obstacles' grey.
-const PATH_COLOURS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(23, 190, 207),
-    RGBColor(130, 60, 20),
-    RGBColor(227, 119, 194),
-    RGBColor(0, 0, 0),
-];
+/// dashes), the scene's trails' own ([`crate::recorder::PATH_RGB`]). None
+/// is near [`ATTRACTOR`] or the obstacles' grey.
+const PATH_COLOURS: [RGBColor; 8] = {
+    let p = crate::recorder::PATH_RGB;
+    let mut out = [RGBColor(0, 0, 0); 8];
+    let mut k = 0;
+    while k < 8 {
+        out[k] = RGBColor(p[k][0], p[k][1], p[k][2]);
+        k += 1;
+    }
+    out
+};
 
 /// Attractors: gold, a colour no robot's path has.
 const ATTRACTOR: RGBColor = RGBColor(255, 190, 0);

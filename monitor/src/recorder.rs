@@ -21,13 +21,15 @@ mod live;
 mod proto;
 mod records;
 mod scene;
+mod trail;
 mod writer;
 
-pub use live::Frames;
+pub use live::{Frames, Sent};
 pub use records::describe;
-pub use scene::{TRAIL_STEPS, state_rgb};
+pub use scene::{FRAME, HOME_FRAME, state_rgb};
+pub use trail::{PATH_RGB, TRAIL_TOPICS, path_rgb, topics_for};
 pub(crate) use writer::CHUNK_SIZE;
-pub use writer::{Compression, DEFS, Def, RecordError, Sdk, TOPICS, Tap, Topic, period_ns, write_options};
+pub use writer::{Compression, DEFS, Def, RecordError, Sdk, TOPICS, TRAIL_DEF, Tap, Topic, period_ns, write_options};
 
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
@@ -131,12 +133,13 @@ impl<W: Write + Seek> Recorder<W> {
         scenario: &Scenario,
         perception: bool,
     ) -> Result<Self, RecordError> {
+        let trail_topics = topics_for(setup.config.max_steps);
         let mut r = Recorder {
-            out: Channels::create(out, compression, setup, perception)?,
+            out: Channels::create(out, compression, setup, perception, trail_topics)?,
             json: Vec::new(),
             records: Records::default(),
             proto: proto::Encoder::default(),
-            scene: Scene::new(setup.config.robots),
+            scene: Scene::new(setup.config.robots, trail_topics),
             perception,
             slices: Vec::new(),
             spare: Vec::new(),
@@ -148,6 +151,8 @@ impl<W: Write + Seek> Recorder<W> {
         r.run_record(0, "setup", &SetupBody { setup })?;
         scene::encode_static(&mut r.json, setup, scenario);
         r.out.put(Topic::StaticScene, 0, 0, &r.json)?;
+        scene::encode_frame(&mut r.json, setup);
+        r.out.put(Topic::Tf, 0, 0, &r.json)?;
         Ok(r)
     }
 
@@ -174,8 +179,9 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Record the world after a step: `/world`; `/scene` with the robots
     /// coloured by state, the attractors being carried or consumed, and the
-    /// step's trail segments (they fade after [`TRAIL_STEPS`]); and
-    /// `/scene/attractors` if those lying free changed.
+    /// trail's level 0; the trail's levels this step changed
+    /// (`/scene/trail/K`); and `/scene/attractors` if those lying free
+    /// changed.
     pub fn world(&mut self, s: &WorldState) -> Result<(), RecordError> {
         self.put_slices(Some(s.step))?;
         self.out.close(s.step)?;
@@ -185,8 +191,15 @@ impl<W: Write + Seek> Recorder<W> {
         if self.scene.attractors(&mut self.json, s, ts) {
             self.put(Topic::SceneAttractors, s.step, s.step)?;
         }
-        self.scene.robots(&mut self.json, s, ts, TRAIL_STEPS * self.out.period_ns());
-        self.put(Topic::Scene, s.step, s.step)
+        self.scene.robots(&mut self.json, s, ts);
+        self.put(Topic::Scene, s.step, s.step)?;
+        // The levels changed, lowest first (one on average).
+        for k in 0..self.scene.trail_changed().len() {
+            let level = self.scene.trail_changed()[k];
+            self.scene.trail(&mut self.json, level, ts);
+            self.out.put_trail(level, s.step, &self.json)?;
+        }
+        Ok(())
     }
 
     /// Record what one robot perceived in a step (if `/perception` is

@@ -7,11 +7,14 @@
 //! the robots' positions in the frame before (a recorded step draws the
 //! segment of its step only, and frames that skipped steps would show a
 //! broken trail), and the free attractors are drawn when they changed since
-//! the last frame.
+//! the last frame. The trail's levels ([`super::trail`]) count frames, not
+//! steps; each level's last message is kept, for a client that comes late
+//! (the SDK's server keeps no message for a new subscriber).
 
 use super::proto;
 use super::records::{self, describe};
-use super::scene::{self, Scene, TRAIL_STEPS};
+use super::scene::{self, Scene};
+use super::trail::topics_for;
 use super::writer::{Topic, period_ns};
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
@@ -20,6 +23,8 @@ use fleet_core::wire::{FleetEvent, WorldState};
 /// The frames of one run's live view.
 pub struct Frames {
     scene: Scene,
+    /// Per trail level above 0 (index level - 1): its last message's step and bytes.
+    trail_last: Vec<(u32, Vec<u8>)>,
     proto: proto::Encoder,
     json: Vec<u8>,
     period_ns: u64,
@@ -28,8 +33,10 @@ pub struct Frames {
 impl Frames {
     /// The frames of a run of `setup`, none drawn yet.
     pub fn new(setup: &Setup) -> Frames {
+        let topics = topics_for(setup.config.max_steps);
         Frames {
-            scene: Scene::new(setup.config.robots),
+            scene: Scene::new(setup.config.robots, topics),
+            trail_last: vec![(0, Vec::new()); topics],
             proto: proto::Encoder::default(),
             json: Vec::new(),
             period_ns: period_ns(setup),
@@ -48,6 +55,23 @@ impl Frames {
         o
     }
 
+    /// The trail's level topics above 0 (`/scene/trail/1`, ...).
+    pub fn trail_topics(&self) -> usize {
+        self.trail_last.len()
+    }
+
+    /// The last message of each trail level above 0 that has one: (level, step, message).
+    pub fn trail_last(&self) -> impl Iterator<Item = (usize, u32, &[u8])> {
+        self.trail_last.iter().enumerate().filter(|(_, (_, m))| !m.is_empty()).map(|(k, (s, m))| (k + 1, *s, &m[..]))
+    }
+
+    /// The arena's frame (`/tf`), as recorded.
+    pub fn frame_transform(setup: &Setup) -> Vec<u8> {
+        let mut o = Vec::new();
+        scene::encode_frame(&mut o, setup);
+        o
+    }
+
     /// The `/events` line of fleet event `ev`, as recorded (shown as it
     /// comes: a recording writes it with its step, which a paused run has
     /// not reached).
@@ -60,15 +84,32 @@ impl Frames {
 
     /// Draw the frame of world state `s`: `emit` gets `/world`, then
     /// `/scene/attractors` if the free attractors changed since the last
-    /// frame, then `/scene`.
-    pub fn frame(&mut self, s: &WorldState, mut emit: impl FnMut(Topic, &[u8])) {
+    /// frame, then `/scene`, then each trail level above 0 that changed
+    /// ([`Sent::Trail`], lowest first).
+    pub fn frame(&mut self, s: &WorldState, mut emit: impl FnMut(Sent, &[u8])) {
         let ts = self.time_ns(s.step);
         self.proto.world(&mut self.json, s);
-        emit(Topic::World, &self.json);
+        emit(Sent::Topic(Topic::World), &self.json);
         if self.scene.attractors(&mut self.json, s, ts) {
-            emit(Topic::SceneAttractors, &self.json);
+            emit(Sent::Topic(Topic::SceneAttractors), &self.json);
         }
-        self.scene.robots(&mut self.json, s, ts, TRAIL_STEPS * self.period_ns);
-        emit(Topic::Scene, &self.json);
+        self.scene.robots(&mut self.json, s, ts);
+        emit(Sent::Topic(Topic::Scene), &self.json);
+        for k in 0..self.scene.trail_changed().len() {
+            let level = self.scene.trail_changed()[k];
+            let (step, last) = &mut self.trail_last[level - 1];
+            self.scene.trail(last, level, ts);
+            *step = s.step;
+            emit(Sent::Trail(level), last);
+        }
     }
+}
+
+/// Where a frame's message goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sent {
+    /// A topic of the recording's.
+    Topic(Topic),
+    /// The trail's level topic (1 and up: `/scene/trail/LEVEL`).
+    Trail(usize),
 }

@@ -2,31 +2,30 @@
 //! (`foxglove::schemas`, protobuf, the SDK's published schema): the
 //! entities, their poses and colours, and what a step draws.
 //!
-//! [`Scene`] turns world states into the three scene topics (see
-//! [`super::TOPICS`]) and keeps what the next step needs: each robot's last
-//! position (trail segments start there) and the free attractors as last
-//! drawn. It encodes messages; writing them is [`super::writer`]'s business.
+//! [`Scene`] turns world states into the scene topics (see
+//! [`super::TOPICS`], and the trail's levels, [`super::trail`]) and keeps
+//! what the next step needs: the trails so far and the free attractors as
+//! last drawn. It encodes messages; writing them is [`super::writer`]'s
+//! business.
 
+use super::trail::Trails;
 use fleet_arena::scenario::Scenario;
 use fleet_core::config::Setup;
 use fleet_core::wire::{RobotState, WorldState};
 use foxglove::schemas::{
-    Color, CylinderPrimitive, Duration, LinePrimitive, Point3, Pose, Quaternion, SceneEntity, SpherePrimitive,
-    Timestamp, Vector3, line_primitive,
+    Color, CylinderPrimitive, Duration, FrameTransform, LinePrimitive, Point3, Pose, Quaternion, SceneEntity,
+    SpherePrimitive, Timestamp, Vector3, line_primitive,
 };
-
-/// Steps a trail segment stays in the scene (Foxglove removes it after its
-/// lifetime): long enough to see where a robot came from, short enough to
-/// keep the scene readable.
-pub const TRAIL_STEPS: u64 = 100;
+use prost::Message as _;
 
 /// The frame every entity is drawn in: the arena's, x and y in feet from
 /// its corner.
 pub const FRAME: &str = "arena";
 
 /// Scene coordinates and sizes are drawn to a hundredth of a foot (the
-/// exact values are in `/world`): shorter to compress and to read.
-fn r2(v: f32) -> f64 {
+/// exact values are in `/world`): shorter to compress. (A 64th, with fewer
+/// significant bits in each double, recorded the README's run 3 % larger.)
+pub(super) fn grid(v: f32) -> f64 {
     f64::from((v * 100.0).round() / 100.0)
 }
 
@@ -39,7 +38,7 @@ fn duration(ns: u64) -> Duration {
     Duration::new((ns / 1_000_000_000) as i32, (ns % 1_000_000_000) as u32)
 }
 
-fn at(x: f64, y: f64, z: f64) -> Option<Pose> {
+pub(super) fn at(x: f64, y: f64, z: f64) -> Option<Pose> {
     Some(Pose { position: Some(Vector3 { x, y, z }), orientation: Some(Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }) })
 }
 
@@ -137,11 +136,30 @@ pub(super) fn encode_static(o: &mut Vec<u8>, setup: &Setup, scenario: &Scenario)
     update(o, &entities);
 }
 
+/// The frame under the arena's: `home`, at the home base's centre.
+pub const HOME_FRAME: &str = "home";
+
+/// Encode into `o` the recording's one frame transform (`/tf`, the SDK's
+/// `foxglove.FrameTransform`): the home base's frame in the arena's. It
+/// makes `arena` a known frame, the root of the tree, which an app's 3D
+/// panel displays with no setting (it picks the root with most frames); the
+/// scene draws in `arena` itself.
+pub(super) fn encode_frame(o: &mut Vec<u8>, setup: &Setup) {
+    let [hx, hy] = setup.params.world.home.value.map(f64::from);
+    let tf = FrameTransform {
+        timestamp: Some(timestamp(0)),
+        parent_frame_id: FRAME.into(),
+        child_frame_id: HOME_FRAME.into(),
+        translation: Some(Vector3 { x: hx, y: hy, z: 0.0 }),
+        rotation: Some(Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }),
+    };
+    o.clear();
+    tf.encode(o).expect("a Vec grows");
+}
+
 /// The scene's changing part, step by step, in entities kept from step to
 /// step so that drawing a step does not allocate once they have grown.
 pub(super) struct Scene {
-    /// Each robot's position in the last world state (trail segments start there).
-    last_positions: Vec<Option<[f32; 2]>>,
     /// The free attractors as last drawn (`/scene/attractors`).
     attractors: SceneEntity,
     /// Attractors lying free in this step.
@@ -152,30 +170,34 @@ pub(super) struct Scene {
     carried: SceneEntity,
     /// The last scene drew carried attractors.
     carried_shown: bool,
-    /// The step's trail segments (`/scene`), one line list, id `trail-STEP`.
-    trail: SceneEntity,
+    /// The trails, in levels: level 0 in `/scene`, the others on topics of their own.
+    trails: Trails,
 }
 
 impl Scene {
-    /// A scene of `robots` robots, none drawn yet.
-    pub(super) fn new(robots: usize) -> Scene {
-        let trail = LinePrimitive {
-            r#type: line_primitive::Type::LineList as i32,
-            // just above the floor, under the robots
-            pose: at(0.0, 0.0, 0.05),
-            thickness: 0.15,
-            color: Some(color(RobotState::Wander)),
-            ..LinePrimitive::default()
-        };
+    /// A scene of `robots` robots whose trails have `trail_topics` levels
+    /// above 0 ([`super::trail::topics_for`]), none drawn yet.
+    pub(super) fn new(robots: usize, trail_topics: usize) -> Scene {
         Scene {
-            last_positions: vec![None; robots],
             attractors: entity("attractors", 0),
             free: Vec::new(),
             robots: entity("robots", 0),
             carried: entity("carried", 0),
             carried_shown: false,
-            trail: SceneEntity { lines: vec![trail], ..entity("trail-0", 0) },
+            trails: Trails::new(robots, trail_topics),
         }
+    }
+
+    /// The trail's levels above 0 that the last [`Scene::robots`] changed,
+    /// lowest first: each is written at that step, [`Scene::trail`].
+    pub(super) fn trail_changed(&self) -> &[usize] {
+        self.trails.changed()
+    }
+
+    /// Encode into `o` trail level `level`'s message (at `ts` ns): the
+    /// `foxglove.SceneUpdate` of its entity `trail-LEVEL`.
+    pub(super) fn trail(&mut self, o: &mut Vec<u8>, level: usize, ts: u64) {
+        update(o, [self.trails.entity(level, ts)]);
     }
 
     /// Sort the attractors of `s` into those lying free and those being
@@ -189,8 +211,8 @@ impl Scene {
         self.free.clear();
         self.carried.spheres.clear();
         for a in s.attractors[..s.n_attractors as usize].iter().filter(|a| a.active == 1) {
-            let d = r2(0.4 + 0.15 * a.mass);
-            let (x, y) = (r2(a.position[0]), r2(a.position[1]));
+            let d = grid(0.4 + 0.15 * a.mass);
+            let (x, y) = (grid(a.position[0]), grid(a.position[1]));
             match a.carriers {
                 0 => self.free.push(SpherePrimitive {
                     pose: at(x, y, 0.3),
@@ -217,53 +239,42 @@ impl Scene {
 
     /// Encode into `o` the step's `/scene` (at `ts` ns): the robots of `s`
     /// coloured by state, the attractors being carried or consumed (as
-    /// sorted by [`Scene::attractors`] for this step), and the step's trail
-    /// segments, which fade after `trail_ns`.
-    pub(super) fn robots(&mut self, o: &mut Vec<u8>, s: &WorldState, ts: u64, trail_ns: u64) {
+    /// sorted by [`Scene::attractors`] for this step), and the trail's level
+    /// 0 (this step's segments, or none once they moved up); the levels
+    /// above that this step changed are [`Scene::trail_changed`].
+    pub(super) fn robots(&mut self, o: &mut Vec<u8>, s: &WorldState, ts: u64) {
         self.robots.spheres.clear();
-        let line = &mut self.trail.lines[0];
-        line.points.clear();
-        line.colors.clear();
-        for (i, r) in s.robots[..s.n_robots as usize].iter().enumerate() {
+        for r in &s.robots[..s.n_robots as usize] {
             let state = if r.failed == 1 {
                 RobotState::Failed
             } else {
                 RobotState::from_u8(r.state).unwrap_or(RobotState::Wander)
             };
             self.robots.spheres.push(SpherePrimitive {
-                pose: at(r2(r.position[0]), r2(r.position[1]), 0.5),
+                pose: at(grid(r.position[0]), grid(r.position[1]), 0.5),
                 size: size(1.0, 1.0, 1.0),
                 color: Some(color(state)),
             });
-            if let Some(p) = self.last_positions[i]
-                && p != r.position
-            {
-                line.points.push(Point3 { x: r2(p[0]), y: r2(p[1]), z: 0.0 });
-                line.points.push(Point3 { x: r2(r.position[0]), y: r2(r.position[1]), z: 0.0 });
-                line.colors.push(color(state));
-                line.colors.push(color(state));
-            }
-            self.last_positions[i] = Some(r.position);
         }
+        self.trails.step(s);
         let stamp = Some(timestamp(ts));
         self.robots.timestamp = stamp;
         self.carried.timestamp = stamp;
-        self.trail.timestamp = stamp;
-        self.trail.lifetime = Some(duration(trail_ns));
-        self.trail.id.clear();
-        use std::fmt::Write as _;
-        let _ = write!(self.trail.id, "trail-{}", s.step);
         // Carried attractors: written while any is carried, and once more, empty, to clear the last.
         let carried = !self.carried.spheres.is_empty() || self.carried_shown;
         self.carried_shown = !self.carried.spheres.is_empty();
-        let trail = !self.trail.lines[0].points.is_empty();
-        let entities = [(&self.robots, true), (&self.carried, carried), (&self.trail, trail)];
-        update(o, entities.into_iter().filter(|(_, shown)| *shown).map(|(e, _)| e));
+        o.clear();
+        prost::encoding::message::encode(2, &self.robots, o);
+        if carried {
+            prost::encoding::message::encode(2, &self.carried, o);
+        }
+        prost::encoding::message::encode(2, self.trails.entity(0, ts), o);
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::trail::CHUNK_STEPS;
     use super::*;
     use foxglove::schemas::SceneUpdate;
     use prost::Message;
@@ -278,27 +289,75 @@ mod tests {
         s.attractors[0].active = 1;
         s.attractors[0].position = [10.0, 12.0];
         s.attractors[0].mass = 1.0;
-        let mut scene = Scene::new(2);
+        let mut scene = Scene::new(2, 4);
         let mut o = Vec::new();
         assert!(scene.attractors(&mut o, &s, 0));
         let free = SceneUpdate::decode(&o[..]).unwrap();
         assert_eq!(free.entities.len(), 1);
         assert_eq!(free.entities[0].spheres.len(), 1);
-        scene.robots(&mut o, &s, 0, 10);
+        scene.robots(&mut o, &s, 0);
         let first = SceneUpdate::decode(&o[..]).unwrap();
-        assert_eq!(first.entities.iter().map(|e| e.id.as_str()).collect::<Vec<_>>(), ["robots"]);
+        assert_eq!(first.entities.iter().map(|e| e.id.as_str()).collect::<Vec<_>>(), ["robots", "trail-0"]);
+        assert!(first.entities[1].lines.is_empty(), "nothing moved yet");
+        // Robot 1 delivers, turning every step (each step a vertex of its path).
+        let at = |k: u32| [30.5 + 0.5 * k as f32, 40.25 + 0.5 * (k % 2) as f32];
+        s.robots[1].state = RobotState::Deliver as u8;
         s.step = 1;
-        s.robots[1].position = [31.0, 40.25];
+        s.robots[1].position = at(1);
         assert!(!scene.attractors(&mut o, &s, 100), "the free attractors did not change");
-        scene.robots(&mut o, &s, 100, 10);
+        scene.robots(&mut o, &s, 100);
         let next = SceneUpdate::decode(&o[..]).unwrap();
         let ids: Vec<&str> = next.entities.iter().map(|e| e.id.as_str()).collect();
-        assert_eq!(ids, ["robots", "trail-1"]);
-        let trail = &next.entities[1];
-        assert_eq!(trail.frame_id, FRAME);
-        assert_eq!(trail.lines[0].points.len(), 2, "one segment: the robot that moved");
-        assert_eq!(trail.lines[0].points[1].x, 31.0);
-        assert_eq!(trail.lifetime, Some(duration(10)));
-        assert_eq!(next.entities[0].spheres[1].pose.unwrap().position.unwrap().y, 40.25);
+        assert_eq!(ids, ["robots", "trail-0"]);
+        let tip = &next.entities[1].lines;
+        assert_eq!(tip.len(), 1, "one line list: the robot that moved");
+        assert_eq!(tip[0].points.iter().map(|p| p.x).collect::<Vec<_>>(), [30.5, 31.0], "its segment, to the robot");
+        assert!(scene.trail_changed().is_empty(), "no chunk is done yet");
+        assert_eq!(next.entities[0].spheres[1].pose.unwrap().position.unwrap().y, 40.75);
+        // The chunk of the first CHUNK_STEPS states is done: it moves up to level 1.
+        for k in 2..CHUNK_STEPS {
+            s.step = k;
+            s.robots[1].position = at(k);
+            scene.attractors(&mut o, &s, 100 * u64::from(k));
+            scene.robots(&mut o, &s, 100 * u64::from(k));
+        }
+        assert_eq!(scene.trail_changed(), [1]);
+        let open = SceneUpdate::decode(&o[..]).unwrap();
+        let tip = &open.entities[1].lines;
+        let last = f64::from(at(CHUNK_STEPS - 1)[0]);
+        assert_eq!(tip[0].points.iter().map(|p| p.x).collect::<Vec<_>>(), [last - 0.5, last], "only the last segment");
+        scene.trail(&mut o, 1, 100 * u64::from(CHUNK_STEPS - 1));
+        let level = SceneUpdate::decode(&o[..]).unwrap();
+        let trail = &level.entities[0];
+        assert_eq!((trail.id.as_str(), trail.frame_id.as_str()), ("trail-1", FRAME));
+        assert_eq!(trail.lines.len(), 1, "one line list: the robot that moved");
+        let points = &trail.lines[0].points;
+        assert_eq!(points.len(), 2 * (CHUNK_STEPS as usize - 2), "every segment but the last, two points each");
+        assert_eq!((points[0].x, points[1].x, points[1].y), (30.5, 31.0, 40.75));
+        assert_eq!(trail.lifetime, Some(duration(0)), "kept until replaced");
+    }
+
+    #[test]
+    fn the_frame_transform_reads_back_as_the_sdks() {
+        let setup = Setup::new(
+            fleet_core::config::RunConfig::new(
+                &fleet_core::params::Params::builtin(),
+                fleet_core::config::Task::Forage,
+                fleet_core::config::CommLevel::None,
+                1,
+                1,
+                1,
+                0,
+            ),
+            fleet_core::params::Params::builtin(),
+            &[],
+        )
+        .unwrap();
+        let mut o = Vec::new();
+        encode_frame(&mut o, &setup);
+        let tf = FrameTransform::decode(&o[..]).unwrap();
+        assert_eq!((tf.parent_frame_id.as_str(), tf.child_frame_id.as_str()), (FRAME, HOME_FRAME));
+        let [hx, hy] = setup.params.world.home.value;
+        assert_eq!(tf.translation.map(|t| (t.x, t.y)), Some((f64::from(hx), f64::from(hy))));
     }
 }

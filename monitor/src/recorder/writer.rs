@@ -6,6 +6,7 @@
 //! [`Channels`] writes messages already encoded; what they hold is
 //! [`super::records`]' and [`super::scene`]'s business.
 
+use super::trail::TRAIL_TOPICS;
 use crate::schema::{FAULTS, LATENCY, PERCEPTION, RUN, SchemaDef, protobuf};
 use fleet_core::config::Setup;
 use std::collections::BTreeMap;
@@ -64,16 +65,20 @@ pub enum Topic {
     Radio = 8,
     Latency = 9,
     Faults = 10,
+    Tf = 11,
 }
 
-const N_TOPICS: usize = 11;
+const N_TOPICS: usize = 12;
 
 /// The channels of a recording, in registration order. The scene comes in
 /// three topics: its fixed part (obstacles, home base, border), written
 /// once; the attractors lying free, written when they change; and, written
 /// every step, the robots, the attractors being carried or consumed (they
-/// move or shrink every step) and the step's trail segments. A player that seeks shows the
-/// last message of each topic, so all three stay in view wherever one seeks.
+/// move or shrink every step) and the trail's level 0. A player that seeks shows the
+/// last message of each topic, so all three stay in view wherever one seeks;
+/// the trail's levels above 0 have topics of their own after these
+/// ([`super::trail`]: `/scene/trail/1`, ..., as many as the run's longest
+/// length needs), and so does `/tf`, the arena's frame, written once.
 pub const TOPICS: [&str; N_TOPICS] = [
     "/run",
     "/world",
@@ -86,6 +91,7 @@ pub const TOPICS: [&str; N_TOPICS] = [
     "/radio",
     "/latency",
     "/faults",
+    "/tf",
 ];
 /// How one channel's messages are encoded, with their schema.
 #[derive(Clone, Copy)]
@@ -106,22 +112,29 @@ pub enum Sdk {
     SceneUpdate,
     /// `foxglove.Log`: `/events`.
     Log,
+    /// `foxglove.FrameTransform`: `/tf`.
+    FrameTransform,
 }
 
 impl Sdk {
     /// The SDK's schema of this type.
     pub fn schema(self) -> &'static foxglove::Schema {
         use foxglove::Encode;
-        use foxglove::schemas::{Log, SceneUpdate};
-        static SCHEMAS: std::sync::OnceLock<[foxglove::Schema; 2]> = std::sync::OnceLock::new();
-        let [scene, log] = SCHEMAS.get_or_init(|| {
+        use foxglove::schemas::{FrameTransform, Log, SceneUpdate};
+        static SCHEMAS: std::sync::OnceLock<[foxglove::Schema; 3]> = std::sync::OnceLock::new();
+        let [scene, log, tf] = SCHEMAS.get_or_init(|| {
             // Every message type of the SDK has a schema.
             let missing = || foxglove::Schema::new("", "", Vec::new());
-            [SceneUpdate::get_schema().unwrap_or_else(missing), Log::get_schema().unwrap_or_else(missing)]
+            [
+                SceneUpdate::get_schema().unwrap_or_else(missing),
+                Log::get_schema().unwrap_or_else(missing),
+                FrameTransform::get_schema().unwrap_or_else(missing),
+            ]
         });
         match self {
             Sdk::SceneUpdate => scene,
             Sdk::Log => log,
+            Sdk::FrameTransform => tf,
         }
     }
 }
@@ -181,7 +194,11 @@ pub const DEFS: [Def; N_TOPICS] = [
     Def::Protobuf(protobuf::RADIO),
     Def::Json(&LATENCY),
     Def::Json(&FAULTS),
+    Def::Foxglove(Sdk::FrameTransform),
 ];
+
+/// The encoding and schema of the trail's level topics ([`TRAIL_TOPICS`]).
+pub const TRAIL_DEF: Def = Def::Foxglove(Sdk::SceneUpdate);
 
 /// zstd worker threads: none; the recorder compresses on its own thread
 /// (the machine's cores belong to the fleet, and a worker would cost a copy
@@ -239,6 +256,8 @@ pub(super) struct Channels<W: Write + Seek> {
     channel_ids: [u16; N_TOPICS],
     sequence: [u32; N_TOPICS],
     counts: [u64; N_TOPICS],
+    /// The trail's level topics: channel, sequence and count of each.
+    trails: Vec<(u16, u32, u64)>,
     period_ns: u64,
     /// The step of the last world state written.
     closed: Option<u32>,
@@ -251,12 +270,14 @@ pub(super) struct Channels<W: Write + Seek> {
 impl<W: Write + Seek> Channels<W> {
     /// Start an MCAP file for a recording of `setup`: its options, the
     /// setup as metadata, and every channel with its schema (`/perception`
-    /// only if `perception`: a recording without it has no such channel).
+    /// only if `perception`: a recording without it has no such channel),
+    /// then the trail's `trail_topics` level topics.
     pub(super) fn create(
         out: W,
         compression: Compression,
         setup: &Setup,
         perception: bool,
+        trail_topics: usize,
     ) -> Result<Self, RecordError> {
         let mut w = write_options(compression).create(out)?;
         // Metadata first: written later, it would close a chunk holding only
@@ -272,12 +293,21 @@ impl<W: Write + Seek> Channels<W> {
             let schema = w.add_schema(def.schema_name(), def.schema_encoding(), def.schema_data())?;
             channel_ids[k] = w.add_channel(schema, TOPICS[k], def.message_encoding(), &BTreeMap::new())?;
         }
+        let mut trails = Vec::new();
+        if trail_topics > 0 {
+            let def = TRAIL_DEF;
+            let schema = w.add_schema(def.schema_name(), def.schema_encoding(), def.schema_data())?;
+            for topic in &TRAIL_TOPICS[..trail_topics.min(TRAIL_TOPICS.len())] {
+                trails.push((w.add_channel(schema, topic, def.message_encoding(), &BTreeMap::new())?, 0, 0));
+            }
+        }
         let period_ns = period_ns(setup);
         Ok(Channels {
             w,
             channel_ids,
             sequence: [0; N_TOPICS],
             counts: [0; N_TOPICS],
+            trails,
             period_ns,
             closed: None,
             held: Vec::new(),
@@ -289,11 +319,6 @@ impl<W: Write + Seek> Channels<W> {
     /// From now on, show `tap` every message written.
     pub(super) fn set_tap(&mut self, tap: Box<dyn Tap>) {
         self.tap = Some(tap);
-    }
-
-    /// The step period, in ns.
-    pub(super) fn period_ns(&self) -> u64 {
-        self.period_ns
     }
 
     /// Simulation time of `step`, in ns.
@@ -325,7 +350,7 @@ impl<W: Write + Seek> Channels<W> {
         data: &[u8],
     ) -> Result<(), RecordError> {
         if self.closed.is_none_or(|c| log_step > c)
-            && !matches!(topic, Topic::World | Topic::Scene | Topic::StaticScene | Topic::SceneAttractors)
+            && !matches!(topic, Topic::World | Topic::Scene | Topic::StaticScene | Topic::SceneAttractors | Topic::Tf)
         {
             let mut held = self.spare.pop().unwrap_or_default();
             held.clear();
@@ -338,6 +363,25 @@ impl<W: Write + Seek> Channels<W> {
         if let Some(tap) = &mut self.tap {
             tap.message(topic, log_step, data);
         }
+        Ok(())
+    }
+
+    /// Write trail level `level`'s message `data` (levels 1 and up), logged
+    /// at `step`: at once, like the scene's other topics.
+    pub(super) fn put_trail(&mut self, level: usize, step: u32, data: &[u8]) -> Result<(), RecordError> {
+        let log_time = self.time_ns(step);
+        let Some((channel_id, sequence, count)) = level.checked_sub(1).and_then(|k| self.trails.get_mut(k)) else {
+            return Ok(());
+        };
+        *sequence = sequence.wrapping_add(1);
+        *count += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id: *channel_id,
+            sequence: *sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        self.w.write_to_known_channel(&header, data)?;
         Ok(())
     }
 
@@ -381,9 +425,11 @@ impl<W: Write + Seek> Channels<W> {
         Ok(())
     }
 
-    /// Messages written so far, per topic (a held one counts once written).
+    /// Messages written so far, per topic (a held one counts once written),
+    /// the trail's levels last.
     pub(super) fn counts(&self) -> Vec<(&'static str, u64)> {
-        TOPICS.iter().copied().zip(self.counts).collect()
+        let trails = TRAIL_TOPICS.iter().copied().zip(self.trails.iter().map(|t| t.2));
+        TOPICS.iter().copied().zip(self.counts).chain(trails).collect()
     }
 
     /// Write what is held, the summary (with statistics and indexes), and

@@ -580,30 +580,322 @@ fn state_colour(state: &str) -> [u8; 3] {
     fleet_monitor::recorder::state_rgb(s).map(|c| (c * 255.0).round() as u8)
 }
 
-/// Pixels of the PNG `png` of the hue of `colour` (a saturated one): the
-/// panel lights its spheres, so a robot's pixels run from dark to bright
-/// shades of its colour; each is compared by its channels over its
-/// brightest one, within [`TOLERANCE`]. Greys never match.
-fn pixels_like(png: &[u8], colour: [u8; 3]) -> usize {
-    let decoder = png::Decoder::new(png);
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    let hue = |p: &[u8]| {
+/// A screenshot decoded: its width, height and RGB pixels, row by row.
+struct Image {
+    w: usize,
+    h: usize,
+    px: Vec<[u8; 3]>,
+}
+
+impl Image {
+    fn decode(png: &[u8]) -> Image {
+        let decoder = png::Decoder::new(png);
+        let mut reader = decoder.read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        let px = buf[..info.buffer_size()].chunks(info.color_type.samples()).map(|p| [p[0], p[1], p[2]]).collect();
+        Image { w: info.width as usize, h: info.height as usize, px }
+    }
+
+    fn at(&self, x: usize, y: usize) -> [u8; 3] {
+        self.px[y * self.w + x]
+    }
+
+    /// The commonest pixel colour: the 3D panel's floor.
+    fn commonest(&self) -> [u8; 3] {
+        let mut counts = std::collections::BTreeMap::new();
+        for p in &self.px {
+            *counts.entry(*p).or_insert(0usize) += 1;
+        }
+        counts.into_iter().max_by_key(|&(p, n)| (n, p)).unwrap().0
+    }
+
+    /// Pixels within `r` pixels of (`cx`, `cy`) for which `f` holds.
+    fn near(&self, (cx, cy): (f64, f64), r: f64, f: impl Fn([u8; 3]) -> bool) -> usize {
+        let (x0, x1) = ((cx - r).floor().max(0.0) as usize, ((cx + r).ceil() as usize).min(self.w.saturating_sub(1)));
+        let (y0, y1) = ((cy - r).floor().max(0.0) as usize, ((cy + r).ceil() as usize).min(self.h.saturating_sub(1)));
+        let mut n = 0;
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let (dx, dy) = (x as f64 - cx, y as f64 - cy);
+                if dx * dx + dy * dy <= r * r && f(self.at(x, y)) {
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+}
+
+/// Whether pixel `p` has the hue of `colour` (a saturated one): the panel
+/// lights its spheres, so a robot's pixels run from dark to bright shades
+/// of its colour; each is compared by its channels over its brightest
+/// one, within [`TOLERANCE`]. Greys never match.
+fn like(p: [u8; 3], colour: [u8; 3]) -> bool {
+    let hue = |p: [u8; 3]| {
         let m = f32::from(p[0].max(p[1]).max(p[2]).max(1));
         [f32::from(p[0]) / m, f32::from(p[1]) / m, f32::from(p[2]) / m]
     };
-    let want = hue(&colour);
-    buf[..info.buffer_size()]
-        .chunks(info.color_type.samples())
-        .filter(|p| {
-            let (hi, lo) = (p[0].max(p[1]).max(p[2]), p[0].min(p[1]).min(p[2]));
-            hi >= 60 && f32::from(hi - lo) >= 0.4 * f32::from(hi) && {
-                let h = hue(p);
-                (0..3).all(|i| (h[i] - want[i]).abs() <= TOLERANCE)
+    let (hi, lo) = (p[0].max(p[1]).max(p[2]), p[0].min(p[1]).min(p[2]));
+    let (h, want) = (hue(p), hue(colour));
+    hi >= 60 && f32::from(hi - lo) >= 0.4 * f32::from(hi) && (0..3).all(|i| (h[i] - want[i]).abs() <= TOLERANCE)
+}
+
+/// Whether pixel `p` is `colour` drawn over `floor`, at least half
+/// covering it (an antialiased line's edge mixes the two, whatever the
+/// app's theme makes the floor): `p` lies within 24 of the straight line
+/// in RGB from `floor` to `colour`, at least half way along it.
+fn blended(p: [u8; 3], colour: [u8; 3], floor: [u8; 3]) -> bool {
+    let f = |c: [u8; 3]| c.map(f64::from);
+    let (p, c, b) = (f(p), f(colour), f(floor));
+    let d: Vec<f64> = (0..3).map(|i| c[i] - b[i]).collect();
+    let len2: f64 = d.iter().map(|v| v * v).sum();
+    if len2 < 60.0 * 60.0 {
+        return false; // the colour is too near the floor's to tell
+    }
+    let a = (0..3).map(|i| (p[i] - b[i]) * d[i]).sum::<f64>() / len2;
+    let off: f64 = (0..3).map(|i| (p[i] - b[i] - a * d[i]).powi(2)).sum::<f64>().sqrt();
+    (0.5..=1.1).contains(&a) && off <= 24.0
+}
+
+/// The obstacles' colour as the panel draws their tops (within 6 of [`OBSTACLE`]).
+fn obstacle_like(p: [u8; 3]) -> bool {
+    (0..3).all(|i| p[i].abs_diff(OBSTACLE[i]) <= 6)
+}
+
+/// One robot in one world state of a recording.
+#[derive(Clone, Debug)]
+struct Robot {
+    x: f64,
+    y: f64,
+    state: String,
+    failed: bool,
+}
+
+/// The world states of the recording `bytes`, indexed by step (a missing
+/// one, as in a file still being written, ends them).
+fn worlds(bytes: &[u8]) -> Vec<Vec<Robot>> {
+    let mut decoder = fleet_monitor::decode::Decoder::default();
+    let mut out: Vec<Vec<Robot>> = Vec::new();
+    let Ok(stream) = mcap::MessageStream::new(bytes) else { return out };
+    for m in stream {
+        // A file still being written ends in a chunk not yet whole.
+        let Ok(m) = m else { break };
+        if m.channel.topic != "/world" {
+            continue;
+        }
+        let w = decoder.value(&m.channel, &m.data).unwrap();
+        if w["step"].as_u64() != Some(out.len() as u64) {
+            break;
+        }
+        let robots = w["robots"].as_array().unwrap();
+        out.push(
+            robots
+                .iter()
+                .map(|r| Robot {
+                    x: r["x"].as_f64().unwrap(),
+                    y: r["y"].as_f64().unwrap(),
+                    state: r["state"].as_str().unwrap().to_string(),
+                    failed: r["failed"] == true,
+                })
+                .collect(),
+        );
+    }
+    out
+}
+
+/// The fixed scene of a recording, as `/scene/static` draws it.
+struct Arena {
+    /// Centre and radius of each obstacle.
+    obstacles: Vec<(f64, f64, f64)>,
+    /// Centre and radius of the home base.
+    home: (f64, f64, f64),
+    /// The arena's side (its border runs from (0, 0) to (side, side)).
+    side: f64,
+}
+
+fn arena(bytes: &[u8]) -> Arena {
+    let mut decoder = fleet_monitor::decode::Decoder::default();
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != "/scene/static" {
+            continue;
+        }
+        let v = decoder.value(&m.channel, &m.data).unwrap();
+        let entity = |id: &str| v["entities"].as_array().unwrap().iter().find(|e| e["id"] == id).unwrap().clone();
+        let circle = |c: &serde_json::Value| {
+            let p = &c["pose"]["position"];
+            (p["x"].as_f64().unwrap(), p["y"].as_f64().unwrap(), c["size"]["x"].as_f64().unwrap() / 2.0)
+        };
+        let obstacles = entity("obstacles")["cylinders"].as_array().unwrap().iter().map(circle).collect();
+        let home = circle(&entity("home")["cylinders"][0]);
+        let side = entity("arena")["lines"][0]["points"][1]["x"].as_f64().unwrap();
+        return Arena { obstacles, home, side };
+    }
+    panic!("no /scene/static in the recording");
+}
+
+/// Where the 3D panel drew the arena: arena point (x, y) is pixel
+/// `origin + x * ux + y * uy`.
+struct Drawn {
+    origin: (f64, f64),
+    ux: (f64, f64),
+    uy: (f64, f64),
+}
+
+impl Drawn {
+    /// Find the arena in the panel's screenshot by its obstacles, whatever
+    /// the app's theme: the box around the pixels of the obstacles' colour
+    /// is the box around their discs (no robot, trail or label covers an
+    /// obstacle's edge from above), which gives the scale and the offset;
+    /// of the eight ways to lay the arena on it, the one that puts the
+    /// obstacles' centres on pixels of their colour is the one drawn (most
+    /// of them must be, or the scene is not there).
+    fn find(img: &Image, arena: &Arena) -> Drawn {
+        let (mut left, mut right, mut top, mut bottom) = (usize::MAX, 0, usize::MAX, 0);
+        for y in 0..img.h {
+            for x in 0..img.w {
+                if obstacle_like(img.at(x, y)) {
+                    (left, right, top, bottom) = (left.min(x), right.max(x), top.min(y), bottom.max(y));
+                }
             }
-        })
-        .count()
+        }
+        assert!(left < right && top < bottom, "no obstacle in the 3D panel");
+        let (left, right, top, bottom) = (left as f64, right as f64 + 1.0, top as f64, bottom as f64 + 1.0);
+        let lo = |f: fn(&(f64, f64, f64)) -> f64| arena.obstacles.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = |f: fn(&(f64, f64, f64)) -> f64| arena.obstacles.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        let (x0, x1) = (lo(|o| o.0 - o.2), hi(|o| o.0 + o.2));
+        let (y0, y1) = (lo(|o| o.1 - o.2), hi(|o| o.1 + o.2));
+        let mut best: Option<(usize, Drawn)> = None;
+        for k in 0..8 {
+            let (flip_x, flip_y, swap) = (k & 1 == 1, k & 2 == 2, k & 4 == 4);
+            // Pixels a foot along the panel's x and y, and where the
+            // obstacles' box starts on each, for arena x and y.
+            let (sx, sy) = if swap {
+                ((bottom - top) / (x1 - x0), (right - left) / (y1 - y0))
+            } else {
+                ((right - left) / (x1 - x0), (bottom - top) / (y1 - y0))
+            };
+            if (sx / sy - 1.0).abs() >= 0.05 {
+                continue;
+            }
+            // Arena x along one screen axis, arena y along the other.
+            let (ax_lo, ax_hi, ay_lo, ay_hi) =
+                if swap { (top, bottom, left, right) } else { (left, right, top, bottom) };
+            let (ox, ex) = if flip_x { (ax_hi + x0 * sx, -sx) } else { (ax_lo - x0 * sx, sx) };
+            let (oy, ey) = if flip_y { (ay_lo - y0 * sy, sy) } else { (ay_hi + y0 * sy, -sy) };
+            let d = if swap {
+                Drawn { origin: (oy, ox), ux: (0.0, ex), uy: (ey, 0.0) }
+            } else {
+                Drawn { origin: (ox, oy), ux: (ex, 0.0), uy: (0.0, ey) }
+            };
+            let hits = arena.obstacles.iter().filter(|o| img.near(d.px(o.0, o.1), 1.5, obstacle_like) > 0).count();
+            if best.as_ref().is_none_or(|(b, _)| hits > *b) {
+                best = Some((hits, d));
+            }
+        }
+        let (hits, d) = best.unwrap_or_else(|| {
+            panic!("the obstacles' box is not to scale: {left}-{right} x {top}-{bottom} pixels for {x0}-{x1} x {y0}-{y1} ft")
+        });
+        assert!(
+            hits * 10 >= arena.obstacles.len() * 8,
+            "the obstacles are not where their box says: {hits} of {} found",
+            arena.obstacles.len()
+        );
+        d
+    }
+
+    fn px(&self, x: f64, y: f64) -> (f64, f64) {
+        (self.origin.0 + x * self.ux.0 + y * self.uy.0, self.origin.1 + x * self.ux.1 + y * self.uy.1)
+    }
+
+    /// Pixels a foot.
+    fn scale(&self) -> f64 {
+        self.ux.0.hypot(self.ux.1)
+    }
+}
+
+/// Assert that every robot of `robots` in a state of a colour of its own
+/// (wander is grey, like the panel's own lines) is drawn where it is: its
+/// sphere's disc holds at least [`ROBOT_PIXELS`] pixels of its state's
+/// colour.
+fn assert_robots_drawn(img: &Image, view: &Drawn, robots: &[Robot], what: &str) {
+    let mut checked = 0;
+    for (k, r) in robots.iter().enumerate() {
+        let state = if r.failed { "failed" } else { r.state.as_str() };
+        if ["wander", "acquire", "follow", "seek_goal"].contains(&state) && !r.failed {
+            continue;
+        }
+        let n = img.near(view.px(r.x, r.y), 0.5 * view.scale(), |p| like(p, state_colour(state)));
+        assert!(n >= ROBOT_PIXELS, "{what}: robot {k} ({state}) is not drawn at ({}, {}): {n} pixels", r.x, r.y);
+        checked += 1;
+    }
+    assert!(checked > 0, "{what}: no robot in a colour of its own to look for");
+}
+
+/// Points of the robots' paths up to step `before` (robot, step, x, y)
+/// that only the whole trail draws: each where its robot moved into it and
+/// out of it while up (so a drawn segment, solid or a dash, touches it),
+/// at least [`RECENT_FT`] from everywhere that robot was from step `after`
+/// on, at least 1.5 ft from every robot then (their spheres), at least
+/// 0.7 ft from where any other robot was before `before` (its trail), not on the
+/// home base, an obstacle or the border. Up to four a robot, spread over
+/// its path.
+fn early_points(worlds: &[Vec<Robot>], arena: &Arena, before: usize, after: usize) -> Vec<(usize, usize, f64, f64)> {
+    let dist = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).hypot(a.1 - b.1);
+    let robots = worlds[0].len();
+    let mut out = Vec::new();
+    for k in 0..robots {
+        let later: Vec<(f64, f64)> = worlds[after..].iter().map(|w| (w[k].x, w[k].y)).collect();
+        let anyone: Vec<(f64, f64)> = worlds[after..].iter().flat_map(|w| w.iter().map(|r| (r.x, r.y))).collect();
+        // Where the others went before: their trails lie there too, and the
+        // last drawn covers the rest (robots carrying one attractor move as
+        // one body, on one path).
+        let others: Vec<(f64, f64)> = worlds[..before.min(worlds.len())]
+            .iter()
+            .flat_map(|w| w.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, r)| (r.x, r.y)))
+            .collect();
+        let candidates: Vec<usize> = (1..before.min(worlds.len() - 1))
+            .filter(|&e| {
+                let (a, p, b) = (&worlds[e - 1][k], &worlds[e][k], &worlds[e + 1][k]);
+                let at = (p.x, p.y);
+                !(a.failed || p.failed || b.failed)
+                    && dist((a.x, a.y), at) > 0.2
+                    && dist(at, (b.x, b.y)) > 0.2
+                    && later.iter().all(|&q| dist(q, at) >= RECENT_FT)
+                    && anyone.iter().all(|&q| dist(q, at) >= 1.5)
+                    && others.iter().all(|&q| dist(q, at) >= 0.7)
+                    && dist(at, (arena.home.0, arena.home.1)) >= arena.home.2 + 1.0
+                    && arena.obstacles.iter().all(|o| dist(at, (o.0, o.1)) >= o.2 + 0.5)
+                    && at.0.min(at.1) >= 1.0
+                    && at.0.max(at.1) <= arena.side - 1.0
+            })
+            .collect();
+        let n = candidates.len();
+        for j in 0..n.min(4) {
+            let e = candidates[j * n / n.min(4)];
+            out.push((k, e, worlds[e][k].x, worlds[e][k].y));
+        }
+    }
+    out
+}
+
+/// Assert that the trail of each of `points` (robot, step, x, y) is drawn
+/// there: at least [`TRAIL_PIXELS`] pixels of its robot's path colour
+/// within 0.5 ft ([`blended`] with the panel's floor, as a line a pixel or
+/// two wide is drawn); and that the points are of two robots at least.
+fn assert_trails_drawn(img: &Image, view: &Drawn, points: &[(usize, usize, f64, f64)], what: &str) {
+    let robots: std::collections::BTreeSet<usize> = points.iter().map(|p| p.0).collect();
+    assert!(robots.len() >= 2, "{what}: too few points of early paths to look for: {points:?}");
+    let floor = img.commonest();
+    for &(k, step, x, y) in points {
+        let colour = fleet_monitor::recorder::path_rgb(k);
+        let n = img.near(view.px(x, y), 0.5 * view.scale(), |p| blended(p, colour, floor));
+        assert!(
+            n >= TRAIL_PIXELS,
+            "{what}: robot {k}'s trail is not drawn where it was at step {step}, ({x:.2}, {y:.2}): {n} pixels of its colour"
+        );
+    }
 }
 
 /// One opening of the app: what it showed.
@@ -674,32 +966,28 @@ fn iso(ns: u64) -> String {
     format!("1970-01-01T{:02}:{:02}:{:02}.{frac:09}Z", s / 3600, s / 60 % 60, s % 60)
 }
 
-/// The robots' states at `step` of the recording `bytes` (`failed` for a dead one).
-fn states_at(bytes: &[u8], step: u64) -> Vec<String> {
-    let mut decoder = fleet_monitor::decode::Decoder::default();
-    for m in mcap::MessageStream::new(bytes).unwrap() {
-        let m = m.unwrap();
-        if m.channel.topic != "/world" {
-            continue;
-        }
-        let w = decoder.value(&m.channel, &m.data).unwrap();
-        if w["step"].as_u64() == Some(step) {
-            let robots = w["robots"].as_array().unwrap();
-            return robots
-                .iter()
-                .map(|r| if r["failed"] == true { "failed".into() } else { r["state"].as_str().unwrap().to_string() })
-                .collect();
-        }
-    }
-    panic!("no world state of step {step}");
-}
-
 /// How far a drawn shade may be from a state's colour, each channel over
 /// the brightest.
 const TOLERANCE: f32 = 0.1;
-/// Pixels of a robot's colour that count as the robot drawn (a sphere of
-/// 1 ft in a top-down view of the 64 ft arena covers about 80).
-const ROBOT_PIXELS: usize = 30;
+/// Pixels of a robot's colour within its sphere's disc that count as the
+/// robot drawn (a sphere of 1 ft in a top-down view of the 64 ft arena
+/// covers about 110; a trail through the disc, under it, fewer than 25).
+const ROBOT_PIXELS: usize = 40;
+/// The step a late live viewer comes after: 8 s in at 10 steps a second,
+/// when the robots have spread from home, so parts of their paths lie
+/// where they do not come back to soon.
+const LATE_STEP: usize = 80;
+/// Pixels of a robot's path colour within 0.5 ft of a point of its path
+/// that count as its trail drawn there (at the tests' 10 pixels a foot, a
+/// trail of 0.15 ft crossing that disc covers about 14 at least half, a
+/// dash ending there half of that).
+const TRAIL_PIXELS: usize = 4;
+/// How far a point of an early path must be from where its robot went
+/// since, in feet: what only the whole trail, not a recent part, draws.
+const RECENT_FT: f64 = 2.5;
+/// Steps of a trail that a trail of recent segments only would show (the
+/// scene's trail once faded after 100 steps).
+const RECENT_STEPS: usize = 150;
 /// Pixels of the obstacles' colour that count as the fixed scene drawn.
 const OBSTACLE_PIXELS: usize = 5000;
 /// The obstacles' colour (`/scene/static`: 0.25, 0.25, 0.3) as the panel
@@ -719,7 +1007,7 @@ fn pixels_at(png: &[u8], colour: [u8; 3]) -> usize {
 }
 
 #[test]
-fn a_recording_opens_in_foxglove_studio_on_the_shipped_layout_with_no_problem_and_draws_the_robots() {
+fn a_recording_opens_in_foxglove_studio_with_no_problem_draws_the_robots_and_after_a_seek_their_whole_trails() {
     let _heavy = crate::harness::exclusive();
     let app = app();
     let dir = Dir::new("viewer-recording");
@@ -733,48 +1021,65 @@ fn a_recording_opens_in_foxglove_studio_on_the_shipped_layout_with_no_problem_an
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let channels: Vec<(String, String)> =
         summary.channels.values().map(|c| (c.topic.clone(), c.schema.as_ref().unwrap().name.clone())).collect();
+    let (worlds, arena) = (worlds(&bytes), arena(&bytes));
     // A moment after the kill when a robot delivers: robot 1 stands failed
     // (red), another carries an attractor home (blue).
-    let steps = summary.stats.as_ref().unwrap().message_end_time / 100_000_000;
-    let at = (40..steps)
-        .find(|&k| states_at(&bytes, k).iter().any(|s| s == "deliver"))
+    let at = (40..worlds.len())
+        .find(|&k| worlds[k].iter().any(|r| !r.failed && r.state == "deliver"))
         .expect("a robot delivers after the kill");
-    let states = states_at(&bytes, at);
-    assert_eq!(states[1], "failed");
+    assert!(worlds[at][1].failed);
 
     let server = Server::start(app, vec![("run.mcap".into(), file.clone())]);
     let mut browser = Browser::start("recording");
     // The URL a user opens a recording with: the remote-file data source, the layout, a time.
-    let url = format!(
-        "{}?ds=remote-file&ds.url={}&layoutId=fleet&time={}",
-        server.url("/index.html"),
-        server.url("/data/run.mcap"),
-        iso(at * 100_000_000)
-    );
-    let shown = look(&mut browser, &url, "recording", Duration::from_secs(8));
+    let open = |layout: &str, step: usize| {
+        format!(
+            "{}?ds=remote-file&ds.url={}{layout}&time={}",
+            server.url("/index.html"),
+            server.url("/data/run.mcap"),
+            iso(step as u64 * 100_000_000)
+        )
+    };
+    let shown = look(&mut browser, &open("&layoutId=fleet", at), "recording", Duration::from_secs(8));
     assert_no_problem_and_every_channel(&shown, &browser, &channels, "the recording");
     let thrown: Vec<&String> = browser.log.iter().filter(|l| l.starts_with("EXCEPTION")).collect();
     assert!(thrown.is_empty(), "the app threw: {thrown:#?}");
     let obstacles = pixels_at(&shown.panel, OBSTACLE);
     assert!(obstacles >= OBSTACLE_PIXELS, "the obstacles are not drawn: {obstacles} pixels of their colour");
-    // Every robot in a state of a colour of its own (wander is grey, like the panel's own lines).
-    for state in states.iter().filter(|s| ["failed", "deliver", "consume", "graze"].contains(&s.as_str())) {
-        let n = pixels_like(&shown.panel, state_colour(state));
-        assert!(n >= ROBOT_PIXELS, "a robot in state {state} is not drawn at step {at}: {n} pixels of its colour");
-    }
+    let img = Image::decode(&shown.panel);
+    let view = Drawn::find(&img, &arena);
+    assert_robots_drawn(&img, &view, &worlds[at], &format!("the recording at step {at}"));
+
+    // Opened at its last step (the app seeks there: it holds the last
+    // message of each topic before that time), it draws the robots' whole
+    // trails: where each was early in the run, long before the recent
+    // steps, and far from where it went since.
+    let late = worlds.len() - 1;
+    assert!(late > 2 * RECENT_STEPS, "the run is too short to tell a whole trail from a recent one: {late} steps");
+    let points = early_points(&worlds, &arena, late - RECENT_STEPS, late - RECENT_STEPS);
+    let shown = look(&mut browser, &open("&layoutId=fleet", late), "recording-late", Duration::from_secs(8));
+    assert_no_problem_and_every_channel(&shown, &browser, &channels, "the recording at its end");
+    let img = Image::decode(&shown.panel);
+    let view = Drawn::find(&img, &arena);
+    assert_trails_drawn(&img, &view, &points, &format!("the recording opened at step {late}"));
+    assert_robots_drawn(&img, &view, &worlds[late], &format!("the recording at step {late}"));
+
     drop(browser);
     drop(server);
 }
 
 #[test]
-fn a_live_fleet_opens_in_foxglove_studio_on_the_shipped_layout_with_no_problem_and_draws_the_robots() {
+fn a_live_fleet_opens_in_foxglove_studio_with_no_problem_draws_the_robots_and_to_a_late_viewer_their_whole_trails() {
     use std::os::unix::process::CommandExt;
     let _heavy = crate::harness::exclusive();
     let app = app();
     let id = fleet_id("viewer-live");
-    // A fleet at 10 steps a second whose robot 1 dies at step 20 (red from then on).
+    let dir = Dir::new("viewer-live");
+    let file = dir.path("live.mcap");
+    // A fleet at 10 steps a second whose robot 1 dies at step 20 (red from
+    // then on), recorded too: the recording says where the robots were.
     let mut child = Command::new(fleet_bin())
-        .args(["run", "--fleet-id", &id, "--live", "127.0.0.1:0", "--rate", "10", "--no-record"])
+        .args(["run", "--fleet-id", &id, "--live", "127.0.0.1:0", "--rate", "10", "--record", file.to_str().unwrap()])
         .args(["--robots", "3", "--work", "7", "--seed", "2", "--latency", "--kill", "1@20"])
         .process_group(0)
         .stdin(Stdio::null())
@@ -800,6 +1105,22 @@ fn a_live_fleet_opens_in_foxglove_studio_on_the_shipped_layout_with_no_problem_a
             break addr.rsplit_once(':').unwrap().1.trim().parse().unwrap();
         }
     };
+    // A late viewer: the app connects only once the recording being written
+    // (its chunks are closed at least every second) holds step [`LATE_STEP`], so the
+    // steps up to there went by before it came.
+    let partial = fleet_monitor::partial_path(&file, &id);
+    let until = Instant::now() + Duration::from_secs(60);
+    let before = loop {
+        let n = std::fs::read(&partial).map(|b| worlds(&b).len()).unwrap_or(0);
+        if n > LATE_STEP {
+            break n - 1;
+        }
+        assert!(
+            Instant::now() < until,
+            "the live fleet's recording holds no step {LATE_STEP} within 60 s ({n} states)"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    };
     let relay = Relay::start(port);
     let server = Server::start(app, Vec::new());
     let mut browser = Browser::start("live");
@@ -813,7 +1134,7 @@ fn a_live_fleet_opens_in_foxglove_studio_on_the_shipped_layout_with_no_problem_a
     );
     let shown = look(&mut browser, &url, "live", Duration::from_secs(10));
     // Every channel the live view serves, with its schema.
-    let channels: Vec<(String, String)> = [
+    let mut channels: Vec<(String, String)> = [
         ("/world", "fleet.WorldState"),
         ("/scene/static", "foxglove.SceneUpdate"),
         ("/scene/attractors", "foxglove.SceneUpdate"),
@@ -822,10 +1143,12 @@ fn a_live_fleet_opens_in_foxglove_studio_on_the_shipped_layout_with_no_problem_a
         ("/radio", "fleet.Radio"),
         ("/latency", "fleet.StepLatency"),
         ("/faults", "fleet.Fault"),
+        ("/tf", "foxglove.FrameTransform"),
     ]
     .iter()
     .map(|(t, s)| (t.to_string(), s.to_string()))
     .collect();
+    channels.extend((1..=4).map(|k| (format!("/scene/trail/{k}"), "foxglove.SceneUpdate".to_string())));
     assert_no_problem_and_every_channel(&shown, &browser, &channels, "the live fleet");
     // Connected: the app names the server (the fleet), as the SDK's server calls itself.
     // (The sidebar is narrow: the page's text may break the name across lines.)
@@ -843,16 +1166,33 @@ fn a_live_fleet_opens_in_foxglove_studio_on_the_shipped_layout_with_no_problem_a
         })
         .collect();
     assert!(thrown.is_empty(), "the app threw: {thrown:#?}");
-    // Robot 1 died at step 20, two seconds in: it is drawn red, among the obstacles.
     let obstacles = pixels_at(&shown.panel, OBSTACLE);
     assert!(obstacles >= OBSTACLE_PIXELS, "the obstacles are not drawn: {obstacles} pixels of their colour");
-    let red = pixels_like(&shown.panel, state_colour("failed"));
-    assert!(red >= ROBOT_PIXELS, "the failed robot is not drawn: {red} red pixels");
     drop(browser);
     drop(server);
     drop(relay);
     drop(fleet_group);
     assert_clean(&id);
+    // Where the robots were: the recording, closed as the fleet stopped.
+    let bytes = std::fs::read(&file).expect("the live fleet's recording");
+    let (worlds, arena) = (worlds(&bytes), arena(&bytes));
+    let img = Image::decode(&shown.panel);
+    let view = Drawn::find(&img, &arena);
+    // Robot 1 died at step 20, two seconds in: it is drawn red where it fell.
+    let fell = &worlds[before][1];
+    assert!(fell.failed, "robot 1 is not down at step {before}");
+    let red = img.near(view.px(fell.x, fell.y), 0.5 * view.scale(), |p| like(p, state_colour("failed")));
+    assert!(red >= ROBOT_PIXELS, "the failed robot is not drawn where it fell: {red} red pixels");
+    // The trails of the steps before the app came, which it got only as the
+    // levels' last messages, sent again when it subscribed: the whole paths
+    // (away from where the robots went after step `before`).
+    let points = early_points(&worlds, &arena, before, before);
+    assert_trails_drawn(
+        &img,
+        &view,
+        &points,
+        &format!("the live fleet, to a viewer that came at step {before} or later"),
+    );
 }
 
 /// A fleet started by the test in a process group of its own, stopped as
