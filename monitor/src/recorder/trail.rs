@@ -387,9 +387,11 @@ mod tests {
             let want: std::collections::BTreeSet<_> = whole.iter().map(key).collect();
             assert_eq!(seen, want, "at step {step}");
         }
-        // About log2(n) / 2 copies of each segment (level 0's included), not n / 2.
+        // About CHUNK_STEPS / 2 copies of each segment in level 0 and
+        // log2(n / CHUNK_STEPS) / 2 above it, not n / 2.
         let copies = written as f64 / whole.len() as f64;
-        assert!(copies < 6.0, "{copies} copies of each segment");
+        let bound = f64::from(CHUNK_STEPS) / 2.0 + f64::from(steps / CHUNK_STEPS).log2();
+        assert!(copies < bound, "{copies} copies of each segment, more than {bound}");
         eprintln!("{copies:.2} copies of each segment in {steps} steps");
     }
 
