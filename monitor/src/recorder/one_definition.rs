@@ -18,7 +18,7 @@ use super::records::{self, Records, RunMessage};
 use super::{DEFS, Def, Sdk, TOPICS};
 use crate::messages::{self, Encoder, MESSAGES};
 use crate::typed::{Typed, decode};
-use fleet_core::fault::{Fault, Source};
+use fleet_core::fault::{Fault, FaultKind, Source};
 use fleet_core::wire::{Command, FailReason, Perception, RadioMsg, StepLatency, WorldState};
 use prost::Message;
 use prost_types::FileDescriptorSet;
@@ -160,17 +160,18 @@ fn json_samples(topic: &str) -> Vec<Vec<u8>> {
         "/faults" => {
             let (source, step, robot, incarnation) = (Source::Live, 5, 1, 2);
             let all = [
-                Fault::Kill { step, robot, incarnation, source },
-                Fault::Failed { step, robot, incarnation, cause: FailReason::Hung, source },
-                Fault::Restart { step, robot, incarnation, source },
-                Fault::Rejoined { step, robot, incarnation, source },
-                Fault::Late { step, robot, incarnation, source },
-                Fault::DropRate { step, rate: 0.5, source },
-                Fault::Range { step, range: 9.0, source },
-                Fault::Pause { step, source },
-                Fault::Resume { step, source },
-                Fault::Stop { step, source },
-            ];
+                FaultKind::Kill { robot, incarnation },
+                FaultKind::Failed { robot, incarnation, cause: FailReason::Hung },
+                FaultKind::Restart { robot, incarnation },
+                FaultKind::Rejoined { robot, incarnation },
+                FaultKind::Late { robot, incarnation },
+                FaultKind::DropRate { rate: 0.5 },
+                FaultKind::Range { range: 9.0 },
+                FaultKind::Pause,
+                FaultKind::Resume,
+                FaultKind::Stop,
+            ]
+            .map(|kind| Fault { step, source, kind });
             all.iter()
                 .map(|f| {
                     records::fault(&mut o, f).unwrap();
